@@ -1,0 +1,179 @@
+"""Spatial generalization of selective observations (Eq. 8).
+
+A selective observation (a validation experiment, a pilot's statement) is
+evidence at one reference pose x_ref. It is spread over the pose grid by
+
+    delta(x_ref, x) = n(x_ref, x) * m(x_ref, x)
+
+with
+
+* ``n`` a Gaussian on position, ``exp(-|t - t_ref|^2 / (2 sigma_pos^2))``
+  (value 1 at the reference, exp(-1/2) at one sigma_pos);
+* ``m`` a von Mises-Fisher kernel on unit quaternions made antipodally
+  symmetric (q and -q are the same rotation):
+  ``exp(kappa (|<q_ref, q>| - 1))``. Its concentration is set from sigma_rot,
+  an angle between orientations, as ``kappa = 1 / (2 (1 - cos(sigma_rot / 2)))``
+  so that the kernel is exactly exp(-1/2) for a rotation of sigma_rot away
+  from the reference, like the Gaussian at one sigma_pos (for small angles
+  kappa ~ 4 / sigma_rot^2, i.e. ~exp(-theta^2 / (2 sigma_rot^2))).
+
+Both kernels are normalized to a maximum of 1. For E end effectors (bimanual
+grids) delta is the product of the per-effector kernels. The generalized
+observation is
+
+    m(a+) = eta * delta * w(a+),   m(a-) = eta * delta * w(a-),
+    m(X)  = 1 - m(a+) - m(a-),
+
+where (w(a+), w(a-)) are the observation's own masses at x_ref and eta its
+certainty. (The seed paper's transcription of the third case drops the
+eta * delta factor; the remainder keeps the three masses normalized, which is
+the intent.)
+
+Bounded support. With ``cutoff > 0`` the positional Gaussian is treated as 0
+where it is below ``cutoff``, i.e. beyond ``sigma_pos * sqrt(2 ln(1/cutoff))``
+from the reference. :func:`fuse_selective` then visits only the poses inside
+that ball (found with the grid's KD-tree), which makes one observation cost
+O(poses in the ball) instead of O(N). The mass an unbounded kernel would put
+on the skipped poses is at most ``eta * cutoff``. ``cutoff = 0`` computes
+the exact, unbounded kernel everywhere.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import quaternion as quat
+from .belief import BeliefGrid, Masses, PoseGrid, validate_masses
+from .errors import BeliefError
+from .fusion import combination_rule
+
+DEFAULT_CUTOFF = 1e-9
+
+
+def kappa_from_sigma(sigma_rot: float) -> float:
+    """vMF concentration on quaternions such that the kernel is exp(-1/2) at angle sigma_rot."""
+    if not (np.isfinite(sigma_rot) and 0 < sigma_rot < 2 * np.pi):
+        raise BeliefError(f"sigma_rot must be in (0, 2 pi), got {sigma_rot!r}")
+    return 1.0 / (2.0 * (1.0 - np.cos(0.5 * sigma_rot)))
+
+
+def support_radius(sigma_pos: float, cutoff: float) -> float:
+    """Distance beyond which the positional kernel falls below ``cutoff`` (inf if cutoff == 0)."""
+    if cutoff <= 0:
+        return np.inf
+    return sigma_pos * np.sqrt(2.0 * np.log(1.0 / cutoff))
+
+
+def position_kernel(ref_positions, positions, sigma_pos: float, cutoff: float = 0.0) -> np.ndarray:
+    """Gaussian kernel over positions (..., E, 3), product over E.
+
+    ``ref_positions`` is (E, 3) or broadcasts against ``positions``.
+    """
+    diff = np.asarray(positions, dtype=np.float64) - np.asarray(ref_positions, dtype=np.float64)
+    sq = np.einsum("...ek,...ek->...", diff, diff)
+    out = np.exp(sq * (-0.5 / (sigma_pos * sigma_pos)))
+    if cutoff > 0:
+        out[out < cutoff] = 0.0
+    return out
+
+
+def orientation_kernel(ref_quaternions, quaternions, sigma_rot: float) -> np.ndarray:
+    """Antipodally symmetric vMF kernel over quaternions (..., E, 4), product over E.
+
+    ``ref_quaternions`` is (E, 4) or broadcasts against ``quaternions``.
+    """
+    kappa = kappa_from_sigma(sigma_rot)
+    q = np.asarray(quaternions, dtype=np.float64)
+    ref = np.asarray(ref_quaternions, dtype=np.float64)
+    if ref.ndim == 2:   # one reference (E, 4): a matrix product, no (N, E, 4) temporary
+        dots = np.abs(np.einsum("...ek,ek->...e", q, ref))
+    else:               # references broadcast against the poses
+        dots = np.abs(np.sum(q * ref, axis=-1))
+    np.minimum(dots, 1.0, out=dots)
+    return np.exp(kappa * (dots.sum(axis=-1) - dots.shape[-1]))
+
+
+@dataclass(frozen=True)
+class SelectiveObservation:
+    """Evidence at one reference pose (or E-tuple of poses), before spatial generalization."""
+
+    positions: np.ndarray      # (E, 3)
+    quaternions: np.ndarray    # (E, 4), unit
+    belief: float              # w(a+)
+    disbelief: float           # w(a-)
+    eta: float                 # observation certainty in [0, 1]
+    sigma_pos: float           # metres (or domain units)
+    sigma_rot: float           # radians
+
+    @classmethod
+    def create(cls, positions, quaternions, belief, disbelief, eta, sigma_pos, sigma_rot,
+               uncertainty=None) -> "SelectiveObservation":
+        pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+        q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4)
+        if pos.shape[0] != q.shape[0]:
+            raise BeliefError(f"observation: {pos.shape[0]} positions but {q.shape[0]} orientations")
+        if not np.all(np.isfinite(pos)):
+            raise BeliefError("observation: reference position is not finite")
+        quat.check_unit(q, name="observation quaternion")
+        if uncertainty is None:
+            uncertainty = 1.0 - float(belief) - float(disbelief)
+        m = validate_masses(belief, disbelief, uncertainty, name="observation")
+        for label, value in (("eta", eta),):
+            if not (np.isfinite(value) and 0.0 <= value <= 1.0):
+                raise BeliefError(f"observation: {label} must lie in [0, 1], got {value!r}")
+        if not (np.isfinite(sigma_pos) and sigma_pos > 0):
+            raise BeliefError(f"observation: sigma_pos must be positive, got {sigma_pos!r}")
+        kappa_from_sigma(sigma_rot)
+        return cls(pos, q, float(m.belief), float(m.disbelief), float(eta), float(sigma_pos), float(sigma_rot))
+
+    def kernel(self, positions, quaternions, cutoff: float = 0.0) -> np.ndarray:
+        """delta(x_ref, x) for poses (..., E, 3) / (..., E, 4)."""
+        if np.shape(positions)[-2] != self.positions.shape[0]:
+            raise BeliefError(
+                f"observation has {self.positions.shape[0]} end effector(s), grid has {np.shape(positions)[-2]}")
+        return position_kernel(self.positions, positions, self.sigma_pos, cutoff) * \
+            orientation_kernel(self.quaternions, quaternions, self.sigma_rot)
+
+    def generalize(self, positions, quaternions, cutoff: float = 0.0) -> Masses:
+        """The observation spread over the given poses (Eq. 8)."""
+        scale = self.eta * self.kernel(positions, quaternions, cutoff)
+        b = scale * self.belief
+        d = scale * self.disbelief
+        return Masses(b, d, 1.0 - b - d)
+
+
+def support(grid: PoseGrid, observation: SelectiveObservation, cutoff: float) -> slice | np.ndarray:
+    """The poses where the (bounded) kernel of ``observation`` can be non-zero.
+
+    A slice over the whole grid when the kernel is unbounded, else an index array.
+    """
+    radius = support_radius(observation.sigma_pos, cutoff)
+    if not np.isfinite(radius):
+        return slice(None)
+    tree = grid.spatial_index()
+    idx = tree.query_ball_point(observation.positions.reshape(-1), radius, return_sorted=False)
+    return np.asarray(idx, dtype=np.intp)
+
+
+def fuse_selective(grid: BeliefGrid, observation: SelectiveObservation, *, cutoff: float = DEFAULT_CUTOFF,
+                   rule: str = "dempster", inplace: bool = False) -> tuple[BeliefGrid, np.ndarray]:
+    """Fuse one selective observation into a belief grid; returns (grid, K per pose).
+
+    Only the poses in the observation's support change (outside it the
+    generalized observation is vacuous, the identity of the rule).
+    """
+    combine = combination_rule(rule)
+    out = grid if inplace else grid.copy()
+    k = np.zeros(len(grid))
+    idx = support(grid.poses, observation, cutoff)
+    if len(grid) == 0 or (isinstance(idx, np.ndarray) and idx.size == 0):
+        return out, k
+    obs = observation.generalize(grid.poses.positions[idx], grid.poses.quaternions[idx], cutoff)
+    prior = Masses(out.belief[idx], out.disbelief[idx], out.uncertainty[idx])
+    fused, k_idx = combine(prior, obs)
+    out.belief[idx] = fused.belief
+    out.disbelief[idx] = fused.disbelief
+    out.uncertainty[idx] = fused.uncertainty
+    k[idx] = k_idx
+    return out, k

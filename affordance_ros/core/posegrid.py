@@ -1,0 +1,116 @@
+"""Sampling end-effector pose grids on primitive surfaces.
+
+Positions lie on the primitive's surface at a spacing (default 2.5 cm); each
+position carries K orientations (default 16). End-effector frame convention:
+
+* the frame's **z axis is the approach direction**, pointing from the hand
+  into the surface (the negative outward surface normal at the position);
+* the K orientations are rotations about that axis by 2 pi k / K,
+  k = 0..K-1, starting from a reference tangent t0 that becomes the frame's
+  x axis at k = 0; y = z x x.
+
+Reference tangents: for planes, world z projected into the plane (world x
+for near-horizontal planes; see :func:`primitives.plane_basis`); for
+cylinders, the cylinder axis (so k = 0 and k = K/2 put the hand's x axis
+along the bar); for spheres, world z projected into the tangent plane (world
+x near the poles).
+
+Plane lattices are anchored at the foot of the perpendicular from the world
+origin onto the plane, so the same plane seen in two frames gets the same
+positions. Poses are ordered position-major: pose p * K + k. Normals of
+planes point to the free side (towards the sensor, as perception orients
+them).
+"""
+from __future__ import annotations
+
+from typing import Iterable
+
+import numpy as np
+
+from . import quaternion as quat
+from .belief import PoseGrid
+from .primitives import Cylinder, Plane, Sphere, plane_basis, points_in_polygon, to_plane_coords
+
+DEFAULT_SPACING = 0.025
+DEFAULT_ORIENTATIONS = 16
+
+
+def _unit(v):
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def orientations_about(approach, tangent, k: int) -> np.ndarray:
+    """Quaternions (P, K, 4) of frames with z = approach and x = tangent rotated by 2 pi i / K about z."""
+    z = _unit(approach)
+    t0 = np.asarray(tangent, dtype=np.float64)
+    t0 = _unit(t0 - np.sum(t0 * z, axis=-1, keepdims=True) * z)
+    t1 = np.cross(z, t0)
+    theta = 2.0 * np.pi * np.arange(k) / k
+    c, s = np.cos(theta)[None, :, None], np.sin(theta)[None, :, None]
+    x = c * t0[:, None, :] + s * t1[:, None, :]
+    zz = np.broadcast_to(z[:, None, :], x.shape)
+    y = np.cross(zz, x)
+    R = np.stack([x, y, zz], axis=-1)      # columns x, y, z
+    return quat.from_matrix(R)
+
+
+def _grid(positions, approach, tangent, k: int, primitive_id: int):
+    q = orientations_about(approach, tangent, k)                  # (P, K, 4)
+    pos = np.repeat(positions, k, axis=0)
+    ids = np.full(len(pos), primitive_id, dtype=np.int32)
+    return pos, q.reshape(-1, 4), ids
+
+
+def sample_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+    n = _unit(plane.normal)
+    anchor = -plane.offset * n
+    u, v = plane_basis(n)
+    poly_xy = to_plane_coords(plane.polygon, n, anchor)
+    lo = np.floor(poly_xy.min(axis=0) / spacing).astype(int)
+    hi = np.ceil(poly_xy.max(axis=0) / spacing).astype(int)
+    ii, jj = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1), indexing="ij")
+    xy = np.stack([ii.ravel(), jj.ravel()], axis=-1) * spacing
+    xy = xy[points_in_polygon(xy, poly_xy)]
+    positions = anchor + xy[:, :1] * u + xy[:, 1:] * v
+    approach = np.broadcast_to(-n, positions.shape)
+    tangent = np.broadcast_to(u, positions.shape)
+    return _grid(positions, approach, tangent, k, plane.id)
+
+
+def sample_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+    a = _unit(cyl.axis)
+    e1, e2 = plane_basis(a)
+    n_ax = max(1, int(np.floor(cyl.height / spacing)) + 1)
+    along = (np.arange(n_ax) - (n_ax - 1) / 2.0) * spacing
+    n_around = max(3, int(round(2.0 * np.pi * cyl.radius / spacing)))
+    phi = 2.0 * np.pi * np.arange(n_around) / n_around
+    radial = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2          # (A, 3)
+    positions = (cyl.center + along[:, None, None] * a + cyl.radius * radial[None]).reshape(-1, 3)
+    approach = -np.tile(radial, (n_ax, 1))
+    tangent = np.broadcast_to(a, positions.shape)
+    return _grid(positions, approach, tangent, k, cyl.id)
+
+
+def sample_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+    n = max(4, int(round(4.0 * np.pi * sph.radius ** 2 / spacing ** 2)))
+    i = np.arange(n) + 0.5
+    polar = np.arccos(1.0 - 2.0 * i / n)
+    azimuth = np.pi * (1.0 + 5 ** 0.5) * i
+    radial = np.stack([np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar), np.cos(polar)], axis=-1)
+    positions = sph.center + sph.radius * radial
+    ref = np.where(np.abs(radial[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    return _grid(positions, -radial, ref, k, sph.id)
+
+
+SAMPLERS = {"plane": sample_plane, "cylinder": sample_cylinder, "sphere": sample_sphere}
+
+
+def sample_primitives(primitives: Iterable, spacing: float = DEFAULT_SPACING,
+                      k: int = DEFAULT_ORIENTATIONS) -> PoseGrid:
+    """One pose grid over all primitives (concatenated in the given order)."""
+    parts = [SAMPLERS[p.kind](p, spacing, k) for p in primitives]
+    if not parts:
+        return PoseGrid.create(np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, dtype=np.int32))
+    pos, q, ids = (np.concatenate(x) for x in zip(*parts))
+    return PoseGrid.create(pos, q, ids)

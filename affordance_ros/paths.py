@@ -1,0 +1,34 @@
+"""Where the package's data files are, in a source checkout and after a colcon install."""
+from __future__ import annotations
+
+from pathlib import Path
+
+PACKAGE = "affordance_ros"
+_SOURCE_ROOT = Path(__file__).resolve().parents[1]
+
+
+def share_dir() -> Path:
+    """The directory holding config/ and msg_defs/: the source tree if run from it, else the ament share."""
+    if (_SOURCE_ROOT / "package.xml").is_file() and (_SOURCE_ROOT / "config").is_dir():
+        return _SOURCE_ROOT
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory(PACKAGE))
+
+
+def config_path(name: str) -> Path:
+    return share_dir() / "config" / name
+
+
+def msg_def_path(name: str) -> Path:
+    return share_dir() / "msg_defs" / name
+
+
+def load_yaml(path) -> dict:
+    import yaml
+
+    with open(path, "r", encoding="utf-8") as fh:
+        data = yaml.safe_load(fh) or {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a mapping at the top level")
+    return data

@@ -1,0 +1,38 @@
+"""ament_python build of affordance_ros.
+
+Every executable that ``ros2 run affordance_ros <exe>`` should find is listed
+in CONSOLE_SCRIPTS; tests read this list to check each one after a colcon
+build, so keep new executables here.
+"""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "affordance_ros"
+
+CONSOLE_SCRIPTS = [
+    "synthetic_evaluation = affordance_ros.synthetic.evaluation:main",
+    "benchmark_core = affordance_ros.bench.core:main",
+]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    # Robot models and other data that travel with the Python package.
+    package_data={PACKAGE: ["sim/models/*.urdf", "sim/models/**/*"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/msg_defs", glob("msg_defs/*")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="affordance_ros developers",
+    maintainer_email="affordance-ros@example.com",
+    description="Affordance belief functions, evidence fusion and validation for humanoid robots",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={"console_scripts": CONSOLE_SCRIPTS},
+)
