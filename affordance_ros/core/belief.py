@@ -35,8 +35,10 @@ class Masses(NamedTuple):
     uncertainty: np.ndarray
 
 
-def _first_index(mask: np.ndarray) -> tuple:
-    return tuple(int(i) for i in np.argwhere(mask)[0])
+def _first_index(mask: np.ndarray):
+    """Index of the first True element: an int for 1-D arrays, a tuple otherwise, () for scalars."""
+    idx = tuple(int(i) for i in np.argwhere(mask)[0])
+    return idx[0] if len(idx) == 1 else idx
 
 
 def validate_masses(belief, disbelief, uncertainty, *, sum_tol: float = SUM_TOLERANCE,
@@ -200,6 +202,15 @@ class PoseGrid:
 
     def subset(self, index) -> "PoseGrid":
         return PoseGrid.create(self.positions[index], self.quaternions[index], self.primitive_ids[index])
+
+    def squared_norms(self) -> np.ndarray:
+        """|t|^2 per pose and effector, (N, E), computed once per grid and cached."""
+        norms = self.__dict__.get("_sq_norms")
+        if norms is None:
+            norms = np.einsum("nek,nek->ne", self.positions, self.positions)
+            norms.setflags(write=False)
+            object.__setattr__(self, "_sq_norms", norms)
+        return norms
 
     def spatial_index(self):
         """A KD-tree over the (N, 3E) stacked positions, built once per grid and cached."""

@@ -40,35 +40,52 @@ from .errors import BeliefError
 TOTAL_CONFLICT_TOLERANCE = 1e-15
 
 
-def _resolve_total_conflict(b, d, u, norm):
-    """Normalize by ``norm``; where it vanishes, return vacuous masses."""
+def _resolve_total_conflict(b, d, u, norm, out: Masses | None = None):
+    """Normalize by ``norm``; where it vanishes, return vacuous masses. May reuse ``norm``'s memory."""
     total = norm <= TOTAL_CONFLICT_TOLERANCE
-    if np.any(total):
-        safe = np.where(total, 1.0, norm)
-        b = np.where(total, 0.0, b / safe)
-        d = np.where(total, 0.0, d / safe)
-        u = np.where(total, 1.0, u / safe)
+    any_total = bool(np.any(total))
+    if any_total:
+        norm = np.where(total, 1.0, norm)
+    inv = np.reciprocal(norm, out=norm if not any_total else None)
+    if out is None:
+        out = Masses(np.multiply(b, inv, out=b), np.multiply(d, inv, out=d), np.multiply(u, inv, out=u))
     else:
-        inv = 1.0 / norm
-        b = b * inv
-        d = d * inv
-        u = u * inv
-    return b, d, u, total
+        np.multiply(b, inv, out=out.belief)
+        np.multiply(d, inv, out=out.disbelief)
+        np.multiply(u, inv, out=out.uncertainty)
+    if any_total:
+        out.belief[total] = 0.0
+        out.disbelief[total] = 0.0
+        out.uncertainty[total] = 1.0
+    return out, total
 
 
-def dempster(m1, m2) -> tuple[Masses, np.ndarray]:
-    """Combine two assignments (arrays broadcast) by Dempster's rule; returns (masses, K)."""
+def dempster(m1, m2, *, out: Masses | None = None) -> tuple[Masses, np.ndarray]:
+    """Combine two assignments (arrays broadcast) by Dempster's rule; returns (masses, K).
+
+    ``out`` optionally receives the result (it may be ``m1``'s own arrays, for in-place fusion).
+    """
     b1, d1, u1 = as_masses(m1)
     b2, d2, u2 = as_masses(m2)
-    nb = b1 * (b2 + u2) + u1 * b2
-    nd = d1 * (d2 + u2) + u1 * d2
-    nu = u1 * u2
-    norm = nb + nd + nu
-    k = b1 * d2 + d1 * b2
-    b, d, u, total = _resolve_total_conflict(nb, nd, nu, norm)
+    # Unnormalized conjunctive masses, with as few temporaries as possible (this is a hot path).
+    nb = np.add(b2, u2)
+    nb *= b1
+    tmp = np.multiply(u1, b2)
+    nb += tmp
+    nd = np.add(d2, u2)
+    nd *= d1
+    np.multiply(u1, d2, out=tmp)
+    nd += tmp
+    nu = np.multiply(u1, u2)
+    k = np.multiply(b1, d2)
+    np.multiply(d1, b2, out=tmp)
+    k += tmp
+    norm = np.add(nb, nd, out=tmp)
+    norm += nu
+    m, total = _resolve_total_conflict(nb, nd, nu, norm, out)
     if np.any(total):
-        k = np.where(total, 1.0, k)
-    return Masses(b, d, u), k
+        k[total] = 1.0
+    return m, k
 
 
 def dempster_many(assignments: Sequence) -> tuple[Masses, np.ndarray]:
@@ -99,12 +116,12 @@ def dempster_many(assignments: Sequence) -> tuple[Masses, np.ndarray]:
     with np.errstate(over="ignore", under="ignore"):
         k = np.where(finite, 1.0 - np.exp(shift) * scaled_norm, 1.0)
     k = np.clip(k, 0.0, 1.0)
-    b, d, u, total = _resolve_total_conflict(nb, nd, w, np.where(finite, scaled_norm, 0.0))
+    m, total = _resolve_total_conflict(nb, nd, w, np.where(finite, scaled_norm, 0.0))
     k = np.where(total, 1.0, k)
-    return Masses(b, d, u), k
+    return m, k
 
 
-def yager(m1, m2) -> tuple[Masses, np.ndarray]:
+def yager(m1, m2, *, out: Masses | None = None) -> tuple[Masses, np.ndarray]:
     """Yager's rule: like Dempster's, but the conflict K is assigned to X (no normalization).
 
     Pick it when sources may contradict each other strongly (e.g. a pilot and
@@ -118,7 +135,12 @@ def yager(m1, m2) -> tuple[Masses, np.ndarray]:
     b = b1 * (b2 + u2) + u1 * b2
     d = d1 * (d2 + u2) + u1 * d2
     u = u1 * u2 + k
-    return Masses(b, d, u), k
+    if out is None:
+        return Masses(b, d, u), k
+    out.belief[...] = b
+    out.disbelief[...] = d
+    out.uncertainty[...] = u
+    return out, k
 
 
 def discount(m, reliability) -> Masses:

@@ -49,6 +49,8 @@ from .errors import BeliefError
 from .fusion import combination_rule
 
 DEFAULT_CUTOFF = 1e-9
+DENSE_BLOCK = 32768
+"""Poses per block when the unbounded kernel visits the whole grid."""
 
 
 def kappa_from_sigma(sigma_rot: float) -> float:
@@ -65,14 +67,37 @@ def support_radius(sigma_pos: float, cutoff: float) -> float:
     return sigma_pos * np.sqrt(2.0 * np.log(1.0 / cutoff))
 
 
-def position_kernel(ref_positions, positions, sigma_pos: float, cutoff: float = 0.0) -> np.ndarray:
+def _squared_distances(ref_positions, positions, sq_norms=None) -> np.ndarray:
+    """Sum over effectors of |t - t_ref|^2; (..., E, 3) against (E, 3) or broadcast references."""
+    pos = np.asarray(positions, dtype=np.float64)
+    ref = np.asarray(ref_positions, dtype=np.float64)
+    if ref.ndim == 2 and pos.ndim == 3:
+        # One reference: |t|^2 - 2 t.t_ref + |t_ref|^2 with matrix products instead of an
+        # (N, E, 3) difference array (about 10x less memory traffic). |t|^2 may be cached.
+        norms = np.einsum("nek,nek->ne", pos, pos) if sq_norms is None else sq_norms
+        sq = np.zeros(pos.shape[0])
+        for e in range(pos.shape[1]):
+            sq += norms[:, e]
+            sq -= 2.0 * (pos[:, e, :] @ ref[e])
+            sq += float(ref[e] @ ref[e])
+        return np.maximum(sq, 0.0, out=sq)
+    diff = pos - ref
+    return np.einsum("...ek,...ek->...", diff, diff)
+
+
+def position_kernel(ref_positions, positions, sigma_pos: float, cutoff: float = 0.0, *,
+                    sq_norms=None) -> np.ndarray:
     """Gaussian kernel over positions (..., E, 3), product over E.
 
-    ``ref_positions`` is (E, 3) or broadcasts against ``positions``.
+    ``ref_positions`` is (E, 3) or broadcasts against ``positions``. ``sq_norms``
+    optionally gives the cached |t|^2 per pose and effector, shape (N, E).
     """
-    diff = np.asarray(positions, dtype=np.float64) - np.asarray(ref_positions, dtype=np.float64)
-    sq = np.einsum("...ek,...ek->...", diff, diff)
-    out = np.exp(sq * (-0.5 / (sigma_pos * sigma_pos)))
+    sq = _squared_distances(ref_positions, positions, sq_norms)
+    sq *= -0.5 / (sigma_pos * sigma_pos)
+    # Below exp(-700) ~ 1e-304 the kernel is zero for every purpose; clamping keeps exp() out of
+    # subnormal results, which are ~10x slower on x86.
+    np.maximum(sq, -700.0, out=sq)
+    out = np.exp(sq, out=sq)
     if cutoff > 0:
         out[out < cutoff] = 0.0
     return out
@@ -86,12 +111,20 @@ def orientation_kernel(ref_quaternions, quaternions, sigma_rot: float) -> np.nda
     kappa = kappa_from_sigma(sigma_rot)
     q = np.asarray(quaternions, dtype=np.float64)
     ref = np.asarray(ref_quaternions, dtype=np.float64)
-    if ref.ndim == 2:   # one reference (E, 4): a matrix product, no (N, E, 4) temporary
-        dots = np.abs(np.einsum("...ek,ek->...e", q, ref))
-    else:               # references broadcast against the poses
-        dots = np.abs(np.sum(q * ref, axis=-1))
-    np.minimum(dots, 1.0, out=dots)
-    return np.exp(kappa * (dots.sum(axis=-1) - dots.shape[-1]))
+    if ref.ndim == 2 and q.ndim == 3:   # one reference: matrix products per effector
+        total = np.zeros(q.shape[0])
+        for e in range(q.shape[1]):
+            dot = np.abs(q[:, e, :] @ ref[e])
+            np.minimum(dot, 1.0, out=dot)
+            total += dot
+        n_eff = q.shape[1]
+    else:
+        dots = np.minimum(np.abs(np.sum(q * ref, axis=-1)), 1.0)
+        total = dots.sum(axis=-1)
+        n_eff = dots.shape[-1]
+    total -= n_eff
+    total *= kappa
+    return np.exp(total, out=total)
 
 
 @dataclass(frozen=True)
@@ -127,20 +160,24 @@ class SelectiveObservation:
         kappa_from_sigma(sigma_rot)
         return cls(pos, q, float(m.belief), float(m.disbelief), float(eta), float(sigma_pos), float(sigma_rot))
 
-    def kernel(self, positions, quaternions, cutoff: float = 0.0) -> np.ndarray:
+    def kernel(self, positions, quaternions, cutoff: float = 0.0, *, sq_norms=None) -> np.ndarray:
         """delta(x_ref, x) for poses (..., E, 3) / (..., E, 4)."""
         if np.shape(positions)[-2] != self.positions.shape[0]:
             raise BeliefError(
                 f"observation has {self.positions.shape[0]} end effector(s), grid has {np.shape(positions)[-2]}")
-        return position_kernel(self.positions, positions, self.sigma_pos, cutoff) * \
-            orientation_kernel(self.quaternions, quaternions, self.sigma_rot)
+        delta = position_kernel(self.positions, positions, self.sigma_pos, cutoff, sq_norms=sq_norms)
+        delta *= orientation_kernel(self.quaternions, quaternions, self.sigma_rot)
+        return delta
 
-    def generalize(self, positions, quaternions, cutoff: float = 0.0) -> Masses:
+    def generalize(self, positions, quaternions, cutoff: float = 0.0, *, sq_norms=None) -> Masses:
         """The observation spread over the given poses (Eq. 8)."""
-        scale = self.eta * self.kernel(positions, quaternions, cutoff)
+        scale = self.kernel(positions, quaternions, cutoff, sq_norms=sq_norms)
+        scale *= self.eta
         b = scale * self.belief
         d = scale * self.disbelief
-        return Masses(b, d, 1.0 - b - d)
+        u = 1.0 - b
+        u -= d
+        return Masses(b, d, u)
 
 
 def support(grid: PoseGrid, observation: SelectiveObservation, cutoff: float) -> slice | np.ndarray:
@@ -165,15 +202,29 @@ def fuse_selective(grid: BeliefGrid, observation: SelectiveObservation, *, cutof
     """
     combine = combination_rule(rule)
     out = grid if inplace else grid.copy()
-    k = np.zeros(len(grid))
+    if len(grid) == 0:
+        return out, np.zeros(0)
     idx = support(grid.poses, observation, cutoff)
-    if len(grid) == 0 or (isinstance(idx, np.ndarray) and idx.size == 0):
+    if isinstance(idx, np.ndarray) and idx.size == 0:
+        return out, np.zeros(len(grid))
+    poses = grid.poses
+    norms = poses.squared_norms()
+    if isinstance(idx, slice):
+        # Unbounded kernel: every pose, written straight into the grid's arrays, in blocks
+        # that keep the temporaries in cache (3-4x faster than whole-array passes at 10^6 poses).
+        k = np.empty(len(grid))
+        for start in range(0, len(grid), DENSE_BLOCK):
+            blk = slice(start, start + DENSE_BLOCK)
+            obs = observation.generalize(poses.positions[blk], poses.quaternions[blk], cutoff,
+                                         sq_norms=norms[blk])
+            view = Masses(out.belief[blk], out.disbelief[blk], out.uncertainty[blk])
+            _, k[blk] = combine(view, obs, out=view)
         return out, k
-    obs = observation.generalize(grid.poses.positions[idx], grid.poses.quaternions[idx], cutoff)
-    prior = Masses(out.belief[idx], out.disbelief[idx], out.uncertainty[idx])
-    fused, k_idx = combine(prior, obs)
+    obs = observation.generalize(poses.positions[idx], poses.quaternions[idx], cutoff, sq_norms=norms[idx])
+    fused, k_idx = combine(Masses(out.belief[idx], out.disbelief[idx], out.uncertainty[idx]), obs)
     out.belief[idx] = fused.belief
     out.disbelief[idx] = fused.disbelief
     out.uncertainty[idx] = fused.uncertainty
+    k = np.zeros(len(grid))
     k[idx] = k_idx
     return out, k

@@ -81,7 +81,7 @@ def sample_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAUL
 def sample_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
     a = _unit(cyl.axis)
     e1, e2 = plane_basis(a)
-    n_ax = max(1, int(np.floor(cyl.height / spacing)) + 1)
+    n_ax = max(1, int(np.floor(cyl.height / spacing + 1e-9)) + 1)
     along = (np.arange(n_ax) - (n_ax - 1) / 2.0) * spacing
     n_around = max(3, int(round(2.0 * np.pi * cyl.radius / spacing)))
     phi = 2.0 * np.pi * np.arange(n_around) / n_around
