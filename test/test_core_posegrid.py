@@ -68,7 +68,7 @@ def test_cylinder_samples():
     check_orientations(q, -radial / np.linalg.norm(radial, axis=1, keepdims=True))
     x, _, _ = axes(q.reshape(-1, K, 4)[:, 0])
     np.testing.assert_allclose(np.abs(x @ cyl.axis), 1.0, atol=1e-9)  # k = 0: hand x along the bar
-    assert len(unique) == 13 * 4
+    assert len(unique) == 13 * 8   # 13 along the axis, at least MIN_AROUND = 8 around
 
 
 def test_sphere_samples():

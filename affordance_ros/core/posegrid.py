@@ -9,6 +9,10 @@ position carries K orientations (default 16). End-effector frame convention:
   k = 0..K-1, starting from a reference tangent t0 that becomes the frame's
   x axis at k = 0; y = z x x.
 
+Cylinders get positions every ``spacing`` along the axis and around the
+circumference, but at least :data:`MIN_AROUND` around (a 3 cm bar would
+otherwise get 4).
+
 Reference tangents: for planes, world z projected into the plane (world x
 for near-horizontal planes; see :func:`primitives.plane_basis`); for
 cylinders, the cylinder axis (so k = 0 and k = K/2 put the hand's x axis
@@ -78,12 +82,16 @@ def sample_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAUL
     return _grid(positions, approach, tangent, k, plane.id)
 
 
+MIN_AROUND = 8
+"""Positions around a cylinder's circumference at least, so thin bars are approached from all sides."""
+
+
 def sample_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
     a = _unit(cyl.axis)
     e1, e2 = plane_basis(a)
     n_ax = max(1, int(np.floor(cyl.height / spacing + 1e-9)) + 1)
     along = (np.arange(n_ax) - (n_ax - 1) / 2.0) * spacing
-    n_around = max(3, int(round(2.0 * np.pi * cyl.radius / spacing)))
+    n_around = max(MIN_AROUND, int(round(2.0 * np.pi * cyl.radius / spacing)))
     phi = 2.0 * np.pi * np.arange(n_around) / n_around
     radial = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2          # (A, 3)
     positions = (cyl.center + along[:, None, None] * a + cyl.radius * radial[None]).reshape(-1, 3)

@@ -1,0 +1,456 @@
+"""The affordance hierarchy: YAML-defined rules evaluated with subjective logic (step S4).
+
+A hierarchy file (``config/affordances.yaml``) has four sections:
+
+``hand``
+    the embodiment (:class:`geometry.Hand`).
+``properties``
+    per-primitive beliefs from geometry: ``{function, certainty, params}``
+    (functions: horizontal, vertical, large, immobile); a property may
+    instead be a ``rule`` over other properties (e.g. movable = NOT immobile).
+``pair_properties``
+    beliefs over pairs of poses for bimanual affordances (function: span).
+``affordances``
+    each either ``elementary: <function>`` (platform_grasp, prismatic_grasp,
+    spherical_grasp) with ``applies_to`` primitive kinds and ``params``, or a
+    ``rule`` over affordances and properties (see :mod:`.rules`), optionally
+    ``bimanual: true`` (rules over pose pairs, using ``both(...)``). Every
+    entry has a ``description`` (what it means for the robot).
+
+Evaluation, for one set of primitives:
+
+1. the scene pose grid: every primitive sampled (spacing, K orientations),
+   and bimanual pose pairs on the same primitive (:func:`sample_pairs`);
+2. properties per primitive, masses (c f, c (1 - f), 1 - c);
+3. elementary affordances on the poses of their primitive kinds, masses
+   (f, 1 - f, 0) discounted by the visual certainty eta;
+4. rules in dependency order, on the poses where they can hold (the domain:
+   AND intersects operand kinds, OR unites them). An operand evaluated
+   outside its own domain is certainly false there (a cylinder pose affords
+   no platform grasp).
+
+``hook(name, grid)`` is applied to each affordance as soon as it is
+evaluated, before anything that depends on it: the evidence-fusion node uses
+it to fuse selective observations into the joint belief, so that evidence on a
+lower-level affordance reaches the higher-level ones through the same rules.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..core.belief import BeliefGrid, Masses, PoseGrid
+from ..core.fusion import discount
+from ..core.logic import and_, not_, or_
+from ..core.posegrid import DEFAULT_ORIENTATIONS, DEFAULT_SPACING, SAMPLERS
+from ..core.primitives import Cylinder, Plane, plane_basis
+from ..paths import config_path, load_yaml
+from . import geometry
+from .rules import And, Both, Name, Not, Or, RuleError, has_both, names, parse, topological_order
+
+KINDS = ("plane", "cylinder", "sphere")
+KIND_CODE = {k: i for i, k in enumerate(KINDS)}
+
+ELEMENTARY = {
+    "platform_grasp": lambda prim, pos, q, hand, planes, **kw: geometry.platform_grasp(prim, pos, q, hand, **kw),
+    "prismatic_grasp": geometry.prismatic_grasp,
+    "spherical_grasp": geometry.spherical_grasp,
+}
+PROPERTIES = {"horizontal": geometry.horizontal, "vertical": geometry.vertical, "large": geometry.large,
+              "immobile": geometry.immobile}
+NEEDS_SCENE = {"immobile"}
+PAIR_PROPERTIES = {"span"}
+
+
+def _certain_false(n) -> Masses:
+    return Masses(np.zeros(n), np.ones(n), np.zeros(n))
+
+
+def _fit_masses(f, certainty: float) -> Masses:
+    f = np.asarray(f, dtype=np.float64)
+    return Masses(certainty * f, certainty * (1.0 - f), np.full(f.shape, 1.0 - certainty))
+
+
+@dataclass
+class AffordanceSpec:
+    name: str
+    description: str
+    kinds: frozenset
+    bimanual: bool = False
+    elementary: str | None = None
+    params: dict = field(default_factory=dict)
+    rule_text: str | None = None
+    rule: object = None
+
+
+@dataclass
+class Scene:
+    """Pose grids sampled on a set of primitives."""
+
+    primitives: list
+    poses: PoseGrid                 # every unimanual pose, primitive by primitive
+    kind: np.ndarray                # (N,) kind code per pose
+    prim_index: np.ndarray          # (N,) index into ``primitives`` per pose
+    pairs: np.ndarray               # (P, 2) indices into ``poses`` of bimanual pose pairs
+    spacing: float
+    orientations: int
+    _domains: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def pair_kind(self) -> np.ndarray:
+        return self.kind[self.pairs[:, 0]] if len(self.pairs) else np.zeros(0, dtype=np.int8)
+
+    def domain(self, kinds: frozenset, bimanual: bool):
+        """(indices, PoseGrid) of the poses (or pairs) whose primitive kind is in ``kinds``, cached."""
+        key = (kinds, bimanual)
+        if key not in self._domains:
+            codes = [KIND_CODE[k] for k in kinds]
+            if bimanual:
+                idx = np.flatnonzero(np.isin(self.pair_kind, codes))
+                p = self.pairs[idx]
+                grid = PoseGrid.create(
+                    np.stack([self.poses.positions[p[:, 0], 0], self.poses.positions[p[:, 1], 0]], axis=1),
+                    np.stack([self.poses.quaternions[p[:, 0], 0], self.poses.quaternions[p[:, 1], 0]], axis=1),
+                    self.poses.primitive_ids[p[:, 0]])
+            else:
+                idx = np.flatnonzero(np.isin(self.kind, codes))
+                grid = self.poses if len(idx) == len(self.poses) else self.poses.subset(idx)
+            inverse = np.full(len(self.pairs) if bimanual else len(self.poses), -1, dtype=np.intp)
+            inverse[idx] = np.arange(len(idx))
+            self._domains[key] = (idx, grid, inverse)
+        return self._domains[key]
+
+
+def sample_pairs(primitives, poses: PoseGrid, prim_index: np.ndarray, k: int, spacing: float,
+                 separations, position_stride: int, orientation_stride: int) -> np.ndarray:
+    """Bimanual pose pairs on one primitive: two poses ``s`` apart along a surface direction, same orientation.
+
+    For each primitive, every ``position_stride``-th sampled position is an
+    anchor; its partner is the sampled position closest to anchor + s * t for
+    each separation s and tangent direction t (plane: both in-plane axes;
+    cylinder: the axis; spheres get no pairs), if one lies within half a
+    spacing of it. Both hands take the same orientation index, every
+    ``orientation_stride``-th of the K.
+    """
+    from scipy.spatial import cKDTree
+
+    out = []
+    counts = np.bincount(prim_index, minlength=len(primitives))
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]) if len(counts) else counts
+    for i, prim in enumerate(primitives):
+        n_pos = counts[i] // k
+        if isinstance(prim, Plane):
+            dirs = list(plane_basis(prim.normal))
+        elif isinstance(prim, Cylinder):
+            dirs = [prim.axis / np.linalg.norm(prim.axis)]
+        else:
+            dirs = []
+        if n_pos == 0 or not dirs:
+            continue
+        start = starts[i]
+        pos = poses.positions[start:start + counts[i]:k, 0]
+        tree = cKDTree(pos)
+        anchors = np.arange(0, n_pos, max(1, position_stride))
+        for s in separations:
+            for t in dirs:
+                dist, j = tree.query(pos[anchors] + s * t)
+                ok = dist < spacing / 2
+                for o in range(0, k, max(1, orientation_stride)):
+                    out.append(np.stack([start + anchors[ok] * k + o, start + j[ok] * k + o], axis=1))
+    if not out:
+        return np.zeros((0, 2), dtype=np.intp)
+    return np.concatenate(out).astype(np.intp)
+
+
+class Hierarchy:
+    """A loaded, checked hierarchy definition."""
+
+    def __init__(self, spec: dict, source: str = "<dict>"):
+        self.source = source
+        for key in spec:
+            if key not in ("hand", "properties", "pair_properties", "affordances", "sampling"):
+                raise RuleError(f"{source}: unknown section {key!r}")
+        self.hand = geometry.Hand.from_dict(spec.get("hand", {}))
+        self.sampling = dict(spec.get("sampling", {}))
+        self.properties = self._load_properties(spec.get("properties", {}))
+        self.pair_properties = dict(spec.get("pair_properties", {}))
+        for name, p in self.pair_properties.items():
+            if p.get("function") not in PAIR_PROPERTIES:
+                raise RuleError(f"{source}: pair property {name!r} needs function in {sorted(PAIR_PROPERTIES)}")
+        self.affordances = self._load_affordances(spec.get("affordances", {}))
+        deps = {n: (names(a.rule) & set(self.affordances)) if a.rule is not None else set()
+                for n, a in self.affordances.items()}
+        self.order = topological_order(deps)
+        self._resolve_kinds()
+
+    @classmethod
+    def from_yaml(cls, path=None) -> "Hierarchy":
+        path = path or config_path("affordances.yaml")
+        return cls(load_yaml(path), source=str(path))
+
+    # -- loading ----------------------------------------------------------------------
+    def _load_properties(self, props: dict) -> dict:
+        out = {}
+        for name, p in props.items():
+            if "rule" in p:
+                out[name] = {"rule": parse(p["rule"]), "description": p.get("description", "")}
+            elif p.get("function") in PROPERTIES:
+                c = float(p.get("certainty", 1.0))
+                if not 0.0 <= c <= 1.0:
+                    raise RuleError(f"{self.source}: property {name!r}: certainty must lie in [0, 1]")
+                out[name] = {"function": p["function"], "certainty": c, "params": dict(p.get("params", {})),
+                             "description": p.get("description", "")}
+            else:
+                raise RuleError(f"{self.source}: property {name!r} needs a rule or a function in {sorted(PROPERTIES)}")
+        for name, p in out.items():
+            if "rule" in p:
+                unknown = names(p["rule"]) - set(out)
+                if unknown:
+                    raise RuleError(f"{self.source}: property {name!r} refers to unknown {sorted(unknown)}")
+        topological_order({n: names(p["rule"]) if "rule" in p else set() for n, p in out.items()})
+        return out
+
+    def _load_affordances(self, affs: dict) -> dict:
+        out = {}
+        for name, a in affs.items():
+            if not name.replace("_", "").isalnum() or name != name.lower():
+                raise RuleError(f"{self.source}: affordance name {name!r} must be snake_case")
+            bimanual = bool(a.get("bimanual", False))
+            if "elementary" in a:
+                fn = a["elementary"]
+                if fn not in ELEMENTARY:
+                    raise RuleError(f"{self.source}: {name}: unknown elementary function {fn!r}")
+                kinds = frozenset(a.get("applies_to", []))
+                if not kinds or not kinds <= set(KINDS):
+                    raise RuleError(f"{self.source}: {name}: applies_to must list kinds from {KINDS}")
+                if bimanual:
+                    raise RuleError(f"{self.source}: {name}: elementary affordances are unimanual")
+                out[name] = AffordanceSpec(name, a.get("description", ""), kinds, False, fn, dict(a.get("params", {})))
+            elif "rule" in a:
+                out[name] = AffordanceSpec(name, a.get("description", ""), frozenset(), bimanual,
+                                           rule_text=a["rule"], rule=parse(a["rule"]))
+            else:
+                raise RuleError(f"{self.source}: affordance {name!r} needs 'elementary' or 'rule'")
+        known = set(out) | set(self.properties) | set(self.pair_properties)
+        for a in out.values():
+            if a.rule is None:
+                continue
+            unknown = names(a.rule) - known
+            if unknown:
+                raise RuleError(f"{self.source}: {a.name}: rule refers to unknown {sorted(unknown)}")
+            if a.bimanual:
+                self._check_bimanual(a.name, a.rule, inside_both=False, affs=out)
+            else:
+                if has_both(a.rule):
+                    raise RuleError(f"{self.source}: {a.name}: both(...) needs bimanual: true")
+                bad = names(a.rule) & set(self.pair_properties)
+                if bad:
+                    raise RuleError(f"{self.source}: {a.name}: pair properties {sorted(bad)} need bimanual: true")
+                bad = [n for n in names(a.rule) if n in out and out[n].bimanual]
+                if bad:
+                    raise RuleError(f"{self.source}: {a.name}: unimanual rule uses bimanual {bad}")
+        return out
+
+    def _check_bimanual(self, name, node, inside_both, affs):
+        if isinstance(node, Name):
+            if node.name in affs and not affs[node.name].bimanual and not inside_both:
+                raise RuleError(f"{self.source}: {name}: unimanual {node.name!r} must appear inside both(...)")
+            if inside_both and (node.name in self.pair_properties or (node.name in affs and affs[node.name].bimanual)):
+                raise RuleError(f"{self.source}: {name}: {node.name!r} is not unimanual, cannot be inside both(...)")
+        elif isinstance(node, Both):
+            self._check_bimanual(name, node.operand, True, affs)
+        elif isinstance(node, Not):
+            self._check_bimanual(name, node.operand, inside_both, affs)
+        else:
+            self._check_bimanual(name, node.left, inside_both, affs)
+            self._check_bimanual(name, node.right, inside_both, affs)
+
+    def _resolve_kinds(self):
+        all_kinds = frozenset(KINDS)
+
+        def kinds_of(node):
+            if isinstance(node, Name):
+                a = self.affordances.get(node.name)
+                return a.kinds if a is not None else all_kinds
+            if isinstance(node, Not):
+                return all_kinds
+            if isinstance(node, Both):
+                return kinds_of(node.operand)
+            if isinstance(node, And):
+                return kinds_of(node.left) & kinds_of(node.right)
+            return kinds_of(node.left) | kinds_of(node.right)
+
+        for n in self.order:
+            a = self.affordances[n]
+            if a.rule is not None:
+                a.kinds = kinds_of(a.rule)
+                if not a.kinds:
+                    raise RuleError(f"{self.source}: {n}: rule {a.rule_text!r} can hold on no primitive kind")
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.order)
+
+    # -- sampling ---------------------------------------------------------------------
+    def sample(self, primitives, spacing: float | None = None, orientations: int | None = None) -> Scene:
+        spacing = float(spacing or self.sampling.get("spacing", DEFAULT_SPACING))
+        k = int(orientations or self.sampling.get("orientations", DEFAULT_ORIENTATIONS))
+        prims = list(primitives)
+        parts = [SAMPLERS[p.kind](p, spacing, k) for p in prims]
+        if parts:
+            pos, q, ids = (np.concatenate(x) for x in zip(*parts))
+            counts = [len(x[0]) for x in parts]
+        else:
+            pos, q, ids, counts = np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, np.int32), []
+        poses = PoseGrid.create(pos, q, ids)
+        prim_index = np.repeat(np.arange(len(prims)), counts).astype(np.intp)
+        kind = np.repeat(np.array([KIND_CODE[p.kind] for p in prims], dtype=np.int8), counts)
+        bi = self.sampling.get("bimanual", {})
+        pairs = sample_pairs(prims, poses, prim_index, k, spacing,
+                             separations=bi.get("separations", [0.3, 0.45]),
+                             position_stride=int(bi.get("position_stride", 2)),
+                             orientation_stride=int(bi.get("orientation_stride", 2))) \
+            if any(a.bimanual for a in self.affordances.values()) else np.zeros((0, 2), dtype=np.intp)
+        return Scene(prims, poses, kind, prim_index, pairs, spacing, k)
+
+    # -- evaluation -------------------------------------------------------------------
+    def property_masses(self, primitives) -> dict[str, Masses]:
+        """Per-primitive masses of every property, arrays aligned with ``primitives``."""
+        out: dict[str, Masses] = {}
+        n = len(primitives)
+        order = topological_order({k: names(p["rule"]) if "rule" in p else set() for k, p in self.properties.items()})
+        for name in order:
+            p = self.properties[name]
+            if "rule" in p:
+                out[name] = self._eval_static(p["rule"], out)
+                continue
+            fn = PROPERTIES[p["function"]]
+            if p["function"] in NEEDS_SCENE:
+                f = [fn(prim, primitives, **p["params"]) for prim in primitives]
+            else:
+                f = [fn(prim, **p["params"]) for prim in primitives]
+            out[name] = _fit_masses(np.array(f, dtype=np.float64).reshape(n), p["certainty"])
+        return out
+
+    def _eval_static(self, node, values):
+        if isinstance(node, Name):
+            return values[node.name]
+        if isinstance(node, Not):
+            return not_(self._eval_static(node.operand, values))
+        op = and_ if isinstance(node, And) else or_
+        return op(self._eval_static(node.left, values), self._eval_static(node.right, values))
+
+    def evaluate(self, scene: Scene, eta: float = 0.5, hook: Callable | None = None,
+                 only: set | None = None) -> dict[str, BeliefGrid]:
+        """Belief grids of every affordance (or of ``only`` and what they need)."""
+        if not 0.0 <= eta <= 1.0:
+            raise ValueError("eta must lie in [0, 1]")
+        props = self.property_masses(scene.primitives)
+        planes = [p for p in scene.primitives if isinstance(p, Plane)]
+        wanted = self._closure(only) if only else set(self.order)
+        results: dict[str, BeliefGrid] = {}
+        for name in self.order:
+            if name not in wanted:
+                continue
+            a = self.affordances[name]
+            idx, grid, _ = scene.domain(a.kinds, a.bimanual)
+            if a.elementary is not None:
+                f = np.zeros(len(idx))
+                fn = ELEMENTARY[a.elementary]
+                pi = scene.prim_index[idx]
+                for i in np.unique(pi):
+                    sel = pi == i
+                    rows = idx[sel]
+                    f[sel] = fn(scene.primitives[i], scene.poses.positions[rows, 0], scene.poses.quaternions[rows, 0],
+                                self.hand, planes, **a.params)
+                m = discount(_fit_masses(f, 1.0), eta)
+            else:
+                ctx = _Target(scene, idx, a.bimanual)
+                m = self._eval(a.rule, ctx, results, props)
+            g = BeliefGrid(grid, *m, validate=False)
+            if hook is not None:
+                g = hook(name, g)
+            results[name] = g
+        return {n: results[n] for n in self.order if n in results}
+
+    def _closure(self, only) -> set:
+        need, stack = set(), list(only)
+        while stack:
+            n = stack.pop()
+            if n in need:
+                continue
+            if n not in self.affordances:
+                raise KeyError(f"unknown affordance {n!r}")
+            need.add(n)
+            a = self.affordances[n]
+            if a.rule is not None:
+                stack.extend(x for x in names(a.rule) if x in self.affordances)
+        return need
+
+    def _eval(self, node, ctx: "_Target", results, props) -> Masses:
+        if isinstance(node, Name):
+            n = node.name
+            if n in self.pair_properties:
+                return ctx.pair_property(self.pair_properties[n])
+            if n in props:
+                m = props[n]
+                pi = ctx.prim_index
+                return Masses(m.belief[pi], m.disbelief[pi], m.uncertainty[pi])
+            return ctx.affordance(self.affordances[n], results[n])
+        if isinstance(node, Not):
+            return not_(self._eval(node.operand, ctx, results, props))
+        if isinstance(node, Both):
+            left = self._eval(node.operand, ctx.hand(0), results, props)
+            right = self._eval(node.operand, ctx.hand(1), results, props)
+            return and_(left, right)
+        op = and_ if isinstance(node, And) else or_
+        return op(self._eval(node.left, ctx, results, props), self._eval(node.right, ctx, results, props))
+
+
+class _Target:
+    """Where a rule is being evaluated: scene pose indices (unimanual) or pair indices (bimanual)."""
+
+    def __init__(self, scene: Scene, idx: np.ndarray, bimanual: bool, hand: int | None = None):
+        self.scene, self.idx, self.bimanual, self.which = scene, idx, bimanual, hand
+
+    def hand(self, i: int) -> "_Target":
+        return _Target(self.scene, self.idx, self.bimanual, i)
+
+    @property
+    def pose_index(self) -> np.ndarray:
+        """Scene pose indices of the target (one hand of a pair when inside both())."""
+        if not self.bimanual:
+            return self.idx
+        return self.scene.pairs[self.idx, self.which if self.which is not None else 0]
+
+    @property
+    def prim_index(self) -> np.ndarray:
+        return self.scene.prim_index[self.pose_index]
+
+    def affordance(self, spec: AffordanceSpec, grid: BeliefGrid) -> Masses:
+        if self.bimanual and self.which is None:
+            # A bimanual operand inside a bimanual rule: same pair indexing.
+            _, _, inverse = self.scene.domain(spec.kinds, True)
+            src = inverse[self.idx]
+        else:
+            _, _, inverse = self.scene.domain(spec.kinds, False)
+            src = inverse[self.pose_index]
+        if np.all(src >= 0) and len(src) == len(grid) and np.array_equal(src, np.arange(len(grid))):
+            return grid.masses
+        ok = src >= 0
+        safe = np.where(ok, src, 0)
+        b = np.where(ok, grid.belief[safe] if len(grid) else 0.0, 0.0)
+        d = np.where(ok, grid.disbelief[safe] if len(grid) else 0.0, 1.0)
+        u = np.where(ok, grid.uncertainty[safe] if len(grid) else 0.0, 0.0)
+        return Masses(b, d, u)
+
+    def pair_property(self, spec: dict) -> Masses:
+        p = self.scene.pairs[self.idx]
+        pos = self.scene.poses.positions[:, 0]
+        sep = np.linalg.norm(pos[p[:, 0]] - pos[p[:, 1]], axis=1)
+        params = spec.get("params", {})
+        lo, hi, w = float(params.get("min", 0.2)), float(params.get("max", 0.6)), float(params.get("width", 0.02))
+        f = geometry.smooth_step(sep, lo, w) * geometry.smooth_step(-sep, -hi, w)
+        return _fit_masses(f, float(spec.get("certainty", 1.0)))

@@ -1,0 +1,194 @@
+"""The affordance hierarchy: rules, geometry on canonical primitives, YAML definition."""
+import numpy as np
+import pytest
+
+from affordance_ros.affordances import geometry
+from affordance_ros.affordances.hierarchy import Hierarchy
+from affordance_ros.affordances.rules import And, Both, Name, Not, Or, RuleError, parse, topological_order
+from affordance_ros.core.primitives import Cylinder, Plane, Sphere
+
+
+def rect(center, normal, u, w, h, pid):
+    n, u, c = (np.asarray(x, float) for x in (normal, u, center))
+    v = np.cross(n, u)
+    poly = np.array([c + a * u * w / 2 + b * v * h / 2 for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+    return Plane(pid, n, -float(n @ c), poly)
+
+
+TABLE = rect([1, 0, 0.75], [0, 0, 1], [1, 0, 0], 1.2, 0.8, 1)
+WALL = rect([3, 0, 1.0], [-1, 0, 0], [0, 1, 0], 2.0, 2.0, 2)
+BAR = Cylinder(3, np.array([1.5, 2.0, 1.0]), np.array([0, 1.0, 0]), 0.015, 0.3)       # 3 cm bar
+DRUM = Cylinder(4, np.array([1.5, -2.0, 0.5]), np.array([0, 0, 1.0]), 0.15, 0.5)      # 30 cm cylinder
+KNOB = Sphere(5, np.array([0.0, -3.0, 1.0]), 0.02)
+ALL = [TABLE, WALL, BAR, DRUM, KNOB]
+
+
+@pytest.fixture(scope="module")
+def hierarchy():
+    return Hierarchy.from_yaml()
+
+
+@pytest.fixture(scope="module")
+def beliefs(hierarchy):
+    return hierarchy.evaluate(hierarchy.sample(ALL), eta=0.5)
+
+
+def on(grid, prim):
+    sel = grid.poses.primitive_ids == prim.id
+    assert sel.any(), f"no poses on primitive {prim.id}"
+    return grid.belief[sel], grid.disbelief[sel], grid.uncertainty[sel]
+
+
+def test_parser():
+    assert parse("a AND b OR NOT c") == Or(And(Name("a"), Name("b")), Not(Name("c")))
+    assert parse("a and (b or c)") == And(Name("a"), Or(Name("b"), Name("c")))
+    assert parse("both(a OR b) AND s") == And(Both(Or(Name("a"), Name("b"))), Name("s"))
+    for bad in ("", "a AND", "(a", "a b", "AND a", "a ) b", "both a", "a & b"):
+        with pytest.raises(RuleError):
+            parse(bad)
+    with pytest.raises(RuleError, match="cycle"):
+        topological_order({"a": {"b"}, "b": {"a"}})
+
+
+def test_canonical_primitives(beliefs):
+    # A horizontal table top supports; a vertical wall affords leaning but not support.
+    b, d, _ = on(beliefs["support"], TABLE)
+    assert b.max() > 0.2 and d.min() < 0.05
+    b, d, _ = on(beliefs["support"], WALL)
+    assert b.max() < 1e-3 and d.min() > 0.9
+    b, _, _ = on(beliefs["lean"], WALL)
+    assert b.max() > 0.2
+    b, d, _ = on(beliefs["lean"], TABLE)
+    assert b.max() < 1e-3 and d.min() > 0.9
+    # A 3 cm bar affords a prismatic grasp (across the bar); a 30 cm cylinder does not.
+    b, d, _ = on(beliefs["g_prismatic"], BAR)
+    assert b.max() > 0.45 and d.min() < 0.05
+    b, d, _ = on(beliefs["g_prismatic"], DRUM)
+    assert b.max() < 1e-3 and d.min() > 0.45
+    b, _, _ = on(beliefs["turn"], KNOB)
+    assert b.max() > 0.2
+
+
+def test_eta_is_reflected_in_uncertainty(hierarchy):
+    scene = hierarchy.sample([BAR])
+    for eta in (0.3, 0.5, 0.9):
+        g = hierarchy.evaluate(scene, eta=eta, only={"g_prismatic"})["g_prismatic"]
+        np.testing.assert_allclose(g.uncertainty, 1 - eta, atol=1e-12)
+        np.testing.assert_allclose(g.belief + g.disbelief, eta, atol=1e-12)
+
+
+def test_rules_against_hand_computed_values(hierarchy, beliefs):
+    """support = g_platform AND horizontal AND immobile, recomputed by hand from the parts."""
+    props = hierarchy.property_masses(ALL)
+    gp = beliefs["g_platform"]
+    sel = gp.poses.primitive_ids == TABLE.id
+    b1, d1 = gp.belief[sel], gp.disbelief[sel]
+    h = props["horizontal"].belief[0], props["horizontal"].disbelief[0]
+    m = props["immobile"].belief[0], props["immobile"].disbelief[0]
+    b = b1 * h[0] * m[0]
+    d12 = d1 + h[1] - d1 * h[1]
+    d = d12 + m[1] - d12 * m[1]
+    sb, sd, su = on(beliefs["support"], TABLE)
+    np.testing.assert_allclose(sb, b, atol=1e-12)
+    np.testing.assert_allclose(sd, d, atol=1e-12)
+    np.testing.assert_allclose(su, 1 - b - d, atol=1e-12)
+    # movable = NOT immobile
+    np.testing.assert_allclose(props["movable"].belief, props["immobile"].disbelief)
+    # horizontal: 0.95 certainty on a flat table top
+    assert h[0] == pytest.approx(0.95, abs=1e-9)
+
+
+def test_platform_grasp_needs_room_for_the_hand():
+    hand = geometry.Hand()
+    small = rect([0, 0, 0], [0, 0, 1], [1, 0, 0], 0.05, 0.05, 9)  # smaller than the palm
+    big = rect([0, 0, 0], [0, 0, 1], [1, 0, 0], 1.0, 1.0, 9)
+    pos = np.zeros((1, 3))
+    q = np.array([[1.0, 0.0, 0.0, 0.0]])  # z down into a floor facing up: rotate 180 deg about x
+    assert geometry.platform_grasp(big, pos, q, hand) > 0.99
+    assert geometry.platform_grasp(small, pos, q, hand, edge_width=0.005) < 0.05
+    # Fingers (+y of the hand, -y of the world for this q) over the edge, palm inside:
+    # an edge grasp, weighted by edge_certainty.
+    edge_pos = np.array([[0.0, -0.5 + 0.06, 0.0]])
+    for c in (0.5, 0.2):
+        f = geometry.platform_grasp(big, edge_pos, q, hand, edge_width=0.005, edge_certainty=c)
+        assert f[0] == pytest.approx(c, abs=0.03)
+
+
+def test_prismatic_grasp_blocked_from_behind_the_door():
+    """A handle in front of a door: grasping from the door's side is impossible."""
+    door = rect([0, 0, 1], [-1, 0, 0], [0, 1, 0], 0.6, 1.0, 1)        # faces -x
+    handle = Cylinder(2, np.array([-0.05, 0.0, 1.0]), np.array([0, 0, 1.0]), 0.012, 0.2)
+    h = Hierarchy.from_yaml()
+    g = h.evaluate(h.sample([door, handle]), only={"g_prismatic"})["g_prismatic"]
+    R = __import__("affordance_ros.core.quaternion", fromlist=["x"]).to_matrix(g.poses.quaternions[:, 0])
+    approach = R[:, :, 2]
+    from_front = approach[:, 0] > 0.9      # approaching towards +x, i.e. from the free side
+    from_back = approach[:, 0] < -0.9      # from between handle and door
+    assert g.belief[from_front].max() > 0.45
+    assert g.belief[from_back].max() < 0.05
+
+
+def test_yaml_errors_are_clear():
+    base = {"affordances": {"a": {"elementary": "prismatic_grasp", "applies_to": ["cylinder"]}}}
+    Hierarchy(base)
+    bad = [
+        ({"affordances": {"a": {"rule": "b AND c"}}}, "unknown"),
+        ({"affordances": {"a": {"elementary": "nope", "applies_to": ["plane"]}}}, "unknown elementary"),
+        ({"affordances": {"a": {"elementary": "prismatic_grasp", "applies_to": ["cube"]}}}, "applies_to"),
+        ({"affordances": {"Bad-Name": {"rule": "x"}}}, "snake_case"),
+        ({"affordances": {"a": {"rule": "b"}, "b": {"rule": "a"}}}, "cycle"),
+        ({"affordances": {**base["affordances"], "p": {"rule": "both(a)"}}}, "bimanual: true"),
+        ({"affordances": {**base["affordances"], "p": {"rule": "a", "bimanual": True}}}, "inside both"),
+        ({"wrong": {}}, "unknown section"),
+        ({"properties": {"x": {"function": "shiny"}}}, "needs a rule or a function"),
+    ]
+    for spec, match in bad:
+        with pytest.raises(RuleError, match=match):
+            Hierarchy(spec)
+
+
+def test_user_adds_an_affordance_in_yaml_only(tmp_path):
+    import yaml
+
+    from affordance_ros.paths import config_path
+
+    spec = yaml.safe_load(config_path("affordances.yaml").read_text())
+    spec["affordances"]["climb"] = {"rule": "support AND large", "description": "a big step up"}
+    path = tmp_path / "h.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    h = Hierarchy.from_yaml(path)
+    out = h.evaluate(h.sample([TABLE]), only={"climb"})
+    assert "climb" in out and "support" in out and out["climb"].belief.max() > 0
+
+
+def test_bimanual_pairs(hierarchy, beliefs):
+    g = beliefs["bi_g_platform"]
+    assert g.poses.n_effectors == 2
+    sep = np.linalg.norm(g.poses.positions[:, 0] - g.poses.positions[:, 1], axis=1)
+    assert set(np.round(np.unique(np.round(sep, 3)), 2)) <= {0.3, 0.45}
+    # both(g_platform) AND span, by hand for the first pair
+    gp = beliefs["g_platform"]
+    scene = hierarchy.sample(ALL)
+    i, j = scene.pairs[0]
+    assert scene.prim_index[i] == scene.prim_index[j]
+    b = gp.belief[i] * gp.belief[j]
+    assert g.belief[0] == pytest.approx(b * geometry.smooth_step(sep[0], 0.2, 0.02) *
+                                        geometry.smooth_step(-sep[0], -0.6, 0.02), rel=1e-9)
+
+
+def test_hook_sees_each_affordance_before_its_dependents(hierarchy):
+    seen = []
+
+    def hook(name, grid):
+        seen.append(name)
+        if name == "g_prismatic":   # certain evidence of a grasp everywhere on the bar
+            grid = grid.copy()
+            grid.belief[:] = 1.0
+            grid.disbelief[:] = 0.0
+            grid.uncertainty[:] = 0.0
+        return grid
+
+    out = hierarchy.evaluate(hierarchy.sample([BAR]), hook=hook, only={"pull"})
+    assert seen.index("g_prismatic") < seen.index("pull")
+    movable = hierarchy.property_masses([BAR])["movable"]
+    np.testing.assert_allclose(out["pull"].belief, movable.belief[0])   # AND with certain truth
