@@ -342,38 +342,91 @@ class Hierarchy:
         op = and_ if isinstance(node, And) else or_
         return op(self._eval_static(node.left, values), self._eval_static(node.right, values))
 
-    def evaluate(self, scene: Scene, eta: float = 0.5, hook: Callable | None = None,
-                 only: set | None = None) -> dict[str, BeliefGrid]:
-        """Belief grids of every affordance (or of ``only`` and what they need)."""
-        if not 0.0 <= eta <= 1.0:
-            raise ValueError("eta must lie in [0, 1]")
-        props = self.property_masses(scene.primitives)
-        planes = [p for p in scene.primitives if isinstance(p, Plane)]
-        wanted = self._closure(only) if only else set(self.order)
-        results: dict[str, BeliefGrid] = {}
+    def layout(self, scene: Scene, names_: set | None = None) -> dict[str, "Placed"]:
+        """Where each affordance lives in ``scene``: its pose grid and scene indices (pose pairs for bimanual)."""
+        out = {}
         for name in self.order:
-            if name not in wanted:
+            if names_ is not None and name not in names_:
                 continue
             a = self.affordances[name]
             idx, grid, _ = scene.domain(a.kinds, a.bimanual)
+            out[name] = Placed(grid, scene.pairs[idx] if a.bimanual else idx)
+        return out
+
+    def elementary_grid(self, name: str, scene: Scene, placed: "Placed", eta: float) -> BeliefGrid:
+        """Visual evidence of an elementary affordance: geometric fit discounted by ``eta``."""
+        a = self.affordances[name]
+        planes = [p for p in scene.primitives if isinstance(p, Plane)]
+        idx = placed.scene_index
+        f = np.zeros(len(idx))
+        fn = ELEMENTARY[a.elementary]
+        pi = scene.prim_index[idx]
+        for i in np.unique(pi):
+            sel = pi == i
+            rows = idx[sel]
+            f[sel] = fn(scene.primitives[i], scene.poses.positions[rows, 0], scene.poses.quaternions[rows, 0],
+                        self.hand, planes, **a.params)
+        return BeliefGrid(placed.poses, *discount(_fit_masses(f, 1.0), eta), validate=False)
+
+    def evaluate(self, scene: Scene, eta: float = 0.5, hook: Callable | None = None,
+                 only: set | None = None) -> dict[str, BeliefGrid]:
+        """Visual belief grids of every affordance (or of ``only`` and what they need)."""
+        if not 0.0 <= eta <= 1.0:
+            raise ValueError("eta must lie in [0, 1]")
+        wanted = self._closure(only) if only else set(self.order)
+        layout = self.layout(scene, wanted)
+        elementary = {n: self.elementary_grid(n, scene, layout[n], eta)
+                      for n in layout if self.affordances[n].elementary is not None}
+        props = PropertyTable(self.property_masses(scene.primitives), [p.id for p in scene.primitives])
+        return self.evaluate_rules(layout, elementary, props, hook)
+
+    def evaluate_rules(self, layout: dict[str, "Placed"], elementary: dict[str, BeliefGrid],
+                       props: "PropertyTable", hook: Callable | None = None) -> dict[str, BeliefGrid]:
+        """Derived affordances from given elementary grids, in dependency order.
+
+        ``layout`` places every affordance (pose grid + scene indices);
+        ``elementary`` holds the grids of the elementary ones (visual evidence,
+        or joint beliefs); ``hook(name, grid)`` may replace each result before
+        anything that depends on it is evaluated.
+        """
+        results: dict[str, BeliefGrid] = {}
+        maps: dict[str, IndexMap] = {}
+        for name in self.order:
+            if name not in layout:
+                continue
+            a = self.affordances[name]
+            placed = layout[name]
             if a.elementary is not None:
-                f = np.zeros(len(idx))
-                fn = ELEMENTARY[a.elementary]
-                pi = scene.prim_index[idx]
-                for i in np.unique(pi):
-                    sel = pi == i
-                    rows = idx[sel]
-                    f[sel] = fn(scene.primitives[i], scene.poses.positions[rows, 0], scene.poses.quaternions[rows, 0],
-                                self.hand, planes, **a.params)
-                m = discount(_fit_masses(f, 1.0), eta)
+                g = elementary[name]
             else:
-                ctx = _Target(scene, idx, a.bimanual)
-                m = self._eval(a.rule, ctx, results, props)
-            g = BeliefGrid(grid, *m, validate=False)
+                missing = [n for n in names(a.rule) if n in self.affordances and n not in results]
+                if missing:
+                    raise KeyError(f"{name}: operands {missing} were not evaluated")
+                g = BeliefGrid(placed.poses, *self.rule_masses(name, placed, results, layout, props, maps),
+                               validate=False)
             if hook is not None:
                 g = hook(name, g)
             results[name] = g
-        return {n: results[n] for n in self.order if n in results}
+        return results
+
+    def rule_masses(self, name: str, placed: "Placed", operands: dict, layout: dict, props: "PropertyTable",
+                    maps: dict | None = None) -> Masses:
+        """Evaluate one derived affordance's rule at the poses of ``placed`` (all of its grid or some rows)."""
+        a = self.affordances[name]
+        if a.rule is None:
+            raise KeyError(f"{name} is elementary and has no rule")
+        return self._eval(a.rule, _Target(placed, props, None), operands, layout, {} if maps is None else maps)
+
+    def dependents(self, name: str) -> list[str]:
+        """Affordances whose rules use ``name`` directly or indirectly, in evaluation order."""
+        hit = {name}
+        out = []
+        for n in self.order:
+            a = self.affordances[n]
+            if a.rule is not None and names(a.rule) & hit:
+                hit.add(n)
+                out.append(n)
+        return out
 
     def _closure(self, only) -> set:
         need, stack = set(), list(only)
@@ -389,67 +442,120 @@ class Hierarchy:
                 stack.extend(x for x in names(a.rule) if x in self.affordances)
         return need
 
-    def _eval(self, node, ctx: "_Target", results, props) -> Masses:
+    def closure(self, only) -> set:
+        """The named affordances and everything their rules need."""
+        return self._closure(only)
+
+    def _eval(self, node, t: "_Target", results, layout, maps) -> Masses:
         if isinstance(node, Name):
             n = node.name
             if n in self.pair_properties:
-                return ctx.pair_property(self.pair_properties[n])
-            if n in props:
-                m = props[n]
-                pi = ctx.prim_index
-                return Masses(m.belief[pi], m.disbelief[pi], m.uncertainty[pi])
-            return ctx.affordance(self.affordances[n], results[n])
+                return t.pair_property(self.pair_properties[n])
+            if n in t.props.masses:
+                return t.property(n)
+            if n not in maps:
+                maps[n] = IndexMap(layout[n].scene_index)
+            return t.gather(results[n], maps[n])
         if isinstance(node, Not):
-            return not_(self._eval(node.operand, ctx, results, props))
+            return not_(self._eval(node.operand, t, results, layout, maps))
         if isinstance(node, Both):
-            left = self._eval(node.operand, ctx.hand(0), results, props)
-            right = self._eval(node.operand, ctx.hand(1), results, props)
+            left = self._eval(node.operand, t.hand(0), results, layout, maps)
+            right = self._eval(node.operand, t.hand(1), results, layout, maps)
             return and_(left, right)
         op = and_ if isinstance(node, And) else or_
-        return op(self._eval(node.left, ctx, results, props), self._eval(node.right, ctx, results, props))
+        return op(self._eval(node.left, t, results, layout, maps), self._eval(node.right, t, results, layout, maps))
+
+
+@dataclass
+class Placed:
+    """An affordance's pose grid and the scene indices of its poses: (N,) or, for pose pairs, (N, 2)."""
+
+    poses: PoseGrid
+    scene_index: np.ndarray
+
+    def subset(self, rows: np.ndarray) -> "Placed":
+        return Placed(self.poses.subset(rows), self.scene_index[rows])
+
+
+class IndexMap:
+    """Rows of a grid by scene index (or index pair): lookup returns -1 where absent."""
+
+    def __init__(self, scene_index: np.ndarray):
+        keys = self._keys(np.asarray(scene_index, dtype=np.int64))
+        self.order = np.argsort(keys, kind="stable")
+        self.sorted = keys[self.order]
+
+    @staticmethod
+    def _keys(idx: np.ndarray) -> np.ndarray:
+        if idx.ndim == 1:
+            return idx
+        return idx[:, 0] * (1 << 31) + idx[:, 1]
+
+    def lookup(self, scene_index: np.ndarray) -> np.ndarray:
+        keys = self._keys(np.asarray(scene_index, dtype=np.int64))
+        if len(self.sorted) == 0:
+            return np.full(len(keys), -1, dtype=np.intp)
+        pos = np.clip(np.searchsorted(self.sorted, keys), 0, len(self.sorted) - 1)
+        return np.where(self.sorted[pos] == keys, self.order[pos], -1)
+
+
+@dataclass
+class PropertyTable:
+    """Per-primitive property masses, aligned with ``ids``."""
+
+    masses: dict
+    ids: list
+
+    def rows(self, primitive_ids: np.ndarray) -> np.ndarray:
+        ids = np.asarray(self.ids, dtype=np.int64)
+        if ids.size == 0:
+            return np.full(len(primitive_ids), -1, dtype=np.intp)
+        return IndexMap(ids).lookup(primitive_ids)
 
 
 class _Target:
-    """Where a rule is being evaluated: scene pose indices (unimanual) or pair indices (bimanual)."""
+    """Where a rule is evaluated: the poses of one affordance (one hand of a pair inside both())."""
 
-    def __init__(self, scene: Scene, idx: np.ndarray, bimanual: bool, hand: int | None = None):
-        self.scene, self.idx, self.bimanual, self.which = scene, idx, bimanual, hand
+    def __init__(self, placed: Placed, props: PropertyTable, hand: int | None, _rows=None):
+        self.placed, self.props, self.which = placed, props, hand
+        self._rows = _rows
 
     def hand(self, i: int) -> "_Target":
-        return _Target(self.scene, self.idx, self.bimanual, i)
+        return _Target(self.placed, self.props, i, self._rows)
 
     @property
-    def pose_index(self) -> np.ndarray:
-        """Scene pose indices of the target (one hand of a pair when inside both())."""
-        if not self.bimanual:
-            return self.idx
-        return self.scene.pairs[self.idx, self.which if self.which is not None else 0]
+    def scene_index(self) -> np.ndarray:
+        idx = self.placed.scene_index
+        if idx.ndim == 1 or self.which is None:
+            return idx
+        return idx[:, self.which]
 
-    @property
-    def prim_index(self) -> np.ndarray:
-        return self.scene.prim_index[self.pose_index]
+    def property(self, name: str) -> Masses:
+        if self._rows is None:
+            self._rows = self.props.rows(self.placed.poses.primitive_ids)
+        m = self.props.masses[name]
+        ok = self._rows >= 0
+        r = np.where(ok, self._rows, 0)
+        if np.all(ok):
+            return Masses(m.belief[r], m.disbelief[r], m.uncertainty[r])
+        return Masses(np.where(ok, m.belief[r], 0.0), np.where(ok, m.disbelief[r], 0.0),
+                      np.where(ok, m.uncertainty[r], 1.0))
 
-    def affordance(self, spec: AffordanceSpec, grid: BeliefGrid) -> Masses:
-        if self.bimanual and self.which is None:
-            # A bimanual operand inside a bimanual rule: same pair indexing.
-            _, _, inverse = self.scene.domain(spec.kinds, True)
-            src = inverse[self.idx]
-        else:
-            _, _, inverse = self.scene.domain(spec.kinds, False)
-            src = inverse[self.pose_index]
-        if np.all(src >= 0) and len(src) == len(grid) and np.array_equal(src, np.arange(len(grid))):
+    def gather(self, grid: BeliefGrid, index_map: IndexMap) -> Masses:
+        """An operand's masses at this target's poses; certainly false where the operand has no pose."""
+        src = index_map.lookup(self.scene_index)
+        if len(src) == len(grid) and np.array_equal(src, np.arange(len(grid))):
             return grid.masses
         ok = src >= 0
+        if len(grid) == 0:
+            return _certain_false(len(src))
         safe = np.where(ok, src, 0)
-        b = np.where(ok, grid.belief[safe] if len(grid) else 0.0, 0.0)
-        d = np.where(ok, grid.disbelief[safe] if len(grid) else 0.0, 1.0)
-        u = np.where(ok, grid.uncertainty[safe] if len(grid) else 0.0, 0.0)
-        return Masses(b, d, u)
+        return Masses(np.where(ok, grid.belief[safe], 0.0), np.where(ok, grid.disbelief[safe], 1.0),
+                      np.where(ok, grid.uncertainty[safe], 0.0))
 
     def pair_property(self, spec: dict) -> Masses:
-        p = self.scene.pairs[self.idx]
-        pos = self.scene.poses.positions[:, 0]
-        sep = np.linalg.norm(pos[p[:, 0]] - pos[p[:, 1]], axis=1)
+        pos = self.placed.poses.positions
+        sep = np.linalg.norm(pos[:, 0] - pos[:, 1], axis=1)
         params = spec.get("params", {})
         lo, hi, w = float(params.get("min", 0.2)), float(params.get("max", 0.6)), float(params.get("width", 0.02))
         f = geometry.smooth_step(sep, lo, w) * geometry.smooth_step(-sep, -hi, w)

@@ -1,0 +1,227 @@
+"""The joint belief of every affordance, from visual and selective evidence (Sec. IV, Fig. 1).
+
+Per affordance a, three grids over the poses of a's newest visual grid:
+
+* ``R_a``, the *prior*: for elementary affordances the visual grid itself
+  (extensive evidence); for derived ones the rule of the hierarchy applied to
+  the joint beliefs of its operands (so evidence climbs the hierarchy);
+* ``S_a``, the *selective* evidence: every accepted observation of a,
+  generalized by Eq. 8 and combined by the chosen rule, starting vacuous;
+* ``J_a = R_a (+) S_a``, the joint belief that is published.
+
+Order of application, and why it is consistent: affordances are processed
+in the dependency order of the rules. An elementary joint belief is
+visual (+) selective. A derived prior is the rule over joint operands, and
+its joint belief adds the derived affordance's own observations. Dempster's
+rule is commutative and associative, so J_a does not depend on the order in
+which a's observations arrived, and a derived affordance never sees the
+same piece of evidence twice: its visual grid from the evaluator (which is
+the rule over *visual* operands) is not fused again; it only fixes the
+poses. Without selective evidence the joint belief equals the visual grid.
+(With ``rule='yager'`` the order of observations matters; Yager's rule is not
+associative.)
+
+Visual policy: the newest complete set of visual grids (all affordances
+with the same stamp) replaces the previous visual evidence, because repeated
+frames of the same view are not independent evidence. When the view changes
+(new primitives, new poses) the selective evidence is re-generalized onto
+the new poses from the stored observations, which are kept in world
+coordinates; nothing is lost.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..affordances.hierarchy import Hierarchy, IndexMap, Placed, PropertyTable
+from ..core.belief import BeliefGrid, Masses, vacuous
+from ..core.fusion import combination_rule
+from ..core.generalization import DEFAULT_CUTOFF, SelectiveObservation, fuse_selective, support
+
+
+@dataclass
+class AffordanceState:
+    placed: Placed
+    prior: BeliefGrid
+    selective: BeliefGrid
+    joint: BeliefGrid
+    conflict: np.ndarray            # K of J = R (+) S, per pose
+    observations: list = field(default_factory=list)
+
+
+class EvidenceError(ValueError):
+    """Evidence that cannot be accepted (the state is unchanged)."""
+
+
+class EvidenceState:
+    def __init__(self, hierarchy: Hierarchy, names=None, *, cutoff: float = DEFAULT_CUTOFF, rule: str = "dempster"):
+        self.hierarchy = hierarchy
+        self.names = hierarchy.closure(names) if names else set(hierarchy.order)
+        self.order = [n for n in hierarchy.order if n in self.names]
+        self.cutoff = float(cutoff)
+        self.rule = rule
+        self._combine = combination_rule(rule)
+        self.props = PropertyTable({}, [])
+        self.layout: dict[str, Placed] = {}
+        self.visual: dict[str, BeliefGrid] = {}
+        self.states: dict[str, AffordanceState] = {}
+        self.pending: dict = {}            # stamp -> {name: (grid, scene_index)}
+        self.observations: dict[str, list[SelectiveObservation]] = {n: [] for n in self.order}
+        self.generation = None
+        self._maps: dict[str, IndexMap] = {}
+
+    # -- inputs ---------------------------------------------------------------------------------
+    def set_properties(self, props: PropertyTable) -> None:
+        self.props = props
+        if self.states:
+            self.recompute()
+
+    def offer_visual(self, name: str, grid: BeliefGrid, scene_index: np.ndarray, stamp) -> bool:
+        """Store a visual grid; once every affordance has one with this stamp, switch to that set.
+
+        Returns True when a new generation was adopted (the joint beliefs were recomputed).
+        """
+        if name not in self.names:
+            raise EvidenceError(f"unknown affordance {name!r} (known: {', '.join(self.order)})")
+        bimanual = self.hierarchy.affordances[name].bimanual
+        if (grid.poses.n_effectors == 2) != bimanual:
+            raise EvidenceError(f"{name}: expected a {'bimanual' if bimanual else 'unimanual'} grid")
+        if self.generation is not None and stamp < self.generation:
+            return False
+        batch = self.pending.setdefault(stamp, {})
+        batch[name] = (grid, np.asarray(scene_index))
+        if len(batch) < len(self.order):
+            return False
+        self.pending = {s: b for s, b in self.pending.items() if s > stamp}
+        self.generation = stamp
+        self.layout = {n: Placed(g.poses, idx) for n, (g, idx) in batch.items()}
+        self.visual = {n: g for n, (g, _) in batch.items()}
+        self._maps = {}
+        self.recompute()
+        return True
+
+    def validate_observations(self, name: str, observations) -> list[SelectiveObservation]:
+        if name not in self.names:
+            raise EvidenceError(f"unknown affordance {name!r} (known: {', '.join(self.order)})")
+        obs = list(observations)
+        if not obs:
+            raise EvidenceError("no observations")
+        e = 2 if self.hierarchy.affordances[name].bimanual else 1
+        for o in obs:
+            if o.positions.shape[0] != e:
+                raise EvidenceError(f"{name}: observations need {e} reference pose(s), got {o.positions.shape[0]}")
+        return obs
+
+    def add_observations(self, name: str, observations) -> list[str]:
+        """Fuse accepted observations (validate first; journal them before calling this).
+
+        Returns the affordances whose joint belief changed.
+        """
+        obs = self.validate_observations(name, observations)
+        self.observations[name].extend(obs)
+        if not self.states:
+            return []
+        changed_rows = {}
+        st = self.states[name]
+        rows_all = []
+        for o in obs:
+            _, _ = fuse_selective(st.selective, o, cutoff=self.cutoff, rule=self.rule, inplace=True)
+            r = support(st.selective.poses, o, self.cutoff)
+            rows_all.append(np.arange(len(st.selective)) if isinstance(r, slice) else r)
+        rows = np.unique(np.concatenate(rows_all)) if rows_all else np.zeros(0, dtype=np.intp)
+        self._update_joint(name, rows)
+        changed_rows[name] = rows
+        changed = [name]
+        for dep in self.hierarchy.dependents(name):
+            if dep not in self.states:
+                continue
+            hit = self._affected_rows(dep, changed_rows)
+            if hit.size == 0:
+                continue
+            self._update_prior(dep, hit)
+            self._update_joint(dep, hit)
+            changed_rows[dep] = hit
+            changed.append(dep)
+        return changed
+
+    # -- computation ----------------------------------------------------------------------------
+    def _index_map(self, name: str) -> IndexMap:
+        if name not in self._maps:
+            self._maps[name] = IndexMap(self.layout[name].scene_index)
+        return self._maps[name]
+
+    def _affected_rows(self, dep: str, changed_rows: dict) -> np.ndarray:
+        idx = self.layout[dep].scene_index
+        hit = np.zeros(len(idx), dtype=bool)
+        for name, rows in changed_rows.items():
+            if rows.size == 0:
+                continue
+            changed_scene = np.unique(self.layout[name].scene_index[rows].reshape(-1))
+            hit |= np.isin(idx, changed_scene).reshape(len(idx), -1).any(axis=1)
+        return np.flatnonzero(hit)
+
+    def _update_prior(self, name: str, rows: np.ndarray) -> None:
+        st = self.states[name]
+        joints = {n: s.joint for n, s in self.states.items()}
+        sub = self.layout[name].subset(rows)
+        m = self.hierarchy.rule_masses(name, sub, joints, self.layout, self.props, self._maps)
+        st.prior.belief[rows], st.prior.disbelief[rows], st.prior.uncertainty[rows] = m
+
+    def _update_joint(self, name: str, rows: np.ndarray) -> None:
+        st = self.states[name]
+        pr = Masses(st.prior.belief[rows], st.prior.disbelief[rows], st.prior.uncertainty[rows])
+        se = Masses(st.selective.belief[rows], st.selective.disbelief[rows], st.selective.uncertainty[rows])
+        m, k = self._combine(pr, se)
+        st.joint.belief[rows], st.joint.disbelief[rows], st.joint.uncertainty[rows] = m
+        st.conflict[rows] = k
+
+    def recompute(self) -> None:
+        """Rebuild every joint belief from the current visual grids and all observations."""
+        if not self.visual:
+            return
+        states: dict[str, AffordanceState] = {}
+
+        def hook(name, prior: BeliefGrid) -> BeliefGrid:
+            sel = BeliefGrid(prior.poses, *vacuous(len(prior)), validate=False)
+            for o in self.observations[name]:
+                fuse_selective(sel, o, cutoff=self.cutoff, rule=self.rule, inplace=True)
+            m, k = self._combine(prior.masses, sel.masses)
+            joint = BeliefGrid(prior.poses, *(np.array(x, dtype=np.float64) for x in m), validate=False)
+            states[name] = AffordanceState(self.layout[name], prior.copy(), sel, joint, np.asarray(k, dtype=np.float64),
+                                           self.observations[name])
+            return joint
+
+        elementary = {n: self.visual[n] for n in self.order if self.hierarchy.affordances[n].elementary is not None}
+        self.hierarchy.evaluate_rules(self.layout, elementary, self.props, hook)
+        self.states = states
+
+    # -- outputs --------------------------------------------------------------------------------
+    def joint(self, name: str) -> BeliefGrid:
+        return self.states[name].joint
+
+    def statistics(self, name: str) -> list[dict]:
+        """Per primitive: observations on it, max and mean uncertainty, mean conflict m(a+) m(a-), mean K."""
+        st = self.states[name]
+        g = st.joint
+        ids = g.poses.primitive_ids
+        obs_prim = self.observation_primitives(name)
+        out = []
+        for pid in np.unique(ids):
+            sel = ids == pid
+            out.append({"primitive_id": int(pid), "observations": int(np.sum(obs_prim == pid)),
+                        "poses": int(sel.sum()), "max_uncertainty": float(g.uncertainty[sel].max()),
+                        "mean_uncertainty": float(g.uncertainty[sel].mean()),
+                        "mean_conflict": float(np.mean(g.belief[sel] * g.disbelief[sel])),
+                        "mean_K": float(st.conflict[sel].mean())})
+        return out
+
+    def observation_primitives(self, name: str) -> np.ndarray:
+        """The primitive of the grid pose nearest to each observation of ``name`` (-1 if no grid)."""
+        obs = self.observations[name]
+        if not obs or name not in self.states or len(self.states[name].joint) == 0:
+            return np.full(len(obs), -1)
+        poses = self.states[name].joint.poses
+        tree = poses.spatial_index()
+        _, i = tree.query(np.stack([o.positions.reshape(-1) for o in obs]))
+        return poses.primitive_ids[i]

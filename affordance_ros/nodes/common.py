@@ -1,0 +1,125 @@
+"""What every affordance_ros node shares: parameter declaration, QoS profiles, the main loop.
+
+Parameters are declared from a list of :class:`Param` (name, default,
+description, optional range) with ROS parameter descriptors, so ``ros2 param
+describe`` shows them, and each node has a ROS 2 parameter file
+``config/<node>.yaml`` with the same defaults (a test keeps the two equal).
+"""
+from __future__ import annotations
+
+import signal
+import sys
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+from ..paths import config_path, load_yaml
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    default: object
+    description: str
+    range: tuple | None = None        # (min, max) for numbers
+    read_only: bool = False
+
+    @property
+    def type_name(self) -> str:
+        return type(self.default).__name__
+
+
+def declare(node, params: Sequence[Param]) -> dict:
+    """Declare parameters with descriptors on an rclpy node; return {name: value}."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+    values = {}
+    for p in params:
+        desc = ParameterDescriptor(description=p.description, read_only=p.read_only)
+        if p.range is not None and isinstance(p.default, bool) is False:
+            if isinstance(p.default, float):
+                desc.floating_point_range = [FloatingPointRange(from_value=float(p.range[0]),
+                                                                to_value=float(p.range[1]), step=0.0)]
+            elif isinstance(p.default, int):
+                desc.integer_range = [IntegerRange(from_value=int(p.range[0]), to_value=int(p.range[1]), step=0)]
+        values[p.name] = node.declare_parameter(p.name, p.default, desc).value
+    return values
+
+
+def defaults_file(node_name: str) -> dict:
+    """The ``ros__parameters`` of ``config/<node_name>.yaml``."""
+    data = load_yaml(config_path(f"{node_name}.yaml"))
+    try:
+        return dict(data[node_name]["ros__parameters"])
+    except (KeyError, TypeError):
+        raise ValueError(f"config/{node_name}.yaml: expected {node_name}: {{ros__parameters: ...}}") from None
+
+
+# --- QoS -----------------------------------------------------------------------------------
+
+def latched_qos(depth: int = 1):
+    """Reliable + transient-local: late subscribers get the last state at once (belief grids, primitives)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def latest_qos():
+    """Reliable, volatile, depth 1: only the newest message matters (camera clouds); no queue builds up."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def events_qos(depth: int = 100):
+    """Reliable, volatile, deep queue: every message counts (observations, commands)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+# --- main ------------------------------------------------------------------------------------
+
+def usage(executable: str, description: str, params: Sequence[Param], topics: Sequence[str] = ()) -> str:
+    lines = [f"usage: ros2 run affordance_ros {executable} [--ros-args [-p NAME:=VALUE]... "
+             f"[--params-file config/{executable}.yaml] [-r FROM:=TO]...]", "", description, ""]
+    if topics:
+        lines += ["topics:"] + [f"  {t}" for t in topics] + [""]
+    lines.append("parameters (defaults in config/%s.yaml):" % executable)
+    for p in params:
+        rng = f" [{p.range[0]}, {p.range[1]}]" if p.range else ""
+        lines.append(f"  {p.name} ({p.type_name}, default {p.default!r}{rng}): {p.description}")
+    lines.append("  use_sim_time (bool, default False): take time from /clock")
+    return "\n".join(lines)
+
+
+def run(make_node: Callable, executable: str, description: str, params: Sequence[Param],
+        topics: Sequence[str] = (), argv=None) -> int:
+    """Start a node: ``--help`` prints usage; SIGINT / SIGTERM shut it down cleanly (exit 0)."""
+    argv = list(sys.argv if argv is None else argv)
+    user_args = argv[1: argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if "-h" in user_args or "--help" in user_args:
+        print(usage(executable, description, params, topics))
+        return 0
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=argv)
+
+    def stop(signum, frame):   # SIGTERM behaves like Ctrl-C
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
+    node = None
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,180 @@
+"""Belief grids and selective observations <-> sensor_msgs/PointCloud2.
+
+The layouts are defined in ``msg_defs/belief_grid.yaml`` and
+``msg_defs/observation.yaml``; this module reads them and builds its field
+lists from them, so the YAML files are the single description of the wire
+format. No rclpy import.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import NamedTuple
+
+import numpy as np
+
+from ..core.belief import BeliefGrid, PoseGrid
+from ..core.errors import BeliefError
+from ..core.generalization import SelectiveObservation
+from ..paths import load_yaml, msg_def_path
+from .pointcloud import DEFAULT_MAX_POINTS, PointCloudError, create_cloud, packed_fields, read_cloud, structured_dtype
+
+
+class GridMessageError(ValueError):
+    """A belief-grid or observation message that cannot be used (the text says why)."""
+
+
+@lru_cache(maxsize=None)
+def _layout(name: str) -> dict:
+    return load_yaml(msg_def_path(name))
+
+
+def _fields(entries) -> list[tuple[str, str, int]]:
+    return [(e["name"], e["datatype"], 1) for e in entries]
+
+
+def grid_fields(bimanual: bool) -> list[tuple[str, str, int]]:
+    spec = _layout("belief_grid.yaml")["fields"]
+    return _fields(spec["unimanual"]) + (_fields(spec["second_hand"]) if bimanual else [])
+
+
+def observation_fields(bimanual: bool = False, optional: bool = False) -> list[tuple[str, str, int]]:
+    spec = _layout("observation.yaml")["fields"]
+    out = _fields(spec["required"])
+    if optional:
+        out += _fields(spec["optional"])
+    if bimanual:
+        out += _fields(spec["second_hand"])
+    return out
+
+
+def _pose_names(suffix: str = ""):
+    return [c + suffix for c in ("x", "y", "z")], [c + suffix for c in ("qx", "qy", "qz", "qw")]
+
+
+class GridMessage(NamedTuple):
+    grid: BeliefGrid
+    pose_index: np.ndarray     # (N,) or (N, 2) scene pose indices
+
+
+def grid_to_msg(grid: BeliefGrid, pose_index=None, *, frame_id: str = "world", stamp=None):
+    """A PointCloud2 of a belief grid in the layout of msg_defs/belief_grid.yaml."""
+    bimanual = grid.poses.n_effectors == 2
+    if grid.poses.n_effectors not in (1, 2):
+        raise GridMessageError(f"only uni- and bimanual grids have a message layout, not {grid.poses.n_effectors}")
+    n = len(grid)
+    idx = np.arange(n) if pose_index is None else np.asarray(pose_index)
+    idx = idx.reshape(n, -1)
+    fields = grid_fields(bimanual)
+    arr = np.empty(n, dtype=structured_dtype(packed_fields(fields)))
+    for e, suffix in enumerate(["", "2"][: grid.poses.n_effectors]):
+        pos_names, q_names = _pose_names(suffix)
+        for i, name in enumerate(pos_names):
+            arr[name] = grid.poses.positions[:, e, i]
+        for i, name in enumerate(q_names):
+            arr[name] = grid.poses.quaternions[:, e, i]
+        arr["pose_index" + suffix] = idx[:, min(e, idx.shape[1] - 1)]
+    arr["belief"] = grid.belief
+    arr["disbelief"] = grid.disbelief
+    arr["uncertainty"] = grid.uncertainty
+    arr["primitive_id"] = grid.poses.primitive_ids
+    return create_cloud(arr, fields, frame_id=frame_id, stamp=stamp, is_dense=True)
+
+
+def msg_to_grid(msg, *, max_points: int = DEFAULT_MAX_POINTS) -> GridMessage:
+    """Parse and validate a belief-grid PointCloud2; raise :class:`GridMessageError` on any problem."""
+    layout = _layout("belief_grid.yaml")
+    try:
+        names = {f.name for f in msg.fields}
+        bimanual = "x2" in names
+        fields = grid_fields(bimanual)
+        arr = read_cloud(msg, required={n: dt for n, dt, _ in fields}, max_points=max_points).reshape(-1)
+    except (PointCloudError, AttributeError, TypeError) as exc:
+        raise GridMessageError(f"belief grid: {exc}") from None
+    n = len(arr)
+    e_count = 2 if bimanual else 1
+    pos = np.empty((n, e_count, 3))
+    q = np.empty((n, e_count, 4))
+    idx = np.empty((n, e_count), dtype=np.int64)
+    for e, suffix in enumerate(["", "2"][:e_count]):
+        pos_names, q_names = _pose_names(suffix)
+        for i, name in enumerate(pos_names):
+            pos[:, e, i] = arr[name]
+        for i, name in enumerate(q_names):
+            q[:, e, i] = arr[name]
+        idx[:, e] = arr["pose_index" + suffix]
+    tol = float(layout["reading"]["quaternion_tolerance"])
+    norm = np.linalg.norm(q, axis=-1)
+    bad = ~np.isfinite(norm) | (np.abs(norm - 1.0) > tol)
+    if np.any(bad):
+        raise GridMessageError(f"belief grid: {int(bad.sum())} quaternion(s) are not unit length within {tol:g}")
+    try:
+        poses = PoseGrid.create(pos, q / norm[..., None], arr["primitive_id"].astype(np.int32))
+        grid = BeliefGrid(poses, arr["belief"].astype(np.float64), arr["disbelief"].astype(np.float64),
+                          arr["uncertainty"].astype(np.float64))
+    except BeliefError as exc:
+        raise GridMessageError(f"belief grid: {exc}") from None
+    return GridMessage(grid, idx if bimanual else idx[:, 0])
+
+
+def observations_to_msg(observations, *, frame_id: str = "world", stamp=None):
+    """A PointCloud2 of selective observations (msg_defs/observation.yaml), with sigma fields."""
+    obs = list(observations)
+    if not obs:
+        raise GridMessageError("no observations to send")
+    e_count = obs[0].positions.shape[0]
+    if any(o.positions.shape[0] != e_count for o in obs):
+        raise GridMessageError("observations in one message must have the same number of end effectors")
+    fields = observation_fields(bimanual=e_count == 2, optional=True)
+    arr = np.zeros(len(obs), dtype=structured_dtype(packed_fields(fields)))
+    for j, o in enumerate(obs):
+        for e, suffix in enumerate(["", "2"][:e_count]):
+            pos_names, q_names = _pose_names(suffix)
+            for i, name in enumerate(pos_names):
+                arr[name][j] = o.positions[e, i]
+            for i, name in enumerate(q_names):
+                arr[name][j] = o.quaternions[e, i]
+        arr["belief"][j] = o.belief
+        arr["disbelief"][j] = o.disbelief
+        arr["uncertainty"][j] = 1.0 - o.belief - o.disbelief
+        arr["eta"][j] = o.eta
+        arr["sigma_pos"][j] = o.sigma_pos
+        arr["sigma_rot"][j] = o.sigma_rot
+    return create_cloud(arr, fields, frame_id=frame_id, stamp=stamp, is_dense=True)
+
+
+def msg_to_observations(msg, *, sigma_pos: float, sigma_rot: float, max_points: int = 10_000,
+                        effectors: int | None = None) -> list[SelectiveObservation]:
+    """Parse selective observations; ``sigma_*`` are the defaults for messages without those fields.
+
+    All observations of a message are validated before any is returned, so a
+    message is accepted or rejected as a whole.
+    """
+    try:
+        names = {f.name for f in msg.fields}
+        bimanual = "x2" in names
+        required = observation_fields(bimanual=bimanual)
+        arr = read_cloud(msg, required={n: dt for n, dt, _ in required}, max_points=max_points).reshape(-1)
+    except (PointCloudError, AttributeError, TypeError) as exc:
+        raise GridMessageError(f"observation: {exc}") from None
+    if len(arr) == 0:
+        raise GridMessageError("observation: the message holds no observation")
+    e_count = 2 if bimanual else 1
+    if effectors is not None and e_count != effectors:
+        raise GridMessageError(f"observation: has {e_count} reference pose(s) per point, the affordance needs {effectors}")
+    optional = {n: dt for n, dt, _ in observation_fields(optional=True)[len(observation_fields()):]}
+    for n, dt in optional.items():
+        if n in names and arr.dtype[n] != np.dtype(dt).newbyteorder("<"):
+            raise GridMessageError(f"observation: optional field {n!r} must be {dt}")
+    out = []
+    for j in range(len(arr)):
+        row = arr[j]
+        pos = np.array([[row[n] for n in _pose_names(s)[0]] for s in ["", "2"][:e_count]], dtype=np.float64)
+        q = np.array([[row[n] for n in _pose_names(s)[1]] for s in ["", "2"][:e_count]], dtype=np.float64)
+        sp = float(row["sigma_pos"]) if "sigma_pos" in names else sigma_pos
+        sr = float(row["sigma_rot"]) if "sigma_rot" in names else sigma_rot
+        try:
+            out.append(SelectiveObservation.create(pos, q, float(row["belief"]), float(row["disbelief"]),
+                                                   float(row["eta"]), sp, sr, uncertainty=float(row["uncertainty"])))
+        except BeliefError as exc:
+            raise GridMessageError(f"observation {j}: {exc}") from None
+    return out

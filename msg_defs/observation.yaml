@@ -1,0 +1,38 @@
+# Layout of selective observations (validation results, pilot statements) inside a
+# sensor_msgs/msg/PointCloud2 on /affordances/<name>/observation. Each point is one
+# observation at one reference pose (or pose pair), before spatial generalization
+# (Eq. 8). Read by affordance_ros/ros_msgs/observation.py.
+message: sensor_msgs/msg/PointCloud2
+topics:
+  - /affordances/<name>/observation
+header:
+  frame_id: frame of the reference poses (the world frame)
+  stamp: time of the experiment or statement
+shape: unorganized, height = 1, width = number of observations (>= 1)
+fields:
+  required:
+    - {name: x, datatype: float64, meaning: "reference position, metres"}
+    - {name: y, datatype: float64, meaning: ""}
+    - {name: z, datatype: float64, meaning: ""}
+    - {name: qx, datatype: float64, meaning: "reference orientation, unit quaternion (x, y, z, w)"}
+    - {name: qy, datatype: float64, meaning: ""}
+    - {name: qz, datatype: float64, meaning: ""}
+    - {name: qw, datatype: float64, meaning: ""}
+    - {name: belief, datatype: float64, meaning: "w(a+) at the reference pose (1 for a grasp that held)"}
+    - {name: disbelief, datatype: float64, meaning: "w(a-) (1 for a grasp that closed on air)"}
+    - {name: uncertainty, datatype: float64, meaning: "w(X); belief + disbelief + uncertainty = 1"}
+    - {name: eta, datatype: float64, meaning: "certainty of the source in [0, 1] (Eq. 8)"}
+  optional:
+    - {name: sigma_pos, datatype: float64, meaning: "overrides the node's sigma_pos for this observation (metres, > 0)"}
+    - {name: sigma_rot, datatype: float64, meaning: "overrides the node's sigma_rot (radians, in (0, 2 pi))"}
+  second_hand:   # bimanual affordances: the second reference pose
+    - {name: x2, datatype: float64, meaning: ""}
+    - {name: y2, datatype: float64, meaning: ""}
+    - {name: z2, datatype: float64, meaning: ""}
+    - {name: qx2, datatype: float64, meaning: ""}
+    - {name: qy2, datatype: float64, meaning: ""}
+    - {name: qz2, datatype: float64, meaning: ""}
+    - {name: qw2, datatype: float64, meaning: ""}
+reading:
+  quaternion_policy: reject   # quaternions must be unit within 1e-6; others are rejected, not normalized
+  sum_tolerance: 1.0e-6

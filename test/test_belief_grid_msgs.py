@@ -1,0 +1,113 @@
+"""Belief grids and observations <-> PointCloud2, in the layout of msg_defs/."""
+import numpy as np
+import pytest
+import yaml
+
+from affordance_ros.core.belief import BeliefGrid, PoseGrid
+from affordance_ros.core.generalization import SelectiveObservation
+from affordance_ros.paths import msg_def_path
+from affordance_ros.ros_msgs.belief_grid import (GridMessageError, grid_fields, grid_to_msg, msg_to_grid,
+                                                 msg_to_observations, observations_to_msg)
+from affordance_ros.ros_msgs.pointcloud import create_cloud, packed_fields, structured_dtype
+
+
+def random_grid(n, e=1, seed=0):
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(n, e, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    m = rng.dirichlet([1, 1, 1], size=n)
+    poses = PoseGrid.create(rng.uniform(-3, 3, size=(n, e, 3)), q, rng.integers(0, 9, n))
+    return BeliefGrid(poses, m[:, 0], m[:, 1], m[:, 2])
+
+
+def test_layout_comes_from_msg_defs():
+    spec = yaml.safe_load(msg_def_path("belief_grid.yaml").read_text())
+    names = [f["name"] for f in spec["fields"]["unimanual"]]
+    assert [f[0] for f in grid_fields(False)] == names
+    msg = grid_to_msg(random_grid(3))
+    assert [f.name for f in msg.fields] == names
+    assert msg.height == 1 and msg.width == 3 and msg.is_dense and not msg.is_bigendian
+
+
+@pytest.mark.parametrize("e", [1, 2])
+def test_round_trip(e):
+    g = random_grid(500, e)
+    idx = np.arange(500 * e).reshape(500, e) if e == 2 else np.arange(500) * 3
+    back = msg_to_grid(grid_to_msg(g, idx, frame_id="map"))
+    for a, b in zip(back.grid.masses, g.masses):
+        np.testing.assert_array_equal(a, b)                      # masses are float64 on the wire: exact
+    np.testing.assert_allclose(back.grid.poses.positions, g.poses.positions, atol=1e-6)   # float32 poses
+    np.testing.assert_allclose(back.grid.poses.quaternions, g.poses.quaternions, atol=1e-6)
+    np.testing.assert_array_equal(back.grid.poses.primitive_ids, g.poses.primitive_ids)
+    np.testing.assert_array_equal(back.pose_index, idx)
+
+
+def test_bad_grids_are_rejected():
+    g = random_grid(4)
+    msg = grid_to_msg(g)
+    msg.fields = [f for f in msg.fields if f.name != "belief"]
+    with pytest.raises(GridMessageError, match="lacks required field"):
+        msg_to_grid(msg)
+    arr = np.zeros(2, dtype=structured_dtype(packed_fields(grid_fields(False))))
+    arr["qw"] = 1.0
+    arr["belief"] = [0.5, np.nan]
+    arr["uncertainty"] = 0.5
+    with pytest.raises(GridMessageError, match="non-finite"):
+        msg_to_grid(create_cloud(arr, grid_fields(False)))
+    arr["belief"] = [0.5, 0.9]
+    with pytest.raises(GridMessageError, match="must be 1"):
+        msg_to_grid(create_cloud(arr, grid_fields(False)))
+    arr["belief"] = 0.5
+    arr["qw"] = [1.0, 0.5]
+    with pytest.raises(GridMessageError, match="not unit length"):
+        msg_to_grid(create_cloud(arr, grid_fields(False)))
+    msg = grid_to_msg(g)
+    msg.data = msg.data[:-5]
+    with pytest.raises(GridMessageError, match="shorter"):
+        msg_to_grid(msg)
+
+
+def test_observation_round_trip_and_defaults():
+    o = [SelectiveObservation.create([1, 2, 3], [0, 0, 0, 1], 1.0, 0.0, 0.6, 0.07, 0.3),
+         SelectiveObservation.create([1, 2, 4], [0, 0, 1, 0], 0.2, 0.5, 0.9, 0.05, 0.4)]
+    back = msg_to_observations(observations_to_msg(o), sigma_pos=1.0, sigma_rot=1.0)
+    for a, b in zip(back, o):
+        np.testing.assert_array_equal(a.positions, b.positions)
+        assert (a.belief, a.disbelief, a.eta, a.sigma_pos, a.sigma_rot) == (b.belief, b.disbelief, b.eta,
+                                                                               b.sigma_pos, b.sigma_rot)
+    # Without the optional sigma fields the node's defaults apply.
+    from affordance_ros.ros_msgs.belief_grid import observation_fields
+    arr = np.zeros(1, dtype=structured_dtype(packed_fields(observation_fields())))
+    arr["qw"], arr["belief"], arr["eta"] = 1.0, 1.0, 0.5
+    got = msg_to_observations(create_cloud(arr, observation_fields()), sigma_pos=0.11, sigma_rot=0.22)
+    assert got[0].sigma_pos == 0.11 and got[0].sigma_rot == 0.22
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("belief", 1.5, "above 1"), ("eta", -0.1, "eta"), ("qw", 0.5, "not unit"), ("x", np.nan, "not finite"),
+    ("uncertainty", 0.3, "must be 1"),
+])
+def test_bad_observations_rejected_whole(field, value, match):
+    from affordance_ros.ros_msgs.belief_grid import observation_fields
+    arr = np.zeros(2, dtype=structured_dtype(packed_fields(observation_fields())))
+    arr["qw"], arr["belief"], arr["eta"] = 1.0, 1.0, 0.5
+    arr[field][1] = value
+    with pytest.raises(GridMessageError, match=match):
+        msg_to_observations(create_cloud(arr, observation_fields()), sigma_pos=0.1, sigma_rot=0.3)
+
+
+def test_empty_observation_message():
+    from affordance_ros.ros_msgs.belief_grid import observation_fields
+    arr = np.zeros(0, dtype=structured_dtype(packed_fields(observation_fields())))
+    with pytest.raises(GridMessageError, match="no observation"):
+        msg_to_observations(create_cloud(arr, observation_fields()), sigma_pos=0.1, sigma_rot=0.3)
+
+
+@pytest.mark.parametrize("name", ["belief_grid.yaml", "observation.yaml"])
+def test_msg_defs_entries_are_well_formed(name):
+    spec = yaml.safe_load(msg_def_path(name).read_text())
+    assert spec["message"] == "sensor_msgs/msg/PointCloud2"
+    for section in spec["fields"].values():
+        for f in section:
+            assert set(f) == {"name", "datatype", "meaning"}, f
+            assert f["datatype"] in ("float32", "float64", "int32", "uint32")

@@ -1,0 +1,162 @@
+"""Joint beliefs from visual and selective evidence; the journal."""
+import numpy as np
+import pytest
+
+from affordance_ros.affordances.hierarchy import Hierarchy, PropertyTable
+from affordance_ros.core.fusion import dempster
+from affordance_ros.core.generalization import SelectiveObservation
+from affordance_ros.evidence.journal import Journal
+from affordance_ros.evidence.state import EvidenceError, EvidenceState
+
+from test_affordances_hierarchy import ALL, BAR, TABLE
+
+
+@pytest.fixture(scope="module")
+def setup():
+    h = Hierarchy.from_yaml()
+    scene = h.sample(ALL)
+    visual = h.evaluate(scene, eta=0.5)
+    layout = h.layout(scene)
+    props = PropertyTable(h.property_masses(scene.primitives), [p.id for p in scene.primitives])
+    return h, visual, layout, props
+
+
+def make_state(setup, **kw):
+    h, visual, layout, props = setup
+    st = EvidenceState(h, **kw)
+    st.set_properties(props)
+    adopted = [st.offer_visual(n, visual[n], layout[n].scene_index, stamp=1) for n in h.order]
+    assert adopted[-1] and not any(adopted[:-1])
+    return st
+
+
+def bar_observation(h, visual, success=True, k=0):
+    g = visual["g_prismatic"]
+    i = int(np.flatnonzero(g.poses.primitive_ids == BAR.id)[k])
+    return SelectiveObservation.create(g.poses.positions[i, 0], g.poses.quaternions[i, 0],
+                                       1.0 if success else 0.0, 0.0 if success else 1.0, 0.8, 0.05, np.pi / 8)
+
+
+def test_without_observations_joint_equals_visual(setup):
+    h, visual, _, _ = setup
+    st = make_state(setup)
+    for n in h.order:
+        for a, b in zip(st.joint(n).masses, visual[n].masses):
+            np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+def test_elementary_joint_is_dempster_of_visual_and_observation(setup):
+    h, visual, _, _ = setup
+    st = make_state(setup)
+    obs = bar_observation(h, visual)
+    changed = st.add_observations("g_prismatic", [obs])
+    assert changed[0] == "g_prismatic" and "pull" in changed and "hold" in changed
+    g = visual["g_prismatic"]
+    m = obs.generalize(g.poses.positions, g.poses.quaternions, st.cutoff)
+    expected, _ = dempster(g.masses, m)
+    for a, b in zip(st.joint("g_prismatic").masses, expected):
+        np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+def test_evidence_climbs_to_pull(setup):
+    h, visual, _, _ = setup
+    st = make_state(setup)
+    before = st.joint("pull").belief.copy()
+    st.add_observations("g_prismatic", [bar_observation(h, visual, True)])
+    after = st.joint("pull").belief
+    assert after.max() > before.max() + 0.05
+    assert np.all(after >= before - 1e-12)
+    st.add_observations("g_prismatic", [bar_observation(h, visual, False, k=40)])
+    assert st.joint("pull").disbelief.max() > visual["pull"].disbelief.max()
+
+
+def test_incremental_equals_full_recompute(setup):
+    h, visual, _, _ = setup
+    st = make_state(setup)
+    rng = np.random.default_rng(0)
+    sup = visual["support"]
+    obs_sets = [
+        ("g_prismatic", [bar_observation(h, visual, True, 3)]),
+        ("g_platform", [SelectiveObservation.create(visual["g_platform"].poses.positions[100, 0],
+                                                    visual["g_platform"].poses.quaternions[100, 0], 0, 1, 0.7, 0.1, 0.4)]),
+        ("support", [SelectiveObservation.create(sup.poses.positions[i, 0], sup.poses.quaternions[i, 0], 1, 0, 0.6,
+                                                 0.08, 0.5) for i in rng.integers(0, len(sup), 3)]),
+        ("bi_g_platform", [SelectiveObservation.create(visual["bi_g_platform"].poses.positions[5],
+                                                       visual["bi_g_platform"].poses.quaternions[5], 1, 0, 0.9, 0.1, 0.5)]),
+    ]
+    for name, obs in obs_sets:
+        st.add_observations(name, obs)
+    fresh = make_state(setup)
+    for name, obs in obs_sets:
+        fresh.observations[name].extend(obs)
+    fresh.recompute()
+    for n in h.order:
+        for a, b in zip(st.joint(n).masses, fresh.joint(n).masses):
+            np.testing.assert_allclose(a, b, atol=1e-10, err_msg=n)
+    # Observation order does not matter with Dempster's rule.
+    rev = make_state(setup)
+    for name, obs in reversed(obs_sets):
+        rev.add_observations(name, obs)
+    for n in h.order:
+        np.testing.assert_allclose(rev.joint(n).belief, st.joint(n).belief, atol=1e-10)
+
+
+def test_new_view_keeps_selective_evidence(setup):
+    h, visual, layout, _ = setup
+    st = make_state(setup)
+    obs = bar_observation(h, visual)
+    st.add_observations("g_prismatic", [obs])
+    before = st.joint("g_prismatic").belief.copy()
+    for n in h.order:   # the same view again, newer stamp: replaces, does not add up
+        st.offer_visual(n, visual[n], layout[n].scene_index, stamp=2)
+    np.testing.assert_allclose(st.joint("g_prismatic").belief, before, atol=1e-12)
+    assert st.generation == 2
+    assert st.offer_visual("g_prismatic", visual["g_prismatic"], layout["g_prismatic"].scene_index, stamp=1) is False
+
+
+def test_rejections_leave_state_unchanged(setup):
+    h, visual, _, _ = setup
+    st = make_state(setup)
+    snap = {n: st.joint(n).belief.copy() for n in h.order}
+    with pytest.raises(EvidenceError, match="unknown affordance"):
+        st.add_observations("fly", [bar_observation(h, visual)])
+    with pytest.raises(EvidenceError, match="2 reference pose"):
+        st.add_observations("bi_pull", [bar_observation(h, visual)])
+    with pytest.raises(EvidenceError, match="bimanual"):
+        st.offer_visual("bi_pull", visual["pull"], np.arange(len(visual["pull"])), stamp=3)
+    for n in h.order:
+        np.testing.assert_array_equal(st.joint(n).belief, snap[n])
+
+
+def test_statistics(setup):
+    h, visual, _, _ = setup
+    st = make_state(setup)
+    st.add_observations("g_prismatic", [bar_observation(h, visual), bar_observation(h, visual, k=5)])
+    rows = {r["primitive_id"]: r for r in st.statistics("g_prismatic")}
+    assert rows[BAR.id]["observations"] == 2 and sum(r["observations"] for r in rows.values()) == 2
+    assert 0 <= rows[BAR.id]["mean_uncertainty"] <= rows[BAR.id]["max_uncertainty"] <= 1
+
+
+def test_journal_round_trip_and_truncated_tail(tmp_path, setup):
+    h, visual, _, _ = setup
+    path = tmp_path / "j" / "journal.jsonl"
+    j = Journal(path)
+    o1, o2 = bar_observation(h, visual), bar_observation(h, visual, False, 7)
+    j.append("g_prismatic", [o1], source="validation", stamp=(3, 4))
+    j.append("support", [o1, o2])
+    j.close()
+    with open(path, "ab") as fh:         # a crash in the middle of a write
+        fh.write(b'{"seq": 2, "affordance": "pu')
+    j2 = Journal(path)
+    assert [r.seq for r in j2.records] == [0, 1] and j2.warnings
+    r = j2.records[0]
+    assert r.affordance == "g_prismatic" and r.source == "validation" and r.stamp == (3, 4)
+    np.testing.assert_array_equal(r.observations[0].positions, o1.positions)
+    assert r.observations[0].sigma_rot == o1.sigma_rot and j2.records[1].observations[1].belief == 0.0
+    j2.append("pull", [o2])
+    j2.close()
+    assert [x.seq for x in Journal(path).records] == [0, 1, 2]
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"seq": 0}\n{"seq": 1, "affordance": "a", "observations": []}\n')
+    with pytest.raises(ValueError, match="line 1 is corrupt"):
+        Journal(bad)
