@@ -11,6 +11,8 @@ from setuptools import find_packages, setup
 PACKAGE = "affordance_ros"
 
 CONSOLE_SCRIPTS = [
+    "belief_evaluator = affordance_ros.nodes.belief_evaluator:main",
+    "evidence_fusion = affordance_ros.nodes.evidence_fusion:main",
     "synthetic_evaluation = affordance_ros.synthetic.evaluation:main",
     "benchmark_core = affordance_ros.bench.core:main",
 ]

@@ -554,7 +554,9 @@ class _Target:
                       np.where(ok, grid.uncertainty[safe], 0.0))
 
     def pair_property(self, spec: dict) -> Masses:
-        pos = self.placed.poses.positions
+        # Separations from the poses as belief grids carry them (float32, msg_defs/belief_grid.yaml), so the
+        # fusion node, which re-derives rules from received grids, gets bit-identical values.
+        pos = self.placed.poses.positions.astype(np.float32).astype(np.float64)
         sep = np.linalg.norm(pos[:, 0] - pos[:, 1], axis=1)
         params = spec.get("params", {})
         lo, hi, w = float(params.get("min", 0.2)), float(params.get("max", 0.6)), float(params.get("width", 0.02))

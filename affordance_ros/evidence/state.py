@@ -70,17 +70,28 @@ class EvidenceState:
         self.observations: dict[str, list[SelectiveObservation]] = {n: [] for n in self.order}
         self.generation = None
         self._maps: dict[str, IndexMap] = {}
+        self._has_props = False
 
     # -- inputs ---------------------------------------------------------------------------------
     def set_properties(self, props: PropertyTable) -> None:
+        """Per-primitive property masses (from /primitives); recomputes when visual grids are there."""
         self.props = props
-        if self.states:
-            self.recompute()
+        self._has_props = True
+        self.recompute()
 
-    def offer_visual(self, name: str, grid: BeliefGrid, scene_index: np.ndarray, stamp) -> bool:
+    @property
+    def ready(self) -> bool:
+        """True once joint beliefs exist (a complete set of visual grids and the properties)."""
+        return bool(self.states)
+
+    def offer_visual(self, name: str, grid: BeliefGrid, scene_index: np.ndarray, stamp,
+                     props: PropertyTable | None = None) -> bool:
         """Store a visual grid; once every affordance has one with this stamp, switch to that set.
 
-        Returns True when a new generation was adopted (the joint beliefs were recomputed).
+        ``props`` are the properties of the primitives the grids were computed
+        from, if known (else the last ones given to :meth:`set_properties`).
+        Returns True when a new generation was adopted (the joint beliefs were
+        recomputed if properties are known).
         """
         if name not in self.names:
             raise EvidenceError(f"unknown affordance {name!r} (known: {', '.join(self.order)})")
@@ -98,6 +109,8 @@ class EvidenceState:
         self.layout = {n: Placed(g.poses, idx) for n, (g, idx) in batch.items()}
         self.visual = {n: g for n, (g, _) in batch.items()}
         self._maps = {}
+        if props is not None:
+            self.props, self._has_props = props, True
         self.recompute()
         return True
 
@@ -178,7 +191,7 @@ class EvidenceState:
 
     def recompute(self) -> None:
         """Rebuild every joint belief from the current visual grids and all observations."""
-        if not self.visual:
+        if not self.visual or not self._has_props:
             return
         states: dict[str, AffordanceState] = {}
 
@@ -186,8 +199,11 @@ class EvidenceState:
             sel = BeliefGrid(prior.poses, *vacuous(len(prior)), validate=False)
             for o in self.observations[name]:
                 fuse_selective(sel, o, cutoff=self.cutoff, rule=self.rule, inplace=True)
-            m, k = self._combine(prior.masses, sel.masses)
-            joint = BeliefGrid(prior.poses, *(np.array(x, dtype=np.float64) for x in m), validate=False)
+            if self.observations[name]:
+                m, k = self._combine(prior.masses, sel.masses)
+                joint = BeliefGrid(prior.poses, *(np.array(x, dtype=np.float64) for x in m), validate=False)
+            else:   # the vacuous belief is the identity: keep the prior bit for bit
+                joint, k = prior.copy(), np.zeros(len(prior))
             states[name] = AffordanceState(self.layout[name], prior.copy(), sel, joint, np.asarray(k, dtype=np.float64),
                                            self.observations[name])
             return joint

@@ -1,0 +1,207 @@
+"""evidence_fusion: the joint belief of every affordance, shown to the pilot and journaled.
+
+Thin node around :class:`affordance_ros.evidence.state.EvidenceState`; see
+that module for the fusion policy and the README for topics and QoS.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import numpy as np
+
+from .common import Param, declare, events_qos, latched_qos, run
+
+NODE = "evidence_fusion"
+DESCRIPTION = ("Fuses visual belief grids (/affordances/<name>/visual) and selective observations "
+               "(/affordances/<name>/observation) into joint beliefs (/affordances/<name>/belief, latched), "
+               "with markers for RViz and per-primitive diagnostics; every accepted observation is journaled.")
+PARAMS = [
+    Param("hierarchy_file", "", "affordance hierarchy YAML; empty = the package's config/affordances.yaml"),
+    Param("affordances", [""], "affordances to fuse (their rule operands are added); [''] = all"),
+    Param("sigma_pos", 0.05, "default positional spread of a selective observation, metres", (1e-4, 10.0)),
+    Param("sigma_rot", math.pi / 8, "default rotational spread of a selective observation, radians", (1e-3, 6.28)),
+    Param("kernel_cutoff", 1e-9, "kernel values below this are treated as zero (bounded support; 0 = exact)",
+          (0.0, 0.1)),
+    Param("combination_rule", "dempster", "dempster (the paper's) or yager (conflict becomes uncertainty)"),
+    Param("journal_path", "~/.ros/affordance_ros/evidence_journal.jsonl",
+          "append-only journal of accepted observations, replayed on start; empty = no journal"),
+    Param("journal_fsync", True, "fsync the journal after every record (crash-safe)"),
+    Param("frame_id", "world", "frame of published grids and markers"),
+    Param("max_points", 5_000_000, "belief grids with more poses are rejected", (1, 50_000_000)),
+    Param("marker_max_points", 20000, "points per affordance in /affordances/markers (subsampled)", (1, 1_000_000)),
+    Param("marker_scale", 0.02, "marker point size, metres", (0.001, 1.0)),
+    Param("status_period", 1.0, "seconds between /affordances/status messages", (0.05, 60.0)),
+    Param("marker_period", 1.0, "at most one /affordances/markers update per this many seconds", (0.05, 60.0)),
+]
+TOPICS = [
+    "sub /primitives (visualization_msgs/MarkerArray, latched)",
+    "sub /affordances/<name>/visual (sensor_msgs/PointCloud2, latched)",
+    "sub /affordances/<name>/observation (sensor_msgs/PointCloud2, reliable, depth 100)",
+    "pub /affordances/<name>/belief (sensor_msgs/PointCloud2, reliable + transient local)",
+    "pub /affordances/markers (visualization_msgs/MarkerArray, reliable + transient local)",
+    "pub /affordances/status (diagnostic_msgs/DiagnosticArray)",
+]
+
+
+def make_node():
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.node import Node
+    from sensor_msgs.msg import PointCloud2
+    from visualization_msgs.msg import MarkerArray
+
+    from ..affordances.hierarchy import Hierarchy, PropertyTable
+    from ..evidence.journal import Journal
+    from ..evidence.state import EvidenceError, EvidenceState
+    from ..ros_msgs.belief_grid import GridMessageError, grid_to_msg, msg_to_grid, msg_to_observations
+    from ..ros_msgs.markers import belief_marker
+    from ..affordances.checks import primitives_from_msg
+
+    class EvidenceFusion(Node):
+        def __init__(self):
+            super().__init__(NODE)
+            self.p = declare(self, PARAMS)
+            self.hierarchy = Hierarchy.from_yaml(self.p["hierarchy_file"] or None)
+            wanted = {n for n in self.p["affordances"] if n}
+            unknown = wanted - set(self.hierarchy.order)
+            if unknown:
+                raise SystemExit(f"{NODE}: unknown affordances {sorted(unknown)}")
+            self.state = EvidenceState(self.hierarchy, wanted or None, cutoff=self.p["kernel_cutoff"],
+                                       rule=self.p["combination_rule"])
+            self.props_by_stamp: dict = {}
+            self.journal = None
+            if self.p["journal_path"]:
+                path = os.path.expanduser(self.p["journal_path"])
+                self.journal = Journal(path, fsync=self.p["journal_fsync"])
+                for w in self.journal.warnings:
+                    self.get_logger().warning(w)
+                restored = 0
+                for rec in self.journal.records:
+                    if rec.affordance in self.state.names:
+                        self.state.add_observations(rec.affordance, rec.observations)
+                        restored += len(rec.observations)
+                self.get_logger().info(f"journal {path}: restored {restored} observation(s) "
+                                       f"from {len(self.journal.records)} record(s)")
+            latched = latched_qos()
+            self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
+            self.belief_pubs = {}
+            for name in self.state.order:
+                self.create_subscription(PointCloud2, f"/affordances/{name}/visual",
+                                         lambda msg, n=name: self.on_visual(n, msg), latched)
+                self.create_subscription(PointCloud2, f"/affordances/{name}/observation",
+                                         lambda msg, n=name: self.on_observation(n, msg), events_qos())
+                self.belief_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/belief", latched)
+            self.marker_pub = self.create_publisher(MarkerArray, "/affordances/markers", latched)
+            self.status_pub = self.create_publisher(DiagnosticArray, "/affordances/status", 10)
+            self.create_timer(self.p["status_period"], self.publish_status)
+            self.markers, self.dirty_markers = {}, set()
+            self.create_timer(self.p["marker_period"], self.publish_markers)
+            self.last_stamp = None
+            self.get_logger().info(f"fusing {len(self.state.order)} affordances: {', '.join(self.state.order)} "
+                                   f"(rule {self.p['combination_rule']}, sigma_pos {self.p['sigma_pos']:g} m, "
+                                   f"sigma_rot {self.p['sigma_rot']:.3g} rad)")
+
+        # -- inputs -------------------------------------------------------------------------
+        def on_primitives(self, msg):
+            prims, problems = primitives_from_msg(msg)
+            for line in problems:
+                self.get_logger().warning(f"/primitives: skipped {line}")
+            stamp = (msg.markers[0].header.stamp.sec, msg.markers[0].header.stamp.nanosec) if msg.markers else (0, 0)
+            self.props_by_stamp[stamp] = PropertyTable(self.hierarchy.property_masses(prims), [p.id for p in prims])
+            for old in sorted(self.props_by_stamp)[:-4]:
+                del self.props_by_stamp[old]
+            if self.state.generation is not None and (stamp == self.state.generation or not self.state.ready):
+                if stamp != self.state.generation:
+                    self.get_logger().warning("no /primitives with the stamp of the visual grids; using the newest")
+                self.state.set_properties(self.props_by_stamp[stamp])
+                self.publish(self.state.order)
+
+        def on_visual(self, name, msg):
+            try:
+                gm = msg_to_grid(msg, max_points=self.p["max_points"])
+                stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+                adopted = self.state.offer_visual(name, gm.grid, gm.pose_index, stamp,
+                                                  props=self.props_by_stamp.get(stamp))
+            except (GridMessageError, EvidenceError) as exc:
+                self.get_logger().warning(f"/affordances/{name}/visual: dropped: {exc}")
+                return
+            if adopted:
+                self.last_stamp = msg.header.stamp
+                self.get_logger().info(f"adopted the visual grids of stamp {stamp[0]}.{stamp[1]:09d}"
+                                       + ("" if self.state.ready else "; waiting for /primitives"))
+                self.publish(self.state.order)
+
+        def on_observation(self, name, msg):
+            t0 = time.perf_counter()
+            try:
+                obs = msg_to_observations(msg, sigma_pos=self.p["sigma_pos"], sigma_rot=self.p["sigma_rot"])
+                obs = self.state.validate_observations(name, obs)
+            except (GridMessageError, EvidenceError) as exc:
+                self.get_logger().warning(f"/affordances/{name}/observation: rejected: {exc}")
+                return
+            if self.journal is not None:
+                self.journal.append(name, obs, source=msg.header.frame_id,
+                                    stamp=(msg.header.stamp.sec, msg.header.stamp.nanosec))
+            changed = self.state.add_observations(name, obs)
+            self.publish(changed)
+            self.get_logger().info(
+                f"{name}: fused {len(obs)} observation(s) (b={obs[0].belief:g}, d={obs[0].disbelief:g}, "
+                f"eta={obs[0].eta:g}); updated {len(changed)} affordance(s) in {1e3 * (time.perf_counter() - t0):.1f} ms")
+
+        # -- outputs ------------------------------------------------------------------------
+        def publish(self, names):
+            if not self.state.ready:
+                return
+            stamp = self.last_stamp
+            for name in names:
+                st = self.state.states[name]
+                self.belief_pubs[name].publish(grid_to_msg(st.joint, st.placed.scene_index,
+                                                           frame_id=self.p["frame_id"], stamp=stamp))
+            self.dirty_markers.update(n for n in names if not self.hierarchy.affordances[n].bimanual)
+
+        def publish_markers(self):
+            """Rebuild the markers of changed affordances (rate-limited: building them is slow in Python)."""
+            if not self.dirty_markers or not self.state.ready:
+                return
+            for name in self.dirty_markers:
+                self.markers[name] = belief_marker(name, self.state.joint(name), frame_id=self.p["frame_id"],
+                                                   stamp=self.last_stamp, max_points=self.p["marker_max_points"],
+                                                   scale=self.p["marker_scale"])
+            self.dirty_markers.clear()
+            arr = MarkerArray()
+            arr.markers = [self.markers[n] for n in self.state.order if n in self.markers]
+            self.marker_pub.publish(arr)
+
+        def publish_status(self):
+            arr = DiagnosticArray()
+            arr.header.stamp = self.get_clock().now().to_msg()
+            for name in self.state.order:
+                if name not in self.state.states:
+                    continue
+                for row in self.state.statistics(name):
+                    s = DiagnosticStatus()
+                    s.level = DiagnosticStatus.OK
+                    s.name = f"affordance_ros/{name}/primitive_{row['primitive_id']}"
+                    s.hardware_id = str(row["primitive_id"])
+                    s.message = (f"{row['observations']} observation(s), max uncertainty "
+                                 f"{row['max_uncertainty']:.3f}")
+                    s.values = [KeyValue(key=k, value=f"{v:.6g}" if isinstance(v, float) else str(v))
+                                for k, v in row.items()]
+                    arr.status.append(s)
+            self.status_pub.publish(arr)
+
+        def destroy_node(self):
+            if self.journal is not None:
+                self.journal.close()
+            super().destroy_node()
+
+    return EvidenceFusion()
+
+
+def main(argv=None) -> int:
+    return run(make_node, NODE, DESCRIPTION, PARAMS, TOPICS, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,18 @@
+# Parameters of the evidence_fusion node (ros2 run affordance_ros evidence_fusion --ros-args --params-file config/evidence_fusion.yaml).
+# Descriptions: `ros2 run affordance_ros evidence_fusion --help`. Defaults match the code (a test checks).
+evidence_fusion:
+  ros__parameters:
+    hierarchy_file: ''                        # affordance hierarchy YAML; empty = the package's config/affordances.yaml
+    affordances: ['']                         # affordances to fuse (their rule operands are added); [''] = all
+    sigma_pos: 0.05                           # default positional spread of a selective observation, metres
+    sigma_rot: 0.39269908169872414            # default rotational spread of a selective observation, radians
+    kernel_cutoff: 1.0e-09                    # kernel values below this are treated as zero (bounded support; 0 = exact)
+    combination_rule: dempster                # dempster (the paper's) or yager (conflict becomes uncertainty)
+    journal_path: ~/.ros/affordance_ros/evidence_journal.jsonl # append-only journal of accepted observations, replayed on start; empty = no journal
+    journal_fsync: true                       # fsync the journal after every record (crash-safe)
+    frame_id: world                           # frame of published grids and markers
+    max_points: 5000000                       # belief grids with more poses are rejected
+    marker_max_points: 20000                  # points per affordance in /affordances/markers (subsampled)
+    marker_scale: 0.02                        # marker point size, metres
+    status_period: 1.0                        # seconds between /affordances/status messages
+    marker_period: 1.0                        # at most one /affordances/markers update per this many seconds

@@ -1,0 +1,19 @@
+"""Session-wide settings: an isolated ROS domain for every test run."""
+import os
+
+import pytest
+
+
+@pytest.fixture(scope="session", autouse=True)
+def ros_domain():
+    from domain_coordinator import domain_id
+
+    with domain_id() as did:
+        old = os.environ.get("ROS_DOMAIN_ID")
+        os.environ["ROS_DOMAIN_ID"] = str(did)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        yield did
+        if old is None:
+            os.environ.pop("ROS_DOMAIN_ID", None)
+        else:
+            os.environ["ROS_DOMAIN_ID"] = old
