@@ -128,6 +128,9 @@ def test_observation_fused_climbs_and_late_joiner_sees_it(graph):
 
 
 def test_bad_observations_rejected_without_changing_state(graph):
+    from sensor_msgs.msg import PointCloud2
+
+    from affordance_ros.nodes.common import events_qos
     from affordance_ros.ros_msgs.belief_grid import observation_fields
     from affordance_ros.ros_msgs.pointcloud import create_cloud, packed_fields, structured_dtype
 
@@ -142,12 +145,15 @@ def test_bad_observations_rejected_without_changing_state(graph):
     bad_layout = observations_to_msg([bar_obs()])
     bad_layout.fields = bad_layout.fields[1:]
     obs_pub.publish(bad_layout)
+    stray = client.publisher(PointCloud2, "/affordances/fly/observation", events_qos())
+    stray.publish(observations_to_msg([bar_obs()]))
     client.spin_for(2.0)
     assert len(client.received["/affordances/g_prismatic/belief"]) == count
     assert procs[1].alive()
     assert not journal.exists() or len(Journal(journal).records) == 0
     log = procs[1].output()
     assert log.count("rejected") >= 5
+    assert "/affordances/fly/observation: unknown affordance 'fly'" in log
 
 
 def test_kill_9_and_restart_restores_the_joint_belief(graph):

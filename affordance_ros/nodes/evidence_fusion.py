@@ -96,6 +96,7 @@ def make_node():
             self.status_pub = self.create_publisher(DiagnosticArray, "/affordances/status", 10)
             self.create_timer(self.p["status_period"], self.publish_status)
             self.markers, self.dirty_markers = {}, set()
+            self.warned_topics = set()
             self.create_timer(self.p["marker_period"], self.publish_markers)
             self.last_stamp = None
             self.get_logger().info(f"fusing {len(self.state.order)} affordances: {', '.join(self.state.order)} "
@@ -173,7 +174,18 @@ def make_node():
             arr.markers = [self.markers[n] for n in self.state.order if n in self.markers]
             self.marker_pub.publish(arr)
 
+        def warn_unknown_topics(self):
+            """Observations published for affordances this node does not fuse reach nobody: say so once."""
+            for topic, _ in self.get_topic_names_and_types():
+                parts = topic.split("/")
+                if len(parts) == 4 and parts[1] == "affordances" and parts[3] in ("observation", "visual") \
+                        and parts[2] not in self.state.names and topic not in self.warned_topics:
+                    self.warned_topics.add(topic)
+                    self.get_logger().warning(f"{topic}: unknown affordance {parts[2]!r}; messages there are "
+                                              f"ignored (fusing: {', '.join(self.state.order)})")
+
         def publish_status(self):
+            self.warn_unknown_topics()
             arr = DiagnosticArray()
             arr.header.stamp = self.get_clock().now().to_msg()
             for name in self.state.order:
