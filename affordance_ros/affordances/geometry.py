@@ -53,15 +53,30 @@ class Hand:
 
 # --- polygons ---------------------------------------------------------------------------
 
-def convex_signed_distance(points_uv: np.ndarray, polygon_uv: np.ndarray) -> np.ndarray:
-    """Signed distance (positive inside) of points (..., 2) to a convex polygon (M, 2).
+def unique_rows(a: np.ndarray):
+    """Exactly equal rows of a float array grouped: (unique rows, inverse), via a 64-bit hash of the bits.
 
-    Exact inside; outside it is the largest violated edge distance, a lower
-    bound of the true distance, which is all the smooth edges below need.
+    Much faster than ``np.unique(axis=0)``; a hash collision is detected (the
+    rows would not match their representative) and then the exact method runs.
     """
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    bits = (a + 0.0).view(np.uint64)            # + 0.0 turns -0.0 into 0.0
+    mult = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9, 0x27D4EB2F165667C5,
+                     0xFF51AFD7ED558CCD, 0xC4CEB9FE1A85EC53][: a.shape[1]], dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        key = np.bitwise_xor.reduce(bits * mult, axis=1)
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    uniq = a[first]
+    if not np.array_equal(uniq[inverse], a):
+        uniq, inverse = np.unique(a, axis=0, return_inverse=True)
+    return uniq, inverse.reshape(-1)
+
+
+def _inward_edges(polygon_uv: np.ndarray):
+    """Unit inward normals (M, 2) and offsets (M,) of a convex polygon's edges: inside <=> n . p - c >= 0."""
     poly = np.asarray(polygon_uv, dtype=np.float64)
     if len(poly) < 3:
-        return np.full(points_uv.shape[:-1], -np.inf)
+        return np.zeros((0, 2)), np.zeros(0)
     area2 = np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1])
     if area2 < 0:
         poly = poly[::-1]
@@ -70,8 +85,19 @@ def convex_signed_distance(points_uv: np.ndarray, polygon_uv: np.ndarray) -> np.
     keep = length > 1e-12
     poly, edges, length = poly[keep], edges[keep], length[keep]
     inward = np.stack([-edges[:, 1], edges[:, 0]], axis=1) / length[:, None]
-    d = np.einsum("...k,mk->...m", points_uv, inward) - np.sum(inward * poly, axis=1)
-    return d.min(axis=-1)
+    return inward, np.sum(inward * poly, axis=1)
+
+
+def convex_signed_distance(points_uv: np.ndarray, polygon_uv: np.ndarray) -> np.ndarray:
+    """Signed distance (positive inside) of points (..., 2) to a convex polygon (M, 2).
+
+    Exact inside; outside it is the largest violated edge distance, a lower
+    bound of the true distance, which is all the smooth edges below need.
+    """
+    inward, c = _inward_edges(polygon_uv)
+    if len(inward) == 0:
+        return np.full(np.shape(points_uv)[:-1], -np.inf)
+    return (np.asarray(points_uv) @ inward.T - c).min(axis=-1)
 
 
 # --- elementary grasps ------------------------------------------------------------------
@@ -89,24 +115,39 @@ def platform_grasp(plane: Plane, positions: np.ndarray, quaternions: np.ndarray,
     n = plane.normal / np.linalg.norm(plane.normal)
     anchor = -plane.offset * n
     u, v = plane_basis(n)
-    pos_uv = to_plane_coords(positions, n, anchor)
-    R = quat.to_matrix(quaternions)
-    x_uv = np.stack([R[:, :, 0] @ u, R[:, :, 0] @ v], axis=-1)
-    y_uv = np.stack([R[:, :, 1] @ u, R[:, :, 1] @ v], axis=-1)
     poly_uv = to_plane_coords(plane.polygon, n, anchor)
+    inward, c = _inward_edges(poly_uv)
+    if len(inward) == 0:
+        return np.zeros(len(positions))
+    # Signed distance of a footprint corner = min over edges of (pos . n_e + off . n_e - c_e), where the
+    # position term depends only on the position and the corner offset only on the orientation. Grids
+    # repeat a few orientations over many positions, so both terms are computed on unique values.
+    pos_uv = to_plane_coords(positions, n, anchor)
+    pos_term = pos_uv @ inward.T - c                                        # (N, M)
     w, lp = hand.palm_width / 2, hand.palm_length / 2
     tip = lp + hand.finger_length
-
-    def corners(ys):
-        pts = [pos_uv + sx * w * x_uv + sy * y_uv for sx in (-1, 1) for sy in ys]
-        return np.stack(pts, axis=1)
-
-    palm = convex_signed_distance(corners((-lp, lp)), poly_uv).min(axis=1)
-    tips = convex_signed_distance(corners((tip,)), poly_uv).min(axis=1)
+    # Poses whose whole footprint is deep inside (every corner more than 30 edge widths from the
+    # boundary) have f = 1 to within exp(-30): only the band along the boundary needs the corners.
+    reach = float(np.hypot(w, tip))
+    f = np.ones(len(positions))
+    near = np.flatnonzero(pos_term.min(axis=1) < reach + 30.0 * edge_width)
+    if near.size == 0:
+        return f
+    q_unique, q_inv = unique_rows(quaternions[near])
+    R = quat.to_matrix(q_unique)
+    x_uv = np.stack([R[:, :, 0] @ u, R[:, :, 0] @ v], axis=-1)              # (Q, 2)
+    y_uv = np.stack([R[:, :, 1] @ u, R[:, :, 1] @ v], axis=-1)
+    corners = [(sx * w, sy) for sx in (-1, 1) for sy in (-lp, lp, tip)]     # palm: 4, fingertips: 2
+    off = np.stack([cx * x_uv + cy * y_uv for cx, cy in corners], axis=1)   # (Q, 6, 2)
+    off_term = off @ inward.T                                               # (Q, 6, M)
+    d = (pos_term[near, None, :] + off_term[q_inv]).min(axis=2)             # (n, 6)
+    palm = d[:, [0, 1, 3, 4]].min(axis=1)
+    tips = d[:, [2, 5]].min(axis=1)
     palm_in = smooth_step(palm, 0.0, edge_width)
     surface = palm_in * smooth_step(tips, 0.0, edge_width)
     edge = palm_in * smooth_step(-tips, 0.0, edge_width) * edge_certainty
-    return surface + edge - surface * edge
+    f[near] = surface + edge - surface * edge
+    return f
 
 
 def approach_free(positions: np.ndarray, approach: np.ndarray, planes: list[Plane], hand: Hand,

@@ -478,21 +478,37 @@ class Placed:
 
 
 class IndexMap:
-    """Rows of a grid by scene index (or index pair): lookup returns -1 where absent."""
+    """Rows of a grid by scene index (or index pair): lookup returns -1 where absent.
+
+    Single indices use a dense inverse table (O(1) per lookup); index pairs use
+    sorted keys and binary search.
+    """
 
     def __init__(self, scene_index: np.ndarray):
-        keys = self._keys(np.asarray(scene_index, dtype=np.int64))
-        self.order = np.argsort(keys, kind="stable")
-        self.sorted = keys[self.order]
+        idx = np.asarray(scene_index, dtype=np.int64)
+        self.source = scene_index
+        self.n = len(idx)
+        if idx.ndim == 1:
+            self.dense = np.full(int(idx.max()) + 1 if len(idx) else 0, -1, dtype=np.intp)
+            self.dense[idx] = np.arange(len(idx))
+        else:
+            self.dense = None
+            keys = self._keys(idx)
+            self.order = np.argsort(keys, kind="stable")
+            self.sorted = keys[self.order]
 
     @staticmethod
     def _keys(idx: np.ndarray) -> np.ndarray:
-        if idx.ndim == 1:
-            return idx
         return idx[:, 0] * (1 << 31) + idx[:, 1]
 
     def lookup(self, scene_index: np.ndarray) -> np.ndarray:
-        keys = self._keys(np.asarray(scene_index, dtype=np.int64))
+        q = np.asarray(scene_index, dtype=np.int64)
+        if self.dense is not None:
+            if q.ndim != 1:
+                raise ValueError("a map of single indices cannot look up index pairs")
+            ok = (q >= 0) & (q < len(self.dense))
+            return np.where(ok, self.dense[np.where(ok, q, 0)] if len(self.dense) else -1, -1)
+        keys = self._keys(q)
         if len(self.sorted) == 0:
             return np.full(len(keys), -1, dtype=np.intp)
         pos = np.clip(np.searchsorted(self.sorted, keys), 0, len(self.sorted) - 1)
@@ -543,9 +559,10 @@ class _Target:
 
     def gather(self, grid: BeliefGrid, index_map: IndexMap) -> Masses:
         """An operand's masses at this target's poses; certainly false where the operand has no pose."""
-        src = index_map.lookup(self.scene_index)
-        if len(src) == len(grid) and np.array_equal(src, np.arange(len(grid))):
-            return grid.masses
+        mine = self.scene_index
+        if mine is index_map.source or (len(mine) == index_map.n and np.array_equal(mine, index_map.source)):
+            return grid.masses       # same poses in the same order
+        src = index_map.lookup(mine)
         ok = src >= 0
         if len(grid) == 0:
             return _certain_false(len(src))
