@@ -125,6 +125,22 @@ def test_observation_fused_climbs_and_late_joiner_sees_it(graph):
     finally:
         late.close()
     assert len(Journal(journal).records) == 1
+    # The PNG renderer, as its own process, draws the current joint belief.
+    import subprocess
+    import sys
+
+    import matplotlib.image as mpimg
+
+    out = graph[4] / "png"
+    proc = subprocess.run([sys.executable, "-m", "affordance_ros.nodes.render_beliefs", "--ros-args",
+                           "-p", "affordances:=['g_prismatic','support']", "-p", f"output_dir:={out}",
+                           "-p", "timeout:=30.0", "-p", "context_topic:=''"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    img = mpimg.imread(out / "g_prismatic_belief.png")[..., :3]
+    greenish = (img[..., 1] > img[..., 0] + 0.2) & (img[..., 1] > img[..., 2] + 0.2)
+    assert greenish.sum() > 20          # the confirmed grasp around the observation
+    assert (out / "support_belief.png").is_file()
 
 
 def test_bad_observations_rejected_without_changing_state(graph):
