@@ -224,3 +224,12 @@ def test_platform_grasp_matches_a_corner_by_corner_reference():
     edge = pin * geometry.smooth_step(-tips, 0, 0.005) * 0.5
     np.testing.assert_allclose(got, surface + edge - surface * edge, atol=1e-12)
     assert 0.2 < np.mean(got > 0.99) < 0.9     # both the interior and the boundary band are exercised
+
+
+def test_readme_table_matches_the_yaml():
+    from pathlib import Path
+
+    from affordance_ros.affordances.table import markdown_table
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert markdown_table() in readme, "README affordance table is stale: python -m affordance_ros.affordances.table"

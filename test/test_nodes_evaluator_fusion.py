@@ -193,3 +193,22 @@ def test_kill_9_and_restart_restores_the_joint_belief(graph):
         for a, b in zip(after.masses, before[n].masses):
             np.testing.assert_allclose(a, b, atol=1e-6, err_msg=n)
     assert f"restored {k} observation(s)" in procs[1].output()
+
+
+def test_readme_pilot_example_is_fused(graph):
+    """The README's copy-and-paste example of human evidence, run as it stands."""
+    import re
+    import subprocess
+    import sys
+
+    from ros_harness import REPO
+
+    client, procs, _, journal, _ = graph
+    readme = (REPO / "README.md").read_text()
+    code = re.search(r"### Human evidence.*?```python\n(.*?)```", readme, re.S).group(1)
+    count = len(client.received["/affordances/support/belief"])
+    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    client.spin_until(lambda: len(client.received["/affordances/support/belief"]) > count, 30, "support update")
+    rec = Journal(journal).records
+    assert [r.affordance for r in rec] == ["support"] and rec[0].observations[0].eta == 0.9

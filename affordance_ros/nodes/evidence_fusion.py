@@ -142,7 +142,7 @@ def make_node():
                 self.get_logger().warning(f"/affordances/{name}/observation: rejected: {exc}")
                 return
             if self.journal is not None:
-                self.journal.append(name, obs, source=msg.header.frame_id,
+                self.journal.append(name, obs, source=f"/affordances/{name}/observation",
                                     stamp=(msg.header.stamp.sec, msg.header.stamp.nanosec))
             changed = self.state.add_observations(name, obs)
             self.publish(changed)
