@@ -14,6 +14,7 @@ CONSOLE_SCRIPTS = [
     "belief_evaluator = affordance_ros.nodes.belief_evaluator:main",
     "evidence_fusion = affordance_ros.nodes.evidence_fusion:main",
     "render_beliefs = affordance_ros.nodes.render_beliefs:main",
+    "pybullet_bridge = affordance_ros.nodes.pybullet_bridge:main",
     "synthetic_evaluation = affordance_ros.synthetic.evaluation:main",
     "benchmark_core = affordance_ros.bench.core:main",
 ]
