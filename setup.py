@@ -15,6 +15,7 @@ CONSOLE_SCRIPTS = [
     "evidence_fusion = affordance_ros.nodes.evidence_fusion:main",
     "render_beliefs = affordance_ros.nodes.render_beliefs:main",
     "pybullet_bridge = affordance_ros.nodes.pybullet_bridge:main",
+    "validation_executor = affordance_ros.nodes.validation_executor:main",
     "synthetic_evaluation = affordance_ros.synthetic.evaluation:main",
     "benchmark_core = affordance_ros.bench.core:main",
 ]

@@ -1,0 +1,168 @@
+"""Validation experiments as generators: motions, waits and the outcome, independent of ROS.
+
+An experiment is a Python generator that sends commands through a
+:class:`Robot` interface and yields :class:`Wait` objects (a condition on
+what the robot senses, with a timeout in simulated seconds). Whoever drives
+it (the ROS node with its timer, or a test with a SimWorld) checks the
+condition, resumes the generator when it holds, or throws
+:class:`Aborted` into it on timeout. The generator's return value is the
+:class:`~affordance_ros.validation.outcome.Outcome`.
+
+Nothing here knows the ground truth: commands go out through the driver
+interface and every decision comes from joint states, the base pose and the
+camera cloud.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Generator, Protocol
+
+import numpy as np
+
+from .outcome import Outcome, grasp_outcome, region_height, support_outcome
+from .planning import GraspPlanner, Motion, PressPlanner
+
+
+class Aborted(RuntimeError):
+    """The experiment stopped before it could produce an outcome (timeout, reset, stop request)."""
+
+
+@dataclass
+class Wait:
+    what: str
+    done: Callable[[], bool]
+    timeout: float               # simulated seconds
+
+
+class Robot(Protocol):
+    """What an experiment may use: the driver interface and the robot's own senses."""
+
+    def now(self) -> float: ...
+    def joints(self) -> dict: ...
+    def base(self) -> tuple: ...
+    def cloud(self) -> tuple: ...                   # (points (H, W, 3) or None, stamp float)
+    def send_base(self, x: float, y: float, yaw: float) -> None: ...
+    def send_trajectory(self, names, points) -> None: ...
+
+
+@dataclass
+class Tolerances:
+    joint: float = 0.03          # rad: a trajectory counts as done within this of its last point
+    base_position: float = 0.02  # m
+    base_yaw: float = 0.05       # rad
+    settle: float = 0.3          # s after a trajectory's duration before its end is checked
+    slack: float = 8.0           # s beyond the expected duration before a motion times out
+
+
+def _angle(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def move_base(robot: Robot, goal: tuple, tol: Tolerances, timeout: float = 30.0):
+    robot.send_base(*goal)
+
+    def arrived():
+        x, y, yaw = robot.base()
+        return math.hypot(x - goal[0], y - goal[1]) < tol.base_position and abs(_angle(yaw - goal[2])) < tol.base_yaw
+
+    yield Wait(f"base at ({goal[0]:.2f}, {goal[1]:.2f}, {goal[2]:.2f})", arrived, timeout)
+
+
+def run_motion(robot: Robot, m: Motion, tol: Tolerances, check_end: bool = True):
+    """Send a trajectory and wait until its time has passed and (optionally) the joints are at its end."""
+    if m.kind == "base":
+        yield from move_base(robot, m.base, tol)
+        return
+    t0 = robot.now()
+    robot.send_trajectory(m.names, m.points)
+    final = m.final()
+
+    def finished():
+        if robot.now() - t0 < m.duration + tol.settle:
+            return False
+        if not check_end:
+            return True
+        q = robot.joints()
+        return all(abs(q.get(j, np.inf) - v) < tol.joint for j, v in final.items())
+
+    yield Wait(m.label or "trajectory", finished, m.duration + tol.settle + tol.slack)
+
+
+def settle(robot: Robot, seconds: float, what: str = "settle"):
+    t0 = robot.now()
+    yield Wait(what, lambda: robot.now() - t0 >= seconds, seconds + 5.0)
+
+
+def fresh_cloud(robot: Robot, after: float, what: str = "a fresh camera cloud"):
+    yield Wait(what, lambda: robot.cloud()[1] > after and robot.cloud()[0] is not None, 10.0)
+
+
+def prismatic_grasp(robot: Robot, planner: GraspPlanner, target, cylinder, primitives, home: dict,
+                    grasp_threshold: float, tol: Tolerances | None = None) -> Generator:
+    """Drive to a base pose, reach the bar, close the hand, read the fingers, let go (Fig. 5)."""
+    tol = tol or Tolerances()
+    plan = planner.place(target.position[0], target.quaternion[0], cylinder, primitives)
+    if not plan.ok:
+        return Outcome(False, "unreachable", float("nan"))
+    yield from move_base(robot, plan.base, tol)
+    motions, ok = planner.approach(robot.joints(), plan)
+    if not ok:
+        return Outcome(False, "unreachable", float("nan"))
+    for m in motions:
+        yield from run_motion(robot, m, tol)
+    yield from run_motion(robot, planner.hand_motion(1.0, "close hand"), tol, check_end=False)
+    yield from settle(robot, 0.5, "fingers settle")
+    outcome = grasp_outcome(robot.joints(), planner.hand.joints, planner.limits, grasp_threshold)
+    for m in planner.leave(robot.joints(), home):
+        yield from run_motion(robot, m, tol, check_end=m.label != "open hand")
+    return outcome
+
+
+def support_press(robot: Robot, planner: PressPlanner, target, plane, home: dict, heading: float = 0.0,
+                  tol: Tolerances | None = None, sink_threshold: float = 0.015,
+                  move_threshold: float = 0.01) -> Generator:
+    """Stand in front of the surface, press a foot onto it, tell from joints and camera whether it gave way.
+
+    The surface height is the perceived plane's height at the press point; the
+    sole's sensed height comes from the joint encoders; the camera compares the
+    rest of the surface (away from the foot) before and after the press.
+    """
+    tol = tol or Tolerances()
+    p = np.asarray(target.position[0], dtype=float)
+    yield from move_base(robot, planner.station(p, heading), tol)
+    planner.set_base(*robot.base())
+    yield from run_motion(robot, planner.lean(robot.joints()), tol)
+    t = robot.now()
+    yield from fresh_cloud(robot, t, "the surface before pressing")
+    before = region_height(robot.cloud()[0], plane.polygon, p[:2])
+    press, ok = planner.press(robot.joints(), p)
+    if not ok:
+        return Outcome(False, "unreachable", float("nan"))
+    yield from run_motion(robot, press, tol, check_end=False)
+    yield from settle(robot, 0.5, "foot settles")
+    sole = planner.sole_height(robot.joints())
+    t = robot.now()
+    yield from fresh_cloud(robot, t, "the surface after pressing")
+    after = region_height(robot.cloud()[0], plane.polygon, p[:2])
+    outcome = support_outcome(float(p[2]), sole, before, after, sink_threshold, move_threshold)
+    yield from run_motion(robot, planner.release(robot.joints(), home), tol, check_end=False)
+    return outcome
+
+
+def drive(experiment: Generator, step: Callable[[], None], now: Callable[[], float]) -> Outcome:
+    """Run an experiment to its end by calling ``step()`` (advance the world) until each wait holds.
+
+    For tests and offline use with a SimWorld; the ROS node drives experiments from a timer instead.
+    """
+    try:
+        wait = next(experiment)
+        while True:
+            t0 = now()
+            while not wait.done():
+                if now() - t0 > wait.timeout:
+                    experiment.throw(Aborted(f"timed out waiting for {wait.what}"))
+                step()
+            wait = experiment.send(None)
+    except StopIteration as stop:
+        return stop.value

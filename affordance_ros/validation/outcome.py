@@ -1,0 +1,97 @@
+"""Experiment outcomes from the robot's own sensors, and the observations they become.
+
+* Prismatic grasp (ARMAR-III): the hand is commanded fully closed; fingers that
+  close on air reach their limits, fingers stopped by a bar do not. The
+  outcome is read from the hand joint angles on /joint_states only: the mean
+  closure (0 open, 1 closed over each joint's range) below
+  ``1 - grasp_threshold`` means the hand holds something.
+* Support (ARMAR-4): a foot pressed onto the surface. From the joint
+  encoders (forward kinematics of the measured joint angles) the sole's
+  height is known; a fixed surface stops it at the height the camera saw, a
+  loose board gives way and lets it sink. The camera cloud near the press
+  point before and after the press tells whether the surface itself moved.
+  Either sign counts as "gave way".
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.generalization import SelectiveObservation
+
+
+@dataclass(frozen=True)
+class Outcome:
+    exists: bool | None          # True: affordance confirmed; False: refuted; None: no experiment happened
+    reason: str                  # "holding", "closed_on_air", "unreachable", "held", "gave_way", ...
+    value: float = float("nan")  # the measured quantity (closure, sink depth, ...)
+
+
+def hand_closure(positions: dict, joints, limits: dict) -> float:
+    """Mean joint position of a hand as a fraction of each joint's range (0 open, 1 closed)."""
+    fr = [(positions[j] - limits[j][0]) / (limits[j][1] - limits[j][0]) for j in joints]
+    return float(np.mean(fr))
+
+
+def grasp_outcome(positions: dict, joints, limits: dict, grasp_threshold: float = 0.25) -> Outcome:
+    closure = hand_closure(positions, joints, limits)
+    if closure < 1.0 - grasp_threshold:
+        return Outcome(True, "holding", closure)
+    return Outcome(False, "closed_on_air", closure)
+
+
+def surface_height(cloud_xyz: np.ndarray, xy, radius: float = 0.04, near_z: float | None = None,
+                   window: float = 0.15) -> float | None:
+    """Median height of the camera points within ``radius`` of (x, y) (and within ``window`` of near_z)."""
+    pts = np.asarray(cloud_xyz, dtype=np.float64).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    d = np.hypot(pts[:, 0] - xy[0], pts[:, 1] - xy[1])
+    sel = d < radius
+    if near_z is not None:
+        sel &= np.abs(pts[:, 2] - near_z) < window
+    if np.count_nonzero(sel) < 5:
+        return None
+    return float(np.median(pts[sel, 2]))
+
+
+def region_height(cloud_xyz: np.ndarray, polygon, exclude_xy, exclude_radius: float = 0.12,
+                  window: float = 0.1) -> float | None:
+    """Median height of camera points over a plane polygon's floor projection, away from ``exclude_xy``.
+
+    Used before and after a foot press on the part of the surface the foot does
+    not cover: a tipping or sliding board changes it, a fixed one does not.
+    """
+    from ..core.primitives import points_in_polygon
+
+    poly = np.asarray(polygon, dtype=np.float64)
+    pts = np.asarray(cloud_xyz, dtype=np.float64).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) == 0 or len(poly) < 3:
+        return None
+    z0 = float(poly[:, 2].mean())
+    pts = pts[np.abs(pts[:, 2] - z0) < window]
+    pts = pts[np.hypot(pts[:, 0] - exclude_xy[0], pts[:, 1] - exclude_xy[1]) > exclude_radius]
+    inside = points_in_polygon(pts[:, :2], poly[:, :2]) if len(pts) else np.zeros(0, bool)
+    if np.count_nonzero(inside) < 5:
+        return None
+    return float(np.median(pts[inside, 2]))
+
+
+def support_outcome(surface_z: float, sole_z: float, before_z: float | None, after_z: float | None,
+                    sink_threshold: float = 0.015, move_threshold: float = 0.01) -> Outcome:
+    """Did the pressed surface give way? From the sensed sole height and the seen surface before / after."""
+    sink = surface_z - sole_z
+    moved = None if before_z is None or after_z is None else abs(after_z - before_z)
+    if sink > sink_threshold or (moved is not None and moved > move_threshold):
+        return Outcome(False, "gave_way", sink)
+    return Outcome(True, "held", sink)
+
+
+def observation_for(outcome: Outcome, position, quaternion, *, eta: float, sigma_pos: float,
+                    sigma_rot: float) -> SelectiveObservation:
+    """The selective observation an experiment produces: certain a+ or a- at the tried pose, scaled by eta."""
+    if outcome.exists is None:
+        raise ValueError("no experiment happened: there is no observation to make")
+    b, d = (1.0, 0.0) if outcome.exists else (0.0, 1.0)
+    return SelectiveObservation.create(position, quaternion, b, d, eta, sigma_pos, sigma_rot)

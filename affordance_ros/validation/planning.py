@@ -1,0 +1,193 @@
+"""From a pose to validate to robot motions: base placement, arm and hand trajectories (robot model only).
+
+The planner knows the robot (URDF kinematics through Pinocchio, hand and
+arm joint names from ``config/robot_<name>.yaml``) and what perception saw
+(primitives), never the simulator's ground truth. Obstacles for base
+placement are the floor projections of the perceived planes above the
+floor (counter tops, cabinet fronts, the table), so the platform does not
+drive into furniture it has seen.
+
+Frame conventions: a belief-grid pose has z = approach into the surface and
+x across the palm (along a bar); ARMAR-III's power-grasp TCP (see
+docs/simulation.md) has z = approach, y = bar axis, origin on the bar axis.
+So the TCP target of a bar pose is R = [-y, x, z] at ``position + radius * z``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core import quaternion as quat
+from ..core.primitives import Cylinder, Plane
+from ..sim import skills
+from ..sim.kinematics import make_pose
+from ..sim.reach import Footprint, ReachPlanner, offset_along_approach
+from ..sim.world import TrajectoryPoint
+
+
+@dataclass
+class Motion:
+    """One command: a base goal or a joint trajectory, with how long to wait for it (simulated seconds)."""
+
+    kind: str                                  # "base" | "trajectory"
+    names: list = field(default_factory=list)
+    points: list = field(default_factory=list)  # TrajectoryPoint
+    base: tuple | None = None                  # (x, y, yaw)
+    label: str = ""
+
+    @property
+    def duration(self) -> float:
+        return float(self.points[-1].time_from_start) if self.points else 0.0
+
+    def final(self) -> dict:
+        return dict(zip(self.names, self.points[-1].positions)) if self.points else {}
+
+
+def bar_tcp_target(position, quaternion, radius: float) -> np.ndarray:
+    """World pose of the power-grasp TCP for a belief pose on a bar of ``radius``."""
+    R = quat.to_matrix(np.asarray(quaternion, dtype=float))
+    x, y, z = R[:, 0], R[:, 1], R[:, 2]
+    return make_pose(np.asarray(position, dtype=float) + radius * z, np.column_stack([-y, x, z]))
+
+
+def plane_footprint(plane: Plane, thickness: float = 0.02) -> Footprint:
+    """Minimum-area rectangle of a plane polygon's floor projection (rotating calipers)."""
+    xy = np.asarray(plane.polygon, dtype=float)[:, :2]
+    best = None
+    for i in range(len(xy)):
+        e = xy[(i + 1) % len(xy)] - xy[i]
+        if np.linalg.norm(e) < 1e-9:
+            continue
+        a = math.atan2(e[1], e[0])
+        R = np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])
+        p = xy @ R.T
+        lo, hi = p.min(axis=0), p.max(axis=0)
+        area = max(hi[0] - lo[0], thickness) * max(hi[1] - lo[1], thickness)
+        if best is None or area < best[0]:
+            best = (area, a, lo, hi, R)
+    if best is None:
+        c = xy.mean(axis=0)
+        return Footprint(float(c[0]), float(c[1]), thickness / 2, thickness / 2, 0.0, f"plane_{plane.id}")
+    _, a, lo, hi, R = best
+    c = R.T @ ((lo + hi) / 2)
+    half = np.maximum((hi - lo) / 2, thickness / 2)
+    return Footprint(float(c[0]), float(c[1]), float(half[0]), float(half[1]), float(a), f"plane_{plane.id}")
+
+
+def obstacles_from_primitives(primitives, floor_height: float = 0.05, max_height: float = 2.0) -> list[Footprint]:
+    """Floor footprints of the perceived planes that rise above the floor (furniture the robot saw)."""
+    out = []
+    for p in primitives:
+        if not isinstance(p, Plane):
+            continue
+        z = np.asarray(p.polygon, dtype=float)[:, 2]
+        if z.max() <= floor_height or z.min() >= max_height:
+            continue
+        out.append(plane_footprint(p))
+    return out
+
+
+@dataclass
+class GraspPlan:
+    ok: bool
+    reason: str
+    base: tuple | None = None        # (x, y, yaw)
+    target: np.ndarray | None = None  # TCP target 4x4
+    q_grasp: dict | None = None
+
+
+class GraspPlanner:
+    """Prismatic-grasp experiments for a holonomic robot with an arm and a hand (ARMAR-III)."""
+
+    def __init__(self, spec, arm: str = "right", pregrasp: float = 0.12, retreat: float = 0.12,
+                 reach_params: dict | None = None):
+        self.spec = spec
+        self.arm = arm
+        self.arm_spec = spec.arms[arm]
+        self.hand = spec.hands[self.arm_spec.hand]
+        self.kin = spec.kinematics()
+        self.pregrasp = float(pregrasp)
+        self.retreat = float(retreat)
+        self.reach_params = dict(reach_params or {})
+        self.joints = list(self.arm_spec.torso_joints) + list(self.arm_spec.joints)
+        self.limits = self.kin.joint_limits(self.hand.joints)
+
+    def place(self, position, quaternion, cylinder: Cylinder | None, primitives) -> GraspPlan:
+        radius = float(cylinder.radius) if cylinder is not None else 0.0
+        target = bar_tcp_target(position, quaternion, radius)
+        planner = ReachPlanner(self.spec, self.kin, obstacles_from_primitives(primitives), self.reach_params)
+        bp = planner.place_base(target, self.arm, check_obstacles=True)
+        if bp is None or not bp.success:
+            err = "no candidate base pose" if bp is None else f"IK error {bp.ik.position_error * 1e3:.0f} mm"
+            return GraspPlan(False, f"unreachable ({err})", target=target)
+        return GraspPlan(True, "reachable", (bp.x, bp.y, bp.yaw), target, dict(bp.ik.q))
+
+    def approach(self, q_now: dict, plan: GraspPlan, move_time: float = 3.0, approach_time: float = 1.5):
+        """Arm to the pre-grasp pose (joint space), then straight in to the grasp pose; open hand on the way."""
+        pre = offset_along_approach(plan.target, self.pregrasp)
+        names, pts, ok1 = skills.reach_pose(self.kin, self.arm_spec.tcp, self.joints, q_now, pre, move_time,
+                                            seed=plan.q_grasp)
+        q_pre = {**q_now, **skills.final_positions(names, pts)}
+        names2, pts2, ok2 = skills.cartesian_path(self.kin, self.arm_spec.tcp, self.joints, q_pre, plan.target,
+                                                  approach_time)
+        return [self.hand_motion(0.0, "open hand"), Motion("trajectory", names, pts, label="pre-grasp"),
+                Motion("trajectory", names2, pts2, label="approach")], ok1 and ok2
+
+    def hand_motion(self, fraction: float, label: str, duration: float = 1.5) -> Motion:
+        js = list(self.hand.joints)
+        pos = [self.limits[j][0] + fraction * (self.limits[j][1] - self.limits[j][0]) for j in js]
+        return Motion("trajectory", js, [TrajectoryPoint(duration, pos)], label=label)
+
+    def leave(self, q_now: dict, home: dict, move_time: float = 3.0):
+        """Open the hand, back out along the approach, return the arm to its home posture."""
+        T = self.kin.fk(self.arm_spec.tcp, q_now)
+        names, pts, _ = skills.cartesian_path(self.kin, self.arm_spec.tcp, self.joints, q_now,
+                                              offset_along_approach(T, self.retreat), 1.5)
+        q_back = {**q_now, **skills.final_positions(names, pts)}
+        home_q = {j: float(home.get(j, 0.0)) for j in self.joints}
+        n3, p3, _ = skills.joint_path(q_back, {**q_back, **home_q}, self.joints, move_time)
+        return [self.hand_motion(0.0, "open hand"), Motion("trajectory", names, pts, label="retreat"),
+                Motion("trajectory", n3, p3, label="home")]
+
+
+class PressPlanner:
+    """Support experiments for a legged robot with a fixed pelvis (ARMAR-4): press a foot onto the surface."""
+
+    def __init__(self, spec, leg: str = "left", station_offset=(-0.31, -0.096), torso_pitch: float = 0.4,
+                 depth: float = 0.05):
+        self.spec = spec
+        self.leg = spec.legs[leg]
+        self.kin = spec.kinematics()
+        self.station_offset = tuple(float(v) for v in station_offset)
+        self.torso_pitch = float(torso_pitch)
+        self.depth = float(depth)
+
+    def set_base(self, x: float, y: float, yaw: float) -> None:
+        """The pelvis pose the kinematics use (a fixed-pelvis robot's model has no base joints)."""
+        self.kin.base_pose = self.spec.urdf_root_pose(x, y, yaw)
+
+    def station(self, press_point, heading: float = 0.0) -> tuple:
+        """Where the robot stands (x, y, yaw) to press ``press_point`` with the foot, facing ``heading``."""
+        c, s = math.cos(heading), math.sin(heading)
+        dx, dy = self.station_offset
+        return (float(press_point[0] + c * dx - s * dy), float(press_point[1] + s * dx + c * dy), float(heading))
+
+    def lean(self, q_now: dict) -> Motion:
+        names, pts, _ = skills.joint_path(q_now, {**q_now, "torso_pitch_joint": self.torso_pitch},
+                                          ["torso_pitch_joint"], 1.5)
+        return Motion("trajectory", names, pts, label="lean to look")
+
+    def press(self, q_now: dict, press_point):
+        names, pts, ok = skills.foot_press(self.kin, self.leg.sole, self.leg.joints, q_now, press_point, depth=self.depth)
+        return Motion("trajectory", names, pts, label="press"), ok
+
+    def sole_height(self, q: dict) -> float:
+        return float(self.kin.fk(self.leg.sole, q)[2, 3])
+
+    def release(self, q_now: dict, home: dict) -> Motion:
+        joints = list(self.leg.joints) + ["torso_pitch_joint"]
+        goal = {j: float(home.get(j, 0.0)) for j in joints}
+        names, pts, _ = skills.joint_path(q_now, {**q_now, **goal}, joints, 2.0)
+        return Motion("trajectory", names, pts, label="release")

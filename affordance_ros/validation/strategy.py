@@ -1,0 +1,83 @@
+"""What to validate next (Sec. VI-B): primitive order, the validated test, the pose x = argmax C_a(x).
+
+Pure functions on belief grids and primitive areas, no ROS.
+
+1. Primitives are visited in ascending order of surface area (reproducible, as
+   in the paper; small primitives first).
+2. A primitive counts as validated once the maximum uncertainty m(X) of the
+   affordance's belief over its poses is below ``max_uncertainty`` (0.3 in the
+   paper). A per-primitive attempt limit bounds the experiments spent on one
+   primitive (the paper's criterion can need many experiments on large ones).
+3. On the chosen primitive the pose with the largest selection measure
+   C_a = m(X) + m(a+) m(a-) (Eq. 13) is tried; ties go to the first pose.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.belief import BeliefGrid
+
+
+@dataclass(frozen=True)
+class Target:
+    primitive_id: int
+    row: int                     # row of the pose in the belief grid
+    position: np.ndarray         # (E, 3)
+    quaternion: np.ndarray       # (E, 4)
+    selection: float             # C_a at the pose
+    max_uncertainty: float       # over the primitive, before the experiment
+
+
+def primitive_order(grid: BeliefGrid, areas: dict[int, float]) -> list[int]:
+    """Primitive ids present in ``grid``, ascending by area (unknown area last), ties by id."""
+    ids = [int(i) for i in np.unique(grid.poses.primitive_ids)]
+    return sorted(ids, key=lambda i: (areas.get(i, np.inf), i))
+
+
+def max_uncertainty(grid: BeliefGrid, primitive_id: int) -> float:
+    sel = grid.poses.primitive_ids == primitive_id
+    return float(grid.uncertainty[sel].max()) if np.any(sel) else 0.0
+
+
+def is_validated(grid: BeliefGrid, primitive_id: int, threshold: float) -> bool:
+    return max_uncertainty(grid, primitive_id) < threshold
+
+
+def best_pose(grid: BeliefGrid, primitive_id: int) -> Target | None:
+    """x = argmax C_a(x) over the poses of one primitive."""
+    rows = np.flatnonzero(grid.poses.primitive_ids == primitive_id)
+    if rows.size == 0:
+        return None
+    c = grid.selection[rows]
+    r = int(rows[int(np.argmax(c))])
+    return Target(primitive_id, r, grid.poses.positions[r].copy(), grid.poses.quaternions[r].copy(),
+                  float(c.max()), float(grid.uncertainty[rows].max()))
+
+
+def next_target(grid: BeliefGrid, areas: dict[int, float], threshold: float = 0.3,
+                attempts: dict[int, int] | None = None, max_attempts: int = 3,
+                skip: set | None = None) -> Target | None:
+    """The next experiment: the smallest primitive not yet validated (and not out of attempts)."""
+    attempts = attempts or {}
+    skip = skip or set()
+    for pid in primitive_order(grid, areas):
+        if pid in skip or attempts.get(pid, 0) >= max_attempts:
+            continue
+        if is_validated(grid, pid, threshold):
+            continue
+        return best_pose(grid, pid)
+    return None
+
+
+def pose_near(grid: BeliefGrid, position, quaternion=None) -> int | None:
+    """Row of the grid pose nearest to a requested pose (position first, then orientation)."""
+    if len(grid) == 0:
+        return None
+    d = np.linalg.norm(grid.poses.positions[:, 0] - np.asarray(position, dtype=float), axis=1)
+    near = np.flatnonzero(d <= d.min() + 1e-6)
+    if quaternion is not None and len(near) > 1:
+        dots = np.abs(grid.poses.quaternions[near, 0] @ np.asarray(quaternion, dtype=float))
+        return int(near[int(np.argmax(dots))])
+    return int(near[0])

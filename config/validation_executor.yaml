@@ -1,0 +1,28 @@
+# Parameters of the validation_executor node (ros2 run affordance_ros validation_executor --ros-args --params-file config/validation_executor.yaml).
+# Descriptions: `ros2 run affordance_ros validation_executor --help`. Defaults match the code (a test checks).
+validation_executor:
+  ros__parameters:
+    affordance: g_prismatic                   # affordance to validate: g_prismatic (ARMAR-III grasp) or support (ARMAR-4 foot press)
+    robot: armar3                             # robot model used for planning (armar3 | armar4); must match the driver
+    mode: autonomous                          # autonomous (run experiments one after the other) or on_request (~/trigger)
+    max_uncertainty: 0.3                      # a primitive is validated once the max uncertainty on it is below this
+    max_attempts: 3                           # experiments per primitive at most
+    max_experiments: 0                        # stop after this many experiments (0 = no limit)
+    eta: 0.8                                  # certainty of an experiment's outcome
+    sigma_pos: 0.05                           # positional spread of an outcome, metres
+    sigma_rot: 0.39269908169872414            # rotational spread of an outcome, radians
+    eta_unreachable: 0.8                      # certainty of 'no placement reaches this pose' (disbelief for this robot)
+    sigma_pos_unreachable: 0.1                # positional spread of an unreachable pose, metres
+    sigma_rot_unreachable: 0.7853981633974483 # rotational spread of an unreachable pose, radians
+    arm: right                                # arm (and its hand) for grasps
+    leg: left                                 # leg (and its sole) for support presses
+    press_station: [-0.31, -0.096]            # where the robot stands relative to a press point (x, y in its heading frame)
+    press_depth: 0.05                         # how far past the seen surface the foot is pushed, metres
+    heading: 0.0                              # yaw the legged robot faces while pressing, radians
+    base_tolerance: [0.01, 0.03]              # base goal reached within (metres, radians)
+    joint_tolerance: 0.03                     # a trajectory counts as done within this of its end, radians
+    sensor_timeout: 5.0                       # abort the experiment when /joint_states is silent this long (wall s)
+    belief_timeout: 20.0                      # wall seconds to wait for the fused belief after an observation
+    reset_jump: 0.25                          # a base jump larger than this between two /base_pose messages = a driver reset, m
+    tick_rate: 20.0                           # state-machine updates per second (wall)
+    status_period: 1.0                        # seconds between status messages

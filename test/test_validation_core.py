@@ -1,0 +1,201 @@
+"""Validation core: selection, outcomes, planning, and whole experiments driven against the simulator."""
+import math
+
+import numpy as np
+import pytest
+
+from affordance_ros.core import quaternion as quat
+from affordance_ros.core.belief import BeliefGrid, PoseGrid
+from affordance_ros.core.primitives import Plane
+from affordance_ros.validation import experiments as ex
+from affordance_ros.validation import strategy
+from affordance_ros.validation.outcome import (Outcome, grasp_outcome, observation_for, region_height,
+                                               support_outcome)
+from affordance_ros.validation.planning import bar_tcp_target, obstacles_from_primitives, plane_footprint
+
+
+def grid(ids, b, d):
+    n = len(ids)
+    poses = PoseGrid.create(np.arange(n * 3, dtype=float).reshape(n, 3), np.tile([0, 0, 0, 1.0], (n, 1)), ids)
+    b, d = np.asarray(b, float), np.asarray(d, float)
+    return BeliefGrid(poses, b, d, 1 - b - d)
+
+
+def test_order_validated_and_argmax_selection():
+    g = grid([1, 1, 2, 2, 3], [0.5, 0.2, 0.8, 0.4, 0.1], [0.0, 0.4, 0.15, 0.4, 0.1])
+    areas = {1: 0.5, 2: 0.1, 3: 0.3}
+    assert strategy.primitive_order(g, areas) == [2, 3, 1]
+    # primitive 2: max u = 0.2 < 0.3 -> validated; next is 3 (u = 0.8), then 1
+    t = strategy.next_target(g, areas, 0.3)
+    assert t.primitive_id == 3 and t.row == 4
+    t = strategy.next_target(g, areas, 0.3, attempts={3: 3}, max_attempts=3)
+    # on primitive 1: C = u + b d = 0.5 vs 0.4 + 0.08 = 0.48 -> row 0
+    assert t.primitive_id == 1 and t.row == 0 and t.selection == pytest.approx(0.5)
+    assert strategy.next_target(g, areas, 0.05) .primitive_id == 2  # threshold below every max u
+    assert strategy.next_target(g, areas, 0.3, skip={1, 3}) is None
+    assert strategy.pose_near(g, [6.1, 7, 8]) == 2
+
+
+def test_outcomes():
+    limits = {"a": (0.0, 1.0), "b": (0.0, 2.0)}
+    assert grasp_outcome({"a": 1.0, "b": 2.0}, ["a", "b"], limits) == Outcome(False, "closed_on_air", 1.0)
+    held = grasp_outcome({"a": 0.5, "b": 1.2}, ["a", "b"], limits)
+    assert held.exists and held.reason == "holding" and held.value == pytest.approx(0.55)
+    assert support_outcome(0.11, 0.108, 0.11, 0.11).exists
+    assert not support_outcome(0.11, 0.07, 0.11, 0.11).exists          # the foot sank
+    assert not support_outcome(0.11, 0.108, 0.11, 0.15).exists          # the board moved
+    obs = observation_for(Outcome(False, "unreachable"), [[1, 2, 3]], [[0, 0, 0, 1]], eta=0.7, sigma_pos=0.1,
+                          sigma_rot=0.5)
+    assert (obs.belief, obs.disbelief, obs.eta) == (0.0, 1.0, 0.7)
+    with pytest.raises(ValueError):
+        observation_for(Outcome(None, "aborted"), [[0, 0, 0]], [[0, 0, 0, 1]], eta=1, sigma_pos=1, sigma_rot=1)
+
+
+def test_region_height_ignores_the_foot():
+    poly = np.array([[0, 0, 0.1], [0.4, 0, 0.1], [0.4, 0.3, 0.1], [0, 0.3, 0.1]])
+    xs, ys = np.meshgrid(np.linspace(0, 0.4, 30), np.linspace(0, 0.3, 20))
+    pts = np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, 0.1)], axis=1)
+    foot = np.hypot(pts[:, 0] - 0.05, pts[:, 1] - 0.15) < 0.1
+    pts[foot, 2] = 0.2                                                   # the foot seen on top
+    assert region_height(pts, poly, (0.05, 0.15)) == pytest.approx(0.1)
+
+
+def test_bar_tcp_frame_mapping():
+    # A horizontal bar along y, approached along +x: belief frame x = bar axis, z = approach.
+    R = np.column_stack([[0, 1, 0], [0, 0, 1], [1, 0, 0]])
+    T = bar_tcp_target([1.0, 0.0, 1.0], quat.from_matrix(R), 0.015)
+    np.testing.assert_allclose(T[:3, 3], [1.015, 0, 1.0])             # on the bar axis
+    np.testing.assert_allclose(T[:3, 2], [1, 0, 0], atol=1e-12)        # TCP z = approach
+    np.testing.assert_allclose(np.abs(T[:3, 1]), [0, 1, 0], atol=1e-12)  # TCP y = bar axis
+    assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0)
+
+
+def test_plane_footprints_are_obstacles_but_not_the_floor():
+    a = math.radians(30)
+    u, v = np.array([math.cos(a), math.sin(a), 0]), np.array([-math.sin(a), math.cos(a), 0])
+    c = np.array([1.0, 2.0, 0.9])
+    top = Plane(1, np.array([0, 0, 1.0]), -0.9, np.array([c + sx * 0.3 * u + sy * 0.2 * v
+                                                           for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]))
+    fp = plane_footprint(top)
+    assert (fp.x, fp.y) == pytest.approx((1.0, 2.0))
+    assert sorted([fp.half_x, fp.half_y]) == pytest.approx([0.2, 0.3])
+    floor = Plane(2, np.array([0, 0, 1.0]), 0.0, np.array([[-3, -3, 0], [3, -3, 0], [3, 3, 0], [-3, 3, 0.0]]))
+    assert [o.name for o in obstacles_from_primitives([top, floor])] == ["plane_1"]
+
+
+# --- whole experiments against the simulator (no ROS) ----------------------------------------------
+
+class SimRobot:
+    """The experiment's Robot interface backed directly by a SimWorld."""
+
+    def __init__(self, w):
+        self.w, self._cloud = w, (None, -1.0)
+
+    def now(self):
+        return self.w.time
+
+    def joints(self):
+        return self.w.joint_states().as_dict()
+
+    def base(self):
+        return self.w.base_pose2d()
+
+    def cloud(self):
+        if self._cloud[1] < self.w.time - 0.2:
+            self._cloud = (self.w.render_camera(exclude_robot=True).points, self.w.time)
+        return self._cloud
+
+    def send_base(self, x, y, yaw):
+        self.w.set_base_goal(x, y, yaw=yaw)
+
+    def send_trajectory(self, names, points):
+        self.w.execute_trajectory(names, points)
+
+
+@pytest.fixture(scope="module")
+def kitchen():
+    from affordance_ros.affordances.hierarchy import Hierarchy
+    from affordance_ros.sim import SimWorld
+    from affordance_ros.sim.ground_truth import G_PRISMATIC
+
+    w = SimWorld("armar3", "kitchen", camera={"width": 64, "height": 48})
+    gt = w.ground_truth()
+    prims = [p.primitive for p in gt.primitives]
+    g = Hierarchy.from_yaml().evaluate(Hierarchy.from_yaml().sample(prims), only={"g_prismatic"})["g_prismatic"]
+    truth = {a.primitive_id: a for a in gt.affordances if a.affordance == G_PRISMATIC}
+    yield w, prims, g, truth
+    w.close()
+
+
+def plannable_handle(gp, g, prims, truth):
+    """A reachable handle whose most interesting pose the planner can place the robot for."""
+    by_id = {p.id: p for p in prims}
+    for pid, a in truth.items():
+        t = strategy.best_pose(g, pid)
+        if a.value and t is not None and gp.place(t.position[0], t.quaternion[0], by_id[pid], prims).ok:
+            return pid
+    raise AssertionError("no plannable handle")
+
+
+def run(w, experiment):
+    return ex.drive(experiment, lambda: w.step(4), lambda: w.time)
+
+
+def test_grasp_experiments_tell_bar_air_and_unreachable(kitchen):
+    from affordance_ros.validation.planning import GraspPlanner
+
+    w, prims, g, truth = kitchen
+    gp = GraspPlanner(w.spec)
+    robot = SimRobot(w)
+    by_id = {p.id: p for p in prims}
+    reachable = plannable_handle(gp, g, prims, truth)
+    low = next(pid for pid, a in truth.items() if a.reason == "too_low")
+    t = strategy.best_pose(g, reachable)
+    out = run(w, ex.prismatic_grasp(robot, gp, t, by_id[reachable], prims, w.spec.home, w.spec.grasp_threshold))
+    assert out.exists and out.reason == "holding" and out.value < 0.75
+    # The same pose, 15 cm out along the approach: the hand closes on air.
+    off = strategy.Target(t.primitive_id, t.row, t.position - 0.15 * quat.to_matrix(t.quaternion)[:, :, 2],
+                          t.quaternion, t.selection, t.max_uncertainty)
+    out = run(w, ex.prismatic_grasp(robot, gp, off, by_id[reachable], prims, w.spec.home, w.spec.grasp_threshold))
+    assert out.exists is False and out.reason == "closed_on_air" and out.value > 0.95
+    out = run(w, ex.prismatic_grasp(robot, gp, strategy.best_pose(g, low), by_id[low], prims, w.spec.home,
+                                    w.spec.grasp_threshold))
+    assert out.exists is False and out.reason == "unreachable"
+    assert w.health_events == 0
+
+
+def test_experiment_times_out_when_the_robot_does_not_move(kitchen):
+    from affordance_ros.validation.planning import GraspPlanner
+
+    w, prims, g, truth = kitchen
+    w.reset()                                           # back at the start, far from every placement
+    gp = GraspPlanner(w.spec)
+    robot = SimRobot(w)
+    robot.send_base = lambda x, y, yaw: None            # a driver that ignores commands
+    pid = plannable_handle(gp, g, prims, truth)
+    by_id = {p.id: p for p in prims}
+    with pytest.raises(ex.Aborted, match="timed out waiting for base"):
+        run(w, ex.prismatic_grasp(robot, gp, strategy.best_pose(g, pid), by_id[pid], prims, w.spec.home,
+                                  w.spec.grasp_threshold, ex.Tolerances(slack=1.0)))
+
+
+@pytest.mark.parametrize("loose", [False, True])
+def test_support_press_tells_fixed_from_loose(loose):
+    from affordance_ros.sim import SimWorld
+    from affordance_ros.sim.ground_truth import SUPPORT
+    from affordance_ros.validation.planning import PressPlanner
+
+    w = SimWorld("armar4", "stepping", camera={"width": 160, "height": 120})
+    try:
+        gt = w.ground_truth()
+        a = next(a for a in gt.affordances if a.affordance == SUPPORT and "station" in a.details
+                 and a.value == (not loose))
+        plane = gt.primitive(a.primitive_id).primitive
+        t = strategy.Target(a.primitive_id, 0, np.array([a.details["press_point"]]), np.array([[1.0, 0, 0, 0]]),
+                            1.0, 0.5)
+        out = run(w, ex.support_press(SimRobot(w), PressPlanner(w.spec), t, plane, w.spec.home,
+                                      tol=ex.Tolerances(base_position=0.005, base_yaw=0.01)))
+        assert out.exists is (not loose), out
+        assert (out.value > 0.015) is loose
+    finally:
+        w.close()
