@@ -1,0 +1,158 @@
+"""Input clouds: validation, NaN / infinity / range filtering, and voxel grids.
+
+The extractor accepts
+
+* a numpy array of shape (N, 3) (unorganized) or (H, W, 3) (organized),
+  any real floating or integer dtype; NaN or infinite coordinates mark invalid
+  points and are dropped, as are points outside [min_range, max_range] from
+  the sensor origin;
+* a sensor_msgs/PointCloud2 with float32 fields x, y, z in any layout
+  (parsed and validated by :mod:`affordance_ros.ros_msgs.pointcloud`).
+
+Anything else raises :class:`PointCloudError` with a message naming the
+problem; an empty or all-invalid cloud is not an error (it yields no points).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..ros_msgs.pointcloud import PointCloudError, read_xyz
+
+__all__ = ["PointCloudError", "ValidPoints", "prepare_points", "points_from_msg", "voxelize"]
+
+
+@dataclass
+class ValidPoints:
+    """The usable points of a cloud (float64, (M, 3)) and bookkeeping about the rest."""
+
+    points: np.ndarray
+    n_input: int            # points in the input (H * W for organized clouds)
+    n_nonfinite: int        # NaN or infinite
+    n_out_of_range: int     # finite but outside [min_range, max_range]
+    shape: tuple            # input shape without the xyz axis
+
+
+def prepare_points(points, *, max_points: int, sensor_origin, min_range: float = 0.0,
+                   max_range: float = np.inf) -> ValidPoints:
+    """Validate an (N, 3) / (H, W, 3) array and keep its finite points within range.
+
+    Raises :class:`PointCloudError` for a non-numeric array, a wrong shape or
+    more than ``max_points`` points (checked before any copy is made). The
+    returned points are float64 in column-major order (each coordinate
+    contiguous), which makes the per-coordinate passes of the pipeline fast.
+    """
+    arr = np.asarray(points)
+    if arr.dtype.kind not in "fiu":
+        raise PointCloudError(f"points must be a real numeric array, got dtype {arr.dtype}")
+    if arr.ndim not in (2, 3) or arr.shape[-1] != 3:
+        raise PointCloudError(f"points must have shape (N, 3) or (H, W, 3), got {arr.shape}")
+    shape = arr.shape[:-1]
+    n = int(np.prod(shape))
+    if n > max_points:
+        raise PointCloudError(f"cloud has {n} points, more than max_points={max_points}")
+    flat = arr.reshape(-1, 3)
+    cols = [flat[:, i].astype(np.float64) for i in range(3)]
+    with np.errstate(invalid="ignore", over="ignore"):
+        finite = np.isfinite(cols[0] + cols[1] + cols[2])   # NaN and +-inf propagate through the sum
+        o = np.asarray(sensor_origin, dtype=np.float64)
+        r2 = (cols[0] - o[0]) ** 2 + (cols[1] - o[1]) ** 2 + (cols[2] - o[2]) ** 2
+    keep = finite & (r2 >= min_range * min_range) & (r2 <= max_range * max_range)
+    n_finite = int(np.count_nonzero(finite))
+    n_keep = int(np.count_nonzero(keep))
+    out = np.empty((3, n_keep))
+    for i in range(3):
+        out[i] = cols[i] if n_keep == n else cols[i][keep]
+    return ValidPoints(points=out.T, n_input=n, n_nonfinite=n - n_finite, n_out_of_range=n_finite - n_keep,
+                       shape=tuple(shape))
+
+
+def points_from_msg(msg, *, max_points: int) -> np.ndarray:
+    """(height, width, 3) float32 x, y, z of a PointCloud2 (validated, NaNs kept)."""
+    return read_xyz(msg, max_points=max_points)
+
+
+#: voxelize() counts cells densely (linear time) when there are at most this many cells per point.
+DENSE_CELLS_PER_POINT = 8
+
+
+@dataclass
+class VoxelGrid:
+    """Points binned into cubes of edge ``size``: one centroid per occupied voxel.
+
+    Voxels are sorted by their integer key ``(i * dims[1] + j) * dims[2] + k``
+    where ``(i, j, k)`` are the cell coordinates relative to ``lower``.
+    """
+
+    size: float
+    lower: np.ndarray       # (3,) corner of cell (0, 0, 0)
+    dims: np.ndarray        # (3,) int64 cells per axis
+    keys: np.ndarray        # (V,) sorted int64 keys of the occupied voxels
+    centroids: np.ndarray   # (V, 3)
+    counts: np.ndarray      # (V,) points per voxel
+    inverse: np.ndarray     # (N,) voxel index of every input point
+
+    def cells(self) -> np.ndarray:
+        """(V, 3) integer cell coordinates of the occupied voxels."""
+        d1, d2 = self.dims[1], self.dims[2]
+        return np.stack([self.keys // (d1 * d2), (self.keys // d2) % d1, self.keys % d2], axis=1)
+
+    def neighbours(self, voxels: np.ndarray) -> np.ndarray:
+        """(len(voxels), 27) indices of the 3x3x3 neighbourhood of the given voxels (-1 = empty)."""
+        voxels = np.asarray(voxels, dtype=np.int64)
+        off = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 3)
+        cells = self.cells()[voxels][:, None, :] + off[None, :, :]
+        inside = np.all((cells >= 0) & (cells < self.dims), axis=2)
+        key = (cells[..., 0] * self.dims[1] + cells[..., 1]) * self.dims[2] + cells[..., 2]
+        pos = np.minimum(np.searchsorted(self.keys, key), len(self.keys) - 1)
+        found = inside & (self.keys[pos] == key)
+        return np.where(found, pos, -1)
+
+
+def voxelize(points: np.ndarray, size: float) -> VoxelGrid:
+    """Voxel-grid downsampling by integer keys (no Python loop over points).
+
+    The occupied cells are found by counting over all cells of the bounding
+    grid when it is small (at most ``DENSE_CELLS_PER_POINT`` cells per point),
+    else by sorting the keys.
+
+    Keys are computed relative to the points' minimum, so they fit an int64
+    for any cloud that passed the range filter (checked by the parameters).
+    Column-major input (as from :func:`prepare_points`) is fastest.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return VoxelGrid(size, np.zeros(3), np.ones(3, dtype=np.int64), z, np.zeros((0, 3)), z, z)
+    cols = [p[:, i] for i in range(3)]
+    lower = np.array([c.min() for c in cols])
+    inv_size = 1.0 / size
+    k = [((c - lo) * inv_size).astype(np.int64) for c, lo in zip(cols, lower)]   # >= 0: truncation = floor
+    dims = np.array([int(ki.max()) + 1 for ki in k], dtype=np.int64)
+    key = (k[0] * dims[1] + k[1]) * dims[2] + k[2]
+    n_cells = int(np.prod(dims))
+    if n_cells <= max(DENSE_CELLS_PER_POINT * len(p), 1 << 16):
+        # few cells: count per cell directly (linear time), occupied cells in key order
+        counts = np.bincount(key, minlength=n_cells)
+        keys = np.flatnonzero(counts)
+        slot = np.empty(n_cells, dtype=np.int64)
+        slot[keys] = np.arange(len(keys))
+        inverse = slot[key]
+        counts = counts[keys]
+    else:
+        order = np.argsort(key)
+        sk = key[order]
+        first = np.empty(len(sk), dtype=bool)
+        first[0] = True
+        np.not_equal(sk[1:], sk[:-1], out=first[1:])
+        group = np.cumsum(first) - 1
+        inverse = np.empty(len(p), dtype=np.int64)
+        inverse[order] = group
+        counts = np.bincount(group)
+        keys = sk[first]
+    cent = np.empty((len(counts), 3))
+    for i in range(3):
+        cent[:, i] = np.bincount(inverse, weights=cols[i], minlength=len(counts))
+    cent /= counts[:, None]
+    return VoxelGrid(float(size), lower, dims, keys, cent, counts, inverse)

@@ -1,0 +1,738 @@
+"""Point cloud -> planes, cylinders and spheres (steps S2 and S3 of the paper).
+
+Pipeline (every threshold is a field of :class:`~.params.ExtractorParams`):
+
+1. **input**: NaN / infinite points and points outside [min_range,
+   max_range] from the sensor origin are dropped (:func:`.cloud.prepare_points`).
+2. **coarse grid**: voxel-grid downsampling (``plane_voxel_size``, numpy,
+   keeping the point -> voxel map), Open3D normals turned towards the sensor.
+3. **planes** (Open3D RANSAC): sequential ``segment_plane`` on a random
+   sample of the remaining coarse points; the plane's inliers are
+   re-selected with a normal test and refit by least squares, split into
+   connected components on a 2-D grid in the plane, and every component is
+   refit on its own and re-selected (:meth:`PrimitiveExtractor._component_plane`),
+   so that one RANSAC plane through several surfaces yields one plane per
+   surface. Components with ``plane_min_inliers`` coarse points become
+   candidates; rejected points stay for the object stage.
+4. **plane refinement** (full resolution): each candidate measures its depth
+   noise and sets its membership distance to ``plane_noise_sigmas`` times
+   it; each point joins the nearest candidate that may reach its voxel
+   (:meth:`PrimitiveExtractor._refine_planes`); planes are refit by least
+   squares from moments (batched), curved patches are rejected (quadratic
+   fit: ``plane_max_curvature`` and ``plane_max_sag``), the polygon is the
+   convex hull of the members, and too small or too narrow planes are
+   rejected (``plane_min_area``, ``plane_min_width``). The accepted planes
+   also give a depth-noise model sigma(r) = s r^2 for the next stage.
+5. **objects**: the points no plane explains are downsampled on a fine grid
+   (``object_voxel_size``) and clustered with Open3D DBSCAN; the clusters
+   worth fitting get Open3D normals; in each, cylinder and sphere RANSAC
+   (:mod:`.fitting`) compete with distance thresholds scaled to the expected
+   noise, the winner is refit by least squares on the cluster's
+   full-resolution points, its points are removed and the cluster is
+   searched again (up to ``max_primitives_per_cluster``).
+6. **ids**: :class:`~.tracking.PrimitiveTracker` keeps ids stable across
+   frames (or ids are 0, 1, 2, ... in the order planes, cylinders, spheres
+   when tracking is off).
+
+Plane normals point to the free side (towards the sensor origin). The work
+of each stage is bounded (``plane_max_coarse_points``, ``plane_max_planes``,
+``object_max_points``, ``cluster_max_count``), so clutter or noise cannot
+make a frame arbitrarily slow.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core.primitives import Cylinder, Plane, Sphere, plane_basis
+from .cloud import PointCloudError, ValidPoints, points_from_msg, prepare_points, voxelize
+from .fitting import (axial_run, cylinder_distances, fit_cylinder, fit_sphere, plane_from_moments,
+                      quadratic_curvature, refine_cylinder, refine_sphere, silhouette_width, sphere_distances)
+from .params import ExtractorParams, load_params
+from .tracking import PrimitiveTracker
+
+STAGES = ("input", "coarse_grid", "plane_ransac", "plane_refine", "object_grid", "clustering", "object_normals",
+          "fitting", "tracking")
+
+
+@dataclass
+class ExtractionResult:
+    """Primitives of one cloud, with per-stage times (seconds) and counts."""
+
+    planes: list[Plane] = field(default_factory=list)
+    cylinders: list[Cylinder] = field(default_factory=list)
+    spheres: list[Sphere] = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def primitives(self) -> list:
+        return [*self.planes, *self.cylinders, *self.spheres]
+
+    @property
+    def total_time(self) -> float:
+        return float(sum(self.timings.values()))
+
+
+class _Timer:
+    def __init__(self):
+        self.times: dict[str, float] = {}
+        self._t = time.perf_counter()
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.times[stage] = self.times.get(stage, 0.0) + now - self._t
+        self._t = now
+
+
+def _o3d_cloud(points: np.ndarray):
+    import open3d as o3d
+
+    return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+
+
+def _normals(points: np.ndarray, radius: float, max_nn: int, origin: np.ndarray):
+    """Open3D normals (hybrid radius / k-NN search), flipped to face ``origin``; returns (o3d cloud, normals)."""
+    import open3d as o3d
+
+    pc = _o3d_cloud(points)
+    pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=radius, max_nn=max_nn))
+    n = np.asarray(pc.normals)
+    flip = np.einsum("ij,ij->i", n, origin - points) < 0
+    n[flip] *= -1.0
+    pc.normals = o3d.utility.Vector3dVector(n)
+    return pc, n
+
+
+def _grid_components(uv: np.ndarray, cell: float) -> np.ndarray:
+    """Labels (0..K-1) of 8-connected components of occupied cells of a 2-D grid."""
+    from scipy import ndimage
+
+    ij = np.floor((uv - uv.min(axis=0)) / cell).astype(np.int64)
+    shape = tuple(ij.max(axis=0) + 1)
+    grid = np.zeros(shape, dtype=bool)
+    grid[ij[:, 0], ij[:, 1]] = True
+    labels, _ = ndimage.label(grid, structure=np.ones((3, 3), dtype=bool))
+    return labels[ij[:, 0], ij[:, 1]] - 1
+
+
+class _PlaneSupport:
+    """Where a plane candidate is: its coarse points on a 2-D grid in the plane, dilated."""
+
+    def __init__(self, points: np.ndarray, normal: np.ndarray, cell: float, grow: int):
+        from scipy import ndimage
+
+        self.u, self.v = plane_basis(normal)
+        self.cell = cell
+        uv = np.stack([points @ self.u, points @ self.v], axis=1)
+        self.lower = uv.min(axis=0) - (grow + 1) * cell
+        ij = ((uv - self.lower) / cell).astype(np.int64)
+        grid = np.zeros(tuple(ij.max(axis=0) + grow + 2), dtype=bool)
+        grid[ij[:, 0], ij[:, 1]] = True
+        self._grow = grow
+        if grow > 0:
+            grid = ndimage.binary_dilation(grid, structure=np.ones((3, 3), dtype=bool), iterations=grow)
+        self.grid = grid
+        self._inner = None
+
+    def _lookup(self, grid: np.ndarray, points: np.ndarray) -> np.ndarray:
+        ij = np.floor((np.stack([points @ self.u, points @ self.v], axis=1) - self.lower) / self.cell)
+        inside = np.all((ij >= 0) & (ij < grid.shape), axis=1)
+        out = np.zeros(len(points), dtype=bool)
+        ij = ij[inside].astype(np.int64)
+        out[inside] = grid[ij[:, 0], ij[:, 1]]
+        return out
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Points whose projection falls into the (dilated) support."""
+        return self._lookup(self.grid, points)
+
+    def interior(self, points: np.ndarray) -> np.ndarray:
+        """Points at least one cell inside the support before dilation (holes closed by the dilation)."""
+        if self._inner is None:
+            from scipy import ndimage
+
+            self._inner = ndimage.binary_erosion(self.grid, structure=np.ones((3, 3), dtype=bool),
+                                                 iterations=self._grow + 1, border_value=0)
+        return self._lookup(self._inner, points)
+
+
+def _min_rect_sides(hull: np.ndarray) -> tuple[float, float]:
+    """(long, short) sides of the minimum-area rectangle around a convex 2-D polygon, all edges at once.
+
+    Same rule as core.primitives.polygon_extent (rotating calipers: the best
+    rectangle has a side along a hull edge), vectorized over the edges.
+    """
+    edges = np.roll(hull, -1, axis=0) - hull
+    length = np.hypot(edges[:, 0], edges[:, 1])
+    keep = length > 1e-12
+    if not np.any(keep):
+        return 0.0, 0.0
+    d = edges[keep] / length[keep, None]
+    pu = hull @ d.T                                   # (M, E) projections on each edge direction
+    pv = hull @ np.stack([-d[:, 1], d[:, 0]], axis=1).T
+    w, h = np.ptp(pu, axis=0), np.ptp(pv, axis=0)
+    k = int(np.argmin(w * h))
+    return float(max(w[k], h[k])), float(min(w[k], h[k]))
+
+
+def _hull_2d(uv: np.ndarray) -> np.ndarray | None:
+    """Counter-clockwise convex-hull vertices of 2-D points, or None if degenerate."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    if len(uv) < 3:
+        return None
+    try:
+        hull = ConvexHull(uv)
+    except (QhullError, ValueError):
+        return None
+    return uv[hull.vertices]
+
+
+class PrimitiveExtractor:
+    """The extraction pipeline (module docstring) with optional id tracking across frames.
+
+    Thread-unsafe: use one instance per input stream.
+    """
+
+    def __init__(self, params: ExtractorParams | None = None, *, track: bool = True):
+        self.params = params if params is not None else load_params()
+        self.tracker = PrimitiveTracker.from_params(self.params) if track else None
+
+    def reset(self) -> None:
+        """Forget the tracks (next frame starts a new scene)."""
+        if self.tracker is not None:
+            self.tracker.reset()
+
+    # ---------------------------------------------------------------- entry points
+
+    def extract_msg(self, msg, sensor_origin=None) -> ExtractionResult:
+        """Primitives of a sensor_msgs/PointCloud2 (raises PointCloudError for an invalid message)."""
+        timer = _Timer()
+        xyz = points_from_msg(msg, max_points=self.params.max_points)
+        result = self.extract(xyz, sensor_origin=sensor_origin)
+        timer.lap("parse")
+        result.timings = {"parse": timer.times["parse"] - result.total_time, **result.timings}
+        return result
+
+    def extract(self, points, sensor_origin=None) -> ExtractionResult:
+        """Primitives of an (N, 3) or (H, W, 3) array (NaN / inf allowed).
+
+        ``sensor_origin`` overrides the ``sensor_origin`` parameter (the
+        sensor position in the cloud's frame). Raises
+        :class:`PointCloudError` for unusable input (wrong shape or dtype,
+        too many points); an empty or all-invalid cloud gives an empty result.
+        """
+        p = self.params
+        try:
+            origin = np.asarray(p.sensor_origin if sensor_origin is None else sensor_origin, dtype=np.float64)
+        except (TypeError, ValueError):
+            origin = np.full(1, np.nan)
+        if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+            raise PointCloudError(f"sensor_origin must be 3 finite numbers, got {sensor_origin!r}")
+        timer = _Timer()
+        valid = prepare_points(points, max_points=p.max_points, sensor_origin=origin, min_range=p.min_range,
+                               max_range=p.max_range)
+        timer.lap("input")
+        result = ExtractionResult(stats={"input_points": valid.n_input, "nonfinite_points": valid.n_nonfinite,
+                                         "out_of_range_points": valid.n_out_of_range,
+                                         "valid_points": len(valid.points)})
+        rng = np.random.default_rng(p.random_seed)
+        planes, residual, noise_scale = self._planes(valid, origin, rng, timer, result.stats)
+        result.planes = planes
+        cylinders, spheres = self._objects(residual, origin, noise_scale, rng, timer, result.stats)
+        result.cylinders, result.spheres = cylinders, spheres
+        prims = result.primitives
+        if self.tracker is not None:
+            self.tracker.update(prims)
+        else:
+            for i, prim in enumerate(prims):
+                prim.id = i
+        for lst in (result.planes, result.cylinders, result.spheres):
+            lst.sort(key=lambda q: q.id)
+        timer.lap("tracking")
+        result.timings = {s: timer.times.get(s, 0.0) for s in STAGES}
+        return result
+
+    # ---------------------------------------------------------------- planes
+
+    def _planes(self, valid: ValidPoints, origin, rng, timer: _Timer, stats: dict):
+        """Plane stage; returns (planes, full-resolution residual points, noise scale s of sigma = s r^2)."""
+        p = self.params
+        pts = valid.points
+        if len(pts) < max(p.plane_min_inliers, 3) or p.plane_max_planes == 0:
+            timer.lap("coarse_grid")
+            stats["coarse_points"] = 0
+            return [], pts, 0.0
+        grid = voxelize(pts, p.plane_voxel_size)
+        cpts = grid.centroids
+        stats["coarse_points"] = len(cpts)
+        pool = np.arange(len(cpts))
+        if len(cpts) > p.plane_max_coarse_points:
+            # not surface-like at this scale (clutter, noise): RANSAC on a random subset, bounding the time
+            pool = np.sort(rng.choice(len(cpts), p.plane_max_coarse_points, replace=False))
+            stats["coarse_points_used"] = len(pool)
+        import open3d as o3d
+
+        cnrm = np.zeros_like(cpts)
+        cnrm[pool] = _normals(cpts[pool], p.plane_normal_radius, p.plane_normal_max_nn, origin)[1]
+        pc = _o3d_cloud(cpts)
+        timer.lap("coarse_grid")
+
+        o3d.utility.random.seed(int(p.random_seed))
+        cos_thr = np.cos(np.radians(p.plane_normal_threshold_deg))
+        label = np.full(len(cpts), -1, dtype=np.int64)       # coarse voxel -> plane candidate
+        candidates: list[tuple[np.ndarray, float]] = []
+        failures = 0
+        while (len(pool) >= p.plane_min_inliers and len(candidates) < p.plane_max_planes
+               and failures < p.plane_max_failures):
+            sample = pool if len(pool) <= p.plane_ransac_sample else np.sort(
+                rng.choice(pool, p.plane_ransac_sample, replace=False))
+            try:
+                model, _ = pc.select_by_index(sample).segment_plane(
+                    p.plane_distance_threshold, p.plane_ransac_n, p.plane_ransac_iterations,
+                    p.plane_ransac_probability)
+            except RuntimeError:
+                break
+            model = np.asarray(model, dtype=np.float64)
+            norm = np.linalg.norm(model[:3])
+            if not np.isfinite(norm) or norm < 1e-9:
+                break
+            n, d = model[:3] / norm, model[3] / norm
+            pp, pn = cpts[pool], cnrm[pool]
+            near = np.abs(pp @ n + d) < p.plane_distance_threshold
+            mask = near
+            for _ in range(2):    # re-select with the normal test, refit, re-select
+                mask = (np.abs(pp @ n + d) < p.plane_distance_threshold) & (np.abs(pn @ n) > cos_thr)
+                if np.count_nonzero(mask) < max(p.plane_min_inliers, 3):
+                    break
+                q = pp[mask]
+                c = q.mean(axis=0)
+                w, v = np.linalg.eigh((q - c).T @ (q - c))
+                n, d = v[:, 0], float(-v[:, 0] @ c)
+            if np.count_nonzero(mask) < p.plane_min_inliers:
+                failures += 1
+                pool = pool[~near]      # this plane's points are left to the object stage
+                continue
+            if n @ origin + d < 0:
+                n, d = -n, -d
+            members = np.flatnonzero(mask)
+            comp = _grid_components(np.stack([pp[members] @ b for b in plane_basis(n)], axis=1),
+                                    p.plane_component_cell)
+            sizes = np.bincount(comp)
+            taken = np.zeros(len(pool), dtype=bool)
+            accepted = 0
+            for k in np.argsort(-sizes):
+                if sizes[k] < p.plane_min_inliers or len(candidates) >= p.plane_max_planes:
+                    break
+                own = self._component_plane(pp, pn, members[comp == k], taken, origin, cos_thr)
+                if own is None:
+                    continue
+                sel, n_k, d_k = own
+                taken[sel] = True
+                label[pool[sel]] = len(candidates)
+                candidates.append((n_k, d_k))
+                accepted += 1
+            failures = 0 if accepted else failures + 1
+            pool = pool[~(mask | taken)]
+        stats["plane_candidates"] = len(candidates)
+        timer.lap("plane_ransac")
+
+        planes, residual, noise_scale = self._refine_planes(pts, grid, label, candidates, origin)
+        stats["residual_points"] = len(residual)
+        stats["noise_scale"] = noise_scale
+        timer.lap("plane_refine")
+        return planes, residual, noise_scale
+
+    def _component_plane(self, pp, pn, comp_idx, taken, origin, cos_thr):
+        """Refit one connected component of a RANSAC plane on its own and re-select its inliers.
+
+        A RANSAC plane can run through several surfaces at slightly different
+        angles (a counter edge and the handle bars below it); each component
+        gets its own least-squares plane, its inliers are re-selected from the
+        pool with that plane (distance and normal tests), and the connected
+        component of the new inliers that overlaps the old one most is kept.
+        Returns (pool indices, normal, offset) or None.
+        """
+        p = self.params
+        for _ in range(2):
+            q = pp[comp_idx]
+            c = q.mean(axis=0)
+            w, v = np.linalg.eigh((q - c).T @ (q - c))
+            n, d = v[:, 0], float(-v[:, 0] @ c)
+            mask = (np.abs(pp @ n + d) < p.plane_distance_threshold) & (np.abs(pn @ n) > cos_thr) & ~taken
+            members = np.flatnonzero(mask)
+            if len(members) < p.plane_min_inliers:
+                return None
+            comp = _grid_components(np.stack([pp[members] @ b for b in plane_basis(n)], axis=1),
+                                    p.plane_component_cell)
+            overlap = np.bincount(comp[np.isin(members, comp_idx)], minlength=comp.max() + 1)
+            if overlap.max() == 0:
+                return None
+            comp_idx = members[comp == np.argmax(overlap)]
+            if len(comp_idx) < p.plane_min_inliers:
+                return None
+        if n @ origin + d < 0:
+            n, d = -n, -d
+        return comp_idx, n, d
+
+    def _plane_noise(self, pts, pv, label, cn, cd) -> np.ndarray:
+        """Depth noise (m) of each plane candidate: 1.4826 x median |distance| of a sample of its points.
+
+        The sample is every ``plane_noise_stride``-th point whose coarse voxel
+        belongs to the candidate; the median makes the estimate robust to the
+        points of other surfaces in those voxels.
+        """
+        p = self.params
+        k = len(cn)
+        s = np.arange(0, len(pts), p.plane_noise_stride)
+        ls = label[pv[s]]
+        keep = ls >= 0
+        s, ls = s[keep], ls[keep]
+        sigma = np.zeros(k)
+        if len(s) == 0:
+            return sigma
+        ds = np.abs(np.einsum("ij,ij->i", pts[s], cn[ls]) + cd[ls])
+        order = np.argsort(ls.astype(np.int16 if k < 32000 else np.int64), kind="stable")
+        bounds = np.searchsorted(ls[order], np.arange(k + 1))
+        for j in range(k):
+            seg = ds[order[bounds[j]:bounds[j + 1]]]
+            if len(seg):
+                sigma[j] = 1.4826 * np.partition(seg, len(seg) // 2)[len(seg) // 2]
+        return sigma
+
+    def _refine_planes(self, pts, grid, label, candidates, origin):
+        """Full-resolution plane membership, batched least-squares refit, hulls and size checks.
+
+        Membership is decided per point among the planes that may reach its
+        coarse voxel: the voxel's own RANSAC plane and every plane whose
+        (infinite) surface passes within its threshold (below) plus half a
+        voxel diagonal of the voxel centroid and whose support (its coarse
+        voxels on a 2-D grid in the plane, dilated by ``plane_grow_cells``)
+        covers the voxel. A point joins the nearest of those planes if it lies
+        within the plane's threshold: ``plane_noise_sigmas`` times its measured
+        depth noise (:meth:`_plane_noise`), clipped to [``plane_point_threshold``,
+        ``plane_point_threshold_max``]. This recovers the points along
+        plane borders, where coarse normals are blurred, hands corner points
+        to the plane they lie on, and never lets a plane reach far beyond
+        where RANSAC found it.
+        """
+        p = self.params
+        k = len(candidates)
+        if k == 0:
+            return [], pts, 0.0
+        cn = np.array([c[0] for c in candidates])          # (K, 3)
+        cd = np.array([c[1] for c in candidates])          # (K,)
+        cpts = grid.centroids
+        x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
+        pv = grid.inverse
+        sigma = self._plane_noise(pts, pv, label, cn, cd)
+        thr = np.clip(p.plane_noise_sigmas * sigma, p.plane_point_threshold, p.plane_point_threshold_max)
+        reach = thr + 0.5 * np.sqrt(3.0) * p.plane_voxel_size
+        may = np.zeros((len(cpts), k), dtype=bool)          # voxel v may hold points of plane j
+        supports = []
+        for j in range(k):
+            own = label == j
+            support = _PlaneSupport(cpts[own], cn[j], p.plane_voxel_size, p.plane_grow_cells)
+            supports.append(support)
+            near = np.flatnonzero(np.abs(cpts @ cn[j] + cd[j]) < reach[j])
+            may[near[support.contains(cpts[near])], j] = True
+            may[own, j] = True
+        n_may = may.sum(axis=1)
+        # signed distances of every point to every candidate (float32 is ample for the threshold tests)
+        dist = cn.astype(np.float32) @ np.ascontiguousarray(pts.T, dtype=np.float32)     # (K, N)
+        dist += cd.astype(np.float32)[:, None]
+        np.abs(dist, out=dist)
+        lab = np.full(len(pts), -1, dtype=np.int64)
+        nv = n_may[pv]
+        # voxels with exactly one candidate plane: a single distance test per point
+        single = np.flatnonzero(nv == 1)
+        j1 = np.argmax(may, axis=1)[pv[single]]
+        ok = dist[j1, single] < thr[j1]
+        lab[single[ok]] = j1[ok]
+        # voxels with several candidate planes: the nearest one
+        multi = np.flatnonzero(nv > 1)
+        if len(multi):
+            dd = dist[:, multi].T
+            dd[~may[pv[multi]]] = np.inf
+            best = np.argmin(dd, axis=1)
+            ok = dd[np.arange(len(multi)), best] < thr[best]
+            lab[multi[ok]] = best[ok]
+        member = lab >= 0
+        idx = np.flatnonzero(member)
+        # members (nearly) alone in their voxel are stray points: they stay members but do not shape the
+        # polygon or the curvature test (one stray point would widen a narrow strip into a "plane")
+        key = lab[idx] * len(cpts) + pv[idx]
+        solid = np.bincount(key, minlength=k * len(cpts))[key] >= p.plane_min_voxel_members
+        ml = lab[idx].astype(np.int16 if k < 32000 else np.int64)
+        mx, my, mz = x[idx], y[idx], z[idx]
+        inliers = np.bincount(ml, minlength=k)
+        # least-squares refit from the moments of every ``plane_fit_stride``-th member
+        st = p.plane_fit_stride
+        sl, cols = ml[::st], (mx[::st], my[::st], mz[::st])
+        count = np.bincount(sl, minlength=k).astype(np.float64)
+        sums = np.stack([np.bincount(sl, weights=c, minlength=k) for c in cols], axis=1)
+        outer = np.empty((k, 3, 3))
+        for i in range(3):
+            for j in range(i, 3):
+                outer[:, i, j] = outer[:, j, i] = np.bincount(sl, weights=cols[i] * cols[j], minlength=k)
+        n_ref, d_ref, rms, centroid = plane_from_moments(count, sums, outer)
+        flip = n_ref @ origin + d_ref < 0
+        n_ref[flip] *= -1.0
+        d_ref[flip] *= -1.0
+        # hull candidates: members in voxels on the border of their plane's voxel grid
+        interior = np.zeros((k, len(cpts)), dtype=bool)
+        for j in range(k):
+            interior[j, may[:, j]] = supports[j].interior(cpts[may[:, j]])
+        on_border = ~interior.reshape(-1)[ml.astype(np.int64) * len(cpts) + pv[idx]] & solid
+        order = np.argsort(ml, kind="stable")
+        bounds = np.searchsorted(ml[order], np.arange(k + 1))
+        planes = []
+        rejected = np.zeros(k, dtype=bool)
+        for j in range(k):
+            sel = order[bounds[j]:bounds[j + 1]]
+            if len(sel) < 3 or count[j] < 3 or not np.all(np.isfinite(n_ref[j])):
+                rejected[j] = True
+                continue
+            n, c = n_ref[j], centroid[j]
+            u, v = plane_basis(n)
+            step = max(1, len(sel) // p.plane_curvature_sample)
+            core = sel[solid[sel]][::step]
+            q = np.stack([mx[core], my[core], mz[core]], axis=1) - c
+            kappa, sag = quadratic_curvature(q @ u, q @ v, q @ n)
+            if kappa > p.plane_max_curvature and sag > p.plane_max_sag:
+                rejected[j] = True      # a patch of a curved surface: left to the object stage
+                continue
+            hsel = sel[on_border[sel]]
+            q = np.stack([mx[hsel], my[hsel], mz[hsel]], axis=1) - c
+            hull = _hull_2d(np.stack([q @ u, q @ v], axis=1))
+            if hull is None:
+                rejected[j] = True
+                continue
+            x0, y0 = hull[:, 0], hull[:, 1]
+            area = 0.5 * abs(float(x0 @ np.roll(y0, -1) - y0 @ np.roll(x0, -1)))
+            if area < p.plane_min_area or _min_rect_sides(hull)[1] < p.plane_min_width:
+                rejected[j] = True
+                continue
+            polygon = c + hull[:, :1] * u + hull[:, 1:] * v
+            planes.append(Plane(id=-1, normal=n.copy(), offset=float(d_ref[j]), polygon=polygon,
+                                inliers=int(inliers[j]), residual=float(rms[j])))
+        member[idx[rejected[ml]]] = False
+        # depth-noise model sigma(r) = scale * r^2 from the accepted planes (r = range of the centroid)
+        good = np.flatnonzero(~rejected & (sigma > 0))
+        ranges = np.linalg.norm(centroid[good] - origin, axis=1)
+        scale = float(np.median(sigma[good] / np.maximum(ranges, 1e-3) ** 2)) if len(good) else 0.0
+        return planes, pts[~member], scale
+
+    # ---------------------------------------------------------------- cylinders and spheres
+
+    def _objects(self, residual: np.ndarray, origin, noise_scale: float, rng, timer: _Timer, stats: dict):
+        p = self.params
+        stats.update(object_points=0, clusters=0, fitted_clusters=0)
+        if len(residual) < p.cluster_min_size or not (p.cylinder_enabled or p.sphere_enabled):
+            timer.lap("object_grid")
+            return [], []
+        grid = voxelize(residual, p.object_voxel_size)
+        fpts = grid.centroids
+        stats["object_points"] = len(fpts)
+        timer.lap("object_grid")
+        # DBSCAN on a grid of cluster_voxel_size (fewer points, same connectivity); fine voxels inherit labels
+        cgrid = voxelize(fpts, p.cluster_voxel_size) if p.cluster_voxel_size > p.object_voxel_size else None
+        cpts = cgrid.centroids if cgrid is not None else fpts
+        clabels = np.full(len(cpts), -1, dtype=np.int64)
+        used = np.arange(len(cpts))
+        if len(cpts) > p.object_max_points:          # bound the time: cluster a random subset
+            used = np.sort(rng.choice(len(cpts), p.object_max_points, replace=False))
+            stats["object_points_used"] = len(used)
+        clabels[used] = np.asarray(_o3d_cloud(cpts[used]).cluster_dbscan(
+            eps=p.cluster_eps, min_points=p.cluster_min_points, print_progress=False), dtype=np.int64)
+        labels = clabels[cgrid.inverse] if cgrid is not None else clabels
+        n_clusters = int(labels.max()) + 1 if len(labels) else 0
+        stats["clusters"] = n_clusters
+        if n_clusters == 0:
+            timer.lap("clustering")
+            return [], []
+        sizes = np.bincount(labels[labels >= 0], minlength=n_clusters)
+        fit_ids = np.flatnonzero((sizes >= p.cluster_min_size) & (sizes <= p.cluster_max_size))
+        if len(fit_ids) > p.cluster_max_count:      # bound the time: the largest clusters first
+            fit_ids = np.sort(fit_ids[np.argsort(-sizes[fit_ids], kind="stable")[:p.cluster_max_count]])
+        stats["fitted_clusters"] = len(fit_ids)
+        # keep only the clusters worth fitting, renumbered 0..F-1 (-1 = not fitted)
+        remap = np.full(n_clusters + 1, -1, dtype=np.int64)
+        remap[fit_ids] = np.arange(len(fit_ids))
+        labels = remap[labels]
+        keep = np.flatnonzero(labels >= 0)
+        timer.lap("clustering")
+        if len(keep) == 0:
+            return [], []
+        # Open3D normals for the points of those clusters only
+        fnrm = np.zeros_like(fpts)
+        fnrm[keep] = _normals(fpts[keep], p.object_normal_radius, p.object_normal_max_nn, origin)[1]
+        timer.lap("object_normals")
+        nf = len(fit_ids)
+        f_order = np.argsort(labels, kind="stable")
+        f_bounds = np.searchsorted(labels[f_order], np.arange(-1, nf + 1))
+        full_lab = labels[grid.inverse]
+        r_order = np.argsort(full_lab, kind="stable")
+        r_bounds = np.searchsorted(full_lab[r_order], np.arange(-1, nf + 1))
+        cylinders, spheres = [], []
+        for cid in range(nf):
+            f_idx = f_order[f_bounds[cid + 1]:f_bounds[cid + 2]]
+            r_idx = r_order[r_bounds[cid + 1]:r_bounds[cid + 2]]
+            sigma = noise_scale * float(np.sum((fpts[f_idx].mean(axis=0) - origin) ** 2))
+            c, s = self._fit_cluster(fpts[f_idx], fnrm[f_idx], residual[r_idx], origin, sigma, rng)
+            cylinders += c
+            spheres += s
+        timer.lap("fitting")
+        return cylinders, spheres
+
+    def _fit_cluster(self, pts, nrm, full, origin, sigma, rng):
+        """Sequential cylinder / sphere fits in one cluster (fine points), refit on full-resolution points.
+
+        ``sigma`` is the depth noise expected at the cluster (from the plane
+        stage's noise model); the fit distance thresholds are
+        ``fit_noise_sigmas * sigma``, clipped to [the configured threshold,
+        ``fit_distance_threshold_max``].
+        """
+        p = self.params
+        cyl_thr = float(np.clip(p.fit_noise_sigmas * sigma, p.cylinder_distance_threshold,
+                                max(p.fit_distance_threshold_max, p.cylinder_distance_threshold)))
+        sph_thr = float(np.clip(p.fit_noise_sigmas * sigma, p.sphere_distance_threshold,
+                                max(p.fit_distance_threshold_max, p.sphere_distance_threshold)))
+        cylinders, spheres = [], []
+        remaining = np.ones(len(pts), dtype=bool)
+        full_left = np.ones(len(full), dtype=bool)
+        cluster_size = len(pts)
+        for k in range(p.max_primitives_per_cluster):
+            idx = np.flatnonzero(remaining)
+            if len(idx) < p.cluster_min_size:
+                break
+            cp, cn = pts[idx], nrm[idx]
+            cyl = sph = None
+            if p.cylinder_enabled:
+                cyl = fit_cylinder(cp, cn, distance_threshold=cyl_thr,
+                                   normal_threshold_deg=p.cylinder_normal_threshold_deg,
+                                   radius_range=(p.cylinder_radius_min, p.cylinder_radius_max),
+                                   min_inliers=p.cylinder_min_inliers, iterations=p.cylinder_ransac_iterations,
+                                   score_points=p.fit_score_points, min_pair_angle_deg=p.fit_min_pair_angle_deg,
+                                   min_arc_deg=p.cylinder_min_arc_deg, min_height=p.cylinder_min_height,
+                                   refine_iterations=p.fit_refine_iterations, view_point=origin,
+                                   min_silhouette=p.cylinder_min_silhouette, convex_only=p.fit_convex_only,
+                                   max_gap=p.cylinder_max_gap, rounds=p.fit_refine_rounds,
+                                   candidates=p.fit_candidates, min_score=p.fit_min_score, rng=rng)
+            if p.sphere_enabled and (cyl is None or cyl.count < p.sphere_skip_ratio * len(idx)):
+                sph = fit_sphere(cp, cn, distance_threshold=sph_thr,
+                                 normal_threshold_deg=p.sphere_normal_threshold_deg,
+                                 radius_range=(p.sphere_radius_min, p.sphere_radius_max),
+                                 min_inliers=p.sphere_min_inliers, iterations=p.sphere_ransac_iterations,
+                                 score_points=p.fit_score_points, min_cone_deg=p.sphere_min_cone_deg,
+                                 refine_iterations=p.fit_refine_iterations, convex_only=p.fit_convex_only,
+                                 min_isotropy=p.sphere_min_isotropy, rounds=p.fit_refine_rounds, rng=rng)
+            if cyl is None and sph is None:
+                break
+            use_sphere = sph is not None and (cyl is None or sph.count >= p.sphere_preference * cyl.count)
+            if use_sphere and cyl is None and p.cylinder_enabled:
+                # a short stub of a bar (cut off by the view) is no cylinder by the size rules, yet a sphere of
+                # its radius fits it too: keep the sphere only if no cylinder of any height explains it as well
+                stub = fit_cylinder(cp, cn, distance_threshold=cyl_thr,
+                                    normal_threshold_deg=p.cylinder_normal_threshold_deg,
+                                    radius_range=(p.cylinder_radius_min, p.cylinder_radius_max),
+                                    min_inliers=p.cylinder_min_inliers, iterations=p.cylinder_ransac_iterations,
+                                    score_points=p.fit_score_points, min_pair_angle_deg=p.fit_min_pair_angle_deg,
+                                    refine_iterations=p.fit_refine_iterations, convex_only=p.fit_convex_only,
+                                    max_gap=p.cylinder_max_gap, rng=rng)
+                if stub is not None and stub.count >= sph.count * p.sphere_stub_ratio:
+                    break
+            best = sph if use_sphere else cyl
+            if k == 0:
+                # share of the cluster on the model's surface (distance only: noisy normals do not count)
+                if use_sphere:
+                    near = sphere_distances(cp, None, best.center, best.radius)[0] < sph_thr
+                else:
+                    near = cylinder_distances(cp, None, best.center, best.axis, best.radius)[0] < cyl_thr
+                if np.count_nonzero(near) < p.fit_min_inlier_ratio * cluster_size:
+                    break
+            fl = np.flatnonzero(full_left)
+            if use_sphere:
+                prim, used = self._finish_sphere(best, full[fl], sph_thr)
+                if prim is not None:
+                    spheres.append(prim)
+                    gone, _ = sphere_distances(cp, None, prim.center, prim.radius)
+                    gone = gone < p.fit_removal_factor * sph_thr
+            else:
+                prim, used = self._finish_cylinder(best, full[fl], origin, cyl_thr)
+                if prim is not None:
+                    cylinders.append(prim)
+                    gone, _ = cylinder_distances(cp, None, prim.center, prim.axis, prim.radius)
+                    thr = p.fit_removal_factor * cyl_thr
+                    gone = (gone < thr) & (np.abs((cp - prim.center) @ prim.axis) <= 0.5 * prim.height + thr)
+            if used is not None:
+                full_left[fl[used]] = False
+            remaining[idx[best.inliers]] = False
+            if prim is not None:
+                remaining[idx[gone]] = False
+        return cylinders, spheres
+
+    def _finish_cylinder(self, fit, full, origin, thr):
+        """Least-squares refit of a cylinder on the full-resolution points within ``thr`` of it."""
+        p = self.params
+        axis, center, radius = fit.axis, fit.center, fit.radius
+        dist, _ = cylinder_distances(full, None, center, axis, radius)
+        along = (full - center) @ axis
+        near = (dist < thr) & (np.abs(along) <= 0.5 * fit.height + thr)
+        if np.count_nonzero(near) >= p.cylinder_min_inliers:
+            axis, center, radius = refine_cylinder(full[near], axis, center, radius, p.fit_refine_iterations)
+            if not (p.cylinder_radius_min <= radius <= p.cylinder_radius_max) or not np.all(np.isfinite(center)):
+                return None, None
+            dist, _ = cylinder_distances(full, None, center, axis, radius)
+            along = (full - center) @ axis
+            near = (dist < thr) & (np.abs(along) <= 0.5 * fit.height + thr)
+        else:
+            near = None
+        if near is not None and np.count_nonzero(near) >= p.cylinder_min_inliers:
+            lo, hi = axial_run(along, near, p.cylinder_max_gap)
+            near &= (along >= lo) & (along <= hi)
+            center = center + 0.5 * (lo + hi) * axis
+            height = hi - lo
+            count = int(np.count_nonzero(near))
+            residual = float(np.sqrt(np.mean(dist[near] ** 2)))
+        else:
+            near = None
+            height, count, residual = fit.height, fit.count, fit.residual
+        if height < p.cylinder_min_height:
+            return None, near
+        if near is not None and p.cylinder_min_silhouette > 0 and silhouette_width(
+                full[near], center, axis, origin) < 2.0 * p.cylinder_min_silhouette * radius:
+            return None, near
+        axis = axis / np.linalg.norm(axis)
+        if axis[np.argmax(np.abs(axis))] < 0:   # canonical sign: largest component positive
+            axis = -axis
+        return Cylinder(id=-1, center=np.asarray(center, dtype=np.float64), axis=axis, radius=float(radius),
+                        height=float(height), inliers=count, residual=residual), near
+
+    def _finish_sphere(self, fit, full, thr):
+        """Least-squares refit of a sphere on the full-resolution points within ``thr`` of it."""
+        p = self.params
+        center, radius = fit.center, fit.radius
+        dist, _ = sphere_distances(full, None, center, radius)
+        near = dist < thr
+        count, residual = fit.count, fit.residual
+        if np.count_nonzero(near) >= p.sphere_min_inliers:
+            center, radius = refine_sphere(full[near], center, radius, p.fit_refine_iterations)
+            if not (p.sphere_radius_min <= radius <= p.sphere_radius_max) or not np.all(np.isfinite(center)):
+                return None, None
+            dist, _ = sphere_distances(full, None, center, radius)
+            near = dist < thr
+            count = int(np.count_nonzero(near))
+            residual = float(np.sqrt(np.mean(dist[near] ** 2))) if count else fit.residual
+        else:
+            near = None
+        return Sphere(id=-1, center=np.asarray(center, dtype=np.float64), radius=float(radius), inliers=count,
+                      residual=residual), near
+
+
+def extract_primitives(points, params: ExtractorParams | None = None, sensor_origin=None) -> ExtractionResult:
+    """One-shot extraction without tracking (ids 0, 1, 2, ... in the order planes, cylinders, spheres)."""
+    return PrimitiveExtractor(params, track=False).extract(points, sensor_origin=sensor_origin)

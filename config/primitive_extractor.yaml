@@ -1,0 +1,95 @@
+# Parameters of the primitive_extractor (affordance_ros.perception). Every threshold of the
+# pipeline lives here; this file is the only source of the defaults (the code has none).
+# Lengths in metres, angles in degrees. See docs/perception.md for the pipeline.
+primitive_extractor:
+  ros__parameters:
+    # ---- input ------------------------------------------------------------------------------
+    max_points: 2000000              # clouds with more points are rejected (a 640x480 cloud has 307200)
+    min_range: 0.1                   # points nearer the sensor origin are dropped
+    max_range: 8.0                   # points farther from the sensor origin are dropped (also bounds the voxel grid)
+    sensor_origin: [0.0, 0.0, 0.0]   # sensor position in the cloud's frame; plane normals point towards it
+    random_seed: 0                   # RANSAC seed: the same cloud always gives the same primitives
+
+    # ---- plane stage: coarse voxel grid, Open3D normals and sequential plane RANSAC -----------
+    plane_voxel_size: 0.025          # voxel edge of the coarse grid
+    plane_max_coarse_points: 50000   # more coarse points (clutter, noise) are randomly thinned to this (time bound)
+    plane_normal_radius: 0.04        # Open3D normal estimation (hybrid search) radius ...
+    plane_normal_max_nn: 9           # ... and neighbour limit
+    plane_distance_threshold: 0.012  # RANSAC inlier distance (coarse points)
+    plane_normal_threshold_deg: 15.0 # inlier normals within this angle of the plane normal
+    plane_ransac_n: 3                # points per RANSAC sample
+    plane_ransac_iterations: 200     # RANSAC iterations (Open3D stops earlier once confident)
+    plane_ransac_sample: 1000        # RANSAC runs on at most this many random coarse points per plane
+    plane_ransac_probability: 0.9999 # Open3D early-termination confidence
+    plane_min_inliers: 30            # coarse points per accepted plane component
+    plane_component_cell: 0.04       # grid cell splitting a RANSAC plane into connected components
+    plane_point_threshold: 0.012     # full-resolution point-to-plane distance for plane membership: at least ...
+    plane_point_threshold_max: 0.035 # ... and at most this; in between plane_noise_sigmas x the plane's measured noise
+    plane_noise_sigmas: 3.0
+    plane_noise_stride: 8            # every 8th point measures the noise (robust: 1.4826 x median |distance|)
+    plane_min_voxel_members: 3       # members fewer than 3 in their voxel are strays: not used for hull / curvature
+    plane_grow_cells: 2              # a plane claims points up to 2 coarse cells beyond its RANSAC inliers
+    plane_fit_stride: 3              # least-squares refit from every 3rd member point (plenty on big planes)
+    plane_max_curvature: 3.0         # 1/m: planes whose members bend more (radius < 33 cm) ...
+    plane_max_sag: 0.005             # ... by more than 5 mm across the patch are rejected (curved surfaces)
+    plane_curvature_sample: 600      # members per plane used for that quadratic fit
+    plane_min_area: 0.015            # m^2, convex-hull area of an accepted plane
+    plane_min_width: 0.04            # short side of the minimum-area bounding rectangle
+    plane_max_planes: 40             # stop after this many planes
+    plane_max_failures: 6            # stop after this many consecutive rejected RANSAC planes
+
+    # ---- object stage: fine voxel grid on the points no plane explains ------------------------
+    object_voxel_size: 0.005         # voxel edge of the fine grid
+    object_normal_radius: 0.02       # Open3D normal estimation radius ...
+    object_normal_max_nn: 12         # ... and neighbour limit
+    object_max_points: 60000         # more fine points are randomly thinned to this before clustering (time bound)
+    cluster_voxel_size: 0.01         # DBSCAN on a 1 cm grid of the fine points (fine voxels inherit the labels)
+    cluster_eps: 0.015               # DBSCAN neighbourhood radius (Open3D)
+    cluster_min_points: 4            # DBSCAN core-point neighbourhood size (on the 1 cm grid)
+    cluster_min_size: 30             # clusters with fewer fine points are not fitted
+    cluster_max_size: 20000          # clusters with more fine points are not fitted
+    cluster_max_count: 60            # at most 60 clusters are fitted, the largest first (bounds the time)
+    max_primitives_per_cluster: 2    # sequential fits per cluster (inliers removed after each)
+    fit_score_points: 200            # RANSAC hypotheses are scored on at most this many points
+    fit_min_pair_angle_deg: 8.0      # cylinder samples need normals at least this far apart
+    fit_refine_iterations: 6         # Gauss-Newton iterations of the least-squares refinement
+    fit_candidates: 3                # the 3 best cylinder hypotheses are refined in turn until one is accepted
+    fit_min_score: 0.15              # hypotheses explaining < 15% of the scored points are not refined (quick exit)
+    fit_refine_rounds: 1             # inlier re-selection + least-squares rounds on the fine points
+    fit_min_inlier_ratio: 0.35       # the first model must have 35% of the cluster on its surface (distance only)
+    fit_noise_sigmas: 1.5            # cylinder / sphere distance thresholds: 1.5 sigma of the depth noise the
+    fit_distance_threshold_max: 0.008 # planes measured at the cluster's range (sigma = s r^2), at most 8 mm
+    fit_convex_only: true            # only convex cylinders / spheres (rejects concave corners between planes)
+    fit_removal_factor: 2.0          # after a fit, cluster points within 2 x its distance threshold are removed
+
+    cylinder_enabled: true
+    cylinder_distance_threshold: 0.004   # |distance to axis - radius|
+    cylinder_normal_threshold_deg: 35.0  # point normal vs radial direction
+    cylinder_ransac_iterations: 100
+    cylinder_min_inliers: 30
+    cylinder_radius_min: 0.005
+    cylinder_radius_max: 0.2
+    cylinder_min_height: 0.03
+    cylinder_max_gap: 0.01               # height = longest run of inliers along the axis without a 1 cm gap
+    cylinder_min_arc_deg: 60.0           # inliers must cover at least this arc of the circumference
+    cylinder_min_silhouette: 0.8         # 5th-95th percentile width of the inliers across the axis, seen from the sensor, over the diameter (uniform: 0.9)
+
+    sphere_enabled: true
+    sphere_distance_threshold: 0.004     # |distance to centre - radius|
+    sphere_normal_threshold_deg: 35.0
+    sphere_ransac_iterations: 100
+    sphere_min_inliers: 30
+    sphere_radius_min: 0.02
+    sphere_radius_max: 0.3
+    sphere_min_cone_deg: 30.0            # inlier normals must spread at least this much
+    sphere_min_isotropy: 0.3             # inlier directions spread in 2-D (a cylinder band spreads in 1-D only)
+    sphere_skip_ratio: 0.6               # no sphere is tried when a cylinder explains 60% of the cluster
+    sphere_stub_ratio: 0.75              # a sphere is dropped if a cylinder of any height explains 75% of it (a bar stub)
+    sphere_preference: 0.9               # sphere wins if its inliers >= 0.9 x the cylinder's
+
+    # ---- tracking: ids stay the same across frames of one scene --------------------------------
+    track_position_tolerance: 0.06       # centroid / centre distance for a match
+    track_angle_tolerance_deg: 10.0      # normal / axis angle for a match
+    track_offset_tolerance: 0.03         # plane offset difference for a match
+    track_radius_tolerance: 0.01         # radius difference for a match
+    track_max_missed_frames: 5           # a track is kept this many frames without a match

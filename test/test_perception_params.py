@@ -1,0 +1,83 @@
+"""config/primitive_extractor.yaml is the single, complete, valid source of the extractor's parameters."""
+import dataclasses
+
+import pytest
+import yaml
+
+from affordance_ros.paths import config_path
+from affordance_ros.perception.params import (ExtractorParams, ParameterError, load_params, param_specs,
+                                              read_param_file)
+
+
+def test_config_defines_every_parameter_once():
+    raw = read_param_file(config_path("primitive_extractor.yaml"))
+    assert set(raw) == set(ExtractorParams.names())
+    text = config_path("primitive_extractor.yaml").read_text()
+    for name in raw:                      # a duplicated key would silently win in YAML
+        assert text.count(f"\n    {name}:") == 1, name
+
+
+def test_yaml_types_match_the_declared_types():
+    """ROS 2 types parameters from the file: a float parameter written as 3 would be an integer."""
+    raw = yaml.safe_load(config_path("primitive_extractor.yaml").read_text())["primitive_extractor"]["ros__parameters"]
+    for f in dataclasses.fields(ExtractorParams):
+        value = raw[f.name]
+        expected = {"int": int, "float": float, "bool": bool, "list": list}[f.type]
+        assert type(value) is expected, (f.name, value)
+
+
+def test_load_and_override():
+    p = load_params()
+    assert p.plane_voxel_size > 0 and p.cylinder_radius_min < 0.01 < 0.02 < p.cylinder_radius_max
+    q = load_params(overrides={"plane_voxel_size": 0.03, "sensor_origin": [1, 2, 3]})
+    assert q.plane_voxel_size == 0.03 and q.sensor_origin == [1.0, 2.0, 3.0]
+    assert p.plane_voxel_size != 0.03          # the original is unchanged (frozen)
+
+
+@pytest.mark.parametrize("changes, match", [
+    ({"no_such_parameter": 1}, "unknown"),
+    ({"plane_voxel_size": -0.01}, "outside"),
+    ({"plane_voxel_size": "big"}, "finite number"),
+    ({"max_points": 2.5}, "integer"),
+    ({"cylinder_enabled": 1}, "boolean"),
+    ({"sensor_origin": [0, 0]}, "3 finite"),
+    ({"sensor_origin": [0, 0, float("nan")]}, "finite"),
+    ({"min_range": 9.0, "max_range": 8.0}, "min_range"),
+    ({"cylinder_radius_min": 0.3, "cylinder_radius_max": 0.2}, "cylinder_radius_min"),
+    ({"plane_normal_threshold_deg": 120.0}, "outside"),
+    ({"plane_voxel_size": float("inf")}, "finite"),
+])
+def test_invalid_values_rejected(changes, match):
+    with pytest.raises(ParameterError, match=match):
+        load_params().replace(**changes)
+
+
+def test_missing_parameter_rejected(tmp_path):
+    raw = read_param_file(config_path("primitive_extractor.yaml"))
+    del raw["cluster_eps"]
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump({"primitive_extractor": {"ros__parameters": raw}}))
+    with pytest.raises(ParameterError, match="missing.*cluster_eps"):
+        load_params(path)
+    path.write_text(yaml.safe_dump({"other_node": {"ros__parameters": raw}}))
+    with pytest.raises(ParameterError, match="ros__parameters"):
+        load_params(path)
+
+
+def test_param_specs_for_the_node():
+    specs = param_specs()
+    assert [s.name for s in specs] == ExtractorParams.names()
+    defaults = load_params().as_dict()
+    for s in specs:
+        assert s.description and s.default == defaults[s.name]
+        if s.range is not None:
+            assert s.range[0] <= s.default <= s.range[1], s.name
+            assert type(s.range[0]) is type(s.default) or isinstance(s.default, int), s.name
+
+
+def test_docs_mention_every_parameter():
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "perception.md").read_text()
+    missing = [n for n in ExtractorParams.names() if f"`{n}`" not in doc]
+    assert not missing, f"docs/perception.md does not mention {missing}"
