@@ -2,6 +2,11 @@
 import os
 
 import pytest
+from hypothesis import settings
+
+# No per-example deadline: CI machines are shared and timings are not what these tests check.
+settings.register_profile("affordance_ros", deadline=None, print_blob=True)
+settings.load_profile("affordance_ros")
 
 
 @pytest.fixture(scope="session", autouse=True)
