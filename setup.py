@@ -11,6 +11,7 @@ from setuptools import find_packages, setup
 PACKAGE = "affordance_ros"
 
 CONSOLE_SCRIPTS = [
+    "primitive_extractor = affordance_ros.nodes.primitive_extractor:main",
     "belief_evaluator = affordance_ros.nodes.belief_evaluator:main",
     "evidence_fusion = affordance_ros.nodes.evidence_fusion:main",
     "render_beliefs = affordance_ros.nodes.render_beliefs:main",
@@ -18,6 +19,8 @@ CONSOLE_SCRIPTS = [
     "validation_executor = affordance_ros.nodes.validation_executor:main",
     "synthetic_evaluation = affordance_ros.synthetic.evaluation:main",
     "benchmark_core = affordance_ros.bench.core:main",
+    "benchmark_perception = affordance_ros.bench.perception:main",
+    "benchmark_sim = affordance_ros.bench.sim:main",
 ]
 
 setup(

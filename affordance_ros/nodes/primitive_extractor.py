@@ -1,0 +1,101 @@
+"""primitive_extractor: camera clouds to geometric primitives (steps S2 and S3 of the paper).
+
+Subscribes /camera/points (newest cloud only: depth-1 queue, older frames are
+dropped) and publishes the primitives, latched, on /primitives as a
+visualization_msgs/MarkerArray in the layout of msg_defs/primitives.yaml,
+with the cloud's frame and stamp. Plane normals are turned towards the
+sensor: the latest /camera/pose once one has arrived (clouds in the world
+frame), else the ``sensor_origin`` parameter (clouds in the camera frame). Every extractor threshold is a ROS parameter
+(defaults: config/primitive_extractor.yaml, the only place with values).
+"""
+from __future__ import annotations
+
+import os
+import time
+
+from .common import Param, declare, latched_qos, latest_qos, run
+
+NODE = "primitive_extractor"
+DESCRIPTION = ("Extracts planes, cylinders and spheres from /camera/points and publishes them latched on "
+               "/primitives (visualization_msgs/MarkerArray, layout msg_defs/primitives.yaml).")
+TOPICS = [
+    "sub /camera/points (sensor_msgs/PointCloud2, newest only, depth 1)",
+    "sub /camera/pose (geometry_msgs/PoseStamped): the sensor origin for world-frame clouds",
+    "pub /primitives (visualization_msgs/MarkerArray, reliable + transient local)",
+]
+
+
+def _params() -> list[Param]:
+    from ..perception.params import param_specs
+
+    return [Param(s.name, s.default, s.description, s.range) for s in param_specs()]
+
+
+PARAMS = _params()
+
+
+def make_node():
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.node import Node
+    from sensor_msgs.msg import PointCloud2
+    from std_msgs.msg import Header
+    from visualization_msgs.msg import MarkerArray
+
+    from ..perception import ExtractorParams, ParameterError, PointCloudError, PrimitiveExtractor
+    from ..ros_msgs.primitives import primitives_to_marker_array
+
+    class Extractor(Node):
+        def __init__(self):
+            super().__init__(NODE)
+            values = declare(self, PARAMS)
+            try:
+                self.params = ExtractorParams.from_dict(values)
+            except ParameterError as exc:
+                raise SystemExit(f"{NODE}: {exc}") from None
+            self.extractor = PrimitiveExtractor(self.params)
+            self.origin = None
+            self.pub = self.create_publisher(MarkerArray, "/primitives", latched_qos())
+            self.create_subscription(PointCloud2, "/camera/points", self.on_cloud, latest_qos())
+            self.create_subscription(PoseStamped, "/camera/pose", self.on_pose, 10)
+            self.frames = 0
+            self._Header = Header
+            self._encode = primitives_to_marker_array
+            self._errors = PointCloudError
+            self.get_logger().info(f"extracting primitives (voxel {self.params.plane_voxel_size:g} m, "
+                                   f"max {self.params.max_points} points)")
+
+        def on_pose(self, msg):
+            p = msg.pose.position
+            self.origin = [p.x, p.y, p.z]
+
+        def on_cloud(self, msg):
+            t0 = time.perf_counter()
+            try:
+                result = self.extractor.extract_msg(msg, sensor_origin=self.origin)
+            except (self._errors, ValueError, MemoryError) as exc:
+                self.get_logger().warning(f"/camera/points: dropped a cloud ({msg.width}x{msg.height}): {exc}")
+                return
+            if not result.primitives:
+                self.get_logger().warning("/camera/points: no valid points or no primitive found; "
+                                          "the previous /primitives stay published", throttle_duration_sec=5.0)
+                return
+            header = self._Header(frame_id=msg.header.frame_id or "world", stamp=msg.header.stamp)
+            self.pub.publish(self._encode(result.primitives, header=header))
+            self.frames += 1
+            stages = ", ".join(f"{k} {1e3 * v:.0f}" for k, v in result.timings.items())
+            self.get_logger().info(
+                f"frame {self.frames}: {len(result.planes)} planes, {len(result.cylinders)} cylinders, "
+                f"{len(result.spheres)} spheres in {1e3 * (time.perf_counter() - t0):.0f} ms ({stages} ms)",
+                throttle_duration_sec=2.0)
+
+    return Extractor()
+
+
+def main(argv=None) -> int:
+    # Open3D / BLAS threads fight over the two cores with the other nodes; one is faster (docs/perception.md).
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    return run(make_node, NODE, DESCRIPTION, PARAMS, TOPICS, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
