@@ -69,6 +69,8 @@ def make_node():
             self.origin = [p.x, p.y, p.z]
 
         def on_cloud(self, msg):
+            if self.params.max_frames and self.frames >= self.params.max_frames:
+                return
             t0 = time.perf_counter()
             try:
                 result = self.extractor.extract_msg(msg, sensor_origin=self.origin)

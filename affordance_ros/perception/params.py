@@ -39,6 +39,8 @@ class ExtractorParams:
     max_range: float = _p("points farther from the sensor origin are dropped; bounds the voxel grids", 0.01, 100.0)
     sensor_origin: list = _p("[x, y, z] of the sensor in the cloud's frame; plane normals point towards it")
     random_seed: int = _p("RANSAC seed: the same cloud always gives the same primitives", 0, 2 ** 31 - 1)
+    max_frames: int = _p("clouds the node processes before it ignores further ones (0 = every cloud); 1 = "
+                         "perceive the scene once, as in the paper's kitchen experiment", 0, 2 ** 31 - 1)
     # ---- plane stage (coarse voxel grid)
     plane_voxel_size: float = _p("voxel edge of the coarse grid of the plane stage", 0.001, 1.0)
     plane_max_coarse_points: int = _p("more coarse points are randomly thinned to this for the plane stage "
