@@ -7,6 +7,7 @@ validation_executor:
     mode: autonomous                          # autonomous (run experiments one after the other) or on_request (~/trigger)
     max_uncertainty: 0.3                      # a primitive is validated once the max uncertainty on it is below this
     max_attempts: 3                           # experiments per primitive at most
+    candidates: plausible                     # argmax of Eq. 13 over all poses of a primitive, or over its plausible ones (v >= 0.5; see validation/strategy.py)
     max_experiments: 0                        # stop after this many experiments (0 = no limit)
     eta: 0.8                                  # certainty of an experiment's outcome
     sigma_pos: 0.05                           # positional spread of an outcome, metres

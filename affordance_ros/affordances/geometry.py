@@ -151,28 +151,30 @@ def platform_grasp(plane: Plane, positions: np.ndarray, quaternions: np.ndarray,
 
 
 def approach_free(positions: np.ndarray, approach: np.ndarray, planes: list[Plane], hand: Hand,
-                  depth: float = 0.3, width: float = 0.005) -> np.ndarray:
+                  depth: float = 0.3, width: float = 0.005, steps=(0.5, 1.0, 2.0, 3.0)) -> np.ndarray:
     """1 where the hand, backed off from the contact along -approach, is not inside a plane's slab.
 
-    A test point ``clearance`` behind the contact (where the back of the hand
-    is) counts as blocked when it lies on the occluded side of a plane, less
-    than ``depth`` behind it, and within the plane's polygon: e.g. a bar
-    handle grasped from the side of the door it is mounted on.
+    Test points lie ``steps x approach_clearance`` behind the contact (where the
+    palm, the back of the hand and the wrist are); each one counts as blocked
+    when it lies on the occluded side of a plane, less than ``depth`` behind
+    it, and within the plane's polygon: e.g. a bar handle grasped from the
+    side of the door it is mounted on, or diagonally from behind.
     """
-    test = positions - approach * hand.approach_clearance
     free = np.ones(len(positions))
-    for plane in planes:
-        n = plane.normal / np.linalg.norm(plane.normal)
-        s = test @ n + plane.offset
-        near = (s < width * 4) & (s > -depth - width * 4)
-        if not np.any(near):
-            continue
-        anchor = -plane.offset * n
-        inside = convex_signed_distance(to_plane_coords(test[near], n, anchor),
-                                        to_plane_coords(plane.polygon, n, anchor))
-        blocked = smooth_step(-s[near], 0.0, width) * smooth_step(s[near] + depth, 0.0, width) * \
-            smooth_step(inside, 0.0, width)
-        free[near] *= 1.0 - blocked
+    for k in steps:
+        test = positions - approach * (hand.approach_clearance * k)
+        for plane in planes:
+            n = plane.normal / np.linalg.norm(plane.normal)
+            s = test @ n + plane.offset
+            near = (s < width * 4) & (s > -depth - width * 4)
+            if not np.any(near):
+                continue
+            anchor = -plane.offset * n
+            inside = convex_signed_distance(to_plane_coords(test[near], n, anchor),
+                                            to_plane_coords(plane.polygon, n, anchor))
+            blocked = smooth_step(-s[near], 0.0, width) * smooth_step(s[near] + depth, 0.0, width) * \
+                smooth_step(inside, 0.0, width)
+            free[near] *= 1.0 - blocked
     return free
 
 

@@ -26,6 +26,8 @@ PARAMS = [
     Param("mode", "autonomous", "autonomous (run experiments one after the other) or on_request (~/trigger)"),
     Param("max_uncertainty", 0.3, "a primitive is validated once the max uncertainty on it is below this", (0.0, 1.0)),
     Param("max_attempts", 3, "experiments per primitive at most", (1, 1000)),
+    Param("candidates", "plausible", "argmax of Eq. 13 over all poses of a primitive, or over its plausible "
+          "ones (v >= 0.5; see validation/strategy.py)"),
     Param("max_experiments", 0, "stop after this many experiments (0 = no limit)", (0, 100000)),
     Param("eta", 0.8, "certainty of an experiment's outcome", (0.0, 1.0)),
     Param("sigma_pos", 0.05, "positional spread of an outcome, metres", (1e-4, 10.0)),
@@ -96,6 +98,8 @@ def make_node():
                 raise SystemExit(f"{NODE}: affordance must be g_prismatic or support, not {a!r}")
             if self.p["mode"] not in ("autonomous", "on_request"):
                 raise SystemExit(f"{NODE}: mode must be autonomous or on_request")
+            if self.p["candidates"] not in strategy.CANDIDATES:
+                raise SystemExit(f"{NODE}: candidates must be one of {strategy.CANDIDATES}")
             self.spec = load_robot_spec(self.p["robot"])
             if a == "g_prismatic":
                 self.planner = GraspPlanner(self.spec, self.p["arm"])
@@ -288,7 +292,7 @@ def make_node():
                     return
                 areas = {p.id: p.area for p in self.primitives}
                 target = strategy.next_target(self.grid, areas, self.p["max_uncertainty"], self.attempts,
-                                              self.p["max_attempts"])
+                                              self.p["max_attempts"], candidates=self.p["candidates"])
                 if target is None:
                     self.finish("every primitive is validated or out of attempts")
                     return

@@ -69,8 +69,9 @@ def move_base(robot: Robot, goal: tuple, tol: Tolerances, timeout: float = 30.0)
     yield Wait(f"base at ({goal[0]:.2f}, {goal[1]:.2f}, {goal[2]:.2f})", arrived, timeout)
 
 
-def run_motion(robot: Robot, m: Motion, tol: Tolerances, check_end: bool = True):
-    """Send a trajectory and wait until its time has passed and (optionally) the joints are at its end."""
+def run_motion(robot: Robot, m: Motion, tol: Tolerances, check_end: bool | None = None):
+    """Send a trajectory and wait until its time has passed and (if ``m.check_end``) the joints are at its end."""
+    check_end = m.check_end if check_end is None else check_end
     if m.kind == "base":
         yield from move_base(robot, m.base, tol)
         return
@@ -111,11 +112,11 @@ def prismatic_grasp(robot: Robot, planner: GraspPlanner, target, cylinder, primi
         return Outcome(False, "unreachable", float("nan"))
     for m in motions:
         yield from run_motion(robot, m, tol)
-    yield from run_motion(robot, planner.hand_motion(1.0, "close hand"), tol, check_end=False)
+    yield from run_motion(robot, planner.hand_motion(1.0, "close hand"), tol)
     yield from settle(robot, 0.5, "fingers settle")
     outcome = grasp_outcome(robot.joints(), planner.hand.joints, planner.limits, grasp_threshold)
     for m in planner.leave(robot.joints(), home):
-        yield from run_motion(robot, m, tol, check_end=m.label != "open hand")
+        yield from run_motion(robot, m, tol)
     return outcome
 
 
@@ -139,14 +140,14 @@ def support_press(robot: Robot, planner: PressPlanner, target, plane, home: dict
     press, ok = planner.press(robot.joints(), p)
     if not ok:
         return Outcome(False, "unreachable", float("nan"))
-    yield from run_motion(robot, press, tol, check_end=False)
+    yield from run_motion(robot, press, tol)
     yield from settle(robot, 0.5, "foot settles")
     sole = planner.sole_height(robot.joints())
     t = robot.now()
     yield from fresh_cloud(robot, t, "the surface after pressing")
     after = region_height(robot.cloud()[0], plane.polygon, p[:2])
     outcome = support_outcome(float(p[2]), sole, before, after, sink_threshold, move_threshold)
-    yield from run_motion(robot, planner.release(robot.joints(), home), tol, check_end=False)
+    yield from run_motion(robot, planner.release(robot.joints(), home), tol)
     return outcome
 
 

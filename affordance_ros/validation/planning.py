@@ -36,6 +36,8 @@ class Motion:
     points: list = field(default_factory=list)  # TrajectoryPoint
     base: tuple | None = None                  # (x, y, yaw)
     label: str = ""
+    check_end: bool = True                     # wait until the joints are at the last point (not for
+                                               # hands, which contact stops, or moves into contact)
 
     @property
     def duration(self) -> float:
@@ -76,8 +78,13 @@ def plane_footprint(plane: Plane, thickness: float = 0.02) -> Footprint:
     return Footprint(float(c[0]), float(c[1]), float(half[0]), float(half[1]), float(a), f"plane_{plane.id}")
 
 
-def obstacles_from_primitives(primitives, floor_height: float = 0.05, max_height: float = 2.0) -> list[Footprint]:
-    """Floor footprints of the perceived planes that rise above the floor (furniture the robot saw)."""
+def obstacles_from_primitives(primitives, floor_height: float = 0.05, max_height: float = 2.0,
+                              wall_area: float = 1.0, behind_wall: float = 2.0) -> list[Footprint]:
+    """Floor footprints of the perceived planes that rise above the floor (furniture the robot saw).
+
+    Large vertical planes (walls, at least ``wall_area``) also block the unseen
+    space behind them, ``behind_wall`` metres deep: the robot cannot drive there.
+    """
     out = []
     for p in primitives:
         if not isinstance(p, Plane):
@@ -85,7 +92,18 @@ def obstacles_from_primitives(primitives, floor_height: float = 0.05, max_height
         z = np.asarray(p.polygon, dtype=float)[:, 2]
         if z.max() <= floor_height or z.min() >= max_height:
             continue
-        out.append(plane_footprint(p))
+        fp = plane_footprint(p)
+        out.append(fp)
+        n = np.asarray(p.normal, dtype=float)
+        if abs(n[2]) < 0.3 and p.area >= wall_area:
+            back = -n[:2] / np.linalg.norm(n[:2])
+            c, s_ = math.cos(fp.yaw), math.sin(fp.yaw)
+            axis_x = np.array([c, s_])
+            half_along = fp.half_x if abs(axis_x @ back) < 0.5 else fp.half_y
+            yaw = math.atan2(back[1], back[0])
+            centre = np.array([fp.x, fp.y]) + back * behind_wall / 2
+            out.append(Footprint(float(centre[0]), float(centre[1]), behind_wall / 2, float(half_along), yaw,
+                                 f"behind_plane_{p.id}"))
     return out
 
 
@@ -133,12 +151,12 @@ class GraspPlanner:
         names2, pts2, ok2 = skills.cartesian_path(self.kin, self.arm_spec.tcp, self.joints, q_pre, plan.target,
                                                   approach_time)
         return [self.hand_motion(0.0, "open hand"), Motion("trajectory", names, pts, label="pre-grasp"),
-                Motion("trajectory", names2, pts2, label="approach")], ok1 and ok2
+                Motion("trajectory", names2, pts2, label="approach", check_end=False)], ok1 and ok2
 
     def hand_motion(self, fraction: float, label: str, duration: float = 1.5) -> Motion:
         js = list(self.hand.joints)
         pos = [self.limits[j][0] + fraction * (self.limits[j][1] - self.limits[j][0]) for j in js]
-        return Motion("trajectory", js, [TrajectoryPoint(duration, pos)], label=label)
+        return Motion("trajectory", js, [TrajectoryPoint(duration, pos)], label=label, check_end=False)
 
     def leave(self, q_now: dict, home: dict, move_time: float = 3.0):
         """Open the hand, back out along the approach, return the arm to its home posture."""
@@ -181,7 +199,7 @@ class PressPlanner:
 
     def press(self, q_now: dict, press_point):
         names, pts, ok = skills.foot_press(self.kin, self.leg.sole, self.leg.joints, q_now, press_point, depth=self.depth)
-        return Motion("trajectory", names, pts, label="press"), ok
+        return Motion("trajectory", names, pts, label="press", check_end=False), ok
 
     def sole_height(self, q: dict) -> float:
         return float(self.kin.fk(self.leg.sole, q)[2, 3])
@@ -190,4 +208,4 @@ class PressPlanner:
         joints = list(self.leg.joints) + ["torso_pitch_joint"]
         goal = {j: float(home.get(j, 0.0)) for j in joints}
         names, pts, _ = skills.joint_path(q_now, {**q_now, **goal}, joints, 2.0)
-        return Motion("trajectory", names, pts, label="release")
+        return Motion("trajectory", names, pts, label="release", check_end=False)

@@ -10,6 +10,13 @@ Pure functions on belief grids and primitive areas, no ROS.
    primitive (the paper's criterion can need many experiments on large ones).
 3. On the chosen primitive the pose with the largest selection measure
    C_a = m(X) + m(a+) m(a-) (Eq. 13) is tried; ties go to the first pose.
+   ``candidates="plausible"`` restricts the argmax to the poses the robot
+   currently believes in (decision value v >= 0.5), falling back to all poses
+   of the primitive when there are none. Over *all* poses, Eq. 13 peaks where
+   the visual fit is 0.5 (conflict b d is largest there): grasps from below a
+   bar or 20 deg off its axis, which mostly test the arm's reach rather than
+   the detected affordance. Validating the poses the robot would use removes
+   the false positives of visual detection, the effect of Fig. 10.
 """
 from __future__ import annotations
 
@@ -45,11 +52,19 @@ def is_validated(grid: BeliefGrid, primitive_id: int, threshold: float) -> bool:
     return max_uncertainty(grid, primitive_id) < threshold
 
 
-def best_pose(grid: BeliefGrid, primitive_id: int) -> Target | None:
-    """x = argmax C_a(x) over the poses of one primitive."""
+CANDIDATES = ("all", "plausible")
+
+
+def best_pose(grid: BeliefGrid, primitive_id: int, candidates: str = "all") -> Target | None:
+    """x = argmax C_a(x) over the poses of one primitive (or over its plausible poses, v >= 0.5)."""
+    if candidates not in CANDIDATES:
+        raise ValueError(f"candidates must be one of {CANDIDATES}, not {candidates!r}")
     rows = np.flatnonzero(grid.poses.primitive_ids == primitive_id)
     if rows.size == 0:
         return None
+    if candidates == "plausible":
+        keep = rows[grid.decision[rows] >= 0.5]
+        rows = keep if keep.size else rows
     c = grid.selection[rows]
     r = int(rows[int(np.argmax(c))])
     return Target(primitive_id, r, grid.poses.positions[r].copy(), grid.poses.quaternions[r].copy(),
@@ -58,7 +73,7 @@ def best_pose(grid: BeliefGrid, primitive_id: int) -> Target | None:
 
 def next_target(grid: BeliefGrid, areas: dict[int, float], threshold: float = 0.3,
                 attempts: dict[int, int] | None = None, max_attempts: int = 3,
-                skip: set | None = None) -> Target | None:
+                skip: set | None = None, candidates: str = "all") -> Target | None:
     """The next experiment: the smallest primitive not yet validated (and not out of attempts)."""
     attempts = attempts or {}
     skip = skip or set()
@@ -67,7 +82,7 @@ def next_target(grid: BeliefGrid, areas: dict[int, float], threshold: float = 0.
             continue
         if is_validated(grid, pid, threshold):
             continue
-        return best_pose(grid, pid)
+        return best_pose(grid, pid, candidates)
     return None
 
 
