@@ -19,6 +19,7 @@ CONSOLE_SCRIPTS = [
     "validation_executor = affordance_ros.nodes.validation_executor:main",
     "bag_recorder = affordance_ros.nodes.bag_recorder:main",
     "bag_player = affordance_ros.nodes.bag_player:main",
+    "run_graph = affordance_ros.graph.cli:main",
     "synthetic_evaluation = affordance_ros.synthetic.evaluation:main",
     "benchmark_core = affordance_ros.bench.core:main",
     "benchmark_perception = affordance_ros.bench.perception:main",
@@ -34,8 +35,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.rviz")),
         (f"share/{PACKAGE}/msg_defs", glob("msg_defs/*")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

@@ -1,0 +1,116 @@
+"""Scoring beliefs against the simulator's ground truth (evaluation only; no node uses this).
+
+Perceived primitives are matched to true ones of the same kind (cylinders
+and spheres by centre and axis, planes by normal and by the perceived
+centroid lying on the true patch). A pose of a belief grid is truly an
+instance of the affordance when
+
+* its perceived primitive matches a true primitive whose affordance truth is
+  positive (``G-Prismatic``: graspable *and* reachable by ARMAR-III;
+  ``Support``: horizontal, fixed), and
+* the elementary grasp evaluated on the *true* geometry (true cylinder or
+  plane, true planes for the free approach) fits at that pose (f > 0.5):
+  a grasp from behind a door does not count, wherever the handle is; and
+* for grasps, the approach lies within ``approach_window`` (45 deg) of the
+  grasp the simulator's truth verified reachable by IK for that handle: a
+  grasp of a reachable handle from below is not counted as reachable.
+
+The decision is v > 0.5 (Eq. 9). F1 is computed over all poses of the grid.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..affordances import geometry
+from ..affordances.hierarchy import Hierarchy
+from ..core import quaternion as quat
+from ..core.belief import BeliefGrid
+from ..core.primitives import Cylinder, Plane, Sphere, points_in_polygon, to_plane_coords
+
+AFFORDANCE_TRUTH = {"g_prismatic": "G-Prismatic", "support": "Support"}
+
+
+def _angle(a, b) -> float:
+    a = np.asarray(a, float) / np.linalg.norm(a)
+    b = np.asarray(b, float) / np.linalg.norm(b)
+    return float(np.degrees(np.arccos(np.clip(abs(a @ b), 0.0, 1.0))))
+
+
+def match(perceived, truth_prims, max_distance: float = 0.05, max_angle: float = 15.0) -> dict[int, int]:
+    """perceived primitive id -> true primitive id (nearest acceptable of the same kind)."""
+    out = {}
+    for p in perceived:
+        best, best_d = None, np.inf
+        for t in truth_prims:
+            if t.kind != p.kind:
+                continue
+            if isinstance(p, Cylinder):
+                d = float(np.linalg.norm(np.cross(p.center - t.center, t.axis / np.linalg.norm(t.axis))))
+                along = abs(float((p.center - t.center) @ (t.axis / np.linalg.norm(t.axis))))
+                if _angle(p.axis, t.axis) > max_angle or d > max_distance or along > t.height / 2 + max_distance:
+                    continue
+            elif isinstance(p, Sphere):
+                d = float(np.linalg.norm(p.center - t.center))
+                if d > max_distance:
+                    continue
+            else:
+                n = t.normal / np.linalg.norm(t.normal)
+                c = p.centroid
+                d = abs(float(c @ n + t.offset))
+                if _angle(p.normal, t.normal) > max_angle or d > max_distance or p.normal @ n < 0:
+                    continue
+                anchor = -t.offset * n
+                if not points_in_polygon(to_plane_coords(c[None], n, anchor), to_plane_coords(t.polygon, n, anchor))[0]:
+                    continue
+            if d < best_d:
+                best, best_d = t.id, d
+        if best is not None:
+            out[p.id] = best
+    return out
+
+
+def pose_truth(name: str, grid: BeliefGrid, perceived, gt, hierarchy: Hierarchy | None = None,
+               approach_window: float = 45.0) -> np.ndarray:
+    """Boolean truth per pose of a belief grid of ``name`` (g_prismatic or support)."""
+    h = hierarchy or Hierarchy.from_yaml()
+    truth_prims = [p.primitive for p in gt.primitives]
+    by_id = {p.id: p for p in truth_prims}
+    planes = [p for p in truth_prims if isinstance(p, Plane)]
+    entries = {a.primitive_id: a for a in gt.affordances if a.affordance == AFFORDANCE_TRUTH[name]}
+    values = {k: a.value for k, a in entries.items()}
+    m = match(perceived, truth_prims)
+    out = np.zeros(len(grid), dtype=bool)
+    ids = grid.poses.primitive_ids
+    elem = h.affordances["g_prismatic" if name == "g_prismatic" else "g_platform"]
+    for pid in np.unique(ids):
+        tid = m.get(int(pid))
+        if tid is None or not values.get(tid, False):
+            continue
+        rows = np.flatnonzero(ids == pid)
+        pos, q = grid.poses.positions[rows, 0], grid.poses.quaternions[rows, 0]
+        t = by_id[tid]
+        if name == "g_prismatic":
+            f = geometry.prismatic_grasp(t, pos, q, h.hand, planes, **elem.params)
+            grasp = entries[tid].details.get("grasp_pose")
+            if grasp is not None:
+                z_true = np.asarray(grasp, dtype=float)[:3, 2]
+                z = quat.to_matrix(q)[:, :, 2]
+                f = np.where(z @ z_true >= np.cos(np.radians(approach_window)), f, 0.0)
+        else:
+            f = geometry.platform_grasp(t, pos, q, h.hand, **elem.params)
+        out[rows] = f > 0.5
+    return out
+
+
+def f1(pred: np.ndarray, truth: np.ndarray) -> float:
+    tp = int(np.sum(pred & truth))
+    fp = int(np.sum(pred & ~truth))
+    fn = int(np.sum(~pred & truth))
+    return 2 * tp / (2 * tp + fp + fn) if (2 * tp + fp + fn) else 1.0
+
+
+def scores(grid: BeliefGrid, truth: np.ndarray) -> dict:
+    pred = grid.decision > 0.5
+    return {"f1": f1(pred, truth), "tp": int(np.sum(pred & truth)), "fp": int(np.sum(pred & ~truth)),
+            "fn": int(np.sum(~pred & truth)), "total_uncertainty": float(grid.uncertainty.sum()),
+            "mean_uncertainty": float(grid.uncertainty.mean()) if len(grid) else 0.0, "poses": len(grid)}

@@ -1,0 +1,215 @@
+"""The validation experiments of Sec. VI-B as one command (Figs. 4, 10, 11).
+
+Starts the whole graph, every node its own process over DDS:
+pybullet_bridge -> primitive_extractor (perceives the scene once) ->
+belief_evaluator -> evidence_fusion <-> validation_executor, and watches it
+from this process: after every experiment the joint belief of the validated
+affordance is scored against the simulator's ground truth
+(:mod:`affordance_ros.experiments.truth`; the nodes never see it).
+
+Writes ``<output>/<scene>.csv`` (one row per experiment: F1, TP/FP/FN,
+total and mean uncertainty, outcome), ``<output>/<scene>.png`` (F1 and total
+uncertainty over the experiments, as Fig. 11) and belief snapshots before,
+midway and after (``<scene>_belief_<step>.png``, as Fig. 10).
+
+    python -m affordance_ros.experiments.validation --scene kitchen --experiments 40
+    python -m affordance_ros.experiments.validation --scene stepping --experiments 12
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..graph.runner import Graph, NodeSpec
+
+SCENES = {
+    "kitchen": {"robot": "armar3", "affordance": "g_prismatic",
+                "bridge": {"camera_rate": 1.0, "camera_width": 640, "camera_height": 480},
+                "executor": {"max_attempts": 6, "sigma_pos_unreachable": 0.05, "sigma_rot_unreachable": 0.3927}},
+    "stepping": {"robot": "armar4", "affordance": "support",
+                 "bridge": {"camera_rate": 2.0, "camera_width": 320, "camera_height": 240,
+                            "camera_exclude_robot": True},
+                 "executor": {"base_tolerance": [0.004, 0.01]}},
+}
+
+
+def graph_for(scene: str, experiments: int, out: Path, rtf: float, extra_executor: dict | None = None) -> Graph:
+    s = SCENES[scene]
+    a = s["affordance"]
+    sim = {"use_sim_time": True}
+    nodes = [
+        NodeSpec("pybullet_bridge", "pybullet_bridge",
+                 {"robot": s["robot"], "scene": scene, "real_time_factor": rtf, **s["bridge"]}),
+        NodeSpec("primitive_extractor", "primitive_extractor", {**sim, "max_frames": 1}),
+        NodeSpec("belief_evaluator", "belief_evaluator", {**sim, "affordances": [a]}),
+        NodeSpec("evidence_fusion", "evidence_fusion",
+                 {**sim, "affordances": [a], "journal_path": str(out / f"{scene}_journal.jsonl")}),
+        NodeSpec("validation_executor", "validation_executor",
+                 {**sim, "affordance": a, "robot": s["robot"], "max_experiments": experiments,
+                  **s.get("executor", {}), **(extra_executor or {})}),
+    ]
+    return Graph(nodes, out / f"{scene}_logs")
+
+
+def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: float = 1800.0,
+        quiet: bool = False, extra_executor: dict | None = None) -> list[dict]:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import PointCloud2
+    from tqdm import tqdm
+    from visualization_msgs.msg import MarkerArray
+
+    from ..affordances.checks import primitives_from_msg
+    from ..nodes.common import events_qos, latched_qos
+    from ..ros_msgs.belief_grid import msg_to_grid, msg_to_observations
+    from ..sim import SimWorld
+    from ..viz.scene import render_grid
+    from .truth import pose_truth, scores
+
+    s = SCENES[scene]
+    a = s["affordance"]
+    out.mkdir(parents=True, exist_ok=True)
+    journal = out / f"{scene}_journal.jsonl"
+    if journal.exists():
+        journal.unlink()                               # every run starts from visual evidence only
+    world = SimWorld(s["robot"], scene, camera={"width": 16, "height": 12})
+    gt = world.ground_truth()
+    world.close()
+    graph = graph_for(scene, experiments, out, rtf, extra_executor)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("validation_experiment", context=ctx)
+    beliefs, prims, obs_seen = [], [], []
+    node.create_subscription(PointCloud2, f"/affordances/{a}/belief", beliefs.append, latched_qos())
+    node.create_subscription(MarkerArray, "/primitives", lambda m: prims.append(m), latched_qos())
+    node.create_subscription(PointCloud2, f"/affordances/{a}/observation", obs_seen.append, events_qos())
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    rows: list[dict] = []
+    snapshots = {}
+    bar = tqdm(total=experiments, desc=f"{scene} experiments", unit="exp", disable=quiet, file=sys.stderr)
+    graph.start()
+    t_end = time.monotonic() + timeout
+    try:
+        # 1. perception and visual affordance detection
+        def stamp(m):
+            return (m.header.stamp.sec, m.header.stamp.nanosec)
+
+        def consistent():   # the joint belief of the perceived scene (not a stale latched one)
+            return prims and beliefs and prims[-1].markers and stamp(beliefs[-1]) == stamp(prims[-1].markers[-1])
+
+        while not consistent() and time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.2)
+            graph.check()
+        if not consistent():
+            raise RuntimeError("no joint belief of the perceived scene arrived")
+        perceived, _ = primitives_from_msg(prims[-1])
+        grid = msg_to_grid(beliefs[-1]).grid
+        truth = pose_truth(a, grid, perceived, gt)
+        rows.append({"experiment": 0, **scores(grid, truth), "primitive": "", "outcome": "visual only"})
+        snapshots[0] = grid
+        handled = 0
+        # 2.-6. the executor's loop; score the belief after every observation has been fused
+        while handled < experiments and time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.2)
+            graph.check()
+            if len(obs_seen) > handled:
+                count = len(beliefs)
+                wait_end = time.monotonic() + 30.0
+                while len(beliefs) <= count and time.monotonic() < wait_end:
+                    ex.spin_once(timeout_sec=0.1)
+                o = msg_to_observations(obs_seen[handled], sigma_pos=0.05, sigma_rot=0.4)[0]
+                grid = msg_to_grid(beliefs[-1]).grid
+                handled += 1
+                if len(grid) != len(truth):
+                    truth = pose_truth(a, grid, perceived, gt)
+                near = int(np.argmin(np.linalg.norm(grid.poses.positions[:, 0] - o.positions[0], axis=1)))
+                rows.append({"experiment": handled, **scores(grid, truth),
+                             "primitive": int(grid.poses.primitive_ids[near]),
+                             "outcome": "a+" if o.belief > 0 else "a-"})
+                if handled == max(1, experiments // 2):
+                    snapshots[handled] = grid
+                bar.update(1)
+                bar.set_postfix_str(f"F1 {rows[-1]['f1']:.3f}")
+            if "validation finished" in (graph.log_dir / "validation_executor.log").read_text():
+                break
+        snapshots[rows[-1]["experiment"]] = grid
+    finally:
+        bar.close()
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        graph.stop()
+    write_outputs(scene, a, rows, snapshots, out, render_grid)
+    return rows
+
+
+def write_outputs(scene: str, affordance: str, rows: list[dict], snapshots: dict, out: Path, render_grid) -> None:
+    from ..core.render import _pyplot
+
+    keys = ["experiment", "f1", "tp", "fp", "fn", "total_uncertainty", "mean_uncertainty", "poses", "primitive",
+            "outcome"]
+    with open(out / f"{scene}.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{r[k]:.6f}" if isinstance(r[k], float) else r[k]) for k in keys})
+    plt = _pyplot()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 3.8))
+    x = [r["experiment"] for r in rows]
+    a1.plot(x, [r["f1"] for r in rows], marker="o", ms=3)
+    a1.set_xlabel("validation experiments")
+    a1.set_ylabel(f"F1 of {affordance} (v > 0.5)")
+    a1.set_ylim(0, 1.02)
+    a1.grid(alpha=0.3)
+    a2.plot(x, [r["total_uncertainty"] for r in rows], marker="o", ms=3, color="C1")
+    a2.set_xlabel("validation experiments")
+    a2.set_ylabel("total uncertainty (sum of m(X))")
+    a2.grid(alpha=0.3)
+    fig.suptitle(f"{scene}: validation of {affordance}")
+    fig.tight_layout()
+    fig.savefig(out / f"{scene}.png", dpi=110)
+    plt.close(fig)
+    for step, grid in snapshots.items():
+        render_grid(out / f"{scene}_belief_{step:03d}.png", grid, title=f"{scene} {affordance} after {step} experiments")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="validation_experiment", description=__doc__.split("\n\n")[0])
+    p.add_argument("--scene", choices=sorted(SCENES), default="kitchen")
+    p.add_argument("--experiments", type=int, default=40)
+    p.add_argument("--output", default="results/validation")
+    p.add_argument("--real-time-factor", type=float, default=0.0, help="0 = as fast as possible")
+    p.add_argument("--timeout", type=float, default=1800.0, help="wall seconds for the whole run")
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--isolated", action="store_true", help="run in a free ROS_DOMAIN_ID of its own")
+    args = p.parse_args(argv)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if args.isolated:
+        from domain_coordinator import domain_id
+
+        with domain_id() as did:
+            os.environ["ROS_DOMAIN_ID"] = str(did)
+            print(f"ROS_DOMAIN_ID={did}", flush=True)
+            return _main(args)
+    return _main(args)
+
+
+def _main(args) -> int:
+    out = Path(args.output)
+    rows = run(args.scene, args.experiments, out, args.real_time_factor, args.timeout, args.quiet)
+    first, last = rows[0], rows[-1]
+    print(f"{args.scene}: {len(rows) - 1} experiments; F1 {first['f1']:.3f} (visual only) -> {last['f1']:.3f}; "
+          f"total uncertainty {first['total_uncertainty']:.1f} -> {last['total_uncertainty']:.1f}")
+    print(f"wrote {out / (args.scene + '.csv')}, {out / (args.scene + '.png')} and belief snapshots in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
