@@ -20,4 +20,4 @@ nodes:
   - name: validation_executor
     executable: validation_executor
     parameters: {use_sim_time: true, affordance: g_prismatic, robot: armar3, max_experiments: 20,
-                 max_attempts: 6, sigma_pos_unreachable: 0.05, sigma_rot_unreachable: 0.3927}
+                 max_attempts: 6}

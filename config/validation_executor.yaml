@@ -13,8 +13,8 @@ validation_executor:
     sigma_pos: 0.05                           # positional spread of an outcome, metres
     sigma_rot: 0.39269908169872414            # rotational spread of an outcome, radians
     eta_unreachable: 0.8                      # certainty of 'no placement reaches this pose' (disbelief for this robot)
-    sigma_pos_unreachable: 0.1                # positional spread of an unreachable pose, metres
-    sigma_rot_unreachable: 0.7853981633974483 # rotational spread of an unreachable pose, radians
+    sigma_pos_unreachable: 0.05               # positional spread of an unreachable pose, metres
+    sigma_rot_unreachable: 0.39269908169872414 # rotational spread of an unreachable pose, radians
     arm: right                                # arm (and its hand) for grasps
     leg: left                                 # leg (and its sole) for support presses
     press_station: [-0.31, -0.096]            # where the robot stands relative to a press point (x, y in its heading frame)

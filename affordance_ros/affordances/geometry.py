@@ -72,11 +72,36 @@ def unique_rows(a: np.ndarray):
     return uniq, inverse.reshape(-1)
 
 
+def simplify_convex(poly: np.ndarray, tol: float = 0.002) -> np.ndarray:
+    """Drop vertices of a convex polygon (M, 2) that lie within ``tol`` of the chord of their neighbours.
+
+    Convex hulls of measured points have many nearly collinear vertices along
+    each true edge; the edge tests below cost O(vertices) per point, and
+    removing them changes the boundary by less than ``tol``.
+    """
+    pts = np.asarray(poly, dtype=np.float64)
+    keep = list(range(len(pts)))
+    changed = True
+    while changed and len(keep) > 3:
+        changed = False
+        q = pts[keep]
+        prev, nxt = np.roll(q, 1, axis=0), np.roll(q, -1, axis=0)
+        chord = nxt - prev
+        length = np.linalg.norm(chord, axis=1)
+        dist = np.abs(chord[:, 0] * (q[:, 1] - prev[:, 1]) - chord[:, 1] * (q[:, 0] - prev[:, 0])) / np.maximum(length, 1e-12)
+        i = int(np.argmin(dist))
+        if dist[i] < tol:
+            del keep[i]
+            changed = True
+    return pts[keep]
+
+
 def _inward_edges(polygon_uv: np.ndarray):
     """Unit inward normals (M, 2) and offsets (M,) of a convex polygon's edges: inside <=> n . p - c >= 0."""
     poly = np.asarray(polygon_uv, dtype=np.float64)
     if len(poly) < 3:
         return np.zeros((0, 2)), np.zeros(0)
+    poly = simplify_convex(poly)
     area2 = np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1])
     if area2 < 0:
         poly = poly[::-1]
@@ -178,10 +203,34 @@ def approach_free(positions: np.ndarray, approach: np.ndarray, planes: list[Plan
     return free
 
 
+def mount_plane(cyl: Cylinder, planes: list[Plane], max_distance: float = 0.12) -> Plane | None:
+    """The plane a bar is mounted on: the nearest plane behind it (axis within ``max_distance``, facing it)."""
+    best, best_d = None, np.inf
+    for plane in planes:
+        n = plane.normal / np.linalg.norm(plane.normal)
+        d = float(cyl.center @ n + plane.offset)       # > 0: the bar is on the plane's free side
+        if not 0.0 < d < max_distance or abs(float(n @ (cyl.axis / np.linalg.norm(cyl.axis)))) > 0.3:
+            continue
+        anchor = -plane.offset * n
+        inside = convex_signed_distance(to_plane_coords(cyl.center[None], n, anchor),
+                                        to_plane_coords(plane.polygon, n, anchor))[0]
+        if inside >= 0 and d < best_d:
+            best, best_d = plane, d
+    return best
+
+
 def prismatic_grasp(cyl: Cylinder, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
                     planes: list[Plane], radius_width: float = 0.002,
-                    align_sigma: float = np.radians(15.0), end_width: float = 0.005) -> np.ndarray:
-    """G-Prismatic fit for poses on a cylinder: graspable radius, hand across the bar, room, free approach."""
+                    align_sigma: float = np.radians(15.0), end_width: float = 0.005,
+                    mount_cone: float = np.radians(60.0), cone_width: float = np.radians(8.0)) -> np.ndarray:
+    """G-Prismatic fit for poses on a cylinder: graspable radius, hand across the bar, room, free approach.
+
+    For a bar mounted in front of a surface (a handle), the palm must face that
+    surface: the approach lies within ``mount_cone`` of the surface's inward
+    normal, since a power grasp closes the fingers into the gap behind the bar
+    and a hand coming along the surface (from above or below) would have to
+    pass its fingers through that gap sideways.
+    """
     axis = cyl.axis / np.linalg.norm(cyl.axis)
     radius = smooth_step(cyl.radius, hand.min_grasp_radius, radius_width) * \
         smooth_step(-cyl.radius, -hand.max_grasp_radius, radius_width)
@@ -191,7 +240,13 @@ def prismatic_grasp(cyl: Cylinder, positions: np.ndarray, quaternions: np.ndarra
     align = gaussian_fit(angle, align_sigma)
     along = (positions - cyl.center) @ axis
     room = smooth_step(cyl.height / 2 - np.abs(along) - hand.palm_width / 2, 0.0, end_width)
-    return radius * align * room * approach_free(positions, approach, planes, hand)
+    fit = radius * align * room * approach_free(positions, approach, planes, hand)
+    mount = mount_plane(cyl, planes)
+    if mount is not None:
+        into = -mount.normal / np.linalg.norm(mount.normal)
+        angle = np.arccos(np.clip(approach @ into, -1.0, 1.0))
+        fit = fit * smooth_step(mount_cone - angle, 0.0, cone_width)
+    return fit
 
 
 def spherical_grasp(sph: Sphere, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,

@@ -167,6 +167,8 @@ class EvidenceState:
     def _affected_rows(self, dep: str, changed_rows: dict) -> np.ndarray:
         idx = self.layout[dep].scene_index
         hit = np.zeros(len(idx), dtype=bool)
+        if len(idx) == 0:
+            return np.zeros(0, dtype=np.intp)
         for name, rows in changed_rows.items():
             if rows.size == 0:
                 continue

@@ -31,7 +31,7 @@ from ..graph.runner import Graph, NodeSpec
 SCENES = {
     "kitchen": {"robot": "armar3", "affordance": "g_prismatic",
                 "bridge": {"camera_rate": 1.0, "camera_width": 640, "camera_height": 480},
-                "executor": {"max_attempts": 6, "sigma_pos_unreachable": 0.05, "sigma_rot_unreachable": 0.3927}},
+                "executor": {"max_attempts": 6}},
     "stepping": {"robot": "armar4", "affordance": "support",
                  "bridge": {"camera_rate": 2.0, "camera_width": 320, "camera_height": 240,
                             "camera_exclude_robot": True},
@@ -39,7 +39,12 @@ SCENES = {
 }
 
 
-def graph_for(scene: str, experiments: int, out: Path, rtf: float, extra_executor: dict | None = None) -> Graph:
+RECORDED = ["/camera/points", "/camera/pose", "/camera/camera_info", "/joint_states", "/base_pose", "/primitives",
+            "/validation/status"]
+
+
+def graph_for(scene: str, experiments: int, out: Path, rtf: float, extra_executor: dict | None = None,
+              record_bag: Path | None = None, overrides: list[str] = ()) -> Graph:
     s = SCENES[scene]
     a = s["affordance"]
     sim = {"use_sim_time": True}
@@ -54,11 +59,18 @@ def graph_for(scene: str, experiments: int, out: Path, rtf: float, extra_executo
                  {**sim, "affordance": a, "robot": s["robot"], "max_experiments": experiments,
                   **s.get("executor", {}), **(extra_executor or {})}),
     ]
+    if record_bag is not None:
+        topics = RECORDED + [f"/affordances/{a}/{t}" for t in ("visual", "observation", "belief")]
+        nodes.append(NodeSpec("bag_recorder", "bag_recorder", {**sim, "output": str(record_bag), "topics": topics}))
+    from ..graph.cli import apply_overrides
+
+    apply_overrides(nodes, list(overrides))
     return Graph(nodes, out / f"{scene}_logs")
 
 
 def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: float = 1800.0,
-        quiet: bool = False, extra_executor: dict | None = None) -> list[dict]:
+        quiet: bool = False, extra_executor: dict | None = None, record_bag: Path | None = None,
+        overrides: list[str] = ()) -> list[dict]:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import PointCloud2
@@ -81,7 +93,7 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
     world = SimWorld(s["robot"], scene, camera={"width": 16, "height": 12})
     gt = world.ground_truth()
     world.close()
-    graph = graph_for(scene, experiments, out, rtf, extra_executor)
+    graph = graph_for(scene, experiments, out, rtf, extra_executor, record_bag, overrides)
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("validation_experiment", context=ctx)
@@ -189,6 +201,9 @@ def main(argv=None) -> int:
     p.add_argument("--timeout", type=float, default=1800.0, help="wall seconds for the whole run")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--isolated", action="store_true", help="run in a free ROS_DOMAIN_ID of its own")
+    p.add_argument("--record-bag", default=None, help="also record the session into this new bag directory")
+    p.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                   help="override a node parameter, e.g. pybullet_bridge.camera_rate=0.1")
     args = p.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if args.isolated:
@@ -203,11 +218,14 @@ def main(argv=None) -> int:
 
 def _main(args) -> int:
     out = Path(args.output)
-    rows = run(args.scene, args.experiments, out, args.real_time_factor, args.timeout, args.quiet)
+    rows = run(args.scene, args.experiments, out, args.real_time_factor, args.timeout, args.quiet,
+               record_bag=Path(args.record_bag) if args.record_bag else None, overrides=args.set)
     first, last = rows[0], rows[-1]
     print(f"{args.scene}: {len(rows) - 1} experiments; F1 {first['f1']:.3f} (visual only) -> {last['f1']:.3f}; "
           f"total uncertainty {first['total_uncertainty']:.1f} -> {last['total_uncertainty']:.1f}")
     print(f"wrote {out / (args.scene + '.csv')}, {out / (args.scene + '.png')} and belief snapshots in {out}")
+    if args.record_bag:
+        print(f"recorded the session to {args.record_bag}")
     return 0
 
 

@@ -16,6 +16,7 @@ import time
 from .common import Param, declare, latched_qos, latest_qos, run
 
 NODE = "primitive_extractor"
+POSE_WAIT = 0.3   # wall seconds a cloud waits for the /camera/pose of its stamp
 DESCRIPTION = ("Extracts planes, cylinders and spheres from /camera/points and publishes them latched on "
                "/primitives (visualization_msgs/MarkerArray, layout msg_defs/primitives.yaml).")
 TOPICS = [
@@ -53,7 +54,10 @@ def make_node():
             except ParameterError as exc:
                 raise SystemExit(f"{NODE}: {exc}") from None
             self.extractor = PrimitiveExtractor(self.params)
-            self.origin = None
+            self.poses: dict = {}
+            self.latest_origin = None
+            self.pending, self.pending_since = None, 0.0
+            self.create_timer(0.05, self.flush)
             self.pub = self.create_publisher(MarkerArray, "/primitives", latched_qos())
             self.create_subscription(PointCloud2, "/camera/points", self.on_cloud, latest_qos())
             self.create_subscription(PoseStamped, "/camera/pose", self.on_pose, 10)
@@ -64,16 +68,42 @@ def make_node():
             self.get_logger().info(f"extracting primitives (voxel {self.params.plane_voxel_size:g} m, "
                                    f"max {self.params.max_points} points)")
 
+        # The sensor origin of a cloud is the /camera/pose with the same stamp. The two topics may be
+        # delivered in either order, so a cloud waits (newest only) until its pose has arrived, or
+        # until pose_wait passes, then uses the newest pose (or the sensor_origin parameter).
         def on_pose(self, msg):
             p = msg.pose.position
-            self.origin = [p.x, p.y, p.z]
+            self.poses[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = [p.x, p.y, p.z]
+            self.latest_origin = [p.x, p.y, p.z]
+            for k in sorted(self.poses)[:-20]:
+                del self.poses[k]
+            if self.pending is not None and self.stamp(self.pending) in self.poses:
+                self.process(self.pending)
+
+        @staticmethod
+        def stamp(msg):
+            return (msg.header.stamp.sec, msg.header.stamp.nanosec)
 
         def on_cloud(self, msg):
             if self.params.max_frames and self.frames >= self.params.max_frames:
                 return
+            if self.stamp(msg) in self.poses:
+                self.process(msg)
+            else:
+                self.pending, self.pending_since = msg, time.monotonic()
+
+        def flush(self):
+            if self.pending is not None and time.monotonic() - self.pending_since > POSE_WAIT:
+                self.process(self.pending)
+
+        def process(self, msg):
+            self.pending = None
+            if self.params.max_frames and self.frames >= self.params.max_frames:
+                return
+            origin = self.poses.get(self.stamp(msg), self.latest_origin)
             t0 = time.perf_counter()
             try:
-                result = self.extractor.extract_msg(msg, sensor_origin=self.origin)
+                result = self.extractor.extract_msg(msg, sensor_origin=origin)
             except (self._errors, ValueError, MemoryError) as exc:
                 self.get_logger().warning(f"/camera/points: dropped a cloud ({msg.width}x{msg.height}): {exc}")
                 return
