@@ -1,8 +1,15 @@
 #!/usr/bin/env bash
-# The README's main command: set everything up from nothing, then run the main job.
-# For now that is the synthetic evaluation of Sec. VI-A (Fig. 9); extra arguments are passed on.
+# The README's main command: set everything up from nothing, then run the whole node graph on the
+# embedded PyBullet simulation (ARMAR-III in the kitchen): perception, visual affordance detection,
+# evidence fusion and a bounded number of validation experiments, each node its own process over DDS.
+# Writes belief PNGs, the F1 / uncertainty CSV and plot, and a rosbag2 bag of the session to
+# results/demo/. Extra arguments go to the experiment command (e.g. --experiments 40, --scene stepping).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 bash "$root/scripts/setup_env.sh"
 cd "$root"
-exec .venv/bin/python -m affordance_ros.synthetic.evaluation "$@"
+rm -rf results/demo/session_bag
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+exec .venv/bin/python -m affordance_ros.experiments.validation --scene kitchen --experiments 20 \
+  --output results/demo --record-bag results/demo/session_bag --isolated \
+  --set pybullet_bridge.camera_rate=0.1 "$@"

@@ -22,6 +22,8 @@ def param_args(params: dict) -> list[str]:
             v = "true" if v else "false"
         elif isinstance(v, (list, tuple)):
             v = "[" + ",".join(f"'{x}'" if isinstance(x, str) else str(x) for x in v) + "]"
+        elif isinstance(v, str) and v == "":
+            v = "''"
         out += ["-p", f"{k}:={v}"]
     return out
 

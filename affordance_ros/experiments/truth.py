@@ -109,7 +109,19 @@ def f1(pred: np.ndarray, truth: np.ndarray) -> float:
     return 2 * tp / (2 * tp + fp + fn) if (2 * tp + fp + fn) else 1.0
 
 
-def scores(grid: BeliefGrid, truth: np.ndarray) -> dict:
+def scored_rows(grid: BeliefGrid, perceived, max_area: float | None) -> np.ndarray:
+    """Rows of the grid that are scored: all, or those on primitives smaller than ``max_area`` m^2."""
+    if max_area is None:
+        return np.arange(len(grid))
+    small = [p.id for p in perceived if p.area < max_area]
+    return np.flatnonzero(np.isin(grid.poses.primitive_ids, small))
+
+
+def scores(grid: BeliefGrid, truth: np.ndarray, rows: np.ndarray | None = None) -> dict:
+    if rows is not None:
+        grid = BeliefGrid(grid.poses.subset(rows), grid.belief[rows], grid.disbelief[rows],
+                          grid.uncertainty[rows], validate=False)
+        truth = truth[rows]
     pred = grid.decision > 0.5
     return {"f1": f1(pred, truth), "tp": int(np.sum(pred & truth)), "fp": int(np.sum(pred & ~truth)),
             "fn": int(np.sum(~pred & truth)), "total_uncertainty": float(grid.uncertainty.sum()),

@@ -5,7 +5,9 @@ pybullet_bridge -> primitive_extractor (perceives the scene once) ->
 belief_evaluator -> evidence_fusion <-> validation_executor, and watches it
 from this process: after every experiment the joint belief of the validated
 affordance is scored against the simulator's ground truth
-(:mod:`affordance_ros.experiments.truth`; the nodes never see it).
+(:mod:`affordance_ros.experiments.truth`; the nodes never see it). On the
+stepping scene the floor is not scored (it holds most of the poses and is
+trivially supportive): F1 is over the boards, platforms and steps.
 
 Writes ``<output>/<scene>.csv`` (one row per experiment: F1, TP/FP/FN,
 total and mean uncertainty, outcome), ``<output>/<scene>.png`` (F1 and total
@@ -32,7 +34,7 @@ SCENES = {
     "kitchen": {"robot": "armar3", "affordance": "g_prismatic",
                 "bridge": {"camera_rate": 1.0, "camera_width": 640, "camera_height": 480},
                 "executor": {"max_attempts": 6}},
-    "stepping": {"robot": "armar4", "affordance": "support",
+    "stepping": {"robot": "armar4", "affordance": "support", "score_max_area": 2.0,
                  "bridge": {"camera_rate": 2.0, "camera_width": 320, "camera_height": 240,
                             "camera_exclude_robot": True},
                  "executor": {"base_tolerance": [0.004, 0.01]}},
@@ -82,7 +84,7 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
     from ..ros_msgs.belief_grid import msg_to_grid, msg_to_observations
     from ..sim import SimWorld
     from ..viz.scene import render_grid
-    from .truth import pose_truth, scores
+    from .truth import pose_truth, scored_rows, scores
 
     s = SCENES[scene]
     a = s["affordance"]
@@ -124,7 +126,8 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
         perceived, _ = primitives_from_msg(prims[-1])
         grid = msg_to_grid(beliefs[-1]).grid
         truth = pose_truth(a, grid, perceived, gt)
-        rows.append({"experiment": 0, **scores(grid, truth), "primitive": "", "outcome": "visual only"})
+        keep = scored_rows(grid, perceived, s.get("score_max_area"))
+        rows.append({"experiment": 0, **scores(grid, truth, keep), "primitive": "", "outcome": "visual only"})
         snapshots[0] = grid
         handled = 0
         # 2.-6. the executor's loop; score the belief after every observation has been fused
@@ -141,8 +144,9 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
                 handled += 1
                 if len(grid) != len(truth):
                     truth = pose_truth(a, grid, perceived, gt)
+                    keep = scored_rows(grid, perceived, s.get("score_max_area"))
                 near = int(np.argmin(np.linalg.norm(grid.poses.positions[:, 0] - o.positions[0], axis=1)))
-                rows.append({"experiment": handled, **scores(grid, truth),
+                rows.append({"experiment": handled, **scores(grid, truth, keep),
                              "primitive": int(grid.poses.primitive_ids[near]),
                              "outcome": "a+" if o.belief > 0 else "a-"})
                 if handled == max(1, experiments // 2):

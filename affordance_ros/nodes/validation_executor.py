@@ -45,8 +45,9 @@ PARAMS = [
     Param("joint_tolerance", 0.03, "a trajectory counts as done within this of its end, radians", (1e-4, 1.0)),
     Param("sensor_timeout", 5.0, "abort the experiment when /joint_states is silent this long (wall s)", (0.1, 600.0)),
     Param("belief_timeout", 20.0, "wall seconds to wait for the fused belief after an observation", (0.1, 600.0)),
-    Param("reset_jump", 0.25, "a base jump larger than this between two /base_pose messages = a driver reset, m",
-          (0.01, 10.0)),
+    Param("reset_jump", 0.1, "a base displacement this much larger than max_base_speed allows between two "
+          "/base_pose stamps = a driver reset, m", (0.01, 10.0)),
+    Param("max_base_speed", 1.0, "the fastest the base can move, m/s (for reset detection)", (0.01, 100.0)),
     Param("tick_rate", 20.0, "state-machine updates per second (wall)", (1.0, 1000.0)),
     Param("status_period", 1.0, "seconds between status messages", (0.05, 60.0)),
 ]
@@ -114,7 +115,7 @@ def make_node():
             self.primitives = []
             self.q: dict = {}
             self.q_wall = None
-            self.base_xyyaw = None
+            self.base_xyyaw, self.base_t = None, 0.0
             self.cloud_xyz, self.cloud_t = None, -1.0
             # the state machine
             self.state = "waiting for belief"
@@ -207,10 +208,13 @@ def make_node():
         def on_base(self, msg):
             p, o = msg.pose.position, msg.pose.orientation
             new = (p.x, p.y, yaw_of((o.x, o.y, o.z, o.w)))
-            if self.base_xyyaw is not None and math.hypot(new[0] - self.base_xyyaw[0],
-                                                          new[1] - self.base_xyyaw[1]) > self.p["reset_jump"]:
-                self.abort("the base jumped (driver reset?)")
-            self.base_xyyaw = new
+            t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            if self.base_xyyaw is not None:
+                # Faster than the base can drive between two stamps (messages may be skipped): a reset.
+                moved = math.hypot(new[0] - self.base_xyyaw[0], new[1] - self.base_xyyaw[1])
+                if moved > self.p["reset_jump"] + self.p["max_base_speed"] * max(0.0, t - self.base_t):
+                    self.abort("the base jumped (driver reset?)")
+            self.base_xyyaw, self.base_t = new, t
 
         def on_cloud(self, msg):
             try:

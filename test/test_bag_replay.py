@@ -1,0 +1,93 @@
+"""CI replay: the recorded sessions in bags/ through primitive_extractor, belief_evaluator and
+evidence_fusion, each its own process over DDS; outputs compared with the recorded outputs."""
+from pathlib import Path
+
+import pytest
+import yaml
+
+from affordance_ros.bags.io import import_msg_class, read_messages
+from affordance_ros.bags.replay import compare_grids, compare_primitives
+
+from ros_harness import Client, NodeProcess
+
+pytestmark = pytest.mark.ros
+REPO = Path(__file__).resolve().parents[1]
+SESSIONS = yaml.safe_load((REPO / "bags" / "sessions.yaml").read_text())
+
+
+def recorded(bag: Path, topics):
+    out = {t: [] for t in topics}
+    for topic, msgtype, _, data in read_messages(bag, topics):
+        out[topic].append((msgtype, data))
+    return out
+
+
+def deserialize(msgtype, data):
+    from rclpy.serialization import deserialize_message
+
+    return deserialize_message(data, import_msg_class(msgtype))
+
+
+def replay(name: str, tmp_path, overrides: dict | None = None):
+    """Run the three nodes on the bag's inputs; return (recorded outputs, replayed outputs)."""
+    from sensor_msgs.msg import PointCloud2
+    from visualization_msgs.msg import MarkerArray
+
+    from affordance_ros.nodes.common import latched_qos
+
+    s = SESSIONS[name]
+    a = s["affordance"]
+    bag = REPO / "bags" / name
+    outs = ["/primitives", f"/affordances/{a}/visual", f"/affordances/{a}/belief"]
+    rec = recorded(bag, outs + [f"/affordances/{a}/observation"])
+    n_obs = len(rec[f"/affordances/{a}/observation"])
+    params = {k: dict(v) for k, v in s.items() if k != "affordance"}
+    for node, extra in (overrides or {}).items():
+        params[node].update(extra)
+    params["evidence_fusion"]["journal_path"] = ""
+    client = Client("replay_test")
+    client.subscribe(MarkerArray, "/primitives", latched_qos())
+    client.subscribe(PointCloud2, f"/affordances/{a}/visual", latched_qos())
+    client.subscribe(PointCloud2, f"/affordances/{a}/belief", latched_qos())
+    procs = [NodeProcess(n, params[n], log_dir=tmp_path) for n in ("primitive_extractor", "belief_evaluator",
+                                                                   "evidence_fusion")]
+    try:
+        client.spin_for(2.0)
+        player = NodeProcess("bag_player", {"bag": str(bag), "rate": 2.0, "wait_for_subscribers": 1,
+                                            "topics": ["/camera/points", "/camera/pose",
+                                                       f"/affordances/{a}/observation"]}, log_dir=tmp_path)
+        procs.append(player)
+
+        def done():
+            beliefs = client.received[f"/affordances/{a}/belief"]
+            return len(beliefs) >= 1 + n_obs and client.received["/primitives"]
+
+        client.spin_until(done, 240, f"{n_obs + 1} belief messages")
+        client.spin_for(1.0)
+        for p in procs[:3]:
+            assert p.alive(), p.output()[-2000:]
+    finally:
+        client.close()
+        for p in procs:
+            p.stop()
+    last = {t: deserialize(*rec[t][-1]) for t in outs}
+    first_visual = deserialize(*rec[f"/affordances/{a}/visual"][0])
+    got = {t: client.received[t][-1] for t in outs}
+    problems = compare_primitives(last["/primitives"], got["/primitives"])
+    problems += compare_grids(first_visual, client.received[f"/affordances/{a}/visual"][0], "visual grid")
+    problems += compare_grids(last[f"/affordances/{a}/belief"], got[f"/affordances/{a}/belief"], "final joint belief")
+    return problems, n_obs
+
+
+@pytest.mark.parametrize("name", sorted(SESSIONS))
+def test_replay_reproduces_the_recorded_outputs(name, tmp_path):
+    problems, n_obs = replay(name, tmp_path)
+    assert n_obs >= 1, "the session should contain validation observations"
+    assert not problems, "\n".join(problems)
+
+
+def test_a_change_to_the_math_is_caught(tmp_path):
+    """The same replay with the visual certainty changed from 0.5 to 0.55 must not pass."""
+    problems, _ = replay("kitchen_armar3", tmp_path, {"belief_evaluator": {"eta": 0.55}})
+    assert any("visual grid: belief differs" in p for p in problems), problems
+    assert any("final joint belief" in p for p in problems), problems
