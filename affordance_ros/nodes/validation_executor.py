@@ -75,6 +75,7 @@ def make_node():
     from builtin_interfaces.msg import Duration
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import PoseStamped
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from sensor_msgs.msg import JointState, PointCloud2
     from std_srvs.srv import SetBool, Trigger
@@ -145,8 +146,11 @@ def make_node():
             self.create_service(Trigger, "~/trigger", self.srv_trigger)
             self.create_service(SetBool, "~/pause", self.srv_pause)
             self.create_service(Trigger, "~/stop", self.srv_stop)
-            self.create_timer(1.0 / self.p["tick_rate"], self.tick)
-            self.create_timer(self.p["status_period"], self.publish_status)
+            # Wall-clock (steady) timers: with use_sim_time a dead driver would stop /clock, and sim-time
+            # timers with it, so a silent driver could never be detected.
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self.create_timer(1.0 / self.p["tick_rate"], self.tick, clock=steady)
+            self.create_timer(self.p["status_period"], self.publish_status, clock=steady)
             self._types = (Duration, JointTrajectory, JointTrajectoryPoint, PoseStamped, DiagnosticArray,
                            DiagnosticStatus, KeyValue)
             self.get_logger().info(f"validating {a} with {self.p['robot']} ({self.p['mode']}); "

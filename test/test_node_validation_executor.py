@@ -1,0 +1,157 @@
+"""validation_executor in the whole graph, every node its own process over DDS (ARMAR-III, kitchen)."""
+import time
+
+import numpy as np
+import pytest
+
+from affordance_ros.ros_msgs.belief_grid import msg_to_grid, msg_to_observations
+
+from ros_harness import Client, NodeProcess
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture()
+def graph(tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import PointCloud2
+    from visualization_msgs.msg import MarkerArray
+
+    from affordance_ros.nodes.common import events_qos, latched_qos
+
+    sim = {"use_sim_time": True}
+    procs = {
+        "bridge": NodeProcess("pybullet_bridge", {"robot": "armar3", "scene": "kitchen", "real_time_factor": 0.0,
+                                                  "camera_rate": 0.2, "camera_width": 640, "camera_height": 480},
+                              log_dir=tmp_path),
+        "extractor": NodeProcess("primitive_extractor", {**sim, "max_frames": 1}, log_dir=tmp_path),
+        "evaluator": NodeProcess("belief_evaluator", {**sim, "affordances": ["g_prismatic"]}, log_dir=tmp_path),
+        "fusion": NodeProcess("evidence_fusion", {**sim, "affordances": ["g_prismatic"], "journal_path": ""},
+                              log_dir=tmp_path),
+        "executor": NodeProcess("validation_executor", {**sim, "mode": "on_request"}, log_dir=tmp_path),
+    }
+    c = Client("executor_test")
+    c.subscribe(PointCloud2, "/affordances/g_prismatic/belief", latched_qos())
+    c.subscribe(PointCloud2, "/affordances/g_prismatic/observation", events_qos())
+    c.subscribe(MarkerArray, "/primitives", latched_qos())
+    c.subscribe(DiagnosticArray, "/validation/status", 10)
+    req = c.publisher(PoseStamped, "/affordances/g_prismatic/validate", 10)
+    try:
+        c.spin_until(lambda: c.received["/affordances/g_prismatic/belief"], 120, "the visual belief")
+        yield c, procs, req
+    finally:
+        c.close()
+        for p in procs.values():
+            if p.alive():
+                p.stop()
+
+
+def call(client, srv_type, name, request, timeout=20.0):
+    cli = client.node.create_client(srv_type, name)
+    client.spin_until(lambda: cli.service_is_ready(), timeout, f"service {name}")
+    fut = cli.call_async(request)
+    client.spin_until(lambda: fut.done(), timeout, f"{name} response")
+    return fut.result()
+
+
+def status(client):
+    s = client.received["/validation/status"][-1].status[0]
+    return {kv.key: kv.value for kv in s.values}
+
+
+def pick(client, truth_value):
+    """A plausible grasp pose on a perceived handle that the planner can (or, False: cannot) place the robot for."""
+    from affordance_ros.affordances.checks import primitives_from_msg
+    from affordance_ros.sim.robots import load_robot_spec
+    from affordance_ros.validation import strategy
+    from affordance_ros.validation.planning import GraspPlanner
+
+    grid = msg_to_grid(client.received["/affordances/g_prismatic/belief"][-1]).grid
+    prims, _ = primitives_from_msg(client.received["/primitives"][-1])
+    gp = GraspPlanner(load_robot_spec("armar3"))
+    for p in prims:
+        if p.kind != "cylinder":
+            continue
+        rows = np.flatnonzero((grid.poses.primitive_ids == p.id) & (grid.decision > 0.55))
+        for r in rows[:: max(1, len(rows) // 12)]:
+            ok = gp.place(grid.poses.positions[r, 0], grid.poses.quaternions[r, 0], p, prims).ok
+            if ok == truth_value:
+                return r, grid
+    raise AssertionError(f"no pose with planner result {truth_value}")
+
+
+def request(client, pub, grid, row):
+    from geometry_msgs.msg import PoseStamped
+
+    m = PoseStamped()
+    m.header.frame_id = "world"
+    p, q = grid.poses.positions[row, 0], grid.poses.quaternions[row, 0]
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in p)
+    m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = (float(v) for v in q)
+    pub.publish(m)
+
+
+def wait_observation(client, count, timeout=120):
+    client.spin_until(lambda: len(client.received["/affordances/g_prismatic/observation"]) > count, timeout,
+                      "an observation")
+    n = len(client.received["/affordances/g_prismatic/belief"])
+    client.spin_until(lambda: len(client.received["/affordances/g_prismatic/belief"]) > n - 1, 30, "fused belief")
+    client.spin_for(1.0)
+    return msg_to_observations(client.received["/affordances/g_prismatic/observation"][-1], sigma_pos=0.05,
+                               sigma_rot=0.4)[0]
+
+
+def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
+    from std_srvs.srv import SetBool, Trigger
+
+    client, procs, req = graph
+    # A reachable grasp, asked for by the pilot: the hand holds, belief rises around the pose only.
+    row, grid0 = pick(client, True)
+    request(client, req, grid0, row)
+    obs = wait_observation(client, 0)
+    assert obs.belief == 1.0 and obs.disbelief == 0.0, "the grasp should hold"
+    grid1 = msg_to_grid(client.received["/affordances/g_prismatic/belief"][-1]).grid
+    d = np.linalg.norm(grid1.poses.positions[:, 0] - obs.positions[0], axis=1)
+    near, far = d < 0.02, d > 0.5
+    assert grid1.belief[near].max() > grid0.belief[near].max() + 0.1
+    np.testing.assert_allclose(grid1.belief[far], grid0.belief[far], atol=1e-9)
+    assert "holding" in status(client)["last_outcome"]
+    # An unreachable pose (a handle too low, or an orientation the arm cannot take): disbelief there.
+    row, _ = pick(client, False)
+    request(client, req, grid1, row)
+    obs = wait_observation(client, 1)
+    assert obs.disbelief == 1.0
+    grid2 = msg_to_grid(client.received["/affordances/g_prismatic/belief"][-1]).grid
+    assert grid2.disbelief[row] > grid1.disbelief[row] + 0.1
+    # Paused: a trigger does nothing; resumed: the next validation runs.
+    assert call(client, SetBool, "/validation_executor/pause", SetBool.Request(data=True)).success
+    assert call(client, Trigger, "/validation_executor/trigger", Trigger.Request()).success
+    client.spin_for(4.0)
+    assert len(client.received["/affordances/g_prismatic/observation"]) == 2
+    assert status(client)["paused"] == "True"
+    assert call(client, SetBool, "/validation_executor/pause", SetBool.Request(data=False)).success
+    wait_observation(client, 2)
+    assert all(p.alive() for p in procs.values())
+
+
+def test_reset_and_silent_driver_abort_without_an_observation(graph):
+    from std_srvs.srv import Trigger
+
+    client, procs, req = graph
+    row, grid = pick(client, True)
+    request(client, req, grid, row)
+    client.spin_until(lambda: "base at" in status(client).get("state", ""), 60, "the base moving")
+    assert call(client, Trigger, "/pybullet_bridge/reset", Trigger.Request()).success
+    client.spin_until(lambda: "aborted" in status(client)["last_outcome"], 30, "the abort")
+    assert not client.received["/affordances/g_prismatic/observation"]
+    assert "driver reset" in procs["executor"].output()
+    # The driver dies in the middle of an experiment: a timeout, no observation, the executor lives on.
+    request(client, req, grid, row)
+    client.spin_until(lambda: status(client).get("state", "").startswith("waiting:"), 60, "the next experiment")
+    procs["bridge"].kill9()
+    time.sleep(7.0)
+    client.spin_for(1.0)
+    assert "does not answer" in procs["executor"].output()
+    assert not client.received["/affordances/g_prismatic/observation"]
+    assert procs["executor"].alive()
