@@ -73,7 +73,8 @@ primitive_extractor:
     cylinder_min_height: 0.03
     cylinder_max_gap: 0.01               # height = longest run of inliers along the axis without a 1 cm gap
     cylinder_min_arc_deg: 60.0           # inliers must cover at least this arc of the circumference
-    cylinder_min_silhouette: 0.8         # 5th-95th percentile width of the inliers across the axis, seen from the sensor, over the diameter (uniform: 0.9)
+    cylinder_min_silhouette: 0.85        # (5th-95th percentile width of the inliers across the axis, seen from the sensor, ...
+    cylinder_silhouette_spacing: 1.0     # ... plus this many sample spacings: median nearest-neighbour distance) over the diameter (bars: 0.9-1.1)
 
     sphere_enabled: true
     sphere_distance_threshold: 0.004     # |distance to centre - radius|

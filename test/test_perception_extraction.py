@@ -202,3 +202,26 @@ def test_truth_from_points_matches_the_renderer(frame, result):
     b = evaluate(exact, result.primitives, Criteria(), view_point=frame.camera.position).summary()
     assert a["handles"] == b["handles"] and a["handles_ok"] == b["handles_ok"]
     assert abs(a["planes"] - b["planes"]) <= 2 and a["planes_ok"] >= 0.9
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [3, 4])
+def test_far_thin_bars_are_found(params, seed):
+    """From 1.9 m (as the simulator's robot sees its kitchen) a 1 cm bar is only 5-7 pixels across.
+
+    Its points' 5th-95th percentile width is then 0.75-0.8 of the diameter; without the sample spacing
+    (``cylinder_silhouette_spacing``) the silhouette test rejected one bar in each of these frames.
+    """
+    eye, target = np.array([0.0, -0.1, 1.5]), np.array([0.0, 2.0, 0.85])
+    from affordance_ros.perception.synthetic import Camera, look_at
+
+    cam = Camera(position=eye, rotation=look_at(eye, target))
+    frame = render(kitchen_scene(seed), cam, noise_a=0.0, noise_b=0.0, rng=seed)
+    res = PrimitiveExtractor(params, track=False).extract(frame.points, sensor_origin=eye)
+    s = evaluate(frame_truth(frame, 75.0), res.primitives, Criteria(), view_point=eye).summary()
+    assert s["handles"] >= 5 and s["handles_ok"] == 1.0, s
+    assert s["cylinder_precision"] == 1.0, s
+    without = PrimitiveExtractor(params.replace(cylinder_silhouette_spacing=0.0, cylinder_min_silhouette=0.8),
+                                 track=False).extract(frame.points, sensor_origin=eye)
+    assert evaluate(frame_truth(frame, 75.0), without.primitives, Criteria(),
+                    view_point=eye).summary()["handles_ok"] < 1.0

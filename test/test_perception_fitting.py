@@ -12,7 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from affordance_ros.perception.fitting import (fit_cylinder, fit_plane, fit_sphere, quadratic_curvature,
-                                               refine_cylinder, refine_sphere, silhouette_width, sphere_algebraic)
+                                               refine_cylinder, refine_sphere, sample_spacing, silhouette_ok,
+                                               silhouette_width, sphere_algebraic)
 
 VIEW = np.array([0.0, -1.5, 0.2])
 
@@ -217,6 +218,52 @@ def test_silhouette_width_of_a_visible_cylinder():
     pts, _ = visible_cylinder(np.zeros(3), [0, 0, 1], 0.02, 0.3, 2000, rng, sigma=0.0, outliers=0.0)
     w = silhouette_width(pts, np.zeros(3), np.array([0, 0, 1.0]), VIEW)
     assert 0.8 * 0.04 < w < 0.04
+
+
+def pixel_sampled_cylinder(radius, height, spacing, phase=0.3, view=VIEW):
+    """A vertical cylinder at the origin sampled like a depth camera: a square grid of ``spacing`` in the view.
+
+    Orthographic (the bar is small and far): columns across the axis at (k + phase) * spacing from the limb.
+    """
+    across = -radius + (np.arange(int(2 * radius / spacing) + 1) + phase) * spacing
+    across = across[np.abs(across) < radius]
+    along = np.arange(-0.5 * height, 0.5 * height, spacing)
+    x, z = np.meshgrid(across, along)
+    to_view = (view - np.array([0.0, 0.0, view[2]]))
+    to_view /= np.linalg.norm(to_view)              # horizontal direction to the viewer
+    side = np.array([-to_view[1], to_view[0], 0.0])
+    depth = np.sqrt(radius ** 2 - x ** 2)
+    radial = x.reshape(-1, 1) * side + depth.reshape(-1, 1) * to_view
+    pts = radial + z.reshape(-1, 1) * np.array([0.0, 0.0, 1.0])
+    return pts, radial / radius
+
+
+def test_silhouette_counts_the_sample_spacing():
+    """6 samples 4 mm apart across a 25 mm bar span 0.75 of its diameter: with one spacing 0.91."""
+    pts, _ = pixel_sampled_cylinder(0.0125, 0.25, 0.004)
+    center, axis = np.zeros(3), np.array([0.0, 0.0, 1.0])
+    w = silhouette_width(pts, center, axis, VIEW)
+    assert 0.7 * 0.025 < w < 0.8 * 0.025
+    assert abs(sample_spacing(pts) - 0.004) < 0.001
+    assert not silhouette_ok(pts, center, axis, 0.0125, VIEW, 0.85)
+    assert silhouette_ok(pts, center, axis, 0.0125, VIEW, 0.85, spacing_factor=1.0)
+    assert silhouette_ok(pts, center, axis, 0.0125, VIEW, 0.0)          # test off
+
+
+def test_coarsely_sampled_bar_is_accepted_and_a_line_still_rejected():
+    rng = np.random.default_rng(11)
+    pts, nrm = pixel_sampled_cylinder(0.0125, 0.25, 0.004)
+    kw = {**CYL_KW, "min_silhouette": 0.85, "distance_threshold": 0.004}
+    assert fit_cylinder(pts, nrm, rng=rng, **kw) is None
+    fit = fit_cylinder(pts, nrm, rng=rng, silhouette_spacing=1.0, **kw)
+    assert fit is not None and abs(fit.radius - 0.0125) < 0.001 and abs(fit.axis[2]) > 0.999
+    # a line of points 1 mm apart: the spacing is tiny, the line is still no cylinder
+    x = rng.uniform(-0.3, 0.3, 600)
+    line = np.stack([x, rng.normal(scale=0.001, size=600), rng.normal(scale=0.002, size=600)], axis=1)
+    ln = rng.normal(size=(600, 3))
+    ln /= np.linalg.norm(ln, axis=1, keepdims=True)
+    ln[ln @ (VIEW - line.mean(axis=0)) < 0] *= -1
+    assert fit_cylinder(line, ln, rng=rng, silhouette_spacing=1.0, **kw) is None
 
 
 @pytest.mark.parametrize("n", [0, 2])

@@ -49,7 +49,7 @@ import numpy as np
 from ..core.primitives import Cylinder, Plane, Sphere, plane_basis
 from .cloud import PointCloudError, ValidPoints, points_from_msg, prepare_points, voxelize
 from .fitting import (axial_run, cylinder_distances, fit_cylinder, fit_sphere, plane_from_moments,
-                      quadratic_curvature, refine_cylinder, refine_sphere, silhouette_width, sphere_distances)
+                      quadratic_curvature, refine_cylinder, refine_sphere, silhouette_ok, sphere_distances)
 from .params import ExtractorParams, load_params
 from .tracking import PrimitiveTracker
 
@@ -621,7 +621,8 @@ class PrimitiveExtractor:
                                    refine_iterations=p.fit_refine_iterations, view_point=origin,
                                    min_silhouette=p.cylinder_min_silhouette, convex_only=p.fit_convex_only,
                                    max_gap=p.cylinder_max_gap, rounds=p.fit_refine_rounds,
-                                   candidates=p.fit_candidates, min_score=p.fit_min_score, rng=rng)
+                                   candidates=p.fit_candidates, min_score=p.fit_min_score,
+                                   silhouette_spacing=p.cylinder_silhouette_spacing, rng=rng)
             if p.sphere_enabled and (cyl is None or cyl.count < p.sphere_skip_ratio * len(idx)):
                 sph = fit_sphere(cp, cn, distance_threshold=sph_thr,
                                  normal_threshold_deg=p.sphere_normal_threshold_deg,
@@ -703,8 +704,8 @@ class PrimitiveExtractor:
             height, count, residual = fit.height, fit.count, fit.residual
         if height < p.cylinder_min_height:
             return None, near
-        if near is not None and p.cylinder_min_silhouette > 0 and silhouette_width(
-                full[near], center, axis, origin) < 2.0 * p.cylinder_min_silhouette * radius:
+        if near is not None and not silhouette_ok(full[near], center, axis, radius, origin,
+                                                  p.cylinder_min_silhouette, p.cylinder_silhouette_spacing):
             return None, near
         axis = axis / np.linalg.norm(axis)
         if axis[np.argmax(np.abs(axis))] < 0:   # canonical sign: largest component positive

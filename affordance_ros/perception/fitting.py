@@ -240,13 +240,50 @@ def silhouette_width(points, center, axis, view_point) -> float:
     return float(hi - lo)
 
 
+def sample_spacing(points, max_queries: int = 200) -> float:
+    """Typical distance between neighbouring samples: median nearest-neighbour distance (0 if < 2 points).
+
+    At most ``max_queries`` points (every k-th) are looked up, against all points.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) < 2:
+        return 0.0
+    from scipy.spatial import cKDTree
+
+    q = p[::max(1, len(p) // max_queries)]
+    d = cKDTree(p).query(q, k=2)[0][:, 1]
+    return float(np.median(d))
+
+
+def silhouette_ok(points, center, axis, radius: float, view_point, min_silhouette: float,
+                  spacing_factor: float = 0.0) -> bool:
+    """Do ``points`` span ``min_silhouette`` of the diameter across the axis, as seen from ``view_point``?
+
+    The width is :func:`silhouette_width` plus ``spacing_factor`` times the
+    sample spacing (:func:`sample_spacing`): each sample stands for a strip
+    of the surface about that wide, so a bar only a few samples across (far
+    away, or on a coarse grid) is not mistaken for a line of points. Example:
+    6 pixel rows across a 25 mm bar (4 mm apart at 2 m) lie within 21 mm,
+    and their 5th-95th percentiles within about 19 mm (0.75 of the
+    diameter); with one spacing, 23 mm (0.91). The spacing is only measured
+    when the width alone falls short.
+    """
+    if min_silhouette <= 0 or view_point is None:
+        return True
+    need = 2.0 * min_silhouette * radius
+    width = silhouette_width(points, center, axis, view_point)
+    if width >= need:
+        return True
+    return spacing_factor > 0 and width + spacing_factor * sample_spacing(points) >= need
+
+
 def fit_cylinder(points: np.ndarray, normals: np.ndarray, *, distance_threshold: float,
                  normal_threshold_deg: float, radius_range: tuple[float, float], min_inliers: int,
                  iterations: int = 200, score_points: int = 400, min_pair_angle_deg: float = 5.0,
                  min_arc_deg: float = 60.0, min_height: float = 0.0, refine_iterations: int = 10,
                  view_point=None, min_silhouette: float = 0.0, convex_only: bool = False,
                  rounds: int = 2, max_gap: float = 0.0, candidates: int = 1, min_score: float = 0.0,
-                 rng: np.random.Generator | None = None) -> CylinderFit | None:
+                 silhouette_spacing: float = 0.0, rng: np.random.Generator | None = None) -> CylinderFit | None:
     """RANSAC cylinder on oriented points, refined by least squares; None if no acceptable model.
 
     Hypotheses are scored on at most ``score_points`` random points; the best
@@ -262,7 +299,8 @@ def fit_cylinder(points: np.ndarray, normals: np.ndarray, *, distance_threshold:
 
     With a ``view_point`` (the sensor position), the inliers must also span
     at least ``min_silhouette`` times the diameter across the cylinder as
-    seen from there (5th to 95th percentile), which rejects lines of points
+    seen from there (5th to 95th percentile, plus ``silhouette_spacing``
+    sample spacings: :func:`silhouette_ok`), which rejects lines of points
     (thin strips, edges) that any thin cylinder would fit. ``convex_only``:
     only surfaces whose normals point away from the axis (the outside of a
     bar, not the inside of a pipe or a concave corner between two planes).
@@ -296,14 +334,15 @@ def fit_cylinder(points: np.ndarray, normals: np.ndarray, *, distance_threshold:
             break
         fit = _finish_cylinder_fit(p, nrm, a[best], c[best], float(r[best]), cos_thr, distance_threshold,
                                    radius_range, min_inliers, min_arc_deg, min_height, refine_iterations,
-                                   view_point, min_silhouette, rounds, max_gap)
+                                   view_point, min_silhouette, rounds, max_gap, silhouette_spacing)
         if fit is not None:
             return fit
     return None
 
 
 def _finish_cylinder_fit(p, nrm, axis, center, radius, cos_thr, distance_threshold, radius_range, min_inliers,
-                         min_arc_deg, min_height, refine_iterations, view_point, min_silhouette, rounds, max_gap):
+                         min_arc_deg, min_height, refine_iterations, view_point, min_silhouette, rounds, max_gap,
+                         silhouette_spacing=0.0):
     """Refine one cylinder hypothesis and apply the acceptance tests of :func:`fit_cylinder`."""
     mask = None
     for _ in range(rounds):
@@ -324,8 +363,7 @@ def _finish_cylinder_fit(p, nrm, axis, center, radius, cos_thr, distance_thresho
     inl = p[mask]
     if _arc_coverage_deg(inl, center, axis) < min_arc_deg:
         return None
-    if view_point is not None and min_silhouette > 0 and silhouette_width(inl, center, axis, view_point) < (
-            2.0 * min_silhouette * radius):
+    if not silhouette_ok(inl, center, axis, radius, view_point, min_silhouette, silhouette_spacing):
         return None
     t = (p - center) @ axis
     run = axial_run(t, mask, max_gap)

@@ -110,6 +110,9 @@ class ExtractorParams:
     cylinder_min_arc_deg: float = _p("inliers must cover this arc of the circumference", 0.0, 360.0)
     cylinder_min_silhouette: float = _p("inliers must span this fraction of the diameter seen from the sensor",
                                         0.0, 1.0)
+    cylinder_silhouette_spacing: float = _p("the silhouette width counts this many sample spacings (median "
+                                            "nearest-neighbour distance of the inliers) on top of the inliers' "
+                                            "width", 0.0, 10.0)
     sphere_enabled: bool = _p("fit spheres")
     sphere_distance_threshold: float = _p("sphere inlier distance |distance to centre - radius| (minimum)", 1e-4, 1.0)
     sphere_normal_threshold_deg: float = _p("sphere inlier normal vs radial direction", 0.1, 90.0)
