@@ -63,8 +63,8 @@ affordances:
   g_prismatic:
     elementary: prismatic_grasp
     applies_to: [cylinder]
-    params: {radius_width: 0.002, align_sigma: 0.2618, end_width: 0.005}
-    description: a power grasp around a bar of graspable radius, hand across the bar, with room for the palm and a free approach
+    params: {radius_width: 0.002, align_sigma: 0.2618, end_width: 0.005, mount_cone: 1.0472, cone_width: 0.1396}
+    description: a power grasp around a bar of graspable radius, hand across the bar, with room for the palm, a free approach, and the palm facing the surface a handle is mounted on
   g_spherical:
     elementary: spherical_grasp
     applies_to: [sphere]
