@@ -10,6 +10,7 @@ primitive_extractor:
     sensor_origin: [0.0, 0.0, 0.0]   # sensor position in the cloud's frame; plane normals point towards it
     random_seed: 0                   # RANSAC seed: the same cloud always gives the same primitives
     max_frames: 0                    # node: clouds processed before further ones are ignored (0 = all; 1 = perceive once)
+    start_time: 0.0                  # node: clouds stamped before this (seconds) are ignored (0 = none)
 
     # ---- plane stage: coarse voxel grid, Open3D normals and sequential plane RANSAC -----------
     plane_voxel_size: 0.025          # voxel edge of the coarse grid

@@ -87,6 +87,8 @@ def make_node():
         def on_cloud(self, msg):
             if self.params.max_frames and self.frames >= self.params.max_frames:
                 return
+            if msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec < self.params.start_time:
+                return
             if self.stamp(msg) in self.poses:
                 self.process(msg)
             else:

@@ -41,6 +41,8 @@ class ExtractorParams:
     random_seed: int = _p("RANSAC seed: the same cloud always gives the same primitives", 0, 2 ** 31 - 1)
     max_frames: int = _p("clouds the node processes before it ignores further ones (0 = every cloud); 1 = "
                          "perceive the scene once, as in the paper's kitchen experiment", 0, 2 ** 31 - 1)
+    start_time: float = _p("the node ignores clouds stamped before this time, seconds (0 = none); with "
+                           "max_frames 1 it picks a frame of a recorded session deterministically", 0.0, 1e12)
     # ---- plane stage (coarse voxel grid)
     plane_voxel_size: float = _p("voxel edge of the coarse grid of the plane stage", 0.001, 1.0)
     plane_max_coarse_points: int = _p("more coarse points are randomly thinned to this for the plane stage "
