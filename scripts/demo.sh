@@ -10,6 +10,10 @@ bash "$root/scripts/setup_env.sh"
 cd "$root"
 rm -rf results/demo/session_bag
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+# Nodes start as `ros2 run` would start them: from the colcon install (ament index + lib/affordance_ros/).
+set +u
+. install/setup.sh
+set -u
 exec .venv/bin/python -m affordance_ros.experiments.validation --scene kitchen --experiments 20 \
   --output results/demo --record-bag results/demo/session_bag --isolated \
   --set pybullet_bridge.camera_rate=0.1 "$@"

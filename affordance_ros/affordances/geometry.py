@@ -185,22 +185,23 @@ def approach_free(positions: np.ndarray, approach: np.ndarray, planes: list[Plan
     it, and within the plane's polygon: e.g. a bar handle grasped from the
     side of the door it is mounted on, or diagonally from behind.
     """
-    free = np.ones(len(positions))
-    for k in steps:
-        test = positions - approach * (hand.approach_clearance * k)
-        for plane in planes:
-            n = plane.normal / np.linalg.norm(plane.normal)
-            s = test @ n + plane.offset
-            near = (s < width * 4) & (s > -depth - width * 4)
-            if not np.any(near):
-                continue
-            anchor = -plane.offset * n
-            inside = convex_signed_distance(to_plane_coords(test[near], n, anchor),
-                                            to_plane_coords(plane.polygon, n, anchor))
-            blocked = smooth_step(-s[near], 0.0, width) * smooth_step(s[near] + depth, 0.0, width) * \
-                smooth_step(inside, 0.0, width)
-            free[near] *= 1.0 - blocked
-    return free
+    n_pos = len(positions)
+    # Every test point of every step at once: (len(steps) * N, 3).
+    test = np.concatenate([positions - approach * (hand.approach_clearance * k) for k in steps])
+    free = np.ones(len(test))
+    for plane in planes:
+        n = plane.normal / np.linalg.norm(plane.normal)
+        s = test @ n + plane.offset
+        near = np.flatnonzero((s < width * 4) & (s > -depth - width * 4))
+        if near.size == 0:
+            continue
+        anchor = -plane.offset * n
+        inside = convex_signed_distance(to_plane_coords(test[near], n, anchor),
+                                        to_plane_coords(plane.polygon, n, anchor))
+        sn = s[near]
+        blocked = smooth_step(-sn, 0.0, width) * smooth_step(sn + depth, 0.0, width) * smooth_step(inside, 0.0, width)
+        free[near] *= 1.0 - blocked
+    return free.reshape(len(steps), n_pos).prod(axis=0)
 
 
 def mount_plane(cyl: Cylinder, planes: list[Plane], max_distance: float = 0.12) -> Plane | None:

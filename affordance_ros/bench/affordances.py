@@ -25,6 +25,7 @@ import numpy as np
 
 
 def kitchen_primitives(width: int = 640, height: int = 480):
+    """What ARMAR-III's camera sees from its start pose in the kitchen, through the extractor."""
     from ..perception import PrimitiveExtractor
     from ..sim import SimWorld
 
@@ -209,7 +210,16 @@ def main(argv=None) -> int:
           f"({f['poses']:,} poses in all grids): fuse {1e3 * f['fuse']:.1f} ms + messages "
           f"{1e3 * f['publish']:.1f} ms = {1e3 * f['total']:.1f} ms (median)")
     if not args.skip_memory:
-        m = memory_with_million_poses()
+        # In a fresh process that imports only what the fusion node imports (not the simulator and
+        # Open3D, which this benchmark needed for the kitchen primitives).
+        import json
+        import subprocess
+        import sys
+
+        code = ("import json; from affordance_ros.bench.affordances import memory_with_million_poses as m; "
+                "print(json.dumps(m()))")
+        m = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                      check=True).stdout.strip().splitlines()[-1])
         print(f"memory: {m['affordances']} affordances x {m['poses']:,} poses: resident {m['rss_mb']:.0f} MB "
               f"(peak {m['peak_mb']:.0f} MB, {m['before_mb']:.0f} MB before building them); one observation "
               f"fused in {1e3 * m['fuse_s']:.0f} ms")
