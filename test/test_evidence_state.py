@@ -8,7 +8,7 @@ from affordance_ros.core.generalization import SelectiveObservation
 from affordance_ros.evidence.journal import Journal
 from affordance_ros.evidence.state import EvidenceError, EvidenceState
 
-from test_affordances_hierarchy import ALL, BAR, TABLE
+from test_affordances_hierarchy import ALL, BAR
 
 
 @pytest.fixture(scope="module")

@@ -64,7 +64,6 @@ def pick(client, truth_value):
     """A plausible grasp pose on a perceived handle that the planner can (or, False: cannot) place the robot for."""
     from affordance_ros.affordances.checks import primitives_from_msg
     from affordance_ros.sim.robots import load_robot_spec
-    from affordance_ros.validation import strategy
     from affordance_ros.validation.planning import GraspPlanner
 
     grid = msg_to_grid(client.received["/affordances/g_prismatic/belief"][-1]).grid

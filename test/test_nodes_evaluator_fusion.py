@@ -1,5 +1,4 @@
 """belief_evaluator and evidence_fusion as separate processes over real DDS."""
-import time
 
 import numpy as np
 import pytest

@@ -22,7 +22,7 @@ from typing import Iterator, Sequence
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
-from rosbags.rosbag2.errors import ReaderError, WriterError
+from rosbags.rosbag2.errors import WriterError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 BAG_VERSION = 9                     # what ROS 2 Jazzy's rosbag2 writes and reads

@@ -16,7 +16,7 @@ import signal
 import sys
 import time
 
-from .common import Param, declare, usage
+from .common import Param, declare, print_help_if_asked
 
 NODE = "bag_player"
 ACK_TIMEOUT = 2.0       # seconds, in total, to wait at the end until reliable subscribers acknowledged
@@ -224,9 +224,7 @@ class Player:
 
 def main(argv=None) -> int:
     argv = list(sys.argv if argv is None else argv)
-    user = argv[1: argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
-    if "-h" in user or "--help" in user:
-        print(usage(NODE, DESCRIPTION, PARAMS, TOPICS))
+    if print_help_if_asked(argv, NODE, DESCRIPTION, PARAMS, TOPICS):
         return 0
     import rclpy
     from rclpy.signals import SignalHandlerOptions

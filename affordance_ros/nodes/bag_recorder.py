@@ -18,7 +18,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from .common import Param, declare, usage
+from .common import Param, declare, print_help_if_asked
 
 NODE = "bag_recorder"
 DESCRIPTION = ("Records topics (chosen, or all discovered) to a rosbag2 bag: MCAP storage, metadata version 9, "
@@ -180,9 +180,7 @@ def make_node():
 
 def main(argv=None) -> int:
     argv = list(sys.argv if argv is None else argv)
-    user = argv[1: argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
-    if "-h" in user or "--help" in user:
-        print(usage(NODE, DESCRIPTION, PARAMS, TOPICS))
+    if print_help_if_asked(argv, NODE, DESCRIPTION, PARAMS, TOPICS):
         return 0
     import rclpy
     from rclpy.signals import SignalHandlerOptions

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 
-from .common import Param, declare, latched_qos, run
+from .common import Param, declare, latched_qos, load_hierarchy, run
 
 NODE = "belief_evaluator"
 DESCRIPTION = ("Evaluates the affordance hierarchy on /primitives and publishes one visual belief grid per "
@@ -35,19 +35,13 @@ def make_node():
     from visualization_msgs.msg import MarkerArray
 
     from ..affordances.checks import primitives_from_msg
-    from ..affordances.hierarchy import Hierarchy
     from ..ros_msgs.belief_grid import grid_to_msg
 
     class BeliefEvaluator(Node):
         def __init__(self):
             super().__init__(NODE)
             self.p = declare(self, PARAMS)
-            self.hierarchy = Hierarchy.from_yaml(self.p["hierarchy_file"] or None)
-            wanted = {n for n in self.p["affordances"] if n}
-            unknown = wanted - set(self.hierarchy.order)
-            if unknown:
-                raise SystemExit(f"{NODE}: unknown affordances {sorted(unknown)} "
-                                 f"(known: {', '.join(self.hierarchy.order)})")
+            self.hierarchy, wanted = load_hierarchy(NODE, self.p["hierarchy_file"], self.p["affordances"])
             self.names = self.hierarchy.closure(wanted) if wanted else set(self.hierarchy.order)
             latched = latched_qos()
             self.pubs = {n: self.create_publisher(PointCloud2, f"/affordances/{n}/visual", latched)

@@ -95,13 +95,36 @@ def usage(executable: str, description: str, params: Sequence[Param], topics: Se
     return "\n".join(lines)
 
 
+def print_help_if_asked(argv, executable: str, description: str, params: Sequence[Param],
+                        topics: Sequence[str] = ()) -> bool:
+    """Print the usage and return True when ``-h`` / ``--help`` is among the non-ROS arguments."""
+    user_args = argv[1: argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if "-h" in user_args or "--help" in user_args:
+        print(usage(executable, description, params, topics))
+        return True
+    return False
+
+
+def load_hierarchy(node_name: str, hierarchy_file: str, affordances: Sequence[str]):
+    """The hierarchy of a node's parameters and the affordances it handles (closure of the chosen ones).
+
+    Unknown affordance names stop the node with a one-line message.
+    """
+    from ..affordances.hierarchy import Hierarchy
+
+    hierarchy = Hierarchy.from_yaml(hierarchy_file or None)
+    wanted = {n for n in affordances if n}
+    unknown = wanted - set(hierarchy.order)
+    if unknown:
+        raise SystemExit(f"{node_name}: unknown affordances {sorted(unknown)} (known: {', '.join(hierarchy.order)})")
+    return hierarchy, wanted
+
+
 def run(make_node: Callable, executable: str, description: str, params: Sequence[Param],
         topics: Sequence[str] = (), argv=None) -> int:
     """Start a node: ``--help`` prints usage; SIGINT / SIGTERM shut it down cleanly (exit 0)."""
     argv = list(sys.argv if argv is None else argv)
-    user_args = argv[1: argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
-    if "-h" in user_args or "--help" in user_args:
-        print(usage(executable, description, params, topics))
+    if print_help_if_asked(argv, executable, description, params, topics):
         return 0
     import rclpy
     from rclpy.executors import ExternalShutdownException

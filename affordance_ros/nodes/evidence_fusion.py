@@ -9,9 +9,8 @@ import math
 import os
 import time
 
-import numpy as np
 
-from .common import Param, declare, events_qos, latched_qos, run
+from .common import Param, declare, events_qos, latched_qos, load_hierarchy, run
 
 NODE = "evidence_fusion"
 DESCRIPTION = ("Fuses visual belief grids (/affordances/<name>/visual) and selective observations "
@@ -51,7 +50,7 @@ def make_node():
     from sensor_msgs.msg import PointCloud2
     from visualization_msgs.msg import MarkerArray
 
-    from ..affordances.hierarchy import Hierarchy, PropertyTable
+    from ..affordances.hierarchy import PropertyTable
     from ..evidence.journal import Journal
     from ..evidence.state import EvidenceError, EvidenceState
     from ..ros_msgs.belief_grid import GridMessageError, grid_to_msg, msg_to_grid, msg_to_observations
@@ -62,11 +61,7 @@ def make_node():
         def __init__(self):
             super().__init__(NODE)
             self.p = declare(self, PARAMS)
-            self.hierarchy = Hierarchy.from_yaml(self.p["hierarchy_file"] or None)
-            wanted = {n for n in self.p["affordances"] if n}
-            unknown = wanted - set(self.hierarchy.order)
-            if unknown:
-                raise SystemExit(f"{NODE}: unknown affordances {sorted(unknown)}")
+            self.hierarchy, wanted = load_hierarchy(NODE, self.p["hierarchy_file"], self.p["affordances"])
             self.state = EvidenceState(self.hierarchy, wanted or None, cutoff=self.p["kernel_cutoff"],
                                        rule=self.p["combination_rule"])
             self.props_by_stamp: dict = {}

@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from .common import Param, declare, latched_qos, latest_qos, usage
+from .common import Param, declare, latched_qos, latest_qos, print_help_if_asked
 
 NODE = "render_beliefs"
 DESCRIPTION = ("Renders the latched belief grids (/affordances/<name>/belief or /visual) to PNG images "
@@ -92,9 +92,7 @@ def render(argv=None) -> tuple[int, list[str]]:
 
 def main(argv=None) -> int:
     argv = list(sys.argv if argv is None else argv)
-    user = argv[1: argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
-    if "-h" in user or "--help" in user:
-        print(usage(NODE, DESCRIPTION, PARAMS, TOPICS))
+    if print_help_if_asked(argv, NODE, DESCRIPTION, PARAMS, TOPICS):
         return 0
     code, written = render(argv)
     for w in written:
