@@ -233,3 +233,30 @@ def test_readme_table_matches_the_yaml():
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     assert markdown_table() in readme, "README affordance table is stale: python -m affordance_ros.affordances.table"
+
+
+def test_degenerate_and_unknown_primitives_are_skipped_with_a_reason():
+    from std_msgs.msg import Header
+
+    from affordance_ros.affordances.checks import primitives_from_msg
+    from affordance_ros.ros_msgs.primitives import primitives_to_marker_array
+
+    good = [TABLE, BAR]
+    msg = primitives_to_marker_array(good + [KNOB], header=Header(frame_id="world"))
+    knob_marker = next(m for m in msg.markers if m.id == KNOB.id)
+    knob_marker.ns = "teapot"                                   # an unknown kind
+    bad_radius = Cylinder(20, np.array([0.0, 0, 1]), np.array([0, 0, 1.0]), -0.01, 0.2)
+    nan_pose = Cylinder(21, np.array([np.nan, 0, 1]), np.array([0, 0, 1.0]), 0.01, 0.2)
+    flat = rect([0, 0, 1], [0, 0, 1], [1, 0, 0], 1e-4, 1e-4, 22)  # zero area
+    prims, problems = primitives_from_msg(msg)
+    assert [p.id for p in prims] == [TABLE.id, BAR.id] and len(problems) == 1 and "teapot" in problems[0]
+    from affordance_ros.affordances.checks import degenerate
+
+    assert "positive" in degenerate(bad_radius)
+    assert "non-finite" in degenerate(nan_pose)
+    assert "zero" in degenerate(flat)
+    assert degenerate(TABLE) is None and degenerate(BAR) is None and degenerate(KNOB) is None
+    # The rest are evaluated.
+    h = Hierarchy.from_yaml()
+    out = h.evaluate(h.sample(prims), only={"support", "g_prismatic"})
+    assert set(np.unique(out["support"].poses.primitive_ids)) == {TABLE.id}
