@@ -29,7 +29,8 @@ def graph(tmp_path):
         "evaluator": NodeProcess("belief_evaluator", {**sim, "affordances": ["g_prismatic"]}, log_dir=tmp_path),
         "fusion": NodeProcess("evidence_fusion", {**sim, "affordances": ["g_prismatic"], "journal_path": ""},
                               log_dir=tmp_path),
-        "executor": NodeProcess("validation_executor", {**sim, "mode": "on_request"}, log_dir=tmp_path),
+        "executor": NodeProcess("validation_executor", {**sim, "mode": "on_request", "status_period": 0.2},
+                                log_dir=tmp_path),
     }
     c = Client("executor_test")
     c.subscribe(PointCloud2, "/affordances/g_prismatic/belief", latched_qos())
@@ -38,7 +39,11 @@ def graph(tmp_path):
     c.subscribe(DiagnosticArray, "/validation/status", 10)
     req = c.publisher(PoseStamped, "/affordances/g_prismatic/validate", 10)
     try:
-        c.spin_until(lambda: c.received["/affordances/g_prismatic/belief"], 120, "the visual belief")
+        def consistent():   # the joint belief of this graph's perceived scene
+            b, m = c.received["/affordances/g_prismatic/belief"], c.received["/primitives"]
+            return b and m and m[-1].markers and b[-1].header.stamp == m[-1].markers[-1].header.stamp
+
+        c.spin_until(consistent, 120, "the visual belief of the perceived scene")
         yield c, procs, req
     finally:
         c.close()
@@ -56,6 +61,8 @@ def call(client, srv_type, name, request, timeout=20.0):
 
 
 def status(client):
+    if not client.received["/validation/status"]:
+        return {}
     s = client.received["/validation/status"][-1].status[0]
     return {kv.key: kv.value for kv in s.values}
 
@@ -115,7 +122,7 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     near, far = d < 0.02, d > 0.5
     assert grid1.belief[near].max() > grid0.belief[near].max() + 0.1
     np.testing.assert_allclose(grid1.belief[far], grid0.belief[far], atol=1e-9)
-    assert "holding" in status(client)["last_outcome"]
+    client.spin_until(lambda: "holding" in status(client).get("last_outcome", ""), 10, "the status")
     # An unreachable pose (a handle too low, or an orientation the arm cannot take): disbelief there.
     row, _ = pick(client, False)
     request(client, req, grid1, row)
@@ -128,7 +135,7 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     assert call(client, Trigger, "/validation_executor/trigger", Trigger.Request()).success
     client.spin_for(4.0)
     assert len(client.received["/affordances/g_prismatic/observation"]) == 2
-    assert status(client)["paused"] == "True"
+    client.spin_until(lambda: status(client).get("paused") == "True", 10, "the paused status")
     assert call(client, SetBool, "/validation_executor/pause", SetBool.Request(data=False)).success
     wait_observation(client, 2)
     assert all(p.alive() for p in procs.values())
@@ -140,9 +147,11 @@ def test_reset_and_silent_driver_abort_without_an_observation(graph):
     client, procs, req = graph
     row, grid = pick(client, True)
     request(client, req, grid, row)
-    client.spin_until(lambda: "base at" in status(client).get("state", ""), 60, "the base moving")
+    arm_phase = ("pre-grasp", "approach", "hand", "retreat", "home", "fingers")
+    # Reset once the base has driven to its placement (the arm is moving): the base jumps back.
+    client.spin_until(lambda: any(k in status(client).get("state", "") for k in arm_phase), 60, "the arm moving")
     assert call(client, Trigger, "/pybullet_bridge/reset", Trigger.Request()).success
-    client.spin_until(lambda: "aborted" in status(client)["last_outcome"], 30, "the abort")
+    client.spin_until(lambda: "aborted" in status(client).get("last_outcome", ""), 30, "the abort")
     assert not client.received["/affordances/g_prismatic/observation"]
     assert "driver reset" in procs["executor"].output()
     # The driver dies in the middle of an experiment: a timeout, no observation, the executor lives on.

@@ -127,11 +127,19 @@ def kitchen():
     w.close()
 
 
+def believed_pose(g, pid):
+    """The pose of a handle with the highest belief (the grasp the robot would choose)."""
+    rows = np.flatnonzero(g.poses.primitive_ids == pid)
+    r = int(rows[np.argmax(g.belief[rows])])
+    return strategy.Target(pid, r, g.poses.positions[r].copy(), g.poses.quaternions[r].copy(),
+                           float(g.selection[r]), float(g.uncertainty[rows].max()))
+
+
 def plannable_handle(gp, g, prims, truth):
-    """A reachable handle whose most interesting pose the planner can place the robot for."""
+    """A reachable handle whose best-believed grasp the planner can place the robot for."""
     by_id = {p.id: p for p in prims}
     for pid, a in truth.items():
-        t = strategy.best_pose(g, pid)
+        t = believed_pose(g, pid)
         if a.value and t is not None and gp.place(t.position[0], t.quaternion[0], by_id[pid], prims).ok:
             return pid
     raise AssertionError("no plannable handle")
@@ -150,7 +158,7 @@ def test_grasp_experiments_tell_bar_air_and_unreachable(kitchen):
     by_id = {p.id: p for p in prims}
     reachable = plannable_handle(gp, g, prims, truth)
     low = next(pid for pid, a in truth.items() if a.reason == "too_low")
-    t = strategy.best_pose(g, reachable)
+    t = believed_pose(g, reachable)
     out = run(w, ex.prismatic_grasp(robot, gp, t, by_id[reachable], prims, w.spec.home, w.spec.grasp_threshold))
     assert out.exists and out.reason == "holding" and out.value < 0.75
     # The same pose, 15 cm out along the approach: the hand closes on air.
@@ -175,7 +183,7 @@ def test_experiment_times_out_when_the_robot_does_not_move(kitchen):
     pid = plannable_handle(gp, g, prims, truth)
     by_id = {p.id: p for p in prims}
     with pytest.raises(ex.Aborted, match="timed out waiting for base"):
-        run(w, ex.prismatic_grasp(robot, gp, strategy.best_pose(g, pid), by_id[pid], prims, w.spec.home,
+        run(w, ex.prismatic_grasp(robot, gp, believed_pose(g, pid), by_id[pid], prims, w.spec.home,
                                   w.spec.grasp_threshold, ex.Tolerances(slack=1.0)))
 
 
