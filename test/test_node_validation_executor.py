@@ -95,6 +95,7 @@ def request(client, pub, grid, row):
     p, q = grid.poses.positions[row, 0], grid.poses.quaternions[row, 0]
     m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in p)
     m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = (float(v) for v in q)
+    client.wait_for_subscribers(pub)      # a request sent before the executor listens would be lost
     pub.publish(m)
 
 
