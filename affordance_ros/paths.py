@@ -32,3 +32,28 @@ def load_yaml(path) -> dict:
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping at the top level")
     return data
+
+
+def deep_update(base: dict, over) -> dict:
+    """Merge mapping ``over`` into ``base`` recursively (values copied); returns ``base``."""
+    import copy
+    from collections.abc import Mapping
+
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(base.get(k), dict):
+            deep_update(base[k], v)
+        else:
+            base[k] = copy.deepcopy(v)
+    return base
+
+
+def load_named_config(kind: str, name_or_path: str, known, overrides=None) -> dict:
+    """``config/<kind>_<name>.yaml`` for a known name, or any YAML path; then ``overrides`` merged in."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml"):
+        cfg = load_yaml(p)
+    elif name_or_path in known:
+        cfg = load_yaml(config_path(f"{kind}_{name_or_path}.yaml"))
+    else:
+        raise ValueError(f"unknown {kind} {name_or_path!r}; expected one of {tuple(known)} or a YAML file")
+    return deep_update(cfg, overrides) if overrides else cfg

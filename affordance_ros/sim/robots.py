@@ -6,14 +6,13 @@ Pinocchio model with the extra frames added.
 """
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
-from affordance_ros.paths import config_path, load_yaml
+from affordance_ros.paths import load_named_config
 
 from .kinematics import Kinematics, yaw_pose
 
@@ -101,26 +100,9 @@ def resolve_urdf(ref: str) -> Path:
     return p if p.is_absolute() else SIM_DIR / p
 
 
-def _deep_update(base: dict, over: Mapping) -> dict:
-    for k, v in over.items():
-        if isinstance(v, Mapping) and isinstance(base.get(k), dict):
-            _deep_update(base[k], v)
-        else:
-            base[k] = copy.deepcopy(v)
-    return base
-
-
 def load_robot_spec(name_or_path: str = "armar3", overrides: Mapping | None = None) -> RobotSpec:
     """Load ``config/robot_<name>.yaml`` (or a YAML path) into a :class:`RobotSpec`."""
-    p = Path(name_or_path)
-    if p.suffix in (".yaml", ".yml"):
-        cfg = load_yaml(p)
-    elif name_or_path in ROBOTS:
-        cfg = load_yaml(config_path(f"robot_{name_or_path}.yaml"))
-    else:
-        raise ValueError(f"unknown robot {name_or_path!r}; expected one of {ROBOTS} or a YAML file")
-    if overrides:
-        cfg = _deep_update(cfg, overrides)
+    cfg = load_named_config("robot", name_or_path, ROBOTS, overrides)
     base = cfg.get("base", {})
     hands_cfg = dict(cfg.get("hands", {}))
     threshold = float(hands_cfg.pop("grasp_threshold", 0.25))

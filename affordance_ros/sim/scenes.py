@@ -14,16 +14,14 @@ object (joint position >= 0 m).
 """
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
 from affordance_ros.core.primitives import Cylinder, Sphere
-from affordance_ros.paths import config_path, load_yaml
+from affordance_ros.paths import load_named_config
 
 from .ground_truth import PrimitiveTruth, plane_from_face
 from .kinematics import make_pose, matrix_to_quat, quat_to_matrix, rpy_matrix
@@ -451,26 +449,8 @@ def _robot_start(params) -> dict:
 GENERATORS = {"kitchen": generate_kitchen, "stepping": generate_stepping}
 
 
-def _deep_update(base: dict, over: Mapping) -> dict:
-    for k, v in over.items():
-        if isinstance(v, Mapping) and isinstance(base.get(k), dict):
-            _deep_update(base[k], v)
-        else:
-            base[k] = copy.deepcopy(v)
-    return base
-
-
 def load_scene_params(name_or_path: str, overrides: Mapping | None = None) -> dict:
-    p = Path(name_or_path)
-    if p.suffix in (".yaml", ".yml"):
-        params = load_yaml(p)
-    elif name_or_path in SCENES:
-        params = load_yaml(config_path(f"scene_{name_or_path}.yaml"))
-    else:
-        raise ValueError(f"unknown scene {name_or_path!r}; expected one of {SCENES} or a YAML file")
-    if overrides:
-        params = _deep_update(params, overrides)
-    return params
+    return load_named_config("scene", name_or_path, SCENES, overrides)
 
 
 def generate_scene(name_or_path: str = "kitchen", seed: int | None = None, overrides: Mapping | None = None) -> SceneSpec:
