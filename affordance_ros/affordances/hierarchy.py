@@ -117,9 +117,7 @@ class Scene:
             else:
                 idx = np.flatnonzero(np.isin(self.kind, codes))
                 grid = self.poses if len(idx) == len(self.poses) else self.poses.subset(idx)
-            inverse = np.full(len(self.pairs) if bimanual else len(self.poses), -1, dtype=np.intp)
-            inverse[idx] = np.arange(len(idx))
-            self._domains[key] = (idx, grid, inverse)
+            self._domains[key] = (idx, grid)
         return self._domains[key]
 
 
@@ -349,7 +347,7 @@ class Hierarchy:
             if names_ is not None and name not in names_:
                 continue
             a = self.affordances[name]
-            idx, grid, _ = scene.domain(a.kinds, a.bimanual)
+            idx, grid = scene.domain(a.kinds, a.bimanual)
             out[name] = Placed(grid, scene.pairs[idx] if a.bimanual else idx)
         return out
 
@@ -373,7 +371,7 @@ class Hierarchy:
         """Visual belief grids of every affordance (or of ``only`` and what they need)."""
         if not 0.0 <= eta <= 1.0:
             raise ValueError("eta must lie in [0, 1]")
-        wanted = self._closure(only) if only else set(self.order)
+        wanted = self.closure(only) if only else set(self.order)
         layout = self.layout(scene, wanted)
         elementary = {n: self.elementary_grid(n, scene, layout[n], eta)
                       for n in layout if self.affordances[n].elementary is not None}
@@ -428,7 +426,8 @@ class Hierarchy:
                 out.append(n)
         return out
 
-    def _closure(self, only) -> set:
+    def closure(self, only) -> set:
+        """The named affordances and everything their rules need."""
         need, stack = set(), list(only)
         while stack:
             n = stack.pop()
@@ -441,10 +440,6 @@ class Hierarchy:
             if a.rule is not None:
                 stack.extend(x for x in names(a.rule) if x in self.affordances)
         return need
-
-    def closure(self, only) -> set:
-        """The named affordances and everything their rules need."""
-        return self._closure(only)
 
     def _eval(self, node, t: "_Target", results, layout, maps) -> Masses:
         if isinstance(node, Name):

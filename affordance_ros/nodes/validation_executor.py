@@ -151,8 +151,6 @@ def make_node():
             steady = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(1.0 / self.p["tick_rate"], self.tick, clock=steady)
             self.create_timer(self.p["status_period"], self.publish_status, clock=steady)
-            self._types = (Duration, JointTrajectory, JointTrajectoryPoint, PoseStamped, DiagnosticArray,
-                           DiagnosticStatus, KeyValue)
             self.get_logger().info(f"validating {a} with {self.p['robot']} ({self.p['mode']}); "
                                    f"validated below max uncertainty {self.p['max_uncertainty']:g}")
 
@@ -379,8 +377,6 @@ def make_node():
             self.publish_status()
 
         def publish_status(self):
-            Duration, JointTrajectory, JointTrajectoryPoint, PoseStamped, DiagnosticArray, DiagnosticStatus, \
-                KeyValue = self._types
             arr = DiagnosticArray()
             arr.header.stamp = self.get_clock().now().to_msg()
             s = DiagnosticStatus(name=f"{NODE}/{self.p['affordance']}", hardware_id=self.p["robot"])
