@@ -2,6 +2,8 @@
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from affordance_ros.core.belief import BeliefGrid, PoseGrid
 from affordance_ros.core.generalization import SelectiveObservation
@@ -111,3 +113,56 @@ def test_msg_defs_entries_are_well_formed(name):
         for f in section:
             assert set(f) == {"name", "datatype", "meaning"}, f
             assert f["datatype"] in ("float32", "float64", "int32", "uint32")
+
+
+def straightforward_grid_bytes(grid, idx):
+    """The message data of a grid built the plain way: a structured array filled field by field, tobytes()."""
+    e = grid.poses.n_effectors
+    arr = np.zeros(len(grid), dtype=structured_dtype(packed_fields(grid_fields(e == 2))))
+    for k, suffix in enumerate(["", "2"][:e]):
+        for i, c in enumerate("xyz"):
+            arr[c + suffix] = grid.poses.positions[:, k, i]
+        for i, c in enumerate(("qx", "qy", "qz", "qw")):
+            arr[c + suffix] = grid.poses.quaternions[:, k, i]
+        arr["pose_index" + suffix] = idx[:, min(k, idx.shape[1] - 1)]
+    arr["belief"], arr["disbelief"], arr["uncertainty"] = grid.belief, grid.disbelief, grid.uncertainty
+    arr["primitive_id"] = grid.poses.primitive_ids
+    return arr.tobytes()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 70), st.sampled_from([1, 2]), st.integers(1, 9), st.sampled_from(["none", "own", "one"]),
+       st.integers(0, 2**31 - 1))
+def test_packed_message_equals_straightforward_packing(n, e, chunk, index_kind, seed):
+    """grid_to_msg's blockwise packing gives the bytes of a plain structured array, for any block size."""
+    import affordance_ros.ros_msgs.pointcloud as pc
+
+    rng = np.random.default_rng(seed + 1)
+    g = random_grid(n, e, seed)
+    g = BeliefGrid(PoseGrid.create(g.poses.positions, g.poses.quaternions, rng.integers(-1, 2**31 - 1, n)),
+                   *g.masses)
+    if index_kind == "none":
+        idx, expected_idx = None, np.arange(n).reshape(n, 1)
+    else:
+        idx = rng.integers(0, 2**32 - 1, (n, e if index_kind == "own" else 1), dtype=np.int64)
+        expected_idx = idx
+        idx = idx[:, 0] if idx.shape[1] == 1 and e == 1 else idx
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(pc, "PACK_CHUNK", chunk)
+        msg = grid_to_msg(g, idx, frame_id="map")
+    fields = packed_fields(grid_fields(e == 2))
+    assert [(f.name, f.offset, f.datatype, f.count) for f in msg.fields] == [
+        (s.name, s.offset, s.datatype, s.count) for s in fields]
+    assert msg.point_step == structured_dtype(fields).itemsize and msg.row_step == msg.point_step * n
+    assert (msg.height, msg.width, msg.is_dense, msg.is_bigendian) == (1, n, True, False)
+    assert bytes(msg.data) == straightforward_grid_bytes(g, expected_idx)
+
+
+@pytest.mark.parametrize("e", [1, 2])
+def test_empty_grid_round_trip(e):
+    """A grid without poses (e.g. a bimanual affordance with no pose pairs in view) is a valid empty cloud."""
+    g = random_grid(0, e)
+    msg = grid_to_msg(g, np.zeros((0, e), dtype=np.int64) if e == 2 else None)
+    assert msg.width == 0 and len(msg.data) == 0 and len(msg.fields) == len(grid_fields(e == 2))
+    back = msg_to_grid(msg)
+    assert len(back.grid) == 0 and back.grid.poses.n_effectors == e

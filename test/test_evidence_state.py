@@ -160,3 +160,20 @@ def test_journal_round_trip_and_truncated_tail(tmp_path, setup):
     bad.write_text('{"seq": 0}\n{"seq": 1, "affordance": "a", "observations": []}\n')
     with pytest.raises(ValueError, match="line 1 is corrupt"):
         Journal(bad)
+
+
+def test_affected_rows_are_the_rows_sharing_a_changed_scene_pose(setup):
+    """The mask lookup of dependent rows agrees with the set-membership definition, for single poses and pairs."""
+    st = make_state(setup)
+    rng = np.random.default_rng(0)
+    for name in st.order:
+        idx = st.layout[name].scene_index
+        rows = np.flatnonzero(rng.random(len(idx)) < 0.05)
+        touched = st._touched_mask()
+        st._mark_touched(touched, name, rows)
+        changed = np.unique(idx[rows].reshape(-1))
+        for dep in st.order:
+            dep_idx = st.layout[dep].scene_index
+            expected = (np.flatnonzero(np.isin(dep_idx, changed).reshape(len(dep_idx), -1).any(axis=1))
+                        if len(dep_idx) else np.zeros(0, dtype=np.intp))
+            np.testing.assert_array_equal(st._affected_rows(dep, touched), expected, err_msg=f"{name} -> {dep}")

@@ -218,3 +218,26 @@ def test_data_is_assigned_as_bytes_fast():
     elapsed = time.perf_counter() - t
     assert len(msg.data) == 480 * 640 * 12
     assert elapsed < 0.5, f"building a VGA cloud took {elapsed:.3f} s"
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(DTYPE_NAMES), st.integers(1, 3), st.sampled_from(DTYPE_NAMES)),
+                min_size=1, max_size=5),
+       st.integers(0, 40), st.integers(1, 7), st.integers(0, 2**31 - 1))
+def test_pack_points_equals_structured_array_bytes(spec, n, chunk, seed):
+    """pack_points, any block size, with values of other types: the bytes of a structured array filled the plain way."""
+    from affordance_ros.ros_msgs.pointcloud import pack_points
+
+    fields = [(f"f{i}", dt, count) for i, (dt, count, _) in enumerate(spec)]
+    specs = packed_fields(fields)
+    rng = np.random.default_rng(seed)
+    columns = {}
+    for (name, _, count), (_, _, src) in zip(fields, spec):
+        # in [0, 100): representable in every type, so every conversion is well defined
+        values = rng.integers(0, 100, size=(n, count)) if src[0] in "iu" else rng.uniform(0, 100, size=(n, count))
+        columns[name] = values.astype(src)[:, 0] if count == 1 else values.astype(src)
+    arr = np.zeros(n, dtype=structured_dtype(specs))
+    for name, values in columns.items():
+        arr[name] = values
+    data = pack_points(columns, specs, n, chunk=chunk)
+    assert data.typecode == "B" and data.tobytes() == arr.tobytes()

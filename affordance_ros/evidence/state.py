@@ -70,6 +70,7 @@ class EvidenceState:
         self.observations: dict[str, list[SelectiveObservation]] = {n: [] for n in self.order}
         self.generation = None
         self._maps: dict[str, IndexMap] = {}
+        self._scene_range: tuple[int, int] | None = None
         self._has_props = False
 
     # -- inputs ---------------------------------------------------------------------------------
@@ -109,6 +110,7 @@ class EvidenceState:
         self.layout = {n: Placed(g.poses, idx) for n, (g, idx) in batch.items()}
         self.visual = {n: g for n, (g, _) in batch.items()}
         self._maps = {}
+        self._scene_range = None
         if props is not None:
             self.props, self._has_props = props, True
         self.recompute()
@@ -144,17 +146,18 @@ class EvidenceState:
             rows_all.append(np.arange(len(st.selective)) if isinstance(r, slice) else r)
         rows = np.unique(np.concatenate(rows_all)) if rows_all else np.zeros(0, dtype=np.intp)
         self._update_joint(name, rows)
-        changed_rows[name] = rows
+        touched = self._touched_mask()
+        self._mark_touched(touched, name, rows)
         changed = [name]
         for dep in self.hierarchy.dependents(name):
             if dep not in self.states:
                 continue
-            hit = self._affected_rows(dep, changed_rows)
+            hit = self._affected_rows(dep, touched)
             if hit.size == 0:
                 continue
             self._update_prior(dep, hit)
             self._update_joint(dep, hit)
-            changed_rows[dep] = hit
+            self._mark_touched(touched, dep, hit)
             changed.append(dep)
         return changed
 
@@ -164,17 +167,44 @@ class EvidenceState:
             self._maps[name] = IndexMap(self.layout[name].scene_index)
         return self._maps[name]
 
-    def _affected_rows(self, dep: str, changed_rows: dict) -> np.ndarray:
-        idx = self.layout[dep].scene_index
-        hit = np.zeros(len(idx), dtype=bool)
+    def _scene_bounds(self) -> tuple[int, int]:
+        """(smallest, largest + 1) scene pose index over all current grids, computed once per generation."""
+        if self._scene_range is None:
+            lo, hi = 0, 0
+            for placed in self.layout.values():
+                idx = np.asarray(placed.scene_index)
+                if idx.size:
+                    lo, hi = min(lo, int(idx.min())), max(hi, int(idx.max()) + 1)
+            self._scene_range = (lo, hi)
+        return self._scene_range
+
+    def _touched_mask(self) -> np.ndarray:
+        """A False mask over the scene pose indices (offset by the smallest one), for :meth:`_mark_touched`."""
+        lo, hi = self._scene_bounds()
+        return np.zeros(hi - lo, dtype=bool)
+
+    def _mark_touched(self, touched: np.ndarray, name: str, rows: np.ndarray) -> None:
+        """Mark the scene poses of ``rows`` of ``name``'s grid (both hands of a bimanual row) as changed."""
+        if rows.size:
+            lo = self._scene_range[0]
+            touched[np.asarray(self.layout[name].scene_index)[rows].reshape(-1) - lo] = True
+
+    def _affected_rows(self, dep: str, touched: np.ndarray) -> np.ndarray:
+        """Rows of ``dep``'s grid with a changed scene pose (for a pair: either pose), ascending.
+
+        One gather from the mask of changed scene poses, instead of a set
+        membership test of the whole grid per changed operand: this runs for
+        every dependent affordance after each observation and dominated fusion.
+        """
+        idx = np.asarray(self.layout[dep].scene_index)
         if len(idx) == 0:
             return np.zeros(0, dtype=np.intp)
-        for name, rows in changed_rows.items():
-            if rows.size == 0:
-                continue
-            changed_scene = np.unique(self.layout[name].scene_index[rows].reshape(-1))
-            hit |= np.isin(idx, changed_scene).reshape(len(idx), -1).any(axis=1)
-        return np.flatnonzero(hit)
+        lo = self._scene_range[0]
+        hit = touched[idx - lo if lo else idx].reshape(len(idx), -1)
+        any_hit = hit[:, 0].copy()
+        for c in range(1, hit.shape[1]):    # columns one by one: any(axis=1) over 1 or 2 columns is slow
+            any_hit |= hit[:, c]
+        return np.flatnonzero(any_hit)
 
     def _update_prior(self, name: str, rows: np.ndarray) -> None:
         st = self.states[name]

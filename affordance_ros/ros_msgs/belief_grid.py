@@ -16,7 +16,8 @@ from ..core.belief import BeliefGrid, PoseGrid
 from ..core.errors import BeliefError
 from ..core.generalization import SelectiveObservation
 from ..paths import load_yaml, msg_def_path
-from .pointcloud import DEFAULT_MAX_POINTS, PointCloudError, create_cloud, packed_fields, read_cloud, structured_dtype
+from .pointcloud import (DEFAULT_MAX_POINTS, PointCloudError, cloud_from_columns, create_cloud, packed_fields,
+                         read_cloud, structured_dtype)
 
 
 class GridMessageError(ValueError):
@@ -57,27 +58,31 @@ class GridMessage(NamedTuple):
 
 
 def grid_to_msg(grid: BeliefGrid, pose_index=None, *, frame_id: str = "world", stamp=None):
-    """A PointCloud2 of a belief grid in the layout of msg_defs/belief_grid.yaml."""
-    bimanual = grid.poses.n_effectors == 2
-    if grid.poses.n_effectors not in (1, 2):
-        raise GridMessageError(f"only uni- and bimanual grids have a message layout, not {grid.poses.n_effectors}")
+    """A PointCloud2 of a belief grid in the layout of msg_defs/belief_grid.yaml.
+
+    The grid's arrays are packed straight into the message data
+    (:func:`~.pointcloud.cloud_from_columns`), without a structured array in
+    between: the node publishes every changed grid after each observation, so
+    this is on the path whose latency the pilot sees. ``pose_index`` is (N,)
+    or (N, E); a single column is used for both hands of a bimanual grid.
+    """
+    e_count = grid.poses.n_effectors
+    if e_count not in (1, 2):
+        raise GridMessageError(f"only uni- and bimanual grids have a message layout, not {e_count}")
     n = len(grid)
     idx = np.arange(n) if pose_index is None else np.asarray(pose_index)
-    idx = idx.reshape(n, -1)
-    fields = grid_fields(bimanual)
-    arr = np.empty(n, dtype=structured_dtype(packed_fields(fields)))
-    for e, suffix in enumerate(["", "2"][: grid.poses.n_effectors]):
+    idx = idx.reshape(n, -1) if n else idx.reshape(0, idx.shape[1] if idx.ndim == 2 else 1)   # (0, -1) is ambiguous
+    columns = {"belief": grid.belief, "disbelief": grid.disbelief, "uncertainty": grid.uncertainty,
+               "primitive_id": grid.poses.primitive_ids}
+    for e, suffix in enumerate(["", "2"][:e_count]):
         pos_names, q_names = _pose_names(suffix)
         for i, name in enumerate(pos_names):
-            arr[name] = grid.poses.positions[:, e, i]
+            columns[name] = grid.poses.positions[:, e, i]
         for i, name in enumerate(q_names):
-            arr[name] = grid.poses.quaternions[:, e, i]
-        arr["pose_index" + suffix] = idx[:, min(e, idx.shape[1] - 1)]
-    arr["belief"] = grid.belief
-    arr["disbelief"] = grid.disbelief
-    arr["uncertainty"] = grid.uncertainty
-    arr["primitive_id"] = grid.poses.primitive_ids
-    return create_cloud(arr, fields, frame_id=frame_id, stamp=stamp, is_dense=True)
+            columns[name] = grid.poses.quaternions[:, e, i]
+        columns["pose_index" + suffix] = idx[:, min(e, idx.shape[1] - 1)]
+    return cloud_from_columns(columns, grid_fields(e_count == 2), (n,), frame_id=frame_id, stamp=stamp,
+                              is_dense=True)
 
 
 def msg_to_grid(msg, *, max_points: int = DEFAULT_MAX_POINTS) -> GridMessage:

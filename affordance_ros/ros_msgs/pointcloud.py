@@ -18,11 +18,19 @@ Fields are packed in the given order without padding, each at the byte
 offset right after the previous one (offset = sum of the sizes of the fields
 before it; size = element size * count). ``point_step`` is the sum of all
 field sizes, ``row_step = point_step * width``, ``is_bigendian = False``
-(little endian, the byte order of every supported platform), ``data`` is a
-``bytes`` object of ``row_step * height`` bytes (assigning ``bytes`` to
-``msg.data`` is about 100 times faster than assigning a numpy array). A 1-D
-input gives an unorganized cloud (``height = 1``, ``width = N``); a 2-D input
-``(H, W)`` gives an organized one.
+(little endian, the byte order of every supported platform), ``data`` holds
+``row_step * height`` bytes. A 1-D input gives an unorganized cloud
+(``height = 1``, ``width = N``); a 2-D input ``(H, W)`` gives an organized one.
+
+How the data are built (:func:`pack_points`): the fields are written straight
+into an ``array.array('B')`` through a numpy ``uint8`` view of it, field by
+field in blocks of :data:`PACK_CHUNK` points, so that a block of records stays
+in the CPU cache while every field is written. ``array.array('B')`` is what the
+generated PointCloud2 class stores ``data`` as: it copies one with a single
+memcpy (as it does ``bytes``), whereas a numpy array would be converted
+element by element, about 100 times slower. There is no intermediate
+structured array and no ``bytes`` copy; the bytes are those a packed
+structured array's ``tobytes()`` would give.
 
 Accepted layout (:func:`read_cloud`)
 ------------------------------------
@@ -43,6 +51,7 @@ built, so parsing also works on duck-typed message objects in tests.
 """
 from __future__ import annotations
 
+import array as _array
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -68,6 +77,8 @@ _NUMPY_TO_DATATYPE = {dt.newbyteorder("=").str[1:]: code for code, dt in DATATYP
 
 #: Default upper bound on the number of points of a cloud (about 7 full HD frames' worth of VGA).
 DEFAULT_MAX_POINTS = 2_000_000
+#: Points per block in :func:`pack_points` (16384 records of 60 bytes, about 1 MB: fits in L2 cache).
+PACK_CHUNK = 16384
 
 
 class PointCloudError(ValueError):
@@ -167,6 +178,86 @@ def _fill_header(msg, header, frame_id, stamp) -> None:
         msg.header.stamp = stamp
 
 
+def pack_points(columns: Mapping[str, object], specs: Sequence[FieldSpec], n: int, *,
+                chunk: int | None = None) -> _array.array:
+    """The ``n`` packed point records of ``specs`` as an ``array.array('B')`` (``PointCloud2.data``).
+
+    ``columns`` maps every field name of ``specs`` to its values: anything
+    that reshapes to ``(n, count)`` in C order ((n,) for a scalar field, a
+    strided view such as ``positions[:, 0, 2]`` is fine). Values are converted
+    to the field's type as numpy assignment does (``unsafe`` casting, the same
+    as assigning to a structured array's field). Fields must not overlap;
+    bytes covered by no field are zero. Written in blocks of ``chunk`` points
+    (default :data:`PACK_CHUNK`, see the module docstring); the result does
+    not depend on ``chunk``.
+    """
+    chunk = PACK_CHUNK if chunk is None else int(chunk)
+    step = max((s.offset + s.itemsize for s in specs), default=0)
+    n = int(n)
+    data = _array.array("B", [0]) * (n * step)
+    if n == 0 or step == 0:
+        return data
+    if chunk < 1:
+        raise PointCloudError(f"chunk must be >= 1, got {chunk}")
+    buf = np.frombuffer(data, dtype=np.uint8).reshape(n, step)
+    pairs = []
+    for s in specs:
+        if s.name not in columns:
+            raise PointCloudError(f"no values for field {s.name!r}")
+        try:
+            values = np.asarray(columns[s.name]).reshape(n, s.count)
+        except ValueError as exc:
+            raise PointCloudError(f"field {s.name!r}: values do not fit {n} points x {s.count} ({exc})") from None
+        view = buf[:, s.offset: s.offset + s.itemsize].view(DATATYPES[s.datatype])   # (n, count), strided
+        pairs.append((view, values))
+    for start in range(0, n, chunk):
+        stop = min(n, start + chunk)
+        for view, values in pairs:
+            view[start:stop] = values[start:stop]
+    return data
+
+
+def cloud_from_columns(columns: Mapping[str, object], fields: Iterable, shape, *, header=None,
+                       frame_id: str | None = None, stamp=None, is_dense: bool | None = None):
+    """A sensor_msgs/PointCloud2 of per-field value arrays, in the packed layout of ``fields``.
+
+    ``shape`` is ``(N,)`` (unorganized) or ``(H, W)`` (organized); ``columns``
+    maps each field name to values that reshape to ``(H * W, count)`` (see
+    :func:`pack_points`). Gives the same message as :func:`create_cloud` of a
+    structured array holding these values, without building that array.
+    ``is_dense`` defaults to "no NaN in any floating-point field".
+    """
+    from sensor_msgs.msg import PointCloud2
+
+    shape = tuple(int(x) for x in shape)
+    if len(shape) not in (1, 2):
+        raise PointCloudError(f"cloud shape must be (N,) or (H, W), got {shape}")
+    specs = packed_fields(fields)
+    height, width = (1, shape[0]) if len(shape) == 1 else shape
+    step = max((s.offset + s.itemsize for s in specs), default=0)
+    data = pack_points(columns, specs, height * width)
+    msg = PointCloud2()
+    _fill_header(msg, header, frame_id, stamp)
+    msg.height = height
+    msg.width = width
+    msg.fields = _point_field_msgs(specs)
+    msg.is_bigendian = False
+    msg.point_step = step
+    msg.row_step = step * width
+    if is_dense is None:
+        is_dense = True
+        if len(data):
+            buf = np.frombuffer(data, dtype=np.uint8).reshape(-1, step)
+            for s in specs:
+                if s.datatype in (7, 8) and np.isnan(buf[:, s.offset: s.offset + s.itemsize]
+                                                     .view(DATATYPES[s.datatype])).any():
+                    is_dense = False
+                    break
+    msg.data = data
+    msg.is_dense = bool(is_dense)
+    return msg
+
+
 def create_cloud(array: np.ndarray, fields: Iterable | None = None, *, header=None,
                  frame_id: str | None = None, stamp=None, is_dense: bool | None = None):
     """A sensor_msgs/PointCloud2 holding a structured array of shape (N,) or (H, W).
@@ -176,8 +267,6 @@ def create_cloud(array: np.ndarray, fields: Iterable | None = None, *, header=No
     own types. The layout produced is described in the module docstring.
     ``is_dense`` defaults to "no NaN in any floating-point field".
     """
-    from sensor_msgs.msg import PointCloud2
-
     arr = np.asarray(array)
     if arr.dtype.names is None:
         raise PointCloudError("create_cloud expects a structured array; use create_xyz_cloud for (N, 3) points")
@@ -194,29 +283,8 @@ def create_cloud(array: np.ndarray, fields: Iterable | None = None, *, header=No
     for s in specs:
         if s.name not in arr.dtype.names:
             raise PointCloudError(f"field {s.name!r} is not in the array (has {arr.dtype.names})")
-    dtype = structured_dtype(specs)
-    height, width = (1, arr.shape[0]) if arr.ndim == 1 else arr.shape
-    packed = np.empty(arr.shape, dtype=dtype)
-    for s in specs:
-        src = arr[s.name]
-        packed[s.name] = src.reshape(packed[s.name].shape)
-    msg = PointCloud2()
-    _fill_header(msg, header, frame_id, stamp)
-    msg.height = int(height)
-    msg.width = int(width)
-    msg.fields = _point_field_msgs(specs)
-    msg.is_bigendian = False
-    msg.point_step = int(dtype.itemsize)
-    msg.row_step = int(dtype.itemsize * width)
-    msg.data = packed.tobytes()
-    if is_dense is None:
-        is_dense = True
-        for s in specs:
-            if s.datatype in (7, 8) and packed.size and np.isnan(packed[s.name]).any():
-                is_dense = False
-                break
-    msg.is_dense = bool(is_dense)
-    return msg
+    return cloud_from_columns({s.name: arr[s.name] for s in specs}, specs, arr.shape, header=header,
+                              frame_id=frame_id, stamp=stamp, is_dense=is_dense)
 
 
 def create_xyz_cloud(points: np.ndarray, *, extra: Mapping[str, np.ndarray] | None = None,
