@@ -60,7 +60,9 @@ ELEMENTARY = {
 }
 PROPERTIES = {"horizontal": geometry.horizontal, "vertical": geometry.vertical, "large": geometry.large,
               "immobile": geometry.immobile}
-NEEDS_SCENE = {"immobile"}
+SCENE_PROPERTIES = {"immobile": geometry.immobile_all}
+"""Properties that depend on the other primitives, evaluated for a whole scene at once (vectorized)."""
+NEEDS_SCENE = set(SCENE_PROPERTIES)
 PAIR_PROPERTIES = {"span"}
 
 
@@ -97,28 +99,61 @@ class Scene:
     spacing: float
     orientations: int
     _domains: dict = field(default_factory=dict, repr=False)
+    _pair_kind: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def pair_kind(self) -> np.ndarray:
-        return self.kind[self.pairs[:, 0]] if len(self.pairs) else np.zeros(0, dtype=np.int8)
+        if self._pair_kind is None:
+            self._pair_kind = self.kind[self.pairs[:, 0]] if len(self.pairs) else np.zeros(0, dtype=np.int8)
+        return self._pair_kind
 
     def domain(self, kinds: frozenset, bimanual: bool):
         """(indices, PoseGrid) of the poses (or pairs) whose primitive kind is in ``kinds``, cached."""
         key = (kinds, bimanual)
         if key not in self._domains:
-            codes = [KIND_CODE[k] for k in kinds]
-            if bimanual:
-                idx = np.flatnonzero(np.isin(self.pair_kind, codes))
-                p = self.pairs[idx]
-                grid = PoseGrid.create(
-                    np.stack([self.poses.positions[p[:, 0], 0], self.poses.positions[p[:, 1], 0]], axis=1),
-                    np.stack([self.poses.quaternions[p[:, 0], 0], self.poses.quaternions[p[:, 1], 0]], axis=1),
-                    self.poses.primitive_ids[p[:, 0]])
-            else:
-                idx = np.flatnonzero(np.isin(self.kind, codes))
-                grid = self.poses if len(idx) == len(self.poses) else self.poses.subset(idx)
-            self._domains[key] = (idx, grid)
+            of = self.pair_kind if bimanual else self.kind
+            mask = np.zeros(len(of), dtype=bool)
+            for k in kinds:
+                mask |= of == KIND_CODE[k]
+            idx = np.flatnonzero(mask)
+            # Kind sets that select the same poses (no pairs on cylinders, say) share one grid.
+            same = [v for (_, b), v in self._domains.items() if b == bimanual and np.array_equal(v[0], idx)]
+            if same:
+                self._domains[key] = same[0]
+            elif bimanual:
+                self._domains[key] = (idx, pose_rows(self.poses, self.pairs[idx]))
+            elif len(idx) == len(self.poses):
+                self._domains[key] = (idx, self.poses)
+            else:       # increasing indices: consecutive if the ends are (kinds come in blocks)
+                rows = slice(int(idx[0]), int(idx[-1]) + 1) if len(idx) and idx[-1] - idx[0] == len(idx) - 1 else idx
+                self._domains[key] = (idx, pose_rows(self.poses, rows))
         return self._domains[key]
+
+
+def pose_rows(poses: PoseGrid, rows: np.ndarray) -> PoseGrid:
+    """The unimanual poses ``rows`` (N,) or a slice of a grid, or pose pairs for index pairs (N, 2).
+
+    Equal to ``poses.subset(rows)`` (pairs: the two hands' poses side by side,
+    primitive of the first), without validating again what ``poses`` already
+    validated; a slice (or a run of consecutive rows) becomes views, not copies.
+    """
+    if poses.n_effectors != 1:
+        raise ValueError("pose_rows takes rows of a unimanual grid")
+    if not isinstance(rows, slice):
+        rows = np.asarray(rows, dtype=np.intp)
+        if rows.ndim == 1 and len(rows) and rows[-1] - rows[0] == len(rows) - 1 and np.all(np.diff(rows) == 1):
+            rows = slice(int(rows[0]), int(rows[-1]) + 1)
+    if isinstance(rows, slice):
+        pos, q, ids = poses.positions[rows], poses.quaternions[rows], poses.primitive_ids[rows]
+    elif rows.ndim == 1:           # (np.take gathers rows several times faster than fancy indexing)
+        pos, q, ids = (np.take(a, rows, axis=0) for a in (poses.positions, poses.quaternions, poses.primitive_ids))
+    else:
+        pos = np.take(poses.positions[:, 0], rows, axis=0)         # (N, 2, 3)
+        q = np.take(poses.quaternions[:, 0], rows, axis=0)
+        ids = np.take(poses.primitive_ids, rows[:, 0])
+    for arr in (pos, q, ids):
+        arr.setflags(write=False)
+    return PoseGrid(pos, q, ids)
 
 
 def sample_pairs(primitives, poses: PoseGrid, prim_index: np.ndarray, k: int, spacing: float,
@@ -151,15 +186,36 @@ def sample_pairs(primitives, poses: PoseGrid, prim_index: np.ndarray, k: int, sp
         pos = poses.positions[start:start + counts[i]:k, 0]
         tree = cKDTree(pos)
         anchors = np.arange(0, n_pos, max(1, position_stride))
+        o = np.arange(0, k, max(1, orientation_stride))[:, None]               # orientation-major
         for s in separations:
             for t in dirs:
                 dist, j = tree.query(pos[anchors] + s * t)
                 ok = dist < spacing / 2
-                for o in range(0, k, max(1, orientation_stride)):
-                    out.append(np.stack([start + anchors[ok] * k + o, start + j[ok] * k + o], axis=1))
+                out.append(np.stack([(start + anchors[ok] * k + o).ravel(), (start + j[ok] * k + o).ravel()], axis=1))
     if not out:
         return np.zeros((0, 2), dtype=np.intp)
     return np.concatenate(out).astype(np.intp)
+
+
+def _by_primitive(prim_index: np.ndarray, idx: np.ndarray):
+    """``(primitive, selection, scene rows)`` for each primitive among the rows ``idx`` of a scene.
+
+    Scenes hold each primitive's poses in one block, so selections and rows
+    are slices where they can be (views instead of copies of the poses).
+    """
+    if len(prim_index) == 0:
+        return
+    if np.all(prim_index[1:] >= prim_index[:-1]):
+        cut = np.flatnonzero(prim_index[1:] != prim_index[:-1]) + 1
+        for a, b in zip(np.concatenate([[0], cut]).tolist(), np.concatenate([cut, [len(prim_index)]]).tolist()):
+            rows = idx[a:b]
+            if np.all(np.diff(rows) == 1):
+                rows = slice(int(rows[0]), int(rows[-1]) + 1)
+            yield int(prim_index[a]), slice(a, b), rows
+        return
+    for i in np.unique(prim_index):
+        sel = prim_index == i
+        yield int(i), sel, idx[sel]
 
 
 class Hierarchy:
@@ -325,8 +381,8 @@ class Hierarchy:
                 out[name] = self._eval_static(p["rule"], out)
                 continue
             fn = PROPERTIES[p["function"]]
-            if p["function"] in NEEDS_SCENE:
-                f = [fn(prim, primitives, **p["params"]) for prim in primitives]
+            if p["function"] in SCENE_PROPERTIES:
+                f = SCENE_PROPERTIES[p["function"]](primitives, **p["params"])
             else:
                 f = [fn(prim, **p["params"]) for prim in primitives]
             out[name] = _fit_masses(np.array(f, dtype=np.float64).reshape(n), p["certainty"])
@@ -342,13 +398,17 @@ class Hierarchy:
 
     def layout(self, scene: Scene, names_: set | None = None) -> dict[str, "Placed"]:
         """Where each affordance lives in ``scene``: its pose grid and scene indices (pose pairs for bimanual)."""
-        out = {}
+        out, pair_rows = {}, {}
         for name in self.order:
             if names_ is not None and name not in names_:
                 continue
             a = self.affordances[name]
             idx, grid = scene.domain(a.kinds, a.bimanual)
-            out[name] = Placed(grid, scene.pairs[idx] if a.bimanual else idx)
+            if a.bimanual:       # affordances sharing a domain share its arrays (see _Target.memo)
+                if id(idx) not in pair_rows:
+                    pair_rows[id(idx)] = scene.pairs[idx]
+                idx = pair_rows[id(idx)]
+            out[name] = Placed(grid, idx)
         return out
 
     def elementary_grid(self, name: str, scene: Scene, placed: "Placed", eta: float) -> BeliefGrid:
@@ -358,10 +418,7 @@ class Hierarchy:
         idx = placed.scene_index
         f = np.zeros(len(idx))
         fn = ELEMENTARY[a.elementary]
-        pi = scene.prim_index[idx]
-        for i in np.unique(pi):
-            sel = pi == i
-            rows = idx[sel]
+        for i, sel, rows in _by_primitive(scene.prim_index[idx], idx):
             f[sel] = fn(scene.primitives[i], scene.poses.positions[rows, 0], scene.poses.quaternions[rows, 0],
                         self.hand, planes, **a.params)
         return BeliefGrid(placed.poses, *discount(_fit_masses(f, 1.0), eta), validate=False)
@@ -389,6 +446,7 @@ class Hierarchy:
         """
         results: dict[str, BeliefGrid] = {}
         maps: dict[str, IndexMap] = {}
+        memo: dict = {}      # operands and properties gathered at a domain, shared by the rules on it
         for name in self.order:
             if name not in layout:
                 continue
@@ -400,8 +458,10 @@ class Hierarchy:
                 missing = [n for n in names(a.rule) if n in self.affordances and n not in results]
                 if missing:
                     raise KeyError(f"{name}: operands {missing} were not evaluated")
-                g = BeliefGrid(placed.poses, *self.rule_masses(name, placed, results, layout, props, maps),
-                               validate=False)
+                m = self._eval(a.rule, _Target(placed, props, None, memo=memo), results, layout, maps)
+                if _bare(a.rule):    # the masses of an operand itself (maybe memoized): the grid gets its own
+                    m = Masses(*(x.copy() for x in m))
+                g = BeliefGrid(placed.poses, *m, validate=False)
             if hook is not None:
                 g = hook(name, g)
             results[name] = g
@@ -449,7 +509,8 @@ class Hierarchy:
             if n in t.props.masses:
                 return t.property(n)
             if n not in maps:
-                maps[n] = IndexMap(layout[n].scene_index)
+                idx = layout[n].scene_index      # affordances on one domain share its map
+                maps[n] = next((m for m in maps.values() if m.source is idx), None) or IndexMap(idx)
             return t.gather(results[n], maps[n])
         if isinstance(node, Not):
             return not_(self._eval(node.operand, t, results, layout, maps))
@@ -459,6 +520,27 @@ class Hierarchy:
             return and_(left, right)
         op = and_ if isinstance(node, And) else or_
         return op(self._eval(node.left, t, results, layout, maps), self._eval(node.right, t, results, layout, maps))
+
+
+def _consecutive_start(idx: np.ndarray) -> int | None:
+    """The first of a 1-D array of consecutive integers (i, i + 1, ...), else None."""
+    if idx.ndim != 1 or len(idx) == 0 or idx[-1] - idx[0] != len(idx) - 1 or not np.all(np.diff(idx) == 1):
+        return None
+    return int(idx[0])
+
+
+def _runs(values: np.ndarray):
+    """(first index, length) of every run of equal consecutive values of a 1-D array."""
+    first = np.flatnonzero(np.concatenate([[True], values[1:] != values[:-1]])) if len(values) else \
+        np.zeros(0, dtype=np.intp)
+    return first, np.diff(np.append(first, len(values)))
+
+
+def _bare(node) -> bool:
+    """True for a rule that is a name, or NOT of one: its masses are an operand's arrays, not new ones."""
+    while isinstance(node, Not):
+        node = node.operand
+    return isinstance(node, Name)
 
 
 @dataclass
@@ -475,19 +557,25 @@ class Placed:
 class IndexMap:
     """Rows of a grid by scene index (or index pair): lookup returns -1 where absent.
 
-    Single indices use a dense inverse table (O(1) per lookup); index pairs use
-    sorted keys and binary search.
+    Single indices use a dense inverse table (O(1) per lookup), or just an
+    offset when they are one run of consecutive indices (the poses of a
+    primitive kind usually are); index pairs use sorted keys and binary search.
     """
 
     def __init__(self, scene_index: np.ndarray):
         idx = np.asarray(scene_index, dtype=np.int64)
         self.source = scene_index
         self.n = len(idx)
+        self.start = None
+        self.single = idx.ndim == 1
+        self.dense = None
         if idx.ndim == 1:
-            self.dense = np.full(int(idx.max()) + 1 if len(idx) else 0, -1, dtype=np.intp)
-            self.dense[idx] = np.arange(len(idx))
+            if len(idx) and idx[-1] - idx[0] == len(idx) - 1 and np.all(np.diff(idx) == 1):
+                self.start = int(idx[0])          # row = scene index - start
+            else:
+                self.dense = np.full(int(idx.max()) + 1 if len(idx) else 0, -1, dtype=np.intp)
+                self.dense[idx] = np.arange(len(idx))
         else:
-            self.dense = None
             keys = self._keys(idx)
             self.order = np.argsort(keys, kind="stable")
             self.sorted = keys[self.order]
@@ -498,9 +586,16 @@ class IndexMap:
 
     def lookup(self, scene_index: np.ndarray) -> np.ndarray:
         q = np.asarray(scene_index, dtype=np.int64)
-        if self.dense is not None:
+        if self.single:
             if q.ndim != 1:
                 raise ValueError("a map of single indices cannot look up index pairs")
+            if self.start is not None:
+                row = q - self.start
+                if len(q) and row.min() >= 0 and row.max() < self.n:
+                    return row
+                return np.where((row >= 0) & (row < self.n), row, -1)
+            if len(q) and len(self.dense) and q.min() >= 0 and q.max() < len(self.dense):
+                return np.take(self.dense, q)
             ok = (q >= 0) & (q < len(self.dense))
             return np.where(ok, self.dense[np.where(ok, q, 0)] if len(self.dense) else -1, -1)
         keys = self._keys(q)
@@ -527,12 +622,24 @@ class PropertyTable:
 class _Target:
     """Where a rule is evaluated: the poses of one affordance (one hand of a pair inside both())."""
 
-    def __init__(self, placed: Placed, props: PropertyTable, hand: int | None, _rows=None):
+    def __init__(self, placed: Placed, props: PropertyTable, hand: int | None, _rows=None, memo: dict | None = None):
         self.placed, self.props, self.which = placed, props, hand
         self._rows = _rows
+        # Results by (what, operand, the array it was computed for), kept with that array so that a
+        # recycled id() cannot match: rules on one domain (support, lean, push on the planes' poses)
+        # need the same operands and properties. Only valid while the operands do not change, i.e.
+        # within one evaluate_rules.
+        self.memo = {} if memo is None else memo
 
     def hand(self, i: int) -> "_Target":
-        return _Target(self.placed, self.props, i, self._rows)
+        return _Target(self.placed, self.props, i, self._rows, self.memo)
+
+    def _recall(self, key, source, compute):
+        hit = self.memo.get((key, id(source)))
+        if hit is None or hit[0] is not source:
+            hit = (source, compute())
+            self.memo[(key, id(source))] = hit
+        return hit[1]
 
     @property
     def scene_index(self) -> np.ndarray:
@@ -542,13 +649,25 @@ class _Target:
         return idx[:, self.which]
 
     def property(self, name: str) -> Masses:
+        ids = self.placed.poses.primitive_ids
         if self._rows is None:
-            self._rows = self.props.rows(self.placed.poses.primitive_ids)
+            self._rows = self._recall(("rows",), ids, lambda: self.props.rows(ids))
+        return self._recall(("property", name), ids, lambda: self._property(name))
+
+    def _property(self, name: str) -> Masses:
         m = self.props.masses[name]
         ok = self._rows >= 0
+        if len(ok) == 0 or ok.all():
+            first, length = self._recall(("runs",), self._rows, lambda: _runs(self._rows))
+            if len(first) > 64:
+                return Masses(*(np.take(x, self._rows) for x in m))
+            # Poses come in blocks per primitive: fill each block with its primitive's value.
+            out = Masses(*(np.empty(len(ok)) for _ in m))
+            for a, n, row in zip(first.tolist(), length.tolist(), self._rows[first].tolist()):
+                for o, x in zip(out, m):
+                    o[a:a + n] = x[row]
+            return out
         r = np.where(ok, self._rows, 0)
-        if np.all(ok):
-            return Masses(m.belief[r], m.disbelief[r], m.uncertainty[r])
         return Masses(np.where(ok, m.belief[r], 0.0), np.where(ok, m.disbelief[r], 0.0),
                       np.where(ok, m.uncertainty[r], 1.0))
 
@@ -557,19 +676,49 @@ class _Target:
         mine = self.scene_index
         if mine is index_map.source or (len(mine) == index_map.n and np.array_equal(mine, index_map.source)):
             return grid.masses       # same poses in the same order
+        return self._recall(("gather", id(grid), id(index_map), self.which), self.placed.scene_index,
+                            lambda: self._gather(grid, index_map, mine))
+
+    def _gather(self, grid: BeliefGrid, index_map: IndexMap, mine: np.ndarray) -> Masses:
+        start = self._recall(("start", self.which), self.placed.scene_index, lambda: _consecutive_start(mine))
+        if start is not None and index_map.start is not None and len(grid):
+            # Both are runs of consecutive scene indices (say, plane and cylinder poses for lift, and
+            # cylinder poses for g_prismatic): the operand covers one slice of this target.
+            lo, hi = max(start, index_map.start), min(start + len(mine), index_map.start + index_map.n)
+            out = _certain_false(len(mine))
+            if lo < hi:
+                for o, x in zip(out, grid.masses):
+                    o[lo - start:hi - start] = x[lo - index_map.start:hi - index_map.start]
+            return out
         src = index_map.lookup(mine)
         ok = src >= 0
         if len(grid) == 0:
             return _certain_false(len(src))
-        safe = np.where(ok, src, 0)
-        return Masses(np.where(ok, grid.belief[safe], 0.0), np.where(ok, grid.disbelief[safe], 1.0),
-                      np.where(ok, grid.uncertainty[safe], 0.0))
+        if len(ok) == 0 or ok.all():
+            return Masses(np.take(grid.belief, src), np.take(grid.disbelief, src), np.take(grid.uncertainty, src))
+        # Certainly false, then the operand's masses where it has poses (often one block of rows).
+        out = _certain_false(len(src))
+        hit = np.flatnonzero(ok)
+        if len(hit) == 0:
+            return out
+        rows = src[hit]
+        if hit[-1] - hit[0] == len(hit) - 1 and np.all(np.diff(rows) == 1):
+            hit, rows = slice(int(hit[0]), int(hit[-1]) + 1), slice(int(rows[0]), int(rows[-1]) + 1)
+        for o, x in zip(out, grid.masses):
+            o[hit] = x[rows]
+        return out
 
     def pair_property(self, spec: dict) -> Masses:
+        return self._recall(("pair", id(spec)), self.placed.poses, lambda: self._pair_property(spec))
+
+    def _pair_property(self, spec: dict) -> Masses:
         # Separations from the poses as belief grids carry them (float32, msg_defs/belief_grid.yaml), so the
         # fusion node, which re-derives rules from received grids, gets bit-identical values.
-        pos = self.placed.poses.positions.astype(np.float32).astype(np.float64)
-        sep = np.linalg.norm(pos[:, 0] - pos[:, 1], axis=1)
+        pos = self.placed.poses.positions
+        diff = pos[:, 0].astype(np.float32).astype(np.float64)
+        diff -= pos[:, 1].astype(np.float32)         # float32 -> float64 is exact: the same difference
+        diff *= diff
+        sep = np.sqrt((diff[:, 0] + diff[:, 1]) + diff[:, 2])   # |diff|, summed in np.linalg.norm's order
         params = spec.get("params", {})
         lo, hi, w = float(params.get("min", 0.2)), float(params.get("max", 0.6)), float(params.get("width", 0.02))
         f = geometry.smooth_step(sep, lo, w) * geometry.smooth_step(-sep, -hi, w)

@@ -38,10 +38,13 @@ def kitchen_primitives(width: int = 640, height: int = 480):
 
 
 def time_evaluation(h, prims, repeats: int) -> dict:
+    from ..affordances import geometry
     from ..affordances.hierarchy import PropertyTable
 
     samples, totals, per = [], [], {n: [] for n in h.order}
     for _ in range(repeats):
+        # Every repeat as a new scene would be: nothing memoized from the previous one (plane edges).
+        geometry.clear_caches()
         t0 = time.perf_counter()
         scene = h.sample(prims)
         t1 = time.perf_counter()

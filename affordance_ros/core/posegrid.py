@@ -59,8 +59,9 @@ def orientations_about(approach, tangent, k: int) -> np.ndarray:
     return quat.from_matrix(R)
 
 
-def _grid(positions, approach, tangent, k: int, primitive_id: int):
-    q = orientations_about(approach, tangent, k)                  # (P, K, 4)
+def _grid(positions, q, k: int, primitive_id: int):
+    """Poses position-major from positions (P, 3) and their orientations (P, K, 4), or (1, K, 4) for all."""
+    q = np.broadcast_to(q, (len(positions), k, 4))
     pos = np.repeat(positions, k, axis=0)
     ids = np.full(len(pos), primitive_id, dtype=np.int32)
     return pos, q.reshape(-1, 4), ids
@@ -77,9 +78,8 @@ def sample_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAUL
     xy = np.stack([ii.ravel(), jj.ravel()], axis=-1) * spacing
     xy = xy[points_in_polygon(xy, poly_xy)]
     positions = anchor + xy[:, :1] * u + xy[:, 1:] * v
-    approach = np.broadcast_to(-n, positions.shape)
-    tangent = np.broadcast_to(u, positions.shape)
-    return _grid(positions, approach, tangent, k, plane.id)
+    # Every position of a plane has the same approach and reference tangent: one set of K frames.
+    return _grid(positions, orientations_about(-n[None], u[None], k), k, plane.id)
 
 
 MIN_AROUND = 8
@@ -95,9 +95,9 @@ def sample_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DE
     phi = 2.0 * np.pi * np.arange(n_around) / n_around
     radial = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2          # (A, 3)
     positions = (cyl.center + along[:, None, None] * a + cyl.radius * radial[None]).reshape(-1, 3)
-    approach = -np.tile(radial, (n_ax, 1))
-    tangent = np.broadcast_to(a, positions.shape)
-    return _grid(positions, approach, tangent, k, cyl.id)
+    # The frames depend only on the position around the axis: computed once per ring, repeated along it.
+    q = orientations_about(-radial, np.broadcast_to(a, radial.shape), k)         # (A, K, 4)
+    return _grid(positions, np.tile(q, (n_ax, 1, 1)), k, cyl.id)
 
 
 def sample_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
@@ -108,7 +108,7 @@ def sample_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAUL
     radial = np.stack([np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar), np.cos(polar)], axis=-1)
     positions = sph.center + sph.radius * radial
     ref = np.where(np.abs(radial[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-    return _grid(positions, -radial, ref, k, sph.id)
+    return _grid(positions, orientations_about(-radial, ref, k), k, sph.id)
 
 
 SAMPLERS = {"plane": sample_plane, "cylinder": sample_cylinder, "sphere": sample_sphere}
