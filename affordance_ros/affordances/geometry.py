@@ -13,7 +13,9 @@ the fingers around a bar whose axis is parallel to x.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -23,8 +25,16 @@ from ..core.primitives import Cylinder, Plane, Sphere, plane_basis, to_plane_coo
 
 def smooth_step(x, edge: float, width: float) -> np.ndarray:
     """Logistic step: 0.5 at ``edge``, ~0.73 one ``width`` above it, -> 1 far above."""
-    z = np.clip((np.asarray(x, dtype=np.float64) - edge) / width, -60.0, 60.0)
-    return 1.0 / (1.0 + np.exp(-z))
+    z = (np.asarray(x, dtype=np.float64) - edge) / width
+    if np.ndim(z) == 0:
+        z = np.clip(z, -60.0, 60.0)
+        return 1.0 / (1.0 + np.exp(-z))
+    # The same operations in place: grids are large and every temporary costs an allocation.
+    np.clip(z, -60.0, 60.0, out=z)
+    np.negative(z, out=z)
+    np.exp(z, out=z)
+    z += 1.0
+    return np.divide(1.0, z, out=z)
 
 
 def gaussian_fit(angle, sigma: float) -> np.ndarray:
@@ -72,23 +82,59 @@ def unique_rows(a: np.ndarray):
     return uniq, inverse.reshape(-1)
 
 
+def _chord_distances(pts: np.ndarray) -> np.ndarray:
+    """Distance of every vertex of a closed polygon (M, 2) from the chord of its two neighbours."""
+    prev, nxt = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)
+    chord = nxt - prev
+    length = np.linalg.norm(chord, axis=1)
+    return np.abs(chord[:, 0] * (pts[:, 1] - prev[:, 1]) - chord[:, 1] * (pts[:, 0] - prev[:, 0])) / \
+        np.maximum(length, 1e-12)
+
+
+def _chord_distance(prev, q, nxt) -> float:
+    """:func:`_chord_distances` of one vertex, in the same floating-point operations (plain floats)."""
+    cx, cy = nxt[0] - prev[0], nxt[1] - prev[1]
+    length = math.sqrt(cx * cx + cy * cy)
+    return abs(cx * (q[1] - prev[1]) - cy * (q[0] - prev[0])) / max(length, 1e-12)
+
+
 def simplify_convex(poly: np.ndarray, tol: float = 0.002) -> np.ndarray:
     """Drop vertices of a convex polygon (M, 2) that lie within ``tol`` of the chord of their neighbours.
 
     Convex hulls of measured points have many nearly collinear vertices along
     each true edge; the edge tests below cost O(vertices) per point, and
     removing them changes the boundary by less than ``tol``.
+
+    Greedy: the vertex nearest its chord goes first, then the distances are
+    re-evaluated. Removing a vertex changes only its two neighbours'
+    distances, so only those two are recomputed (the result is the same as
+    recomputing all, see :func:`simplify_convex_reference`).
     """
+    pts = np.asarray(poly, dtype=np.float64)
+    keep = list(range(len(pts)))
+    if len(keep) <= 3:
+        return pts[keep]
+    dist = _chord_distances(pts).tolist()
+    xy = pts.tolist()
+    while len(keep) > 3:
+        i = int(np.argmin(dist))          # the first of equal minima (and NaN first), as np.argmin
+        if not dist[i] < tol:
+            break
+        del keep[i], dist[i]
+        m = len(keep)
+        for j in ((i - 1) % m, i % m):
+            dist[j] = _chord_distance(xy[keep[j - 1]], xy[keep[j]], xy[keep[(j + 1) % m]])
+    return pts[keep]
+
+
+def simplify_convex_reference(poly: np.ndarray, tol: float = 0.002) -> np.ndarray:
+    """:func:`simplify_convex` recomputing every distance after each removal (for tests)."""
     pts = np.asarray(poly, dtype=np.float64)
     keep = list(range(len(pts)))
     changed = True
     while changed and len(keep) > 3:
         changed = False
-        q = pts[keep]
-        prev, nxt = np.roll(q, 1, axis=0), np.roll(q, -1, axis=0)
-        chord = nxt - prev
-        length = np.linalg.norm(chord, axis=1)
-        dist = np.abs(chord[:, 0] * (q[:, 1] - prev[:, 1]) - chord[:, 1] * (q[:, 0] - prev[:, 0])) / np.maximum(length, 1e-12)
+        dist = _chord_distances(pts[keep])
         i = int(np.argmin(dist))
         if dist[i] < tol:
             del keep[i]
@@ -96,9 +142,38 @@ def simplify_convex(poly: np.ndarray, tol: float = 0.002) -> np.ndarray:
     return pts[keep]
 
 
+_EDGE_CACHE: dict = {}
+_FRAME_CACHE: dict = {}
+_EDGE_CACHE_SIZE = 1024
+
+
+def clear_caches() -> None:
+    """Forget memoized polygon edges and plane frames (benchmarks time a new scene from scratch)."""
+    _EDGE_CACHE.clear()
+    _FRAME_CACHE.clear()
+
+
 def _inward_edges(polygon_uv: np.ndarray):
-    """Unit inward normals (M, 2) and offsets (M,) of a convex polygon's edges: inside <=> n . p - c >= 0."""
-    poly = np.asarray(polygon_uv, dtype=np.float64)
+    """Unit inward normals (M, 2) and offsets (M,) of a convex polygon's edges: inside <=> n . p - c >= 0.
+
+    Memoized by the polygon's exact coordinates: one evaluation tests the same
+    planes' polygons many times (platform grasps, every handle's free
+    approach, mount planes, primitive gaps). The arrays are read-only.
+    """
+    poly = np.ascontiguousarray(polygon_uv, dtype=np.float64)
+    key = (poly.shape, poly.tobytes())
+    hit = _EDGE_CACHE.get(key)
+    if hit is None:
+        hit = _compute_inward_edges(poly)
+        for a in hit:
+            a.setflags(write=False)
+        if len(_EDGE_CACHE) >= _EDGE_CACHE_SIZE:
+            _EDGE_CACHE.clear()
+        _EDGE_CACHE[key] = hit
+    return hit
+
+
+def _compute_inward_edges(poly: np.ndarray):
     if len(poly) < 3:
         return np.zeros((0, 2)), np.zeros(0)
     poly = simplify_convex(poly)
@@ -111,6 +186,55 @@ def _inward_edges(polygon_uv: np.ndarray):
     poly, edges, length = poly[keep], edges[keep], length[keep]
     inward = np.stack([-edges[:, 1], edges[:, 0]], axis=1) / length[:, None]
     return inward, np.sum(inward * poly, axis=1)
+
+
+class PlaneFrame(NamedTuple):
+    """A plane's unit normal, offset, in-plane frame (anchor, u, v) and its polygon's inward edges."""
+
+    n: np.ndarray
+    offset: float
+    anchor: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    inward: np.ndarray
+    c: np.ndarray
+
+    def uv(self, points: np.ndarray) -> np.ndarray:
+        """In-plane coordinates of points (..., 3), as :func:`to_plane_coords` computes them."""
+        rel = np.asarray(points, dtype=np.float64) - self.anchor
+        return np.stack([rel @ self.u, rel @ self.v], axis=-1)
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """:func:`convex_signed_distance` of points (..., 3) projected into the plane.
+
+        Computed edges x points, so that the minimum runs over the short
+        leading axis (numpy reduces a short trailing axis slowly).
+        """
+        if len(self.inward) == 0:
+            return np.full(np.shape(points)[:-1], -np.inf)
+        uv = self.uv(points)
+        d = (self.inward @ uv.reshape(-1, 2).T - self.c[:, None]).min(axis=0)
+        return d.reshape(uv.shape[:-1])
+
+
+def plane_frame(plane: Plane) -> PlaneFrame:
+    """The :class:`PlaneFrame` of a plane, memoized by the plane's exact values (as :func:`_inward_edges`)."""
+    normal = np.ascontiguousarray(plane.normal, dtype=np.float64)
+    polygon = np.ascontiguousarray(plane.polygon, dtype=np.float64)
+    key = (normal.tobytes(), float(plane.offset), polygon.shape, polygon.tobytes())
+    hit = _FRAME_CACHE.get(key)
+    if hit is None:
+        n = plane.normal / np.linalg.norm(plane.normal)
+        anchor = -plane.offset * n
+        u, v = plane_basis(n)
+        inward, c = _inward_edges(to_plane_coords(plane.polygon, n, anchor))
+        hit = PlaneFrame(n, float(plane.offset), anchor, u, v, inward, c)
+        for a in (n, anchor, u, v):
+            a.setflags(write=False)
+        if len(_FRAME_CACHE) >= _EDGE_CACHE_SIZE:
+            _FRAME_CACHE.clear()
+        _FRAME_CACHE[key] = hit
+    return hit
 
 
 def convex_signed_distance(points_uv: np.ndarray, polygon_uv: np.ndarray) -> np.ndarray:
@@ -127,6 +251,43 @@ def convex_signed_distance(points_uv: np.ndarray, polygon_uv: np.ndarray) -> np.
 
 # --- elementary grasps ------------------------------------------------------------------
 
+def grid_period(positions: np.ndarray, quaternions: np.ndarray) -> int | None:
+    """``k`` if the poses are P positions x the same k orientations (position-major, as sampled grids), else None.
+
+    That is: rows ``p k .. p k + k - 1`` share one position, and every block
+    carries the quaternions of the first block in the same order.
+    """
+    n = len(positions)
+    if n == 0:
+        return None
+    head = positions[1:min(n, 4096)]
+    moved = np.flatnonzero((head != positions[0]).any(axis=1))
+    k = int(moved[0]) + 1 if len(moved) else (n if n <= 4096 else None)
+    if k is None or n % k:
+        return None
+    pos = positions.reshape(n // k, k, 3)
+    q = np.asarray(quaternions).reshape(n // k, k, -1)
+    if np.array_equal(pos, np.broadcast_to(pos[:, :1], pos.shape)) and np.array_equal(q, np.broadcast_to(q[:1], q.shape)):
+        return k
+    return None
+
+
+def position_runs(positions: np.ndarray):
+    """(first row of every run of equal consecutive positions, run of every row)."""
+    new = np.ones(len(positions), dtype=bool)
+    if len(positions) > 1:
+        new[1:] = (positions[1:] != positions[:-1]).any(axis=1)
+    return np.flatnonzero(new), np.cumsum(new) - 1
+
+
+def _min_of_sums(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(a + b).min(axis=-1)`` for broadcastable a, b, one last-axis entry at a time (no big temporary)."""
+    out = a[..., 0] + b[..., 0]
+    for e in range(1, a.shape[-1]):
+        np.minimum(out, a[..., e] + b[..., e], out=out)
+    return out
+
+
 def platform_grasp(plane: Plane, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
                    edge_width: float = 0.01, edge_certainty: float = 0.5) -> np.ndarray:
     """G-Platform fit for poses on ``plane``: the hand lies flat inside the polygon, or at an edge.
@@ -137,41 +298,63 @@ def platform_grasp(plane: Plane, positions: np.ndarray, quaternions: np.ndarray,
                    slab's thickness is not seen;
     f = surface OR edge (probabilistic sum).
     """
-    n = plane.normal / np.linalg.norm(plane.normal)
-    anchor = -plane.offset * n
-    u, v = plane_basis(n)
-    poly_uv = to_plane_coords(plane.polygon, n, anchor)
-    inward, c = _inward_edges(poly_uv)
+    fr = plane_frame(plane)
+    inward, c, u, v = fr.inward, fr.c, fr.u, fr.v
     if len(inward) == 0:
         return np.zeros(len(positions))
     # Signed distance of a footprint corner = min over edges of (pos . n_e + off . n_e - c_e), where the
     # position term depends only on the position and the corner offset only on the orientation. Grids
-    # repeat a few orientations over many positions, so both terms are computed on unique values.
-    pos_uv = to_plane_coords(positions, n, anchor)
-    pos_term = pos_uv @ inward.T - c                                        # (N, M)
+    # repeat K orientations over many positions, so both terms are computed on unique values: the
+    # position term once per position, the corner term once per orientation.
+    k = grid_period(positions, quaternions)
+    if k is not None:
+        first = np.arange(0, len(positions), k)
+    else:
+        first, run = position_runs(positions)
+    pos_term = fr.uv(positions[first]) @ inward.T - c                       # (P, M)
     w, lp = hand.palm_width / 2, hand.palm_length / 2
     tip = lp + hand.finger_length
     # Poses whose whole footprint is deep inside (every corner more than 30 edge widths from the
     # boundary) have f = 1 to within exp(-30): only the band along the boundary needs the corners.
     reach = float(np.hypot(w, tip))
     f = np.ones(len(positions))
-    near = np.flatnonzero(pos_term.min(axis=1) < reach + 30.0 * edge_width)
-    if near.size == 0:
-        return f
-    q_unique, q_inv = unique_rows(quaternions[near])
-    R = quat.to_matrix(q_unique)
-    x_uv = np.stack([R[:, :, 0] @ u, R[:, :, 0] @ v], axis=-1)              # (Q, 2)
-    y_uv = np.stack([R[:, :, 1] @ u, R[:, :, 1] @ v], axis=-1)
+    near_run = pos_term.min(axis=1) < reach + 30.0 * edge_width
     corners = [(sx * w, sy) for sx in (-1, 1) for sy in (-lp, lp, tip)]     # palm: 4, fingertips: 2
-    off = np.stack([cx * x_uv + cy * y_uv for cx, cy in corners], axis=1)   # (Q, 6, 2)
-    off_term = off @ inward.T                                               # (Q, 6, M)
-    d = (pos_term[near, None, :] + off_term[q_inv]).min(axis=2)             # (n, 6)
-    palm = d[:, [0, 1, 3, 4]].min(axis=1)
-    tips = d[:, [2, 5]].min(axis=1)
+
+    def corner_term(q):
+        """min over the palm's and over the fingertips' corners of off . n_e: (Q, 2, M).
+
+        The palm (tips) distance is min over its corners and the edges of
+        pos_term + off_term; floating-point addition is monotonic, so taking
+        the corners' minimum of off_term first gives the same numbers.
+        """
+        R = quat.to_matrix(q)
+        x_uv = np.stack([R[:, :, 0] @ u, R[:, :, 0] @ v], axis=-1)          # (Q, 2)
+        y_uv = np.stack([R[:, :, 1] @ u, R[:, :, 1] @ v], axis=-1)
+        off = np.stack([cx * x_uv + cy * y_uv for cx, cy in corners], axis=1)   # (Q, 6, 2)
+        t = off @ inward.T                                                  # (Q, 6, M)
+        palm = np.minimum(np.minimum(t[:, 0], t[:, 1]), np.minimum(t[:, 3], t[:, 4]))
+        return np.stack([palm, np.minimum(t[:, 2], t[:, 5])], axis=1)
+
+    if k is not None:        # positions x the same k orientations: (near positions, k, 2) by broadcasting
+        near_p = np.flatnonzero(near_run)
+        if near_p.size == 0:
+            return f
+        d = _min_of_sums(pos_term[near_p, None, None, :], corner_term(quaternions[:k])[None]).reshape(-1, 2)
+    else:
+        near = np.flatnonzero(near_run[run])
+        if near.size == 0:
+            return f
+        q_unique, q_inv = unique_rows(quaternions[near])
+        d = _min_of_sums(pos_term[run[near], None, :], corner_term(q_unique)[q_inv])    # (n, 2)
+    palm, tips = d[:, 0], d[:, 1]
     palm_in = smooth_step(palm, 0.0, edge_width)
     surface = palm_in * smooth_step(tips, 0.0, edge_width)
     edge = palm_in * smooth_step(-tips, 0.0, edge_width) * edge_certainty
-    f[near] = surface + edge - surface * edge
+    if k is not None:
+        f.reshape(-1, k)[near_p] = (surface + edge - surface * edge).reshape(-1, k)
+    else:
+        f[near] = surface + edge - surface * edge
     return f
 
 
@@ -189,18 +372,17 @@ def approach_free(positions: np.ndarray, approach: np.ndarray, planes: list[Plan
     # Every test point of every step at once: (len(steps) * N, 3).
     test = np.concatenate([positions - approach * (hand.approach_clearance * k) for k in steps])
     free = np.ones(len(test))
-    for plane in planes:
-        n = plane.normal / np.linalg.norm(plane.normal)
-        s = test @ n + plane.offset
-        near = np.flatnonzero((s < width * 4) & (s > -depth - width * 4))
-        if near.size == 0:
-            continue
-        anchor = -plane.offset * n
-        inside = convex_signed_distance(to_plane_coords(test[near], n, anchor),
-                                        to_plane_coords(plane.polygon, n, anchor))
-        sn = s[near]
-        blocked = smooth_step(-sn, 0.0, width) * smooth_step(sn + depth, 0.0, width) * smooth_step(inside, 0.0, width)
-        free[near] *= 1.0 - blocked
+    if planes and len(test):
+        # Signed distances to every plane in one product; the polygon test only where a point is in a slab.
+        frames = [plane_frame(p) for p in planes]
+        s = np.stack([fr.n for fr in frames]) @ test.T + np.array([fr.offset for fr in frames])[:, None]  # (P, T)
+        slab = (s < width * 4) & (s > -depth - width * 4)
+        for j in np.flatnonzero(slab.any(axis=1)):
+            near = np.flatnonzero(slab[j])
+            sn = s[j, near]
+            inside = frames[j].inside(test[near])
+            blocked = smooth_step(-sn, 0.0, width) * smooth_step(sn + depth, 0.0, width) * smooth_step(inside, 0.0, width)
+            free[near] *= 1.0 - blocked
     return free.reshape(len(steps), n_pos).prod(axis=0)
 
 
@@ -208,13 +390,11 @@ def mount_plane(cyl: Cylinder, planes: list[Plane], max_distance: float = 0.12) 
     """The plane a bar is mounted on: the nearest plane behind it (axis within ``max_distance``, facing it)."""
     best, best_d = None, np.inf
     for plane in planes:
-        n = plane.normal / np.linalg.norm(plane.normal)
-        d = float(cyl.center @ n + plane.offset)       # > 0: the bar is on the plane's free side
-        if not 0.0 < d < max_distance or abs(float(n @ (cyl.axis / np.linalg.norm(cyl.axis)))) > 0.3:
+        fr = plane_frame(plane)
+        d = float(cyl.center @ fr.n + plane.offset)       # > 0: the bar is on the plane's free side
+        if not 0.0 < d < max_distance or abs(float(fr.n @ (cyl.axis / np.linalg.norm(cyl.axis)))) > 0.3:
             continue
-        anchor = -plane.offset * n
-        inside = convex_signed_distance(to_plane_coords(cyl.center[None], n, anchor),
-                                        to_plane_coords(plane.polygon, n, anchor))[0]
+        inside = fr.inside(np.asarray(cyl.center, dtype=np.float64)[None])[0]
         if inside >= 0 and d < best_d:
             best, best_d = plane, d
     return best
@@ -223,14 +403,20 @@ def mount_plane(cyl: Cylinder, planes: list[Plane], max_distance: float = 0.12) 
 def prismatic_grasp(cyl: Cylinder, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
                     planes: list[Plane], radius_width: float = 0.002,
                     align_sigma: float = np.radians(15.0), end_width: float = 0.005,
-                    mount_cone: float = np.radians(60.0), cone_width: float = np.radians(8.0)) -> np.ndarray:
+                    mount_cone: float = np.radians(60.0), cone_width: float = np.radians(8.0),
+                    approach_depth: float = 0.3, reach_map: str | None = None) -> np.ndarray:
     """G-Prismatic fit for poses on a cylinder: graspable radius, hand across the bar, room, free approach.
 
     For a bar mounted in front of a surface (a handle), the palm must face that
     surface: the approach lies within ``mount_cone`` of the surface's inward
     normal, since a power grasp closes the fingers into the gap behind the bar
     and a hand coming along the surface (from above or below) would have to
-    pass its fingers through that gap sideways.
+    pass its fingers through that gap sideways. ``approach_depth`` is how deep
+    the solid behind a seen surface is assumed to be (see :func:`approach_free`).
+    With ``reach_map`` (a file in config/, see :mod:`.reach_map`) the fit is
+    the hand's *on the robot's arm*: multiplied by the interpolated
+    reachability of the power-grasp TCP pose (z = approach, y = bar axis, on
+    the bar's axis: the pose the validation executor plans for).
     """
     axis = cyl.axis / np.linalg.norm(cyl.axis)
     radius = smooth_step(cyl.radius, hand.min_grasp_radius, radius_width) * \
@@ -241,22 +427,27 @@ def prismatic_grasp(cyl: Cylinder, positions: np.ndarray, quaternions: np.ndarra
     align = gaussian_fit(angle, align_sigma)
     along = (positions - cyl.center) @ axis
     room = smooth_step(cyl.height / 2 - np.abs(along) - hand.palm_width / 2, 0.0, end_width)
-    fit = radius * align * room * approach_free(positions, approach, planes, hand)
+    fit = radius * align * room * approach_free(positions, approach, planes, hand, depth=approach_depth)
     mount = mount_plane(cyl, planes)
     if mount is not None:
         into = -mount.normal / np.linalg.norm(mount.normal)
         angle = np.arccos(np.clip(approach @ into, -1.0, 1.0))
         fit = fit * smooth_step(mount_cone - angle, 0.0, cone_width)
+    if reach_map:
+        from .reach_map import load_reach_map
+
+        tcp = np.stack([-R[:, :, 1], R[:, :, 0], approach], axis=2)
+        fit = fit * load_reach_map(reach_map).lookup(tcp, positions[:, 2] + cyl.radius * approach[:, 2])
     return fit
 
 
 def spherical_grasp(sph: Sphere, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
-                    planes: list[Plane], radius_width: float = 0.002) -> np.ndarray:
+                    planes: list[Plane], radius_width: float = 0.002, approach_depth: float = 0.3) -> np.ndarray:
     """Power grasp of a knob: graspable radius and a free approach (orientation does not matter)."""
     radius = smooth_step(sph.radius, hand.min_grasp_radius, radius_width) * \
         smooth_step(-sph.radius, -hand.max_grasp_radius * 1.2, radius_width)
     approach = quat.to_matrix(quaternions)[:, :, 2]
-    return radius * approach_free(positions, approach, planes, hand)
+    return radius * approach_free(positions, approach, planes, hand, depth=approach_depth)
 
 
 # --- properties of primitives -----------------------------------------------------------
@@ -291,17 +482,19 @@ def large(p, area: float = 0.25, width: float = 0.05) -> float:
     return float(smooth_step(p.area, area, width))
 
 
+def _gap_points(p) -> np.ndarray:
+    """The points :func:`primitive_gap` measures from: polygon vertices, a bar's ends and centre, a centre."""
+    if isinstance(p, Plane):
+        return np.asarray(p.polygon, dtype=np.float64)
+    if isinstance(p, Cylinder):
+        ax = p.axis / np.linalg.norm(p.axis)
+        return np.stack([p.center + ax * p.height / 2, p.center - ax * p.height / 2, p.center])
+    return np.asarray(p.center, dtype=np.float64)[None]
+
+
 def primitive_gap(a, b) -> float:
     """A cheap distance between two primitives: between plane polygons' vertices, or centres."""
-    def pts(p):
-        if isinstance(p, Plane):
-            return np.asarray(p.polygon, dtype=np.float64)
-        if isinstance(p, Cylinder):
-            ax = p.axis / np.linalg.norm(p.axis)
-            return np.stack([p.center + ax * p.height / 2, p.center - ax * p.height / 2, p.center])
-        return np.asarray(p.center, dtype=np.float64)[None]
-
-    pa, pb = pts(a), pts(b)
+    pa, pb = _gap_points(a), _gap_points(b)
     d = np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=-1).min()
     if isinstance(b, Plane):   # point-to-polygon-plane distance for points projecting inside
         n = b.normal / np.linalg.norm(b.normal)
@@ -329,4 +522,37 @@ def immobile(p, others, area: float = 0.5, width: float = 0.1, attach_area: floa
             continue
         gap = primitive_gap(p, o)
         attach = max(attach, float(smooth_step(-gap, -attach_gap, attach_gap / 4)))
+    return size + attach - size * attach
+
+
+def immobile_all(primitives, area: float = 0.5, width: float = 0.1, attach_area: float = 1.0,
+                 attach_gap: float = 0.03) -> np.ndarray:
+    """:func:`immobile` of every primitive of a scene (the others being the rest of the scene), at once.
+
+    The same gaps as :func:`primitive_gap`, from the points of all primitives
+    to each large plane in one array operation instead of a Python loop over
+    pairs: the property costs O(primitives x large planes) array work, not
+    O(primitives^2) calls.
+    """
+    prims = list(primitives)
+    areas = np.array([p.area for p in prims], dtype=np.float64)
+    size = smooth_step(areas, area, width)
+    attach = np.zeros(len(prims))
+    pts = [_gap_points(p) for p in prims]
+    counts = np.array([len(x) for x in pts], dtype=np.intp)
+    if len(prims) == 0 or np.any(counts == 0):
+        return np.array([immobile(p, prims, area, width, attach_area, attach_gap) for p in prims], dtype=np.float64)
+    points = np.concatenate(pts)                                            # (T, 3)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    for j, o in enumerate(prims):
+        if not isinstance(o, Plane) or areas[j] < attach_area:
+            continue
+        fr = plane_frame(o)
+        verts = np.asarray(o.polygon, dtype=np.float64)
+        d = np.linalg.norm(points[:, None, :] - verts[None, :, :], axis=-1).min(axis=1)   # (T,)
+        s = np.abs(points @ fr.n + o.offset)
+        d = np.where(fr.inside(points) >= 0, np.minimum(d, s), d)
+        gap = np.minimum.reduceat(d, starts)                               # per primitive
+        others = np.array([p is not o for p in prims])
+        attach = np.where(others, np.maximum(attach, smooth_step(-gap, -attach_gap, attach_gap / 4)), attach)
     return size + attach - size * attach
