@@ -10,11 +10,15 @@ validation_executor:
     candidates: plausible                     # argmax of Eq. 13 over all poses of a primitive, or over its plausible ones (v >= 0.5; see validation/strategy.py)
     max_experiments: 0                        # stop after this many experiments (0 = no limit)
     eta: 0.8                                  # certainty of an experiment's outcome
-    sigma_pos: 0.05                           # positional spread of an outcome, metres
-    sigma_rot: 0.39269908169872414            # rotational spread of an outcome, radians
+    sigma_pos: 0.03                           # positional spread of an outcome, metres (about one grid step: a grasp that holds says little about a pose 10 cm along the bar, where the bar may end)
+    sigma_rot: 0.1                            # rotational spread of an outcome, radians (below the grid's 22.5 deg: a hand rolled by one orientation step no longer lies across the bar)
     eta_unreachable: 0.8                      # certainty of 'no placement reaches this pose' (disbelief for this robot)
-    sigma_pos_unreachable: 0.05               # positional spread of an unreachable pose, metres
-    sigma_rot_unreachable: 0.39269908169872414 # rotational spread of an unreachable pose, radians
+    sigma_pos_unreachable: 0.01               # positional spread of an unreachable pose, metres (the planner decides each pose: keep it local)
+    sigma_rot_unreachable: 0.1                # rotational spread of an unreachable pose, radians
+    reach_check: true                         # g_prismatic: before an experiment on a primitive, plan every candidate pose on it not planned yet and publish the ones the robot cannot reach as disbelief (one observation)
+    reach_check_max: 64                       # candidate poses planned per primitive at most (highest C_a first)
+    reach_check_budget: 0.25                  # wall seconds of planning per tick during a reach check (the node stays responsive)
+    min_closure: 0.1                          # hand closure (0 open, 1 closed) below which the fingers are jammed, not around a bar: no grasp ('blocked')
     arm: right                                # arm (and its hand) for grasps
     leg: left                                 # leg (and its sole) for support presses
     press_station: [-0.31, -0.096]            # where the robot stands relative to a press point (x, y in its heading frame)

@@ -1,4 +1,5 @@
 """validation_executor in the whole graph, every node its own process over DDS (ARMAR-III, kitchen)."""
+import re
 import time
 
 import numpy as np
@@ -139,7 +140,30 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     client.spin_until(lambda: status(client).get("paused") == "True", 10, "the paused status")
     assert call(client, SetBool, "/validation_executor/pause", SetBool.Request(data=False)).success
     wait_observation(client, 2)
+    # The triggered validation began with a reach check of the smallest primitive: the candidate poses on it
+    # that no base placement reaches came back as one observation of disbelief, and the planner agrees.
+    log = procs["executor"].output()
+    found = re.search(r"reach check of primitive (\d+): (\d+) of (\d+) candidate poses unreachable", log)
+    assert found, log[-3000:]
+    pid, k, n = (int(v) for v in found.groups())
+    assert 0 < n <= 64
+    if k:
+        obs_all = msg_to_observations(client.received["/affordances/g_prismatic/observation"][2], sigma_pos=0.05,
+                                      sigma_rot=0.4)
+        assert len(obs_all) == k and all(o.disbelief == 1.0 and o.belief == 0.0 for o in obs_all)
+        assert not any(planned(client, pid, o.positions[0], o.quaternions[0]) for o in obs_all[:3])
     assert all(p.alive() for p in procs.values())
+
+
+def planned(client, pid, position, quaternion) -> bool:
+    from affordance_ros.affordances.checks import primitives_from_msg
+    from affordance_ros.sim.robots import load_robot_spec
+    from affordance_ros.validation.planning import GraspPlanner
+
+    prims, _ = primitives_from_msg(client.received["/primitives"][-1])
+    prim = next(p for p in prims if p.id == pid)
+    spec = load_robot_spec("armar3")
+    return GraspPlanner(spec).feasible(position, quaternion, prim, prims, {}, spec.home).ok
 
 
 def test_reset_and_silent_driver_abort_without_an_observation(graph):

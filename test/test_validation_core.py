@@ -36,11 +36,37 @@ def test_order_validated_and_argmax_selection():
     assert strategy.pose_near(g, [6.1, 7, 8]) == 2
 
 
+def test_without_plausible_poses_the_best_guesses_are_tried():
+    # v = 0.3, 0.45, 0.43, 0.2; C = 0.45, 0.3575, 0.392, 0.4
+    g = grid([5, 5, 5, 5], [0.1, 0.35, 0.3, 0.0], [0.5, 0.45, 0.44, 0.6])
+    assert strategy.best_pose(g, 5, "all").row == 0                  # Eq. 13 over every pose
+    assert strategy.best_pose(g, 5, "plausible").row == 2            # among v >= 0.45 - 0.05
+    assert strategy.best_pose(g, 5, "plausible", best_margin=0.01).row == 1
+    assert strategy.best_pose(g, 5, "plausible", best_margin=1.0).row == 0
+
+
+def test_ranked_candidates_are_the_believed_poses_by_selection():
+    # primitive 1: rows 0 (v = 0.75, C = 0.5), 1 (v = 0.4), 2 (v = 0.6, C = 0.2 + 0.5 * 0.3 = 0.35), 4 (v = 0.5, C = 1)
+    g = grid([1, 1, 1, 2, 1], [0.5, 0.2, 0.5, 0.9, 0.0], [0.0, 0.4, 0.3, 0.0, 0.0])
+    assert strategy.ranked_candidates(g, 1, "plausible").tolist() == [4, 0, 2]
+    assert strategy.ranked_candidates(g, 1, "plausible", limit=2).tolist() == [4, 0]
+    assert strategy.ranked_candidates(g, 1, "all").tolist() == [4, 0, 1, 2]    # C of row 1: 0.4 + 0.08
+    assert strategy.ranked_candidates(g, 2, "plausible").tolist() == [3]
+    assert strategy.ranked_candidates(g, 7, "plausible").size == 0
+    # the candidates are what best_pose chooses from: its choice is the first ranked one
+    for pid in (1, 2):
+        assert strategy.best_pose(g, pid, "plausible").row == strategy.ranked_candidates(g, pid, "plausible")[0]
+
+
 def test_outcomes():
     limits = {"a": (0.0, 1.0), "b": (0.0, 2.0)}
     assert grasp_outcome({"a": 1.0, "b": 2.0}, ["a", "b"], limits) == Outcome(False, "closed_on_air", 1.0)
     held = grasp_outcome({"a": 0.5, "b": 1.2}, ["a", "b"], limits)
     assert held.exists and held.reason == "holding" and held.value == pytest.approx(0.55)
+    jammed = {"a": 0.02, "b": 0.04}                                      # the fingers barely moved
+    assert grasp_outcome(jammed, ["a", "b"], limits).reason == "holding"   # without a minimum closure
+    assert grasp_outcome(jammed, ["a", "b"], limits, min_closure=0.1) == Outcome(False, "blocked", 0.02)
+    assert grasp_outcome({"a": 0.5, "b": 1.2}, ["a", "b"], limits, min_closure=0.1).exists
     assert support_outcome(0.11, 0.108, 0.11, 0.11).exists
     assert not support_outcome(0.11, 0.07, 0.11, 0.11).exists          # the foot sank
     assert not support_outcome(0.11, 0.108, 0.11, 0.15).exists          # the board moved

@@ -5,15 +5,18 @@ and spheres by centre and axis, planes by normal and by the perceived
 centroid lying on the true patch). A pose of a belief grid is truly an
 instance of the affordance when
 
-* its perceived primitive matches a true primitive whose affordance truth is
-  positive (``G-Prismatic``: graspable *and* reachable by ARMAR-III;
+* its perceived primitive matches a true primitive whose geometry affords it
+  (``G-Prismatic``: a handle bar of graspable radius, length and clearance;
   ``Support``: horizontal, fixed), and
 * the elementary grasp evaluated on the *true* geometry (true cylinder or
   plane, true planes for the free approach) fits at that pose (f > 0.5):
   a grasp from behind a door does not count, wherever the handle is; and
-* for grasps, the approach lies within ``approach_window`` (45 deg) of the
-  grasp the simulator's truth verified reachable by IK for that handle: a
-  grasp of a reachable handle from below is not counted as reachable.
+* for grasps, ARMAR-III can take that very pose: the TCP target of the pose
+  on the true bar is reached by the arm (Pinocchio IK), with its pre-grasp
+  and straight-in approach, from a holonomic base placement that keeps clear
+  of the *true* furniture footprints (the executor's planner,
+  ``GraspPlanner.feasible``, given the truth instead of perception). The affordance is the robot's: a handle it cannot reach, or
+  a grasp its wrist cannot take, is not one (the low handles of Fig. 10).
 
 The decision is v > 0.5 (Eq. 9). F1 is computed over all poses of the grid.
 """
@@ -23,7 +26,6 @@ import numpy as np
 
 from ..affordances import geometry
 from ..affordances.hierarchy import Hierarchy
-from ..core import quaternion as quat
 from ..core.belief import BeliefGrid
 from ..core.primitives import Cylinder, Plane, Sphere, points_in_polygon, to_plane_coords
 
@@ -69,15 +71,47 @@ def match(perceived, truth_prims, max_distance: float = 0.05, max_angle: float =
     return out
 
 
+GEOMETRY_FAILS = ("knob", "radius", "too_short", "no_clearance")   # reasons a bar is not graspable at all
+
+
+def reach_checker(world, robot: str = "armar3", arm: str = "right"):
+    """``reachable(position, quaternion, true cylinder) -> bool`` with the true furniture of a SimWorld's scene.
+
+    The same test as the executor's (base placement, arm IK, the approach
+    motions from the home posture; ``GraspPlanner.feasible``), with the
+    scene's true obstacle footprints instead of perceived ones (evaluation only).
+    """
+    from ..sim.robots import load_robot_spec
+    from ..sim.truth import DEFAULTS
+    from ..validation.planning import GraspPlanner
+
+    spec = load_robot_spec(robot)
+    planner = GraspPlanner(spec, arm)
+    obstacles = world.scene.obstacles(DEFAULTS["obstacle_height"], initial=True)
+
+    def reachable(position, quaternion, cylinder) -> bool:
+        return planner.feasible(position, quaternion, cylinder, [], {}, spec.home, obstacles=obstacles).ok
+
+    return reachable
+
+
 def pose_truth(name: str, grid: BeliefGrid, perceived, gt, hierarchy: Hierarchy | None = None,
-               approach_window: float = 45.0) -> np.ndarray:
-    """Boolean truth per pose of a belief grid of ``name`` (g_prismatic or support)."""
+               reachable=None) -> np.ndarray:
+    """Boolean truth per pose of a belief grid of ``name`` (g_prismatic or support).
+
+    ``reachable`` (from :func:`reach_checker`) decides each candidate grasp
+    pose; without it (support, or a caller without a simulator) only geometry
+    and the scene's per-handle reachability count.
+    """
     h = hierarchy or Hierarchy.from_yaml()
     truth_prims = [p.primitive for p in gt.primitives]
     by_id = {p.id: p for p in truth_prims}
     planes = [p for p in truth_prims if isinstance(p, Plane)]
     entries = {a.primitive_id: a for a in gt.affordances if a.affordance == AFFORDANCE_TRUTH[name]}
-    values = {k: a.value for k, a in entries.items()}
+    if name == "g_prismatic" and reachable is not None:
+        values = {k: a.reason not in GEOMETRY_FAILS for k, a in entries.items()}
+    else:
+        values = {k: a.value for k, a in entries.items()}
     m = match(perceived, truth_prims)
     out = np.zeros(len(grid), dtype=bool)
     ids = grid.poses.primitive_ids
@@ -90,15 +124,15 @@ def pose_truth(name: str, grid: BeliefGrid, perceived, gt, hierarchy: Hierarchy 
         pos, q = grid.poses.positions[rows, 0], grid.poses.quaternions[rows, 0]
         t = by_id[tid]
         if name == "g_prismatic":
-            f = geometry.prismatic_grasp(t, pos, q, h.hand, planes, **elem.params)
-            grasp = entries[tid].details.get("grasp_pose")
-            if grasp is not None:
-                z_true = np.asarray(grasp, dtype=float)[:3, 2]
-                z = quat.to_matrix(q)[:, :, 2]
-                f = np.where(z @ z_true >= np.cos(np.radians(approach_window)), f, 0.0)
+            params = {k: v for k, v in elem.params.items() if k != "reach_map"}   # IK decides, not the map
+            f = geometry.prismatic_grasp(t, pos, q, h.hand, planes, **params)
+            ok = f > 0.5
+            if reachable is not None:
+                for k in np.flatnonzero(ok):
+                    ok[k] = reachable(pos[k], q[k], t)
+            out[rows] = ok
         else:
-            f = geometry.platform_grasp(t, pos, q, h.hand, **elem.params)
-        out[rows] = f > 0.5
+            out[rows] = geometry.platform_grasp(t, pos, q, h.hand, **elem.params) > 0.5
     return out
 
 

@@ -9,10 +9,12 @@ affordance is scored against the simulator's ground truth
 stepping scene the floor is not scored (it holds most of the poses and is
 trivially supportive): F1 is over the boards, platforms and steps.
 
-Writes ``<output>/<scene>.csv`` (one row per experiment: F1, TP/FP/FN,
-total and mean uncertainty, outcome), ``<output>/<scene>.png`` (F1 and total
-uncertainty over the experiments, as Fig. 11) and belief snapshots before,
-midway and after (``<scene>_belief_<step>.png``, as Fig. 10).
+Writes ``<output>/<scene>.csv`` (one row per fused observation: an
+experiment's outcome, or the unreachable poses of a reach check; F1,
+TP/FP/FN, total and mean uncertainty), ``<output>/<scene>.png`` (F1 and
+total uncertainty over the experiments, as Fig. 11), belief snapshots
+before, midway and after (``<scene>_belief_<step>.png``, as Fig. 10) and the
+same snapshots with the per-pose truth as arrays (``<scene>_beliefs.npz``).
 
     python -m affordance_ros.experiments.validation --scene kitchen --experiments 40
     python -m affordance_ros.experiments.validation --scene stepping --experiments 12
@@ -22,6 +24,7 @@ from __future__ import annotations
 import argparse
 import csv
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -84,7 +87,7 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
     from ..ros_msgs.belief_grid import msg_to_grid, msg_to_observations
     from ..sim import SimWorld
     from ..viz.scene import render_grid
-    from .truth import pose_truth, scored_rows, scores
+    from .truth import pose_truth, reach_checker, scored_rows, scores
 
     s = SCENES[scene]
     a = s["affordance"]
@@ -94,22 +97,25 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
         journal.unlink()                               # every run starts from visual evidence only
     world = SimWorld(s["robot"], scene, camera={"width": 16, "height": 12})
     gt = world.ground_truth()
+    reachable = reach_checker(world, s["robot"]) if a == "g_prismatic" else None
     world.close()
     graph = graph_for(scene, experiments, out, rtf, extra_executor, record_bag, overrides)
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("validation_experiment", context=ctx)
     beliefs, prims, obs_seen = [], [], []
-    node.create_subscription(PointCloud2, f"/affordances/{a}/belief", beliefs.append, latched_qos())
+    # every fused belief is scored, also those that arrive while the truth is computed: a deep reader queue
+    node.create_subscription(PointCloud2, f"/affordances/{a}/belief", beliefs.append, latched_qos(depth=10000))
     node.create_subscription(MarkerArray, "/primitives", lambda m: prims.append(m), latched_qos())
     node.create_subscription(PointCloud2, f"/affordances/{a}/observation", obs_seen.append, events_qos())
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     rows: list[dict] = []
     snapshots = {}
-    bar = tqdm(total=experiments, desc=f"{scene} experiments", unit="exp", disable=quiet, file=sys.stderr)
+    bar = tqdm(total=experiments or None, desc=f"{scene} experiments", unit="exp", disable=quiet, file=sys.stderr)
     graph.start()
     t_end = time.monotonic() + timeout
+    log = graph.log_dir / "validation_executor.log"
     try:
         # 1. perception and visual affordance detection
         def stamp(m):
@@ -124,38 +130,58 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
         if not consistent():
             raise RuntimeError("no joint belief of the perceived scene arrived")
         perceived, _ = primitives_from_msg(prims[-1])
-        grid = msg_to_grid(beliefs[-1]).grid
-        truth = pose_truth(a, grid, perceived, gt)
+        first = len(beliefs) - 1
+        grid = msg_to_grid(beliefs[first]).grid
+        truth = pose_truth(a, grid, perceived, gt, reachable=reachable)
         keep = scored_rows(grid, perceived, s.get("score_max_area"))
-        rows.append({"experiment": 0, **scores(grid, truth, keep), "primitive": "", "outcome": "visual only"})
+        rows.append({"step": 0, "experiment": 0, **scores(grid, truth, keep), "primitive": "", "kind": "visual",
+                     "outcome": "visual only"})
         snapshots[0] = grid
-        handled = 0
-        # 2.-6. the executor's loop; score the belief after every observation has been fused
-        while handled < experiments and time.monotonic() < t_end:
+        handled, done_experiments, by_experiment = 0, 0, {}
+        # 2.-6. the executor's loop; score the belief after every observation (an experiment's outcome or a
+        # reach check's unreachable poses) has been fused
+        while time.monotonic() < t_end:
             ex.spin_once(timeout_sec=0.2)
             graph.check()
             if len(obs_seen) > handled:
-                count = len(beliefs)
+                # evidence_fusion publishes one joint belief per accepted observation: the k-th after the
+                # visual one is the belief with k observations fused
                 wait_end = time.monotonic() + 30.0
-                while len(beliefs) <= count and time.monotonic() < wait_end:
+                while len(beliefs) <= first + handled + 1 and time.monotonic() < wait_end:
                     ex.spin_once(timeout_sec=0.1)
-                o = msg_to_observations(obs_seen[handled], sigma_pos=0.05, sigma_rot=0.4)[0]
-                grid = msg_to_grid(beliefs[-1]).grid
+                if len(beliefs) <= first + handled + 1:
+                    raise RuntimeError(f"no fused belief arrived for observation {handled + 1}")
+                obs = msg_to_observations(obs_seen[handled], sigma_pos=0.05, sigma_rot=0.4)
+                o = obs[0]
+                grid = msg_to_grid(beliefs[first + handled + 1]).grid
                 handled += 1
                 if len(grid) != len(truth):
-                    truth = pose_truth(a, grid, perceived, gt)
+                    truth = pose_truth(a, grid, perceived, gt, reachable=reachable)
                     keep = scored_rows(grid, perceived, s.get("score_max_area"))
                 near = int(np.argmin(np.linalg.norm(grid.poses.positions[:, 0] - o.positions[0], axis=1)))
-                rows.append({"experiment": handled, **scores(grid, truth, keep),
-                             "primitive": int(grid.poses.primitive_ids[near]),
-                             "outcome": "a+" if o.belief > 0 else "a-"})
-                if handled == max(1, experiments // 2):
-                    snapshots[handled] = grid
-                bar.update(1)
+                event = executor_event(log, handled - 1)
+                check = event.startswith("reach check")
+                if check:
+                    kind, outcome = "reach check", event.split(": ", 1)[1]
+                else:
+                    kind, outcome = "experiment", ("a+ " if o.belief > 0 else "a- ") + event.split(": ", 1)[1]
+                    done_experiments += 1
+                rows.append({"step": handled, "experiment": done_experiments, **scores(grid, truth, keep),
+                             "primitive": int(grid.poses.primitive_ids[near]), "kind": kind, "outcome": outcome})
+                by_experiment[done_experiments] = grid
+                if not check:
+                    bar.update(1)
                 bar.set_postfix_str(f"F1 {rows[-1]['f1']:.3f}")
-            if "validation finished" in (graph.log_dir / "validation_executor.log").read_text():
-                break
-        snapshots[rows[-1]["experiment"]] = grid
+            elif "validation finished" in log.read_text():
+                grace = time.monotonic() + 1.0          # an observation still in flight
+                while len(obs_seen) == handled and time.monotonic() < grace:
+                    ex.spin_once(timeout_sec=0.1)
+                if len(obs_seen) == handled:
+                    break
+        last = rows[-1]["experiment"]
+        if last > 1:
+            snapshots[last // 2] = by_experiment.get(last // 2, grid)     # midway
+        snapshots[last] = grid
     finally:
         bar.close()
         ex.shutdown()
@@ -163,14 +189,44 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
         rclpy.shutdown(context=ctx)
         graph.stop()
     write_outputs(scene, a, rows, snapshots, out, render_grid)
+    save_snapshots(out / f"{scene}_beliefs.npz", snapshots, truth, keep)
     return rows
+
+
+def save_snapshots(path: Path, snapshots: dict, truth: np.ndarray, scored: np.ndarray) -> None:
+    """The belief snapshots with the per-pose truth and the scored rows, for analysis without the graph."""
+    arrays = {"truth": truth, "scored_rows": scored}
+    for step, g in snapshots.items():
+        arrays.update({f"{step}_positions": g.poses.positions, f"{step}_quaternions": g.poses.quaternions,
+                       f"{step}_primitive_ids": g.poses.primitive_ids, f"{step}_belief": g.belief,
+                       f"{step}_disbelief": g.disbelief, f"{step}_uncertainty": g.uncertainty})
+    np.savez_compressed(path, **arrays)
+
+
+EVENT = re.compile(r"(reach check of primitive \d+: [1-9]\d* of \d+ candidate poses unreachable"
+                   r"|experiment \d+ on primitive \d+: \S+)")
+
+
+def executor_event(log: Path, k: int, timeout: float = 5.0) -> str:
+    """The k-th (0-based) event of the executor's log that published an observation, e.g.
+    ``experiment 3 on primitive 15: holding`` or ``reach check of primitive 13: 2 of 6 candidate poses
+    unreachable`` (a reach check that found every pose reachable publishes nothing)."""
+    end = time.monotonic() + timeout
+    while True:
+        found = EVENT.findall(log.read_text())
+        if len(found) > k or time.monotonic() > end:
+            break
+        time.sleep(0.05)
+    if len(found) <= k:
+        raise RuntimeError(f"the executor's log names {len(found)} observations, not {k + 1}")
+    return found[k]
 
 
 def write_outputs(scene: str, affordance: str, rows: list[dict], snapshots: dict, out: Path, render_grid) -> None:
     from ..core.render import _pyplot
 
-    keys = ["experiment", "f1", "tp", "fp", "fn", "total_uncertainty", "mean_uncertainty", "poses", "primitive",
-            "outcome"]
+    keys = ["step", "experiment", "kind", "f1", "tp", "fp", "fn", "total_uncertainty", "mean_uncertainty", "poses",
+            "primitive", "outcome"]
     with open(out / f"{scene}.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
@@ -199,7 +255,8 @@ def write_outputs(scene: str, affordance: str, rows: list[dict], snapshots: dict
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="validation_experiment", description=__doc__.split("\n\n")[0])
     p.add_argument("--scene", choices=sorted(SCENES), default="kitchen")
-    p.add_argument("--experiments", type=int, default=40)
+    p.add_argument("--experiments", type=int, default=40,
+                   help="experiments at most (0: until every primitive is validated or out of attempts)")
     p.add_argument("--output", default="results/validation")
     p.add_argument("--real-time-factor", type=float, default=0.0, help="0 = as fast as possible")
     p.add_argument("--timeout", type=float, default=1800.0, help="wall seconds for the whole run")

@@ -30,12 +30,22 @@ PARAMS = [
           "ones (v >= 0.5; see validation/strategy.py)"),
     Param("max_experiments", 0, "stop after this many experiments (0 = no limit)", (0, 100000)),
     Param("eta", 0.8, "certainty of an experiment's outcome", (0.0, 1.0)),
-    Param("sigma_pos", 0.05, "positional spread of an outcome, metres", (1e-4, 10.0)),
-    Param("sigma_rot", math.pi / 8, "rotational spread of an outcome, radians", (1e-3, 6.28)),
+    Param("sigma_pos", 0.03, "positional spread of an outcome, metres (about one grid step: a grasp that holds "
+          "says little about a pose 10 cm along the bar, where the bar may end)", (1e-4, 10.0)),
+    Param("sigma_rot", 0.1, "rotational spread of an outcome, radians (below the grid's 22.5 deg: a hand rolled "
+          "by one orientation step no longer lies across the bar)", (1e-3, 6.28)),
     Param("eta_unreachable", 0.8, "certainty of 'no placement reaches this pose' (disbelief for this robot)",
           (0.0, 1.0)),
-    Param("sigma_pos_unreachable", 0.05, "positional spread of an unreachable pose, metres", (1e-4, 10.0)),
-    Param("sigma_rot_unreachable", math.pi / 8, "rotational spread of an unreachable pose, radians", (1e-3, 6.28)),
+    Param("sigma_pos_unreachable", 0.01, "positional spread of an unreachable pose, metres (the planner decides "
+          "each pose: keep it local)", (1e-4, 10.0)),
+    Param("sigma_rot_unreachable", 0.1, "rotational spread of an unreachable pose, radians", (1e-3, 6.28)),
+    Param("reach_check", True, "g_prismatic: before an experiment on a primitive, plan every candidate pose on it "
+          "not planned yet and publish the ones the robot cannot reach as disbelief (one observation)"),
+    Param("reach_check_max", 64, "candidate poses planned per primitive at most (highest C_a first)", (1, 100000)),
+    Param("reach_check_budget", 0.25, "wall seconds of planning per tick during a reach check (the node stays "
+          "responsive)", (0.01, 10.0)),
+    Param("min_closure", 0.1, "hand closure (0 open, 1 closed) below which the fingers are jammed, not around a "
+          "bar: no grasp ('blocked')", (0.0, 1.0)),
     Param("arm", "right", "arm (and its hand) for grasps"),
     Param("leg", "left", "leg (and its sole) for support presses"),
     Param("press_station", [-0.31, -0.096], "where the robot stands relative to a press point (x, y in its heading frame)"),
@@ -132,6 +142,10 @@ def make_node():
             self.last_outcome = "none"
             self.awaiting_update = None
             self.finished = False
+            self.check = None                        # a running reach check: dict(pid, rows, done, unreachable)
+            self.reach_checked: dict[int, set] = {}  # primitive -> grid rows already planned (this grid)
+            self.reach_unreachable: dict[int, set] = {}   # primitive -> rows found unreachable (this grid)
+            self.reach_grid_size = None
             latched = latched_qos()
             self.create_subscription(PointCloud2, f"/affordances/{a}/belief", self.on_belief, latched)
             self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
@@ -249,6 +263,9 @@ def make_node():
 
         def srv_stop(self, req, resp):
             self.abort("stopped by request")
+            if self.check is not None:
+                self.reach_checked.get(self.check["pid"], set()).difference_update(self.check["rows"])
+                self.check, self.state = None, "idle"
             self.paused = True
             resp.success, resp.message = True, "stopped; ~/pause false resumes"
             return resp
@@ -270,6 +287,10 @@ def make_node():
         def tick(self):
             if self.experiment is not None:
                 self.step_experiment()
+                return
+            if self.check is not None:
+                if not self.paused:
+                    self.step_check()
                 return
             if self.awaiting_update is not None:
                 count, t0 = self.awaiting_update
@@ -302,9 +323,80 @@ def make_node():
                 if target is None:
                     self.finish("every primitive is validated or out of attempts")
                     return
+                if self.begin_check(target.primitive_id):
+                    return
                 self.triggered = max(0, self.triggered - 1)
             if target is not None:
                 self.start(target)
+
+        # -- reach checks: the robot's model says which believed grasps it can take at all ------
+        def begin_check(self, pid: int) -> bool:
+            """Start a reach check of the candidate poses of ``pid`` not planned yet (g_prismatic only).
+
+            The candidates are those an experiment may try (the plausible
+            poses, or the best guesses: strategy.candidate_rows). The first
+            visit checks the poses vision believes in; later visits only those
+            that became candidates since (an a+ spreads belief to neighbouring
+            poses). A new pose grid (a new view) starts afresh.
+            """
+            if not self.p["reach_check"] or self.p["affordance"] != "g_prismatic":
+                return False
+            if self.reach_grid_size != len(self.grid):
+                self.reach_checked, self.reach_unreachable, self.reach_grid_size = {}, {}, len(self.grid)
+            done = self.reach_checked.setdefault(pid, set())
+            rows = [int(r) for r in strategy.ranked_candidates(self.grid, pid, self.p["candidates"]) if int(r) not in done]
+            rows = rows[: max(0, self.p["reach_check_max"] - len(done))]
+            prim = next((p for p in self.primitives if p.id == pid), None)
+            if not rows or prim is None:
+                return False
+            done.update(rows)
+            g = self.grid
+            self.check = {"pid": pid, "prim": prim, "rows": rows, "positions": g.poses.positions[rows].copy(),
+                          "quaternions": g.poses.quaternions[rows].copy(), "done": 0, "unreachable": []}
+            self.state = f"reach check of primitive {pid} ({len(rows)} candidate poses)"
+            return True
+
+        def step_check(self):
+            c = self.check
+            t0 = time.monotonic()
+            n = len(c["positions"])
+            try:
+                while c["done"] < n and time.monotonic() - t0 < self.p["reach_check_budget"]:
+                    i = c["done"]
+                    plan = self.planner.feasible(c["positions"][i, 0], c["quaternions"][i, 0], c["prim"],
+                                                 self.primitives, self.q, self.spec.home)
+                    if not plan.ok:
+                        c["unreachable"].append(i)
+                    c["done"] += 1
+            except Exception as exc:  # a planning failure must not kill the node
+                self.get_logger().error(f"reach check of primitive {c['pid']} failed, no observation: "
+                                        f"{type(exc).__name__}: {exc}")
+                self.check, self.state = None, "idle"
+                return
+            if c["done"] < n:
+                return
+            self.check = None
+            bad = c["unreachable"]
+            pid = c["pid"]
+            self.last_outcome = f"reach check: {len(bad)} of {n} candidate poses unreachable"
+            self.get_logger().info(f"reach check of primitive {pid}: {len(bad)} of {n} candidate poses unreachable")
+            unreachable = self.reach_unreachable.setdefault(pid, set())
+            unreachable.update(c["rows"][i] for i in bad)
+            if len(bad) == n and unreachable.issuperset(
+                    int(r) for r in strategy.candidate_rows(self.grid, pid, self.p["candidates"])):
+                self.attempts[pid] = max(self.attempts.get(pid, 0), self.p["max_attempts"])
+                self.get_logger().info(f"no candidate pose on primitive {pid} is reachable: nothing to try there")
+            if not bad:
+                self.state = "idle"
+                return
+            out = Outcome(False, "unreachable", float("nan"))
+            obs = [observation_for(out, c["positions"][i], c["quaternions"][i], eta=self.p["eta_unreachable"],
+                                   sigma_pos=self.p["sigma_pos_unreachable"], sigma_rot=self.p["sigma_rot_unreachable"])
+                   for i in bad]
+            self.obs_pub.publish(observations_to_msg(obs, frame_id="world", stamp=self.get_clock().now().to_msg()))
+            self.awaiting_update = (self.grid_count, time.monotonic())
+            self.state = "waiting for the fused belief"
+            self.publish_status()
 
         def finish(self, why: str):
             if not self.finished:
@@ -318,7 +410,7 @@ def make_node():
             self.attempts[target.primitive_id] = self.attempts.get(target.primitive_id, 0) + 1
             if self.p["affordance"] == "g_prismatic":
                 self.experiment = prismatic_grasp(self, self.planner, target, prim, self.primitives, self.spec.home,
-                                                  self.spec.grasp_threshold, self.tol)
+                                                  self.spec.grasp_threshold, self.tol, self.p["min_closure"])
             else:
                 if prim is None or prim.kind != "plane":
                     self.get_logger().warning(f"primitive {target.primitive_id} is not a known plane; skipped")

@@ -100,7 +100,7 @@ def fresh_cloud(robot: Robot, after: float, what: str = "a fresh camera cloud"):
 
 
 def prismatic_grasp(robot: Robot, planner: GraspPlanner, target, cylinder, primitives, home: dict,
-                    grasp_threshold: float, tol: Tolerances | None = None) -> Generator:
+                    grasp_threshold: float, tol: Tolerances | None = None, min_closure: float = 0.0) -> Generator:
     """Drive to a base pose, reach the bar, close the hand, read the fingers, let go (Fig. 5)."""
     tol = tol or Tolerances()
     plan = planner.place(target.position[0], target.quaternion[0], cylinder, primitives)
@@ -114,7 +114,7 @@ def prismatic_grasp(robot: Robot, planner: GraspPlanner, target, cylinder, primi
         yield from run_motion(robot, m, tol)
     yield from run_motion(robot, planner.hand_motion(1.0, "close hand"), tol)
     yield from settle(robot, 0.5, "fingers settle")
-    outcome = grasp_outcome(robot.joints(), planner.hand.joints, planner.limits, grasp_threshold)
+    outcome = grasp_outcome(robot.joints(), planner.hand.joints, planner.limits, grasp_threshold, min_closure)
     for m in planner.leave(robot.joints(), home):
         yield from run_motion(robot, m, tol)
     return outcome

@@ -34,8 +34,18 @@ def hand_closure(positions: dict, joints, limits: dict) -> float:
     return float(np.mean(fr))
 
 
-def grasp_outcome(positions: dict, joints, limits: dict, grasp_threshold: float = 0.25) -> Outcome:
+def grasp_outcome(positions: dict, joints, limits: dict, grasp_threshold: float = 0.25,
+                  min_closure: float = 0.0) -> Outcome:
+    """What the fingers say after closing: stopped part-way on something (holding), closed fully (air).
+
+    Fingers that stopped short of ``1 - grasp_threshold`` hold something. With
+    ``min_closure`` > 0, fingers that barely moved at all (closure below it)
+    are jammed against a surface, not wrapped around a bar: ``blocked``, which
+    is no grasp either.
+    """
     closure = hand_closure(positions, joints, limits)
+    if closure < min_closure:
+        return Outcome(False, "blocked", closure)
     if closure < 1.0 - grasp_threshold:
         return Outcome(True, "holding", closure)
     return Outcome(False, "closed_on_air", closure)

@@ -132,15 +132,34 @@ class GraspPlanner:
         self.joints = list(self.arm_spec.torso_joints) + list(self.arm_spec.joints)
         self.limits = self.kin.joint_limits(self.hand.joints)
 
-    def place(self, position, quaternion, cylinder: Cylinder | None, primitives) -> GraspPlan:
+    def place(self, position, quaternion, cylinder: Cylinder | None, primitives, obstacles=None) -> GraspPlan:
+        """A base placement and arm IK for the grasp pose; obstacles: the perceived planes' footprints, or given."""
         radius = float(cylinder.radius) if cylinder is not None else 0.0
         target = bar_tcp_target(position, quaternion, radius)
-        planner = ReachPlanner(self.spec, self.kin, obstacles_from_primitives(primitives), self.reach_params)
+        obstacles = obstacles_from_primitives(primitives) if obstacles is None else obstacles
+        planner = ReachPlanner(self.spec, self.kin, obstacles, self.reach_params)
         bp = planner.place_base(target, self.arm, check_obstacles=True)
         if bp is None or not bp.success:
             err = "no candidate base pose" if bp is None else f"IK error {bp.ik.position_error * 1e3:.0f} mm"
             return GraspPlan(False, f"unreachable ({err})", target=target)
         return GraspPlan(True, "reachable", (bp.x, bp.y, bp.yaw), target, dict(bp.ik.q))
+
+    def feasible(self, position, quaternion, cylinder: Cylinder | None, primitives, q_now: dict,
+                 home: dict, obstacles=None) -> GraspPlan:
+        """What an experiment at this pose would plan: a base placement, then the arm's approach motions.
+
+        The approach is planned from the arm's home posture at the placement
+        (where an experiment starts its arm motion), so a pose whose pre-grasp
+        or straight-in path has no IK solution counts as unreachable too.
+        """
+        plan = self.place(position, quaternion, cylinder, primitives, obstacles)
+        if not plan.ok:
+            return plan
+        q = dict(q_now)
+        q.update({j: float(home.get(j, q_now.get(j, 0.0))) for j in self.joints})
+        q.update(zip(self.spec.base_joints, plan.base))
+        _, ok = self.approach(q, plan)
+        return plan if ok else GraspPlan(False, "unreachable (no approach path)", plan.base, plan.target, plan.q_grasp)
 
     def approach(self, q_now: dict, plan: GraspPlan, move_time: float = 3.0, approach_time: float = 1.5):
         """Arm to the pre-grasp pose (joint space), then straight in to the grasp pose; open hand on the way."""

@@ -11,8 +11,9 @@ Pure functions on belief grids and primitive areas, no ROS.
 3. On the chosen primitive the pose with the largest selection measure
    C_a = m(X) + m(a+) m(a-) (Eq. 13) is tried; ties go to the first pose.
    ``candidates="plausible"`` restricts the argmax to the poses the robot
-   currently believes in (decision value v >= 0.5), falling back to all poses
-   of the primitive when there are none. Over *all* poses, Eq. 13 peaks where
+   currently believes in (decision value v >= 0.5), falling back to its best
+   guesses on the primitive (v within a margin of the largest) when there are
+   none. Over *all* poses, Eq. 13 peaks where
    the visual fit is 0.5 (conflict b d is largest there): grasps from below a
    bar or 20 deg off its axis, which mostly test the arm's reach rather than
    the detected affordance. Validating the poses the robot would use removes
@@ -55,16 +56,40 @@ def is_validated(grid: BeliefGrid, primitive_id: int, threshold: float) -> bool:
 CANDIDATES = ("all", "plausible")
 
 
-def best_pose(grid: BeliefGrid, primitive_id: int, candidates: str = "all") -> Target | None:
-    """x = argmax C_a(x) over the poses of one primitive (or over its plausible poses, v >= 0.5)."""
+def candidate_rows(grid: BeliefGrid, primitive_id: int, candidates: str = "all",
+                   best_margin: float = 0.05) -> np.ndarray:
+    """Rows (grid order) of the poses of one primitive an experiment may try.
+
+    ``all``: every pose. ``plausible``: the poses the robot believes in
+    (v >= 0.5); with none on the primitive, its best guesses: the poses whose v
+    is within ``best_margin`` of the primitive's largest v, where the belief is
+    least negative (the middle of a board that vision deems too small to be
+    fixed), not where the visual fit is 0.5 (its edge, where a foot press tests
+    the foot, not the board).
+    """
     if candidates not in CANDIDATES:
         raise ValueError(f"candidates must be one of {CANDIDATES}, not {candidates!r}")
     rows = np.flatnonzero(grid.poses.primitive_ids == primitive_id)
+    if candidates == "plausible" and rows.size:
+        v = grid.decision[rows]
+        keep = rows[v >= 0.5]
+        rows = keep if keep.size else rows[v >= v.max() - best_margin]
+    return rows
+
+
+def ranked_candidates(grid: BeliefGrid, primitive_id: int, candidates: str = "all", limit: int | None = None,
+                      best_margin: float = 0.05) -> np.ndarray:
+    """:func:`candidate_rows` by descending C_a (ties in grid order), at most ``limit``: what a reach check plans."""
+    rows = candidate_rows(grid, primitive_id, candidates, best_margin)
+    rows = rows[np.argsort(-grid.selection[rows], kind="stable")]
+    return rows if limit is None else rows[:limit]
+
+
+def best_pose(grid: BeliefGrid, primitive_id: int, candidates: str = "all", best_margin: float = 0.05) -> Target | None:
+    """x = argmax C_a(x) over the candidate poses of one primitive (:func:`candidate_rows`); ties: first pose."""
+    rows = candidate_rows(grid, primitive_id, candidates, best_margin)
     if rows.size == 0:
         return None
-    if candidates == "plausible":
-        keep = rows[grid.decision[rows] >= 0.5]
-        rows = keep if keep.size else rows
     c = grid.selection[rows]
     r = int(rows[int(np.argmax(c))])
     return Target(primitive_id, r, grid.poses.positions[r].copy(), grid.poses.quaternions[r].copy(),
