@@ -37,6 +37,9 @@ primitive_extractor:
     plane_curvature_sample: 600      # members per plane used for that quadratic fit
     plane_min_area: 0.015            # m^2, convex-hull area of an accepted plane
     plane_min_width: 0.04            # short side of the minimum-area bounding rectangle
+    plane_min_fill: 0.9              # planes filling < 90% of their convex hull are cut into parts that do (0 = never)
+    plane_split_cell: 0.04           # grid cell of that fill test and of the straight cuts (>= 1.5 x plane_voxel_size)
+    plane_split_max_depth: 4         # at most 4 cuts in a row (<= 16 parts per plane)
     plane_max_planes: 40             # stop after this many planes
     plane_max_failures: 6            # stop after this many consecutive rejected RANSAC planes
 

@@ -20,8 +20,10 @@ Pipeline (every threshold is a field of :class:`~.params.ExtractorParams`):
    (:meth:`PrimitiveExtractor._refine_planes`); planes are refit by least
    squares from moments (batched), curved patches are rejected (quadratic
    fit: ``plane_max_curvature`` and ``plane_max_sag``), the polygon is the
-   convex hull of the members, and too small or too narrow planes are
-   rejected (``plane_min_area``, ``plane_min_width``). The accepted planes
+   convex hull of the members, a plane that does not fill its hull where
+   the sensor saw free space is cut into parts that do (``plane_min_fill``,
+   :meth:`PrimitiveExtractor._split_plane`), and too small or too narrow
+   planes are rejected (``plane_min_area``, ``plane_min_width``). The accepted planes
    also give a depth-noise model sigma(r) = s r^2 for the next stage.
 5. **objects**: the points no plane explains are downsampled on a fine grid
    (``object_voxel_size``) and clustered with Open3D DBSCAN; the clusters
@@ -159,8 +161,8 @@ class _PlaneSupport:
         return self._lookup(self._inner, points)
 
 
-def _min_rect_sides(hull: np.ndarray) -> tuple[float, float]:
-    """(long, short) sides of the minimum-area rectangle around a convex 2-D polygon, all edges at once.
+def _min_rect(hull: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """(long side, short side, unit direction of one side) of the minimum-area rectangle around a convex polygon.
 
     Same rule as core.primitives.polygon_extent (rotating calipers: the best
     rectangle has a side along a hull edge), vectorized over the edges.
@@ -169,13 +171,18 @@ def _min_rect_sides(hull: np.ndarray) -> tuple[float, float]:
     length = np.hypot(edges[:, 0], edges[:, 1])
     keep = length > 1e-12
     if not np.any(keep):
-        return 0.0, 0.0
+        return 0.0, 0.0, np.array([1.0, 0.0])
     d = edges[keep] / length[keep, None]
     pu = hull @ d.T                                   # (M, E) projections on each edge direction
     pv = hull @ np.stack([-d[:, 1], d[:, 0]], axis=1).T
     w, h = np.ptp(pu, axis=0), np.ptp(pv, axis=0)
     k = int(np.argmin(w * h))
-    return float(max(w[k], h[k])), float(min(w[k], h[k]))
+    return float(max(w[k], h[k])), float(min(w[k], h[k])), d[k]
+
+
+def _min_rect_sides(hull: np.ndarray) -> tuple[float, float]:
+    """(long, short) sides of the minimum-area rectangle around a convex 2-D polygon (:func:`_min_rect`)."""
+    return _min_rect(hull)[:2]
 
 
 def _hull_2d(uv: np.ndarray) -> np.ndarray | None:
@@ -189,6 +196,167 @@ def _hull_2d(uv: np.ndarray) -> np.ndarray | None:
     except (QhullError, ValueError):
         return None
     return uv[hull.vertices]
+
+
+# ---------------------------------------------------------------- splitting non-convex planes
+#
+# One RANSAC plane can cover a non-convex region (the L- or T-shaped top of a row of counters, one of
+# them deeper than the others); its convex hull then claims empty space. The plane's solid coarse
+# voxels are rasterized on a grid aligned with the hull's minimum-area rectangle. Where the occupied
+# cells fill less than ``plane_min_fill`` of their convex hull, the empty cells are told apart: a cell
+# is *hidden* if something in front of the plane casts its shadow there as seen from the sensor (an
+# object on the table, a counter in front of a wall), and then counts as possibly part of the plane;
+# otherwise it is *free*: the sensor would have seen the plane there (free space in front of a row of
+# counters, where the rays pass the plane's height and go on to the floor). The grid of occupied or
+# hidden cells is cut by a straight line along a grid axis (the cut that minimizes the summed hull
+# areas of the two sides) while that saves enough area, and both sides are treated the same way. The
+# cuts are guillotine cuts, so the parts are boxes of the grid that tile it.
+
+
+def _prefix_hull_areas(x: list, lo: list, hi: list) -> list:
+    """Areas (in cells) of the convex hulls of the first k occupied rows of a grid, for k = 1..len(x).
+
+    Row ``x[i]`` (strictly increasing) has its first occupied cell in column
+    ``lo[i]`` and its last in ``hi[i]``; the hull of the union of the cells is
+    the hull H of the cell centres grown by a unit square, whose area is
+    area(H) + width_x(H) + width_y(H) + 1 (Minkowski sum). H is maintained
+    incrementally by Andrew's monotone chain (lower chain on the ``lo``
+    centres, upper on the ``hi`` ones, each with the running trapezoid area
+    under it), so all prefixes cost O(len(x)) together.
+    """
+    out = []
+    lx, ly, la = [], [], []          # lower chain: x, y, area under the chain up to each vertex
+    ux, uy, ua = [], [], []
+    x0, bmin, bmax = x[0], lo[0], hi[0]
+    for xi, li, hi_ in zip(x, lo, hi):
+        while len(lx) >= 2 and (lx[-1] - lx[-2]) * (li - ly[-2]) - (ly[-1] - ly[-2]) * (xi - lx[-2]) <= 0:
+            lx.pop(), ly.pop(), la.pop()
+        la.append(la[-1] + 0.5 * (xi - lx[-1]) * (ly[-1] + li) if lx else 0.0)
+        lx.append(xi), ly.append(li)
+        while len(ux) >= 2 and (ux[-1] - ux[-2]) * (hi_ - uy[-2]) - (uy[-1] - uy[-2]) * (xi - ux[-2]) >= 0:
+            ux.pop(), uy.pop(), ua.pop()
+        ua.append(ua[-1] + 0.5 * (xi - ux[-1]) * (uy[-1] + hi_) if ux else 0.0)
+        ux.append(xi), uy.append(hi_)
+        bmin, bmax = min(bmin, li), max(bmax, hi_)
+        out.append(ua[-1] - la[-1] + (xi - x0) + (bmax - bmin) + 1.0)
+    return out
+
+
+def _row_extents(occ: np.ndarray):
+    """Occupied rows of a 2-D grid with their first and last occupied column and their cell counts."""
+    counts = occ.sum(axis=1)
+    rows = np.flatnonzero(counts)
+    sub = occ[rows]
+    lo = np.argmax(sub, axis=1)
+    hi = occ.shape[1] - 1 - np.argmax(sub[:, ::-1], axis=1)
+    return rows.tolist(), lo.tolist(), hi.tolist(), counts[rows]
+
+
+def _cells_hull_area(occ: np.ndarray) -> float:
+    """Area (in cells) of the convex hull of the occupied cells of a 2-D grid."""
+    x, lo, hi, _ = _row_extents(occ)
+    return _prefix_hull_areas(x, lo, hi)[-1] if x else 0.0
+
+
+def _row_cuts(occ: np.ndarray, min_cells: float, min_rows: int):
+    """Hull area of ``occ`` and the best cut between its rows (cells).
+
+    Returns (hull area, cost, row index t of the cut: rows < t | rows >= t);
+    cost is the summed hull areas of the two sides, inf when no cut leaves
+    at least ``min_cells`` occupied cells on both sides and both sides at
+    least ``min_rows`` cells across in both directions (first to last
+    occupied row and column). A cut between two occupied rows with empty rows
+    between lies in the middle of the gap; ties go to the first cut.
+    """
+    x, lo, hi, counts = _row_extents(occ)
+    prefix = _prefix_hull_areas(x, lo, hi)
+    if len(x) < 2:
+        return prefix[-1], np.inf, 0
+    suffix = _prefix_hull_areas([-r for r in x[::-1]], lo[::-1], hi[::-1])[::-1]
+    cost = np.asarray(prefix[:-1]) + np.asarray(suffix[1:])        # cut k: rows x[:k+1] | x[k+1:]
+    cum = np.cumsum(counts)
+    r, lo, hi = np.asarray(x), np.asarray(lo), np.asarray(hi)
+    across_first = np.maximum.accumulate(hi) - np.minimum.accumulate(lo) + 1
+    across_second = (np.maximum.accumulate(hi[::-1]) - np.minimum.accumulate(lo[::-1]) + 1)[::-1]
+    ok = ((cum[:-1] >= min_cells) & (cum[-1] - cum[:-1] >= min_cells)
+          & (r[:-1] - r[0] + 1 >= min_rows) & (r[-1] - r[1:] + 1 >= min_rows)
+          & (across_first[:-1] >= min_rows) & (across_second[1:] >= min_rows))
+    if not np.any(ok):
+        return prefix[-1], np.inf, 0
+    cost[~ok] = np.inf
+    k = int(np.argmin(cost))
+    return prefix[-1], float(cost[k]), (x[k] + 1 + x[k + 1]) // 2
+
+
+def _ray_crossings(points, origin, normal, offset, margin, centre, u, v):
+    """Where the sensor's rays through ``points`` meet the plane, in plane coordinates: (behind, in front).
+
+    ``behind``: crossings of the rays to points more than ``margin`` behind
+    the plane: the sensor saw through the plane there. ``in front``: the
+    shadows of points more than ``margin`` in front of it (between the plane
+    and the sensor's height above it), where the plane could be without
+    having been seen.
+    """
+    dist = points @ normal + offset
+    d0 = float(origin @ normal + offset)           # > 0: normals face the sensor
+    out = []
+    for sel in (dist < -margin, (dist > margin) & (dist < 0.999 * d0)):
+        q = points[sel]
+        t = d0 / (d0 - dist[sel])
+        q = origin - centre + t[:, None] * (q - origin)
+        out.append(np.stack([q @ u, q @ v], axis=1))
+    return out
+
+
+def _split_boxes(occ: np.ndarray, min_fill: float, min_cells: float, min_width: int, max_depth: int) -> list:
+    """Guillotine partition of an occupancy grid into boxes whose occupied cells fill their hulls.
+
+    A box is cut (along rows or columns, by :func:`_row_cuts`) while it is
+    less than ``max_depth`` cuts deep, both sides keep ``min_cells`` occupied
+    cells and ``min_width`` cells across, and the cut saves at least half
+    the area ``min_fill`` tolerates empty, (1 - min_fill) / 2 of the box's
+    hull (summed hull areas of the sides against the box's): holes inside a
+    convex region or a ragged rim never pass that test, a missing corner
+    does. Cuts across the grid's long axis are preferred: the
+    best of them is taken if it saves at least half as much as the best cut
+    along it. Pieces of furniture stand side by side along a row, so these
+    cuts follow their joints (the deeper top of one counter in a row stays
+    whole), and the first cut at one side of a protrusion always saves at
+    least half of what the best cut does; a cut along the long axis is taken
+    only where none across helps (the tines of a fork). Returns
+    [(r0, r1, c0, c1), ...], boxes tiling the grid, in a deterministic
+    (depth-first) order.
+    """
+    across_rows = occ.shape[0] >= occ.shape[1]          # cuts between rows run across the long axis
+    out = []
+    stack = [(0, occ.shape[0], 0, occ.shape[1], 0)]
+    while stack:
+        r0, r1, c0, c1, depth = stack.pop()
+        box = occ[r0:r1, c0:c1]
+        n = int(np.count_nonzero(box))
+        if depth >= max_depth or n == 0:
+            out.append((r0, r1, c0, c1))
+            continue
+        area, cost_r, t_r = _row_cuts(box, min_cells, min_width)
+        if n >= area - 1e-9:
+            out.append((r0, r1, c0, c1))
+            continue
+        _, cost_c, t_c = _row_cuts(box.T, min_cells, min_width)
+        need = 0.5 * (1.0 - min_fill) * area
+        gain_across, gain_along = (area - cost_r, area - cost_c) if across_rows else (area - cost_c, area - cost_r)
+        if gain_across >= need and gain_across >= 0.5 * gain_along:
+            rows = across_rows
+        elif gain_along >= need:
+            rows = not across_rows
+        else:
+            out.append((r0, r1, c0, c1))
+            continue
+        if rows:
+            sides = [(r0, r0 + t_r, c0, c1), (r0 + t_r, r1, c0, c1)]
+        else:
+            sides = [(r0, r1, c0, c0 + t_c), (r0, r1, c0 + t_c, c1)]
+        stack.extend((*s, depth + 1) for s in reversed(sides))
+    return out
 
 
 class PrimitiveExtractor:
@@ -465,7 +633,13 @@ class PrimitiveExtractor:
         # members (nearly) alone in their voxel are stray points: they stay members but do not shape the
         # polygon or the curvature test (one stray point would widen a narrow strip into a "plane")
         key = lab[idx] * len(cpts) + pv[idx]
-        solid = np.bincount(key, minlength=k * len(cpts))[key] >= p.plane_min_voxel_members
+        voxel_members = np.bincount(key, minlength=k * len(cpts))
+        solid = voxel_members[key] >= p.plane_min_voxel_members
+        split = p.plane_min_fill > 0 and p.plane_split_max_depth > 0
+        if split:   # each plane's solid voxels (plane, voxel) pairs, grouped by plane: its occupancy for splitting
+            pairs = np.flatnonzero(voxel_members >= p.plane_min_voxel_members)
+            pair_bounds = np.searchsorted(pairs, np.arange(k + 1) * len(cpts))
+            pair_voxel = pairs % len(cpts)
         ml = lab[idx].astype(np.int16 if k < 32000 else np.int64)
         mx, my, mz = x[idx], y[idx], z[idx]
         inliers = np.bincount(ml, minlength=k)
@@ -508,23 +682,126 @@ class PrimitiveExtractor:
             hsel = sel[on_border[sel]]
             q = np.stack([mx[hsel], my[hsel], mz[hsel]], axis=1) - c
             hull = _hull_2d(np.stack([q @ u, q @ v], axis=1))
-            if hull is None:
-                rejected[j] = True
+            if hull is None or not self._plane_size_ok(hull):
+                rejected[j] = True      # (no part of a plane can be larger or wider than the whole)
                 continue
-            x0, y0 = hull[:, 0], hull[:, 1]
-            area = 0.5 * abs(float(x0 @ np.roll(y0, -1) - y0 @ np.roll(x0, -1)))
-            if area < p.plane_min_area or _min_rect_sides(hull)[1] < p.plane_min_width:
-                rejected[j] = True
+            boxes = None
+            if split:
+                q = cpts[pair_voxel[pair_bounds[j]:pair_bounds[j + 1]]] - c
+                boxes = self._split_plane(np.stack([q @ u, q @ v], axis=1), hull,
+                                          lambda: _ray_crossings(cpts, origin, n, float(d_ref[j]), thr[j], c, u, v))
+            if boxes is None:
+                planes.append(Plane(id=-1, normal=n.copy(), offset=float(d_ref[j]),
+                                    polygon=c + hull[:, :1] * u + hull[:, 1:] * v, inliers=int(inliers[j]),
+                                    residual=float(rms[j])))
                 continue
-            polygon = c + hull[:, :1] * u + hull[:, 1:] * v
-            planes.append(Plane(id=-1, normal=n.copy(), offset=float(d_ref[j]), polygon=polygon,
-                                inliers=int(inliers[j]), residual=float(rms[j])))
+            # the plane is split: every member goes to the part whose box holds its voxel's centroid (the
+            # cuts were chosen on the voxels: a voxel straddling a cut goes to one side, as a whole); if a part
+            # fails the size tests (its points alone are too few or too narrow), the plane stays whole
+            q = np.stack([mx[sel], my[sel], mz[sel]], axis=1) - c
+            uv = np.stack([q @ u, q @ v], axis=1)
+            q = cpts[pv[idx[sel]]] - c
+            part = boxes(np.stack([q @ u, q @ v], axis=1))
+            border = on_border[sel]
+            parts = []
+            for i in np.unique(part):
+                mine = part == i
+                part_hull = _hull_2d(uv[mine & border])
+                if part_hull is None or not self._plane_size_ok(part_hull):
+                    parts = [(hull, int(inliers[j]))]
+                    break
+                parts.append((part_hull, int(np.count_nonzero(mine))))
+            for part_hull, count_i in parts:
+                planes.append(Plane(id=-1, normal=n.copy(), offset=float(d_ref[j]),
+                                    polygon=c + part_hull[:, :1] * u + part_hull[:, 1:] * v, inliers=count_i,
+                                    residual=float(rms[j])))
         member[idx[rejected[ml]]] = False
         # depth-noise model sigma(r) = scale * r^2 from the accepted planes (r = range of the centroid)
         good = np.flatnonzero(~rejected & (sigma > 0))
         ranges = np.linalg.norm(centroid[good] - origin, axis=1)
         scale = float(np.median(sigma[good] / np.maximum(ranges, 1e-3) ** 2)) if len(good) else 0.0
         return planes, pts[~member], scale
+
+    def _plane_size_ok(self, hull: np.ndarray) -> bool:
+        """The size tests of a plane (or of a part of one) on its hull: ``plane_min_area``, ``plane_min_width``."""
+        p = self.params
+        x0, y0 = hull[:, 0], hull[:, 1]
+        area = 0.5 * abs(float(x0 @ np.roll(y0, -1) - y0 @ np.roll(x0, -1)))
+        return area >= p.plane_min_area and _min_rect_sides(hull)[1] >= p.plane_min_width
+
+    def _split_plane(self, voxel_uv: np.ndarray, hull: np.ndarray, crossings):
+        """Parts of a plane whose members do not fill their convex hull; None if it stays whole.
+
+        ``voxel_uv`` are the plane coordinates of its solid coarse voxels
+        (centroids: density-independent and far fewer than the points),
+        ``hull`` its polygon, ``crossings()`` the plane coordinates where the
+        sensor's rays to the coarse points behind and in front of the plane
+        meet it (:func:`_ray_crossings`, computed only for planes that fail the
+        fill test). The voxels are rasterized with cells of
+        ``plane_split_cell`` (at least a 512th of the plane's extent, a bound on
+        the grid) on axes along the hull's minimum-area rectangle, where the
+        straight edges of furniture lie. If the occupied cells fill less than
+        ``plane_min_fill`` of their hull, the empty cells of the polygon that
+        lie in a shadow (or next to one: shadows of coarse points are sparse)
+        and are not seen through count as possible, the others as free; the
+        grid of occupied or possible cells is cut by :func:`_split_boxes`
+        (``plane_split_max_depth``; both sides of a cut need ``plane_min_area``
+        of cells and ``plane_min_width`` plus a cell across). Returns a
+        function mapping (M, 2) plane coordinates (of the members' voxel
+        centroids) to part indices (outside the grid: the nearest box).
+        """
+        from scipy import ndimage
+
+        p = self.params
+        long_side, _, d = _min_rect(hull)
+        x0, y0 = hull[:, 0], hull[:, 1]
+        if (len(voxel_uv) < 3 or long_side < 2.0 * (p.plane_min_width + p.plane_split_cell)
+                or 0.5 * abs(float(x0 @ np.roll(y0, -1) - y0 @ np.roll(x0, -1))) < 2.0 * p.plane_min_area):
+            return None         # too small for two parts that pass the size tests
+        rot = np.array([d, [-d[1], d[0]]])                  # plane coordinates -> rectangle axes
+        ab = voxel_uv @ rot.T
+        lower = ab.min(axis=0)
+        cell = max(p.plane_split_cell, float(np.max(ab.max(axis=0) - lower)) / 512.0)
+        ij = np.floor((ab - lower) / cell).astype(np.int64)
+        shape = tuple(ij.max(axis=0) + 1)
+        occ = np.zeros(shape, dtype=bool)
+        occ[ij[:, 0], ij[:, 1]] = True
+        if np.count_nonzero(occ) >= p.plane_min_fill * _cells_hull_area(occ):
+            return None
+        # empty cells whose centre lies inside the polygon (every edge of the counter-clockwise hull on the left)
+        poly = (hull @ rot.T - lower) / cell
+        empty = np.flatnonzero(~occ)
+        ci, cj = np.divmod(empty, shape[1])
+        ci, cj = ci + 0.5, cj + 0.5
+        keep = np.ones(len(empty), dtype=bool)
+        for (x0, y0), (ex, ey) in zip(poly, np.roll(poly, -1, axis=0) - poly):
+            keep &= ex * (cj - y0) - ey * (ci - x0) >= 0
+        inside = np.zeros(shape, dtype=bool)
+        inside.reshape(-1)[empty[keep]] = True
+        seen, hidden = (np.zeros(shape, dtype=bool) for _ in range(2))
+        for grid, xy in zip((seen, hidden), crossings()):
+            fij = np.floor((xy @ rot.T - lower) / cell)
+            fij = fij[np.all((fij >= 0) & (fij < shape), axis=1)].astype(np.int64)
+            grid[fij[:, 0], fij[:, 1]] = True
+        hidden = ndimage.binary_dilation(hidden, structure=np.ones((3, 3), dtype=bool))
+        possible = occ | (inside & hidden & ~seen)
+        if np.all(possible[inside]):
+            return None
+        # a side must be a plane by the size tests with a cell to spare (the polygon comes from the points)
+        boxes = _split_boxes(possible, p.plane_min_fill, p.plane_min_area / cell ** 2,
+                             int(np.ceil(p.plane_min_width / cell - 1e-9)) + 1, p.plane_split_max_depth)
+        if len(boxes) == 1:
+            return None
+        label = np.empty(shape, dtype=np.int64)
+        for i, (r0, r1, c0, c1) in enumerate(boxes):
+            label[r0:r1, c0:c1] = i
+        top = np.array(shape) - 1
+
+        def part_of(uv: np.ndarray) -> np.ndarray:
+            cij = np.clip(np.floor((uv @ rot.T - lower) / cell), 0, top).astype(np.int64)
+            return label[cij[:, 0], cij[:, 1]]
+
+        return part_of
 
     # ---------------------------------------------------------------- cylinders and spheres
 

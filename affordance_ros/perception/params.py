@@ -70,6 +70,13 @@ class ExtractorParams:
     plane_curvature_sample: int = _p("member points per plane used for the curvature fit", 6, 10000000)
     plane_min_area: float = _p("convex-hull area of an accepted plane (m^2)", 0.0, _INF)
     plane_min_width: float = _p("short side of an accepted plane's minimum-area bounding rectangle", 0.0, _INF)
+    plane_min_fill: float = _p("a plane whose solid voxels fill less than this fraction of their convex hull is "
+                               "cut into parts that do (non-convex surfaces: an L-shaped counter top); 0 = never",
+                               0.0, 1.0)
+    plane_split_cell: float = _p("grid cell of that fill test and of the cuts (at least plane_voxel_size x 1.5, "
+                                 "so that every cell under a surface holds a voxel)", 0.005, 1.0)
+    plane_split_max_depth: int = _p("a plane is cut at most this many times in a row (up to 2^n parts); 0 = never",
+                                    0, 16)
     plane_max_planes: int = _p("the plane stage stops after this many planes", 0, 100000)
     plane_max_failures: int = _p("the plane stage stops after this many consecutive rejected RANSAC planes", 0, 100000)
     # ---- object stage (fine voxel grid on the points no plane explains)
