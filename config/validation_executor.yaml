@@ -16,7 +16,7 @@ validation_executor:
     sigma_pos_unreachable: 0.01               # positional spread of an unreachable pose, metres (the planner decides each pose: keep it local)
     sigma_rot_unreachable: 0.1                # rotational spread of an unreachable pose, radians
     reach_check: true                         # g_prismatic: before an experiment on a primitive, plan every candidate pose on it not planned yet and publish the ones the robot cannot reach as disbelief (one observation)
-    reach_check_max: 64                       # candidate poses planned per primitive at most (highest C_a first)
+    reach_check_max: 64                       # candidate poses planned per primitive at most (highest C_a first); all of them unreachable: no experiments there
     reach_check_budget: 0.25                  # wall seconds of planning per tick during a reach check (the node stays responsive)
     min_closure: 0.1                          # hand closure (0 open, 1 closed) below which the fingers are jammed, not around a bar: no grasp ('blocked')
     arm: right                                # arm (and its hand) for grasps

@@ -112,6 +112,7 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
     ex.add_node(node)
     rows: list[dict] = []
     snapshots = {}
+    perceived, first = None, 0
     bar = tqdm(total=experiments or None, desc=f"{scene} experiments", unit="exp", disable=quiet, file=sys.stderr)
     graph.start()
     t_end = time.monotonic() + timeout
@@ -131,63 +132,64 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
             raise RuntimeError("no joint belief of the perceived scene arrived")
         perceived, _ = primitives_from_msg(prims[-1])
         first = len(beliefs) - 1
-        grid = msg_to_grid(beliefs[first]).grid
-        truth = pose_truth(a, grid, perceived, gt, reachable=reachable)
-        keep = scored_rows(grid, perceived, s.get("score_max_area"))
-        rows.append({"step": 0, "experiment": 0, **scores(grid, truth, keep), "primitive": "", "kind": "visual",
-                     "outcome": "visual only"})
-        snapshots[0] = grid
-        handled, done_experiments, by_experiment = 0, 0, {}
-        # 2.-6. the executor's loop; score the belief after every observation (an experiment's outcome or a
-        # reach check's unreachable poses) has been fused
+        # 2.-6. the executor's loop. Collected here and scored after the graph has stopped (the truth
+        # needs IK for every candidate grasp, which would hold up the run, and a recorded bag with it).
+        # evidence_fusion publishes one joint belief per accepted observation: the k-th after the visual
+        # one is the belief with k observations fused.
+        fused: list[tuple] = []                        # (observation msg, belief msg, executor event)
         while time.monotonic() < t_end:
             ex.spin_once(timeout_sec=0.2)
             graph.check()
-            if len(obs_seen) > handled:
-                # evidence_fusion publishes one joint belief per accepted observation: the k-th after the
-                # visual one is the belief with k observations fused
+            k = len(fused)
+            if len(obs_seen) > k:
                 wait_end = time.monotonic() + 30.0
-                while len(beliefs) <= first + handled + 1 and time.monotonic() < wait_end:
+                while len(beliefs) <= first + k + 1 and time.monotonic() < wait_end:
                     ex.spin_once(timeout_sec=0.1)
-                if len(beliefs) <= first + handled + 1:
-                    raise RuntimeError(f"no fused belief arrived for observation {handled + 1}")
-                obs = msg_to_observations(obs_seen[handled], sigma_pos=0.05, sigma_rot=0.4)
-                o = obs[0]
-                grid = msg_to_grid(beliefs[first + handled + 1]).grid
-                handled += 1
-                if len(grid) != len(truth):
-                    truth = pose_truth(a, grid, perceived, gt, reachable=reachable)
-                    keep = scored_rows(grid, perceived, s.get("score_max_area"))
-                near = int(np.argmin(np.linalg.norm(grid.poses.positions[:, 0] - o.positions[0], axis=1)))
-                event = executor_event(log, handled - 1)
-                check = event.startswith("reach check")
-                if check:
-                    kind, outcome = "reach check", event.split(": ", 1)[1]
-                else:
-                    kind, outcome = "experiment", ("a+ " if o.belief > 0 else "a- ") + event.split(": ", 1)[1]
-                    done_experiments += 1
-                rows.append({"step": handled, "experiment": done_experiments, **scores(grid, truth, keep),
-                             "primitive": int(grid.poses.primitive_ids[near]), "kind": kind, "outcome": outcome})
-                by_experiment[done_experiments] = grid
-                if not check:
+                if len(beliefs) <= first + k + 1:
+                    raise RuntimeError(f"no fused belief arrived for observation {k + 1}")
+                event = executor_event(log, k)
+                fused.append((obs_seen[k], beliefs[first + k + 1], event))
+                if not event.startswith("reach check"):
                     bar.update(1)
-                bar.set_postfix_str(f"F1 {rows[-1]['f1']:.3f}")
             elif "validation finished" in log.read_text():
                 grace = time.monotonic() + 1.0          # an observation still in flight
-                while len(obs_seen) == handled and time.monotonic() < grace:
+                while len(obs_seen) == len(fused) and time.monotonic() < grace:
                     ex.spin_once(timeout_sec=0.1)
-                if len(obs_seen) == handled:
+                if len(obs_seen) == len(fused):
                     break
-        last = rows[-1]["experiment"]
-        if last > 1:
-            snapshots[last // 2] = by_experiment.get(last // 2, grid)     # midway
-        snapshots[last] = grid
     finally:
         bar.close()
         ex.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
         graph.stop()
+    # scoring against the ground truth
+    grid = msg_to_grid(beliefs[first]).grid
+    truth = pose_truth(a, grid, perceived, gt, reachable=reachable)
+    keep = scored_rows(grid, perceived, s.get("score_max_area"))
+    rows.append({"step": 0, "experiment": 0, **scores(grid, truth, keep), "primitive": "", "kind": "visual",
+                 "outcome": "visual only"})
+    snapshots[0] = grid
+    done_experiments, by_experiment = 0, {}
+    for step, (obs_msg, belief_msg, event) in enumerate(fused, start=1):
+        o = msg_to_observations(obs_msg, sigma_pos=0.05, sigma_rot=0.4)[0]
+        grid = msg_to_grid(belief_msg).grid
+        if len(grid) != len(truth):
+            truth = pose_truth(a, grid, perceived, gt, reachable=reachable)
+            keep = scored_rows(grid, perceived, s.get("score_max_area"))
+        near = int(np.argmin(np.linalg.norm(grid.poses.positions[:, 0] - o.positions[0], axis=1)))
+        if event.startswith("reach check"):
+            kind, outcome = "reach check", event.split(": ", 1)[1]
+        else:
+            kind, outcome = "experiment", ("a+ " if o.belief > 0 else "a- ") + event.split(": ", 1)[1]
+            done_experiments += 1
+        rows.append({"step": step, "experiment": done_experiments, **scores(grid, truth, keep),
+                     "primitive": int(grid.poses.primitive_ids[near]), "kind": kind, "outcome": outcome})
+        by_experiment[done_experiments] = grid
+    last = rows[-1]["experiment"]
+    if last > 1:
+        snapshots[last // 2] = by_experiment.get(last // 2, grid)     # midway
+    snapshots[last] = grid
     write_outputs(scene, a, rows, snapshots, out, render_grid)
     save_snapshots(out / f"{scene}_beliefs.npz", snapshots, truth, keep)
     return rows
@@ -282,7 +284,8 @@ def _main(args) -> int:
     rows = run(args.scene, args.experiments, out, args.real_time_factor, args.timeout, args.quiet,
                record_bag=Path(args.record_bag) if args.record_bag else None, overrides=args.set)
     first, last = rows[0], rows[-1]
-    print(f"{args.scene}: {len(rows) - 1} experiments; F1 {first['f1']:.3f} (visual only) -> {last['f1']:.3f}; "
+    print(f"{args.scene}: {last['experiment']} experiments ({len(rows) - 1} fused observations); "
+          f"F1 {first['f1']:.3f} (visual only) -> {last['f1']:.3f}; "
           f"total uncertainty {first['total_uncertainty']:.1f} -> {last['total_uncertainty']:.1f}")
     print(f"wrote {out / (args.scene + '.csv')}, {out / (args.scene + '.png')} and belief snapshots in {out}")
     if args.record_bag:

@@ -41,7 +41,8 @@ PARAMS = [
     Param("sigma_rot_unreachable", 0.1, "rotational spread of an unreachable pose, radians", (1e-3, 6.28)),
     Param("reach_check", True, "g_prismatic: before an experiment on a primitive, plan every candidate pose on it "
           "not planned yet and publish the ones the robot cannot reach as disbelief (one observation)"),
-    Param("reach_check_max", 64, "candidate poses planned per primitive at most (highest C_a first)", (1, 100000)),
+    Param("reach_check_max", 64, "candidate poses planned per primitive at most (highest C_a first); all of them "
+          "unreachable: no experiments there", (1, 100000)),
     Param("reach_check_budget", 0.25, "wall seconds of planning per tick during a reach check (the node stays "
           "responsive)", (0.01, 10.0)),
     Param("min_closure", 0.1, "hand closure (0 open, 1 closed) below which the fingers are jammed, not around a "
@@ -382,8 +383,9 @@ def make_node():
             self.get_logger().info(f"reach check of primitive {pid}: {len(bad)} of {n} candidate poses unreachable")
             unreachable = self.reach_unreachable.setdefault(pid, set())
             unreachable.update(c["rows"][i] for i in bad)
-            if len(bad) == n and unreachable.issuperset(
-                    int(r) for r in strategy.candidate_rows(self.grid, pid, self.p["candidates"])):
+            capped = len(self.reach_checked.get(pid, ())) >= self.p["reach_check_max"]
+            if len(bad) == n and (capped or unreachable.issuperset(
+                    int(r) for r in strategy.candidate_rows(self.grid, pid, self.p["candidates"]))):
                 self.attempts[pid] = max(self.attempts.get(pid, 0), self.p["max_attempts"])
                 self.get_logger().info(f"no candidate pose on primitive {pid} is reachable: nothing to try there")
             if not bad:
