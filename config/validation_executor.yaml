@@ -24,6 +24,8 @@ validation_executor:
     press_station: [-0.31, -0.096]            # where the robot stands relative to a press point (x, y in its heading frame)
     press_depth: 0.05                         # how far past the seen surface the foot is pushed, metres
     heading: 0.0                              # yaw the legged robot faces while pressing, radians
+    stance_clearance: 0.16                    # a press point moves towards the robot until its station is this far outside the pressed surface (the standing foot must not be on it), metres
+    foot_margin: 0.06                         # a moved press point stays this far inside the surface's edge, else the pose is unreachable, metres
     base_tolerance: [0.01, 0.03]              # base goal reached within (metres, radians)
     joint_tolerance: 0.03                     # a trajectory counts as done within this of its end, radians
     sensor_timeout: 5.0                       # abort the experiment when /joint_states is silent this long (wall s)

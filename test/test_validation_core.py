@@ -109,6 +109,26 @@ def test_plane_footprints_are_obstacles_but_not_the_floor():
     assert [o.name for o in obstacles_from_primitives([top, floor])] == ["plane_1"]
 
 
+def test_press_points_move_back_until_the_stance_is_off_the_board():
+    from affordance_ros.sim.robots import load_robot_spec
+    from affordance_ros.validation.planning import PressPlanner
+
+    pp = PressPlanner(load_robot_spec("armar4"), station_offset=(-0.31, -0.096))
+    board = Plane(7, np.array([0, 0, 1.0]), -0.11, np.array([[0.22, -1.05, 0.11], [0.67, -1.05, 0.11],
+                                                              [0.67, -0.75, 0.11], [0.22, -0.75, 0.11]]))
+    near = pp.clear_press_point([0.30, -0.9, 0.11], board)       # station at x -0.01: 0.23 m off the board
+    np.testing.assert_allclose(near, [0.30, -0.9, 0.11])
+    deep = pp.clear_press_point([0.60, -0.9, 0.11], board)       # moved back until the station is 0.16 m off
+    assert deep[0] == pytest.approx(0.37, abs=0.011) and deep[1] == pytest.approx(-0.9)
+    assert 0.22 - pp.station(deep)[0] >= 0.16 - 1e-9
+    assert pp.clear_press_point([0.60, -0.9, 0.11], board, stance_clearance=0.5) is None   # foot would leave it
+    strip = Plane(8, np.array([0, 0, 1.0]), -0.11, np.array([[0.22, -1.05, 0.11], [0.30, -1.05, 0.11],
+                                                              [0.30, -0.75, 0.11], [0.22, -0.75, 0.11]]))
+    assert pp.clear_press_point([0.28, -0.9, 0.11], strip) is None                       # 2 cm inside its edge
+    floor = Plane(0, np.array([0, 0, 1.0]), 0.0, np.array([[-3, -3, 0], [3, -3, 0], [3, 3, 0], [-3, 3, 0.0]]))
+    np.testing.assert_allclose(pp.clear_press_point([0.45, 0.57, 0.0], floor), [0.45, 0.57, 0.0])  # stands on it
+
+
 # --- whole experiments against the simulator (no ROS) ----------------------------------------------
 
 class SimRobot:

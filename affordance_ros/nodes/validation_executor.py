@@ -52,6 +52,10 @@ PARAMS = [
     Param("press_station", [-0.31, -0.096], "where the robot stands relative to a press point (x, y in its heading frame)"),
     Param("press_depth", 0.05, "how far past the seen surface the foot is pushed, metres", (0.0, 0.2)),
     Param("heading", 0.0, "yaw the legged robot faces while pressing, radians", (-7.0, 7.0)),
+    Param("stance_clearance", 0.16, "a press point moves towards the robot until its station is this far outside "
+          "the pressed surface (the standing foot must not be on it), metres", (0.0, 2.0)),
+    Param("foot_margin", 0.06, "a moved press point stays this far inside the surface's edge, else the pose is "
+          "unreachable, metres", (0.0, 1.0)),
     Param("base_tolerance", [0.01, 0.03], "base goal reached within (metres, radians)"),
     Param("joint_tolerance", 0.03, "a trajectory counts as done within this of its end, radians", (1e-4, 1.0)),
     Param("sensor_timeout", 5.0, "abort the experiment when /joint_states is silent this long (wall s)", (0.1, 600.0)),
@@ -419,7 +423,9 @@ def make_node():
                     self.current = None
                     return
                 self.experiment = support_press(self, self.planner, target, prim, self.spec.home,
-                                                self.p["heading"], self.tol)
+                                                self.p["heading"], self.tol,
+                                                stance_clearance=self.p["stance_clearance"],
+                                                foot_margin=self.p["foot_margin"])
             p = target.position[0]
             self.get_logger().info(f"experiment {self.count + 1}: primitive {target.primitive_id} "
                                    f"(attempt {self.attempts[target.primitive_id]}), pose ({p[0]:.2f}, {p[1]:.2f}, "
@@ -459,7 +465,8 @@ def make_node():
                 eta, sp, sr = self.p["eta_unreachable"], self.p["sigma_pos_unreachable"], self.p["sigma_rot_unreachable"]
             else:
                 eta, sp, sr = self.p["eta"], self.p["sigma_pos"], self.p["sigma_rot"]
-            obs = observation_for(outcome, t.position, t.quaternion, eta=eta, sigma_pos=sp, sigma_rot=sr)
+            where = t.position if outcome.position is None else np.asarray([outcome.position], dtype=float)
+            obs = observation_for(outcome, where, t.quaternion, eta=eta, sigma_pos=sp, sigma_rot=sr)
             msg = observations_to_msg([obs], frame_id="world", stamp=self.get_clock().now().to_msg())
             self.obs_pub.publish(msg)
             self.last_outcome = f"{outcome.reason} ({outcome.value:.3f})"

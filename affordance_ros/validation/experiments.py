@@ -15,7 +15,7 @@ camera cloud.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Generator, Protocol
 
 import numpy as np
@@ -122,7 +122,8 @@ def prismatic_grasp(robot: Robot, planner: GraspPlanner, target, cylinder, primi
 
 def support_press(robot: Robot, planner: PressPlanner, target, plane, home: dict, heading: float = 0.0,
                   tol: Tolerances | None = None, sink_threshold: float = 0.015,
-                  move_threshold: float = 0.01) -> Generator:
+                  move_threshold: float = 0.01, stance_clearance: float = 0.16,
+                  foot_margin: float = 0.06) -> Generator:
     """Stand in front of the surface, press a foot onto it, tell from joints and camera whether it gave way.
 
     The surface height is the perceived plane's height at the press point; the
@@ -130,7 +131,10 @@ def support_press(robot: Robot, planner: PressPlanner, target, plane, home: dict
     rest of the surface (away from the foot) before and after the press.
     """
     tol = tol or Tolerances()
-    p = np.asarray(target.position[0], dtype=float)
+    p = planner.clear_press_point(np.asarray(target.position[0], dtype=float), plane, heading, stance_clearance,
+                                  foot_margin)
+    if p is None:
+        return Outcome(False, "unreachable", float("nan"))
     yield from move_base(robot, planner.station(p, heading), tol)
     planner.set_base(*robot.base())
     yield from run_motion(robot, planner.lean(robot.joints()), tol)
@@ -148,7 +152,7 @@ def support_press(robot: Robot, planner: PressPlanner, target, plane, home: dict
     after = region_height(robot.cloud()[0], plane.polygon, p[:2])
     outcome = support_outcome(float(p[2]), sole, before, after, sink_threshold, move_threshold)
     yield from run_motion(robot, planner.release(robot.joints(), home), tol)
-    return outcome
+    return replace(outcome, position=tuple(float(v) for v in p))
 
 
 def drive(experiment: Generator, step: Callable[[], None], now: Callable[[], float]) -> Outcome:

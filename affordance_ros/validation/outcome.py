@@ -26,6 +26,7 @@ class Outcome:
     exists: bool | None          # True: affordance confirmed; False: refuted; None: no experiment happened
     reason: str                  # "holding", "closed_on_air", "unreachable", "held", "gave_way", ...
     value: float = float("nan")  # the measured quantity (closure, sink depth, ...)
+    position: tuple | None = None  # where the experiment acted, when not at the target pose (a moved press point)
 
 
 def hand_closure(positions: dict, joints, limits: dict) -> float:

@@ -211,6 +211,40 @@ class PressPlanner:
         dx, dy = self.station_offset
         return (float(press_point[0] + c * dx - s * dy), float(press_point[1] + s * dx + c * dy), float(heading))
 
+    def clear_press_point(self, press_point, plane: Plane, heading: float = 0.0, stance_clearance: float = 0.16,
+                          foot_margin: float = 0.06, step: float = 0.01, max_shift: float = 0.5,
+                          ground_height: float = 0.03):
+        """The press point, moved back towards the robot until its stance keeps clear of the pressed surface.
+
+        The robot stands ``station_offset`` behind the press point; deep inside
+        a large board that station would put the standing foot onto the board
+        (measured in the stepping scene: presses 0.2 m inside a board's near
+        edge sink 9 cm, presses 0.13 m inside hold). The point moves along
+        -heading in ``step`` until the station is ``stance_clearance`` outside
+        the surface's polygon; None when the foot would get closer than
+        ``foot_margin`` to the surface's edge first. The ground the robot stands
+        on (below ``ground_height``) is pressed where it is.
+        """
+        if float(np.asarray(press_point, dtype=float)[2]) < ground_height:
+            return np.asarray(press_point, dtype=float)
+        from ..affordances.geometry import convex_signed_distance
+        from ..core.primitives import to_plane_coords
+
+        n = np.asarray(plane.normal, dtype=float)
+        n = n / np.linalg.norm(n)
+        anchor = -plane.offset * n
+        poly = to_plane_coords(np.asarray(plane.polygon, dtype=float), n, anchor)
+        back = np.array([math.cos(heading), math.sin(heading), 0.0])
+        p0 = np.asarray(press_point, dtype=float)
+        for k in range(int(round(max_shift / step)) + 1):
+            p = p0 - k * step * back
+            if float(convex_signed_distance(to_plane_coords(p[None], n, anchor), poly)[0]) < foot_margin:
+                return None
+            st = np.array([*self.station(p, heading)[:2], p[2]])
+            if -float(convex_signed_distance(to_plane_coords(st[None], n, anchor), poly)[0]) >= stance_clearance:
+                return p
+        return None
+
     def lean(self, q_now: dict) -> Motion:
         names, pts, _ = skills.joint_path(q_now, {**q_now, "torso_pitch_joint": self.torso_pitch},
                                           ["torso_pitch_joint"], 1.5)
