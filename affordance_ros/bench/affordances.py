@@ -158,6 +158,9 @@ def memory_with_million_poses() -> dict:
     for n in h.order:
         st.offer_visual(n, visual[n], layout[n].scene_index, stamp=1)
     del visual
+    from ..nodes.common import release_free_memory
+
+    release_free_memory()               # as evidence_fusion does after adopting a view
     t0 = time.perf_counter()
     st.add_observations("g_platform", [SelectiveObservation.create([3.0, 3.0, 0.0], [1.0, 0, 0, 0], 1.0, 0.0,
                                                                    0.8, 0.05, np.pi / 8)])

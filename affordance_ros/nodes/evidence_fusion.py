@@ -10,7 +10,7 @@ import os
 import time
 
 
-from .common import Param, declare, events_qos, latched_qos, load_hierarchy, run
+from .common import Param, declare, events_qos, latched_qos, load_hierarchy, release_free_memory, run
 
 NODE = "evidence_fusion"
 DESCRIPTION = ("Fuses visual belief grids (/affordances/<name>/visual) and selective observations "
@@ -123,6 +123,7 @@ def make_node():
                 self.get_logger().warning(f"/affordances/{name}/visual: dropped: {exc}")
                 return
             if adopted:
+                release_free_memory()           # the rebuild's temporaries (see nodes/common.py)
                 self.last_stamp = msg.header.stamp
                 self.get_logger().info(f"adopted the visual grids of stamp {stamp[0]}.{stamp[1]:09d}"
                                        + ("" if self.state.ready else "; waiting for /primitives"))
