@@ -40,8 +40,7 @@ SCENES = {
     "stepping": {"robot": "armar4", "affordance": "support", "score_max_area": 2.0,
                  "bridge": {"camera_rate": 2.0, "camera_width": 320, "camera_height": 240,
                             "camera_exclude_robot": True},
-                 # support is a property of a whole surface (the board holds or gives way): spread wider
-                 "executor": {"base_tolerance": [0.004, 0.01], "sigma_pos": 0.15}},
+                 "executor": {"base_tolerance": [0.004, 0.01]}},
 }
 
 

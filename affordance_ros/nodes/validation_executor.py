@@ -1,6 +1,8 @@
 """validation_executor: the robot validates its affordance beliefs by trying (Sec. VI-B).
 
-Loop: choose the smallest primitive that is not validated yet, the pose
+Loop: choose the smallest primitive that is not validated yet; for grasps,
+first plan its candidate poses not planned yet and publish those the robot
+cannot reach as one observation of disbelief (a reach check); choose the pose
 x = argmax C_a(x) on it, plan with the robot model, execute through the
 driver interface (/base_goal, /joint_trajectory), read the outcome from the
 robot's own sensors, publish the selective observation, wait for the fused
