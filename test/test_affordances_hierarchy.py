@@ -196,33 +196,14 @@ def test_hook_sees_each_affordance_before_its_dependents(hierarchy):
 
 def test_platform_grasp_matches_a_corner_by_corner_reference():
     """The vectorized fit (unique orientations, interior shortcut) against explicit footprint corners."""
-    from affordance_ros.core import quaternion as quat
     from affordance_ros.core.posegrid import sample_plane
-    from affordance_ros.core.primitives import plane_basis, to_plane_coords
+    from test_affordances_fast_paths import platform_reference
 
     hand = geometry.Hand()
     plane = rect([0.2, 0.1, 0.7], [0, 0, 1], [1, 0, 0], 0.9, 0.5, 1)
     pos, q, _ = sample_plane(plane, 0.025, 16)
     got = geometry.platform_grasp(plane, pos, q, hand, edge_width=0.005, edge_certainty=0.5)
-    n = plane.normal
-    anchor = -plane.offset * n
-    u, v = plane_basis(n)
-    poly = to_plane_coords(plane.polygon, n, anchor)
-    R = quat.to_matrix(q)
-    x_uv = np.stack([R[:, :, 0] @ u, R[:, :, 0] @ v], -1)
-    y_uv = np.stack([R[:, :, 1] @ u, R[:, :, 1] @ v], -1)
-    p_uv = to_plane_coords(pos, n, anchor)
-    w, lp, tip = hand.palm_width / 2, hand.palm_length / 2, hand.palm_length / 2 + hand.finger_length
-
-    def sd(cx, cy):
-        return geometry.convex_signed_distance(p_uv + cx * x_uv + cy * y_uv, poly)
-
-    palm = np.min([sd(sx * w, sy) for sx in (-1, 1) for sy in (-lp, lp)], axis=0)
-    tips = np.min([sd(sx * w, tip) for sx in (-1, 1)], axis=0)
-    pin = geometry.smooth_step(palm, 0, 0.005)
-    surface = pin * geometry.smooth_step(tips, 0, 0.005)
-    edge = pin * geometry.smooth_step(-tips, 0, 0.005) * 0.5
-    np.testing.assert_allclose(got, surface + edge - surface * edge, atol=1e-12)
+    np.testing.assert_allclose(got, platform_reference(plane, pos, q, hand, 0.005, 0.5), atol=1e-12)
     assert 0.2 < np.mean(got > 0.99) < 0.9     # both the interior and the boundary band are exercised
 
 
