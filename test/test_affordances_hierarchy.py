@@ -241,3 +241,30 @@ def test_degenerate_and_unknown_primitives_are_skipped_with_a_reason():
     h = Hierarchy.from_yaml()
     out = h.evaluate(h.sample(prims), only={"support", "g_prismatic"})
     assert set(np.unique(out["support"].poses.primitive_ids)) == {TABLE.id}
+
+
+def test_property_chains_combined_per_primitive_equal_the_rule_left_to_right(hierarchy, beliefs):
+    """lift = (g_prismatic OR g_platform) AND movable AND NOT large: the evaluator combines movable and
+    NOT large per primitive first (AND is associative and commutative); the same as pose by pose."""
+    from affordance_ros.core.logic import and_, not_, or_, per_primitive
+
+    props = hierarchy.property_masses(ALL)
+    ids = [p.id for p in ALL]
+    lift = beliefs["lift"]
+    pid = lift.poses.primitive_ids
+
+    def at_poses(grid):        # an operand's masses at lift's poses (certainly false where it has none)
+        out = [np.zeros(len(lift)), np.ones(len(lift)), np.zeros(len(lift))]
+        rows = {tuple(np.round(p, 9)) + tuple(np.round(q, 9)): i
+                for i, (p, q) in enumerate(zip(grid.poses.positions[:, 0], grid.poses.quaternions[:, 0]))}
+        for i, (p, q) in enumerate(zip(lift.poses.positions[:, 0], lift.poses.quaternions[:, 0])):
+            j = rows.get(tuple(np.round(p, 9)) + tuple(np.round(q, 9)))
+            if j is not None:
+                out[0][i], out[1][i], out[2][i] = grid.belief[j], grid.disbelief[j], grid.uncertainty[j]
+        return tuple(out)
+
+    grasp = or_(at_poses(beliefs["g_prismatic"]), at_poses(beliefs["g_platform"]))
+    m = and_(and_(grasp, per_primitive(props["movable"], pid, ids)), not_(per_primitive(props["large"], pid, ids)))
+    np.testing.assert_allclose(lift.belief, m.belief, atol=1e-12)
+    np.testing.assert_allclose(lift.disbelief, m.disbelief, atol=1e-12)
+    assert lift.belief.max() > 0.1 and lift.disbelief.max() > 0.5      # neither side trivially zero

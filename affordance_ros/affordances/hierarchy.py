@@ -37,6 +37,7 @@ lower-level affordance reaches the higher-level ones through the same rules.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import reduce
 from typing import Callable
 
 import numpy as np
@@ -49,7 +50,7 @@ from ..core.primitives import Cylinder, Plane, plane_basis
 from ..paths import config_path, load_yaml
 from . import geometry
 from .rules import And, Both, Name, Not, RuleError, has_both, names, parse, topological_order
-
+from .rules import And, Both, Name, Not, Or, RuleError, has_both, names, parse, topological_order
 KINDS = ("plane", "cylinder", "sphere")
 KIND_CODE = {k: i for i, k in enumerate(KINDS)}
 
@@ -519,7 +520,44 @@ class Hierarchy:
             right = self._eval(node.operand, t.hand(1), results, layout, maps)
             return and_(left, right)
         op = and_ if isinstance(node, And) else or_
+        operands = _chain(node, type(node))
+        local = [self._per_primitive(o, t.props) for o in operands]
+        if sum(local) >= 2:
+            # AND and OR are associative and commutative (Eq. 11): combine the per-primitive properties of
+            # the chain per primitive (a few values) and expand the result to the poses once, instead of
+            # one pose-sized operation per property (support = g_platform AND horizontal AND immobile).
+            mine = tuple(o for o, is_local in zip(operands, local) if is_local)
+            combined = t.property((type(node).__name__, mine),
+                                  masses=reduce(op, (self._eval_primitives(o, t.props) for o in mine)))
+            rest = [self._eval(o, t, results, layout, maps) for o, is_local in zip(operands, local) if not is_local]
+            return reduce(op, rest + [combined])
         return op(self._eval(node.left, t, results, layout, maps), self._eval(node.right, t, results, layout, maps))
+
+    def _per_primitive(self, node, props: "PropertyTable") -> bool:
+        """True for an expression of per-primitive properties only (the same at every pose of a primitive)."""
+        if isinstance(node, Name):
+            return node.name in props.masses and node.name not in self.pair_properties
+        if isinstance(node, Not):
+            return self._per_primitive(node.operand, props)
+        if isinstance(node, (And, Or)):
+            return self._per_primitive(node.left, props) and self._per_primitive(node.right, props)
+        return False
+
+    def _eval_primitives(self, node, props: "PropertyTable") -> Masses:
+        """A per-primitive expression on the property table's masses (one value per primitive)."""
+        if isinstance(node, Name):
+            return props.masses[node.name]
+        if isinstance(node, Not):
+            return not_(self._eval_primitives(node.operand, props))
+        op = and_ if isinstance(node, And) else or_
+        return op(self._eval_primitives(node.left, props), self._eval_primitives(node.right, props))
+
+
+def _chain(node, kind) -> list:
+    """The operands of a chain of one binary operator, left to right: a AND b AND c -> [a, b, c]."""
+    if isinstance(node, kind):
+        return _chain(node.left, kind) + _chain(node.right, kind)
+    return [node]
 
 
 def _consecutive_start(idx: np.ndarray) -> int | None:
@@ -648,14 +686,16 @@ class _Target:
             return idx
         return idx[:, self.which]
 
-    def property(self, name: str) -> Masses:
+    def property(self, name, masses: Masses | None = None) -> Masses:
+        """A per-primitive property at these poses; ``masses``: per-primitive masses given by the caller
+        (a combination of properties, ``name`` its key) instead of the table's."""
         ids = self.placed.poses.primitive_ids
         if self._rows is None:
             self._rows = self._recall(("rows",), ids, lambda: self.props.rows(ids))
-        return self._recall(("property", name), ids, lambda: self._property(name))
+        m = self.props.masses[name] if masses is None else masses
+        return self._recall(("property", name), ids, lambda: self._property(m))
 
-    def _property(self, name: str) -> Masses:
-        m = self.props.masses[name]
+    def _property(self, m: Masses) -> Masses:
         ok = self._rows >= 0
         if len(ok) == 0 or ok.all():
             first, length = self._recall(("runs",), self._rows, lambda: _runs(self._rows))
