@@ -49,8 +49,8 @@ from ..core.posegrid import DEFAULT_ORIENTATIONS, DEFAULT_SPACING, SAMPLERS
 from ..core.primitives import Cylinder, Plane, plane_basis
 from ..paths import config_path, load_yaml
 from . import geometry
-from .rules import And, Both, Name, Not, RuleError, has_both, names, parse, topological_order
 from .rules import And, Both, Name, Not, Or, RuleError, has_both, names, parse, topological_order
+
 KINDS = ("plane", "cylinder", "sphere")
 KIND_CODE = {k: i for i, k in enumerate(KINDS)}
 

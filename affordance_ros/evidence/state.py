@@ -137,7 +137,6 @@ class EvidenceState:
         self.observations[name].extend(obs)
         if not self.states:
             return []
-        changed_rows = {}
         st = self.states[name]
         rows_all = []
         for o in obs:
