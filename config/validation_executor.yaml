@@ -9,6 +9,7 @@ validation_executor:
     max_attempts: 3                           # experiments per primitive at most
     candidates: plausible                     # argmax of Eq. 13 over all poses of a primitive, or over its plausible ones (v >= 0.5; see validation/strategy.py)
     max_experiments: 0                        # stop after this many experiments (0 = no limit)
+    request_snap: 0.02                        # a pilot request within this distance of a grid pose validates that pose; farther away, the requested pose itself (its outcome spreads to the grid), metres
     eta: 0.8                                  # certainty of an experiment's outcome
     sigma_pos: 0.03                           # positional spread of an outcome, metres (about one grid step: a grasp that holds says little about a pose 10 cm along the bar, where the bar may end)
     sigma_rot: 0.1                            # rotational spread of an outcome, radians (below the grid's 22.5 deg: a hand rolled by one orientation step no longer lies across the bar)

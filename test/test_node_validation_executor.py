@@ -89,11 +89,14 @@ def pick(client, truth_value):
 
 
 def request(client, pub, grid, row):
+    request_pose(client, pub, grid.poses.positions[row, 0], grid.poses.quaternions[row, 0])
+
+
+def request_pose(client, pub, p, q):
     from geometry_msgs.msg import PoseStamped
 
     m = PoseStamped()
     m.header.frame_id = "world"
-    p, q = grid.poses.positions[row, 0], grid.poses.quaternions[row, 0]
     m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in p)
     m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = (float(v) for v in q)
     client.wait_for_subscribers(pub)      # a request sent before the executor listens would be lost
@@ -116,6 +119,7 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     client, procs, req = graph
     # A reachable grasp, asked for by the pilot: the hand holds, belief rises around the pose only.
     row, grid0 = pick(client, True)
+    row_ok = row
     request(client, req, grid0, row)
     obs = wait_observation(client, 0)
     assert obs.belief == 1.0 and obs.disbelief == 0.0, "the grasp should hold"
@@ -132,14 +136,26 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     assert obs.disbelief == 1.0
     grid2 = msg_to_grid(client.received["/affordances/g_prismatic/belief"][-1]).grid
     assert grid2.disbelief[row] > grid1.disbelief[row] + 0.1
+    # A pose 12 cm in front of the grasp that held, off the grid: tried as asked, the hand closes on air,
+    # and that is disbelief at the requested pose.
+    from affordance_ros.core import quaternion as quat
+
+    q_ok = grid0.poses.quaternions[row_ok, 0]
+    air = grid0.poses.positions[row_ok, 0] - 0.12 * quat.to_matrix(q_ok)[:, 2]
+    request_pose(client, req, air, q_ok)
+    obs = wait_observation(client, 2)
+    assert obs.disbelief == 1.0 and obs.belief == 0.0
+    np.testing.assert_allclose(obs.positions[0], air, atol=1e-6)
+    client.spin_until(lambda: "closed_on_air" in status(client).get("last_outcome", ""), 10, "the status")
+    assert "validating the requested pose itself" in procs["executor"].output()
     # Paused: a trigger does nothing; resumed: the next validation runs.
     assert call(client, SetBool, "/validation_executor/pause", SetBool.Request(data=True)).success
     assert call(client, Trigger, "/validation_executor/trigger", Trigger.Request()).success
     client.spin_for(4.0)
-    assert len(client.received["/affordances/g_prismatic/observation"]) == 2
+    assert len(client.received["/affordances/g_prismatic/observation"]) == 3
     client.spin_until(lambda: status(client).get("paused") == "True", 10, "the paused status")
     assert call(client, SetBool, "/validation_executor/pause", SetBool.Request(data=False)).success
-    wait_observation(client, 2)
+    wait_observation(client, 3)
     # The triggered validation began with a reach check of the smallest primitive: the candidate poses on it
     # that no base placement reaches came back as one observation of disbelief, and the planner agrees.
     log = procs["executor"].output()
@@ -148,7 +164,7 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     pid, k, n = (int(v) for v in found.groups())
     assert 0 < n <= 64
     if k:
-        obs_all = msg_to_observations(client.received["/affordances/g_prismatic/observation"][2], sigma_pos=0.05,
+        obs_all = msg_to_observations(client.received["/affordances/g_prismatic/observation"][3], sigma_pos=0.05,
                                       sigma_rot=0.4)
         assert len(obs_all) == k and all(o.disbelief == 1.0 and o.belief == 0.0 for o in obs_all)
         assert not any(planned(client, pid, o.positions[0], o.quaternions[0]) for o in obs_all[:3])

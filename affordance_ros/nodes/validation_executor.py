@@ -31,6 +31,8 @@ PARAMS = [
     Param("candidates", "plausible", "argmax of Eq. 13 over all poses of a primitive, or over its plausible "
           "ones (v >= 0.5; see validation/strategy.py)"),
     Param("max_experiments", 0, "stop after this many experiments (0 = no limit)", (0, 100000)),
+    Param("request_snap", 0.02, "a pilot request within this distance of a grid pose validates that pose; farther "
+          "away, the requested pose itself (its outcome spreads to the grid), metres", (0.0, 100.0)),
     Param("eta", 0.8, "certainty of an experiment's outcome", (0.0, 1.0)),
     Param("sigma_pos", 0.03, "positional spread of an outcome, metres (about one grid step: a grasp that holds "
           "says little about a pose 10 cm along the bar, where the bar may end)", (1e-4, 10.0)),
@@ -313,13 +315,22 @@ def make_node():
                 return
             target = None
             if self.pending_request is not None:
-                row = strategy.pose_near(self.grid, *self.pending_request)
+                pos, q = self.pending_request
+                row = strategy.pose_near(self.grid, pos, q)
                 self.pending_request = None
                 if row is not None:
                     g = self.grid
-                    target = strategy.Target(int(g.poses.primitive_ids[row]), row, g.poses.positions[row].copy(),
-                                             g.poses.quaternions[row].copy(), float(g.selection[row]),
-                                             strategy.max_uncertainty(g, int(g.poses.primitive_ids[row])))
+                    pid = int(g.poses.primitive_ids[row])
+                    away = float(np.linalg.norm(g.poses.positions[row, 0] - pos))
+                    if away <= self.p["request_snap"]:
+                        target = strategy.Target(pid, row, g.poses.positions[row].copy(),
+                                                 g.poses.quaternions[row].copy(), float(g.selection[row]),
+                                                 strategy.max_uncertainty(g, pid))
+                    else:   # the pilot's own pose, tried as asked; its outcome spreads to the grid nearby
+                        self.get_logger().info(f"validating the requested pose itself ({100 * away:.1f} cm from "
+                                               f"the nearest grid pose, on primitive {pid})")
+                        target = strategy.Target(pid, -1, pos[None].copy(), q[None].copy(), float("nan"),
+                                                 strategy.max_uncertainty(g, pid))
             elif self.p["mode"] == "autonomous" or self.triggered > 0:
                 if self.p["max_experiments"] and self.count >= self.p["max_experiments"]:
                     self.finish(f"{self.count} experiments done (max_experiments)")

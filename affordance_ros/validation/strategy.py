@@ -31,7 +31,7 @@ from ..core.belief import BeliefGrid
 @dataclass(frozen=True)
 class Target:
     primitive_id: int
-    row: int                     # row of the pose in the belief grid
+    row: int                     # row of the pose in the belief grid (-1: a requested pose off the grid)
     position: np.ndarray         # (E, 3)
     quaternion: np.ndarray       # (E, 4)
     selection: float             # C_a at the pose
