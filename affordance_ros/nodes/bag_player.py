@@ -12,11 +12,9 @@ one line and exits with status 1.  See docs/bags.md.
 """
 from __future__ import annotations
 
-import signal
-import sys
 import time
 
-from .common import Param, declare, print_help_if_asked
+from .common import Param, declare, run_until_stopped
 
 NODE = "bag_player"
 ACK_TIMEOUT = 2.0       # seconds, in total, to wait at the end until reliable subscribers acknowledged
@@ -223,40 +221,23 @@ class Player:
 
 
 def main(argv=None) -> int:
-    argv = list(sys.argv if argv is None else argv)
-    if print_help_if_asked(argv, NODE, DESCRIPTION, PARAMS, TOPICS):
-        return 0
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
     from ..bags.io import BagError
 
-    stop = {"signal": None}
+    def work(stopped) -> int:        # Ctrl-C / SIGTERM: finish the current publish, then stop cleanly
+        import rclpy
 
-    def on_signal(signum, frame):      # Ctrl-C / SIGTERM: finish the current publish, then stop cleanly
-        stop["signal"] = signum
-
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = player = None
-    code = 0
-    try:
         node = rclpy.create_node(NODE)
-        p = declare(node, PARAMS)
-        player = Player(node, p, lambda: stop["signal"] is not None or not rclpy.ok())
-        player.play()
-    except BagError as exc:
-        print(f"{NODE}: error: {exc}", file=sys.stderr)
-        code = 1
-    finally:
-        if player is not None:
-            player.close()
-        if node is not None:
+        player = None
+        try:
+            player = Player(node, declare(node, PARAMS), stopped)
+            player.play()
+            return 0
+        finally:
+            if player is not None:
+                player.close()
             node.destroy_node()
-        rclpy.try_shutdown()
-        for s, h in old.items():
-            signal.signal(s, h)
-    return code
+
+    return run_until_stopped(work, NODE, DESCRIPTION, PARAMS, TOPICS, argv, errors=(BagError,))
 
 
 if __name__ == "__main__":

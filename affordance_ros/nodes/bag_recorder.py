@@ -12,13 +12,11 @@ stop it; the bag is closed (readable) in every case.  See docs/bags.md.
 """
 from __future__ import annotations
 
-import signal
-import sys
 import time
 from datetime import datetime
 from pathlib import Path
 
-from .common import Param, declare, print_help_if_asked
+from .common import Param, declare, run_until_stopped
 
 NODE = "bag_recorder"
 DESCRIPTION = ("Records topics (chosen, or all discovered) to a rosbag2 bag: MCAP storage, metadata version 9, "
@@ -179,39 +177,23 @@ def make_node():
 
 
 def main(argv=None) -> int:
-    argv = list(sys.argv if argv is None else argv)
-    if print_help_if_asked(argv, NODE, DESCRIPTION, PARAMS, TOPICS):
-        return 0
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
     from ..bags.io import BagError
 
-    # Our own handlers only set a flag: a signal never interrupts a write half way (the bag stays readable).
-    stop = {"signal": None}
+    def work(stopped) -> int:        # a signal never interrupts a write half way: the bag stays readable
+        import rclpy
 
-    def on_signal(signum, frame):
-        stop["signal"] = signum
-
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node, code = None, 0
-    try:
         node = make_node()
-        while rclpy.ok() and not node.done and stop["signal"] is None:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        code = node.exit_code
-    except BagError as exc:
-        print(f"{NODE}: error: {exc}", file=sys.stderr)
-        code = 1
-    finally:
-        if node is not None:
+        code = 1                     # unless the loop ends normally
+        try:
+            while not node.done and not stopped():
+                rclpy.spin_once(node, timeout_sec=0.1)
+            code = node.exit_code
+        finally:
             code = node.finish() or code
             node.destroy_node()
-        rclpy.try_shutdown()
-        for s, h in old.items():
-            signal.signal(s, h)
-    return code
+        return code
+
+    return run_until_stopped(work, NODE, DESCRIPTION, PARAMS, TOPICS, argv, errors=(BagError,))
 
 
 if __name__ == "__main__":

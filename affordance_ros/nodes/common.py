@@ -148,6 +148,39 @@ def run(make_node: Callable, executable: str, description: str, params: Sequence
     return 0
 
 
+def run_until_stopped(work: Callable, executable: str, description: str, params: Sequence[Param],
+                      topics: Sequence[str] = (), argv=None, errors: tuple = ()) -> int:
+    """Start a node whose ``work(stopped)`` polls ``stopped()`` instead of being interrupted.
+
+    For nodes that must finish what they are doing (a bag write, a publish):
+    SIGINT / SIGTERM only set a flag, rclpy's own handlers are off, and the old
+    handlers come back afterwards. ``work`` returns the exit code; an exception
+    of ``errors`` prints one line and exits 1.
+    """
+    argv = list(sys.argv if argv is None else argv)
+    if print_help_if_asked(argv, executable, description, params, topics):
+        return 0
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = {"signal": None}
+
+    def on_signal(signum, frame):
+        stop["signal"] = signum
+
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return work(lambda: stop["signal"] is not None or not rclpy.ok())
+    except errors as exc:
+        print(f"{executable}: error: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        rclpy.try_shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
 def release_free_memory() -> bool:
     """Return the C heap's freed memory to the OS (glibc ``malloc_trim``); False where unavailable.
 
