@@ -81,7 +81,8 @@ def pick(client, truth_value):
         if p.kind != "cylinder":
             continue
         rows = np.flatnonzero((grid.poses.primitive_ids == p.id) & (grid.decision > 0.55))
-        for r in rows[:: max(1, len(rows) // 12)]:
+        rows = rows[np.argsort(-grid.belief[rows], kind="stable")]       # the best-believed grasps first
+        for r in rows[: 12]:
             ok = gp.place(grid.poses.positions[r, 0], grid.poses.quaternions[r, 0], p, prims).ok
             if ok == truth_value:
                 return r, grid
@@ -162,12 +163,11 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     found = re.search(r"reach check of primitive (\d+): (\d+) of (\d+) candidate poses unreachable", log)
     assert found, log[-3000:]
     pid, k, n = (int(v) for v in found.groups())
-    assert 0 < n <= 64
-    if k:
-        obs_all = msg_to_observations(client.received["/affordances/g_prismatic/observation"][3], sigma_pos=0.05,
-                                      sigma_rot=0.4)
-        assert len(obs_all) == k and all(o.disbelief == 1.0 and o.belief == 0.0 for o in obs_all)
-        assert not any(planned(client, pid, o.positions[0], o.quaternions[0]) for o in obs_all[:3])
+    assert 0 < k <= n <= 64
+    obs_all = msg_to_observations(client.received["/affordances/g_prismatic/observation"][3], sigma_pos=0.05,
+                                  sigma_rot=0.4)
+    assert len(obs_all) == k and all(o.disbelief == 1.0 and o.belief == 0.0 for o in obs_all)
+    assert not any(planned(client, pid, o.positions[0], o.quaternions[0]) for o in obs_all[:3])
     assert all(p.alive() for p in procs.values())
 
 

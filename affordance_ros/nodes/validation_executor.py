@@ -108,7 +108,7 @@ def make_node():
     from ..validation import strategy
     from ..validation.experiments import Aborted, Tolerances, prismatic_grasp, support_press
     from ..validation.outcome import Outcome, observation_for
-    from ..validation.planning import GraspPlanner, PressPlanner
+    from ..validation.planning import GraspPlanner, PressPlanner, obstacles_from_primitives
 
     class ValidationExecutor(Node):
         def __init__(self):
@@ -133,6 +133,7 @@ def make_node():
             self.grid = None
             self.grid_count = 0
             self.primitives = []
+            self.obstacles = []                       # floor footprints of the perceived furniture
             self.q: dict = {}
             self.q_wall = None
             self.base_xyyaw, self.base_t = None, 0.0
@@ -222,6 +223,8 @@ def make_node():
             for line in problems:
                 self.get_logger().warning(f"/primitives: skipped {line}")
             self.primitives = prims
+            if isinstance(self.planner, GraspPlanner):     # what reach checks plan around, once per scene
+                self.obstacles = obstacles_from_primitives(prims)
 
         def on_joints(self, msg):
             if len(msg.name) != len(msg.position) or not all(map(math.isfinite, msg.position)):
@@ -382,7 +385,7 @@ def make_node():
                 while c["done"] < n and time.monotonic() - t0 < self.p["reach_check_budget"]:
                     i = c["done"]
                     plan = self.planner.feasible(c["positions"][i, 0], c["quaternions"][i, 0], c["prim"],
-                                                 self.primitives, self.q, self.spec.home)
+                                                 self.primitives, self.q, self.spec.home, obstacles=self.obstacles)
                     if not plan.ok:
                         c["unreachable"].append(i)
                     c["done"] += 1
