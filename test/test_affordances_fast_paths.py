@@ -165,6 +165,53 @@ def test_approach_free_matches_a_plane_by_plane_reference():
     np.testing.assert_array_equal(geometry.approach_free(pos, approach, [], HAND), np.ones(len(pos)))
 
 
+def spread_scene(seed):
+    """Planes and bars scattered over a few metres (a room), so that pruning by distance has work to do."""
+    rng = np.random.default_rng(seed)
+    prims = []
+    for i in range(12):
+        n = rng.normal(size=3)
+        prims.append(rect(rng.uniform(-2, 2, size=3), n, rng.normal(size=3), *rng.uniform(0.1, 1.5, size=2), i))
+    for i in range(6):
+        c = prims[i].polygon.mean(axis=0) + prims[i].normal * rng.uniform(0.02, 0.1)
+        axis = np.cross(prims[i].normal, rng.normal(size=3))
+        prims.append(Cylinder(20 + i, c, axis / np.linalg.norm(axis), rng.uniform(0.005, 0.04), rng.uniform(0.1, 0.5)))
+    return prims
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_pruned_approach_free_matches_the_reference_in_a_spread_out_scene(seed):
+    prims = spread_scene(seed)
+    planes = [p for p in prims if isinstance(p, Plane)]
+    parts = [sample_cylinder(c, 0.025, 16)[:2] for c in prims if isinstance(c, Cylinder)]
+    pos, q = np.concatenate([p for p, _ in parts]), np.concatenate([q for _, q in parts])
+    approach = quat.to_matrix(q)[:, :, 2]
+    ref = approach_free_reference(pos, approach, planes, HAND, depth=0.3)
+    assert np.min(ref) < 0.5                     # some approaches are blocked
+    for chunk in (1, 7, 32, 100_000):
+        got = geometry.approach_free(pos, approach, planes, HAND, depth=0.3, chunk=chunk)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
+
+
+def test_grasps_of_many_primitives_at_once_equal_one_at_a_time():
+    prims = spread_scene(4) + scene_primitives()
+    planes = [p for p in prims if isinstance(p, Plane)]
+    for kind, sampler, one, many, params in (
+            (Cylinder, sample_cylinder, geometry.prismatic_grasp, geometry.prismatic_grasps,
+             {"approach_depth": 0.08, "reach_map": "reach_armar3_right.npz"}),
+            (Cylinder, sample_cylinder, geometry.prismatic_grasp, geometry.prismatic_grasps, {}),
+            (Sphere, sample_sphere, geometry.spherical_grasp, geometry.spherical_grasps, {})):
+        shapes = [p for p in prims if isinstance(p, kind)]
+        parts = [sampler(p, 0.025, 16)[:2] for p in shapes]
+        each = np.concatenate([one(p, pos, q, HAND, planes, **params) for p, (pos, q) in zip(shapes, parts)])
+        pos, q = np.concatenate([p for p, _ in parts]), np.concatenate([q for _, q in parts])
+        got = many(shapes, [len(p) for p, _ in parts], pos, q, HAND, planes, **params)
+        np.testing.assert_allclose(got, each, rtol=0, atol=1e-12)
+        assert np.ptp(got) > 0.5                   # the scene has grasps that fit and ones that do not
+    with pytest.raises(ValueError):
+        geometry.prismatic_grasps(shapes[:1], [3], pos[:2], q[:2], HAND, planes)
+
+
 def test_smooth_step_in_place_equals_the_formula():
     x = np.random.default_rng(2).normal(scale=0.05, size=1000)
     x[:3] = [-10.0, 10.0, 0.0]

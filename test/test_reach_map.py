@@ -57,6 +57,45 @@ def test_lookup_is_exact_at_nodes_linear_between_and_periodic_in_roll():
     assert at(1.5, 0.0, 0.0) == 0.0 and at(0.2, 0.0, 0.0) == 0.0  # outside the heights: unreachable
 
 
+def reference_lookup(m, R, z):
+    """Trilinear interpolation written out: the 8 corners of the cell, each with its weight."""
+    out = np.zeros(len(z))
+    for k in range(len(z)):
+        a, x = R[k][:, 2], R[k][:, 0]
+        yaw = np.arctan2(a[1], a[0]) if np.hypot(a[0], a[1]) > 1e-6 else 0.0
+        Rb = rot_z(-yaw) @ R[k]
+        ab, xb = Rb[:, 2], Rb[:, 0]
+        e = np.arctan2(ab[2], np.hypot(a[0], a[1]))
+        r = np.arctan2(xb @ np.cross(ab, [0.0, 1.0, 0.0]), xb[1])
+        if not m.heights[0] <= z[k] <= m.heights[-1]:
+            continue
+        zc, ec = np.clip(z[k], m.heights[0], m.heights[-1]), np.clip(e, m.elevations[0], m.elevations[-1])
+        ih = min(np.searchsorted(m.heights, zc, side="right") - 1, len(m.heights) - 2)
+        ie = min(np.searchsorted(m.elevations, ec, side="right") - 1, len(m.elevations) - 2)
+        wh = (zc - m.heights[ih]) / (m.heights[ih + 1] - m.heights[ih])
+        we = (ec - m.elevations[ie]) / (m.elevations[ie + 1] - m.elevations[ie])
+        n = len(m.rolls)
+        u = ((r - m.rolls[0]) / (2 * np.pi / n)) % n
+        ir, wr = int(np.floor(u)) % n, u - np.floor(u)
+        for dh, fh in ((0, 1 - wh), (1, wh)):
+            for de, fe in ((0, 1 - we), (1, we)):
+                for dr, fr in ((0, 1 - wr), (1, wr)):
+                    out[k] += fh * fe * fr * m.values[ih + dh, ie + de, (ir + dr) % n]
+    return out
+
+
+def test_lookup_equals_the_eight_corner_formula():
+    m = load_reach_map("reach_armar3_right.npz")
+    rng = np.random.default_rng(5)
+    q = rng.normal(size=(400, 4))
+    R = quat.to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True))
+    R[:20] = [rot_z(y) @ tcp_rotation(np.pi / 2, r) for y, r in rng.uniform(-3, 3, size=(20, 2))]   # vertical
+    z = rng.uniform(m.heights[0] - 0.1, m.heights[-1] + 0.1, size=len(R))
+    ref = reference_lookup(m, R, z)
+    assert np.ptp(ref) > 0.5
+    np.testing.assert_allclose(m.lookup(R, z), ref, rtol=0, atol=1e-9)
+
+
 def test_bad_maps_are_rejected(tmp_path):
     with pytest.raises(ValueError):
         ReachMap([0.5, 1.0], [0.0, 1.0], [0.0, 1.0, 2.0], np.zeros((2, 2, 2)))

@@ -359,7 +359,8 @@ def platform_grasp(plane: Plane, positions: np.ndarray, quaternions: np.ndarray,
 
 
 def approach_free(positions: np.ndarray, approach: np.ndarray, planes: list[Plane], hand: Hand,
-                  depth: float = 0.3, width: float = 0.005, steps=(0.5, 1.0, 2.0, 3.0)) -> np.ndarray:
+                  depth: float = 0.3, width: float = 0.005, steps=(0.5, 1.0, 2.0, 3.0),
+                  chunk: int = 32) -> np.ndarray:
     """1 where the hand, backed off from the contact along -approach, is not inside a plane's slab.
 
     Test points lie ``steps x approach_clearance`` behind the contact (where the
@@ -367,22 +368,46 @@ def approach_free(positions: np.ndarray, approach: np.ndarray, planes: list[Plan
     when it lies on the occluded side of a plane, less than ``depth`` behind
     it, and within the plane's polygon: e.g. a bar handle grasped from the
     side of the door it is mounted on, or diagonally from behind.
+
+    Poses come in runs of nearby positions (grids are sampled primitive by
+    primitive), so every ``chunk`` consecutive test points lie in one small
+    ball: a plane is tested only against the chunks whose ball reaches into
+    its slab and comes within 40 edge widths of its polygon. Farther out the
+    blocked factor is below exp(-40), and 1 - blocked rounds to exactly 1:
+    pruning does not change the result.
     """
     n_pos = len(positions)
-    # Every test point of every step at once: (len(steps) * N, 3).
-    test = np.concatenate([positions - approach * (hand.approach_clearance * k) for k in steps])
+    positions = np.asarray(positions, dtype=np.float64)
+    back = np.array([hand.approach_clearance * k for k in steps], dtype=np.float64)
+    # Every test point of every step at once, step-major: (len(steps) * N, 3).
+    test = (positions[None] - approach[None] * back[:, None, None]).reshape(-1, 3)
     free = np.ones(len(test))
     if planes and len(test):
-        # Signed distances to every plane in one product; the polygon test only where a point is in a slab.
+        starts = np.arange(0, len(test), chunk)
+        lo, hi = np.minimum.reduceat(test, starts, axis=0), np.maximum.reduceat(test, starts, axis=0)
+        centre, radius = (lo + hi) / 2, np.linalg.norm(hi - lo, axis=1) / 2
         frames = [plane_frame(p) for p in planes]
-        s = np.stack([fr.n for fr in frames]) @ test.T + np.array([fr.offset for fr in frames])[:, None]  # (P, T)
-        slab = (s < width * 4) & (s > -depth - width * 4)
-        for j in np.flatnonzero(slab.any(axis=1)):
-            near = np.flatnonzero(slab[j])
-            sn = s[j, near]
-            inside = frames[j].inside(test[near])
-            blocked = smooth_step(-sn, 0.0, width) * smooth_step(sn + depth, 0.0, width) * smooth_step(inside, 0.0, width)
-            free[near] *= 1.0 - blocked
+        s_centre = np.stack([fr.n for fr in frames]) @ centre.T + np.array([fr.offset for fr in frames])[:, None]
+        # Signed plane and polygon distances are 1-Lipschitz: a ball bounds them by centre +- radius.
+        near_slab = (s_centre - radius < width * 4) & (s_centre + radius > -depth - width * 4)
+        for j in np.flatnonzero(near_slab.any(axis=1)):
+            fr = frames[j]
+            chunks = np.flatnonzero(near_slab[j])
+            chunks = chunks[fr.inside(centre[chunks]) + radius[chunks] > -40.0 * width]
+            if len(chunks) == 0:
+                continue
+            rows = (chunks[:, None] * chunk + np.arange(chunk)).ravel()
+            rows = rows[rows < len(test)]
+            pts = test[rows]
+            sn = pts @ fr.n + fr.offset
+            hit = np.flatnonzero((sn < width * 4) & (sn > -depth - width * 4))
+            if len(hit) == 0:
+                continue
+            sn = sn[hit]
+            inside = fr.inside(pts[hit])
+            blocked = smooth_step(-sn, 0.0, width) * smooth_step(sn + depth, 0.0, width) * \
+                smooth_step(inside, 0.0, width)
+            free[rows[hit]] *= 1.0 - blocked
     return free.reshape(len(steps), n_pos).prod(axis=0)
 
 
@@ -401,11 +426,26 @@ def mount_plane(cyl: Cylinder, planes: list[Plane], max_distance: float = 0.12) 
 
 
 def prismatic_grasp(cyl: Cylinder, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
-                    planes: list[Plane], radius_width: float = 0.002,
-                    align_sigma: float = np.radians(15.0), end_width: float = 0.005,
-                    mount_cone: float = np.radians(60.0), cone_width: float = np.radians(8.0),
-                    approach_depth: float = 0.3, reach_map: str | None = None) -> np.ndarray:
-    """G-Prismatic fit for poses on a cylinder: graspable radius, hand across the bar, room, free approach.
+                    planes: list[Plane], **params) -> np.ndarray:
+    """G-Prismatic fit for poses on one cylinder (:func:`prismatic_grasps` with one bar)."""
+    return prismatic_grasps([cyl], [len(positions)], positions, quaternions, hand, planes, **params)
+
+
+def _rowdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot products of (N, 3) arrays, in the order ``a @ v`` sums for one vector v."""
+    return (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]) + a[:, 2] * b[:, 2]
+
+
+def prismatic_grasps(cylinders, counts, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
+                     planes: list[Plane], radius_width: float = 0.002,
+                     align_sigma: float = np.radians(15.0), end_width: float = 0.005,
+                     mount_cone: float = np.radians(60.0), cone_width: float = np.radians(8.0),
+                     approach_depth: float = 0.3, reach_map: str | None = None) -> np.ndarray:
+    """G-Prismatic fit for poses on cylinders: graspable radius, hand across the bar, room, free approach.
+
+    The poses come bar by bar: the first ``counts[0]`` rows lie on
+    ``cylinders[0]``, and so on; all bars are evaluated in one set of array
+    operations (a scene has many short handles, a few hundred poses each).
 
     For a bar mounted in front of a surface (a handle), the palm must face that
     surface: the approach lies within ``mount_cone`` of the surface's inward
@@ -418,36 +458,63 @@ def prismatic_grasp(cyl: Cylinder, positions: np.ndarray, quaternions: np.ndarra
     reachability of the power-grasp TCP pose (z = approach, y = bar axis, on
     the bar's axis: the pose the validation executor plans for).
     """
-    axis = cyl.axis / np.linalg.norm(cyl.axis)
-    radius = smooth_step(cyl.radius, hand.min_grasp_radius, radius_width) * \
-        smooth_step(-cyl.radius, -hand.max_grasp_radius, radius_width)
+    cylinders = list(cylinders)
+    counts = np.asarray(counts, dtype=np.intp)
+    if len(cylinders) != len(counts) or counts.sum() != len(positions):
+        raise ValueError("prismatic_grasps: counts must give the number of poses of every cylinder")
+    if len(positions) == 0:
+        return np.zeros(0)
+
+    def per_pose(values):
+        return np.repeat(np.asarray(values, dtype=np.float64), counts, axis=0)
+
+    axes = np.stack([c.axis / np.linalg.norm(c.axis) for c in cylinders])
+    radii = np.array([c.radius for c in cylinders], dtype=np.float64)
+    radius = smooth_step(radii, hand.min_grasp_radius, radius_width) * \
+        smooth_step(-radii, -hand.max_grasp_radius, radius_width)
     R = quat.to_matrix(quaternions)
     x_axis, approach = R[:, :, 0], R[:, :, 2]
-    angle = np.arccos(np.clip(np.abs(x_axis @ axis), 0.0, 1.0))
+    axis = per_pose(axes)
+    angle = np.arccos(np.clip(np.abs(_rowdot(x_axis, axis)), 0.0, 1.0))
     align = gaussian_fit(angle, align_sigma)
-    along = (positions - cyl.center) @ axis
-    room = smooth_step(cyl.height / 2 - np.abs(along) - hand.palm_width / 2, 0.0, end_width)
-    fit = radius * align * room * approach_free(positions, approach, planes, hand, depth=approach_depth)
-    mount = mount_plane(cyl, planes)
-    if mount is not None:
-        into = -mount.normal / np.linalg.norm(mount.normal)
-        angle = np.arccos(np.clip(approach @ into, -1.0, 1.0))
-        fit = fit * smooth_step(mount_cone - angle, 0.0, cone_width)
+    along = _rowdot(positions - per_pose([c.center for c in cylinders]), axis)
+    room = smooth_step(per_pose([c.height / 2 for c in cylinders]) - np.abs(along) - hand.palm_width / 2,
+                       0.0, end_width)
+    fit = per_pose(radius) * align * room * approach_free(positions, approach, planes, hand, depth=approach_depth)
+    mounts = [mount_plane(c, planes) for c in cylinders]
+    if any(m is not None for m in mounts):
+        into = per_pose([-m.normal / np.linalg.norm(m.normal) if m is not None else np.zeros(3) for m in mounts])
+        angle = np.arccos(np.clip(_rowdot(approach, into), -1.0, 1.0))
+        cone = smooth_step(mount_cone - angle, 0.0, cone_width)
+        fit = fit * np.where(per_pose([m is not None for m in mounts]) > 0, cone, 1.0)
     if reach_map:
         from .reach_map import load_reach_map
 
         tcp = np.stack([-R[:, :, 1], R[:, :, 0], approach], axis=2)
-        fit = fit * load_reach_map(reach_map).lookup(tcp, positions[:, 2] + cyl.radius * approach[:, 2])
+        fit = fit * load_reach_map(reach_map).lookup(tcp, positions[:, 2] + per_pose(radii) * approach[:, 2])
     return fit
 
 
 def spherical_grasp(sph: Sphere, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
-                    planes: list[Plane], radius_width: float = 0.002, approach_depth: float = 0.3) -> np.ndarray:
-    """Power grasp of a knob: graspable radius and a free approach (orientation does not matter)."""
-    radius = smooth_step(sph.radius, hand.min_grasp_radius, radius_width) * \
-        smooth_step(-sph.radius, -hand.max_grasp_radius * 1.2, radius_width)
+                    planes: list[Plane], **params) -> np.ndarray:
+    """Power grasp of one knob (:func:`spherical_grasps` with one sphere)."""
+    return spherical_grasps([sph], [len(positions)], positions, quaternions, hand, planes, **params)
+
+
+def spherical_grasps(spheres, counts, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
+                     planes: list[Plane], radius_width: float = 0.002, approach_depth: float = 0.3) -> np.ndarray:
+    """Power grasp of knobs: graspable radius and a free approach (orientation does not matter).
+
+    Poses come sphere by sphere, ``counts[i]`` rows on ``spheres[i]``, as in :func:`prismatic_grasps`.
+    """
+    counts = np.asarray(counts, dtype=np.intp)
+    if len(spheres) != len(counts) or counts.sum() != len(positions):
+        raise ValueError("spherical_grasps: counts must give the number of poses of every sphere")
+    radii = np.array([s.radius for s in spheres], dtype=np.float64)
+    radius = smooth_step(radii, hand.min_grasp_radius, radius_width) * \
+        smooth_step(-radii, -hand.max_grasp_radius * 1.2, radius_width)
     approach = quat.to_matrix(quaternions)[:, :, 2]
-    return radius * approach_free(positions, approach, planes, hand, depth=approach_depth)
+    return np.repeat(radius, counts) * approach_free(positions, approach, planes, hand, depth=approach_depth)
 
 
 # --- properties of primitives -----------------------------------------------------------

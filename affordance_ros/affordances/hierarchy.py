@@ -59,6 +59,8 @@ ELEMENTARY = {
     "prismatic_grasp": geometry.prismatic_grasp,
     "spherical_grasp": geometry.spherical_grasp,
 }
+BATCHED = {"prismatic_grasp": geometry.prismatic_grasps, "spherical_grasp": geometry.spherical_grasps}
+"""Elementary functions that take the poses of many primitives at once: ``fn(prims, counts, pos, q, ...)``."""
 PROPERTIES = {"horizontal": geometry.horizontal, "vertical": geometry.vertical, "large": geometry.large,
               "immobile": geometry.immobile}
 SCENE_PROPERTIES = {"immobile": geometry.immobile_all}
@@ -418,10 +420,22 @@ class Hierarchy:
         planes = [p for p in scene.primitives if isinstance(p, Plane)]
         idx = placed.scene_index
         f = np.zeros(len(idx))
-        fn = ELEMENTARY[a.elementary]
-        for i, sel, rows in _by_primitive(scene.prim_index[idx], idx):
-            f[sel] = fn(scene.primitives[i], scene.poses.positions[rows, 0], scene.poses.quaternions[rows, 0],
-                        self.hand, planes, **a.params)
+        segments = list(_by_primitive(scene.prim_index[idx], idx))
+        if a.elementary in BATCHED and segments:
+            # All primitives in one call, their poses primitive by primitive (as scenes hold them already).
+            parts = [np.arange(len(idx))[sel] for _, sel, _ in segments]
+            order = np.concatenate(parts)
+            rows = idx[order]
+            if len(rows) and rows[-1] - rows[0] == len(rows) - 1 and np.all(np.diff(rows) == 1):
+                rows = slice(int(rows[0]), int(rows[-1]) + 1)
+            f[order] = BATCHED[a.elementary]([scene.primitives[i] for i, _, _ in segments], [len(x) for x in parts],
+                                             scene.poses.positions[rows, 0], scene.poses.quaternions[rows, 0],
+                                             self.hand, planes, **a.params)
+        else:
+            fn = ELEMENTARY[a.elementary]
+            for i, sel, rows in segments:
+                f[sel] = fn(scene.primitives[i], scene.poses.positions[rows, 0], scene.poses.quaternions[rows, 0],
+                            self.hand, planes, **a.params)
         return BeliefGrid(placed.poses, *discount(_fit_masses(f, 1.0), eta), validate=False)
 
     def evaluate(self, scene: Scene, eta: float = 0.5, hook: Callable | None = None,

@@ -37,18 +37,19 @@ import numpy as np
 def placement_coordinates(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(elevation, roll) in radians of TCP rotations ``R`` (N, 3, 3), in the base-placement frame."""
     R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
-    a = R[:, :, 2]
+    a, x = R[:, :, 2], R[:, :, 0]
     horiz = np.hypot(a[:, 0], a[:, 1])
-    yaw = np.where(horiz > 1e-6, np.arctan2(a[:, 1], a[:, 0]), 0.0)
-    c, s = np.cos(yaw), np.sin(yaw)
-    x = R[:, :, 0]
-    # rotate by -yaw about world z: the placement frame
-    xb = np.stack([c * x[:, 0] + s * x[:, 1], -s * x[:, 0] + c * x[:, 1], x[:, 2]], axis=1)
-    ab = np.stack([c * a[:, 0] + s * a[:, 1], -s * a[:, 0] + c * a[:, 1], a[:, 2]], axis=1)
-    elevation = np.arctan2(ab[:, 2], horiz)          # (arcsin loses precision near vertical)
-    ref1 = np.array([0.0, 1.0, 0.0])
-    ref2 = np.cross(ab, ref1)
-    roll = np.arctan2(np.einsum("ij,ij->i", xb, ref2), xb @ ref1)
+    # The placement frame is world turned by -yaw, yaw the heading of the approach (0 when it is vertical):
+    # cos and sin of the yaw are the approach's horizontal direction.
+    level = horiz > 1e-6
+    safe = np.where(level, horiz, 1.0)
+    c, s = np.where(level, a[:, 0] / safe, 1.0), np.where(level, a[:, 1] / safe, 0.0)
+    elevation = np.arctan2(a[:, 2], horiz)          # (arcsin loses precision near vertical)
+    # The approach in that frame is ab = (c a_x + s a_y, 0, a_z); the roll is the angle of the TCP's x
+    # axis xb (also in that frame) from +y about ab, towards ab x (+y) = (-ab_z, 0, ab_x).
+    ab_x = c * a[:, 0] + s * a[:, 1]
+    xb_x, xb_y = c * x[:, 0] + s * x[:, 1], c * x[:, 1] - s * x[:, 0]
+    roll = np.arctan2(x[:, 2] * ab_x - xb_x * a[:, 2], xb_y)
     return elevation, roll
 
 
@@ -91,15 +92,24 @@ class ReachMap:
         ih, wh = _linear(self.heights, z)
         ie, we = _linear(self.elevations, e)
         n = len(self.rolls)
-        step = 2 * np.pi / n
-        u = ((r - self.rolls[0]) / step) % n
-        ir = np.floor(u).astype(int) % n
-        wr = u - np.floor(u)
-        out = np.zeros(len(z))
-        for dh, fh in ((0, 1 - wh), (1, wh)):
-            for de, fe in ((0, 1 - we), (1, we)):
-                for dr, fr in ((0, 1 - wr), (1, wr)):
-                    out += fh * fe * fr * self.values[ih + dh, ie + de, (ir + dr) % n]
+        u = ((r - self.rolls[0]) * (n / (2 * np.pi))) % n
+        ir = np.minimum(np.floor(u).astype(np.intp), n - 1)
+        wr = u - ir
+        # Trilinear, as lerps along roll, then elevation, then height, on a table whose roll axis repeats
+        # its first entry at the end (periodic), read with flat indices.
+        table = np.concatenate([self.values, self.values[:, :, :1]], axis=2)
+        se, sh = table.shape[2], table.shape[1] * table.shape[2]
+        base = ih * sh + ie * se + ir
+        flat = table.reshape(-1)
+
+        def along_roll(offset):
+            lo = np.take(flat, base + offset)
+            return lo + wr * (np.take(flat, base + offset + 1) - lo)
+
+        def lerp(a, b, w):
+            return a + w * (b - a)
+
+        out = lerp(lerp(along_roll(0), along_roll(se), we), lerp(along_roll(sh), along_roll(sh + se), we), wh)
         inside = (z >= self.heights[0] - 1e-9) & (z <= self.heights[-1] + 1e-9)
         return np.where(inside, out, 0.0)
 
