@@ -212,6 +212,32 @@ def test_grasps_of_many_primitives_at_once_equal_one_at_a_time():
         geometry.prismatic_grasps(shapes[:1], [3], pos[:2], q[:2], HAND, planes)
 
 
+def test_scene_blocks_and_product_grids_are_what_the_evaluator_assumes():
+    """Planes' grids are positions x one set of K orientations (PRODUCT_KINDS): the evaluator passes
+    period=K instead of checking, and must get what checking gives."""
+    from affordance_ros.core.posegrid import PRODUCT_KINDS
+
+    h = Hierarchy.from_yaml()
+    prims = scene_primitives() + spread_scene(5)[:4]
+    scene = h.sample(prims)
+    assert scene.blocks[-1] == len(scene.poses)
+    for i, p in enumerate(prims):
+        rows = slice(int(scene.blocks[i]), int(scene.blocks[i + 1]))
+        assert np.all(scene.prim_index[rows] == i) and np.all(scene.poses.primitive_ids[rows] == p.id)
+        pos, q = scene.poses.positions[rows, 0], scene.poses.quaternions[rows, 0]
+        if p.kind in PRODUCT_KINDS:
+            assert geometry.grid_period(pos, q) == scene.orientations
+            np.testing.assert_array_equal(geometry.platform_grasp(p, pos, q, HAND, period=scene.orientations),
+                                          geometry.platform_grasp(p, pos, q, HAND))
+    with pytest.raises(ValueError):
+        geometry.platform_grasp(prims[0], pos[:5], q[:5], HAND, period=4)
+    placed = h.layout(scene)["g_platform"]
+    checked = Hierarchy.from_yaml()
+    checked._whole_product = lambda *a: False          # look for the structure every time instead
+    np.testing.assert_array_equal(h.elementary_grid("g_platform", scene, placed, 0.5).belief,
+                                  checked.elementary_grid("g_platform", scene, placed, 0.5).belief)
+
+
 def test_smooth_step_in_place_equals_the_formula():
     x = np.random.default_rng(2).normal(scale=0.05, size=1000)
     x[:3] = [-10.0, 10.0, 0.0]

@@ -289,7 +289,7 @@ def _min_of_sums(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def platform_grasp(plane: Plane, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
-                   edge_width: float = 0.01, edge_certainty: float = 0.5) -> np.ndarray:
+                   edge_width: float = 0.01, edge_certainty: float = 0.5, period: int | None = None) -> np.ndarray:
     """G-Platform fit for poses on ``plane``: the hand lies flat inside the polygon, or at an edge.
 
     surface grasp: palm and fingers inside the polygon;
@@ -297,6 +297,10 @@ def platform_grasp(plane: Plane, positions: np.ndarray, quaternions: np.ndarray,
                    around the edge), weighted by ``edge_certainty`` since the
                    slab's thickness is not seen;
     f = surface OR edge (probabilistic sum).
+
+    ``period``: k when the caller knows the poses to be positions x the same
+    k orientations, position-major (a sampled plane grid); otherwise the
+    structure is looked for (:func:`grid_period`).
     """
     fr = plane_frame(plane)
     inward, c, u, v = fr.inward, fr.c, fr.u, fr.v
@@ -306,8 +310,10 @@ def platform_grasp(plane: Plane, positions: np.ndarray, quaternions: np.ndarray,
     # position term depends only on the position and the corner offset only on the orientation. Grids
     # repeat K orientations over many positions, so both terms are computed on unique values: the
     # position term once per position, the corner term once per orientation.
-    k = grid_period(positions, quaternions)
+    k = grid_period(positions, quaternions) if period is None else int(period)
     if k is not None:
+        if k < 1 or len(positions) % k:
+            raise ValueError(f"platform_grasp: {len(positions)} poses are not positions x {k} orientations")
         first = np.arange(0, len(positions), k)
     else:
         first, run = position_runs(positions)

@@ -43,9 +43,8 @@ from typing import Callable
 import numpy as np
 
 from ..core.belief import BeliefGrid, Masses, PoseGrid
-from ..core.fusion import discount
 from ..core.logic import and_, not_, or_
-from ..core.posegrid import DEFAULT_ORIENTATIONS, DEFAULT_SPACING, SAMPLERS
+from ..core.posegrid import DEFAULT_ORIENTATIONS, DEFAULT_SPACING, PRODUCT_KINDS, SAMPLERS
 from ..core.primitives import Cylinder, Plane, plane_basis
 from ..paths import config_path, load_yaml
 from . import geometry
@@ -61,6 +60,8 @@ ELEMENTARY = {
 }
 BATCHED = {"prismatic_grasp": geometry.prismatic_grasps, "spherical_grasp": geometry.spherical_grasps}
 """Elementary functions that take the poses of many primitives at once: ``fn(prims, counts, pos, q, ...)``."""
+PERIODIC = {"platform_grasp"}
+"""Elementary functions that take ``period=K`` for a primitive's whole grid of positions x K orientations."""
 PROPERTIES = {"horizontal": geometry.horizontal, "vertical": geometry.vertical, "large": geometry.large,
               "immobile": geometry.immobile}
 SCENE_PROPERTIES = {"immobile": geometry.immobile_all}
@@ -101,6 +102,7 @@ class Scene:
     pairs: np.ndarray               # (P, 2) indices into ``poses`` of bimanual pose pairs
     spacing: float
     orientations: int
+    blocks: np.ndarray | None = None        # (n + 1,) first pose of every primitive, then the number of poses
     _domains: dict = field(default_factory=dict, repr=False)
     _pair_kind: np.ndarray | None = field(default=None, repr=False)
 
@@ -370,7 +372,7 @@ class Hierarchy:
                              position_stride=int(bi.get("position_stride", 2)),
                              orientation_stride=int(bi.get("orientation_stride", 2))) \
             if any(a.bimanual for a in self.affordances.values()) else np.zeros((0, 2), dtype=np.intp)
-        return Scene(prims, poses, kind, prim_index, pairs, spacing, k)
+        return Scene(prims, poses, kind, prim_index, pairs, spacing, k, np.concatenate([[0], np.cumsum(counts)]))
 
     # -- evaluation -------------------------------------------------------------------
     def property_masses(self, primitives) -> dict[str, Masses]:
@@ -434,9 +436,26 @@ class Hierarchy:
         else:
             fn = ELEMENTARY[a.elementary]
             for i, sel, rows in segments:
-                f[sel] = fn(scene.primitives[i], scene.poses.positions[rows, 0], scene.poses.quaternions[rows, 0],
-                            self.hand, planes, **a.params)
-        return BeliefGrid(placed.poses, *discount(_fit_masses(f, 1.0), eta), validate=False)
+                prim = scene.primitives[i]
+                kw = dict(a.params)
+                if a.elementary in PERIODIC and self._whole_product(scene, i, rows):
+                    kw["period"] = scene.orientations
+                f[sel] = fn(prim, scene.poses.positions[rows, 0], scene.poses.quaternions[rows, 0], self.hand, planes, **kw)
+        # discount(_fit_masses(f, 1.0), eta) without the intermediate arrays: the same operations.
+        if not 0.0 <= eta <= 1.0:
+            raise ValueError("eta must lie in [0, 1]")
+        b = f * eta
+        d = np.subtract(1.0, f, out=f)
+        d *= eta
+        u = 1.0 - b
+        u -= d
+        return BeliefGrid(placed.poses, b, d, u, validate=False)
+
+    @staticmethod
+    def _whole_product(scene: Scene, i: int, rows) -> bool:
+        """True when ``rows`` are all of primitive i's poses and its sampler made positions x K orientations."""
+        return scene.blocks is not None and isinstance(rows, slice) and scene.primitives[i].kind in PRODUCT_KINDS \
+            and rows.start == scene.blocks[i] and rows.stop == scene.blocks[i + 1] and rows.step in (None, 1)
 
     def evaluate(self, scene: Scene, eta: float = 0.5, hook: Callable | None = None,
                  only: set | None = None) -> dict[str, BeliefGrid]:

@@ -112,6 +112,9 @@ def sample_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAUL
 
 
 SAMPLERS = {"plane": sample_plane, "cylinder": sample_cylinder, "sphere": sample_sphere}
+PRODUCT_KINDS = frozenset({"plane"})
+"""Kinds whose sampled grids are P positions x one set of K orientations, position-major (the same K
+quaternions at every position): evaluators may use that structure without checking it again."""
 
 
 def sample_primitives(primitives: Iterable, spacing: float = DEFAULT_SPACING,
