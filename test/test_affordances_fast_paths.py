@@ -408,3 +408,45 @@ def test_targets_memo_ignores_recycled_ids():
     b = np.arange(3)
     t.memo[("k", id(b))] = (a, 1)       # as if b reused a's id
     assert t._recall("k", b, lambda: 3) == 3
+
+
+OR_RULES = """
+properties:
+  large: {function: large, certainty: 0.9}
+affordances:
+  g_platform: {elementary: platform_grasp, applies_to: [plane]}
+  g_prismatic: {elementary: prismatic_grasp, applies_to: [cylinder]}
+  g_spherical: {elementary: spherical_grasp, applies_to: [sphere]}
+  any_grasp: {rule: g_prismatic OR g_platform OR g_spherical}
+  any_again: {rule: g_platform OR g_prismatic}
+  twice: {rule: g_platform OR g_platform}
+  bar_or_big: {rule: g_prismatic OR large}
+  chained: {rule: (g_prismatic OR g_platform) AND NOT large}
+  one: {rule: g_platform OR g_spherical}
+  not_bars: {rule: NOT (g_prismatic OR g_spherical)}
+  both_hands: {bimanual: true, rule: both(g_platform OR g_prismatic)}
+  both_bars: {bimanual: true, rule: both(g_prismatic OR g_spherical)}
+"""
+
+
+def test_or_of_operands_on_separate_poses_equals_or_left_to_right():
+    """OR chains over affordances on disjoint runs (or without poses at the target) are assembled from the
+    operands' masses: bit for bit what or_ gives on the gathered, certainly-false-padded operands."""
+    import yaml
+
+    h = Hierarchy(yaml.safe_load(OR_RULES))
+    scene = h.sample(scene_primitives())
+    assert len(scene.pairs) > 0
+    taken, original = [], h._or_of_parts
+    h._or_of_parts = lambda *a: taken.append(original(*a)) or taken[-1]
+    fast = h.evaluate(scene)
+    assert sum(m is not None for m in taken) >= 5 and sum(m is None for m in taken) >= 2   # both paths ran
+    calls = []
+    h._or_of_parts = lambda *a: calls.append(1)      # None: every OR through or_ on gathered operands
+    slow = h.evaluate(scene)
+    assert len(calls) >= 6
+    for name in fast:
+        assert len(fast[name]) == len(slow[name]) > 0
+        for x, y in zip(fast[name].masses, slow[name].masses):
+            np.testing.assert_array_equal(x, y)
+    assert np.any(fast["any_grasp"].belief > 0.3) and np.any(fast["any_grasp"].disbelief > 0.3)

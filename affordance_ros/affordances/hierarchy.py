@@ -542,10 +542,7 @@ class Hierarchy:
                 return t.pair_property(self.pair_properties[n])
             if n in t.props.masses:
                 return t.property(n)
-            if n not in maps:
-                idx = layout[n].scene_index      # affordances on one domain share its map
-                maps[n] = next((m for m in maps.values() if m.source is idx), None) or IndexMap(idx)
-            return t.gather(results[n], maps[n])
+            return t.gather(results[n], self._index_map(n, layout, maps))
         if isinstance(node, Not):
             return not_(self._eval(node.operand, t, results, layout, maps))
         if isinstance(node, Both):
@@ -554,6 +551,10 @@ class Hierarchy:
             return and_(left, right)
         op = and_ if isinstance(node, And) else or_
         operands = _chain(node, type(node))
+        if isinstance(node, Or):
+            m = self._or_of_parts(operands, t, results, layout, maps)
+            if m is not None:
+                return m
         local = [self._per_primitive(o, t.props) for o in operands]
         if sum(local) >= 2:
             # AND and OR are associative and commutative (Eq. 11): combine the per-primitive properties of
@@ -565,6 +566,47 @@ class Hierarchy:
             rest = [self._eval(o, t, results, layout, maps) for o, is_local in zip(operands, local) if not is_local]
             return reduce(op, rest + [combined])
         return op(self._eval(node.left, t, results, layout, maps), self._eval(node.right, t, results, layout, maps))
+
+    def _index_map(self, n: str, layout, maps) -> "IndexMap":
+        if n not in maps:
+            idx = layout[n].scene_index      # affordances on one domain share its map
+            maps[n] = next((m for m in maps.values() if m.source is idx), None) or IndexMap(idx)
+        return maps[n]
+
+    def _or_of_parts(self, operands, t: "_Target", results, layout, maps) -> Masses | None:
+        """An OR chain of affordances that each cover one run of the target's poses (or none), else None.
+
+        An operand is certainly false (0, 1, 0) where it has no poses, and
+        OR with (0, 1, 0) keeps (b, d) exactly (b + 0 - b 0 = b, d 1 = d): for
+        operands on disjoint runs (g_prismatic OR g_platform on the cylinders'
+        and the planes' poses) the chain is their masses side by side, and
+        operands without poses at the target drop out. The numbers are those
+        of or_ applied left to right.
+        """
+        if not all(isinstance(o, Name) and o.name in self.affordances and o.name in results for o in operands):
+            return None
+        parts = [t.part(results[o.name], self._index_map(o.name, layout, maps)) for o in operands]
+        whole = [o for o, p in zip(operands, parts) if p is None]
+        runs = sorted(((p, results[o.name]) for o, p in zip(operands, parts) if p is not None and p[0] < p[1]),
+                      key=lambda r: r[0])
+        if whole and not runs and len(whole) < len(operands):
+            m = reduce(or_, [self._eval(o, t, results, layout, maps) for o in whole])
+            if len(whole) == 1:       # or_ with a certainly false operand: new arrays, u recomputed
+                b, d = m.belief.copy(), m.disbelief.copy()
+                u = 1.0 - b
+                u -= d
+                m = Masses(b, d, np.maximum(u, 0.0, out=u))
+            return m
+        if whole or any(a[0][1] > b[0][0] for a, b in zip(runs, runs[1:])):
+            return None              # overlapping operands: the general path
+        n = len(t.scene_index)
+        b, d = np.zeros(n), np.ones(n)
+        for (lo, hi, src), grid in runs:
+            b[lo:hi] = grid.belief[src:src + hi - lo]
+            d[lo:hi] = grid.disbelief[src:src + hi - lo]
+        u = 1.0 - b
+        u -= d
+        return Masses(b, d, np.maximum(u, 0.0, out=u))
 
     def _per_primitive(self, node, props: "PropertyTable") -> bool:
         """True for an expression of per-primitive properties only (the same at every pose of a primitive)."""
@@ -751,6 +793,27 @@ class _Target:
             return grid.masses       # same poses in the same order
         return self._recall(("gather", id(grid), id(index_map), self.which), self.placed.scene_index,
                             lambda: self._gather(grid, index_map, mine))
+
+    def part(self, grid: BeliefGrid, index_map: IndexMap) -> tuple | None:
+        """``(lo, hi, src)`` when the operand's only poses here are rows lo:hi (its rows src:src + hi - lo),
+        (0, 0, 0) when it has none here, None when neither is known cheaply (or it covers these poses)."""
+        mine = self.scene_index
+        if index_map.start is None or mine is index_map.source or len(grid) != index_map.n:
+            return None
+        lo_map, hi_map = index_map.start, index_map.start + index_map.n
+        start = self._recall(("start", self.which), self.placed.scene_index, lambda: _consecutive_start(mine))
+        if start is not None:
+            lo, hi = max(start, lo_map), min(start + len(mine), hi_map)
+            if lo >= hi:
+                return 0, 0, 0
+            if lo == start and hi == start + len(mine) and len(mine) == index_map.n:
+                return None          # the same poses
+            return lo - start, hi - start, lo - lo_map
+        if len(mine) == 0:
+            return 0, 0, 0
+        first, last = self._recall(("range", self.which), self.placed.scene_index,
+                                   lambda: (int(mine.min()), int(mine.max())))
+        return (0, 0, 0) if last < lo_map or first >= hi_map else None
 
     def _gather(self, grid: BeliefGrid, index_map: IndexMap, mine: np.ndarray) -> Masses:
         start = self._recall(("start", self.which), self.placed.scene_index, lambda: _consecutive_start(mine))
