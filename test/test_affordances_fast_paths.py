@@ -165,17 +165,17 @@ def test_approach_free_matches_a_plane_by_plane_reference():
     np.testing.assert_array_equal(geometry.approach_free(pos, approach, [], HAND), np.ones(len(pos)))
 
 
-def spread_scene(seed):
+def spread_scene(seed, first_id=100):
     """Planes and bars scattered over a few metres (a room), so that pruning by distance has work to do."""
     rng = np.random.default_rng(seed)
     prims = []
     for i in range(12):
         n = rng.normal(size=3)
-        prims.append(rect(rng.uniform(-2, 2, size=3), n, rng.normal(size=3), *rng.uniform(0.1, 1.5, size=2), i))
+        prims.append(rect(rng.uniform(-2, 2, size=3), n, rng.normal(size=3), *rng.uniform(0.1, 1.5, size=2), first_id + i))
     for i in range(6):
         c = prims[i].polygon.mean(axis=0) + prims[i].normal * rng.uniform(0.02, 0.1)
         axis = np.cross(prims[i].normal, rng.normal(size=3))
-        prims.append(Cylinder(20 + i, c, axis / np.linalg.norm(axis), rng.uniform(0.005, 0.04), rng.uniform(0.1, 0.5)))
+        prims.append(Cylinder(first_id + 20 + i, c, axis / np.linalg.norm(axis), rng.uniform(0.005, 0.04), rng.uniform(0.1, 0.5)))
     return prims
 
 
@@ -450,3 +450,29 @@ def test_or_of_operands_on_separate_poses_equals_or_left_to_right():
         for x, y in zip(fast[name].masses, slow[name].masses):
             np.testing.assert_array_equal(x, y)
     assert np.any(fast["any_grasp"].belief > 0.3) and np.any(fast["any_grasp"].disbelief > 0.3)
+
+
+def test_properties_combined_block_by_block_equal_the_expanded_properties(monkeypatch):
+    """support = g_platform AND (horizontal AND immobile): the per-primitive side is applied one primitive's
+    block of poses at a time; bit for bit what and_ / or_ give with the property expanded to every pose."""
+    import yaml
+
+    from affordance_ros.affordances import hierarchy as hmod
+
+    spec = yaml.safe_load(open(hmod.config_path("affordances.yaml")))
+    spec["affordances"]["wide_or_flat"] = {"rule": "g_platform OR large OR horizontal"}
+    spec["affordances"]["bar_or_fixed"] = {"rule": "g_prismatic OR immobile"}
+    h = Hierarchy(spec)
+    scene = h.sample(scene_primitives() + spread_scene(6)[:5])
+    blocks = []
+    original = hmod._Target.combine
+    monkeypatch.setattr(hmod._Target, "combine", lambda self, *a: blocks.append(len(self._rows or [])) or
+                        original(self, *a))
+    fast = h.evaluate(scene)
+    assert len(blocks) >= 8
+    monkeypatch.setattr(hmod, "_INTO", {})              # every property expanded to the poses instead
+    slow = h.evaluate(scene)
+    for name in fast:
+        for x, y in zip(fast[name].masses, slow[name].masses):
+            np.testing.assert_array_equal(x, y)
+    assert np.any(fast["support"].belief > 0.2) and np.any(fast["wide_or_flat"].belief > 0.4)

@@ -556,15 +556,15 @@ class Hierarchy:
             if m is not None:
                 return m
         local = [self._per_primitive(o, t.props) for o in operands]
-        if sum(local) >= 2:
+        if any(local) and not all(local):
             # AND and OR are associative and commutative (Eq. 11): combine the per-primitive properties of
-            # the chain per primitive (a few values) and expand the result to the poses once, instead of
-            # one pose-sized operation per property (support = g_platform AND horizontal AND immobile).
+            # the chain per primitive (a few values), then with the rest of the chain one primitive's block
+            # of poses at a time, instead of one pose-sized operation per property (support = g_platform
+            # AND horizontal AND immobile) and a pose-sized copy of each property.
             mine = tuple(o for o, is_local in zip(operands, local) if is_local)
-            combined = t.property((type(node).__name__, mine),
-                                  masses=reduce(op, (self._eval_primitives(o, t.props) for o in mine)))
+            per = reduce(op, (self._eval_primitives(o, t.props) for o in mine))
             rest = [self._eval(o, t, results, layout, maps) for o, is_local in zip(operands, local) if not is_local]
-            return reduce(op, rest + [combined])
+            return t.combine(op, reduce(op, rest), (type(node).__name__, mine), per)
         return op(self._eval(node.left, t, results, layout, maps), self._eval(node.right, t, results, layout, maps))
 
     def _index_map(self, n: str, layout, maps) -> "IndexMap":
@@ -626,6 +626,31 @@ class Hierarchy:
             return not_(self._eval_primitives(node.operand, props))
         op = and_ if isinstance(node, And) else or_
         return op(self._eval_primitives(node.left, props), self._eval_primitives(node.right, props))
+
+
+def _and_into(b1, d1, b2, d2, b, d, u):
+    """:func:`and_` written into (b, d, u): the same operations (d = (d1 + d2) - d1 d2, u = max(1 - b - d, 0))."""
+    np.multiply(b1, b2, out=b)
+    np.add(d1, d2, out=u)
+    np.multiply(d1, d2, out=d)
+    np.subtract(u, d, out=d)
+    np.subtract(1.0, b, out=u)
+    np.subtract(u, d, out=u)
+    np.maximum(u, 0.0, out=u)
+
+
+def _or_into(b1, d1, b2, d2, b, d, u):
+    """:func:`or_` written into (b, d, u): b = (b1 + b2) - b1 b2, d = d1 d2, u = max(1 - b - d, 0)."""
+    np.add(b1, b2, out=u)
+    np.multiply(b1, b2, out=b)
+    np.subtract(u, b, out=b)
+    np.multiply(d1, d2, out=d)
+    np.subtract(1.0, b, out=u)
+    np.subtract(u, d, out=u)
+    np.maximum(u, 0.0, out=u)
+
+
+_INTO = {and_: _and_into, or_: _or_into}
 
 
 def _chain(node, kind) -> list:
@@ -769,6 +794,28 @@ class _Target:
             self._rows = self._recall(("rows",), ids, lambda: self.props.rows(ids))
         m = self.props.masses[name] if masses is None else masses
         return self._recall(("property", name), ids, lambda: self._property(m))
+
+    def combine(self, op, head: Masses, key, per: Masses) -> Masses:
+        """``op(head, per-primitive masses per at these poses)``, written block by block (one primitive's
+        poses share its values) without expanding ``per`` to the poses; ``key`` names ``per`` for the
+        expanded fallback (poses not in blocks, or an operator without a block kernel)."""
+        ids = self.placed.poses.primitive_ids
+        if self._rows is None:
+            self._rows = self._recall(("rows",), ids, lambda: self.props.rows(ids))
+        kernel = _INTO.get(op)
+        n = len(self._rows)
+        if kernel is None or np.shape(head.belief) != (n,) or not (n == 0 or self._rows.min() >= 0):
+            return op(head, self.property(key, masses=per))
+        first, length = self._recall(("runs",), self._rows, lambda: _runs(self._rows))
+        if len(first) > 64:
+            return op(head, self.property(key, masses=per))
+        out = Masses(np.empty(n), np.empty(n), np.empty(n))
+        pb, pd = per.belief.tolist(), per.disbelief.tolist()
+        for a, m, row in zip(first.tolist(), length.tolist(), self._rows[first].tolist()):
+            s = slice(a, a + m)
+            kernel(head.belief[s], head.disbelief[s], pb[row], pd[row], out.belief[s], out.disbelief[s],
+                   out.uncertainty[s])
+        return out
 
     def _property(self, m: Masses) -> Masses:
         ok = self._rows >= 0
