@@ -321,6 +321,41 @@ def test_sample_pairs_matches_one_orientation_at_a_time():
             sample_pairs_reference(scene.primitives, scene.poses, scene.prim_index, 16, 0.025, sep, ps, os_))
 
 
+def test_plane_pairs_by_lattice_coordinates_equal_the_kd_tree():
+    """Partners on planes are found by integer lattice coordinates (sample_plane's layout), not a k-d tree:
+    the same pairs for separations on and off the lattice, and the tree again for off-lattice positions."""
+    from affordance_ros.affordances.hierarchy import _plane_lattice
+    from affordance_ros.core.belief import PoseGrid
+
+    h = Hierarchy.from_yaml()
+    prims = scene_primitives() + spread_scene(7)[:8]
+    scene = h.sample(prims)
+    args = (scene.primitives, scene.poses, scene.prim_index, 16, 0.025)
+    for sep, ps, os_ in (([0.3, 0.45, 0.33, 0.061], 1, 4), ([0.2, 1.0], 2, 8)):
+        got = sample_pairs(*args, sep, ps, os_)
+        assert len(got) > 1000
+        np.testing.assert_array_equal(got, sample_pairs_reference(*args, sep, ps, os_))
+    plane = prims[0]
+    pos = sample_plane(plane, 0.025, 1)[0]
+    lattice = _plane_lattice(plane, pos, 0.025)
+    from scipy.spatial import cKDTree
+
+    tree, u, v = cKDTree(pos), *plane_basis(plane.normal)
+    anchors = np.arange(len(pos))
+    for a, b in np.random.default_rng(2).uniform(-10, 10, size=(40, 2)):      # any in-plane shift, in spacings
+        dist, j_ref = tree.query(pos + (a * u + b * v) * 0.025)
+        j, ok = lattice(anchors, (a * u + b * v) * 0.025)
+        np.testing.assert_array_equal(ok, dist < 0.0125)
+        np.testing.assert_array_equal(j[ok], j_ref[ok])
+    jitter = np.random.default_rng(0).normal(scale=0.004, size=pos.shape)
+    assert _plane_lattice(plane, pos + jitter, 0.025) is None
+    moved = PoseGrid.create(scene.poses.positions[:, 0] + np.random.default_rng(1).normal(scale=0.004,
+                                                                                       size=(len(scene.poses), 3)),
+                            scene.poses.quaternions[:, 0], scene.poses.primitive_ids)
+    args = (scene.primitives, moved, scene.prim_index, 16, 0.025)
+    np.testing.assert_array_equal(sample_pairs(*args, [0.3], 2, 2), sample_pairs_reference(*args, [0.3], 2, 2))
+
+
 # --- hierarchy -----------------------------------------------------------------------------
 
 def test_pose_rows_equal_subsets_and_stacked_pairs():

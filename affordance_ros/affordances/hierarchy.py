@@ -189,17 +189,55 @@ def sample_pairs(primitives, poses: PoseGrid, prim_index: np.ndarray, k: int, sp
             continue
         start = starts[i]
         pos = poses.positions[start:start + counts[i]:k, 0]
-        tree = cKDTree(pos)
         anchors = np.arange(0, n_pos, max(1, position_stride))
         o = np.arange(0, k, max(1, orientation_stride))[:, None]               # orientation-major
+        lattice = _plane_lattice(prim, pos, spacing) if isinstance(prim, Plane) else None
+        tree = cKDTree(pos) if lattice is None else None
         for s in separations:
             for t in dirs:
-                dist, j = tree.query(pos[anchors] + s * t)
-                ok = dist < spacing / 2
+                if lattice is None:
+                    dist, j = tree.query(pos[anchors] + s * t)
+                    ok = dist < spacing / 2
+                else:
+                    j, ok = lattice(anchors, s * t)
                 out.append(np.stack([(start + anchors[ok] * k + o).ravel(), (start + j[ok] * k + o).ravel()], axis=1))
     if not out:
         return np.zeros((0, 2), dtype=np.intp)
     return np.concatenate(out).astype(np.intp)
+
+
+def _plane_lattice(plane: Plane, pos: np.ndarray, spacing: float):
+    """For positions on a plane's sampling lattice (as :func:`posegrid.sample_plane` lays it out), a lookup
+    ``(anchors, shift) -> (nearest position to pos[anchors] + shift, whether it lies within spacing / 2)``
+    by integer lattice coordinates: what a k-d tree query answers, without the tree. None when the
+    positions are not on the lattice.
+    """
+    n = plane.normal / np.linalg.norm(plane.normal)
+    anchor = -plane.offset * n
+    u, v = plane_basis(n)
+    rel = pos - anchor
+    ij = np.rint(np.stack([rel @ u, rel @ v], axis=1) / spacing).astype(np.int64)
+    if len(pos) == 0 or not np.allclose(anchor + ij[:, :1] * spacing * u + ij[:, 1:] * spacing * v, pos,
+                                        rtol=0.0, atol=1e-6 * spacing):
+        return None
+    lo = ij.min(axis=0)
+    size = ij.max(axis=0) - lo + 1
+    table = np.full(int(size[0]) * int(size[1]), -1, dtype=np.intp)
+    table[(ij[:, 0] - lo[0]) * size[1] + (ij[:, 1] - lo[1])] = np.arange(len(pos))
+
+    def lookup(anchors, shift):
+        step = np.array([shift @ u, shift @ v]) / spacing          # the shift in lattice steps
+        d = np.rint(step)
+        # The nearest lattice point to a shifted position is d steps away; no other one comes within half a
+        # spacing, so the neighbour exists iff that lattice point was sampled (and the rest is near enough).
+        near = np.linalg.norm((step - d) * spacing) < spacing / 2 and abs(shift @ n) < spacing / 2
+        target = ij[anchors] + d.astype(np.int64) - lo
+        inside = np.all((target >= 0) & (target < size), axis=1) & near
+        j = np.full(len(anchors), -1, dtype=np.intp)
+        j[inside] = table[target[inside, 0] * size[1] + target[inside, 1]]
+        return np.where(j >= 0, j, 0), j >= 0
+
+    return lookup
 
 
 def _by_primitive(prim_index: np.ndarray, idx: np.ndarray):

@@ -173,8 +173,8 @@ class PoseGrid:
             raise BeliefError(f"quaternions: expected shape (N, 4) or (N, E, 4), got {np.shape(quaternions)}")
         if pos.shape[:2] != q.shape[:2]:
             raise BeliefError(f"positions {pos.shape} and quaternions {q.shape} disagree in N or E")
-        bad = ~np.isfinite(pos).all(axis=-1)
-        if np.any(bad):
+        if not np.isfinite(pos).all():
+            bad = ~np.isfinite(pos).all(axis=-1)
             raise BeliefError(f"positions: {int(bad.sum())} pose(s) are not finite (first at index {_first_index(bad)})")
         q = quat.normalize(q) if normalize else q
         quat.check_unit(q)

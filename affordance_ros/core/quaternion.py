@@ -26,7 +26,8 @@ def check_unit(q: np.ndarray, *, name: str = "quaternions", tol: float = UNIT_TO
     if not np.all(np.isfinite(q)):
         bad = np.argwhere(~np.isfinite(q).all(axis=-1))
         raise BeliefError(f"{name}: {len(bad)} quaternion(s) are not finite (first at index {tuple(bad[0])})")
-    norm = np.linalg.norm(q, axis=-1)
+    q = np.asarray(q, dtype=np.float64)
+    norm = np.sqrt(np.einsum("...i,...i->...", q, q))     # (np.linalg.norm is slow over a short last axis)
     off = np.abs(norm - 1.0) > tol
     if np.any(off):
         first = tuple(np.argwhere(off)[0])
