@@ -355,8 +355,14 @@ def platform_grasp(plane: Plane, positions: np.ndarray, quaternions: np.ndarray,
         d = _min_of_sums(pos_term[run[near], None, :], corner_term(q_unique)[q_inv])    # (n, 2)
     palm, tips = d[:, 0], d[:, 1]
     palm_in = smooth_step(palm, 0.0, edge_width)
-    surface = palm_in * smooth_step(tips, 0.0, edge_width)
-    edge = palm_in * smooth_step(-tips, 0.0, edge_width) * edge_certainty
+    # smooth_step(tips) = 1 / (1 + e) and smooth_step(-tips) = e / (1 + e), e = exp(-tips / width): one exp.
+    e = np.clip(tips / edge_width, -60.0, 60.0)
+    np.negative(e, out=e)
+    np.exp(e, out=e)
+    tips_in = np.divide(1.0, e + 1.0)
+    surface = palm_in * tips_in
+    e *= tips_in
+    edge = palm_in * e * edge_certainty
     if k is not None:
         f.reshape(-1, k)[near_p] = (surface + edge - surface * edge).reshape(-1, k)
     else:
