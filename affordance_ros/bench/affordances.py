@@ -3,7 +3,7 @@
 Part 1, the belief evaluator: every affordance of config/affordances.yaml
 over the primitives ARMAR-III perceives in the simulated kitchen (640x480
 cloud, extractor defaults) at 2.5 cm and 16 orientations. Reports the median
-of ``--repeats`` runs of pose sampling and of the evaluation, with the time
+of ``--repeats`` runs of pose sampling, of the evaluation and of both, with the time
 of each affordance (as the bottom chart of the paper's Fig. 12), and saves a
 bar chart.
 
@@ -70,6 +70,7 @@ def time_evaluation(h, prims, repeats: int) -> dict:
         samples.append(t1 - t0)
         totals.append(t2 - t1)
     return {"sample": float(np.median(samples)), "evaluate": float(np.median(totals)),
+            "both": float(np.median(np.add(samples, totals))),
             "per": {n: float(np.median(v)) for n, v in per.items()}, "poses": len(scene.poses),
             "pairs": len(scene.pairs), "grid_sizes": {n: len(layout[n].scene_index) for n in layout}}
 
@@ -201,7 +202,8 @@ def main(argv=None) -> int:
     print(f"kitchen: {len(prims)} perceived primitives -> {r['poses']:,} poses and {r['pairs']:,} pose pairs "
           f"at 2.5 cm / 16 orientations (median of {args.repeats})")
     print(f"\n| step | median time |\n|---|---:|\n| pose sampling | {1e3 * r['sample']:.1f} ms |\n"
-          f"| evaluating all {len(h.order)} affordances | {1e3 * r['evaluate']:.1f} ms |")
+          f"| evaluating all {len(h.order)} affordances | {1e3 * r['evaluate']:.1f} ms |\n"
+          f"| both (a new scene from primitives to every grid) | {1e3 * r['both']:.1f} ms |")
     print("\n| affordance | poses | median time |\n|---|---:|---:|")
     for n in h.order:
         print(f"| {n} | {r['grid_sizes'][n]:,} | {1e3 * r['per'][n]:.1f} ms |")
