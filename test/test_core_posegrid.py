@@ -87,6 +87,28 @@ def test_sample_primitives_concatenates():
     assert len(sample_primitives([], S, 4)) == 0
 
 
+def test_sample_blocks_equal_the_samplers_concatenated():
+    """The grid written from each primitive's positions and frames is, bit for bit, the samplers' grids one
+    after another (the public samplers expand the same compact values)."""
+    from affordance_ros.core.belief import BeliefError, PoseGrid
+    from affordance_ros.core.posegrid import sample_blocks
+
+    tiny = Plane(3, np.array([0.0, 0.0, 1.0]), 0.0, np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0.0]]) + 0.004)
+    prims = [tilted_rectangle(), Cylinder(7, np.array([0.5, 0.0, 1.0]), np.array([0.0, 0.3, 1.0]), 0.015, 0.3),
+             tiny, Sphere(9, np.zeros(3), 0.05)]
+    grid, counts = sample_blocks(prims, S, K)
+    parts = [{"plane": sample_plane, "cylinder": sample_cylinder, "sphere": sample_sphere}[p.kind](p, S, K)
+             for p in prims]
+    ref = PoseGrid.create(*(np.concatenate(x) for x in zip(*parts)))
+    assert counts.tolist() == [len(x[0]) for x in parts] and counts[2] == 0    # a plane too small for a sample
+    for a, b in ((grid.positions, ref.positions), (grid.quaternions, ref.quaternions),
+                 (grid.primitive_ids, ref.primitive_ids)):
+        assert a.shape == b.shape and a.dtype == b.dtype and not a.flags.writeable
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(BeliefError, match="primitive 9"):
+        sample_blocks([Sphere(9, np.array([0.0, np.nan, 0.0]), 0.05)], S, K)
+
+
 def test_polygon_measures():
     plane = tilted_rectangle(1.0, 0.5)
     assert plane.area == pytest.approx(0.5)

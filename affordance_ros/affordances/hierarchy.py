@@ -44,7 +44,7 @@ import numpy as np
 
 from ..core.belief import BeliefGrid, Masses, PoseGrid
 from ..core.logic import and_, not_, or_
-from ..core.posegrid import DEFAULT_ORIENTATIONS, DEFAULT_SPACING, PRODUCT_KINDS, SAMPLERS
+from ..core.posegrid import DEFAULT_ORIENTATIONS, DEFAULT_SPACING, PRODUCT_KINDS, sample_blocks
 from ..core.primitives import Cylinder, Plane, plane_basis
 from ..paths import config_path, load_yaml
 from . import geometry
@@ -395,13 +395,7 @@ class Hierarchy:
         spacing = float(spacing or self.sampling.get("spacing", DEFAULT_SPACING))
         k = int(orientations or self.sampling.get("orientations", DEFAULT_ORIENTATIONS))
         prims = list(primitives)
-        parts = [SAMPLERS[p.kind](p, spacing, k) for p in prims]
-        if parts:
-            pos, q, ids = (np.concatenate(x) for x in zip(*parts))
-            counts = [len(x[0]) for x in parts]
-        else:
-            pos, q, ids, counts = np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, np.int32), []
-        poses = PoseGrid.create(pos, q, ids)
+        poses, counts = sample_blocks(prims, spacing, k)
         prim_index = np.repeat(np.arange(len(prims)), counts).astype(np.intp)
         kind = np.repeat(np.array([KIND_CODE[p.kind] for p in prims], dtype=np.int8), counts)
         bi = self.sampling.get("bimanual", {})

@@ -33,6 +33,7 @@ import numpy as np
 
 from . import quaternion as quat
 from .belief import PoseGrid
+from .errors import BeliefError
 from .primitives import Cylinder, Plane, Sphere, plane_basis, points_in_polygon, to_plane_coords
 
 DEFAULT_SPACING = 0.025
@@ -67,7 +68,8 @@ def _grid(positions, q, k: int, primitive_id: int):
     return pos, q.reshape(-1, 4), ids
 
 
-def sample_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+def compact_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+    """A plane's positions (P, 3) and their frames (1, K, 4): the same K for every position."""
     n = _unit(plane.normal)
     anchor = -plane.offset * n
     u, v = plane_basis(n)
@@ -79,14 +81,15 @@ def sample_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAUL
     xy = xy[points_in_polygon(xy, poly_xy)]
     positions = anchor + xy[:, :1] * u + xy[:, 1:] * v
     # Every position of a plane has the same approach and reference tangent: one set of K frames.
-    return _grid(positions, orientations_about(-n[None], u[None], k), k, plane.id)
+    return positions, orientations_about(-n[None], u[None], k)
 
 
 MIN_AROUND = 8
 """Positions around a cylinder's circumference at least, so thin bars are approached from all sides."""
 
 
-def sample_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+def compact_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+    """A cylinder's positions (P, 3), ring by ring along the axis, and their frames (P, K, 4)."""
     a = _unit(cyl.axis)
     e1, e2 = plane_basis(a)
     n_ax = max(1, int(np.floor(cyl.height / spacing + 1e-9)) + 1)
@@ -97,10 +100,11 @@ def sample_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DE
     positions = (cyl.center + along[:, None, None] * a + cyl.radius * radial[None]).reshape(-1, 3)
     # The frames depend only on the position around the axis: computed once per ring, repeated along it.
     q = orientations_about(-radial, np.broadcast_to(a, radial.shape), k)         # (A, K, 4)
-    return _grid(positions, np.tile(q, (n_ax, 1, 1)), k, cyl.id)
+    return positions, np.tile(q, (n_ax, 1, 1))
 
 
-def sample_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+def compact_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+    """A sphere's positions (P, 3) and their frames (P, K, 4)."""
     n = max(4, int(round(4.0 * np.pi * sph.radius ** 2 / spacing ** 2)))
     i = np.arange(n) + 0.5
     polar = np.arccos(1.0 - 2.0 * i / n)
@@ -108,10 +112,26 @@ def sample_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAUL
     radial = np.stack([np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar), np.cos(polar)], axis=-1)
     positions = sph.center + sph.radius * radial
     ref = np.where(np.abs(radial[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-    return _grid(positions, orientations_about(-radial, ref, k), k, sph.id)
+    return positions, orientations_about(-radial, ref, k)
+
+
+def sample_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+    """(positions (N, 3), quaternions (N, 4), primitive ids (N,)) of a plane, position-major."""
+    return _grid(*compact_plane(plane, spacing, k), k, plane.id)
+
+
+def sample_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+    """(positions, quaternions, primitive ids) of a cylinder, position-major."""
+    return _grid(*compact_cylinder(cyl, spacing, k), k, cyl.id)
+
+
+def sample_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+    """(positions, quaternions, primitive ids) of a sphere, position-major."""
+    return _grid(*compact_sphere(sph, spacing, k), k, sph.id)
 
 
 SAMPLERS = {"plane": sample_plane, "cylinder": sample_cylinder, "sphere": sample_sphere}
+COMPACT_SAMPLERS = {"plane": compact_plane, "cylinder": compact_cylinder, "sphere": compact_sphere}
 PRODUCT_KINDS = frozenset({"plane"})
 """Kinds whose sampled grids are P positions x one set of K orientations, position-major (the same K
 quaternions at every position): evaluators may use that structure without checking it again."""
@@ -120,8 +140,36 @@ quaternions at every position): evaluators may use that structure without checki
 def sample_primitives(primitives: Iterable, spacing: float = DEFAULT_SPACING,
                       k: int = DEFAULT_ORIENTATIONS) -> PoseGrid:
     """One pose grid over all primitives (concatenated in the given order)."""
-    parts = [SAMPLERS[p.kind](p, spacing, k) for p in primitives]
-    if not parts:
-        return PoseGrid.create(np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, dtype=np.int32))
-    pos, q, ids = (np.concatenate(x) for x in zip(*parts))
-    return PoseGrid.create(pos, q, ids)
+    return sample_blocks(primitives, spacing, k)[0]
+
+
+def sample_blocks(primitives: Iterable, spacing: float = DEFAULT_SPACING,
+                  k: int = DEFAULT_ORIENTATIONS) -> tuple[PoseGrid, np.ndarray]:
+    """One pose grid over all primitives and the number of poses of each (the grids of
+    :data:`SAMPLERS`, concatenated in the given order).
+
+    Written straight into the grid's arrays from each primitive's positions and
+    frames, and validated on those (P positions and at most P x K frames per
+    primitive) rather than on the N = P x K expanded poses.
+    """
+    prims = list(primitives)
+    parts = [COMPACT_SAMPLERS[p.kind](p, spacing, k) for p in prims]
+    counts = np.array([len(pos) * k for pos, _ in parts], dtype=np.intp)
+    if not parts or counts.sum() == 0:
+        return PoseGrid.create(np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, dtype=np.int32)), counts
+    for p, (pos, q) in zip(prims, parts):          # what PoseGrid.create checks, on the compact values
+        if not np.isfinite(pos).all():
+            raise BeliefError(f"positions sampled on primitive {p.id}: "
+                              f"{int((~np.isfinite(pos).all(axis=-1)).sum())} are not finite")
+        quat.check_unit(q, name=f"orientations sampled on primitive {p.id}")
+    n = int(counts.sum())
+    positions, quaternions = np.empty((n, 1, 3)), np.empty((n, 1, 4))
+    ids = np.repeat(np.array([p.id for p in prims], dtype=np.int32), counts)
+    start = 0
+    for (pos, q), m in zip(parts, counts.tolist()):
+        positions[start:start + m, 0].reshape(-1, k, 3)[:] = pos[:, None, :]
+        quaternions[start:start + m, 0].reshape(-1, k, 4)[:] = q
+        start += m
+    for arr in (positions, quaternions, ids):
+        arr.setflags(write=False)
+    return PoseGrid(positions, quaternions, ids), counts
