@@ -423,11 +423,14 @@ def approach_free(positions: np.ndarray, approach: np.ndarray, planes: list[Plan
     return free.reshape(len(steps), n_pos).prod(axis=0)
 
 
-def mount_plane(cyl: Cylinder, planes: list[Plane], max_distance: float = 0.12) -> Plane | None:
-    """The plane a bar is mounted on: the nearest plane behind it (axis within ``max_distance``, facing it)."""
+def mount_plane(cyl: Cylinder, planes: list[Plane], max_distance: float = 0.12, frames=None) -> Plane | None:
+    """The plane a bar is mounted on: the nearest plane behind it (axis within ``max_distance``, facing it).
+
+    ``frames``: the planes' :func:`plane_frame` in the same order, if the caller has them already.
+    """
     best, best_d = None, np.inf
-    for plane in planes:
-        fr = plane_frame(plane)
+    frames = [plane_frame(p) for p in planes] if frames is None else frames
+    for plane, fr in zip(planes, frames):
         d = float(cyl.center @ fr.n + plane.offset)       # > 0: the bar is on the plane's free side
         if not 0.0 < d < max_distance or abs(float(fr.n @ (cyl.axis / np.linalg.norm(cyl.axis)))) > 0.3:
             continue
@@ -493,7 +496,8 @@ def prismatic_grasps(cylinders, counts, positions: np.ndarray, quaternions: np.n
     room = smooth_step(per_pose([c.height / 2 for c in cylinders]) - np.abs(along) - hand.palm_width / 2,
                        0.0, end_width)
     fit = per_pose(radius) * align * room * approach_free(positions, approach, planes, hand, depth=approach_depth)
-    mounts = [mount_plane(c, planes) for c in cylinders]
+    frames = [plane_frame(p) for p in planes]
+    mounts = [mount_plane(c, planes, frames=frames) for c in cylinders]
     if any(m is not None for m in mounts):
         into = per_pose([-m.normal / np.linalg.norm(m.normal) if m is not None else np.zeros(3) for m in mounts])
         angle = np.arccos(np.clip(_rowdot(approach, into), -1.0, 1.0))
