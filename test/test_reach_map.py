@@ -61,7 +61,7 @@ def reference_lookup(m, R, z):
     """Trilinear interpolation written out: the 8 corners of the cell, each with its weight."""
     out = np.zeros(len(z))
     for k in range(len(z)):
-        a, x = R[k][:, 2], R[k][:, 0]
+        a = R[k][:, 2]
         yaw = np.arctan2(a[1], a[0]) if np.hypot(a[0], a[1]) > 1e-6 else 0.0
         Rb = rot_z(-yaw) @ R[k]
         ab, xb = Rb[:, 2], Rb[:, 0]

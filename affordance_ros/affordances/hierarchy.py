@@ -624,10 +624,8 @@ class Hierarchy:
         if whole and not runs and len(whole) < len(operands):
             m = reduce(or_, [self._eval(o, t, results, layout, maps) for o in whole])
             if len(whole) == 1:       # or_ with a certainly false operand: new arrays, u recomputed
-                b, d = m.belief.copy(), m.disbelief.copy()
-                u = 1.0 - b
-                u -= d
-                m = Masses(b, d, np.maximum(u, 0.0, out=u))
+                m = Masses(m.belief.copy(), m.disbelief.copy(), np.empty(len(m.belief)))
+                _remainder_into(*m)
             return m
         if whole or any(a[0][1] > b[0][0] for a, b in zip(runs, runs[1:])):
             return None              # overlapping operands: the general path
@@ -636,9 +634,9 @@ class Hierarchy:
         for (lo, hi, src), grid in runs:
             b[lo:hi] = grid.belief[src:src + hi - lo]
             d[lo:hi] = grid.disbelief[src:src + hi - lo]
-        u = 1.0 - b
-        u -= d
-        return Masses(b, d, np.maximum(u, 0.0, out=u))
+        m = Masses(b, d, np.empty(n))
+        _remainder_into(*m)
+        return m
 
     def _per_primitive(self, node, props: "PropertyTable") -> bool:
         """True for an expression of per-primitive properties only (the same at every pose of a primitive)."""
@@ -660,26 +658,29 @@ class Hierarchy:
         return op(self._eval_primitives(node.left, props), self._eval_primitives(node.right, props))
 
 
+def _remainder_into(b, d, u):
+    """u = max(1 - b - d, 0) into u, as :func:`core.logic._remainder` computes it."""
+    np.subtract(1.0, b, out=u)
+    np.subtract(u, d, out=u)
+    np.maximum(u, 0.0, out=u)
+
+
 def _and_into(b1, d1, b2, d2, b, d, u):
-    """:func:`and_` written into (b, d, u): the same operations (d = (d1 + d2) - d1 d2, u = max(1 - b - d, 0))."""
+    """:func:`and_` written into (b, d, u): the same operations (d = (d1 + d2) - d1 d2)."""
     np.multiply(b1, b2, out=b)
     np.add(d1, d2, out=u)
     np.multiply(d1, d2, out=d)
     np.subtract(u, d, out=d)
-    np.subtract(1.0, b, out=u)
-    np.subtract(u, d, out=u)
-    np.maximum(u, 0.0, out=u)
+    _remainder_into(b, d, u)
 
 
 def _or_into(b1, d1, b2, d2, b, d, u):
-    """:func:`or_` written into (b, d, u): b = (b1 + b2) - b1 b2, d = d1 d2, u = max(1 - b - d, 0)."""
+    """:func:`or_` written into (b, d, u): b = (b1 + b2) - b1 b2, d = d1 d2."""
     np.add(b1, b2, out=u)
     np.multiply(b1, b2, out=b)
     np.subtract(u, b, out=b)
     np.multiply(d1, d2, out=d)
-    np.subtract(1.0, b, out=u)
-    np.subtract(u, d, out=u)
-    np.maximum(u, 0.0, out=u)
+    _remainder_into(b, d, u)
 
 
 _INTO = {and_: _and_into, or_: _or_into}
