@@ -389,7 +389,7 @@ def approach_free(positions: np.ndarray, approach: np.ndarray, planes: list[Plan
     pruning does not change the result.
     """
     n_pos = len(positions)
-    positions = np.asarray(positions, dtype=np.float64)
+    positions, approach = np.asarray(positions, dtype=np.float64), np.asarray(approach, dtype=np.float64)
     back = np.array([hand.approach_clearance * k for k in steps], dtype=np.float64)
     # Every test point of every step at once, step-major: (len(steps) * N, 3).
     test = (positions[None] - approach[None] * back[:, None, None]).reshape(-1, 3)

@@ -93,7 +93,7 @@ class ReachMap:
         ie, we = _linear(self.elevations, e)
         n = len(self.rolls)
         u = ((r - self.rolls[0]) * (n / (2 * np.pi))) % n
-        ir = np.minimum(np.floor(u).astype(np.intp), n - 1)
+        ir = np.clip(np.floor(u).astype(np.intp), 0, n - 1)
         wr = u - ir
         # Trilinear, as lerps along roll, then elevation, then height, on a table whose roll axis repeats
         # its first entry at the end (periodic), read with flat indices.
