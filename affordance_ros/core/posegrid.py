@@ -68,8 +68,8 @@ def _grid(positions, q, k: int, primitive_id: int):
     return pos, q.reshape(-1, 4), ids
 
 
-def compact_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
-    """A plane's positions (P, 3) and their frames (1, K, 4): the same K for every position."""
+def _plane_frames(plane: Plane, spacing: float):
+    """A plane's positions (P, 3), and (approach, tangent) of its frames: one pair for every position."""
     n = _unit(plane.normal)
     anchor = -plane.offset * n
     u, v = plane_basis(n)
@@ -81,15 +81,15 @@ def compact_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAU
     xy = xy[points_in_polygon(xy, poly_xy)]
     positions = anchor + xy[:, :1] * u + xy[:, 1:] * v
     # Every position of a plane has the same approach and reference tangent: one set of K frames.
-    return positions, orientations_about(-n[None], u[None], k)
+    return positions, -n[None], u[None], 0
 
 
 MIN_AROUND = 8
 """Positions around a cylinder's circumference at least, so thin bars are approached from all sides."""
 
 
-def compact_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
-    """A cylinder's positions (P, 3), ring by ring along the axis, and their frames (P, K, 4)."""
+def _cylinder_frames(cyl: Cylinder, spacing: float):
+    """A cylinder's positions (P, 3) ring by ring along the axis, and (approach, tangent) of one ring's frames."""
     a = _unit(cyl.axis)
     e1, e2 = plane_basis(a)
     n_ax = max(1, int(np.floor(cyl.height / spacing + 1e-9)) + 1)
@@ -99,12 +99,11 @@ def compact_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = D
     radial = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2          # (A, 3)
     positions = (cyl.center + along[:, None, None] * a + cyl.radius * radial[None]).reshape(-1, 3)
     # The frames depend only on the position around the axis: computed once per ring, repeated along it.
-    q = orientations_about(-radial, np.broadcast_to(a, radial.shape), k)         # (A, K, 4)
-    return positions, np.tile(q, (n_ax, 1, 1))
+    return positions, -radial, np.broadcast_to(a, radial.shape), n_ax
 
 
-def compact_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
-    """A sphere's positions (P, 3) and their frames (P, K, 4)."""
+def _sphere_frames(sph: Sphere, spacing: float):
+    """A sphere's positions (P, 3) and (approach, tangent) of each position's frames."""
     n = max(4, int(round(4.0 * np.pi * sph.radius ** 2 / spacing ** 2)))
     i = np.arange(n) + 0.5
     polar = np.arccos(1.0 - 2.0 * i / n)
@@ -112,7 +111,37 @@ def compact_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAU
     radial = np.stack([np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar), np.cos(polar)], axis=-1)
     positions = sph.center + sph.radius * radial
     ref = np.where(np.abs(radial[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-    return positions, orientations_about(-radial, ref, k)
+    return positions, -radial, ref, 1
+
+
+_FRAMES = {"plane": _plane_frames, "cylinder": _cylinder_frames, "sphere": _sphere_frames}
+"""kind -> (positions (P, 3), approaches (F, 3), tangents (F, 3), tiles): the P positions' K frames are
+the F frame sets repeated ``tiles`` times (F x tiles = P), or one set shared by all when tiles is 0."""
+
+
+def _frames_of(spec, q: np.ndarray) -> np.ndarray:
+    """The frames (P or 1, K, 4) of one primitive's positions from its F frame sets (F, K, 4)."""
+    return np.tile(q, (spec[3], 1, 1)) if spec[3] > 1 else q
+
+
+def _compact(prim, spacing: float, k: int):
+    spec = _FRAMES[prim.kind](prim, spacing)
+    return spec[0], _frames_of(spec, orientations_about(spec[1], spec[2], k))
+
+
+def compact_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+    """A plane's positions (P, 3) and their frames (1, K, 4): the same K for every position."""
+    return _compact(plane, spacing, k)
+
+
+def compact_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+    """A cylinder's positions (P, 3), ring by ring along the axis, and their frames (P, K, 4)."""
+    return _compact(cyl, spacing, k)
+
+
+def compact_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+    """A sphere's positions (P, 3) and their frames (P, K, 4)."""
+    return _compact(sph, spacing, k)
 
 
 def sample_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
@@ -131,7 +160,6 @@ def sample_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAUL
 
 
 SAMPLERS = {"plane": sample_plane, "cylinder": sample_cylinder, "sphere": sample_sphere}
-COMPACT_SAMPLERS = {"plane": compact_plane, "cylinder": compact_cylinder, "sphere": compact_sphere}
 PRODUCT_KINDS = frozenset({"plane"})
 """Kinds whose sampled grids are P positions x one set of K orientations, position-major (the same K
 quaternions at every position): evaluators may use that structure without checking it again."""
@@ -153,7 +181,12 @@ def sample_blocks(primitives: Iterable, spacing: float = DEFAULT_SPACING,
     primitive) rather than on the N = P x K expanded poses.
     """
     prims = list(primitives)
-    parts = [COMPACT_SAMPLERS[p.kind](p, spacing, k) for p in prims]
+    specs = [_FRAMES[p.kind](p, spacing) for p in prims]
+    # Every primitive's frames in one call (orientations_about works row by row: the same numbers).
+    sets = np.cumsum([0] + [len(sp[1]) for sp in specs])
+    q_all = orientations_about(np.concatenate([sp[1] for sp in specs]), np.concatenate([sp[2] for sp in specs]),
+                               k) if specs else np.zeros((0, k, 4))
+    parts = [(sp[0], _frames_of(sp, q_all[a:b])) for sp, a, b in zip(specs, sets[:-1], sets[1:])]
     counts = np.array([len(pos) * k for pos, _ in parts], dtype=np.intp)
     if not parts or counts.sum() == 0:
         return PoseGrid.create(np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, dtype=np.int32)), counts
