@@ -217,8 +217,8 @@ def _plane_lattice(plane: Plane, pos: np.ndarray, spacing: float):
     u, v = plane_basis(n)
     rel = pos - anchor
     ij = np.rint(np.stack([rel @ u, rel @ v], axis=1) / spacing).astype(np.int64)
-    if len(pos) == 0 or not np.allclose(anchor + ij[:, :1] * spacing * u + ij[:, 1:] * spacing * v, pos,
-                                        rtol=0.0, atol=1e-6 * spacing):
+    if len(pos) == 0 or not np.abs(anchor + ij[:, :1] * spacing * u + ij[:, 1:] * spacing * v - pos).max() \
+            <= 1e-6 * spacing:         # (NaN compares False: not on the lattice)
         return None
     lo = ij.min(axis=0)
     size = ij.max(axis=0) - lo + 1
