@@ -125,8 +125,9 @@ class Scene:
             same = [v for (_, b), v in self._domains.items() if b == bimanual and np.array_equal(v[0], idx)]
             if same:
                 self._domains[key] = same[0]
-            elif bimanual:
-                self._domains[key] = (idx, pose_rows(self.poses, self.pairs[idx]))
+            elif bimanual:        # (all pairs, the usual case: the pairs themselves, not a copy)
+                self._domains[key] = (idx, pose_rows(self.poses, self.pairs if len(idx) == len(self.pairs)
+                                                     else self.pairs[idx]))
             elif len(idx) == len(self.poses):
                 self._domains[key] = (idx, self.poses)
             else:       # increasing indices: consecutive if the ends are (kinds come in blocks)
@@ -404,6 +405,7 @@ class Hierarchy:
                              position_stride=int(bi.get("position_stride", 2)),
                              orientation_stride=int(bi.get("orientation_stride", 2))) \
             if any(a.bimanual for a in self.affordances.values()) else np.zeros((0, 2), dtype=np.intp)
+        pairs.setflags(write=False)       # shared as the scene indices of bimanual grids
         return Scene(prims, poses, kind, prim_index, pairs, spacing, k, np.concatenate([[0], np.cumsum(counts)]))
 
     # -- evaluation -------------------------------------------------------------------
@@ -443,7 +445,7 @@ class Hierarchy:
             idx, grid = scene.domain(a.kinds, a.bimanual)
             if a.bimanual:       # affordances sharing a domain share its arrays (see _Target.memo)
                 if id(idx) not in pair_rows:
-                    pair_rows[id(idx)] = scene.pairs[idx]
+                    pair_rows[id(idx)] = scene.pairs if len(idx) == len(scene.pairs) else scene.pairs[idx]
                 idx = pair_rows[id(idx)]
             out[name] = Placed(grid, idx)
         return out
