@@ -686,6 +686,8 @@ def _or_into(b1, d1, b2, d2, b, d, u):
 
 
 _INTO = {and_: _and_into, or_: _or_into}
+CHUNK = 8192
+"""Rows per piece where a computation over pose pairs runs in cache-sized pieces."""
 
 
 def _chain(node, kind) -> list:
@@ -933,10 +935,13 @@ class _Target:
         # Separations from the poses as belief grids carry them (float32, msg_defs/belief_grid.yaml), so the
         # fusion node, which re-derives rules from received grids, gets bit-identical values.
         pos = self.placed.poses.positions
-        diff = pos[:, 0].astype(np.float32).astype(np.float64)
-        diff -= pos[:, 1].astype(np.float32)         # float32 -> float64 is exact: the same difference
-        diff *= diff
-        sep = np.sqrt((diff[:, 0] + diff[:, 1]) + diff[:, 2])   # |diff|, summed in np.linalg.norm's order
+        sep = np.empty(len(pos))
+        for a in range(0, len(pos), CHUNK):       # in pieces that stay in the CPU cache (the same operations)
+            p = pos[a:a + CHUNK]
+            diff = p[:, 0].astype(np.float32).astype(np.float64)
+            diff -= p[:, 1].astype(np.float32)         # float32 -> float64 is exact: the same difference
+            diff *= diff
+            np.sqrt((diff[:, 0] + diff[:, 1]) + diff[:, 2], out=sep[a:a + CHUNK])   # np.linalg.norm's order
         params = spec.get("params", {})
         lo, hi, w = float(params.get("min", 0.2)), float(params.get("max", 0.6)), float(params.get("width", 0.02))
         f = geometry.smooth_step(sep, lo, w) * geometry.smooth_step(-sep, -hi, w)
