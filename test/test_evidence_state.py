@@ -124,6 +124,10 @@ def test_rejections_leave_state_unchanged(setup):
         st.add_observations("bi_pull", [bar_observation(h, visual)])
     with pytest.raises(EvidenceError, match="bimanual"):
         st.offer_visual("bi_pull", visual["pull"], np.arange(len(visual["pull"])), stamp=3)
+    n_pull = len(visual["pull"])
+    for bad in (np.arange(n_pull) - 1, np.arange(n_pull + 1), np.arange(n_pull) + 0.5):
+        with pytest.raises(EvidenceError, match="non-negative integers"):
+            st.offer_visual("pull", visual["pull"], bad, stamp=3)
     for n in h.order:
         np.testing.assert_array_equal(st.joint(n).belief, snap[n])
 

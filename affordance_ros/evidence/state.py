@@ -70,7 +70,7 @@ class EvidenceState:
         self.observations: dict[str, list[SelectiveObservation]] = {n: [] for n in self.order}
         self.generation = None
         self._maps: dict[str, IndexMap] = {}
-        self._scene_range: tuple[int, int] | None = None
+        self._scene_size: int | None = None
         self._has_props = False
 
     # -- inputs ---------------------------------------------------------------------------------
@@ -99,10 +99,13 @@ class EvidenceState:
         bimanual = self.hierarchy.affordances[name].bimanual
         if (grid.poses.n_effectors == 2) != bimanual:
             raise EvidenceError(f"{name}: expected a {'bimanual' if bimanual else 'unimanual'} grid")
+        idx = np.asarray(scene_index)
+        if len(idx) != len(grid) or (idx.size and (not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0)):
+            raise EvidenceError(f"{name}: scene indices must be {len(grid)} non-negative integers, one per pose")
         if self.generation is not None and stamp < self.generation:
             return False
         batch = self.pending.setdefault(stamp, {})
-        batch[name] = (grid, np.asarray(scene_index))
+        batch[name] = (grid, idx)
         if len(batch) < len(self.order):
             return False
         self.pending = {s: b for s, b in self.pending.items() if s > stamp}
@@ -110,7 +113,7 @@ class EvidenceState:
         self.layout = {n: Placed(g.poses, idx) for n, (g, idx) in batch.items()}
         self.visual = {n: g for n, (g, _) in batch.items()}
         self._maps = {}
-        self._scene_range = None
+        self._scene_size = None
         if props is not None:
             self.props, self._has_props = props, True
         self.recompute()
@@ -166,27 +169,17 @@ class EvidenceState:
             self._maps[name] = IndexMap(self.layout[name].scene_index)
         return self._maps[name]
 
-    def _scene_bounds(self) -> tuple[int, int]:
-        """(smallest, largest + 1) scene pose index over all current grids, computed once per generation."""
-        if self._scene_range is None:
-            lo, hi = 0, 0
-            for placed in self.layout.values():
-                idx = np.asarray(placed.scene_index)
-                if idx.size:
-                    lo, hi = min(lo, int(idx.min())), max(hi, int(idx.max()) + 1)
-            self._scene_range = (lo, hi)
-        return self._scene_range
-
     def _touched_mask(self) -> np.ndarray:
-        """A False mask over the scene pose indices (offset by the smallest one), for :meth:`_mark_touched`."""
-        lo, hi = self._scene_bounds()
-        return np.zeros(hi - lo, dtype=bool)
+        """A False mask over the scene pose indices of all current grids, for :meth:`_mark_touched`."""
+        if self._scene_size is None:          # largest scene index + 1, once per generation
+            self._scene_size = max((int(np.max(p.scene_index)) + 1 for p in self.layout.values()
+                                    if np.size(p.scene_index)), default=0)
+        return np.zeros(self._scene_size, dtype=bool)
 
     def _mark_touched(self, touched: np.ndarray, name: str, rows: np.ndarray) -> None:
         """Mark the scene poses of ``rows`` of ``name``'s grid (both hands of a bimanual row) as changed."""
         if rows.size:
-            lo = self._scene_range[0]
-            touched[np.asarray(self.layout[name].scene_index)[rows].reshape(-1) - lo] = True
+            touched[np.asarray(self.layout[name].scene_index)[rows].reshape(-1)] = True
 
     def _affected_rows(self, dep: str, touched: np.ndarray) -> np.ndarray:
         """Rows of ``dep``'s grid with a changed scene pose (for a pair: either pose), ascending.
@@ -198,8 +191,7 @@ class EvidenceState:
         idx = np.asarray(self.layout[dep].scene_index)
         if len(idx) == 0:
             return np.zeros(0, dtype=np.intp)
-        lo = self._scene_range[0]
-        hit = touched[idx - lo if lo else idx].reshape(len(idx), -1)
+        hit = touched[idx].reshape(len(idx), -1)
         any_hit = hit[:, 0].copy()
         for c in range(1, hit.shape[1]):    # columns one by one: any(axis=1) over 1 or 2 columns is slow
             any_hit |= hit[:, c]
