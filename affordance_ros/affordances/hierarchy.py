@@ -102,7 +102,7 @@ class Scene:
     pairs: np.ndarray               # (P, 2) indices into ``poses`` of bimanual pose pairs
     spacing: float
     orientations: int
-    blocks: np.ndarray | None = None        # (n + 1,) first pose of every primitive, then the number of poses
+    blocks: np.ndarray                      # (n + 1,) first pose of every primitive, then the number of poses
     _domains: dict = field(default_factory=dict, repr=False)
     _pair_kind: np.ndarray | None = field(default=None, repr=False)
 
@@ -488,7 +488,7 @@ class Hierarchy:
     @staticmethod
     def _whole_product(scene: Scene, i: int, rows) -> bool:
         """True when ``rows`` are all of primitive i's poses and its sampler made positions x K orientations."""
-        return scene.blocks is not None and isinstance(rows, slice) and scene.primitives[i].kind in PRODUCT_KINDS \
+        return isinstance(rows, slice) and scene.primitives[i].kind in PRODUCT_KINDS \
             and rows.start == scene.blocks[i] and rows.stop == scene.blocks[i + 1] and rows.step in (None, 1)
 
     def evaluate(self, scene: Scene, eta: float = 0.5, hook: Callable | None = None,

@@ -125,38 +125,24 @@ def _frames_of(spec, q: np.ndarray) -> np.ndarray:
 
 
 def _compact(prim, spacing: float, k: int):
+    """A primitive's positions (P, 3) and their frames (P or 1, K, 4)."""
     spec = _FRAMES[prim.kind](prim, spacing)
     return spec[0], _frames_of(spec, orientations_about(spec[1], spec[2], k))
 
 
-def compact_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
-    """A plane's positions (P, 3) and their frames (1, K, 4): the same K for every position."""
-    return _compact(plane, spacing, k)
-
-
-def compact_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
-    """A cylinder's positions (P, 3), ring by ring along the axis, and their frames (P, K, 4)."""
-    return _compact(cyl, spacing, k)
-
-
-def compact_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
-    """A sphere's positions (P, 3) and their frames (P, K, 4)."""
-    return _compact(sph, spacing, k)
-
-
 def sample_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
     """(positions (N, 3), quaternions (N, 4), primitive ids (N,)) of a plane, position-major."""
-    return _grid(*compact_plane(plane, spacing, k), k, plane.id)
+    return _grid(*_compact(plane, spacing, k), k, plane.id)
 
 
 def sample_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
     """(positions, quaternions, primitive ids) of a cylinder, position-major."""
-    return _grid(*compact_cylinder(cyl, spacing, k), k, cyl.id)
+    return _grid(*_compact(cyl, spacing, k), k, cyl.id)
 
 
 def sample_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
     """(positions, quaternions, primitive ids) of a sphere, position-major."""
-    return _grid(*compact_sphere(sph, spacing, k), k, sph.id)
+    return _grid(*_compact(sph, spacing, k), k, sph.id)
 
 
 SAMPLERS = {"plane": sample_plane, "cylinder": sample_cylinder, "sphere": sample_sphere}

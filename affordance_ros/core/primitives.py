@@ -94,7 +94,8 @@ def to_plane_coords(points, normal, origin) -> np.ndarray:
     return np.stack([rel @ u, rel @ v], axis=-1)
 
 
-def _shoelace(xy: np.ndarray) -> float:
+def signed_area(xy: np.ndarray) -> float:
+    """Signed area of a 2-D polygon (M, 2), positive counter-clockwise (shoelace formula)."""
     x, y = xy[:, 0], xy[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
@@ -103,7 +104,7 @@ def polygon_area(polygon, normal) -> float:
     poly = np.asarray(polygon, dtype=np.float64)
     if len(poly) < 3:
         return 0.0
-    return abs(_shoelace(to_plane_coords(poly, normal, poly[0])))
+    return abs(signed_area(to_plane_coords(poly, normal, poly[0])))
 
 
 def polygon_centroid(polygon, normal) -> np.ndarray:
@@ -111,7 +112,7 @@ def polygon_centroid(polygon, normal) -> np.ndarray:
     if len(poly) < 3:
         return poly.mean(axis=0) if len(poly) else np.zeros(3)
     xy = to_plane_coords(poly, normal, poly[0])
-    a = _shoelace(xy)
+    a = signed_area(xy)
     if abs(a) < 1e-12:
         return poly.mean(axis=0)
     x, y = xy[:, 0], xy[:, 1]

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core.primitives import Cylinder, Plane, Sphere, plane_basis
+from ..core.primitives import Cylinder, Plane, Sphere, plane_basis, signed_area
 from .cloud import PointCloudError, ValidPoints, points_from_msg, prepare_points, voxelize
 from .fitting import (axial_run, cylinder_distances, fit_cylinder, fit_sphere, plane_from_moments,
                       quadratic_curvature, refine_cylinder, refine_sphere, silhouette_ok, sphere_distances)
@@ -178,11 +178,6 @@ def _min_rect(hull: np.ndarray) -> tuple[float, float, np.ndarray]:
     w, h = np.ptp(pu, axis=0), np.ptp(pv, axis=0)
     k = int(np.argmin(w * h))
     return float(max(w[k], h[k])), float(min(w[k], h[k])), d[k]
-
-
-def _min_rect_sides(hull: np.ndarray) -> tuple[float, float]:
-    """(long, short) sides of the minimum-area rectangle around a convex 2-D polygon (:func:`_min_rect`)."""
-    return _min_rect(hull)[:2]
 
 
 def _hull_2d(uv: np.ndarray) -> np.ndarray | None:
@@ -725,9 +720,7 @@ class PrimitiveExtractor:
     def _plane_size_ok(self, hull: np.ndarray) -> bool:
         """The size tests of a plane (or of a part of one) on its hull: ``plane_min_area``, ``plane_min_width``."""
         p = self.params
-        x0, y0 = hull[:, 0], hull[:, 1]
-        area = 0.5 * abs(float(x0 @ np.roll(y0, -1) - y0 @ np.roll(x0, -1)))
-        return area >= p.plane_min_area and _min_rect_sides(hull)[1] >= p.plane_min_width
+        return abs(signed_area(hull)) >= p.plane_min_area and _min_rect(hull)[1] >= p.plane_min_width
 
     def _split_plane(self, voxel_uv: np.ndarray, hull: np.ndarray, crossings):
         """Parts of a plane whose members do not fill their convex hull; None if it stays whole.
@@ -754,9 +747,8 @@ class PrimitiveExtractor:
 
         p = self.params
         long_side, _, d = _min_rect(hull)
-        x0, y0 = hull[:, 0], hull[:, 1]
         if (len(voxel_uv) < 3 or long_side < 2.0 * (p.plane_min_width + p.plane_split_cell)
-                or 0.5 * abs(float(x0 @ np.roll(y0, -1) - y0 @ np.roll(x0, -1))) < 2.0 * p.plane_min_area):
+                or abs(signed_area(hull)) < 2.0 * p.plane_min_area):
             return None         # too small for two parts that pass the size tests
         rot = np.array([d, [-d[1], d[0]]])                  # plane coordinates -> rectangle axes
         ab = voxel_uv @ rot.T
