@@ -31,7 +31,7 @@ setup(
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
     # Robot models and other data that travel with the Python package.
-    package_data={PACKAGE: ["sim/models/*.urdf", "sim/models/**/*"]},
+    package_data={PACKAGE: ["robot/models/*.urdf", "robot/models/**/*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

@@ -219,7 +219,7 @@ def test_readme_table_matches_the_yaml():
 def test_degenerate_and_unknown_primitives_are_skipped_with_a_reason():
     from std_msgs.msg import Header
 
-    from affordance_ros.affordances.checks import primitives_from_msg
+    from affordance_ros.ros_msgs.primitives import primitives_from_msg
     from affordance_ros.ros_msgs.primitives import primitives_to_marker_array
 
     good = [TABLE, BAR]

@@ -305,7 +305,7 @@ def test_every_topic_arrives_with_its_layout(bridge, world):
     np.testing.assert_allclose(np.array(info.p).reshape(3, 4), np.hstack([intr.K, np.zeros((3, 1))]), atol=1e-9)
     assert list(info.d) == [0.0] * 5 and info.distortion_model == "plumb_bob"
     q = pose.pose.orientation
-    from affordance_ros.sim.kinematics import quat_to_matrix
+    from affordance_ros.robot.kinematics import quat_to_matrix
 
     R, t = quat_to_matrix([q.x, q.y, q.z, q.w]), np.array([pose.pose.position.x, pose.pose.position.y, pose.pose.position.z])
     cam = (pts.reshape(-1, 3)[valid.reshape(-1)] - t) @ R
@@ -491,9 +491,9 @@ def test_bad_input_is_logged_ignored_or_corrected(bridge, world):
 
 def test_grasp_on_bar_differs_from_grasp_on_air(bridge, world):
     """Told apart from /joint_states alone: closing on air reaches the finger limits, on a drawer bar it stops."""
-    from affordance_ros.sim import skills
+    from affordance_ros.robot import skills
     from affordance_ros.sim.ground_truth import G_PRISMATIC
-    from affordance_ros.sim.reach import offset_along_approach
+    from affordance_ros.robot.reach import offset_along_approach
 
     c = bridge.client
     gt = world.ground_truth()           # only to pick a reachable drawer bar and the base placement in front of it

@@ -70,8 +70,8 @@ def status(client):
 
 def pick(client, truth_value):
     """A plausible grasp pose on a perceived handle that the planner can (or, False: cannot) place the robot for."""
-    from affordance_ros.affordances.checks import primitives_from_msg
-    from affordance_ros.sim.robots import load_robot_spec
+    from affordance_ros.ros_msgs.primitives import primitives_from_msg
+    from affordance_ros.robot.spec import load_robot_spec
     from affordance_ros.validation.planning import GraspPlanner
 
     grid = msg_to_grid(client.received["/affordances/g_prismatic/belief"][-1]).grid
@@ -172,8 +172,8 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
 
 
 def planned(client, pid, position, quaternion) -> bool:
-    from affordance_ros.affordances.checks import primitives_from_msg
-    from affordance_ros.sim.robots import load_robot_spec
+    from affordance_ros.ros_msgs.primitives import primitives_from_msg
+    from affordance_ros.robot.spec import load_robot_spec
     from affordance_ros.validation.planning import GraspPlanner
 
     prims, _ = primitives_from_msg(client.received["/primitives"][-1])

@@ -111,9 +111,9 @@ def test_bad_maps_are_rejected(tmp_path):
 
 def test_the_armar3_map_agrees_with_the_planner_it_summarizes():
     """Random TCP poses: the map's verdict (value > 0.5) and place_base on open floor mostly agree."""
-    from affordance_ros.sim.kinematics import make_pose
-    from affordance_ros.sim.reach import ReachPlanner
-    from affordance_ros.sim.robots import load_robot_spec
+    from affordance_ros.robot.kinematics import make_pose
+    from affordance_ros.robot.reach import ReachPlanner
+    from affordance_ros.robot.spec import load_robot_spec
 
     m = load_reach_map("reach_armar3_right.npz")
     assert m.robot == "armar3" and m.arm == "right"

@@ -7,7 +7,7 @@ import pytest
 
 from affordance_ros.sim.camera import CameraConfig, depth_buffer_to_metric, depth_to_points
 from affordance_ros.sim.ground_truth import distance_to_primitives
-from affordance_ros.sim.kinematics import pose_error
+from affordance_ros.robot.kinematics import pose_error
 from affordance_ros.sim.world import SimWorld
 
 

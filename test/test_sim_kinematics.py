@@ -6,9 +6,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from affordance_ros.sim.kinematics import make_pose, matrix_to_quat, pose_error, quat_to_matrix, rpy_matrix
-from affordance_ros.sim.reach import Footprint, ReachPlanner, bar_grasp_poses, footprints_overlap
-from affordance_ros.sim.robots import load_robot_spec
+from affordance_ros.robot.kinematics import make_pose, matrix_to_quat, pose_error, quat_to_matrix, rpy_matrix
+from affordance_ros.robot.reach import Footprint, ReachPlanner, bar_grasp_poses, footprints_overlap
+from affordance_ros.robot.spec import load_robot_spec
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from affordance_ros.sim import armar3_urdf
-from affordance_ros.sim.kinematics import pose_error
-from affordance_ros.sim.robots import load_robot_spec
+from affordance_ros.robot import armar3_urdf
+from affordance_ros.robot.kinematics import pose_error
+from affordance_ros.robot.spec import load_robot_spec
 from affordance_ros.sim.world import SimWorld
 
 N_CONFIGS = 25
@@ -23,7 +23,7 @@ def world(request):
 
 def test_committed_armar3_urdf_matches_generator():
     assert armar3_urdf.DEFAULT_URDF_PATH.read_text(encoding="utf-8") == armar3_urdf.build_urdf(), \
-        "run: python -m affordance_ros.sim.armar3_urdf"
+        "run: python -m affordance_ros.robot.armar3_urdf"
 
 
 def test_armar3_structure_follows_armar3_md():

@@ -4,9 +4,9 @@ Ground truth is used to pick the targets and to check the verdicts, never to mak
 import numpy as np
 import pytest
 
-from affordance_ros.sim import skills
+from affordance_ros.robot import skills
 from affordance_ros.sim.ground_truth import G_PRISMATIC, SUPPORT
-from affordance_ros.sim.reach import offset_along_approach
+from affordance_ros.robot.reach import offset_along_approach
 from affordance_ros.sim.world import SimWorld
 
 PREGRASP = 0.12        # m in front of the bar

@@ -7,8 +7,8 @@ import pytest
 
 from affordance_ros.core.primitives import Cylinder, Plane, Sphere
 from affordance_ros.sim.ground_truth import G_PRISMATIC, SUPPORT, GroundTruth
-from affordance_ros.sim.reach import ReachPlanner, bar_grasp_poses
-from affordance_ros.sim.robots import load_robot_spec
+from affordance_ros.robot.reach import ReachPlanner, bar_grasp_poses
+from affordance_ros.robot.spec import load_robot_spec
 from affordance_ros.sim.scenes import BuiltScene, generate_scene
 from affordance_ros.sim.world import SimWorld
 

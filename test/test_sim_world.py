@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from affordance_ros.sim.world import SimWorld, TrajectoryPoint
+from affordance_ros.robot.trajectory import TrajectoryPoint
+from affordance_ros.sim.world import SimWorld
 
 # Tracking tolerance of executed joint trajectories (position control at the URDF efforts and limits):
 TRACK_TOL = 0.01        # rad, while moving, against the linearly interpolated command (measured: < 0.003)

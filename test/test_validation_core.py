@@ -110,7 +110,7 @@ def test_plane_footprints_are_obstacles_but_not_the_floor():
 
 
 def test_press_points_move_back_until_the_stance_is_off_the_board():
-    from affordance_ros.sim.robots import load_robot_spec
+    from affordance_ros.robot.spec import load_robot_spec
     from affordance_ros.validation.planning import PressPlanner
 
     pp = PressPlanner(load_robot_spec("armar4"), station_offset=(-0.31, -0.096))

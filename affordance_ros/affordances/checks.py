@@ -1,8 +1,9 @@
-"""Which primitives the hierarchy can evaluate; lenient parsing of /primitives.
+"""Which primitives the hierarchy can evaluate.
 
-A primitives message may hold markers of unknown kinds or degenerate shapes
-(zero area, negative or NaN radius, NaN poses). Those primitives are skipped
-with a reason, the rest are evaluated.
+Perceived primitives may be degenerate (zero area, negative or NaN radius,
+NaN poses); :func:`degenerate` says why, and such primitives are skipped
+(the message reader :func:`affordance_ros.ros_msgs.primitives.primitives_from_msg`
+logs them).
 """
 from __future__ import annotations
 
@@ -42,29 +43,3 @@ def degenerate(p) -> str | None:
             return f"sphere radius {p.radius:.3g} must be positive"
         return None
     return f"unknown primitive type {type(p).__name__}"
-
-
-def primitives_from_msg(msg) -> tuple[list, list[str]]:
-    """Usable primitives of a visualization_msgs/MarkerArray, and a line per skipped marker."""
-    from visualization_msgs.msg import Marker
-
-    from ..ros_msgs.primitives import PrimitiveMessageError, marker_to_primitive
-
-    prims, problems, seen = [], [], set()
-    for i, marker in enumerate(getattr(msg, "markers", [])):
-        if marker.action in (Marker.DELETE, Marker.DELETEALL):
-            continue
-        try:
-            p = marker_to_primitive(marker)
-        except (PrimitiveMessageError, ValueError, TypeError, KeyError) as exc:
-            problems.append(f"marker {i} (ns {marker.ns!r}, id {marker.id}): {exc}")
-            continue
-        reason = degenerate(p)
-        if reason is None and p.id in seen:
-            reason = f"duplicate primitive id {p.id}"
-        if reason is not None:
-            problems.append(f"primitive {getattr(p, 'id', '?')} ({marker.ns}): {reason}")
-            continue
-        seen.add(p.id)
-        prims.append(p)
-    return prims, problems

@@ -2,7 +2,7 @@
 
 Issue 5 asks that poses the robot can never reach (the low drawer handles of
 the paper's Fig. 10 for ARMAR-III) be treated as such. The robot decides for
-one pose by inverse kinematics with base placement (``sim/reach.py``, about
+one pose by inverse kinematics with base placement (``robot/reach.py``, about
 10 ms when it succeeds and 150 ms when it fails), far too slow for every pose
 of every grid. For a holonomic base on open floor, whether a TCP pose can be
 reached depends only on
@@ -11,11 +11,11 @@ reached depends only on
 * the elevation e of the approach (the TCP's z axis) above the horizontal, and
 * the roll r of the TCP about its approach, measured in the frame the base
   placement uses (yaw = heading of the approach; see
-  :meth:`affordance_ros.sim.reach.ReachPlanner.candidates`),
+  :meth:`affordance_ros.robot.reach.ReachPlanner.candidates`),
 
-because the base can be put anywhere at that heading. ``sim/capability.py``
+because the base can be put anywhere at that heading. ``robot/capability.py``
 fills a table over (z, e, r) once by IK (``python -m
-affordance_ros.sim.capability``); this module only reads it and interpolates
+affordance_ros.robot.capability``); this module only reads it and interpolates
 (trilinear, periodic in r), which gives a smooth value in [0, 1] rather than a
 hard threshold. Furniture that keeps the base away is not in the table: the
 validation executor still plans every experiment with the perceived
@@ -147,5 +147,5 @@ def load_reach_map(name: str) -> ReachMap:
         p = config_path(name)
     if not p.is_file():
         raise FileNotFoundError(f"reach map {name!r} not found (looked in config/); make it with "
-                                "python -m affordance_ros.sim.capability")
+                                "python -m affordance_ros.robot.capability")
     return _load_cached(str(p.resolve()))

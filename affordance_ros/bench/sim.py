@@ -22,7 +22,8 @@ import time
 
 import numpy as np
 
-from ..sim.world import SimWorld, TrajectoryPoint
+from ..robot.trajectory import TrajectoryPoint
+from ..sim.world import SimWorld
 
 ROBOTS = ("armar3", "armar4")
 SCENES = ("kitchen", "stepping")

@@ -290,3 +290,21 @@ class BeliefGrid:
         return (f"BeliefGrid(n={len(self)}, effectors={self.poses.n_effectors}, "
                 f"mean b/d/u={self.belief.mean():.3f}/{self.disbelief.mean():.3f}/{self.uncertainty.mean():.3f})"
                 if len(self) else "BeliefGrid(n=0)")
+
+
+def best_per_position(grid: BeliefGrid):
+    """(positions (P, 3), row of the best pose per position) for a unimanual grid."""
+    pos = grid.poses.positions[:, 0]
+    if len(pos) == 0:
+        return pos, np.zeros(0, dtype=np.intp)
+    # Group identical positions (to 10 um) through a 1-D key, much faster than np.unique(axis=0).
+    q = np.round(pos * 1e5).astype(np.int64)
+    q -= q.min(axis=0)
+    span = q.max(axis=0) + 1
+    key = (q[:, 0] * span[1] + q[:, 1]) * span[2] + q[:, 2]
+    v = grid.decision
+    order = np.lexsort((-v, key))           # by position, best v first
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = key[order][1:] != key[order][:-1]
+    rows = order[first]
+    return pos[rows], rows

@@ -9,7 +9,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .belief import Masses, as_masses
+from .belief import as_masses
 from .color import belief_colors
 
 
@@ -68,8 +68,3 @@ def render_slices(path, panels: Sequence[dict], *, ncols: int | None = None, sup
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
-
-
-def masses_on_grid(m: Masses, shape) -> Masses:
-    """Reshape flat masses to an image grid."""
-    return Masses(*(np.asarray(x).reshape(shape) for x in m))

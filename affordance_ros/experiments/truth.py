@@ -81,7 +81,7 @@ def reach_checker(world, robot: str = "armar3", arm: str = "right"):
     motions from the home posture; ``GraspPlanner.feasible``), with the
     scene's true obstacle footprints instead of perceived ones (evaluation only).
     """
-    from ..sim.robots import load_robot_spec
+    from ..robot.spec import load_robot_spec
     from ..sim.truth import DEFAULTS
     from ..validation.planning import GraspPlanner
 

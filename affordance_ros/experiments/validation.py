@@ -82,7 +82,7 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
     from tqdm import tqdm
     from visualization_msgs.msg import MarkerArray
 
-    from ..affordances.checks import primitives_from_msg
+    from ..ros_msgs.primitives import primitives_from_msg
     from ..nodes.common import events_qos, latched_qos
     from ..ros_msgs.belief_grid import msg_to_grid, msg_to_observations
     from ..sim import SimWorld

@@ -19,7 +19,7 @@ SCENES = {"kitchen": "armar3"}
 def primitives_from_bag(bag):
     from rclpy.serialization import deserialize_message
 
-    from ..affordances.checks import primitives_from_msg
+    from ..ros_msgs.primitives import primitives_from_msg
     from ..bags.io import import_msg_class, read_messages
 
     msgs = read_messages(bag, ["/primitives"])

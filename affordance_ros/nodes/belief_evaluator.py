@@ -34,7 +34,7 @@ def make_node():
     from sensor_msgs.msg import PointCloud2
     from visualization_msgs.msg import MarkerArray
 
-    from ..affordances.checks import primitives_from_msg
+    from ..ros_msgs.primitives import primitives_from_msg
     from ..ros_msgs.belief_grid import grid_to_msg
 
     class BeliefEvaluator(Node):

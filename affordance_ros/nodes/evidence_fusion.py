@@ -55,7 +55,7 @@ def make_node():
     from ..evidence.state import EvidenceError, EvidenceState
     from ..ros_msgs.belief_grid import GridMessageError, grid_to_msg, msg_to_grid, msg_to_observations
     from ..ros_msgs.markers import belief_marker
-    from ..affordances.checks import primitives_from_msg
+    from ..ros_msgs.primitives import primitives_from_msg
 
     class EvidenceFusion(Node):
         def __init__(self):

@@ -171,7 +171,7 @@ def to_time_msg(ns: int):
 def pose_msg(T, frame_id: str, ns: int):
     from geometry_msgs.msg import PoseStamped
 
-    from ..sim.kinematics import matrix_to_quat
+    from ..robot.kinematics import matrix_to_quat
 
     m = PoseStamped()
     m.header.frame_id = frame_id
@@ -209,7 +209,8 @@ def make_node():
     from rclpy.node import Node
 
     from ..ros_msgs.pointcloud import create_cloud, packed_fields, structured_dtype
-    from ..sim.world import SimWorld, TrajectoryPoint
+    from ..robot.trajectory import TrajectoryPoint
+    from ..sim.world import SimWorld
 
     spec = interface()
     pubs_spec, subs_spec, srv_spec = spec["publishers"], spec["subscriptions"], spec["services"]

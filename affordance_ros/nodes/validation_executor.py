@@ -101,10 +101,10 @@ def make_node():
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
     from visualization_msgs.msg import MarkerArray
 
-    from ..affordances.checks import primitives_from_msg
+    from ..ros_msgs.primitives import primitives_from_msg
     from ..ros_msgs.belief_grid import GridMessageError, msg_to_grid, observations_to_msg
     from ..ros_msgs.pointcloud import PointCloudError, read_xyz
-    from ..sim.robots import load_robot_spec
+    from ..robot.spec import load_robot_spec
     from ..validation import strategy
     from ..validation.experiments import Aborted, Tolerances, prismatic_grasp, support_press
     from ..validation.outcome import Outcome, observation_for

@@ -10,26 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.belief import BeliefGrid
+from ..core.belief import BeliefGrid, best_per_position
 from ..core.color import belief_colors
-
-
-def best_per_position(grid: BeliefGrid):
-    """(positions (P, 3), row of the best pose per position) for a unimanual grid."""
-    pos = grid.poses.positions[:, 0]
-    if len(pos) == 0:
-        return pos, np.zeros(0, dtype=np.intp)
-    # Group identical positions (to 10 um) through a 1-D key, much faster than np.unique(axis=0).
-    q = np.round(pos * 1e5).astype(np.int64)
-    q -= q.min(axis=0)
-    span = q.max(axis=0) + 1
-    key = (q[:, 0] * span[1] + q[:, 1]) * span[2] + q[:, 2]
-    v = grid.decision
-    order = np.lexsort((-v, key))           # by position, best v first
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = key[order][1:] != key[order][:-1]
-    rows = order[first]
-    return pos[rows], rows
 
 
 def belief_marker(name: str, grid: BeliefGrid, *, frame_id: str = "world", stamp=None, max_points: int = 20000,
@@ -57,12 +39,3 @@ def belief_marker(name: str, grid: BeliefGrid, *, frame_id: str = "world", stamp
     m.points = [Point(x=x, y=y, z=z) for x, y, z in pos.tolist()]
     m.colors = [ColorRGBA(r=r, g=g, b=b, a=1.0) for r, g, b in rgb.tolist()]
     return m
-
-
-def belief_markers(grids: dict, **kwargs):
-    """A MarkerArray with one :func:`belief_marker` per grid."""
-    from visualization_msgs.msg import MarkerArray
-
-    out = MarkerArray()
-    out.markers = [belief_marker(name, grid, **kwargs) for name, grid in grids.items()]
-    return out

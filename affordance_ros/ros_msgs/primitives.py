@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..affordances.checks import degenerate
 from ..core.primitives import Cylinder, Plane, Sphere
 from ..paths import load_yaml, msg_def_path
 
@@ -409,3 +410,31 @@ def marker_array_to_primitives(msg, layout: PrimitiveLayout | None = None) -> li
             continue
         out.append(marker_to_primitive(marker, layout))
     return out
+
+
+def primitives_from_msg(msg) -> tuple[list, list[str]]:
+    """Usable primitives of a visualization_msgs/MarkerArray, and a line per skipped marker.
+
+    Lenient: markers of unknown kinds, degenerate shapes (:func:`~affordance_ros.affordances.checks.degenerate`)
+    and duplicate ids are skipped with a reason, the rest are returned.
+    """
+    from visualization_msgs.msg import Marker
+
+    prims, problems, seen = [], [], set()
+    for i, marker in enumerate(getattr(msg, "markers", [])):
+        if marker.action in (Marker.DELETE, Marker.DELETEALL):
+            continue
+        try:
+            p = marker_to_primitive(marker)
+        except (PrimitiveMessageError, ValueError, TypeError, KeyError) as exc:
+            problems.append(f"marker {i} (ns {marker.ns!r}, id {marker.id}): {exc}")
+            continue
+        reason = degenerate(p)
+        if reason is None and p.id in seen:
+            reason = f"duplicate primitive id {p.id}"
+        if reason is not None:
+            problems.append(f"primitive {getattr(p, 'id', '?')} ({marker.ns}): {reason}")
+            continue
+        seen.add(p.id)
+        prims.append(p)
+    return prims, problems

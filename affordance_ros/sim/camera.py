@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .kinematics import matrix_to_quat
+from ..robot.kinematics import matrix_to_quat
 
 
 @dataclass

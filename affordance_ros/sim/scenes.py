@@ -24,8 +24,8 @@ from affordance_ros.core.primitives import Cylinder, Sphere
 from affordance_ros.paths import load_named_config
 
 from .ground_truth import PrimitiveTruth, plane_from_face
-from .kinematics import make_pose, matrix_to_quat, quat_to_matrix, rpy_matrix
-from .reach import Footprint
+from ..robot.kinematics import make_pose, matrix_to_quat, quat_to_matrix, rpy_matrix
+from ..robot.reach import Footprint
 
 SCENES = ("kitchen", "stepping")
 

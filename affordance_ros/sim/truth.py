@@ -4,7 +4,7 @@
   the bar is power-graspable (radius, length and the clearance behind it fit
   the ARMAR-III hand) AND ARMAR-III's right arm reaches one of the two
   power-grasp poses from a collision-free base placement
-  (:class:`~affordance_ros.sim.reach.ReachPlanner`). Knobs (Spheres) are
+  (:class:`~affordance_ros.robot.reach.ReachPlanner`). Knobs (Spheres) are
   false with reason "knob".
 * ``Support`` for every Plane: true iff it faces up (tilt below a limit),
   belongs to an immobile part (static furniture, not a drawer, door or loose
@@ -46,8 +46,8 @@ def compute_affordance_truth(scene, planner=None) -> list:
     out: list[AffordanceTruth] = []
     handles = [p for p in prims if isinstance(p.primitive, Cylinder) and p.role == "handle"]
     if handles and planner is None:
-        from .reach import ReachPlanner
-        from .robots import load_robot_spec
+        from ..robot.reach import ReachPlanner
+        from ..robot.spec import load_robot_spec
 
         spec = load_robot_spec(params["grasp"]["robot"])
         planner = ReachPlanner(spec, obstacles=scene.obstacles(params["obstacle_height"], initial=True))

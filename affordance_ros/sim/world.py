@@ -23,10 +23,11 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ..robot.kinematics import make_pose, matrix_to_quat, quat_to_matrix, rpy_matrix
+from ..robot.spec import RobotSpec, load_robot_spec
+from ..robot.trajectory import JointStates, TrajectoryPoint
 from .camera import CameraConfig, CameraFrame, render
 from .ground_truth import GroundTruth
-from .kinematics import make_pose, matrix_to_quat, quat_to_matrix, rpy_matrix
-from .robots import RobotSpec, load_robot_spec
 from .scenes import BuiltScene, SceneSpec, generate_scene
 from .truth import compute_affordance_truth
 
@@ -42,28 +43,6 @@ class JointInfo:
     upper: float
     max_force: float
     max_velocity: float
-
-
-@dataclass
-class JointStates:
-    """Measured state of every movable joint (base joints included for ARMAR-III)."""
-
-    names: list[str]
-    positions: np.ndarray
-    velocities: np.ndarray
-    efforts: np.ndarray         # applied motor force / torque
-    stamp: float
-
-    def as_dict(self) -> dict[str, float]:
-        return dict(zip(self.names, (float(v) for v in self.positions)))
-
-
-@dataclass
-class TrajectoryPoint:
-    """One point of a joint trajectory: positions for the trajectory's joint names at a time from its start."""
-
-    time_from_start: float
-    positions: Sequence[float]
 
 
 class _Trajectory:

@@ -52,20 +52,6 @@ def grasp_outcome(positions: dict, joints, limits: dict, grasp_threshold: float 
     return Outcome(False, "closed_on_air", closure)
 
 
-def surface_height(cloud_xyz: np.ndarray, xy, radius: float = 0.04, near_z: float | None = None,
-                   window: float = 0.15) -> float | None:
-    """Median height of the camera points within ``radius`` of (x, y) (and within ``window`` of near_z)."""
-    pts = np.asarray(cloud_xyz, dtype=np.float64).reshape(-1, 3)
-    pts = pts[np.all(np.isfinite(pts), axis=1)]
-    d = np.hypot(pts[:, 0] - xy[0], pts[:, 1] - xy[1])
-    sel = d < radius
-    if near_z is not None:
-        sel &= np.abs(pts[:, 2] - near_z) < window
-    if np.count_nonzero(sel) < 5:
-        return None
-    return float(np.median(pts[sel, 2]))
-
-
 def region_height(cloud_xyz: np.ndarray, polygon, exclude_xy, exclude_radius: float = 0.12,
                   window: float = 0.1) -> float | None:
     """Median height of camera points over a plane polygon's floor projection, away from ``exclude_xy``.

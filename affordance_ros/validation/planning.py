@@ -21,10 +21,10 @@ import numpy as np
 
 from ..core import quaternion as quat
 from ..core.primitives import Cylinder, Plane
-from ..sim import skills
-from ..sim.kinematics import make_pose
-from ..sim.reach import Footprint, ReachPlanner, offset_along_approach
-from ..sim.world import TrajectoryPoint
+from ..robot import skills
+from ..robot.kinematics import make_pose
+from ..robot.reach import Footprint, ReachPlanner, offset_along_approach
+from ..robot.trajectory import TrajectoryPoint
 
 
 @dataclass

@@ -11,10 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.belief import BeliefGrid
+from ..core.belief import BeliefGrid, best_per_position
 from ..core.color import belief_colors
 from ..core.render import _pyplot
-from ..ros_msgs.markers import best_per_position
 
 
 def _subsample(n: int, max_points: int, rng) -> np.ndarray:

@@ -20,7 +20,7 @@ from typing import Sequence
 import numpy as np
 
 from .kinematics import BasePlacement, IKResult, Kinematics, make_pose, pose_error
-from .robots import RobotSpec
+from .spec import RobotSpec
 
 
 @dataclass

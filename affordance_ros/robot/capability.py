@@ -6,7 +6,7 @@ obstacles) from which the arm's IK reaches it within the planner's
 tolerances, else 0. The robot model is the same one the validation executor
 plans with, so the map is a summary of the executor's own reachability test.
 
-    python -m affordance_ros.sim.capability --robot armar3 --arm right \\
+    python -m affordance_ros.robot.capability --robot armar3 --arm right \\
         --output config/reach_armar3_right.npz          # about 10 min on 2 cores
 """
 from __future__ import annotations
@@ -28,7 +28,7 @@ def _row(args) -> np.ndarray:
     robot, arm, z, elevations, rolls = args
     from .kinematics import make_pose
     from .reach import ReachPlanner
-    from .robots import load_robot_spec
+    from .spec import load_robot_spec
 
     planner = ReachPlanner(load_robot_spec(robot))
     out = np.zeros((len(elevations), len(rolls)))

@@ -16,7 +16,7 @@ from affordance_ros.paths import load_named_config
 
 from .kinematics import Kinematics, yaw_pose
 
-SIM_DIR = Path(__file__).resolve().parent
+ROBOT_DIR = Path(__file__).resolve().parent
 ROBOTS = ("armar3", "armar4")
 
 
@@ -91,13 +91,13 @@ class RobotSpec:
 
 
 def resolve_urdf(ref: str) -> Path:
-    """``armar:<robot>`` -> the armar package's URDF; relative paths -> under affordance_ros/sim/."""
+    """``armar:<robot>`` -> the armar package's URDF; relative paths -> under affordance_ros/robot/."""
     if ref.startswith("armar:"):
         import armar
 
         return Path(armar.get_path_to_urdf_file(ref.split(":", 1)[1]))
     p = Path(ref)
-    return p if p.is_absolute() else SIM_DIR / p
+    return p if p.is_absolute() else ROBOT_DIR / p
 
 
 def load_robot_spec(name_or_path: str = "armar3", overrides: Mapping | None = None) -> RobotSpec:

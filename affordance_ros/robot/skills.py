@@ -1,6 +1,6 @@
 """Joint-trajectory building blocks on top of the kinematics (no PyBullet, no ROS).
 
-They turn poses into lists of :class:`~affordance_ros.sim.world.TrajectoryPoint`
+They turn poses into lists of :class:`~affordance_ros.robot.trajectory.TrajectoryPoint`
 for a set of joints -- what a JointTrajectory message carries -- so the
 validation node can use them as they are. Each function returns
 ``(joint_names, points, ok)``; ``ok`` is False if some waypoint could not be
@@ -13,7 +13,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .kinematics import Kinematics, pose_error
-from .world import TrajectoryPoint
+from .trajectory import TrajectoryPoint
 
 
 def interpolate_poses(T0: np.ndarray, T1: np.ndarray, s: float) -> np.ndarray:

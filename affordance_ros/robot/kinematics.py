@@ -21,6 +21,8 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 import pinocchio as pin
 
+from ..core import quaternion as quat
+
 
 # ---------------------------------------------------------------- pose helpers
 
@@ -47,19 +49,14 @@ def yaw_pose(x: float, y: float, yaw: float, z: float = 0.0) -> np.ndarray:
 
 
 def quat_to_matrix(q_xyzw) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = (float(v) for v in q_xyzw)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    """Rotation matrix of a unit quaternion (x, y, z, w) (:func:`affordance_ros.core.quaternion.to_matrix`)."""
+    return quat.to_matrix(np.asarray(q_xyzw, dtype=np.float64).reshape(4))
 
 
 def matrix_to_quat(R) -> np.ndarray:
-    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix."""
-    q = pin.Quaternion(np.asarray(R, dtype=float)).coeffs()  # x, y, z, w
-    q = np.array(q, dtype=float)
-    q /= np.linalg.norm(q)
-    return -q if q[3] < 0 else q
+    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (:func:`affordance_ros.core.quaternion.from_matrix`)."""
+    q = quat.from_matrix(np.asarray(R, dtype=np.float64)[:3, :3])
+    return q / np.linalg.norm(q)
 
 
 def pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:

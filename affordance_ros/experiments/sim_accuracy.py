@@ -1,4 +1,4 @@
-"""Perception accuracy on the simulator's scenes (issue 4, section 3).
+"""Perception accuracy on the simulator's scenes.
 
 For each scene (kitchen with ARMAR-III, stepping with ARMAR-4) the robot's
 camera renders the scene from several base poses; every noise-free point is
@@ -7,7 +7,7 @@ runs on the cloud; :func:`evaluation.evaluate` matches its output to the
 truth (handle bars: radius within 5 mm and axis within 5 deg; surfaces of at
 least 0.1 m^2 visible: normal within 3 deg; precision of everything found).
 
-    python -m affordance_ros.perception.sim_accuracy [--views 4] [--width 640 --height 480]
+    python -m affordance_ros.experiments.sim_accuracy [--views 4] [--width 640 --height 480]
 """
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from .evaluation import Criteria, Evaluation, evaluate, format_table, truth_from_points
-from .extraction import PrimitiveExtractor
+from ..perception.evaluation import Criteria, Evaluation, evaluate, format_table, truth_from_points
+from ..perception.extraction import PrimitiveExtractor
 
 # Base poses (x, y, yaw) per scene: the start pose and a few nearby views.
 VIEWS = {
