@@ -1,6 +1,5 @@
 """validation_executor in the whole graph, every node its own process over DDS (ARMAR-III, kitchen)."""
 import re
-import time
 
 import numpy as np
 import pytest
@@ -89,11 +88,12 @@ def pick(client, truth_value):
     raise AssertionError(f"no pose with planner result {truth_value}")
 
 
-def request(client, pub, grid, row):
-    request_pose(client, pub, grid.poses.positions[row, 0], grid.poses.quaternions[row, 0])
+def request(client, pub, grid, row) -> int:
+    return request_pose(client, pub, grid.poses.positions[row, 0], grid.poses.quaternions[row, 0])
 
 
-def request_pose(client, pub, p, q):
+def request_pose(client, pub, p, q) -> int:
+    """Publish a pilot request; returns the number of beliefs received before it (for :func:`wait_observation`)."""
     from geometry_msgs.msg import PoseStamped
 
     m = PoseStamped()
@@ -101,15 +101,22 @@ def request_pose(client, pub, p, q):
     m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in p)
     m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = (float(v) for v in q)
     client.wait_for_subscribers(pub)      # a request sent before the executor listens would be lost
+    before = len(client.received["/affordances/g_prismatic/belief"])
     pub.publish(m)
+    return before
 
 
-def wait_observation(client, count, timeout=120):
+def wait_observation(client, count, beliefs_before, timeout=120):
+    """The (count + 1)-th observation, once a belief published after it has arrived.
+
+    In this graph (one perceived frame) the fusion node publishes a belief only
+    after an observation, so a belief beyond ``beliefs_before`` (counted before
+    the request went out) is the one that fused it.
+    """
     client.spin_until(lambda: len(client.received["/affordances/g_prismatic/observation"]) > count, timeout,
                       "an observation")
-    n = len(client.received["/affordances/g_prismatic/belief"])
-    client.spin_until(lambda: len(client.received["/affordances/g_prismatic/belief"]) > n - 1, 30, "fused belief")
-    client.spin_for(1.0)
+    client.spin_until(lambda: len(client.received["/affordances/g_prismatic/belief"]) > beliefs_before, 60,
+                      "the belief that fused it")
     return msg_to_observations(client.received["/affordances/g_prismatic/observation"][-1], sigma_pos=0.05,
                                sigma_rot=0.4)[0]
 
@@ -121,8 +128,8 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     # A reachable grasp, asked for by the pilot: the hand holds, belief rises around the pose only.
     row, grid0 = pick(client, True)
     row_ok = row
-    request(client, req, grid0, row)
-    obs = wait_observation(client, 0)
+    n = request(client, req, grid0, row)
+    obs = wait_observation(client, 0, n)
     assert obs.belief == 1.0 and obs.disbelief == 0.0, "the grasp should hold"
     grid1 = msg_to_grid(client.received["/affordances/g_prismatic/belief"][-1]).grid
     d = np.linalg.norm(grid1.poses.positions[:, 0] - obs.positions[0], axis=1)
@@ -132,8 +139,8 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     client.spin_until(lambda: "holding" in status(client).get("last_outcome", ""), 10, "the status")
     # An unreachable pose (a handle too low, or an orientation the arm cannot take): disbelief there.
     row, _ = pick(client, False)
-    request(client, req, grid1, row)
-    obs = wait_observation(client, 1)
+    n = request(client, req, grid1, row)
+    obs = wait_observation(client, 1, n)
     assert obs.disbelief == 1.0
     grid2 = msg_to_grid(client.received["/affordances/g_prismatic/belief"][-1]).grid
     assert grid2.disbelief[row] > grid1.disbelief[row] + 0.1
@@ -143,8 +150,8 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
 
     q_ok = grid0.poses.quaternions[row_ok, 0]
     air = grid0.poses.positions[row_ok, 0] - 0.12 * quat.to_matrix(q_ok)[:, 2]
-    request_pose(client, req, air, q_ok)
-    obs = wait_observation(client, 2)
+    n = request_pose(client, req, air, q_ok)
+    obs = wait_observation(client, 2, n)
     assert obs.disbelief == 1.0 and obs.belief == 0.0
     np.testing.assert_allclose(obs.positions[0], air, atol=1e-6)
     client.spin_until(lambda: "closed_on_air" in status(client).get("last_outcome", ""), 10, "the status")
@@ -152,11 +159,16 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     # Paused: a trigger does nothing; resumed: the next validation runs.
     assert call(client, SetBool, "/validation_executor/pause", SetBool.Request(data=True)).success
     assert call(client, Trigger, "/validation_executor/trigger", Trigger.Request()).success
-    client.spin_for(4.0)
+    # 15 status messages after the trigger (the executor's own ticks, 0.2 s apart), all paused and idle
+    statuses = client.received["/validation/status"]
+    k = len(statuses)
+    client.spin_until(lambda: len(statuses) >= k + 15, 30, "15 status messages")
+    after = [{kv.key: kv.value for kv in s.status[0].values} for s in statuses[k:]]
+    assert all(s["paused"] == "True" and s["experiments"] == "3" and s["primitive"] == "" for s in after), after
     assert len(client.received["/affordances/g_prismatic/observation"]) == 3
-    client.spin_until(lambda: status(client).get("paused") == "True", 10, "the paused status")
+    n = len(client.received["/affordances/g_prismatic/belief"])
     assert call(client, SetBool, "/validation_executor/pause", SetBool.Request(data=False)).success
-    wait_observation(client, 3)
+    wait_observation(client, 3, n)
     # The triggered validation began with a reach check of the smallest primitive: the candidate poses on it
     # that no base placement reaches came back as one observation of disbelief, and the planner agrees.
     log = procs["executor"].output()
@@ -199,8 +211,7 @@ def test_reset_and_silent_driver_abort_without_an_observation(graph):
     request(client, req, grid, row)
     client.spin_until(lambda: status(client).get("state", "").startswith("waiting:"), 60, "the next experiment")
     procs["bridge"].kill9()
-    time.sleep(7.0)
-    client.spin_for(1.0)
-    assert "does not answer" in procs["executor"].output()
+    client.spin_until(lambda: "does not answer" in procs["executor"].output(), 60, "the executor's timeout")
+    client.spin_until(lambda: "aborted" in status(client).get("last_outcome", ""), 30, "the abort in the status")
     assert not client.received["/affordances/g_prismatic/observation"]
     assert procs["executor"].alive()

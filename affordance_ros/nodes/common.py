@@ -56,6 +56,11 @@ def defaults_file(node_name: str) -> dict:
 
 # --- QoS -----------------------------------------------------------------------------------
 
+def stamp_seconds(stamp) -> float:
+    """A builtin_interfaces Time or Duration (``sec``, ``nanosec``) in seconds."""
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
 def latched_qos(depth: int = 1):
     """Reliable + transient-local: late subscribers get the last state at once (belief grids, primitives)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy

@@ -27,7 +27,7 @@ import threading
 import time
 from functools import lru_cache
 
-from .common import Param, declare, run
+from .common import Param, declare, run, stamp_seconds
 
 NODE = "pybullet_bridge"
 DESCRIPTION = ("Simulated ARMAR-III / ARMAR-4 driver (PyBullet): publishes /clock (simulated time), /joint_states, "
@@ -197,10 +197,6 @@ def camera_info_msg(intr, frame_id: str, ns: int):
     return m
 
 
-def duration_s(d) -> float:
-    return float(d.sec) + float(d.nanosec) * 1e-9
-
-
 # --- the node ----------------------------------------------------------------------------------
 
 def make_node():
@@ -320,7 +316,7 @@ def make_node():
                     self.warn(f"{self.traj_topic}: {len(msg.points)} points, more than max_trajectory_points="
                               f"{self.p['max_trajectory_points']}: ignored")
                     return
-                points = [TrajectoryPoint(duration_s(pt.time_from_start), [float(v) for v in pt.positions])
+                points = [TrajectoryPoint(stamp_seconds(pt.time_from_start), [float(v) for v in pt.positions])
                           for pt in msg.points]
             except Exception as exc:  # noqa: BLE001 - a message that cannot be read is dropped, never fatal
                 self.warn(f"{self.traj_topic}: unreadable trajectory ({type(exc).__name__}: {exc}): ignored")
