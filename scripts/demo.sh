@@ -14,6 +14,6 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 set +u
 . install/setup.sh
 set -u
-exec .venv/bin/python -m affordance_ros.experiments.validation --scene kitchen --experiments 20 \
+exec .venv/bin/python -m affordance_ros.experiments.validation_session --scene kitchen --experiments 20 \
   --output results/demo --record-bag results/demo/session_bag --isolated \
   --set pybullet_bridge.camera_rate=0.1 "$@"

@@ -1,7 +1,7 @@
 """Reachability of grasp poses from the robot model, as a lookup table (a capability map).
 
-Issue 5 asks that poses the robot can never reach (the low drawer handles of
-the paper's Fig. 10 for ARMAR-III) be treated as such. The robot decides for
+Poses the robot can never reach (the low drawer handles of the paper's
+Fig. 10 for ARMAR-III) are no grasp affordance for it. The robot decides for
 one pose by inverse kinematics with base placement (``robot/reach.py``, about
 10 ms when it succeeds and 150 ms when it fails), far too slow for every pose
 of every grid. For a holonomic base on open floor, whether a TCP pose can be

@@ -33,7 +33,7 @@ def primitives_from_bag(bag):
 def compare(bag, scene: str = "kitchen", eta: float = 0.5) -> list[dict]:
     from ..affordances.hierarchy import Hierarchy
     from ..sim import SimWorld
-    from .truth import pose_truth, reach_checker, scores
+    from .scoring import pose_truth, reach_checker, scores
 
     prims = primitives_from_bag(bag)
     world = SimWorld(SCENES[scene], scene, camera={"width": 16, "height": 12})

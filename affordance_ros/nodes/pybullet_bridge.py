@@ -1,4 +1,4 @@
-"""pybullet_bridge: the simulated ARMAR-III / ARMAR-4 driver (issue 3, section 3).
+"""pybullet_bridge: the simulated ARMAR-III / ARMAR-4 driver.
 
 A thin node around :class:`affordance_ros.sim.world.SimWorld`: it translates
 messages to SimWorld calls and SimWorld state to messages, nothing else. The

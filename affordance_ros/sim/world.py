@@ -29,7 +29,7 @@ from ..robot.trajectory import JointStates, TrajectoryPoint
 from .camera import CameraConfig, CameraFrame, render
 from .ground_truth import GroundTruth
 from .scenes import BuiltScene, SceneSpec, generate_scene
-from .truth import compute_affordance_truth
+from .affordance_truth import compute_affordance_truth
 
 LOG = logging.getLogger("affordance_ros.sim")
 

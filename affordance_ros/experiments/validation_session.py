@@ -5,7 +5,7 @@ pybullet_bridge -> primitive_extractor (perceives the scene once) ->
 belief_evaluator -> evidence_fusion <-> validation_executor, and watches it
 from this process: after every experiment the joint belief of the validated
 affordance is scored against the simulator's ground truth
-(:mod:`affordance_ros.experiments.truth`; the nodes never see it). On the
+(:mod:`affordance_ros.experiments.scoring`; the nodes never see it). On the
 stepping scene the floor is not scored (it holds most of the poses and is
 trivially supportive): F1 is over the boards, platforms and steps.
 
@@ -16,8 +16,8 @@ total uncertainty over the experiments, as Fig. 11), belief snapshots
 before, midway and after (``<scene>_belief_<step>.png``, as Fig. 10) and the
 same snapshots with the per-pose truth as arrays (``<scene>_beliefs.npz``).
 
-    python -m affordance_ros.experiments.validation --scene kitchen --experiments 40
-    python -m affordance_ros.experiments.validation --scene stepping --experiments 12
+    python -m affordance_ros.experiments.validation_session --scene kitchen --experiments 40
+    python -m affordance_ros.experiments.validation_session --scene stepping --experiments 12
 """
 from __future__ import annotations
 
@@ -87,7 +87,7 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
     from ..ros_msgs.belief_grid import msg_to_grid, msg_to_observations
     from ..sim import SimWorld
     from ..viz.scene import render_grid
-    from .truth import pose_truth, reach_checker, scored_rows, scores
+    from .scoring import pose_truth, reach_checker, scored_rows, scores
 
     s = SCENES[scene]
     a = s["affordance"]

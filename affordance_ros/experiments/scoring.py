@@ -82,7 +82,7 @@ def reach_checker(world, robot: str = "armar3", arm: str = "right"):
     scene's true obstacle footprints instead of perceived ones (evaluation only).
     """
     from ..robot.spec import load_robot_spec
-    from ..sim.truth import DEFAULTS
+    from ..sim.affordance_truth import DEFAULTS
     from ..validation.planning import GraspPlanner
 
     spec = load_robot_spec(robot)
