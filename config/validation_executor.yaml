@@ -32,6 +32,7 @@ validation_executor:
     sensor_timeout: 5.0                       # abort the experiment when /joint_states is silent this long (wall s)
     belief_timeout: 20.0                      # wall seconds to wait for the fused belief after an observation
     reset_jump: 0.1                           # a base displacement this much larger than max_base_speed allows between two /base_pose stamps = a driver reset, m
+    abort_backoff: 20.0                       # after an aborted experiment its primitive rests this long (wall s, doubling with each further abort there) while others are tried; then its aborted poses are tried last
     max_base_speed: 1.0                       # the fastest the base can move, m/s (for reset detection)
     tick_rate: 20.0                           # state-machine updates per second (wall)
     status_period: 1.0                        # seconds between status messages

@@ -47,9 +47,9 @@ def graph(tmp_path):
         yield c, procs, req
     finally:
         c.close()
-        for p in procs.values():
-            if p.alive():
-                p.stop()
+        codes = {name: p.stop() for name, p in procs.items() if p.alive()}
+    # Ctrl-C in the middle of whatever the graph was doing: every node that was still running exits 0.
+    assert codes and all(code == 0 for code in codes.values()), codes
 
 
 def call(client, srv_type, name, request, timeout=20.0):

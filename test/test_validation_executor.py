@@ -287,7 +287,7 @@ def test_a_silent_driver_aborts_the_experiment_without_an_observation():
 
 def test_a_base_jump_aborts_and_stop_pauses():
     d = FakeDriver(bar_closure=0.5)
-    ex = make(d)
+    ex = make(d, abort_backoff=0.0)          # the one primitive may be tried again at once
     ex.on_primitives([bar()])
     ex.on_belief(bar_grid())
     ex.tick()
@@ -345,3 +345,43 @@ def test_reach_check_with_the_real_arm_gives_up_on_a_bar_out_of_reach():
     ex.on_belief(g)
     assert run_until(d, ex, lambda: ex.finished, ticks=20)
     assert ex.count == 0
+
+
+def two_bars_grid():
+    """Primitive 3 (4 poses, small) and primitive 4 (4 poses, larger), both uncertain."""
+    g3, g4 = bar_grid(pid=3), bar_grid(pid=4, z=1.2)
+    pos = np.concatenate([g3.poses.positions[:, 0], g4.poses.positions[:, 0]])
+    ids = np.concatenate([g3.poses.primitive_ids, g4.poses.primitive_ids])
+    poses = PoseGrid.create(pos, np.tile([0, 0, 0, 1.0], (8, 1)), ids)
+    b = np.full(8, 0.5)
+    return BeliefGrid(poses, b, np.zeros(8), 1 - b)
+
+
+def test_an_aborted_pose_is_not_tried_again_at_once():
+    d = FakeDriver(bar_closure=0.5)
+    ex = make(d, abort_backoff=3.0, max_attempts=5, belief_timeout=0.5)
+    b3, b4 = bar(3), Cylinder(4, np.array([1.0, 0.1, 1.2]), np.array([0, 1.0, 0]), 0.015, 0.6)
+    ex.on_primitives([b3, b4])
+    ex.on_belief(two_bars_grid())
+    ex.tick()
+    assert ex.current.primitive_id == 3 and ex.current.row == 0      # the smallest primitive first
+    ex.stop()                                                         # aborts the experiment
+    ex.pause(False)
+    assert ex.aborted == 1 and ex.status()["aborted"] == "1"
+    assert ex.log.has("warning", "trying other primitives for 3 s")
+    ex.tick()
+    assert ex.current.primitive_id == 4                               # primitive 3 rests
+    assert run_until(d, ex, lambda: d.sent)
+    ex.on_belief(two_bars_grid())
+    # after its rest primitive 3 is tried again, at another pose than the one that aborted
+    assert run_until(d, ex, lambda: ex.current is not None and ex.current.primitive_id == 3, ticks=100)
+    assert ex.current.row != 0
+    # a second abort there doubles the rest; with nothing else to try the executor waits, it does not finish
+    ex.stop()
+    ex.pause(False)
+    assert ex.log.has("warning", "trying other primitives for 6 s")
+    ex.attempts[4] = 5                                                # primitive 4 is out of attempts
+    ex.tick()
+    assert ex.current is None and not ex.finished and ex.state.startswith("backing off")
+    assert run_until(d, ex, lambda: ex.current is not None, ticks=100)
+    assert ex.current.primitive_id == 3 and ex.current.row not in (0,) and d.wall_t > 100 + 6

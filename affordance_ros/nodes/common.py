@@ -127,29 +127,44 @@ def load_hierarchy(node_name: str, hierarchy_file: str, affordances: Sequence[st
 
 def run(make_node: Callable, executable: str, description: str, params: Sequence[Param],
         topics: Sequence[str] = (), argv=None) -> int:
-    """Start a node: ``--help`` prints usage; SIGINT / SIGTERM shut it down cleanly (exit 0)."""
+    """Start a node: ``--help`` prints usage; SIGINT / SIGTERM shut it down cleanly (exit 0).
+
+    The signals only set a flag; the node is spun one callback at a time until
+    the flag is set, then destroyed before the context shuts down. (rclpy's own
+    SIGINT handler shuts the context down under a running ``take_message``,
+    which raised "Unable to convert call argument" and exited 1.)
+    """
     argv = list(sys.argv if argv is None else argv)
     if print_help_if_asked(argv, executable, description, params, topics):
         return 0
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=argv)
+    stop = {"signal": None}
 
-    def stop(signum, frame):   # SIGTERM behaves like Ctrl-C
-        raise KeyboardInterrupt
+    def on_signal(signum, frame):
+        stop["signal"] = signum
 
-    signal.signal(signal.SIGTERM, stop)
-    node = None
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = executor = None
     try:
         node = make_node()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while stop["signal"] is None and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
         pass
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
     return 0
 
 

@@ -61,6 +61,8 @@ PARAMS = [
     Param("belief_timeout", 20.0, "wall seconds to wait for the fused belief after an observation", (0.1, 600.0)),
     Param("reset_jump", 0.1, "a base displacement this much larger than max_base_speed allows between two "
           "/base_pose stamps = a driver reset, m", (0.01, 10.0)),
+    Param("abort_backoff", 20.0, "after an aborted experiment its primitive rests this long (wall s, doubling with "
+          "each further abort there) while others are tried; then its aborted poses are tried last", (0.0, 3600.0)),
     Param("max_base_speed", 1.0, "the fastest the base can move, m/s (for reset detection)", (0.01, 100.0)),
     Param("tick_rate", 20.0, "state-machine updates per second (wall)", (1.0, 1000.0)),
     Param("status_period", 1.0, "seconds between status messages", (0.05, 60.0)),

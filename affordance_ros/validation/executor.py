@@ -74,6 +74,7 @@ class ExecutorConfig:
     belief_timeout: float = 20.0
     reset_jump: float = 0.1
     max_base_speed: float = 1.0
+    abort_backoff: float = 20.0
 
     def __post_init__(self):
         if self.affordance not in AFFORDANCES:
@@ -122,6 +123,38 @@ class Request:
 
     position: np.ndarray
     quaternion: np.ndarray
+
+
+@dataclass
+class Backoff:
+    """Poses whose experiment aborted, and primitives resting after an abort.
+
+    After an abort the primitive is left alone for ``seconds`` (doubling with
+    each further abort on it) while other primitives are tried; once it is
+    visited again, the poses that aborted are tried last.
+    """
+
+    seconds: float
+    until: dict[int, float] = field(default_factory=dict)      # primitive -> wall time it rests until
+    streak: dict[int, int] = field(default_factory=dict)       # primitive -> aborts in a row
+    rows: dict[int, set] = field(default_factory=dict)         # primitive -> grid rows that aborted
+
+    def record(self, pid: int, row: int, now: float) -> float:
+        n = self.streak[pid] = self.streak.get(pid, 0) + 1
+        if row >= 0:
+            self.rows.setdefault(pid, set()).add(int(row))
+        wait = self.seconds * 2 ** (n - 1)
+        self.until[pid] = now + wait
+        return wait
+
+    def succeeded(self, pid: int) -> None:
+        self.streak.pop(pid, None)
+
+    def resting(self, now: float) -> set[int]:
+        return {pid for pid, t in self.until.items() if t > now}
+
+    def forget_rows(self) -> None:                # a new pose grid: its rows mean other poses
+        self.rows.clear()
 
 
 @dataclass
@@ -174,6 +207,8 @@ class Executor:
         self.awaiting: AwaitedUpdate | None = None
         self.check: ReachCheck | None = None
         self.reach = ReachMemory()
+        self.aborted = 0                           # experiments aborted so far
+        self.backoff = Backoff(config.abort_backoff)
 
     # -- the Robot interface of the experiments (validation/experiments.py) ----------------
     def now(self) -> float:
@@ -196,6 +231,8 @@ class Executor:
 
     # -- inputs ----------------------------------------------------------------------------
     def on_belief(self, grid: BeliefGrid) -> None:
+        if self.grid is not None and len(grid) != len(self.grid):
+            self.backoff.forget_rows()
         self.grid = grid
         self.grid_count += 1
 
@@ -255,8 +292,11 @@ class Executor:
             self.experiment.throw(Aborted(why))
         except (Aborted, StopIteration):
             pass
-        self.log.warning(f"experiment on primitive {self.current.primitive_id} aborted: {why}; "
-                         "no observation published")
+        cur = self.current
+        self.aborted += 1
+        wait = self.backoff.record(cur.primitive_id, cur.row, self.wall())
+        self.log.warning(f"experiment on primitive {cur.primitive_id} aborted: {why}; no observation published; "
+                         f"trying other primitives for {wait:.0f} s")
         self.experiment, self.wait, self.current = None, None, None
         self.last_outcome = f"aborted: {why}"
         self.state = "idle"
@@ -290,16 +330,36 @@ class Executor:
                 self.finish(f"{self.count} experiments done (max_experiments)")
                 return
             areas = {p.id: p.area for p in self.primitives}
+            resting = self.backoff.resting(self.wall())
             target = strategy.next_target(self.grid, areas, self.cfg.max_uncertainty, self.attempts,
-                                          self.cfg.max_attempts, candidates=self.cfg.candidates)
+                                          self.cfg.max_attempts, skip=resting, candidates=self.cfg.candidates)
+            if target is None and resting and strategy.next_target(
+                    self.grid, areas, self.cfg.max_uncertainty, self.attempts, self.cfg.max_attempts,
+                    candidates=self.cfg.candidates) is not None:
+                self.state = f"backing off after aborted experiments (primitives {sorted(resting)})"
+                return
             if target is None:
                 self.finish("every primitive is validated or out of attempts")
                 return
+            target = self.avoid_aborted_rows(target)
             if self.begin_check(target.primitive_id):
                 return
             self.triggered = max(0, self.triggered - 1)
         if target is not None:
             self.start(target)
+
+    def avoid_aborted_rows(self, target: strategy.Target) -> strategy.Target:
+        """The best candidate pose on the target's primitive whose experiment has not aborted (else the target)."""
+        bad = self.backoff.rows.get(target.primitive_id)
+        if not bad or target.row not in bad:
+            return target
+        g = self.grid
+        for r in strategy.ranked_candidates(g, target.primitive_id, self.cfg.candidates):
+            if int(r) not in bad:
+                r = int(r)
+                return strategy.Target(target.primitive_id, r, g.poses.positions[r].copy(),
+                                       g.poses.quaternions[r].copy(), float(g.selection[r]), target.max_uncertainty)
+        return target
 
     def requested_target(self, req: Request) -> strategy.Target | None:
         """The grid pose a pilot request snaps to, or the requested pose itself when no grid pose is near."""
@@ -438,6 +498,7 @@ class Executor:
         t = self.current
         self.experiment, self.wait, self.current = None, None, None
         self.count += 1
+        self.backoff.succeeded(t.primitive_id)
         if outcome.reason == "unreachable":
             eta, sp, sr = self.cfg.eta_unreachable, self.cfg.sigma_pos_unreachable, self.cfg.sigma_rot_unreachable
         else:
@@ -459,6 +520,6 @@ class Executor:
         """Key-value status (what /validation/status carries)."""
         cur = self.current
         return {"state": self.state, "mode": self.cfg.mode, "paused": str(self.paused),
-                "experiments": str(self.count), "last_outcome": self.last_outcome,
+                "experiments": str(self.count), "aborted": str(self.aborted), "last_outcome": self.last_outcome,
                 "primitive": str(cur.primitive_id) if cur else "",
                 "pose": " ".join(f"{v:.3f}" for v in cur.position[0]) if cur else ""}
