@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from affordance_ros.nodes.pybullet_bridge import interface, qos_profile
+from affordance_ros.ros_msgs.bridge import interface, qos_profile
 from affordance_ros.ros_msgs.pointcloud import read_xyz
 
 from ros_harness import Client, NodeProcess
@@ -201,7 +201,7 @@ def test_interface_file_profiles_match_the_common_helpers():
 
 
 def test_rate_limiter_masks_numbers_not_names():
-    from affordance_ros.nodes.pybullet_bridge import RateLimiter
+    from affordance_ros.nodes.common import RateLimiter
 
     r = RateLimiter(5.0)
     assert r.filter("arm_r_elbow_joint: target 5.2 outside [-2, 0.96]: clamped", now=0.0) == (True, 0)

@@ -7,8 +7,11 @@ describe`` shows them, and each node has a ROS 2 parameter file
 """
 from __future__ import annotations
 
+import re
 import signal
 import sys
+import threading
+import time
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -223,3 +226,37 @@ def release_free_memory() -> bool:
     trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
     trim(0)
     return True
+
+
+_NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?![\w.])")
+
+
+class RateLimiter:
+    """Log a message at most once per ``period`` per message kind; count the suppressed repeats.
+
+    The kind is the text with its numbers masked (``nan`` and ``inf`` are kept: a NaN target and an
+    out-of-range target are different problems), so a controller streaming slightly different
+    out-of-limit targets logs one line per period, not one per message.
+    """
+
+    def __init__(self, period: float, max_keys: int = 2000):
+        self.period = float(period)
+        self.max_keys = max_keys
+        self.state: dict = {}
+        self.suppressed_total = 0
+        self.lock = threading.Lock()
+
+    def filter(self, key_text: str, now: float | None = None) -> tuple[bool, int]:
+        """(log it?, repeats suppressed since it was last logged)."""
+        now = time.monotonic() if now is None else now
+        key = _NUMBER.sub("#", key_text)
+        with self.lock:
+            last, n = self.state.get(key, (None, 0))
+            if last is None or now - last >= self.period:
+                if len(self.state) >= self.max_keys:
+                    self.state.clear()
+                self.state[key] = (now, 0)
+                return True, n
+            self.state[key] = (last, n + 1)
+            self.suppressed_total += 1
+            return False, n

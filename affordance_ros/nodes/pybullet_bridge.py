@@ -6,28 +6,26 @@ interface (topic and service names, types, QoS, the cloud layout) is read
 from ``msg_defs/bridge.yaml``; the timing model and the bad-input behaviour
 are described in ``docs/bridge.md``.
 
-Timing model, in short: a dedicated simulation thread owns the SimWorld. It
-runs control ticks; each tick applies the queued commands, advances the
-physics by whole steps (``physics_rate / publish_rate`` steps per tick on
-average) and publishes /clock, /joint_states and /base_pose; at
-``camera_rate`` (simulated time) it renders the camera in the same tick, so
-the cloud shows the state at its stamp. Simulated time only advances by
-physics steps, so /clock never jumps: a slow render makes the simulation run
-slower than ``real_time_factor`` for a moment (it catches up at most
-``CATCH_UP`` seconds of wall time, then re-anchors) instead of skipping time.
-ROS callbacks run in the executor thread; they only translate and enqueue,
-so they never wait for a render or touch PyBullet.
+Timing model, in short (the schedule and the pacing are
+:mod:`affordance_ros.sim.pacing`): a dedicated simulation thread owns the
+SimWorld. It runs control ticks; each tick applies the queued commands,
+advances the physics by whole steps and publishes /clock, /joint_states and
+/base_pose; at ``camera_rate`` (simulated time) it renders the camera in the
+same tick, so the cloud shows the state at its stamp. A slow render makes the
+simulation run slower than ``real_time_factor`` for a moment instead of
+skipping time. ROS callbacks run in the executor thread; they only translate
+and enqueue, so they never wait for a render or touch PyBullet.
 """
 from __future__ import annotations
 
 import logging
 import queue
-import re
 import threading
 import time
-from functools import lru_cache
 
-from .common import Param, declare, run, stamp_seconds
+from ..ros_msgs.bridge import (camera_info_msg, cloud_fields, interface, joint_state_msg, message_class, pose_msg,
+                               qos_profile, stamp_ns, to_time_msg, topics_help)
+from .common import Param, RateLimiter, declare, run, stamp_seconds
 
 NODE = "pybullet_bridge"
 DESCRIPTION = ("Simulated ARMAR-III / ARMAR-4 driver (PyBullet): publishes /clock (simulated time), /joint_states, "
@@ -64,137 +62,7 @@ PARAMS = [
           read_only=True),
 ]
 
-#: Wall-clock seconds the simulation may run faster than real_time_factor to catch up after a stall
-#: (a slow render, a busy CPU). Beyond that it re-anchors: simulated time slows down, it never bursts.
-CATCH_UP = 0.1
-
-
-@lru_cache(maxsize=1)
-def interface() -> dict:
-    """msg_defs/bridge.yaml."""
-    from ..paths import load_yaml, msg_def_path
-
-    return load_yaml(msg_def_path("bridge.yaml"))
-
-
-def _topics_help() -> list[str]:
-    spec = interface()
-    lines = []
-    for kind, key in (("pub", "publishers"), ("sub", "subscriptions")):
-        for e in spec[key].values():
-            q = spec["qos_profiles"][e["qos"]]
-            lines.append(f"{kind} {e['topic']} ({e['type'].replace('/msg/', '/')}, {q['reliability']}, "
-                         f"{q['durability'].replace('_', ' ')}, depth {q['depth']})")
-    for e in spec["services"].values():
-        lines.append(f"srv {e['name']} ({e['type'].replace('/srv/', '/')})")
-    return lines
-
-
-TOPICS = _topics_help()
-
-
-def qos_profile(name: str):
-    """A QoSProfile of msg_defs/bridge.yaml's ``qos_profiles``."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    q = interface()["qos_profiles"][name]
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(q["depth"]),
-                      reliability={"reliable": ReliabilityPolicy.RELIABLE,
-                                   "best_effort": ReliabilityPolicy.BEST_EFFORT}[q["reliability"]],
-                      durability={"volatile": DurabilityPolicy.VOLATILE,
-                                  "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}[q["durability"]])
-
-
-def cloud_fields() -> list[tuple[str, str, int]]:
-    """The /camera/points fields of msg_defs/bridge.yaml: (name, datatype, count), one per point coordinate."""
-    fields = [(f["name"], f["datatype"], int(f.get("count", 1)))
-              for f in interface()["publishers"]["camera_points"]["fields"]]
-    if len(fields) != 3 or any(c != 1 for _, _, c in fields):
-        raise ValueError("msg_defs/bridge.yaml: /camera/points needs exactly 3 scalar fields (world x, y, z)")
-    return fields
-
-
-def message_class(type_name: str):
-    """``pkg/msg/Name`` or ``pkg/srv/Name`` -> the class."""
-    import importlib
-
-    pkg, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-
-
-# --- helpers without rclpy ---------------------------------------------------------------------
-
-_NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?![\w.])")
-
-
-class RateLimiter:
-    """Log a message at most once per ``period`` per message kind; count the suppressed repeats.
-
-    The kind is the text with its numbers masked (``nan`` and ``inf`` are kept: a NaN target and an
-    out-of-range target are different problems), so a controller streaming slightly different
-    out-of-limit targets logs one line per period, not one per message.
-    """
-
-    def __init__(self, period: float, max_keys: int = 2000):
-        self.period = float(period)
-        self.max_keys = max_keys
-        self.state: dict = {}
-        self.suppressed_total = 0
-        self.lock = threading.Lock()
-
-    def filter(self, key_text: str, now: float | None = None) -> tuple[bool, int]:
-        """(log it?, repeats suppressed since it was last logged)."""
-        now = time.monotonic() if now is None else now
-        key = _NUMBER.sub("#", key_text)
-        with self.lock:
-            last, n = self.state.get(key, (None, 0))
-            if last is None or now - last >= self.period:
-                if len(self.state) >= self.max_keys:
-                    self.state.clear()
-                self.state[key] = (now, 0)
-                return True, n
-            self.state[key] = (last, n + 1)
-            self.suppressed_total += 1
-            return False, n
-
-
-def stamp_ns(t: float) -> int:
-    return int(round(t * 1e9))
-
-
-def to_time_msg(ns: int):
-    from builtin_interfaces.msg import Time
-
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def pose_msg(T, frame_id: str, ns: int):
-    from geometry_msgs.msg import PoseStamped
-
-    from ..robot.kinematics import matrix_to_quat
-
-    m = PoseStamped()
-    m.header.frame_id = frame_id
-    m.header.stamp = to_time_msg(ns)
-    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in T[:3, 3])
-    q = matrix_to_quat(T[:3, :3])
-    m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = (float(v) for v in q)
-    return m
-
-
-def camera_info_msg(intr, frame_id: str, ns: int):
-    from sensor_msgs.msg import CameraInfo
-
-    m = CameraInfo()
-    m.header.frame_id = frame_id
-    m.header.stamp = to_time_msg(ns)
-    m.width, m.height = int(intr.width), int(intr.height)
-    m.distortion_model = "plumb_bob"
-    m.d = [0.0] * 5
-    m.k = [intr.fx, 0.0, intr.cx, 0.0, intr.fy, intr.cy, 0.0, 0.0, 1.0]
-    m.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-    m.p = [intr.fx, 0.0, intr.cx, 0.0, 0.0, intr.fy, intr.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
-    return m
+TOPICS = topics_help()
 
 
 # --- the node ----------------------------------------------------------------------------------
@@ -204,8 +72,9 @@ def make_node():
     from rclpy.exceptions import ParameterException
     from rclpy.node import Node
 
-    from ..ros_msgs.pointcloud import create_cloud, packed_fields, structured_dtype
     from ..robot.trajectory import TrajectoryPoint
+    from ..ros_msgs.pointcloud import create_cloud, packed_fields, structured_dtype
+    from ..sim.pacing import ControlSchedule, Pacer
     from ..sim.world import SimWorld
 
     spec = interface()
@@ -232,9 +101,10 @@ def make_node():
                 raise SystemExit(f"{NODE}: {exc}") from None
             self.limiter = RateLimiter(p["warn_period"])
             self.capturing = False
-            if p["publish_rate"] > p["physics_rate"]:
-                raise SystemExit(f"{NODE}: publish_rate ({p['publish_rate']:g}) must not exceed physics_rate "
-                                 f"({p['physics_rate']:g})")
+            try:
+                self.schedule = ControlSchedule(p["physics_rate"], p["publish_rate"], p["camera_rate"])
+            except ValueError as exc:
+                raise SystemExit(f"{NODE}: {exc}") from None
             camera = {"width": p["camera_width"], "height": p["camera_height"], "fov_deg": p["camera_fov_deg"],
                       "near": p["camera_near"], "far": p["camera_far"],
                       "max_depth": p["camera_max_depth"] if p["camera_max_depth"] > 0 else None}
@@ -258,10 +128,9 @@ def make_node():
             build_s = time.perf_counter() - t0
             self.frame_id = p["frame_id"]
             self.optical_frame = self.world.spec.camera_frame
-            self.ratio = p["physics_rate"] / p["publish_rate"]
             self.time_offset = 0.0          # simulated time before the last reset (keeps /clock monotonic)
             self.commands: queue.SimpleQueue = queue.SimpleQueue()
-            self.stats = {"frames": 0, "render_s": 0.0, "commands": 0, "lag_events": 0, "errors": 0}
+            self.stats = {"frames": 0, "render_s": 0.0, "commands": 0, "errors": 0}
             self.health_seen = 0
 
             self.pub = {}
@@ -398,18 +267,10 @@ def make_node():
 
         def publish_state(self, ns: int) -> None:
             from rosgraph_msgs.msg import Clock
-            from sensor_msgs.msg import JointState
 
             stamp = to_time_msg(ns)
             self.pub["clock"].publish(Clock(clock=stamp))
-            js = self.world.joint_states()
-            m = JointState()
-            m.header.stamp = stamp
-            m.name = js.names
-            m.position = js.positions.tolist()
-            m.velocity = js.velocities.tolist()
-            m.effort = js.efforts.tolist()
-            self.pub["joint_states"].publish(m)
+            self.pub["joint_states"].publish(joint_state_msg(self.world.joint_states(), stamp))
             self.pub["base_pose"].publish(pose_msg(self.world.base_pose(), self.frame_id, ns))
 
         def publish_camera(self, ns: int) -> None:
@@ -435,19 +296,13 @@ def make_node():
                 f"simulated time {sim:.2f} s, real time factor {(sim - sim0) / max(wall - wall0, 1e-9):.2f} "
                 f"(target {self.p['real_time_factor']:g}), {fr} camera frame(s) ({ms:.0f} ms each), "
                 f"{st['commands']} command(s), {self.limiter.suppressed_total} warning(s) suppressed, "
-                f"{st['lag_events']} re-anchoring(s), {self.world.health_events} health event(s)")
+                f"{self.pacer.lag_events} re-anchoring(s), {self.world.health_events} health event(s)")
             st["frames0"], st["render0"] = st["frames"], st["render_s"]
 
         def pace(self, t_next: float) -> None:
             """Sleep until the wall-clock time at which simulated time ``t_next`` is due; apply commands meanwhile."""
-            rtf = self.p["real_time_factor"]
-            if rtf <= 0:
-                return
-            now = time.monotonic()
-            due = self.anchor[0] + (t_next - self.anchor[1]) / rtf
-            if now - due > CATCH_UP:            # too far behind: re-anchor instead of bursting to catch up
-                self.anchor = (now, t_next)
-                self.stats["lag_events"] += 1
+            due = self.pacer.deadline(t_next)
+            if due is None:
                 return
             while not self.stop_event.is_set() and (delay := due - time.monotonic()) > 0:
                 if self.wake.wait(delay):
@@ -456,10 +311,9 @@ def make_node():
 
         def sim_loop(self) -> None:
             p = self.p
-            cam_period = 1.0 / p["camera_rate"] if p["camera_rate"] > 0 else None
-            tick, next_cam = 0, 0.0
-            self.anchor = (time.monotonic(), 0.0)     # (wall time, simulated time) pacing reference
-            status_wall, status_sim = self.anchor
+            tick = 0
+            self.pacer = Pacer(p["real_time_factor"])
+            status_wall, status_sim = self.pacer.anchor
             errors_in_row = 0
             try:
                 self.pub["camera_info"].publish(camera_info_msg(self.world.intrinsics, self.optical_frame, 0))
@@ -468,7 +322,7 @@ def make_node():
             while not self.stop_event.is_set():
                 try:
                     if tick > 0:
-                        n = round(tick * self.ratio) - round((tick - 1) * self.ratio)
+                        n = self.schedule.steps(tick)
                         self.pace((self.now_ns() * 1e-9) + n / p["physics_rate"])
                         if self.stop_event.is_set():
                             break
@@ -478,10 +332,8 @@ def make_node():
                     ns = self.now_ns()
                     t = ns * 1e-9
                     self.publish_state(ns)
-                    if cam_period is not None and t + 1e-9 >= next_cam:
+                    if self.schedule.camera_due(t):
                         self.publish_camera(ns)
-                        while next_cam <= t + 1e-9:
-                            next_cam += cam_period
                     if self.world.health_events > self.health_seen:
                         self.health_seen = self.world.health_events
                         self.log(logging.ERROR, f"simulation became unstable and was restored to its last good state "

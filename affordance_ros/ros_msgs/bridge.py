@@ -1,0 +1,113 @@
+"""The driver interface of msg_defs/bridge.yaml (topics, types, QoS, cloud layout) and its message builders.
+
+Read by the ``pybullet_bridge`` node and by tests; a real robot's driver
+offers the same interface.
+"""
+from __future__ import annotations
+
+import importlib
+from functools import lru_cache
+
+
+@lru_cache(maxsize=1)
+def interface() -> dict:
+    """msg_defs/bridge.yaml."""
+    from ..paths import load_yaml, msg_def_path
+
+    return load_yaml(msg_def_path("bridge.yaml"))
+
+
+def topics_help() -> list[str]:
+    """One line per topic and service of the interface, for ``--help``."""
+    spec = interface()
+    lines = []
+    for kind, key in (("pub", "publishers"), ("sub", "subscriptions")):
+        for e in spec[key].values():
+            q = spec["qos_profiles"][e["qos"]]
+            lines.append(f"{kind} {e['topic']} ({e['type'].replace('/msg/', '/')}, {q['reliability']}, "
+                         f"{q['durability'].replace('_', ' ')}, depth {q['depth']})")
+    for e in spec["services"].values():
+        lines.append(f"srv {e['name']} ({e['type'].replace('/srv/', '/')})")
+    return lines
+
+
+def qos_profile(name: str):
+    """A QoSProfile of msg_defs/bridge.yaml's ``qos_profiles``."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    q = interface()["qos_profiles"][name]
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(q["depth"]),
+                      reliability={"reliable": ReliabilityPolicy.RELIABLE,
+                                   "best_effort": ReliabilityPolicy.BEST_EFFORT}[q["reliability"]],
+                      durability={"volatile": DurabilityPolicy.VOLATILE,
+                                  "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}[q["durability"]])
+
+
+def cloud_fields() -> list[tuple[str, str, int]]:
+    """The /camera/points fields of msg_defs/bridge.yaml: (name, datatype, count), one per point coordinate."""
+    fields = [(f["name"], f["datatype"], int(f.get("count", 1)))
+              for f in interface()["publishers"]["camera_points"]["fields"]]
+    if len(fields) != 3 or any(c != 1 for _, _, c in fields):
+        raise ValueError("msg_defs/bridge.yaml: /camera/points needs exactly 3 scalar fields (world x, y, z)")
+    return fields
+
+
+def message_class(type_name: str):
+    """``pkg/msg/Name`` or ``pkg/srv/Name`` -> the class."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def stamp_ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def to_time_msg(ns: int):
+    from builtin_interfaces.msg import Time
+
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def pose_msg(T, frame_id: str, ns: int):
+    """geometry_msgs/PoseStamped of a 4x4 pose."""
+    from geometry_msgs.msg import PoseStamped
+
+    from ..core import quaternion as quat
+
+    m = PoseStamped()
+    m.header.frame_id = frame_id
+    m.header.stamp = to_time_msg(ns)
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in T[:3, 3])
+    q = quat.from_matrix(T[:3, :3])
+    q = q / (q @ q) ** 0.5
+    m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = (float(v) for v in q)
+    return m
+
+
+def camera_info_msg(intr, frame_id: str, ns: int):
+    """sensor_msgs/CameraInfo of pinhole intrinsics (no distortion)."""
+    from sensor_msgs.msg import CameraInfo
+
+    m = CameraInfo()
+    m.header.frame_id = frame_id
+    m.header.stamp = to_time_msg(ns)
+    m.width, m.height = int(intr.width), int(intr.height)
+    m.distortion_model = "plumb_bob"
+    m.d = [0.0] * 5
+    m.k = [intr.fx, 0.0, intr.cx, 0.0, intr.fy, intr.cy, 0.0, 0.0, 1.0]
+    m.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    m.p = [intr.fx, 0.0, intr.cx, 0.0, 0.0, intr.fy, intr.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+    return m
+
+
+def joint_state_msg(js, stamp):
+    """sensor_msgs/JointState of a :class:`~affordance_ros.robot.trajectory.JointStates`."""
+    from sensor_msgs.msg import JointState
+
+    m = JointState()
+    m.header.stamp = stamp
+    m.name = js.names
+    m.position = js.positions.tolist()
+    m.velocity = js.velocities.tolist()
+    m.effort = js.efforts.tolist()
+    return m
