@@ -10,7 +10,7 @@ commands. The experiment loop runs on a wall-clock timer.
 from __future__ import annotations
 
 import math
-from .common import Param, declare, events_qos, latched_qos, latest_qos, run, stamp_seconds
+from .common import Param, declare, events_qos, latched_qos, run, stamp_seconds
 
 NODE = "validation_executor"
 DESCRIPTION = ("Validates an affordance by experiment: picks the most uncertain or conflicting pose "
@@ -93,13 +93,14 @@ def make_node():
     from geometry_msgs.msg import PoseStamped
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
-    from sensor_msgs.msg import JointState, PointCloud2
+    from sensor_msgs.msg import PointCloud2
     from std_srvs.srv import SetBool, Trigger
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
     from visualization_msgs.msg import MarkerArray
 
     from ..robot.spec import load_robot_spec
     from ..ros_msgs.belief_grid import GridMessageError, msg_to_grid, observations_to_msg
+    from ..ros_msgs.bridge import interface, message_class, qos_profile
     from ..ros_msgs.pointcloud import PointCloudError, read_xyz
     from ..ros_msgs.primitives import primitives_from_msg
     from ..validation.executor import Executor, ExecutorConfig
@@ -122,13 +123,18 @@ def make_node():
             latched = latched_qos()
             self.create_subscription(PointCloud2, f"/affordances/{a}/belief", self.on_belief, latched)
             self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
-            self.create_subscription(JointState, "/joint_states", self.on_joints, 10)
-            self.create_subscription(PoseStamped, "/base_pose", self.on_base, 10)
-            self.create_subscription(PointCloud2, "/camera/points", self.on_cloud, latest_qos())
+            # The driver's side: names, types and QoS of msg_defs/bridge.yaml (what a real driver offers too).
+            drv = interface()
+            for key, callback in (("joint_states", self.on_joints), ("base_pose", self.on_base),
+                                  ("camera_points", self.on_cloud)):
+                e = drv["publishers"][key]
+                self.create_subscription(message_class(e["type"]), e["topic"], callback, qos_profile(e["qos"]))
             self.create_subscription(PoseStamped, f"/affordances/{a}/validate", self.on_request, 10)
             self.obs_pub = self.create_publisher(PointCloud2, f"/affordances/{a}/observation", events_qos())
-            self.traj_pub = self.create_publisher(JointTrajectory, "/joint_trajectory", 10)
-            self.base_pub = self.create_publisher(PoseStamped, "/base_goal", 10)
+            e = drv["subscriptions"]["joint_trajectory"]
+            self.traj_pub = self.create_publisher(message_class(e["type"]), e["topic"], qos_profile(e["qos"]))
+            e = drv["subscriptions"]["base_goal"]
+            self.base_pub = self.create_publisher(message_class(e["type"]), e["topic"], qos_profile(e["qos"]))
             self.status_pub = self.create_publisher(DiagnosticArray, "/validation/status", 10)
             self.create_service(Trigger, "~/trigger", self.srv_trigger)
             self.create_service(SetBool, "~/pause", self.srv_pause)
