@@ -1,0 +1,266 @@
+"""Physics as the judge of G-Prismatic: grasps executed in the simulator on a stratified sample of grid poses.
+
+The geometric truth (:mod:`.scoring`: a fit on the true bar plus the
+planner's reach test) says "graspable" where the real hand may still close on
+air. This command asks the physics instead. On the visual g_prismatic grid of
+the perceived kitchen (the last ``/primitives`` of a recorded session), it
+draws a stratified random sample of poses: strata are (handle primitive,
+predicted class v > 0.5), every stratum gets at least ``--min-per-stratum``
+poses and the rest is spread in proportion to stratum size. Each pose is
+grasped by the executor's own experiment (:func:`validation.experiments.prismatic_grasp`:
+base placement, arm IK, approach, close, read the fingers) in a simulator
+instance built for that grasp, with the base put at its planned placement
+(driving there tests the base controller, not the affordance). A grasp whose
+fingers stop on the bar ("holding") is a positive; closing on air, a jammed
+hand, no placement or arm path ("unreachable") and an experiment that
+aborts (the arm blocked on its way) are negatives.
+
+Each row of the output CSV is one pose with its visual masses, the
+prediction, the physical outcome and the geometric truth. F1 is estimated
+for the whole grid from the stratified sample (each pose weighted by its
+stratum's size over its sample count), with a 95 % confidence interval from
+a stratified bootstrap. The sample is seeded and regenerable:
+
+    python -m affordance_ros.experiments.physical_truth --samples 400 --workers 2 \\
+        --output data/physical_truth/kitchen_seed0.csv          # about 25 min on 2 cores
+    python -m affordance_ros.experiments.physical_truth --score data/physical_truth/kitchen_seed0.csv
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+COLUMNS = ["row", "primitive_id", "kind", "radius", "stratum_size", "x", "y", "z", "qx", "qy", "qz", "qw",
+           "belief", "disbelief", "uncertainty", "decision", "predicted", "outcome", "closure", "health_events",
+           "physical", "geometric"]
+
+
+def stratified_sample(grid, primitive_ids, n: int, min_per_stratum: int, rng) -> list[tuple[int, int]]:
+    """(row, stratum size) pairs: strata are (primitive, v > 0.5); each gets >= min_per_stratum, the rest by size."""
+    pred = grid.decision > 0.5
+    strata = []
+    for pid in primitive_ids:
+        for cls in (True, False):
+            rows = np.flatnonzero((grid.poses.primitive_ids == pid) & (pred == cls))
+            if rows.size:
+                strata.append(rows)
+    if not strata:
+        return []
+    sizes = np.array([len(s) for s in strata], dtype=float)
+    base = np.minimum(sizes, min_per_stratum)
+    extra = max(0, n - int(base.sum()))
+    room = sizes - base
+    alloc = base + np.floor(extra * room / max(room.sum(), 1.0))
+    alloc = np.minimum(alloc, sizes).astype(int)
+    out = []
+    for rows, k in zip(strata, alloc):
+        for r in rng.choice(rows, size=int(k), replace=False):
+            out.append((int(r), len(rows)))
+    return sorted(out)
+
+
+def _grasp(job) -> tuple[int, str, float, int]:
+    """One grasp in a fresh simulator instance: (row, outcome reason, hand closure, physics restores)."""
+    row, scene, robot, seed, position, quaternion, primitive, primitives = job
+    from ..sim import SimWorld
+    from ..validation import experiments as ex
+    from ..validation.planning import GraspPlanner
+    from ..validation.strategy import Target
+
+    world = SimWorld(robot, scene, seed, camera={"width": 16, "height": 12})
+    try:
+        planner = GraspPlanner(world.spec)
+        plan = planner.place(position, quaternion, primitive, primitives)
+        if not plan.ok:
+            return row, "unreachable", float("nan"), 0
+        world.reset_base(*plan.base)
+        target = Target(primitive.id, row, np.asarray(position)[None], np.asarray(quaternion)[None], 0.0, 0.0)
+        robot_if = _SimRobot(world)
+        try:
+            out = ex.drive(ex.prismatic_grasp(robot_if, planner, target, primitive, primitives, world.spec.home,
+                                              world.spec.grasp_threshold, min_closure=0.1),
+                           lambda: world.step(4), lambda: world.time)
+        except ex.Aborted as exc:
+            return row, f"aborted: {exc}", float("nan"), world.health_events
+        return row, out.reason, float(out.value), world.health_events
+    finally:
+        world.close()
+
+
+class _SimRobot:
+    """The experiments' Robot interface straight on a SimWorld (no ROS)."""
+
+    def __init__(self, world):
+        self.w = world
+
+    def now(self):
+        return self.w.time
+
+    def joints(self):
+        return self.w.joint_states().as_dict()
+
+    def base(self):
+        return self.w.base_pose2d()
+
+    def cloud(self):
+        return None, -1.0
+
+    def send_base(self, x, y, yaw):
+        self.w.set_base_goal(x, y, yaw=yaw)
+
+    def send_trajectory(self, names, points):
+        self.w.execute_trajectory(names, points)
+
+
+def label(grid, perceived, samples, scene: str, robot: str, seed: int | None, workers: int,
+          progress: bool = True) -> list[dict]:
+    """Execute every sampled grasp; one dict per pose (the CSV row)."""
+    from ..core.belief import BeliefGrid
+    from ..sim import SimWorld
+    from .scoring import pose_truth, reach_checker
+
+    by_id = {p.id: p for p in perceived}
+    rows = np.array([r for r, _ in samples], dtype=np.intp)
+    sub = BeliefGrid(grid.poses.subset(rows), grid.belief[rows], grid.disbelief[rows], grid.uncertainty[rows],
+                     validate=False)
+    world = SimWorld(robot, scene, seed, camera={"width": 16, "height": 12})
+    geometric = pose_truth("g_prismatic", sub, perceived, world.ground_truth(), reachable=reach_checker(world, robot))
+    world.close()
+    jobs = [(int(r), scene, robot, seed, grid.poses.positions[r, 0].copy(), grid.poses.quaternions[r, 0].copy(),
+             by_id[int(grid.poses.primitive_ids[r])], perceived) for r in rows]
+    results = {}
+    t0 = time.monotonic()
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        for i, (row, reason, closure, health) in enumerate(pool.map(_grasp, jobs, chunksize=1)):
+            results[row] = (reason, closure, health)
+            if progress and (i + 1) % 10 == 0:
+                print(f"  {i + 1}/{len(jobs)} grasps ({time.monotonic() - t0:.0f} s)", file=sys.stderr)
+    out = []
+    for k, (r, size) in enumerate(samples):
+        p = by_id[int(grid.poses.primitive_ids[r])]
+        reason, closure, health = results[r]
+        pos, q = grid.poses.positions[r, 0], grid.poses.quaternions[r, 0]
+        out.append({"row": r, "primitive_id": p.id, "kind": p.kind, "radius": f"{getattr(p, 'radius', 0.0):.4f}",
+                    "stratum_size": size, "x": f"{pos[0]:.5f}", "y": f"{pos[1]:.5f}", "z": f"{pos[2]:.5f}",
+                    "qx": f"{q[0]:.6f}", "qy": f"{q[1]:.6f}", "qz": f"{q[2]:.6f}", "qw": f"{q[3]:.6f}",
+                    "belief": f"{grid.belief[r]:.6f}", "disbelief": f"{grid.disbelief[r]:.6f}",
+                    "uncertainty": f"{grid.uncertainty[r]:.6f}", "decision": f"{grid.decision[r]:.6f}",
+                    "predicted": int(grid.decision[r] > 0.5), "outcome": reason,
+                    "closure": "" if not np.isfinite(closure) else f"{closure:.4f}", "health_events": health,
+                    "physical": int(reason == "holding"), "geometric": int(geometric[k])})
+    return out
+
+
+def weighted_f1(pred, truth, weight) -> float:
+    """F1 with each pose counted ``weight`` times (1 when nothing is true or predicted, as :func:`.scoring.f1`)."""
+    tp = float(np.sum(weight * (pred & truth)))
+    fp = float(np.sum(weight * (pred & ~truth)))
+    fn = float(np.sum(weight * (~pred & truth)))
+    return 2 * tp / (2 * tp + fp + fn) if (2 * tp + fp + fn) else 1.0
+
+
+def f1_with_interval(pred, truth, stratum, weight, resamples: int = 2000, seed: int = 0):
+    """Weighted F1 of the sample and a 95 % stratified-bootstrap interval (resampling within each stratum)."""
+    pred, truth = np.asarray(pred, bool), np.asarray(truth, bool)
+    weight = np.asarray(weight, float)
+    est = weighted_f1(pred, truth, weight)
+    rng = np.random.default_rng(seed)
+    groups = [np.flatnonzero(stratum == s) for s in np.unique(stratum)]
+    boot = np.empty(resamples)
+    for b in range(resamples):
+        idx = np.concatenate([rng.choice(g, size=len(g), replace=True) for g in groups])
+        boot[b] = weighted_f1(pred[idx], truth[idx], weight[idx])
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    return est, float(lo), float(hi)
+
+
+def read_sample(path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(line for line in f if not line.startswith("#")))
+
+
+def score(rows: list[dict], predicted=None) -> dict:
+    """F1 of the predictions (default: the visual ones stored) against the physical and the geometric truth."""
+    pid = np.array([int(r["primitive_id"]) for r in rows])
+    vis = np.array([int(r["predicted"]) for r in rows], dtype=bool)
+    pred = vis if predicted is None else np.asarray(predicted, dtype=bool)
+    stratum = pid * 2 + vis                              # the strata the sample was drawn from
+    counts = {s: int(np.sum(stratum == s)) for s in np.unique(stratum)}
+    weight = np.array([int(r["stratum_size"]) / counts[s] for r, s in zip(rows, stratum)])
+    phys = np.array([int(r["physical"]) for r in rows], dtype=bool)
+    geom = np.array([int(r["geometric"]) for r in rows], dtype=bool)
+    return {"poses": len(rows), "strata": len(counts), "holding": int(phys.sum()),
+            "physical": f1_with_interval(pred, phys, stratum, weight),
+            "geometric": f1_with_interval(pred, geom, stratum, weight),
+            "agreement": float(np.average(phys == geom, weights=weight))}
+
+
+def outcome_table(rows: list[dict]) -> str:
+    from collections import Counter
+
+    c = Counter((r["outcome"].split(":")[0], int(r["predicted"])) for r in rows)
+    lines = ["| outcome | predicted a+ | predicted a- |", "|---|---:|---:|"]
+    for o in sorted({k[0] for k in c}):
+        lines.append(f"| {o} | {c[(o, 1)]} | {c[(o, 0)]} |")
+    return "\n".join(lines)
+
+
+def report(rows: list[dict]) -> str:
+    s = score(rows)
+    f, lo, hi = s["physical"]
+    g, glo, ghi = s["geometric"]
+    return "\n".join([
+        f"{s['poses']} poses in {s['strata']} strata, {s['holding']} grasps held",
+        "| g_prismatic, visual only | F1 (physical truth) | 95% CI | F1 (geometric truth) | 95% CI |",
+        "|---|---:|---:|---:|---:|",
+        f"| stratified sample, weighted to the grid | {f:.3f} | {lo:.3f}-{hi:.3f} | {g:.3f} | {glo:.3f}-{ghi:.3f} |",
+        f"geometric and physical truth agree on {100 * s['agreement']:.1f}% of the grid (weighted)",
+        "", outcome_table(rows)])
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="physical_truth", description=__doc__.split("\n\n")[0])
+    p.add_argument("--bag", default="bags/kitchen_armar3", help="recorded session whose last /primitives is scored")
+    p.add_argument("--scene", default="kitchen")
+    p.add_argument("--robot", default="armar3")
+    p.add_argument("--seed", type=int, default=None, help="scene seed (default: the scene config's)")
+    p.add_argument("--samples", type=int, default=400)
+    p.add_argument("--min-per-stratum", type=int, default=4)
+    p.add_argument("--sample-seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--eta", type=float, default=0.5, help="visual certainty, as the evaluator's default")
+    p.add_argument("--output", type=Path, default=Path("data/physical_truth/kitchen_seed0.csv"))
+    p.add_argument("--score", type=Path, default=None, help="only score an existing sample CSV")
+    a = p.parse_args(argv)
+    if a.score is not None:
+        print(report(read_sample(a.score)))
+        return 0
+    from ..affordances.hierarchy import Hierarchy
+    from .visual import primitives_from_bag
+
+    perceived = primitives_from_bag(a.bag)
+    h = Hierarchy.from_yaml()
+    grid = h.evaluate(h.sample(perceived), eta=a.eta, only={"g_prismatic"})["g_prismatic"]
+    handles = sorted({int(i) for i in np.unique(grid.poses.primitive_ids)})
+    samples = stratified_sample(grid, handles, a.samples, a.min_per_stratum, np.random.default_rng(a.sample_seed))
+    print(f"{len(grid)} g_prismatic poses on {len(handles)} primitives; {len(samples)} sampled", file=sys.stderr)
+    rows = label(grid, perceived, samples, a.scene, a.robot, a.seed, a.workers)
+    a.output.parent.mkdir(parents=True, exist_ok=True)
+    with open(a.output, "w", newline="") as f:
+        f.write(f"# physical_truth --bag {a.bag} --scene {a.scene} --robot {a.robot} --samples {a.samples} "
+                f"--min-per-stratum {a.min_per_stratum} --sample-seed {a.sample_seed} --eta {a.eta}\n")
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    print(report(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
