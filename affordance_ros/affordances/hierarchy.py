@@ -413,11 +413,8 @@ class Hierarchy:
         """Per-primitive masses of every property, arrays aligned with ``primitives``."""
         out: dict[str, Masses] = {}
         n = len(primitives)
-        order = topological_order({k: names(p["rule"]) if "rule" in p else set() for k, p in self.properties.items()})
-        for name in order:
-            p = self.properties[name]
+        for name, p in self.properties.items():
             if "rule" in p:
-                out[name] = self._eval_static(p["rule"], out)
                 continue
             fn = PROPERTIES[p["function"]]
             if p["function"] in SCENE_PROPERTIES:
@@ -425,6 +422,27 @@ class Hierarchy:
             else:
                 f = [fn(prim, **p["params"]) for prim in primitives]
             out[name] = _fit_masses(np.array(f, dtype=np.float64).reshape(n), p["certainty"])
+        return self.derive_properties(out)
+
+    def derive_properties(self, base: dict[str, Masses]) -> dict[str, Masses]:
+        """Every property's per-primitive masses from given masses of the function properties.
+
+        ``base`` maps each property defined by a ``function`` to its masses
+        (arrays aligned with some list of primitives); the properties defined
+        by a ``rule`` (movable = NOT immobile) are evaluated on them in
+        dependency order. :meth:`property_masses` is this on the geometric
+        fits; callers (tests, other evidence sources) may give their own
+        opinions and pass the result to :class:`PropertyTable`.
+        """
+        missing = [k for k, p in self.properties.items() if "rule" not in p and k not in base]
+        if missing:
+            raise KeyError(f"derive_properties: no masses for {missing}")
+        out = {k: base[k] for k, p in self.properties.items() if "rule" not in p}
+        order = topological_order({k: names(p["rule"]) if "rule" in p else set() for k, p in self.properties.items()})
+        for name in order:
+            p = self.properties[name]
+            if "rule" in p:
+                out[name] = self._eval_static(p["rule"], out)
         return out
 
     def _eval_static(self, node, values):
