@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from affordance_ros.affordances.hierarchy import Hierarchy, PropertyTable
@@ -337,7 +337,9 @@ def run_package(scene, el_values, base, prim_ids, overrides):
     return layout, computed
 
 
-@settings(max_examples=40, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+# No shrinking: a shrink of these many draws takes minutes; the report lists the drawn values as they are.
+@settings(max_examples=40, phases=(Phase.explicit, Phase.reuse, Phase.generate),
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(data=st.data(), scene_name=st.sampled_from(sorted(SCENES)))
 def test_every_rule_matches_the_reference(data, scene_name):
     """Belief, disbelief and uncertainty of every derived affordance, unimanual and bimanual, for drawn
