@@ -6,7 +6,7 @@ from affordance_ros.perception import PointCloudError, PrimitiveExtractor, load_
 from affordance_ros.perception.cloud import voxelize
 from affordance_ros.ros_msgs.pointcloud import create_xyz_cloud
 
-pytest.importorskip("sensor_msgs.msg")
+import sensor_msgs.msg  # noqa: F401  (required, never skipped: the README set-up installs it)
 
 
 @pytest.fixture(scope="module")

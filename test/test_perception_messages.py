@@ -13,8 +13,7 @@ from affordance_ros.paths import msg_def_path
 from affordance_ros.ros_msgs.primitives import (PrimitiveMessageError, default_layout, load_layout,
                                                 marker_array_to_primitives, primitives_to_marker_array)
 
-visualization_msgs = pytest.importorskip("visualization_msgs.msg")
-Marker = visualization_msgs.Marker
+from visualization_msgs.msg import Marker  # noqa: E402  (required, never skipped: the README installs it)
 from std_msgs.msg import Header  # noqa: E402
 
 finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)

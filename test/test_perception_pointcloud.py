@@ -7,8 +7,7 @@ from hypothesis import strategies as st
 from affordance_ros.ros_msgs.pointcloud import (DATATYPES, PointCloudError, create_cloud, create_xyz_cloud,
                                                 packed_fields, read_cloud, read_xyz, structured_dtype)
 
-sensor_msgs = pytest.importorskip("sensor_msgs.msg")
-PointField = sensor_msgs.PointField
+from sensor_msgs.msg import PointField  # noqa: E402  (required, never skipped: the README installs it)
 
 
 def _xyz(n=10, seed=0):
