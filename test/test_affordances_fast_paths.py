@@ -56,6 +56,27 @@ def scene_primitives(seed=0):
 
 # --- polygons ----------------------------------------------------------------------------
 
+def simplify_by_definition(poly, tol):
+    """Greedy simplification written here from its definition (nothing shared with the package): while more
+    than three vertices are left, drop the first vertex nearest the chord of its two neighbours if that
+    distance |(next - prev) x (vertex - prev)| / |next - prev| is below ``tol``; recompute every distance."""
+    pts = [tuple(float(c) for c in p) for p in np.asarray(poly, dtype=np.float64)]
+    keep = list(range(len(pts)))
+
+    def distance(j):
+        (px, py), (qx, qy), (nx, ny) = pts[keep[j - 1]], pts[keep[j]], pts[keep[(j + 1) % len(keep)]]
+        cx, cy = nx - px, ny - py
+        return abs(cx * (qy - py) - cy * (qx - px)) / max(float(np.sqrt(cx * cx + cy * cy)), 1e-12)
+
+    while len(keep) > 3:
+        dist = [distance(j) for j in range(len(keep))]
+        i = min(range(len(dist)), key=lambda j: (dist[j], j))     # the first of equal minima
+        if not dist[i] < tol:
+            break
+        del keep[i]
+    return np.asarray(poly, dtype=np.float64)[keep]
+
+
 @settings(max_examples=60)
 @given(st.integers(0, 10_000), st.integers(4, 40), st.floats(0.0, 0.01))
 def test_simplify_convex_matches_recomputing_every_distance(seed, m, noise):
@@ -65,7 +86,9 @@ def test_simplify_convex_matches_recomputing_every_distance(seed, m, noise):
     if seed % 3 == 0:        # exactly collinear runs and repeated vertices
         poly = np.concatenate([poly, np.linspace(poly[-1], poly[0], 5)[1:-1], poly[:1]])
     for tol in (0.002, 0.02, 0.2):
-        np.testing.assert_array_equal(geometry.simplify_convex(poly, tol), geometry.simplify_convex_reference(poly, tol))
+        got = geometry.simplify_convex(poly, tol)
+        np.testing.assert_array_equal(got, simplify_by_definition(poly, tol))
+        np.testing.assert_array_equal(got, geometry.simplify_convex_reference(poly, tol))
 
 
 def test_plane_frame_matches_plane_coordinates():
