@@ -101,7 +101,9 @@ def test_cylinder_recovered_with_noise_and_outliers(radius, height, theta, phi, 
     assert _axis_point_distance(fit.center, center, axis) <= 0.003
     assert abs(fit.height - height) <= 0.02
     assert fit.count >= 0.6 * 800            # most true points are inliers ...
-    assert not np.any(fit.inliers[800:][:5]) or fit.inliers[800:].mean() < 0.15   # ... few outliers
+    # ... and few of the 160 uniform outliers: only those that happen to lie in the 3 mm shell with a normal
+    # within 30 deg of the surface's (well under 5 %; 2.5 % at most over 40 seeded draws)
+    assert fit.inliers[800:].mean() < 0.05
 
 
 def test_handle_bar_accuracy_1cm():
