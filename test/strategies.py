@@ -11,14 +11,32 @@ from affordance_ros.core.belief import Masses
 unit = st.floats(0.0, 1.0, allow_nan=False, allow_infinity=False)
 
 
+# How a row of masses() is drawn: mostly any assignment, sometimes a fully certain source (certain truth
+# (1, 0, 0), certain falsehood (0, 1, 0), or dogmatic (b, 1 - b, 0)), and sometimes vacuous (0, 0, 1).
+ROW_KINDS = ["any"] * 5 + ["true", "false", "dogmatic", "vacuous"]
+
+
 @st.composite
 def masses(draw, n: int = 5, min_uncertainty: float = 0.0) -> Masses:
-    """n basic belief assignments (b, d, u), normalized, with u >= min_uncertainty."""
+    """n basic belief assignments (b, d, u), normalized, with u >= min_uncertainty.
+
+    With ``min_uncertainty`` 0 some rows are fully certain (u = 0: (1, 0, 0), (0, 1, 0), (b, 1 - b, 0))
+    or vacuous, so that tests meet the edge cases of the operators (total conflict, the identity).
+    """
     raw = np.array(draw(st.lists(st.tuples(unit, unit, unit), min_size=n, max_size=n)), dtype=float)
     raw[:, 2] += 1e-3  # never all zero
     raw /= raw.sum(axis=1, keepdims=True)
+    if min_uncertainty == 0.0:
+        kinds = draw(st.lists(st.sampled_from(ROW_KINDS), min_size=n, max_size=n))
+        for i, kind in enumerate(kinds):
+            if kind == "dogmatic":
+                raw[i] = raw[i, 0] / max(raw[i, 0] + raw[i, 1], 1e-300), 0.0, 0.0
+                raw[i, 1] = 1.0 - raw[i, 0]
+            elif kind != "any":
+                raw[i] = {"true": (1.0, 0.0, 0.0), "false": (0.0, 1.0, 0.0), "vacuous": (0.0, 0.0, 1.0)}[kind]
     raw[:, :2] *= 1.0 - min_uncertainty
     raw[:, 2] = 1.0 - raw[:, 0] - raw[:, 1]
+    np.maximum(raw[:, 2], 0.0, out=raw[:, 2])
     return Masses(raw[:, 0], raw[:, 1], raw[:, 2])
 
 
@@ -39,4 +57,5 @@ def brute_force_dempster(assignments: list[Masses]) -> tuple[Masses, np.ndarray]
         acc[inter] = acc[inter] + prod
     k = acc[0]
     norm = 1.0 - k
-    return Masses(acc[POS] / norm, acc[NEG] / norm, acc[FULL] / norm), k
+    with np.errstate(divide="ignore", invalid="ignore"):      # total conflict: undefined (callers assume it away)
+        return Masses(acc[POS] / norm, acc[NEG] / norm, acc[FULL] / norm), k

@@ -71,14 +71,23 @@ def test_vacuous_is_identity(m):
 def test_batch_and_incremental_agree_with_brute_force(n_obs, data):
     obs = [data.draw(masses(N)) for _ in range(n_obs)]
     expected, k_expected = brute_force_dempster(obs)
-    assume(np.all(k_expected < 1 - 1e-6))
+    # Total conflict by definition: no focal tuple intersects, i.e. one source puts no mass on a+ at all
+    # (b + u = 0) and another none on a- (d + u = 0). There the batch form gives the vacuous assignment, K = 1.
+    total = np.any([o.belief + o.uncertainty == 0 for o in obs], axis=0) & \
+        np.any([o.disbelief + o.uncertainty == 0 for o in obs], axis=0)
+    ok = ~total & (k_expected < 1 - 1e-6)       # (near-total conflict amplifies rounding: left out)
     batch, k_batch = dempster_many(obs)
-    assert_masses_close(batch, expected, atol=1e-8)
-    np.testing.assert_allclose(k_batch, k_expected, atol=1e-9)
     inc = obs[0]
     for o in obs[1:]:
         inc, _ = dempster(inc, o)
-    assert_masses_close(inc, expected, atol=1e-8)
+    for fused in (batch, inc):
+        assert_masses_close(Masses(*(x[ok] for x in fused)), Masses(*(x[ok] for x in expected)), atol=1e-8)
+    # (Only the batch form: pairwise, a total conflict becomes vacuous, which the next source then
+    # overwrites, so the incremental result differs there; see test_total_conflict_order_dependence.)
+    np.testing.assert_array_equal(np.stack([x[total] for x in batch]),
+                                  np.stack([np.zeros(total.sum()), np.zeros(total.sum()), np.ones(total.sum())]))
+    np.testing.assert_allclose(k_batch[ok], k_expected[ok], atol=1e-9)
+    np.testing.assert_array_equal(k_batch[total], 1.0)
 
 
 def test_brute_force_reference_is_not_trivial():
@@ -103,6 +112,20 @@ def test_total_conflict_gives_vacuous_not_nan():
         assert not any(np.isnan(x).any() for x in fused)
         np.testing.assert_array_equal([fused.belief[0], fused.disbelief[0], fused.uncertainty[0]], [0, 0, 1])
         assert k[0] == 1.0
+
+
+def test_total_conflict_order_dependence():
+    """The documented convention (total conflict -> vacuous) makes Dempster's rule order dependent
+    there: the batch form stays vacuous, the pairwise form forgets the conflict at the next source."""
+    yes = Masses(np.array([1.0]), np.array([0.0]), np.array([0.0]))
+    no = Masses(np.array([0.0]), np.array([1.0]), np.array([0.0]))
+    weak = Masses(np.array([0.0]), np.array([0.4]), np.array([0.6]))
+    batch, k = dempster_many([yes, no, weak])
+    np.testing.assert_array_equal([*batch], [[0.0], [0.0], [1.0]])
+    assert k[0] == 1.0
+    pairwise, k2 = dempster(dempster(yes, no)[0], weak)
+    np.testing.assert_allclose([*pairwise], [[0.0], [0.4], [0.6]], atol=1e-15)
+    assert k2[0] == 0.0
 
 
 def test_total_conflict_is_local_to_the_pose():
