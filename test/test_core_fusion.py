@@ -208,3 +208,28 @@ def test_discount():
 def test_unknown_rule():
     with pytest.raises(BeliefError, match="unknown combination rule"):
         combination_rule("murphy")
+
+
+def test_empty_sequences_are_refused():
+    with pytest.raises(BeliefError, match="at least one"):
+        dempster_many([])
+    with pytest.raises(BeliefError, match="at least one"):
+        combine_many([])
+
+
+@pytest.mark.parametrize("reliability", [np.nan, np.inf, -np.inf, -0.1, 1.0 + 1e-9, [0.5, np.nan]])
+def test_discount_refuses_reliabilities_outside_the_unit_interval(reliability):
+    m = Masses(np.array([0.6, 0.1]), np.array([0.2, 0.3]), np.array([0.2, 0.6]))
+    with pytest.raises(BeliefError, match="reliability"):
+        discount(m, reliability)
+
+
+@given(masses(N), st.floats(0.0, 1.0))
+def test_discount_keeps_a_fraction_of_the_committed_mass(m, r):
+    out = discount(m, r)
+    np.testing.assert_allclose(out.belief, r * m.belief, atol=1e-15, rtol=0)
+    np.testing.assert_allclose(out.disbelief, r * m.disbelief, atol=1e-15, rtol=0)
+    np.testing.assert_allclose(out.uncertainty, 1 - r * (m.belief + m.disbelief), atol=1e-12, rtol=0)
+    assert_normalized(out, atol=1e-12)
+    if r == 0.0:
+        np.testing.assert_array_equal(out.uncertainty, 1.0)      # a source of no reliability says nothing
