@@ -77,6 +77,44 @@ def test_outcomes():
         observation_for(Outcome(None, "aborted"), [[0, 0, 0]], [[0, 0, 0, 1]], eta=1, sigma_pos=1, sigma_rot=1)
 
 
+def test_grasp_outcome_at_its_thresholds():
+    """Holding means a closure strictly below 1 - grasp_threshold; blocked strictly below min_closure."""
+    limits = {"a": (0.0, 1.0), "b": (0.0, 2.0)}
+    at = {"a": 0.75, "b": 1.5}                                           # closure exactly 0.75 = 1 - 0.25
+    assert grasp_outcome(at, ["a", "b"], limits, grasp_threshold=0.25) == Outcome(False, "closed_on_air", 0.75)
+    below = {"a": 0.74, "b": 1.5}
+    assert grasp_outcome(below, ["a", "b"], limits, grasp_threshold=0.25).reason == "holding"
+    assert grasp_outcome(at, ["a", "b"], limits, grasp_threshold=0.125).reason == "holding"    # 0.75 < 0.875
+    low = {"a": 0.125, "b": 0.25}                                        # closure exactly 0.125
+    assert grasp_outcome(low, ["a", "b"], limits, min_closure=0.125) == Outcome(True, "holding", 0.125)
+    assert grasp_outcome(low, ["a", "b"], limits, min_closure=0.25) == Outcome(False, "blocked", 0.125)
+
+
+def test_support_outcome_without_camera_heights_and_at_its_thresholds():
+    """No surface height seen before or after the press: the sole's sink alone decides; at a threshold the
+    surface held (only more than it counts as giving way). Values exact in binary."""
+    for before, after in ((None, None), (1.0, None), (None, 1.0)):
+        assert support_outcome(1.0, 0.875, before, after, sink_threshold=0.125) == Outcome(True, "held", 0.125)
+        assert support_outcome(1.0, 0.75, before, after, sink_threshold=0.125) == Outcome(False, "gave_way", 0.25)
+        assert support_outcome(1.0, 1.0, before, after).exists        # (a moved surface is not visible here)
+    assert support_outcome(1.0, 1.0, 1.0, 1.125, move_threshold=0.125).exists
+    assert support_outcome(1.0, 1.0, 1.0, 0.75, move_threshold=0.125) == Outcome(False, "gave_way", 0.0)
+    assert support_outcome(1.0, 1.0, 1.25, 1.0, move_threshold=0.125).reason == "gave_way"   # either sign
+    # a sole above the seen surface (negative sink) is no sinking
+    assert support_outcome(1.0, 1.5, None, None) == Outcome(True, "held", -0.5)
+
+
+@pytest.mark.parametrize("bad", ["best", "", "Plausible", None])
+def test_invalid_candidates_are_refused(bad):
+    g = grid([1, 1, 2], [0.5, 0.2, 0.9], [0.0, 0.4, 0.0])
+    for call in (lambda: strategy.candidate_rows(g, 1, bad), lambda: strategy.ranked_candidates(g, 1, bad),
+                 lambda: strategy.best_pose(g, 1, bad), lambda: strategy.next_target(g, {1: 1.0}, candidates=bad),
+                 # even when nothing is left to validate (every primitive skipped): not a silent None
+                 lambda: strategy.next_target(g, {1: 1.0}, skip={1, 2}, candidates=bad)):
+        with pytest.raises(ValueError, match="candidates must be one of"):
+            call()
+
+
 def test_region_height_ignores_the_foot():
     poly = np.array([[0, 0, 0.1], [0.4, 0, 0.1], [0.4, 0.3, 0.1], [0, 0.3, 0.1]])
     xs, ys = np.meshgrid(np.linspace(0, 0.4, 30), np.linspace(0, 0.3, 20))

@@ -56,6 +56,11 @@ def is_validated(grid: BeliefGrid, primitive_id: int, threshold: float) -> bool:
 CANDIDATES = ("all", "plausible")
 
 
+def _check_candidates(candidates) -> None:
+    if candidates not in CANDIDATES:
+        raise ValueError(f"candidates must be one of {CANDIDATES}, not {candidates!r}")
+
+
 def candidate_rows(grid: BeliefGrid, primitive_id: int, candidates: str = "all",
                    best_margin: float = 0.05) -> np.ndarray:
     """Rows (grid order) of the poses of one primitive an experiment may try.
@@ -67,8 +72,7 @@ def candidate_rows(grid: BeliefGrid, primitive_id: int, candidates: str = "all",
     fixed), not where the visual fit is 0.5 (its edge, where a foot press tests
     the foot, not the board).
     """
-    if candidates not in CANDIDATES:
-        raise ValueError(f"candidates must be one of {CANDIDATES}, not {candidates!r}")
+    _check_candidates(candidates)
     rows = np.flatnonzero(grid.poses.primitive_ids == primitive_id)
     if candidates == "plausible" and rows.size:
         v = grid.decision[rows]
@@ -100,6 +104,7 @@ def next_target(grid: BeliefGrid, areas: dict[int, float], threshold: float = 0.
                 attempts: dict[int, int] | None = None, max_attempts: int = 3,
                 skip: set | None = None, candidates: str = "all") -> Target | None:
     """The next experiment: the smallest primitive not yet validated (and not out of attempts)."""
+    _check_candidates(candidates)      # up front: a bad value is not "nothing left to validate" (None)
     attempts = attempts or {}
     skip = skip or set()
     for pid in primitive_order(grid, areas):
