@@ -217,30 +217,45 @@ def test_readme_table_matches_the_yaml():
 
 
 def test_degenerate_and_unknown_primitives_are_skipped_with_a_reason():
+    """A message with an unknown kind, an unreadable (NaN) marker, degenerate shapes and a duplicate id:
+    each is skipped with its own reason, in message order, and the usable primitives are evaluated."""
+    import math
+
     from std_msgs.msg import Header
 
-    from affordance_ros.affordances.checks import primitives_from_msg
+    from affordance_ros.affordances.checks import degenerate, primitives_from_msg
     from affordance_ros.ros_msgs.primitives import primitives_to_marker_array
 
-    good = [TABLE, BAR]
-    msg = primitives_to_marker_array(good + [KNOB], header=Header(frame_id="world"))
-    knob_marker = next(m for m in msg.markers if m.id == KNOB.id)
-    knob_marker.ns = "teapot"                                   # an unknown kind
+    header = Header(frame_id="world")
     bad_radius = Cylinder(20, np.array([0.0, 0, 1]), np.array([0, 0, 1.0]), -0.01, 0.2)
-    nan_pose = Cylinder(21, np.array([np.nan, 0, 1]), np.array([0, 0, 1.0]), 0.01, 0.2)
-    flat = rect([0, 0, 1], [0, 0, 1], [1, 0, 0], 1e-4, 1e-4, 22)  # zero area
+    nan_pose = Cylinder(21, np.array([0.5, 0, 1]), np.array([0, 0, 1.0]), 0.01, 0.2)
+    flat = rect([0, 0, 1], [0, 0, 1], [1, 0, 0], 1e-4, 1e-4, 22)        # zero area
+    twin = Cylinder(BAR.id, np.array([0.0, 1.0, 1.0]), np.array([1.0, 0, 0]), 0.02, 0.3)   # BAR's id again
+    msg = primitives_to_marker_array([TABLE, BAR, KNOB, bad_radius, nan_pose, flat], header=header)
+    # (a second array: one array cannot encode two cylinders with one id, a message from elsewhere can)
+    msg.markers.append(primitives_to_marker_array([twin], header=header).markers[1])
+    by_id = {m.id: m for m in msg.markers[1:]}
+    by_id[KNOB.id].ns = "teapot"                                             # an unknown kind
+    by_id[nan_pose.id].pose.position.x = math.nan                            # not even decodable
     prims, problems = primitives_from_msg(msg)
-    assert [p.id for p in prims] == [TABLE.id, BAR.id] and len(problems) == 1 and "teapot" in problems[0]
-    from affordance_ros.affordances.checks import degenerate
-
-    assert "positive" in degenerate(bad_radius)
-    assert "non-finite" in degenerate(nan_pose)
-    assert "zero" in degenerate(flat)
+    assert [p.id for p in prims] == [TABLE.id, BAR.id]
+    np.testing.assert_array_equal(prims[1].center, BAR.center)               # the first of the twins is kept
+    assert len(problems) == 5, problems
+    expected = ["teapot", "primitive 20 (cylinders): cylinder radius -0.01 / height 0.2 must be positive",
+                "not finite", "primitive 22 (planes): plane area", f"duplicate primitive id {BAR.id}"]
+    for line, part in zip(problems, expected):
+        assert part in line, (line, part)
+    assert "marker 5" in problems[2]                                          # which marker, for the log
+    assert "positive" in degenerate(bad_radius) and "zero" in degenerate(flat)
+    assert "non-finite" in degenerate(Cylinder(23, np.array([math.nan, 0, 1]), np.array([0, 0, 1.0]), 0.01, 0.2))
     assert degenerate(TABLE) is None and degenerate(BAR) is None and degenerate(KNOB) is None
-    # The rest are evaluated.
+    # The rest are evaluated: support on the table only, the prismatic grasp on the bar only.
     h = Hierarchy.from_yaml()
     out = h.evaluate(h.sample(prims), only={"support", "g_prismatic"})
+    assert set(out) == {"support", "g_prismatic", "g_platform"}
     assert set(np.unique(out["support"].poses.primitive_ids)) == {TABLE.id}
+    assert set(np.unique(out["g_prismatic"].poses.primitive_ids)) == {BAR.id}
+    assert out["support"].belief.max() > 0.2 and out["g_prismatic"].belief.max() > 0.2
 
 
 def test_property_chains_combined_per_primitive_equal_the_rule_left_to_right(hierarchy, beliefs):
