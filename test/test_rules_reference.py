@@ -449,3 +449,36 @@ def test_visual_evaluation_matches_the_reference(scene_name):
     for name in DERIVED:
         g = computed[name]
         assert g.belief.max() > 1e-3 or g.disbelief.max() > 1e-3, name
+
+
+@settings(max_examples=20, phases=(Phase.explicit, Phase.reuse, Phase.generate),
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(data=st.data(), scene_name=st.sampled_from(sorted(SCENES)))
+def test_rules_at_some_rows_match_the_reference(data, scene_name):
+    """Hierarchy.rule_masses at a drawn subset of an affordance's poses (what the evidence state re-derives
+    after an observation touched them), with drawn grids of the operands, equals the reference there."""
+    scene = SCENES[scene_name]
+    layout = H.layout(scene)
+    n_prims = len(scene.primitives)
+    operands = {n: data.draw(grid_opinions(len(layout[n].scene_index)), label=n) for n in AFFS}
+    base = {}
+    for p in BASE_PROPS:
+        ops = np.array(data.draw(st.lists(opinion(), min_size=n_prims, max_size=n_prims), label=p))
+        base[p] = (ops[:, 0].copy(), ops[:, 1].copy(), ops[:, 2].copy())
+    prim_ids = [p.id for p in scene.primitives]
+    props = PropertyTable(H.derive_properties({k: Masses(*v) for k, v in base.items()}), prim_ids)
+    grids = {n: BeliefGrid(layout[n].poses, *operands[n]) for n in AFFS}
+    # Every affordance's own drawn grid is what the rules above it use (as the joint beliefs are).
+    ref = Reference(scene, {n: Op(*operands[n]) for n in ELEMENTARY},
+                    {**base, **reference_rule_properties(base)}, prim_ids,
+                    {n: Op(*operands[n]) for n in DERIVED})
+    expected = ref.evaluate()
+    maps = {}
+    for name in DERIVED:
+        n = len(layout[name].scene_index)
+        rows = np.array(sorted(data.draw(st.sets(st.integers(0, n - 1), min_size=1, max_size=12), label=name)))
+        m = H.rule_masses(name, layout[name].subset(rows), grids, layout, props, maps)
+        want = expected[name].at(rows)
+        for got, ref_x, what in zip(m, (want.b, want.d, want.u), ("belief", "disbelief", "uncertainty")):
+            np.testing.assert_allclose(np.broadcast_to(got, (len(rows),)), ref_x, atol=ATOL, rtol=0,
+                                       err_msg=f"{name} {what} at rows {rows}")
