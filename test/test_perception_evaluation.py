@@ -67,8 +67,8 @@ def test_plane_success_is_the_normal_tolerance(deg):
     success exactly when the normal error (= the tilt) is within plane_normal_tol_deg (3 deg)."""
     ev = evaluate([STRIP_GT], [tilted(deg)])
     assert one(ev, "plane_found") is True
-    assert one(ev, "plane_normal_err_deg") == pytest.approx(deg, abs=1e-6)
-    if abs(deg - 3.0) > 1e-6:
+    assert one(ev, "plane_normal_err_deg") == pytest.approx(deg, abs=1e-5)     # (arccos near 0: ~1e-6 deg)
+    if abs(deg - 3.0) > 1e-5:
         assert ev.summary()["planes_ok"] == (1.0 if deg < 3.0 else 0.0)
     assert ev.summary(Criteria(plane_normal_tol_deg=10.5))["planes_ok"] == 1.0
 
