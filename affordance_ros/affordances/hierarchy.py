@@ -33,6 +33,12 @@ Evaluation, for one set of primitives:
 evaluated, before anything that depends on it: the evidence-fusion node uses
 it to fuse selective observations into the joint belief, so that evidence on a
 lower-level affordance reaches the higher-level ones through the same rules.
+
+Opinions from elsewhere (joint beliefs, tests) go in through public entry
+points as well: :meth:`Hierarchy.evaluate_rules` takes the elementary grids
+and a :class:`PropertyTable`, and :meth:`Hierarchy.derive_properties` gives
+the rule properties (movable = NOT immobile) for given masses of the
+function properties.
 """
 from __future__ import annotations
 
