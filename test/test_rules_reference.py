@@ -29,6 +29,7 @@ the opinions, certain and vacuous ones included.
 """
 from __future__ import annotations
 
+import copy
 import re
 from pathlib import Path
 
@@ -45,11 +46,32 @@ from affordance_ros.core.primitives import Cylinder, Plane, Sphere
 CONFIG = Path(__file__).resolve().parents[1] / "config" / "affordances.yaml"
 SPEC = yaml.safe_load(CONFIG.read_text())
 KINDS = frozenset({"plane", "cylinder", "sphere"})
-AFFS = SPEC["affordances"]
-ELEMENTARY = [n for n, a in AFFS.items() if "elementary" in a]
-DERIVED = [n for n, a in AFFS.items() if "rule" in a]
-BASE_PROPS = [n for n, p in SPEC["properties"].items() if "function" in p]
 ATOL = 1e-12
+
+
+class Spec:
+    """A hierarchy definition as the reference reads it (the YAML's dict), and the package's Hierarchy of it."""
+
+    def __init__(self, spec: dict):
+        self.spec = spec
+        self.affs = spec["affordances"]
+        self.pair_props = spec.get("pair_properties", {})
+        self.elementary = [n for n, a in self.affs.items() if "elementary" in a]
+        self.derived = [n for n, a in self.affs.items() if "rule" in a]
+        self.base_props = [n for n, p in spec["properties"].items() if "function" in p]
+        self.hierarchy = Hierarchy(spec)
+
+    def bimanual(self, name) -> bool:
+        return bool(self.affs[name].get("bimanual"))
+
+    def kinds_of(self, name: str) -> frozenset:
+        if name in self.affs:
+            a = self.affs[name]
+            if "elementary" in a:
+                return frozenset(a["applies_to"])
+            return fold(parse_rule(a["rule"]), lambda n: Kinds(self.kinds_of(n)),
+                        both=lambda e: fold(e, lambda n: Kinds(self.kinds_of(n)))).kinds
+        return KINDS           # properties and pair properties hold on every kind
 
 
 # -- the reference ---------------------------------------------------------------------------
@@ -146,16 +168,6 @@ def fold(e: Expr, name, both=lambda x: x):
     return left & right if e.op == "and" else left | right
 
 
-def kinds_of(name: str) -> frozenset:
-    if name in AFFS:
-        a = AFFS[name]
-        if "elementary" in a:
-            return frozenset(a["applies_to"])
-        return fold(parse_rule(a["rule"]), lambda n: Kinds(kinds_of(n)),
-                    both=lambda e: fold(e, lambda n: Kinds(kinds_of(n)))).kinds
-    return KINDS           # properties and pair properties hold on every kind
-
-
 def sigmoid(z):
     return 1.0 / (1.0 + np.exp(-z))
 
@@ -168,7 +180,8 @@ class Reference:
     that replaces n's result for everything that uses n (the hook).
     """
 
-    def __init__(self, scene, elementary, props, prim_ids, overrides=None):
+    def __init__(self, spec: Spec, scene, elementary, props, prim_ids, overrides=None):
+        self.spec, self.affs = spec, spec.affs
         self.scene = scene
         self.n = len(scene.poses)
         self.pairs = np.asarray(scene.pairs)
@@ -180,16 +193,16 @@ class Reference:
 
     def domain(self, name):
         """Scene pose indices (unimanual) or pair rows (bimanual) where ``name`` lives."""
-        kinds = sorted(kinds_of(name))
+        kinds = sorted(self.spec.kinds_of(name))
         codes = np.array([self.scene.primitives[i].kind for i in self.scene.prim_index])
-        if AFFS[name].get("bimanual"):
+        if self.spec.bimanual(name):
             return np.flatnonzero(np.isin(codes[self.pairs[:, 0]], kinds)) if len(self.pairs) else np.zeros(0, int)
         return np.flatnonzero(np.isin(codes, kinds))
 
     def _result(self, name, total, value):
         """``name``'s Op over all poses (pairs): its own on its domain, certainly false elsewhere."""
         dom = self.domain(name)
-        if "elementary" in AFFS[name]:
+        if "elementary" in self.affs[name]:
             m = self.elementary[name]
         else:
             m = value().at(dom)
@@ -208,16 +221,16 @@ class Reference:
                 b[rows], d[rows], u[rows] = (0.0, 0.0, 1.0) if i is None else \
                     (self.props[name][0][i], self.props[name][1][i], self.props[name][2][i])
             return Op(b, d, u)
-        assert name in AFFS and not AFFS[name].get("bimanual"), f"{name} is not unimanual"
-        return self._result(name, self.n, lambda: fold(parse_rule(AFFS[name]["rule"]), self.uni.__getitem__))
+        assert name in self.affs and not self.spec.bimanual(name), f"{name} is not unimanual"
+        return self._result(name, self.n, lambda: fold(parse_rule(self.affs[name]["rule"]), self.uni.__getitem__))
 
     def _both(self, e):
         m = fold(e, self.uni.__getitem__)           # e at every pose, then at the two hands of each pair
         return m.at(self.pairs[:, 0]) & m.at(self.pairs[:, 1])
 
     def _bi(self, name):
-        if name in SPEC.get("pair_properties", {}):
-            p = SPEC["pair_properties"][name]
+        if name in self.spec.pair_props:
+            p = self.spec.pair_props[name]
             assert p["function"] == "span"
             lo, hi, w = p["params"]["min"], p["params"]["max"], p["params"]["width"]
             c = float(p.get("certainty", 1.0))
@@ -227,13 +240,13 @@ class Reference:
             return Op(c * f, c * (1 - f), np.full(len(f), 1 - c))
         if name in self.props:        # outside both(): the pair's primitive (both hands are on one)
             return self.uni[name].at(self.pairs[:, 0])
-        assert name in AFFS and AFFS[name].get("bimanual"), f"unimanual {name} outside both()"
+        assert name in self.affs and self.spec.bimanual(name), f"unimanual {name} outside both()"
         return self._result(name, len(self.pairs),
-                            lambda: fold(parse_rule(AFFS[name]["rule"]), self.bi.__getitem__, both=self._both))
+                            lambda: fold(parse_rule(self.affs[name]["rule"]), self.bi.__getitem__, both=self._both))
 
     def evaluate(self):
-        for name in AFFS:
-            (self.bi if AFFS[name].get("bimanual") else self.uni)[name]
+        for name in self.affs:
+            (self.bi if self.spec.bimanual(name) else self.uni)[name]
         return self.computed
 
 
@@ -250,19 +263,52 @@ WALL = rect([3, 0, 1.0], [-1, 0, 0], [0, 1, 0], 0.5, 0.5, 2)
 BAR = Cylinder(3, np.array([1.5, 2.0, 1.0]), np.array([0, 1.0, 0]), 0.015, 0.6)
 POLE = Cylinder(4, np.array([1.5, -2.0, 0.5]), np.array([0, 0, 1.0]), 0.02, 0.5)
 KNOB = Sphere(5, np.array([0.0, -3.0, 1.0]), 0.02)
-H = Hierarchy.from_yaml(CONFIG)
-SCENES = {
+PRIMS = {
     # kinds interleaved: a cylinder's poses after the sphere's (no kind is one run of poses)
-    "interleaved": H.sample([TABLE, WALL, BAR, KNOB, POLE], spacing=0.075, orientations=4),
+    "interleaved": [TABLE, WALL, BAR, KNOB, POLE],
     # kinds in blocks: the package's per-run fast paths (OR of disjoint operands, per-primitive blocks)
-    "blocks": H.sample([WALL, TABLE, POLE, BAR, KNOB], spacing=0.075, orientations=4),
+    "blocks": [WALL, TABLE, POLE, BAR, KNOB],
 }
 
 
+def variant_spec() -> dict:
+    """The YAML plus rules of shapes it does not have yet (a user may add them): OR with properties, NOT of an
+    affordance, rule properties over rule properties, three-way OR, bimanual rules over bimanual affordances
+    and NOT of a pair property; and a span of certainty 0.8 that the 0.3 m pairs mostly fail."""
+    spec = copy.deepcopy(SPEC)
+    spec["pair_properties"]["span"] = {"function": "span", "certainty": 0.8,
+                                       "params": {"min": 0.35, "max": 0.6, "width": 0.03}}
+    spec["properties"]["portable"] = {"rule": "movable AND NOT large"}
+    spec["properties"]["flat_or_big"] = {"rule": "horizontal or large"}
+    spec["affordances"].update({
+        "odd": {"rule": "NOT g_platform OR large AND g_spherical"},
+        "grab_any": {"rule": "g_prismatic OR g_spherical OR g_platform"},
+        "hold_or_flat": {"rule": "hold OR flat_or_big"},
+        "chain": {"rule": "g_platform AND flat_or_big OR g_prismatic AND portable"},
+        "not_turn": {"rule": "NOT turn AND portable"},
+        "not_grab": {"rule": "NOT (g_prismatic OR g_spherical)"},
+        "flat_ish": {"rule": "g_platform AND (horizontal OR large) AND NOT (vertical AND large)"},
+        "bi_odd": {"bimanual": True, "rule": "bi_push OR both(NOT hold) AND NOT span"},
+        "bi_mixed": {"bimanual": True, "rule": "both(g_platform) AND both(g_prismatic OR portable) OR bi_lift AND portable"},
+    })
+    return spec
+
+
+SPECS = {"config": Spec(SPEC), "variant": Spec(variant_spec())}
+CASES = {f"{s}/{p}": (SPECS[s], SPECS[s].hierarchy.sample(PRIMS[p], spacing=0.075, orientations=4))
+         for s in SPECS for p in PRIMS}
+CONFIG_CASES = [k for k in CASES if k.startswith("config/")]
+H = SPECS["config"].hierarchy
+
+
+def test_the_config_is_what_the_package_loads():
+    assert Hierarchy.from_yaml(CONFIG).names == H.names
+
+
 def test_scenes_exercise_every_affordance():
-    for scene in SCENES.values():
-        layout = H.layout(scene)
-        assert set(layout) == set(AFFS)
+    for spec, scene in CASES.values():
+        layout = spec.hierarchy.layout(scene)
+        assert set(layout) == set(spec.affs)
         for name, placed in layout.items():
             assert len(placed.scene_index) > 0, name
 
@@ -309,7 +355,7 @@ def check_layout(scene, layout, ref: Reference):
     pos = scene.poses.positions[:, 0]
     for name, placed in layout.items():
         dom = ref.domain(name)
-        if AFFS[name].get("bimanual"):
+        if ref.spec.bimanual(name):
             np.testing.assert_array_equal(placed.scene_index, ref.pairs[dom], err_msg=name)
             for hand in (0, 1):
                 np.testing.assert_array_equal(placed.poses.positions[:, hand], pos[ref.pairs[dom, hand]])
@@ -318,115 +364,117 @@ def check_layout(scene, layout, ref: Reference):
             np.testing.assert_array_equal(placed.poses.positions[:, 0], pos[dom])
 
 
-def run_package(scene, el_values, base, prim_ids, overrides):
-    layout = H.layout(scene)
-    elementary = {n: BeliefGrid(layout[n].poses, *el_values[n]) for n in ELEMENTARY}
-    props = PropertyTable(H.derive_properties({k: Masses(*v) for k, v in base.items()}), list(prim_ids))
-    computed = {}
-
-    def hook(name, grid):
-        computed[name] = grid
-        if name in overrides:
-            return BeliefGrid(grid.poses, *overrides[name])
-        return grid
-
-    out = H.evaluate_rules(layout, elementary, props, hook)
-    assert set(out) == set(AFFS) == set(computed)
-    for name in overrides:          # the hook's grid is the result
-        np.testing.assert_array_equal(out[name].belief, overrides[name][0])
-    return layout, computed
-
-
-# No shrinking: a shrink of these many draws takes minutes; the report lists the drawn values as they are.
-@settings(max_examples=40, phases=(Phase.explicit, Phase.reuse, Phase.generate),
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-@given(data=st.data(), scene_name=st.sampled_from(sorted(SCENES)))
-def test_every_rule_matches_the_reference(data, scene_name):
-    """Belief, disbelief and uncertainty of every derived affordance, unimanual and bimanual, for drawn
-    elementary grids, drawn per-primitive properties (one primitive sometimes missing from the table),
-    and drawn grids put in place of some intermediate affordances by the hook."""
-    scene = SCENES[scene_name]
-    layout = H.layout(scene)
-    n_prims = len(scene.primitives)
-    el_values = {n: data.draw(grid_opinions(len(layout[n].scene_index)), label=n) for n in ELEMENTARY}
+def draw_properties(data, spec: Spec, n_prims: int) -> dict:
     base = {}
-    for p in BASE_PROPS:
+    for p in spec.base_props:
         ops = np.array(data.draw(st.lists(opinion(), min_size=n_prims, max_size=n_prims), label=p))
         base[p] = (ops[:, 0].copy(), ops[:, 1].copy(), ops[:, 2].copy())
+    return base
+
+
+def reference_rule_properties(spec: Spec, base: dict) -> dict:
+    """The properties defined by rules (movable = NOT immobile, ...), from the reference operators."""
+    out = {k: Op(*v) for k, v in base.items()}
+    todo = {n: p["rule"] for n, p in spec.spec["properties"].items() if "rule" in p}
+    while todo:
+        progress = False
+        for n, rule in list(todo.items()):
+            try:
+                out[n] = fold(parse_rule(rule), out.__getitem__)
+            except KeyError:         # needs a rule property not yet evaluated
+                continue
+            del todo[n]
+            progress = True
+        assert progress, f"rule properties {sorted(todo)} refer to unknown names"
+    return {n: (m.b, m.d, m.u) for n, m in out.items() if n not in base}
+
+
+@settings(max_examples=25, phases=(Phase.explicit, Phase.reuse, Phase.generate),
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(data=st.data(), case=st.sampled_from(sorted(CASES)))
+def test_every_rule_matches_the_reference(data, case):
+    """Belief, disbelief and uncertainty of every derived affordance, unimanual and bimanual, for drawn
+    elementary grids, drawn per-primitive properties (one primitive sometimes missing from the table),
+    and drawn grids put in place of some intermediate affordances by the hook.
+
+    (No shrinking: a shrink of these many draws takes minutes; a failure lists the drawn values as drawn.)
+    """
+    spec, scene = CASES[case]
+    h = spec.hierarchy
+    layout = h.layout(scene)
+    n_prims = len(scene.primitives)
+    el_values = {n: data.draw(grid_opinions(len(layout[n].scene_index)), label=n) for n in spec.elementary}
+    base = draw_properties(data, spec, n_prims)
     prim_ids = [p.id for p in scene.primitives]
     drop = data.draw(st.none() | st.integers(0, n_prims - 1), label="primitive missing from the table")
     if drop is not None:
         keep = [i for i in range(n_prims) if i != drop]
         prim_ids = [prim_ids[i] for i in keep]
         base = {k: tuple(x[keep] for x in v) for k, v in base.items()}
-    replaced = data.draw(st.sets(st.sampled_from(DERIVED), max_size=4), label="replaced by the hook")
+    replaced = data.draw(st.sets(st.sampled_from(spec.derived), max_size=4), label="replaced by the hook")
     overrides = {n: data.draw(grid_opinions(len(layout[n].scene_index)), label=f"hook {n}") for n in sorted(replaced)}
 
-    _, computed = run_package(scene, el_values, base, prim_ids, overrides)
+    elementary = {n: BeliefGrid(layout[n].poses, *el_values[n]) for n in spec.elementary}
+    props = PropertyTable(h.derive_properties({k: Masses(*v) for k, v in base.items()}), list(prim_ids))
+    computed = {}
 
-    ref = Reference(scene, {n: Op(*el_values[n]) for n in ELEMENTARY},
-                    {**base, **reference_rule_properties(base)}, prim_ids,
+    def hook(name, grid):
+        computed[name] = grid
+        return BeliefGrid(grid.poses, *overrides[name]) if name in overrides else grid
+
+    out = h.evaluate_rules(layout, elementary, props, hook)
+    assert set(out) == set(spec.affs) == set(computed)
+    for name in overrides:          # the hook's grid is the result
+        np.testing.assert_array_equal(out[name].belief, overrides[name][0])
+
+    ref = Reference(spec, scene, {n: Op(*el_values[n]) for n in spec.elementary},
+                    {**base, **reference_rule_properties(spec, base)}, prim_ids,
                     {n: Op(*v) for n, v in overrides.items()})
     expected = ref.evaluate()
-    assert set(expected) == set(DERIVED)
-    for name in DERIVED:
+    check_layout(scene, layout, ref)
+    assert set(expected) == set(spec.derived)
+    for name in spec.derived:
         assert_same(computed[name], expected[name], name)
 
 
-def reference_rule_properties(base: dict) -> dict:
-    """The properties defined by rules (movable = NOT immobile), from the reference operators."""
-    out = {k: Op(*v) for k, v in base.items()}
-    todo = {n: p["rule"] for n, p in SPEC["properties"].items() if "rule" in p}
-    while todo:
-        for n, rule in list(todo.items()):
-            tree = parse_rule(rule)
-            try:
-                out[n] = fold(tree, out.__getitem__)
-            except KeyError:         # needs a rule property not yet evaluated
-                continue
-            del todo[n]
-    return {n: (m.b, m.d, m.u) for n, m in out.items() if n not in base}
-
-
 @settings(max_examples=25, suppress_health_check=[HealthCheck.too_slow])
-@given(data=st.data())
-def test_rule_properties_match_the_reference(data):
-    n = 4
-    base = {}
-    for p in BASE_PROPS:
-        ops = np.array(data.draw(st.lists(opinion(), min_size=n, max_size=n), label=p))
-        base[p] = (ops[:, 0].copy(), ops[:, 1].copy(), ops[:, 2].copy())
-    got = H.derive_properties({k: Masses(*v) for k, v in base.items()})
-    ref = reference_rule_properties(base)
-    assert set(got) == set(SPEC["properties"])
+@given(data=st.data(), which=st.sampled_from(sorted(SPECS)))
+def test_rule_properties_match_the_reference(data, which):
+    spec = SPECS[which]
+    base = draw_properties(data, spec, 4)
+    got = spec.hierarchy.derive_properties({k: Masses(*v) for k, v in base.items()})
+    ref = reference_rule_properties(spec, base)
+    assert set(got) == set(spec.spec["properties"])
     assert ref, "the YAML has rule properties (movable)"
     for name, (b, d, u) in ref.items():
         np.testing.assert_allclose(got[name].belief, b, atol=ATOL, rtol=0)
         np.testing.assert_allclose(got[name].disbelief, d, atol=ATOL, rtol=0)
         np.testing.assert_allclose(got[name].uncertainty, u, atol=ATOL, rtol=0)
-    for name in BASE_PROPS:         # given masses pass through unchanged
+    for name in spec.base_props:         # given masses pass through unchanged
         np.testing.assert_array_equal(got[name].belief, base[name][0])
 
 
 def test_derive_properties_needs_every_function_property():
+    base = [k for k in SPECS["config"].base_props if k != "immobile"]
     with pytest.raises(KeyError, match="immobile"):
-        H.derive_properties({k: Masses(np.ones(1), np.zeros(1), np.zeros(1)) for k in BASE_PROPS if k != "immobile"})
+        H.derive_properties({k: Masses(np.ones(1), np.zeros(1), np.zeros(1)) for k in base})
 
 
-@pytest.mark.parametrize("scene_name", sorted(SCENES))
-def test_visual_evaluation_matches_the_reference(scene_name):
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_visual_evaluation_matches_the_reference(case):
     """Hierarchy.evaluate end to end (geometric fits, the YAML's certainties, eta): every derived grid
     equals the reference composed from the package's elementary grids and property masses, and the
     property masses are the documented (c f, c (1 - f), 1 - c) of the geometric functions."""
     from affordance_ros.affordances import geometry
 
-    scene = SCENES[scene_name]
+    spec, scene = CASES[case]
+    h = spec.hierarchy
     eta = 0.7
     computed = {}
-    H.evaluate(scene, eta=eta, hook=lambda n, g: computed.setdefault(n, g))
-    layout = H.layout(scene)
-    props = H.property_masses(scene.primitives)
-    for name, p in SPEC["properties"].items():
+    h.evaluate(scene, eta=eta, hook=lambda n, g: computed.setdefault(n, g))
+    layout = h.layout(scene)
+    props = h.property_masses(scene.primitives)
+    for name, p in spec.spec["properties"].items():
         if "function" not in p or p["function"] == "immobile":   # immobile depends on the whole scene
             continue
         c = p.get("certainty", 1.0)
@@ -434,50 +482,47 @@ def test_visual_evaluation_matches_the_reference(scene_name):
         np.testing.assert_allclose(props[name].belief, c * f, atol=ATOL)
         np.testing.assert_allclose(props[name].disbelief, c * (1 - f), atol=ATOL)
         np.testing.assert_allclose(props[name].uncertainty, 1 - c, atol=ATOL)
-    for name in ELEMENTARY:       # (f, 1 - f, 0) discounted by eta
+    for name in spec.elementary:       # (f, 1 - f, 0) discounted by eta
         g = computed[name]
         np.testing.assert_allclose(g.uncertainty, 1 - eta, atol=ATOL)
         np.testing.assert_allclose(g.belief + g.disbelief, eta, atol=ATOL)
-    ref = Reference(scene, {n: Op(*computed[n].masses) for n in ELEMENTARY},
-                    {k: tuple(v) for k, v in props.items()}, [p.id for p in scene.primitives])
+    base = {k: tuple(props[k]) for k in spec.base_props}
+    ref = Reference(spec, scene, {n: Op(*computed[n].masses) for n in spec.elementary},
+                    {**base, **reference_rule_properties(spec, base)}, [p.id for p in scene.primitives])
     check_layout(scene, layout, ref)
     expected = ref.evaluate()
-    for name in DERIVED:
+    for name in spec.derived:
         assert_same(computed[name], expected[name], name)
-    # Not vacuous comparisons: the scene gives every derived affordance some belief somewhere... or
-    # at least some non-trivial disbelief (the knob is not pushable, a bar does not support).
-    for name in DERIVED:
+    # Not vacuous comparisons: every derived affordance has some belief or disbelief somewhere.
+    for name in spec.derived:
         g = computed[name]
         assert g.belief.max() > 1e-3 or g.disbelief.max() > 1e-3, name
 
 
-@settings(max_examples=20, phases=(Phase.explicit, Phase.reuse, Phase.generate),
+@settings(max_examples=15, phases=(Phase.explicit, Phase.reuse, Phase.generate),
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-@given(data=st.data(), scene_name=st.sampled_from(sorted(SCENES)))
-def test_rules_at_some_rows_match_the_reference(data, scene_name):
+@given(data=st.data(), case=st.sampled_from(sorted(CASES)))
+def test_rules_at_some_rows_match_the_reference(data, case):
     """Hierarchy.rule_masses at a drawn subset of an affordance's poses (what the evidence state re-derives
     after an observation touched them), with drawn grids of the operands, equals the reference there."""
-    scene = SCENES[scene_name]
-    layout = H.layout(scene)
-    n_prims = len(scene.primitives)
-    operands = {n: data.draw(grid_opinions(len(layout[n].scene_index)), label=n) for n in AFFS}
-    base = {}
-    for p in BASE_PROPS:
-        ops = np.array(data.draw(st.lists(opinion(), min_size=n_prims, max_size=n_prims), label=p))
-        base[p] = (ops[:, 0].copy(), ops[:, 1].copy(), ops[:, 2].copy())
+    spec, scene = CASES[case]
+    h = spec.hierarchy
+    layout = h.layout(scene)
+    operands = {n: data.draw(grid_opinions(len(layout[n].scene_index)), label=n) for n in spec.affs}
+    base = draw_properties(data, spec, len(scene.primitives))
     prim_ids = [p.id for p in scene.primitives]
-    props = PropertyTable(H.derive_properties({k: Masses(*v) for k, v in base.items()}), prim_ids)
-    grids = {n: BeliefGrid(layout[n].poses, *operands[n]) for n in AFFS}
+    props = PropertyTable(h.derive_properties({k: Masses(*v) for k, v in base.items()}), prim_ids)
+    grids = {n: BeliefGrid(layout[n].poses, *operands[n]) for n in spec.affs}
     # Every affordance's own drawn grid is what the rules above it use (as the joint beliefs are).
-    ref = Reference(scene, {n: Op(*operands[n]) for n in ELEMENTARY},
-                    {**base, **reference_rule_properties(base)}, prim_ids,
-                    {n: Op(*operands[n]) for n in DERIVED})
+    ref = Reference(spec, scene, {n: Op(*operands[n]) for n in spec.elementary},
+                    {**base, **reference_rule_properties(spec, base)}, prim_ids,
+                    {n: Op(*operands[n]) for n in spec.derived})
     expected = ref.evaluate()
     maps = {}
-    for name in DERIVED:
+    for name in spec.derived:
         n = len(layout[name].scene_index)
         rows = np.array(sorted(data.draw(st.sets(st.integers(0, n - 1), min_size=1, max_size=12), label=name)))
-        m = H.rule_masses(name, layout[name].subset(rows), grids, layout, props, maps)
+        m = h.rule_masses(name, layout[name].subset(rows), grids, layout, props, maps)
         want = expected[name].at(rows)
         for got, ref_x, what in zip(m, (want.b, want.d, want.u), ("belief", "disbelief", "uncertainty")):
             np.testing.assert_allclose(np.broadcast_to(got, (len(rows),)), ref_x, atol=ATOL, rtol=0,
