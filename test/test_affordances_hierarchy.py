@@ -166,14 +166,20 @@ def test_bimanual_pairs(hierarchy, beliefs):
     assert g.poses.n_effectors == 2
     sep = np.linalg.norm(g.poses.positions[:, 0] - g.poses.positions[:, 1], axis=1)
     assert set(np.round(np.unique(np.round(sep, 3)), 2)) <= {0.3, 0.45}
-    # both(g_platform) AND span, by hand for the first pair
+    # both(g_platform) AND span, by hand for every pair: belief and disbelief (AND: b1 b2, d1 + d2 - d1 d2)
     gp = beliefs["g_platform"]
     scene = hierarchy.sample(ALL)
-    i, j = scene.pairs[0]
-    assert scene.prim_index[i] == scene.prim_index[j]
-    b = gp.belief[i] * gp.belief[j]
-    assert g.belief[0] == pytest.approx(b * geometry.smooth_step(sep[0], 0.2, 0.02) *
-                                        geometry.smooth_step(-sep[0], -0.6, 0.02), rel=1e-9)
+    pairs = scene.pairs[scene.kind[scene.pairs[:, 0]] == 0]         # pairs on planes (g_platform's poses first)
+    assert len(pairs) == len(g) and np.all(scene.prim_index[pairs[:, 0]] == scene.prim_index[pairs[:, 1]])
+    i, j = pairs[:, 0], pairs[:, 1]
+    b_both, d_both = gp.belief[i] * gp.belief[j], gp.disbelief[i] + gp.disbelief[j] - gp.disbelief[i] * gp.disbelief[j]
+    # span (certainty 1) of the separation of the positions as belief grids carry them (float32)
+    p32 = g.poses.positions.astype(np.float32).astype(np.float64)
+    sep32 = np.linalg.norm(p32[:, 0] - p32[:, 1], axis=1)
+    f = geometry.smooth_step(sep32, 0.2, 0.02) * geometry.smooth_step(-sep32, -0.6, 0.02)
+    np.testing.assert_allclose(g.belief, b_both * f, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(g.disbelief, d_both + (1 - f) - d_both * (1 - f), rtol=1e-9, atol=1e-12)
+    assert g.belief.max() > 0.05 and g.disbelief.min() < 0.9
 
 
 def test_hook_sees_each_affordance_before_its_dependents(hierarchy):
@@ -191,7 +197,9 @@ def test_hook_sees_each_affordance_before_its_dependents(hierarchy):
     out = hierarchy.evaluate(hierarchy.sample([BAR]), hook=hook, only={"pull"})
     assert seen.index("g_prismatic") < seen.index("pull")
     movable = hierarchy.property_masses([BAR])["movable"]
-    np.testing.assert_allclose(out["pull"].belief, movable.belief[0])   # AND with certain truth
+    np.testing.assert_allclose(out["pull"].belief, movable.belief[0])   # AND with certain truth: movable's
+    np.testing.assert_allclose(out["pull"].disbelief, movable.disbelief[0])
+    np.testing.assert_allclose(out["pull"].uncertainty, movable.uncertainty[0])
 
 
 def test_platform_grasp_matches_a_corner_by_corner_reference():
