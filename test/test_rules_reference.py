@@ -1,5 +1,8 @@
 """Every rule of config/affordances.yaml against an independent reference evaluator.
 
+(And every rule of a variant of it with rule shapes the YAML does not use yet, see
+:func:`variant_spec`, so that evaluation paths the YAML does not reach are checked too.)
+
 The reference below is written from the definitions only and imports none of the
 package's logic or rule parsing:
 
