@@ -166,14 +166,20 @@ def test_bimanual_pairs(hierarchy, beliefs):
     assert g.poses.n_effectors == 2
     sep = np.linalg.norm(g.poses.positions[:, 0] - g.poses.positions[:, 1], axis=1)
     assert set(np.round(np.unique(np.round(sep, 3)), 2)) <= {0.3, 0.45}
-    # both(g_platform) AND span, by hand for the first pair
+    # both(g_platform) AND span, by hand for every pair: belief and disbelief (AND: b1 b2, d1 + d2 - d1 d2)
     gp = beliefs["g_platform"]
     scene = hierarchy.sample(ALL)
-    i, j = scene.pairs[0]
-    assert scene.prim_index[i] == scene.prim_index[j]
-    b = gp.belief[i] * gp.belief[j]
-    assert g.belief[0] == pytest.approx(b * geometry.smooth_step(sep[0], 0.2, 0.02) *
-                                        geometry.smooth_step(-sep[0], -0.6, 0.02), rel=1e-9)
+    pairs = scene.pairs[scene.kind[scene.pairs[:, 0]] == 0]         # pairs on planes (g_platform's poses first)
+    assert len(pairs) == len(g) and np.all(scene.prim_index[pairs[:, 0]] == scene.prim_index[pairs[:, 1]])
+    i, j = pairs[:, 0], pairs[:, 1]
+    b_both, d_both = gp.belief[i] * gp.belief[j], gp.disbelief[i] + gp.disbelief[j] - gp.disbelief[i] * gp.disbelief[j]
+    # span (certainty 1) of the separation of the positions as belief grids carry them (float32)
+    p32 = g.poses.positions.astype(np.float32).astype(np.float64)
+    sep32 = np.linalg.norm(p32[:, 0] - p32[:, 1], axis=1)
+    f = geometry.smooth_step(sep32, 0.2, 0.02) * geometry.smooth_step(-sep32, -0.6, 0.02)
+    np.testing.assert_allclose(g.belief, b_both * f, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(g.disbelief, d_both + (1 - f) - d_both * (1 - f), rtol=1e-9, atol=1e-12)
+    assert g.belief.max() > 0.05 and g.disbelief.min() < 0.9
 
 
 def test_hook_sees_each_affordance_before_its_dependents(hierarchy):
@@ -191,7 +197,9 @@ def test_hook_sees_each_affordance_before_its_dependents(hierarchy):
     out = hierarchy.evaluate(hierarchy.sample([BAR]), hook=hook, only={"pull"})
     assert seen.index("g_prismatic") < seen.index("pull")
     movable = hierarchy.property_masses([BAR])["movable"]
-    np.testing.assert_allclose(out["pull"].belief, movable.belief[0])   # AND with certain truth
+    np.testing.assert_allclose(out["pull"].belief, movable.belief[0])   # AND with certain truth: movable's
+    np.testing.assert_allclose(out["pull"].disbelief, movable.disbelief[0])
+    np.testing.assert_allclose(out["pull"].uncertainty, movable.uncertainty[0])
 
 
 def test_platform_grasp_matches_a_corner_by_corner_reference():
@@ -217,30 +225,46 @@ def test_readme_table_matches_the_yaml():
 
 
 def test_degenerate_and_unknown_primitives_are_skipped_with_a_reason():
+    """A message with an unknown kind, an unreadable (NaN) marker, degenerate shapes and a duplicate id:
+    each is skipped with its own reason, in message order, and the usable primitives are evaluated."""
+    import math
+
     from std_msgs.msg import Header
 
+    from affordance_ros.affordances.checks import degenerate
     from affordance_ros.ros_msgs.primitives import primitives_from_msg
     from affordance_ros.ros_msgs.primitives import primitives_to_marker_array
 
-    good = [TABLE, BAR]
-    msg = primitives_to_marker_array(good + [KNOB], header=Header(frame_id="world"))
-    knob_marker = next(m for m in msg.markers if m.id == KNOB.id)
-    knob_marker.ns = "teapot"                                   # an unknown kind
+    header = Header(frame_id="world")
     bad_radius = Cylinder(20, np.array([0.0, 0, 1]), np.array([0, 0, 1.0]), -0.01, 0.2)
-    nan_pose = Cylinder(21, np.array([np.nan, 0, 1]), np.array([0, 0, 1.0]), 0.01, 0.2)
-    flat = rect([0, 0, 1], [0, 0, 1], [1, 0, 0], 1e-4, 1e-4, 22)  # zero area
+    nan_pose = Cylinder(21, np.array([0.5, 0, 1]), np.array([0, 0, 1.0]), 0.01, 0.2)
+    flat = rect([0, 0, 1], [0, 0, 1], [1, 0, 0], 1e-4, 1e-4, 22)        # zero area
+    twin = Cylinder(BAR.id, np.array([0.0, 1.0, 1.0]), np.array([1.0, 0, 0]), 0.02, 0.3)   # BAR's id again
+    msg = primitives_to_marker_array([TABLE, BAR, KNOB, bad_radius, nan_pose, flat], header=header)
+    # (a second array: one array cannot encode two cylinders with one id, a message from elsewhere can)
+    msg.markers.append(primitives_to_marker_array([twin], header=header).markers[1])
+    by_id = {m.id: m for m in msg.markers[1:]}
+    by_id[KNOB.id].ns = "teapot"                                             # an unknown kind
+    by_id[nan_pose.id].pose.position.x = math.nan                            # not even decodable
     prims, problems = primitives_from_msg(msg)
-    assert [p.id for p in prims] == [TABLE.id, BAR.id] and len(problems) == 1 and "teapot" in problems[0]
-    from affordance_ros.affordances.checks import degenerate
-
-    assert "positive" in degenerate(bad_radius)
-    assert "non-finite" in degenerate(nan_pose)
-    assert "zero" in degenerate(flat)
+    assert [p.id for p in prims] == [TABLE.id, BAR.id]
+    np.testing.assert_array_equal(prims[1].center, BAR.center)               # the first of the twins is kept
+    assert len(problems) == 5, problems
+    expected = ["teapot", "primitive 20 (cylinders): cylinder radius -0.01 / height 0.2 must be positive",
+                "not finite", "primitive 22 (planes): plane area", f"duplicate primitive id {BAR.id}"]
+    for line, part in zip(problems, expected):
+        assert part in line, (line, part)
+    assert "marker 5" in problems[2]                                          # which marker, for the log
+    assert "positive" in degenerate(bad_radius) and "zero" in degenerate(flat)
+    assert "non-finite" in degenerate(Cylinder(23, np.array([math.nan, 0, 1]), np.array([0, 0, 1.0]), 0.01, 0.2))
     assert degenerate(TABLE) is None and degenerate(BAR) is None and degenerate(KNOB) is None
-    # The rest are evaluated.
+    # The rest are evaluated: support on the table only, the prismatic grasp on the bar only.
     h = Hierarchy.from_yaml()
     out = h.evaluate(h.sample(prims), only={"support", "g_prismatic"})
+    assert set(out) == {"support", "g_prismatic", "g_platform"}
     assert set(np.unique(out["support"].poses.primitive_ids)) == {TABLE.id}
+    assert set(np.unique(out["g_prismatic"].poses.primitive_ids)) == {BAR.id}
+    assert out["support"].belief.max() > 0.2 and out["g_prismatic"].belief.max() > 0.2
 
 
 def test_property_chains_combined_per_primitive_equal_the_rule_left_to_right(hierarchy, beliefs):
