@@ -11,8 +11,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from affordance_ros.affordances import geometry
-from affordance_ros.affordances.hierarchy import (Hierarchy, IndexMap, PropertyTable, _Target, pose_rows,
-                                                 sample_pairs)
+from affordance_ros.affordances.hierarchy import Hierarchy
+from affordance_ros.affordances.index import IndexMap, PropertyTable
+from affordance_ros.affordances.sampling import pose_rows, sample_pairs
+from affordance_ros.affordances.target import Target
 from affordance_ros.core import quaternion as quat
 from affordance_ros.core.posegrid import orientations_about, sample_cylinder, sample_plane, sample_sphere
 from affordance_ros.core.primitives import Cylinder, Plane, Sphere, plane_basis, to_plane_coords
@@ -88,7 +90,6 @@ def test_simplify_convex_matches_recomputing_every_distance(seed, m, noise):
     for tol in (0.002, 0.02, 0.2):
         got = geometry.simplify_convex(poly, tol)
         np.testing.assert_array_equal(got, simplify_by_definition(poly, tol))
-        np.testing.assert_array_equal(got, geometry.simplify_convex_reference(poly, tol))
 
 
 def test_plane_frame_matches_plane_coordinates():
@@ -347,7 +348,7 @@ def test_sample_pairs_matches_one_orientation_at_a_time():
 def test_plane_pairs_by_lattice_coordinates_equal_the_kd_tree():
     """Partners on planes are found by integer lattice coordinates (sample_plane's layout), not a k-d tree:
     the same pairs for separations on and off the lattice, and the tree again for off-lattice positions."""
-    from affordance_ros.affordances.hierarchy import _plane_lattice
+    from affordance_ros.affordances.sampling import plane_lattice
     from affordance_ros.core.belief import PoseGrid
 
     h = Hierarchy.from_yaml()
@@ -360,7 +361,7 @@ def test_plane_pairs_by_lattice_coordinates_equal_the_kd_tree():
         np.testing.assert_array_equal(got, sample_pairs_reference(*args, sep, ps, os_))
     plane = prims[0]
     pos = sample_plane(plane, 0.025, 1)[0]
-    lattice = _plane_lattice(plane, pos, 0.025)
+    lattice = plane_lattice(plane, pos, 0.025)
     from scipy.spatial import cKDTree
 
     tree, u, v = cKDTree(pos), *plane_basis(plane.normal)
@@ -371,7 +372,7 @@ def test_plane_pairs_by_lattice_coordinates_equal_the_kd_tree():
         np.testing.assert_array_equal(ok, dist < 0.0125)
         np.testing.assert_array_equal(j[ok], j_ref[ok])
     jitter = np.random.default_rng(0).normal(scale=0.004, size=pos.shape)
-    assert _plane_lattice(plane, pos + jitter, 0.025) is None
+    assert plane_lattice(plane, pos + jitter, 0.025) is None
     moved = PoseGrid.create(scene.poses.positions[:, 0] + np.random.default_rng(1).normal(scale=0.004,
                                                                                        size=(len(scene.poses), 3)),
                             scene.poses.quaternions[:, 0], scene.poses.primitive_ids)
@@ -459,7 +460,7 @@ def test_elementary_grid_with_unsorted_rows_equals_sorted():
 
 
 def test_targets_memo_ignores_recycled_ids():
-    t = _Target(None, None, None)
+    t = Target(None, None, None)
     a = np.arange(3)
     assert t._recall("k", a, lambda: 1) == 1
     assert t._recall("k", a, lambda: 2) == 1
@@ -515,20 +516,21 @@ def test_properties_combined_block_by_block_equal_the_expanded_properties(monkey
     block of poses at a time; bit for bit what and_ / or_ give with the property expanded to every pose."""
     import yaml
 
-    from affordance_ros.affordances import hierarchy as hmod
+    from affordance_ros.affordances import target as tmod
+    from affordance_ros.paths import config_path
 
-    spec = yaml.safe_load(open(hmod.config_path("affordances.yaml")))
+    spec = yaml.safe_load(open(config_path("affordances.yaml")))
     spec["affordances"]["wide_or_flat"] = {"rule": "g_platform OR large OR horizontal"}
     spec["affordances"]["bar_or_fixed"] = {"rule": "g_prismatic OR immobile"}
     h = Hierarchy(spec)
     scene = h.sample(scene_primitives() + spread_scene(6)[:5])
     blocks = []
-    original = hmod._Target.combine
-    monkeypatch.setattr(hmod._Target, "combine", lambda self, *a: blocks.append(len(self._rows or [])) or
+    original = tmod.Target.combine
+    monkeypatch.setattr(tmod.Target, "combine", lambda self, *a: blocks.append(len(self._rows or [])) or
                         original(self, *a))
     fast = h.evaluate(scene)
     assert len(blocks) >= 8
-    monkeypatch.setattr(hmod, "_INTO", {})              # every property expanded to the poses instead
+    monkeypatch.setattr(tmod, "INTO", {})              # every property expanded to the poses instead
     slow = h.evaluate(scene)
     for name in fast:
         for x, y in zip(fast[name].masses, slow[name].masses):

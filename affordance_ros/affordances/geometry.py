@@ -108,7 +108,7 @@ def simplify_convex(poly: np.ndarray, tol: float = 0.002) -> np.ndarray:
     Greedy: the vertex nearest its chord goes first, then the distances are
     re-evaluated. Removing a vertex changes only its two neighbours'
     distances, so only those two are recomputed (the result is the same as
-    recomputing all, see :func:`simplify_convex_reference`).
+    recomputing all; test_affordances_fast_paths checks it against that).
     """
     pts = np.asarray(poly, dtype=np.float64)
     keep = list(range(len(pts)))
@@ -124,21 +124,6 @@ def simplify_convex(poly: np.ndarray, tol: float = 0.002) -> np.ndarray:
         m = len(keep)
         for j in ((i - 1) % m, i % m):
             dist[j] = _chord_distance(xy[keep[j - 1]], xy[keep[j]], xy[keep[(j + 1) % m]])
-    return pts[keep]
-
-
-def simplify_convex_reference(poly: np.ndarray, tol: float = 0.002) -> np.ndarray:
-    """:func:`simplify_convex` recomputing every distance after each removal (for tests)."""
-    pts = np.asarray(poly, dtype=np.float64)
-    keep = list(range(len(pts)))
-    changed = True
-    while changed and len(keep) > 3:
-        changed = False
-        dist = _chord_distances(pts[keep])
-        i = int(np.argmin(dist))
-        if dist[i] < tol:
-            del keep[i]
-            changed = True
     return pts[keep]
 
 

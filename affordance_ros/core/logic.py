@@ -7,7 +7,8 @@ properties, the composed opinion lives on a new binary frame:
     OR:   b = b1 + b2 - b1 b2,  d = d1 d2
     NOT:  b = d1,               d = b1
 
-and in every case u = 1 - b - d (non-negative for valid inputs). All
+and in every case u = 1 - b - d (non-negative for valid inputs; :func:`and_into`
+and :func:`or_into` write the same into given arrays). All
 operators broadcast, so a pose-grid belief (N,) combines with a scalar or
 with a per-primitive belief looked up per pose (Eq. 12, see
 :func:`per_primitive`).
@@ -40,6 +41,38 @@ def or_(m1, m2) -> Masses:
     b1, d1, _ = as_masses(m1)
     b2, d2, _ = as_masses(m2)
     return _remainder(b1 + b2 - b1 * b2, d1 * d2)
+
+
+# In-place forms: the same operations as and_ / or_, written into given arrays (b, d, u), for callers
+# that fill one block of a larger result at a time (affordances/target.py).
+
+def remainder_into(b, d, u):
+    """u = max(1 - b - d, 0) into u, as :func:`and_` and :func:`or_` compute it."""
+    np.subtract(1.0, b, out=u)
+    np.subtract(u, d, out=u)
+    np.maximum(u, 0.0, out=u)
+
+
+def and_into(b1, d1, b2, d2, b, d, u):
+    """:func:`and_` written into (b, d, u): the same operations (d = (d1 + d2) - d1 d2)."""
+    np.multiply(b1, b2, out=b)
+    np.add(d1, d2, out=u)
+    np.multiply(d1, d2, out=d)
+    np.subtract(u, d, out=d)
+    remainder_into(b, d, u)
+
+
+def or_into(b1, d1, b2, d2, b, d, u):
+    """:func:`or_` written into (b, d, u): b = (b1 + b2) - b1 b2, d = d1 d2."""
+    np.add(b1, b2, out=u)
+    np.multiply(b1, b2, out=b)
+    np.subtract(u, b, out=b)
+    np.multiply(d1, d2, out=d)
+    remainder_into(b, d, u)
+
+
+INTO = {and_: and_into, or_: or_into}
+"""The in-place kernel of each binary operator, for callers that write results into given arrays."""
 
 
 def not_(m) -> Masses:

@@ -34,7 +34,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..affordances.hierarchy import Hierarchy, IndexMap, Placed, PropertyTable
+from ..affordances.hierarchy import Hierarchy
+from ..affordances.index import IndexMap, Placed, PropertyTable
 from ..core.belief import BeliefGrid, Masses, vacuous
 from ..core.fusion import combination_rule
 from ..core.generalization import DEFAULT_CUTOFF, SelectiveObservation, fuse_selective, support
