@@ -215,13 +215,18 @@ def test_platform_grasp_matches_a_corner_by_corner_reference():
     assert 0.2 < np.mean(got > 0.99) < 0.9     # both the interior and the boundary band are exercised
 
 
-def test_readme_table_matches_the_yaml():
+def test_docs_table_matches_the_yaml_once():
     from pathlib import Path
 
     from affordance_ros.affordances.table import markdown_table
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    assert markdown_table() in readme, "README affordance table is stale: python -m affordance_ros.affordances.table"
+    page = (Path(__file__).resolve().parents[1] / "docs" / "hierarchy.md").read_text()
+    table = markdown_table()
+    assert page.count(table) == 1, "docs/hierarchy.md affordance table is stale or repeated: " \
+        "python -m affordance_ros.affordances.table"
+    # each of its two tables appears once on the page (a stale copy beside a fresh one would pass 'in')
+    for part in table.split("\n\n"):
+        assert page.count(part.split("\n")[0]) == 1
 
 
 def test_degenerate_and_unknown_primitives_are_skipped_with_a_reason():

@@ -1,4 +1,4 @@
-"""The README's affordance table, generated from the hierarchy YAML (a test keeps the README in sync).
+"""The affordance table of docs/hierarchy.md, generated from the hierarchy YAML (a test keeps the page in sync).
 
 Run ``python -m affordance_ros.affordances.table`` to print it.
 """
