@@ -10,7 +10,8 @@ from affordance_ros.experiments.scoring import f1
 
 def grid(ids, v):
     n = len(ids)
-    poses = PoseGrid.create(np.zeros((n, 3)), np.tile([0, 0, 0, 1.0], (n, 1)), ids)
+    pos = np.column_stack([0.1 * np.arange(n), np.zeros(n), np.zeros(n)])     # distinct positions
+    poses = PoseGrid.create(pos, np.tile([0, 0, 0, 1.0], (n, 1)), ids)
     b = np.clip(2 * np.asarray(v) - 1, 0, 1)
     d = np.clip(1 - 2 * np.asarray(v), 0, 1)
     return BeliefGrid(poses, b, d, 1 - b - d)
@@ -64,3 +65,61 @@ def test_score_reads_the_stored_columns():
     # weights 5, 5, 30: tp 5, fp 5, fn 30 -> F1 = 10 / 45 physically; geometrically tp 10 -> F1 1
     assert np.isclose(s["physical"][0], 10 / 45) and np.isclose(s["geometric"][0], 1.0)
     assert s["holding"] == 2 and s["strata"] == 2
+
+
+def test_grid_score_finds_the_sampled_poses_in_a_grid_and_scores_its_decisions():
+    from affordance_ros.experiments.physical_truth import grid_score, sample_rows
+
+    ids = np.array([1, 1, 2, 2])
+    g = grid(ids, [0.9, 0.1, 0.8, 0.2])
+    rows = []
+    for r, (phys, size) in enumerate([(1, 10), (0, 10), (0, 5), (1, 5)]):
+        rows.append({"primitive_id": str(ids[r]), "predicted": str(int(g.decision[r] > 0.5)), "stratum_size": str(size),
+                     "physical": str(phys), "geometric": "1", "x": str(0.1 * r), "y": "0", "z": "0",
+                     "qx": "0", "qy": "0", "qz": "0", "qw": "1"})
+    np.testing.assert_array_equal(sample_rows(g, rows), [0, 1, 2, 3])
+    s = grid_score(g, rows)
+    # weights: strata (1, a+), (1, a-), (2, a+), (2, a-) one pose each: 10, 10, 5, 5 -> tp 10, fp 5, fn 5
+    assert np.isclose(s["f1_physical"], 20 / 30) and s["sample_unmatched"] == 0
+    g2 = grid(ids, [0.9, 0.1, 0.2, 0.8])                      # a belief that learned: row 2 no, row 3 yes
+    assert np.isclose(grid_score(g2, rows)["f1_physical"], 1.0)
+    rows[1]["x"] = "0.11"                                     # 1 cm off: still its grid pose
+    assert sample_rows(g, rows)[1] == 1
+    rows[0]["x"] = "5"                                        # a pose the grid does not have: predicted no
+    assert sample_rows(g, rows)[0] == -1 and grid_score(g, rows)["sample_unmatched"] == 1
+
+
+def test_the_judge_sees_the_hand_on_the_true_bar_and_not_beside_it():
+    """Grasps executed as the command does: where the fingers stop on a handle, hand links touch the true bar;
+    15 cm out along the approach the hand closes on air and nothing touches it."""
+    from affordance_ros.affordances.hierarchy import Hierarchy
+    from affordance_ros.core import quaternion as quat
+    from affordance_ros.experiments.physical_truth import MIN_LINKS, _grasp, is_held
+    from affordance_ros.sim import SimWorld
+    from affordance_ros.sim.ground_truth import G_PRISMATIC
+
+    w = SimWorld("armar3", "kitchen", camera={"width": 16, "height": 12})
+    gt = w.ground_truth()
+    w.close()
+    prims = [p.primitive for p in gt.primitives]
+    by_id = {p.id: p for p in prims}
+    h = Hierarchy.from_yaml()
+    g = h.evaluate(h.sample(prims), only={"g_prismatic"})["g_prismatic"]
+    reachable = [a.primitive_id for a in gt.affordances if a.affordance == G_PRISMATIC and a.value]
+    held = None
+    for pid in reachable[:4]:                      # the best-believed grasp of a few reachable handles
+        rows = np.flatnonzero(g.poses.primitive_ids == pid)
+        r = int(rows[np.argmax(g.belief[rows])])
+        bar = next(p for p in gt.primitives if p.id == pid)
+        job = (r, "kitchen", "armar3", None, g.poses.positions[r, 0], g.poses.quaternions[r, 0], by_id[pid], prims,
+               (bar.object, bar.part))
+        _, reason, _, links, _ = _grasp(job)
+        if reason == "holding":
+            held = job
+            break
+    assert held is not None, "no best-believed grasp held"
+    assert links >= MIN_LINKS and is_held(reason, links)
+    row, pos, q, prim, part = held[0], held[4], held[5], held[6], held[8]
+    air = pos - 0.15 * quat.to_matrix(q)[:, 2]
+    _, reason, _, links, _ = _grasp((row, "kitchen", "armar3", None, air, q, prim, prims, part))
+    assert reason == "closed_on_air" and links == 0 and not is_held(reason, links)

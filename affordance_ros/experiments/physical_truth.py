@@ -13,7 +13,13 @@ instance built for that grasp, with the base put at its planned placement
 (driving there tests the base controller, not the affordance). A grasp whose
 fingers stop on the bar ("holding") is a positive; closing on air, a jammed
 hand, no placement or arm path ("unreachable") and an experiment that
-aborts (the arm blocked on its way) are negatives.
+aborts (the arm blocked on its way) are negatives. The judge is the
+simulator's contact points, not the robot's own reading: a grasp holds when
+at least three hand links (palm, finger segments) touch the true bar that the
+perceived handle matches once the closed fingers have settled. The robot
+reads its fingers only ("holding": they stopped part-way), which a door panel
+can fake and a tight wrap round a thin bar can miss; both are kept in the CSV
+and the report scores the robot's reading against the judge.
 
 Each row of the output CSV is one pose with its visual masses, the
 prediction, the physical outcome and the geometric truth. F1 is estimated
@@ -37,8 +43,8 @@ from pathlib import Path
 import numpy as np
 
 COLUMNS = ["row", "primitive_id", "kind", "radius", "stratum_size", "x", "y", "z", "qx", "qy", "qz", "qw",
-           "belief", "disbelief", "uncertainty", "decision", "predicted", "outcome", "closure", "health_events",
-           "physical", "geometric"]
+           "belief", "disbelief", "uncertainty", "decision", "predicted", "outcome", "closure", "hand_links_on_bar",
+           "health_events", "physical", "geometric"]
 
 
 def stratified_sample(grid, primitive_ids, n: int, min_per_stratum: int, rng) -> list[tuple[int, int]]:
@@ -65,9 +71,39 @@ def stratified_sample(grid, primitive_ids, n: int, min_per_stratum: int, rng) ->
     return sorted(out)
 
 
-def _grasp(job) -> tuple[int, str, float, int]:
-    """One grasp in a fresh simulator instance: (row, outcome reason, hand closure, physics restores)."""
-    row, scene, robot, seed, position, quaternion, primitive, primitives = job
+def hand_contacts(world, hand_joints, obj: str, part: str) -> int:
+    """How many distinct hand links touch the scene part ``obj/part`` (the simulator's contact points)."""
+    p, client = world.p, world.client
+    links = {world.joints[j].index for j in hand_joints}
+    links |= {p.getJointInfo(world.body, k, physicsClientId=client)[16] for k in list(links)}   # their parents
+    body, link = world.scene.bodies[obj], world.scene.link_index[(obj, part)]
+    touching = {c[3] for c in p.getContactPoints(bodyA=world.body, bodyB=body, linkIndexB=link,
+                                                 physicsClientId=client)}
+    return len(touching & links)
+
+
+def _run(experiment, world, on_wait):
+    """Drive an experiment like :func:`validation.experiments.drive`, calling ``on_wait(what)`` as each wait holds."""
+    from ..validation import experiments as ex
+
+    try:
+        wait = next(experiment)
+        while True:
+            t0 = world.time
+            while not wait.done():
+                if world.time - t0 > wait.timeout:
+                    experiment.throw(ex.Aborted(f"timed out waiting for {wait.what}"))
+                world.step(4)
+            on_wait(wait.what)
+            wait = experiment.send(None)
+    except StopIteration as stop:
+        return stop.value
+
+
+def _grasp(job) -> tuple[int, str, float, int, int]:
+    """One grasp in a fresh simulator instance: (row, outcome reason, hand closure, hand links on the true
+    handle when the fingers had settled (-1: no true handle matched), physics restores)."""
+    row, scene, robot, seed, position, quaternion, primitive, primitives, true_part = job
     from ..sim import SimWorld
     from ..validation import experiments as ex
     from ..validation.planning import GraspPlanner
@@ -78,17 +114,22 @@ def _grasp(job) -> tuple[int, str, float, int]:
         planner = GraspPlanner(world.spec)
         plan = planner.place(position, quaternion, primitive, primitives)
         if not plan.ok:
-            return row, "unreachable", float("nan"), 0
+            return row, "unreachable", float("nan"), 0, 0
         world.reset_base(*plan.base)
         target = Target(primitive.id, row, np.asarray(position)[None], np.asarray(quaternion)[None], 0.0, 0.0)
-        robot_if = _SimRobot(world)
+        touch = {"links": -1 if true_part is None else 0}
+
+        def on_wait(what):
+            if what == "fingers settle" and true_part is not None:
+                touch["links"] = hand_contacts(world, planner.hand.joints, *true_part)
+
         try:
-            out = ex.drive(ex.prismatic_grasp(robot_if, planner, target, primitive, primitives, world.spec.home,
-                                              world.spec.grasp_threshold, min_closure=0.1),
-                           lambda: world.step(4), lambda: world.time)
+            out = _run(ex.prismatic_grasp(_SimRobot(world), planner, target, primitive, primitives,
+                                          world.spec.home, world.spec.grasp_threshold, min_closure=0.1),
+                       world, on_wait)
         except ex.Aborted as exc:
-            return row, f"aborted: {exc}", float("nan"), world.health_events
-        return row, out.reason, float(out.value), world.health_events
+            return row, f"aborted: {exc}", float("nan"), touch["links"], world.health_events
+        return row, out.reason, float(out.value), touch["links"], world.health_events
     finally:
         world.close()
 
@@ -123,28 +164,34 @@ def label(grid, perceived, samples, scene: str, robot: str, seed: int | None, wo
     """Execute every sampled grasp; one dict per pose (the CSV row)."""
     from ..core.belief import BeliefGrid
     from ..sim import SimWorld
-    from .scoring import pose_truth, reach_checker
+    from .scoring import match, pose_truth, reach_checker
 
     by_id = {p.id: p for p in perceived}
     rows = np.array([r for r, _ in samples], dtype=np.intp)
     sub = BeliefGrid(grid.poses.subset(rows), grid.belief[rows], grid.disbelief[rows], grid.uncertainty[rows],
                      validate=False)
     world = SimWorld(robot, scene, seed, camera={"width": 16, "height": 12})
-    geometric = pose_truth("g_prismatic", sub, perceived, world.ground_truth(), reachable=reach_checker(world, robot))
+    gt = world.ground_truth()
+    geometric = pose_truth("g_prismatic", sub, perceived, gt, reachable=reach_checker(world, robot))
     world.close()
+    # the true part each perceived handle is (the scoring's match), whose contacts with the hand judge a grasp
+    truth_of = {t.id: t for t in gt.primitives}
+    matched = match(perceived, [t.primitive for t in gt.primitives])
+    part_of = {pid: (truth_of[tid].object, truth_of[tid].part) for pid, tid in matched.items()}
     jobs = [(int(r), scene, robot, seed, grid.poses.positions[r, 0].copy(), grid.poses.quaternions[r, 0].copy(),
-             by_id[int(grid.poses.primitive_ids[r])], perceived) for r in rows]
+             by_id[int(grid.poses.primitive_ids[r])], perceived, part_of.get(int(grid.poses.primitive_ids[r])))
+            for r in rows]
     results = {}
     t0 = time.monotonic()
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        for i, (row, reason, closure, health) in enumerate(pool.map(_grasp, jobs, chunksize=1)):
-            results[row] = (reason, closure, health)
+        for i, (row, reason, closure, links, health) in enumerate(pool.map(_grasp, jobs, chunksize=1)):
+            results[row] = (reason, closure, links, health)
             if progress and (i + 1) % 10 == 0:
                 print(f"  {i + 1}/{len(jobs)} grasps ({time.monotonic() - t0:.0f} s)", file=sys.stderr)
     out = []
     for k, (r, size) in enumerate(samples):
         p = by_id[int(grid.poses.primitive_ids[r])]
-        reason, closure, health = results[r]
+        reason, closure, links, health = results[r]
         pos, q = grid.poses.positions[r, 0], grid.poses.quaternions[r, 0]
         out.append({"row": r, "primitive_id": p.id, "kind": p.kind, "radius": f"{getattr(p, 'radius', 0.0):.4f}",
                     "stratum_size": size, "x": f"{pos[0]:.5f}", "y": f"{pos[1]:.5f}", "z": f"{pos[2]:.5f}",
@@ -152,9 +199,24 @@ def label(grid, perceived, samples, scene: str, robot: str, seed: int | None, wo
                     "belief": f"{grid.belief[r]:.6f}", "disbelief": f"{grid.disbelief[r]:.6f}",
                     "uncertainty": f"{grid.uncertainty[r]:.6f}", "decision": f"{grid.decision[r]:.6f}",
                     "predicted": int(grid.decision[r] > 0.5), "outcome": reason,
-                    "closure": "" if not np.isfinite(closure) else f"{closure:.4f}", "health_events": health,
-                    "physical": int(reason == "holding"), "geometric": int(geometric[k])})
+                    "closure": "" if not np.isfinite(closure) else f"{closure:.4f}", "hand_links_on_bar": links,
+                    "health_events": health,
+                    "physical": int(is_held(reason, links)), "geometric": int(geometric[k])})
     return out
+
+
+MIN_LINKS = 3
+"""Hand links (palm and finger segments) that must touch the true bar, once the fingers have settled."""
+
+
+def is_held(reason: str, links: int) -> bool:
+    """The judge: at least MIN_LINKS hand links touch the true bar when the closed fingers have settled.
+
+    Independent of the robot's own reading (``reason``, from finger closure
+    alone): fingers stopped by a door panel read "holding" without touching the
+    bar, and fingers wrapped tightly round a thin bar can read "closed_on_air".
+    """
+    return links >= MIN_LINKS
 
 
 def weighted_f1(pred, truth, weight) -> float:
@@ -201,11 +263,57 @@ def score(rows: list[dict], predicted=None) -> dict:
             "agreement": float(np.average(phys == geom, weights=weight))}
 
 
+def sample_rows(grid, rows: list[dict], tolerance: float = 0.0125, max_angle: float = np.radians(11.25)) -> np.ndarray:
+    """The grid row nearest to every sampled pose, -1 where none lies within half a grid step.
+
+    Half the 2.5 cm spacing in position and half the 22.5 deg orientation step
+    by default: a grid from a slightly different perception of the same scene
+    is still scored on the poses the sample's grasps were made at.
+    """
+    pos = np.array([[float(r[k]) for k in ("x", "y", "z")] for r in rows]).reshape(-1, 3)
+    q = np.array([[float(r[k]) for k in ("qx", "qy", "qz", "qw")] for r in rows]).reshape(-1, 4)
+    out = np.full(len(rows), -1, dtype=np.intp)
+    if len(grid) == 0:
+        return out
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(grid.poses.positions[:, 0])
+    for i, near in enumerate(tree.query_ball_point(pos, tolerance)):
+        if near:
+            near = np.asarray(near)
+            d = np.linalg.norm(grid.poses.positions[near, 0] - pos[i], axis=1)
+            dots = np.abs(grid.poses.quaternions[near, 0] @ q[i])
+            ok = dots >= np.cos(max_angle / 2)
+            if np.any(ok):
+                out[i] = int(near[ok][int(np.argmin(d[ok]))])
+    return out
+
+
+def grid_score(grid, rows: list[dict]) -> dict:
+    """Physical-truth F1 (and its interval) of a belief grid's decisions (v > 0.5) on a stored sample."""
+    at = sample_rows(grid, rows)
+    pred = np.where(at >= 0, grid.decision[np.maximum(at, 0)] > 0.5, False)
+    s = score(rows, pred)
+    f, lo, hi = s["physical"]
+    return {"f1_physical": f, "f1_physical_lo": lo, "f1_physical_hi": hi, "sample_unmatched": int(np.sum(at < 0))}
+
+
 def outcome_table(rows: list[dict]) -> str:
     from collections import Counter
 
     c = Counter((r["outcome"].split(":")[0], int(r["predicted"])) for r in rows)
-    lines = ["| outcome | predicted a+ | predicted a- |", "|---|---:|---:|"]
+    lines = ["| robot's reading | predicted a+ | predicted a- |", "|---|---:|---:|"]
+    for o in sorted({k[0] for k in c}):
+        lines.append(f"| {o} | {c[(o, 1)]} | {c[(o, 0)]} |")
+    return "\n".join(lines)
+
+
+def reading_table(rows: list[dict]) -> str:
+    """The robot's own reading (finger closure) against the judge (contacts on the true bar), experiments only."""
+    from collections import Counter
+
+    c = Counter((r["outcome"].split(":")[0], int(r["physical"])) for r in rows if r["outcome"] != "unreachable")
+    lines = ["| robot's reading | judge: held | judge: not held |", "|---|---:|---:|"]
     for o in sorted({k[0] for k in c}):
         lines.append(f"| {o} | {c[(o, 1)]} | {c[(o, 0)]} |")
     return "\n".join(lines)
@@ -221,7 +329,7 @@ def report(rows: list[dict]) -> str:
         "|---|---:|---:|---:|---:|",
         f"| stratified sample, weighted to the grid | {f:.3f} | {lo:.3f}-{hi:.3f} | {g:.3f} | {glo:.3f}-{ghi:.3f} |",
         f"geometric and physical truth agree on {100 * s['agreement']:.1f}% of the grid (weighted)",
-        "", outcome_table(rows)])
+        "", outcome_table(rows), "", reading_table(rows)])
 
 
 def main(argv=None) -> int:

@@ -167,8 +167,9 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
     grid = msg_to_grid(beliefs[first]).grid
     truth = pose_truth(a, grid, perceived, gt, reachable=reachable)
     keep = scored_rows(grid, perceived, s.get("score_max_area"))
-    rows.append({"step": 0, "experiment": 0, **scores(grid, truth, keep), "primitive": "", "kind": "visual",
-                 "outcome": "visual only"})
+    physical = physical_sample(scene)
+    rows.append({"step": 0, "experiment": 0, **scores(grid, truth, keep), **physical_scores(grid, physical),
+                 "primitive": "", "kind": "visual", "outcome": "visual only"})
     snapshots[0] = grid
     done_experiments, by_experiment = 0, {}
     for step, (obs_msg, belief_msg, event) in enumerate(fused, start=1):
@@ -184,7 +185,8 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
             kind, outcome = "experiment", ("a+ " if o.belief > 0 else "a- ") + event.split(": ", 1)[1]
             done_experiments += 1
         rows.append({"step": step, "experiment": done_experiments, **scores(grid, truth, keep),
-                     "primitive": int(grid.poses.primitive_ids[near]), "kind": kind, "outcome": outcome})
+                     **physical_scores(grid, physical), "primitive": int(grid.poses.primitive_ids[near]),
+                     "kind": kind, "outcome": outcome})
         by_experiment[done_experiments] = grid
     last = rows[-1]["experiment"]
     if last > 1:
@@ -193,6 +195,29 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
     write_outputs(scene, a, rows, snapshots, out, render_grid)
     save_snapshots(out / f"{scene}_beliefs.npz", snapshots, truth, keep)
     return rows
+
+
+PHYSICAL_SAMPLES = {"kitchen": "data/physical_truth/kitchen_seed0.csv"}
+"""Labelled samples of executed grasps (experiments/physical_truth.py), the headline truth where one exists."""
+
+
+def physical_sample(scene: str) -> list[dict] | None:
+    from .physical_truth import read_sample
+
+    rel = PHYSICAL_SAMPLES.get(scene)
+    path = Path(__file__).resolve().parents[2] / rel if rel else None      # the source tree's data/
+    return read_sample(path) if path is not None and path.exists() else None
+
+
+def physical_scores(grid, sample) -> dict:
+    """F1 against executed grasps on the stored sample (NaN without a sample)."""
+    from .physical_truth import grid_score
+
+    if sample is None:
+        return {"f1_physical": float("nan"), "f1_physical_lo": float("nan"), "f1_physical_hi": float("nan")}
+    s = grid_score(grid, sample)
+    s.pop("sample_unmatched")
+    return s
 
 
 def save_snapshots(path: Path, snapshots: dict, truth: np.ndarray, scored: np.ndarray) -> None:
@@ -227,8 +252,8 @@ def executor_event(log: Path, k: int, timeout: float = 5.0) -> str:
 def write_outputs(scene: str, affordance: str, rows: list[dict], snapshots: dict, out: Path, render_grid) -> None:
     from ..core.render import _pyplot
 
-    keys = ["step", "experiment", "kind", "f1", "tp", "fp", "fn", "total_uncertainty", "mean_uncertainty", "poses",
-            "primitive", "outcome"]
+    keys = ["step", "experiment", "kind", "f1_physical", "f1_physical_lo", "f1_physical_hi", "f1", "tp", "fp", "fn",
+            "total_uncertainty", "mean_uncertainty", "poses", "primitive", "outcome"]
     with open(out / f"{scene}.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
@@ -237,7 +262,11 @@ def write_outputs(scene: str, affordance: str, rows: list[dict], snapshots: dict
     plt = _pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 3.8))
     x = [r["experiment"] for r in rows]
-    a1.plot(x, [r["f1"] for r in rows], marker="o", ms=3)
+    if not np.isnan(rows[0]["f1_physical"]):
+        a1.plot(x, [r["f1_physical"] for r in rows], marker="o", ms=3, label="physical truth (executed grasps)")
+        a1.fill_between(x, [r["f1_physical_lo"] for r in rows], [r["f1_physical_hi"] for r in rows], alpha=0.2)
+    a1.plot(x, [r["f1"] for r in rows], marker="o", ms=3, label="geometric truth")
+    a1.legend(fontsize=8)
     a1.set_xlabel("validation experiments")
     a1.set_ylabel(f"F1 of {affordance} (v > 0.5)")
     a1.set_ylim(0, 1.02)
@@ -284,8 +313,12 @@ def _main(args) -> int:
     rows = run(args.scene, args.experiments, out, args.real_time_factor, args.timeout, args.quiet,
                record_bag=Path(args.record_bag) if args.record_bag else None, overrides=args.set)
     first, last = rows[0], rows[-1]
+    if not np.isnan(first["f1_physical"]):
+        print(f"{args.scene}: F1 against executed grasps {first['f1_physical']:.3f} "
+              f"[{first['f1_physical_lo']:.3f}, {first['f1_physical_hi']:.3f}] (visual only) -> "
+              f"{last['f1_physical']:.3f} [{last['f1_physical_lo']:.3f}, {last['f1_physical_hi']:.3f}]")
     print(f"{args.scene}: {last['experiment']} experiments ({len(rows) - 1} fused observations); "
-          f"F1 {first['f1']:.3f} (visual only) -> {last['f1']:.3f}; "
+          f"F1 (geometric truth) {first['f1']:.3f} (visual only) -> {last['f1']:.3f}; "
           f"total uncertainty {first['total_uncertainty']:.1f} -> {last['total_uncertainty']:.1f}")
     print(f"wrote {out / (args.scene + '.csv')}, {out / (args.scene + '.png')} and belief snapshots in {out}")
     if args.record_bag:
