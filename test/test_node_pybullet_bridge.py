@@ -229,7 +229,7 @@ def test_remapped_names_armar4_stepping(tmp_path):
         b.wait_ready(["joint_states", "base_pose", "camera_points", "clock"], timeout=90)
         names = last(c, "/armar4/joint_states").name
         assert len(names) == 52 and "handr_finger_thumb1_joint" in names and "legl_knee_joint" in names
-        assert not c.node.get_publishers_info_by_topic("/joint_states")     # nothing left on the default name
+        assert "armar4_bridge" not in [i.node_name for i in c.node.get_publishers_info_by_topic("/joint_states")]
         assert [i.node_name for i in c.node.get_publishers_info_by_topic("/armar4/joint_states")] == ["armar4_bridge"]
         # a trajectory on the remapped topic is executed (torso, arm, hand)
         t0 = sim_now(c, "/armar4/joint_states")
@@ -364,14 +364,23 @@ def test_joint_trajectory_is_executed(bridge, world):
              "hand_r_index1_joint", "hand_l_thumb1_joint"]
     p1, p2 = [0.1, 0.2, -0.3, -0.8, 0.5, 0.4], [0.2, -0.2, -0.5, -1.2, 1.0, 0.8]
     n0 = len(c.received["/joint_states"])
+    home_elbow = world.joint_states().as_dict()["arm_r_elbow_joint"]
     bridge.traj_pub.publish(trajectory(names, [(1.0, p1), (2.0, p2)]))
-    wait_sim_time(c, t0 + 2.6)
+    # the trajectory's clock starts when the bridge takes it (some simulated time after t0 on a busy machine):
+    # the first joint state in which the elbow has left its posture
+    def started():
+        return next((t_of(m.header.stamp) for m in c.received["/joint_states"][n0:]
+                     if abs(joints(m)["arm_r_elbow_joint"] - home_elbow) > 0.005), None)
+
+    c.spin_until(lambda: started() is not None, 30, "the trajectory to start")
+    ts = started()
+    wait_sim_time(c, ts + 2.6)
     q = joints(last(c, "/joint_states"))
     err = {n: abs(q[n] - v) for n, v in zip(names, p2)}
     print(f"trajectory over DDS: final error {max(err.values()):.2e} rad")
     assert max(err.values()) < TRACK_TOL, err
-    # on the way: the elbow passes the first point at about 1 s (linear interpolation, 0.5 rad/s)
-    mid = [m for m in c.received["/joint_states"][n0:] if abs(t_of(m.header.stamp) - (t0 + 1.0)) < 0.1]
+    # on the way: the elbow passes the first point about 1 s after it started (linear interpolation, 0.5 rad/s)
+    mid = [m for m in c.received["/joint_states"][n0:] if abs(t_of(m.header.stamp) - (ts + 1.0)) < 0.1]
     assert mid and all(abs(joints(m)["arm_r_elbow_joint"] + 0.8) < 0.08 for m in mid)
     assert all(abs(joints(m)["arm_l_elbow_joint"] - world.joint_states().as_dict()["arm_l_elbow_joint"]) < 0.01
                for m in c.received["/joint_states"][n0:])      # joints not named keep their posture
@@ -457,14 +466,24 @@ def test_bad_input_is_logged_ignored_or_corrected(bridge, world):
     for _, text in cases + goals:
         if text:
             wait_log(proc, text)
-    # repeated bad input is rate-limited: 30 copies log once, the next one after warn_period counts them
+    # repeated bad input is rate-limited: 30 copies log once. A different bad message sent after them is
+    # handled after them (one topic, in order), so when it is logged all 30 have been seen.
     for _ in range(30):
         bridge.traj_pub.publish(trajectory(["spam_joint"], [(1.0, [0.0])]))
-    c.spin_for(1.0)
+    bridge.traj_pub.publish(trajectory(["marker_joint"], [(1.0, [0.0])]))
+    wait_log(proc, "unknown joint 'marker_joint'", timeout=30.0)
     assert proc.output().count("unknown joint 'spam_joint'") == 1
-    time.sleep(1.5)
-    bridge.traj_pub.publish(trajectory(["spam_joint"], [(1.0, [0.0])]))
-    wait_log(proc, "similar message(s) suppressed]")
+    # once warn_period (2 s of wall time) has passed, the next copy is logged with the count of the suppressed
+    def counted():
+        return [ln for ln in proc.output().splitlines() if "'spam_joint'" in ln and "suppressed]" in ln]
+
+    end = time.monotonic() + 30.0
+    while not counted() and time.monotonic() < end:
+        bridge.traj_pub.publish(trajectory(["spam_joint"], [(1.0, [0.0])]))
+        c.spin_for(0.25)
+    assert counted(), proc.output()[-3000:]
+    line = counted()[0]
+    assert int(re.search(r"\[(\d+) similar", line).group(1)) >= 1    # (a burst past the depth-10 queue drops some)
     assert proc.output().count("unknown joint 'spam_joint'") == 2
     # nothing moved: the invalid base goals were ignored, the elbow kept its posture
     wait_sim_time(c, sim_now(c) + 1.5)
@@ -554,8 +573,17 @@ def test_bad_parameters_stop_with_a_message(tmp_path, params, text):
     assert rc != 0 and text in out and "Traceback" not in out, out
 
 
-def test_sigint_shuts_down_cleanly(bridge):
-    assert bridge.proc.alive()
-    rc = bridge.proc.stop()
-    out = bridge.proc.log_path.read_text()
+def test_sigint_shuts_down_cleanly(tmp_path):
+    topics = {k: e["topic"] for k, e in PUBS.items()}
+    topics.update(joint_states="/stopme/joint_states", clock="/stopme/clock")      # not the shared bridge's
+    b = Bridge(FAST, tmp_path, topics=topics, node="bridge_to_stop",
+               extra_args=["-r", "/joint_states:=/stopme/joint_states", "-r", "/clock:=/stopme/clock",
+                           "-r", "__node:=bridge_to_stop"])
+    try:
+        b.wait_ready(["joint_states", "clock"])
+        assert b.proc.alive()
+        rc = b.proc.stop()                       # its own bridge: the module's shared one keeps running
+    finally:
+        b.close()
+    out = b.proc.log_path.read_text()
     assert rc == 0 and "Traceback" not in out, out
