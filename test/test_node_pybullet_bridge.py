@@ -359,7 +359,7 @@ def test_qos_as_documented_and_sim_time_usable(bridge):
 
 def test_joint_trajectory_is_executed(bridge, world):
     c = bridge.client
-    t0 = fresh(bridge, world)
+    fresh(bridge, world)
     names = ["hip_yaw_joint", "neck_yaw_joint", "arm_r_shoulder1_joint", "arm_r_elbow_joint",
              "hand_r_index1_joint", "hand_l_thumb1_joint"]
     p1, p2 = [0.1, 0.2, -0.3, -0.8, 0.5, 0.4], [0.2, -0.2, -0.5, -1.2, 1.0, 0.8]
