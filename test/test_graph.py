@@ -87,7 +87,9 @@ def test_ctrl_c_stops_every_node_cleanly(tmp_path):
     out, _ = runner.communicate(timeout=30)
     assert runner.returncode == 0, out
     assert "belief_evaluator (0)" in out and "evidence_fusion (0)" in out
-    time.sleep(0.3)
+    end = time.monotonic() + 10.0           # the runner has reaped them; /proc may lag a moment
+    while [p for p in pids if os.path.exists(f"/proc/{p}")] and time.monotonic() < end:
+        time.sleep(0.05)
     assert not [p for p in pids if os.path.exists(f"/proc/{p}")]
 
 
