@@ -19,6 +19,7 @@ CONSOLE_SCRIPTS = [
     "validation_executor = affordance_ros.nodes.validation_executor:main",
     "bag_recorder = affordance_ros.nodes.bag_recorder:main",
     "bag_player = affordance_ros.nodes.bag_player:main",
+    "pcd_publisher = affordance_ros.nodes.pcd_publisher:main",
     "run_graph = affordance_ros.graph.cli:main",
     "synthetic_evaluation = affordance_ros.synthetic.evaluation:main",
     "benchmark_core = affordance_ros.bench.core:main",
