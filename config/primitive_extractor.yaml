@@ -10,21 +10,35 @@ primitive_extractor:
     sensor_origin: [0.0, 0.0, 0.0]   # sensor position in the cloud's frame; plane normals point towards it
     random_seed: 0                   # RANSAC seed: the same cloud always gives the same primitives
     max_frames: 0                    # node: clouds processed before further ones are ignored (0 = all; 1 = perceive once)
+    world_frame: world               # node: clouds in another frame are camera-frame clouds, moved into this frame
+    camera_pose_source: topic        # node: their camera pose: topic (/camera/pose) or parameter (the two below)
+    camera_position: [0.0, 0.0, 0.0]           # node: static camera position in world_frame
+    camera_orientation: [0.0, 0.0, 0.0, 1.0]   # node: static camera orientation, quaternion x y z w (optical -> world)
     start_time: 0.0                  # node: clouds stamped before this (seconds) are ignored (0 = none)
+
+    # ---- sensor model: expected depth error sigma(r) = sqrt((base + quadratic r^2)^2 + (quantization r^2)^2 / 12)
+    # at range r (perception/sensor.py). Presets with their evidence: config/sensor_*.yaml, docs/perception.md.
+    # Default: Kinect v1-class structured light (the four shipped real clouds; the simulator's noise-free
+    # clouds are at most 2.5 m away, where every threshold below stays at its minimum or near it).
+    sensor_noise_base: 0.0
+    sensor_noise_quadratic: 0.0
+    sensor_quantization_quadratic: 0.0
 
     # ---- plane stage: coarse voxel grid, Open3D normals and sequential plane RANSAC -----------
     plane_voxel_size: 0.025          # voxel edge of the coarse grid
     plane_max_coarse_points: 50000   # more coarse points (clutter, noise) are randomly thinned to this (time bound)
     plane_normal_radius: 0.04        # Open3D normal estimation (hybrid search) radius ...
     plane_normal_max_nn: 9           # ... and neighbour limit
-    plane_distance_threshold: 0.012  # RANSAC inlier distance (coarse points)
+    plane_normal_steps: 2.0          # where depth steps q(r) are coarse, normals span >= 2 steps (on cells of ...
+    plane_normal_max_scale: 0.2      # ... at most 0.2 m; only with sensor_quantization_quadratic > 0)
+    plane_distance_threshold: 0.012  # RANSAC inlier distance (coarse points), at least; or plane_noise_sigmas x sigma(r)
     plane_normal_threshold_deg: 15.0 # inlier normals within this angle of the plane normal
-    plane_ransac_n: 3                # points per RANSAC sample
-    plane_ransac_iterations: 200     # RANSAC iterations (Open3D stops earlier once confident)
+    plane_ransac_n: 3                # points per RANSAC hypothesis
+    plane_ransac_iterations: 200     # RANSAC hypotheses per plane (scored all at once)
     plane_ransac_sample: 1000        # RANSAC runs on at most this many random coarse points per plane
-    plane_ransac_probability: 0.9999 # Open3D early-termination confidence
     plane_min_inliers: 30            # coarse points per accepted plane component
     plane_component_cell: 0.04       # grid cell splitting a RANSAC plane into connected components
+    plane_component_steps: 1.5       # ... at least 1.5 depth steps q(r) at the plane's far end (90th percentile range)
     plane_point_threshold: 0.012     # full-resolution point-to-plane distance for plane membership: at least ...
     plane_point_threshold_max: 0.035 # ... and at most this; in between plane_noise_sigmas x the plane's measured noise
     plane_noise_sigmas: 3.0
@@ -78,6 +92,7 @@ primitive_extractor:
     cylinder_max_gap: 0.01               # height = longest run of inliers along the axis without a 1 cm gap
     cylinder_min_arc_deg: 60.0           # inliers must cover at least this arc of the circumference
     cylinder_min_silhouette: 0.85        # (5th-95th percentile width of the inliers across the axis, seen from the sensor, ...
+    cylinder_min_radius_sigmas: 2.5      # radius >= 2.5 sigma(r) of the sensor model (a curvature the sensor resolves)
     cylinder_silhouette_spacing: 1.0     # ... plus this many sample spacings: median nearest-neighbour distance) over the diameter (bars: 0.9-1.1)
 
     sphere_enabled: true
@@ -89,6 +104,7 @@ primitive_extractor:
     sphere_radius_max: 0.3
     sphere_min_cone_deg: 30.0            # inlier normals must spread at least this much
     sphere_min_isotropy: 0.3             # inlier directions spread in 2-D (a cylinder band spreads in 1-D only)
+    sphere_min_radius_sigmas: 2.5        # radius >= 2.5 sigma(r) of the sensor model
     sphere_skip_ratio: 0.6               # no sphere is tried when a cylinder explains 60% of the cluster
     sphere_stub_ratio: 0.75              # a sphere is dropped if a cylinder of any height explains 75% of it (a bar stub)
     sphere_preference: 0.9               # sphere wins if its inliers >= 0.9 x the cylinder's

@@ -4,7 +4,7 @@ import pytest
 
 from affordance_ros.perception import PointCloudError, PrimitiveExtractor, load_params, prepare_points
 from affordance_ros.perception.cloud import voxelize
-from affordance_ros.ros_msgs.pointcloud import create_xyz_cloud
+from affordance_ros.ros_msgs.pointcloud import create_xyz_cloud, extract_from_msg
 
 pytest.importorskip("sensor_msgs.msg")
 
@@ -43,7 +43,7 @@ def test_empty_cloud_gives_empty_result(extractor, shape):
 
 
 def test_empty_message_gives_empty_result(extractor):
-    assert _empty(extractor.extract_msg(create_xyz_cloud(np.zeros((0, 3), dtype=np.float32))))
+    assert _empty(extract_from_msg(extractor, create_xyz_cloud(np.zeros((0, 3), dtype=np.float32))))
 
 
 def test_all_nan_cloud_gives_empty_result(extractor):
@@ -91,7 +91,7 @@ def test_five_million_points_rejected(extractor):
 def test_five_million_point_message_rejected(extractor):
     msg = create_xyz_cloud(np.zeros((5_000_000, 3), dtype=np.float32))
     with pytest.raises(PointCloudError, match="more than max_points"):
-        extractor.extract_msg(msg)
+        extract_from_msg(extractor, msg)
 
 
 @pytest.mark.parametrize("bad", [np.zeros((10, 2)), np.zeros((5, 5, 4)), np.zeros(7), np.zeros((2, 2, 2, 3))])
@@ -123,18 +123,18 @@ def test_bad_messages_raise_point_cloud_error(extractor, box_cloud, mutate, matc
     msg = create_xyz_cloud(box_cloud)
     mutate(msg)
     with pytest.raises(PointCloudError, match=match):
-        extractor.extract_msg(msg)
+        extract_from_msg(extractor, msg)
 
 
 def test_float64_fields_rejected(extractor, box_cloud):
     msg = create_xyz_cloud(box_cloud.astype(np.float64), datatype="float64")
     with pytest.raises(PointCloudError, match="expected float32"):
-        extractor.extract_msg(msg)
+        extract_from_msg(extractor, msg)
 
 
 def test_message_and_array_give_the_same_primitives(extractor, box_cloud):
     a = extractor.extract(box_cloud)
-    b = extractor.extract_msg(create_xyz_cloud(box_cloud))
+    b = extract_from_msg(extractor, create_xyz_cloud(box_cloud))
     assert len(a.planes) == len(b.planes)
     for p, q in zip(a.planes, b.planes):
         assert np.array_equal(p.normal, q.normal) and p.offset == q.offset and p.inliers == q.inliers

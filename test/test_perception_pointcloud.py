@@ -208,16 +208,32 @@ def test_datatype_table_is_little_endian_and_complete():
         packed_fields([("x", "float16", 1)])
 
 
-def test_data_is_assigned_as_bytes_fast():
-    """create_cloud assigns bytes (the PLATFORM note: numpy arrays are 100 x slower)."""
-    import time
+def test_data_is_assigned_as_bytes():
+    """create_cloud hands the message a byte buffer, never a numpy array (the PLATFORM note: 100 x slower).
 
-    pts = np.zeros((480, 640, 3), dtype=np.float32)
-    t = time.perf_counter()
-    msg = create_xyz_cloud(pts)
-    elapsed = time.perf_counter() - t
+    How long it takes is the benchmark's business (bench/perception.py), not a test's.
+    """
+    import array
+
+    from affordance_ros.ros_msgs import pointcloud
+
+    pts = np.arange(480 * 640 * 3, dtype=np.float32).reshape(480, 640, 3)
+    seen = []
+    real = pointcloud.pack_points
+
+    def spy(*args, **kwargs):
+        out = real(*args, **kwargs)
+        seen.append(type(out))
+        return out
+
+    pointcloud.pack_points = spy
+    try:
+        msg = create_xyz_cloud(pts)
+    finally:
+        pointcloud.pack_points = real
+    assert seen and all(t in (bytes, array.array) for t in seen), seen
     assert len(msg.data) == 480 * 640 * 12
-    assert elapsed < 0.5, f"building a VGA cloud took {elapsed:.3f} s"
+    assert bytes(msg.data[:12]) == pts[0, 0].tobytes()
 
 
 @settings(max_examples=40, deadline=None)

@@ -33,7 +33,7 @@ def run(repeats: int = 20, warmup: int = 2, seed: int = 0, noise=(0.0005, 0.001)
     from ..perception.extraction import STAGES, PrimitiveExtractor
     from ..perception.params import load_params
     from ..perception.synthetic import kitchen_camera, kitchen_scene, render
-    from ..ros_msgs.pointcloud import create_xyz_cloud
+    from ..ros_msgs.pointcloud import create_xyz_cloud, extract_from_msg
     from ..ros_msgs.primitives import primitives_to_marker_array
 
     camera = kitchen_camera(width=width, height=height)
@@ -42,12 +42,12 @@ def run(repeats: int = 20, warmup: int = 2, seed: int = 0, noise=(0.0005, 0.001)
     params = load_params(overrides={"sensor_origin": [float(v) for v in camera.position]})
     extractor = PrimitiveExtractor(params, track=True)
     for _ in range(warmup):
-        extractor.extract_msg(msg)
+        extract_from_msg(extractor, msg)
     totals, per_stage, signatures = [], {s: [] for s in ("parse", *STAGES, "to_markers")}, []
     result = None
     for _ in range(repeats):
         t0 = time.perf_counter()
-        result = extractor.extract_msg(msg)
+        result = extract_from_msg(extractor, msg)
         t1 = time.perf_counter()
         primitives_to_marker_array(result.primitives)
         t2 = time.perf_counter()

@@ -2,11 +2,26 @@
 
 Subscribes /camera/points (newest cloud only: depth-1 queue, older frames are
 dropped) and publishes the primitives, latched, on /primitives as a
-visualization_msgs/MarkerArray in the layout of msg_defs/primitives.yaml,
-with the cloud's frame and stamp. Plane normals are turned towards the
-sensor: the latest /camera/pose once one has arrived (clouds in the world
-frame), else the ``sensor_origin`` parameter (clouds in the camera frame). Every extractor threshold is a ROS parameter
-(defaults: config/primitive_extractor.yaml, the only place with values).
+visualization_msgs/MarkerArray in the layout of msg_defs/primitives.yaml.
+
+Two kinds of cloud are accepted (msg_defs/point_cloud_input.md):
+
+* in the world frame (``frame_id`` = ``world_frame`` or empty; the
+  simulator's bridge): the primitives keep the cloud's frame; plane normals
+  turn towards the camera position of /camera/pose (the pose of the cloud's
+  stamp, else the newest), or the ``sensor_origin`` parameter;
+* in any other frame, taken as the camera's optical frame (a real camera,
+  pcd_publisher): the points are moved into ``world_frame`` with the camera's
+  pose (/camera/pose of the cloud's stamp, else the newest, or with
+  ``camera_pose_source: parameter`` the static ``camera_position`` /
+  ``camera_orientation``) and the primitives are published in ``world_frame``,
+  so that horizontal means horizontal. Without any pose such a cloud is
+  dropped with a log line.
+
+Every extractor threshold is a ROS parameter (defaults:
+config/primitive_extractor.yaml, the only place with values; sensor models:
+config/sensor_*.yaml). The extractor warms up on a synthetic cloud at start,
+so the first real cloud is not slower than later ones.
 """
 from __future__ import annotations
 
@@ -16,12 +31,12 @@ import time
 from .common import Param, declare, latched_qos, latest_qos, run
 
 NODE = "primitive_extractor"
-POSE_WAIT = 0.3   # wall seconds a cloud waits for the /camera/pose of its stamp
+POSE_WAIT = 0.3   # wall seconds a cloud waits for the /camera/pose of its stamp (then: the newest pose)
 DESCRIPTION = ("Extracts planes, cylinders and spheres from /camera/points and publishes them latched on "
                "/primitives (visualization_msgs/MarkerArray, layout msg_defs/primitives.yaml).")
 TOPICS = [
     "sub /camera/points (sensor_msgs/PointCloud2, newest only, depth 1)",
-    "sub /camera/pose (geometry_msgs/PoseStamped): the sensor origin for world-frame clouds",
+    "sub /camera/pose (geometry_msgs/PoseStamped in world_frame): the camera pose of each cloud's stamp",
     "pub /primitives (visualization_msgs/MarkerArray, reliable + transient local)",
 ]
 
@@ -43,6 +58,8 @@ def make_node():
     from visualization_msgs.msg import MarkerArray
 
     from ..perception import ExtractorParams, ParameterError, PointCloudError, PrimitiveExtractor
+    from ..perception.warmup import warm_up
+    from ..ros_msgs.pointcloud import extract_from_msg
     from ..ros_msgs.primitives import primitives_to_marker_array
 
     class Extractor(Node):
@@ -54,8 +71,13 @@ def make_node():
             except ParameterError as exc:
                 raise SystemExit(f"{NODE}: {exc}") from None
             self.extractor = PrimitiveExtractor(self.params)
+            t0 = time.perf_counter()
+            warm_up(self.params)
+            self.get_logger().info(f"warmed up in {1e3 * (time.perf_counter() - t0):.0f} ms")
             self.poses: dict = {}
-            self.latest_origin = None
+            self.latest_pose = None
+            self.static_pose = (list(self.params.camera_position), list(self.params.camera_orientation))
+            self.world = self.params.world_frame.lstrip("/")
             self.pending, self.pending_since = None, 0.0
             self.create_timer(0.05, self.flush)
             self.pub = self.create_publisher(MarkerArray, "/primitives", latched_qos())
@@ -64,17 +86,24 @@ def make_node():
             self.frames = 0
             self._Header = Header
             self._encode = primitives_to_marker_array
+            self._extract = extract_from_msg
             self._errors = PointCloudError
             self.get_logger().info(f"extracting primitives (voxel {self.params.plane_voxel_size:g} m, "
-                                   f"max {self.params.max_points} points)")
+                                   f"max {self.params.max_points} points, world frame {self.world!r})")
 
-        # The sensor origin of a cloud is the /camera/pose with the same stamp. The two topics may be
-        # delivered in either order, so a cloud waits (newest only) until its pose has arrived, or
-        # until pose_wait passes, then uses the newest pose (or the sensor_origin parameter).
+        # The camera pose of a cloud is the /camera/pose with the same stamp. The two topics may be delivered in
+        # either order, so a cloud waits (newest only) until its pose has arrived, or until POSE_WAIT passes, then
+        # uses the newest pose (or the parameters).
         def on_pose(self, msg):
-            p = msg.pose.position
-            self.poses[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = [p.x, p.y, p.z]
-            self.latest_origin = [p.x, p.y, p.z]
+            p, o = msg.pose.position, msg.pose.orientation
+            frame = msg.header.frame_id.lstrip("/")
+            if frame not in ("", self.world):
+                self.get_logger().warning(f"/camera/pose in frame {frame!r}, expected {self.world!r}: ignored",
+                                          throttle_duration_sec=5.0)
+                return
+            pose = ([p.x, p.y, p.z], [o.x, o.y, o.z, o.w])
+            self.poses[self.stamp(msg)] = pose
+            self.latest_pose = pose
             for k in sorted(self.poses)[:-20]:
                 del self.poses[k]
             if self.pending is not None and self.stamp(self.pending) in self.poses:
@@ -84,12 +113,16 @@ def make_node():
         def stamp(msg):
             return (msg.header.stamp.sec, msg.header.stamp.nanosec)
 
+        def in_world(self, msg) -> bool:
+            return msg.header.frame_id.lstrip("/") in ("", self.world)
+
         def on_cloud(self, msg):
             if self.params.max_frames and self.frames >= self.params.max_frames:
                 return
             if msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec < self.params.start_time:
                 return
-            if self.stamp(msg) in self.poses:
+            static = not self.in_world(msg) and self.params.camera_pose_source == "parameter"
+            if static or self.stamp(msg) in self.poses:
                 self.process(msg)
             else:
                 self.pending, self.pending_since = msg, time.monotonic()
@@ -102,10 +135,20 @@ def make_node():
             self.pending = None
             if self.params.max_frames and self.frames >= self.params.max_frames:
                 return
-            origin = self.poses.get(self.stamp(msg), self.latest_origin)
+            pose = self.poses.get(self.stamp(msg), self.latest_pose)
             t0 = time.perf_counter()
             try:
-                result = self.extractor.extract_msg(msg, sensor_origin=origin)
+                if self.in_world(msg):
+                    frame = msg.header.frame_id or self.world
+                    result = self._extract(self.extractor, msg, sensor_origin=None if pose is None else pose[0])
+                else:
+                    if self.params.camera_pose_source == "parameter":
+                        pose = self.static_pose
+                    if pose is None:
+                        raise self._errors(f"cloud in the camera frame {msg.header.frame_id!r} but no camera pose "
+                                           "yet (/camera/pose, or camera_pose_source:=parameter)")
+                    frame = self.world
+                    result = self._extract(self.extractor, msg, camera_pose=pose)
             except (self._errors, ValueError, MemoryError) as exc:
                 self.get_logger().warning(f"/camera/points: dropped a cloud ({msg.width}x{msg.height}): {exc}")
                 return
@@ -113,7 +156,7 @@ def make_node():
                 self.get_logger().warning("/camera/points: no valid points or no primitive found; "
                                           "the previous /primitives stay published", throttle_duration_sec=5.0)
                 return
-            header = self._Header(frame_id=msg.header.frame_id or "world", stamp=msg.header.stamp)
+            header = self._Header(frame_id=frame, stamp=msg.header.stamp)
             self.pub.publish(self._encode(result.primitives, header=header))
             self.frames += 1
             stages = ", ".join(f"{k} {1e3 * v:.0f}" for k, v in result.timings.items())

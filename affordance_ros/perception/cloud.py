@@ -6,11 +6,10 @@ The extractor accepts
   any real floating or integer dtype; NaN or infinite coordinates mark invalid
   points and are dropped, as are points outside [min_range, max_range] from
   the sensor origin;
-* a sensor_msgs/PointCloud2 with float32 fields x, y, z in any layout
-  (parsed and validated by :mod:`affordance_ros.ros_msgs.pointcloud`).
-
 Anything else raises :class:`PointCloudError` with a message naming the
 problem; an empty or all-invalid cloud is not an error (it yields no points).
+No ROS here: messages (sensor_msgs/PointCloud2) are turned into arrays by
+:mod:`affordance_ros.ros_msgs.pointcloud`, which raises the same error.
 """
 from __future__ import annotations
 
@@ -18,9 +17,39 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..ros_msgs.pointcloud import PointCloudError, read_xyz
+__all__ = ["PointCloudError", "ValidPoints", "prepare_points", "voxelize", "quaternion_matrix", "rigid_transform"]
 
-__all__ = ["PointCloudError", "ValidPoints", "prepare_points", "points_from_msg", "voxelize"]
+
+class PointCloudError(ValueError):
+    """A point cloud that cannot be used; the message names the failed check."""
+
+
+def quaternion_matrix(q) -> np.ndarray:
+    """3 x 3 rotation matrix of a quaternion (x, y, z, w), normalized; PointCloudError if not usable."""
+    q = np.asarray(q, dtype=np.float64)
+    if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
+        raise PointCloudError(f"orientation must be a non-zero quaternion x y z w, got {q.tolist()}")
+    x, y, z, w = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def rigid_transform(pose) -> tuple[np.ndarray, np.ndarray]:
+    """(R, t) of a pose given as (position (3,), quaternion x y z w (4,)) or a 4 x 4 matrix."""
+    if isinstance(pose, np.ndarray) and pose.shape == (4, 4):
+        R, t = pose[:3, :3].astype(np.float64), pose[:3, 3].astype(np.float64)
+    else:
+        try:
+            position, orientation = pose
+        except (TypeError, ValueError):
+            raise PointCloudError("camera_pose must be (position, quaternion x y z w) or a 4 x 4 matrix") from None
+        R, t = quaternion_matrix(orientation), np.asarray(position, dtype=np.float64)
+    if t.shape != (3,) or not np.all(np.isfinite(t)) or not np.all(np.isfinite(R)):
+        raise PointCloudError(f"camera position must be 3 finite numbers, got {np.asarray(t).tolist()}")
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise PointCloudError("camera rotation is not a rotation matrix")
+    return R, t
 
 
 @dataclass
@@ -66,11 +95,6 @@ def prepare_points(points, *, max_points: int, sensor_origin, min_range: float =
         out[i] = cols[i] if n_keep == n else cols[i][keep]
     return ValidPoints(points=out.T, n_input=n, n_nonfinite=n - n_finite, n_out_of_range=n_finite - n_keep,
                        shape=tuple(shape))
-
-
-def points_from_msg(msg, *, max_points: int) -> np.ndarray:
-    """(height, width, 3) float32 x, y, z of a PointCloud2 (validated, NaNs kept)."""
-    return read_xyz(msg, max_points=max_points)
 
 
 #: voxelize() counts cells densely (linear time) when there are at most this many cells per point.

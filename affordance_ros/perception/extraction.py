@@ -49,10 +49,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.primitives import Cylinder, Plane, Sphere, plane_basis, signed_area
-from .cloud import PointCloudError, ValidPoints, points_from_msg, prepare_points, voxelize
+from .cloud import PointCloudError, ValidPoints, prepare_points, rigid_transform, voxelize
 from .fitting import (axial_run, cylinder_distances, fit_cylinder, fit_sphere, plane_from_moments,
                       quadratic_curvature, refine_cylinder, refine_sphere, silhouette_ok, sphere_distances)
 from .params import ExtractorParams, load_params
+from .sensor import depth_sigma
 from .tracking import PrimitiveTracker
 
 STAGES = ("input", "coarse_grid", "plane_ransac", "plane_refine", "object_grid", "clustering", "object_normals",
@@ -354,6 +355,91 @@ def _split_boxes(occ: np.ndarray, min_fill: float, min_cells: float, min_width: 
     return out
 
 
+def _coarse_scale_normals(cpts, cnrm, pool, origin, need, radius, voxel, max_scale) -> None:
+    """Replace the normals of the pool voxels whose neighbourhood must span ``need`` metres (> ``radius``).
+
+    Each such voxel gets the normal of the points (coarse centroids) in the
+    3 x 3 x 3 block of cells around it on a grid of cell ``voxel * 2^l``, the
+    smallest l with 1.5 cells >= ``need`` (cell at most ``max_scale``): the
+    smallest eigenvector of their covariance, from per-cell moments
+    (bincounts), turned towards ``origin``. In place on ``cnrm``.
+    """
+    need = need[pool]
+    todo = need > radius
+    if not np.any(todo):
+        return
+    level = np.maximum(1, np.ceil(np.log2(np.maximum(need / (1.5 * voxel), 1.0)))).astype(np.int64)
+    top = max(1, int(np.floor(np.log2(max(max_scale / voxel, 2.0)))))
+    level = np.minimum(level, top)
+    q = cpts[pool]
+    for lv in np.unique(level[todo]):
+        sel = np.flatnonzero(todo & (level == lv))
+        grid = voxelize(q, voxel * 2.0 ** lv)          # all pool voxels: the neighbourhoods need them
+        inv = grid.inverse
+        c = len(grid.counts)
+        cols = [q[:, i] for i in range(3)]
+        mom = np.empty((c, 10))
+        mom[:, 0] = grid.counts
+        k = 1
+        for i in range(3):
+            mom[:, k] = np.bincount(inv, weights=cols[i], minlength=c)
+            k += 1
+        for i in range(3):
+            for j in range(i, 3):
+                mom[:, k] = np.bincount(inv, weights=cols[i] * cols[j], minlength=c)
+                k += 1
+        cells = np.unique(inv[sel])
+        nb = grid.neighbours(cells)                     # (M, 27), -1 = empty
+        acc = np.where(nb[..., None] >= 0, mom[np.maximum(nb, 0)], 0.0).sum(axis=1)
+        n = acc[:, 0]
+        mean = acc[:, 1:4] / n[:, None]
+        cov = np.empty((len(cells), 3, 3))
+        k = 4
+        for i in range(3):
+            for j in range(i, 3):
+                cov[:, i, j] = cov[:, j, i] = acc[:, k] / n - mean[:, i] * mean[:, j]
+                k += 1
+        normal = np.linalg.eigh(cov)[1][:, :, 0]
+        slot = np.searchsorted(cells, inv[sel])
+        out = normal[slot]
+        flip = np.einsum("ij,ij->i", out, origin - q[sel]) < 0
+        out[flip] *= -1.0
+        ok = n[slot] >= 6
+        cnrm[pool[sel[ok]]] = out[ok]
+
+
+def _ransac_plane(points: np.ndarray, thr: np.ndarray, n_points: int, iterations: int, rng):
+    """The plane (unit normal, offset) with the most points within their own distance ``thr``, or None.
+
+    ``iterations`` hypotheses, each the plane through ``n_points`` random
+    points (least squares when more than 3), all scored at once. Per-point
+    thresholds let a far wall that the sensor quantizes into depth slabs win
+    over one slab of it (a plane through one slab explains that slab only).
+    """
+    m = len(points)
+    if m < n_points:
+        return None
+    idx = np.stack([rng.choice(m, n_points, replace=False) for _ in range(iterations)]) if n_points > 3 else \
+        rng.integers(0, m, size=(iterations, 3))
+    q = points[idx]                                          # (I, n, 3)
+    if n_points == 3:
+        nrm = np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0])
+        c = q[:, 0]
+    else:
+        c = q.mean(axis=1)
+        dq = q - c[:, None, :]
+        nrm = np.linalg.eigh(np.einsum("inj,ink->ijk", dq, dq))[1][:, :, 0]
+    norm = np.linalg.norm(nrm, axis=1)
+    ok = norm > 1e-12
+    if not np.any(ok):
+        return None
+    nrm, c = nrm[ok] / norm[ok, None], c[ok]
+    off = -np.einsum("ij,ij->i", nrm, c)
+    score = np.count_nonzero(np.abs(nrm @ points.T + off[:, None]) < thr[None, :], axis=1)
+    best = int(np.argmax(score))
+    return nrm[best], float(off[best])
+
+
 class PrimitiveExtractor:
     """The extraction pipeline (module docstring) with optional id tracking across frames.
 
@@ -371,24 +457,24 @@ class PrimitiveExtractor:
 
     # ---------------------------------------------------------------- entry points
 
-    def extract_msg(self, msg, sensor_origin=None) -> ExtractionResult:
-        """Primitives of a sensor_msgs/PointCloud2 (raises PointCloudError for an invalid message)."""
-        timer = _Timer()
-        xyz = points_from_msg(msg, max_points=self.params.max_points)
-        result = self.extract(xyz, sensor_origin=sensor_origin)
-        timer.lap("parse")
-        result.timings = {"parse": timer.times["parse"] - result.total_time, **result.timings}
-        return result
-
-    def extract(self, points, sensor_origin=None) -> ExtractionResult:
+    def extract(self, points, sensor_origin=None, camera_pose=None) -> ExtractionResult:
         """Primitives of an (N, 3) or (H, W, 3) array (NaN / inf allowed).
 
         ``sensor_origin`` overrides the ``sensor_origin`` parameter (the
-        sensor position in the cloud's frame). Raises
-        :class:`PointCloudError` for unusable input (wrong shape or dtype,
-        too many points); an empty or all-invalid cloud gives an empty result.
+        sensor position in the cloud's frame). ``camera_pose`` is for clouds
+        in the camera's own frame: (position, quaternion x y z w) or a 4 x 4
+        matrix taking camera-frame points into the world; the range filter
+        then runs in the camera frame (the sensor at its origin), the points
+        are moved into the world, and the primitives are in the world frame
+        with the camera's position as the sensor origin (``sensor_origin`` is
+        ignored). Raises :class:`PointCloudError` for unusable input (wrong
+        shape or dtype, too many points, a bad pose); an empty or all-invalid
+        cloud gives an empty result.
         """
         p = self.params
+        if camera_pose is not None:
+            R, t = rigid_transform(camera_pose)
+            sensor_origin = np.zeros(3)
         try:
             origin = np.asarray(p.sensor_origin if sensor_origin is None else sensor_origin, dtype=np.float64)
         except (TypeError, ValueError):
@@ -398,6 +484,13 @@ class PrimitiveExtractor:
         timer = _Timer()
         valid = prepare_points(points, max_points=p.max_points, sensor_origin=origin, min_range=p.min_range,
                                max_range=p.max_range)
+        if camera_pose is not None:
+            q = valid.points                       # column-major (3, M).T: keep it so for the later passes
+            moved = np.empty((3, len(q)))
+            for i in range(3):
+                moved[i] = R[i, 0] * q[:, 0] + R[i, 1] * q[:, 1] + R[i, 2] * q[:, 2] + t[i]
+            valid.points = moved.T
+            origin = t
         timer.lap("input")
         result = ExtractionResult(stats={"input_points": valid.n_input, "nonfinite_points": valid.n_nonfinite,
                                          "out_of_range_points": valid.n_out_of_range,
@@ -437,14 +530,20 @@ class PrimitiveExtractor:
             # not surface-like at this scale (clutter, noise): RANSAC on a random subset, bounding the time
             pool = np.sort(rng.choice(len(cpts), p.plane_max_coarse_points, replace=False))
             stats["coarse_points_used"] = len(pool)
-        import open3d as o3d
-
         cnrm = np.zeros_like(cpts)
         cnrm[pool] = _normals(cpts[pool], p.plane_normal_radius, p.plane_normal_max_nn, origin)[1]
-        pc = _o3d_cloud(cpts)
+        crange = np.linalg.norm(cpts - origin, axis=1)
+        if p.sensor_quantization_quadratic > 0 and p.plane_normal_steps > 0:
+            # where the sensor quantizes depth coarsely, local normals see the flat facets of its depth steps
+            # (facing the sensor), not the surface: those voxels take normals over several steps
+            _coarse_scale_normals(cpts, cnrm, pool, origin, p.plane_normal_steps
+                                  * p.sensor_quantization_quadratic * crange ** 2,
+                                  p.plane_normal_radius, p.plane_voxel_size, p.plane_normal_max_scale)
+        # per-voxel RANSAC distance: the configured minimum, or more where the sensor model expects more error
+        cthr = np.maximum(p.plane_distance_threshold,
+                          p.plane_noise_sigmas * depth_sigma(p, crange))
         timer.lap("coarse_grid")
 
-        o3d.utility.random.seed(int(p.random_seed))
         cos_thr = np.cos(np.radians(p.plane_normal_threshold_deg))
         label = np.full(len(cpts), -1, dtype=np.int64)       # coarse voxel -> plane candidate
         candidates: list[tuple[np.ndarray, float]] = []
@@ -453,22 +552,15 @@ class PrimitiveExtractor:
                and failures < p.plane_max_failures):
             sample = pool if len(pool) <= p.plane_ransac_sample else np.sort(
                 rng.choice(pool, p.plane_ransac_sample, replace=False))
-            try:
-                model, _ = pc.select_by_index(sample).segment_plane(
-                    p.plane_distance_threshold, p.plane_ransac_n, p.plane_ransac_iterations,
-                    p.plane_ransac_probability)
-            except RuntimeError:
+            model = _ransac_plane(cpts[sample], cthr[sample], p.plane_ransac_n, p.plane_ransac_iterations, rng)
+            if model is None:
                 break
-            model = np.asarray(model, dtype=np.float64)
-            norm = np.linalg.norm(model[:3])
-            if not np.isfinite(norm) or norm < 1e-9:
-                break
-            n, d = model[:3] / norm, model[3] / norm
-            pp, pn = cpts[pool], cnrm[pool]
-            near = np.abs(pp @ n + d) < p.plane_distance_threshold
+            n, d = model
+            pp, pn, pt = cpts[pool], cnrm[pool], cthr[pool]
+            near = np.abs(pp @ n + d) < pt
             mask = near
             for _ in range(2):    # re-select with the normal test, refit, re-select
-                mask = (np.abs(pp @ n + d) < p.plane_distance_threshold) & (np.abs(pn @ n) > cos_thr)
+                mask = (np.abs(pp @ n + d) < pt) & (np.abs(pn @ n) > cos_thr)
                 if np.count_nonzero(mask) < max(p.plane_min_inliers, 3):
                     break
                 q = pp[mask]
@@ -482,15 +574,15 @@ class PrimitiveExtractor:
             if n @ origin + d < 0:
                 n, d = -n, -d
             members = np.flatnonzero(mask)
-            comp = _grid_components(np.stack([pp[members] @ b for b in plane_basis(n)], axis=1),
-                                    p.plane_component_cell)
+            cell = self._component_cell(crange[pool[members]])
+            comp = _grid_components(np.stack([pp[members] @ b for b in plane_basis(n)], axis=1), cell)
             sizes = np.bincount(comp)
             taken = np.zeros(len(pool), dtype=bool)
             accepted = 0
             for k in np.argsort(-sizes):
                 if sizes[k] < p.plane_min_inliers or len(candidates) >= p.plane_max_planes:
                     break
-                own = self._component_plane(pp, pn, members[comp == k], taken, origin, cos_thr)
+                own = self._component_plane(pp, pn, pt, members[comp == k], taken, origin, cos_thr, cell)
                 if own is None:
                     continue
                 sel, n_k, d_k = own
@@ -509,7 +601,21 @@ class PrimitiveExtractor:
         timer.lap("plane_refine")
         return planes, residual, noise_scale
 
-    def _component_plane(self, pp, pn, comp_idx, taken, origin, cos_thr):
+    def _component_cell(self, ranges: np.ndarray) -> float:
+        """Grid cell of the connected-component split of a RANSAC plane whose points lie at ``ranges``.
+
+        ``plane_component_cell``, or ``plane_component_steps`` depth steps of
+        the sensor at the 90th percentile of the ranges if that is more: a far
+        floor seen at a grazing angle comes as lines of points one depth step
+        apart (7 cm at 5 m for a Kinect v1), which a finer grid would cut apart.
+        """
+        p = self.params
+        if p.sensor_quantization_quadratic <= 0 or len(ranges) == 0:
+            return p.plane_component_cell
+        far = float(np.percentile(ranges, 90))
+        return max(p.plane_component_cell, p.plane_component_steps * p.sensor_quantization_quadratic * far * far)
+
+    def _component_plane(self, pp, pn, pt, comp_idx, taken, origin, cos_thr, cell):
         """Refit one connected component of a RANSAC plane on its own and re-select its inliers.
 
         A RANSAC plane can run through several surfaces at slightly different
@@ -517,7 +623,8 @@ class PrimitiveExtractor:
         gets its own least-squares plane, its inliers are re-selected from the
         pool with that plane (distance and normal tests), and the connected
         component of the new inliers that overlaps the old one most is kept.
-        Returns (pool indices, normal, offset) or None.
+        ``pt`` are the pool points' distance thresholds. Returns (pool
+        indices, normal, offset) or None.
         """
         p = self.params
         for _ in range(2):
@@ -525,12 +632,11 @@ class PrimitiveExtractor:
             c = q.mean(axis=0)
             w, v = np.linalg.eigh((q - c).T @ (q - c))
             n, d = v[:, 0], float(-v[:, 0] @ c)
-            mask = (np.abs(pp @ n + d) < p.plane_distance_threshold) & (np.abs(pn @ n) > cos_thr) & ~taken
+            mask = (np.abs(pp @ n + d) < pt) & (np.abs(pn @ n) > cos_thr) & ~taken
             members = np.flatnonzero(mask)
             if len(members) < p.plane_min_inliers:
                 return None
-            comp = _grid_components(np.stack([pp[members] @ b for b in plane_basis(n)], axis=1),
-                                    p.plane_component_cell)
+            comp = _grid_components(np.stack([pp[members] @ b for b in plane_basis(n)], axis=1), cell)
             overlap = np.bincount(comp[np.isin(members, comp_idx)], minlength=comp.max() + 1)
             if overlap.max() == 0:
                 return None
@@ -593,14 +699,20 @@ class PrimitiveExtractor:
         pv = grid.inverse
         sigma = self._plane_noise(pts, pv, label, cn, cd)
         thr = np.clip(p.plane_noise_sigmas * sigma, p.plane_point_threshold, p.plane_point_threshold_max)
-        reach = thr + 0.5 * np.sqrt(3.0) * p.plane_voxel_size
+        # the sensor model's threshold per coarse voxel (at its centroid's range): a point's distance limit is the
+        # larger of its plane's measured one and this (far, quantized surfaces)
+        model = None
+        if p.sensor_noise_base > 0 or p.sensor_noise_quadratic > 0 or p.sensor_quantization_quadratic > 0:
+            model = (p.plane_noise_sigmas * depth_sigma(p, np.linalg.norm(cpts - origin, axis=1))).astype(np.float32)
+        half_diag = 0.5 * np.sqrt(3.0) * p.plane_voxel_size
         may = np.zeros((len(cpts), k), dtype=bool)          # voxel v may hold points of plane j
         supports = []
         for j in range(k):
             own = label == j
             support = _PlaneSupport(cpts[own], cn[j], p.plane_voxel_size, p.plane_grow_cells)
             supports.append(support)
-            near = np.flatnonzero(np.abs(cpts @ cn[j] + cd[j]) < reach[j])
+            reach = thr[j] + half_diag if model is None else np.maximum(thr[j], model) + half_diag
+            near = np.flatnonzero(np.abs(cpts @ cn[j] + cd[j]) < reach)
             may[near[support.contains(cpts[near])], j] = True
             may[own, j] = True
         n_may = may.sum(axis=1)
@@ -613,7 +725,8 @@ class PrimitiveExtractor:
         # voxels with exactly one candidate plane: a single distance test per point
         single = np.flatnonzero(nv == 1)
         j1 = np.argmax(may, axis=1)[pv[single]]
-        ok = dist[j1, single] < thr[j1]
+        lim = thr[j1] if model is None else np.maximum(thr[j1], model[pv[single]])
+        ok = dist[j1, single] < lim
         lab[single[ok]] = j1[ok]
         # voxels with several candidate planes: the nearest one
         multi = np.flatnonzero(nv > 1)
@@ -621,7 +734,8 @@ class PrimitiveExtractor:
             dd = dist[:, multi].T
             dd[~may[pv[multi]]] = np.inf
             best = np.argmin(dd, axis=1)
-            ok = dd[np.arange(len(multi)), best] < thr[best]
+            lim = thr[best] if model is None else np.maximum(thr[best], model[pv[multi]])
+            ok = dd[np.arange(len(multi)), best] < lim
             lab[multi[ok]] = best[ok]
         member = lab >= 0
         idx = np.flatnonzero(member)
@@ -648,6 +762,23 @@ class PrimitiveExtractor:
             for j in range(i, 3):
                 outer[:, i, j] = outer[:, j, i] = np.bincount(sl, weights=cols[i] * cols[j], minlength=k)
         n_ref, d_ref, rms, centroid = plane_from_moments(count, sums, outer)
+        if model is not None:
+            # weighted least squares (weights 1 / sigma(r)^2 of the sensor model): far, coarsely quantized points
+            # (the foot of a far wall next to the floor) must not tilt a plane the near points define well
+            w = 1.0 / np.square(model[pv[idx[::st]]].astype(np.float64))
+            wsum = np.bincount(sl, weights=w, minlength=k)
+            wsums = np.stack([np.bincount(sl, weights=w * c, minlength=k) for c in cols], axis=1)
+            wouter = np.empty((k, 3, 3))
+            for i in range(3):
+                for j in range(i, 3):
+                    wouter[:, i, j] = wouter[:, j, i] = np.bincount(sl, weights=w * cols[i] * cols[j], minlength=k)
+            n_ref, d_ref, _, _ = plane_from_moments(wsum, wsums, wouter)
+            # residual: the plain RMS distance of the members to that plane (from the unweighted moments)
+            cnt = np.maximum(count, 1)
+            mean = sums / cnt[:, None]
+            cov = outer / cnt[:, None, None] - mean[:, :, None] * mean[:, None, :]
+            ms = np.einsum("ki,kij,kj->k", n_ref, cov, n_ref) + (np.einsum("ki,ki->k", n_ref, mean) + d_ref) ** 2
+            rms = np.sqrt(np.maximum(ms, 0.0))
         flip = n_ref @ origin + d_ref < 0
         n_ref[flip] *= -1.0
         d_ref[flip] *= -1.0
@@ -850,22 +981,30 @@ class PrimitiveExtractor:
         for cid in range(nf):
             f_idx = f_order[f_bounds[cid + 1]:f_bounds[cid + 2]]
             r_idx = r_order[r_bounds[cid + 1]:r_bounds[cid + 2]]
-            sigma = noise_scale * float(np.sum((fpts[f_idx].mean(axis=0) - origin) ** 2))
-            c, s = self._fit_cluster(fpts[f_idx], fnrm[f_idx], residual[r_idx], origin, sigma, rng)
+            r2 = float(np.sum((fpts[f_idx].mean(axis=0) - origin) ** 2))
+            model = float(depth_sigma(p, np.sqrt(r2)))          # the sensor model's depth error at the cluster
+            sigma = max(noise_scale * r2, model)                # ... or what the planes measured, if more
+            c, s = self._fit_cluster(fpts[f_idx], fnrm[f_idx], residual[r_idx], origin, sigma, rng, model)
             cylinders += c
             spheres += s
         timer.lap("fitting")
         return cylinders, spheres
 
-    def _fit_cluster(self, pts, nrm, full, origin, sigma, rng):
+    def _fit_cluster(self, pts, nrm, full, origin, sigma, rng, model_sigma=0.0):
         """Sequential cylinder / sphere fits in one cluster (fine points), refit on full-resolution points.
 
         ``sigma`` is the depth noise expected at the cluster (from the plane
         stage's noise model); the fit distance thresholds are
         ``fit_noise_sigmas * sigma``, clipped to [the configured threshold,
-        ``fit_distance_threshold_max``].
+        ``fit_distance_threshold_max``]. ``model_sigma`` is the sensor model's
+        depth error there: a cylinder or sphere whose radius is below
+        ``cylinder_min_radius_sigmas`` / ``sphere_min_radius_sigmas`` times it
+        is not accepted (its curvature is within the sensor's error: a thin
+        "bar" fitted to a patch of a leg at 2 m with a Kinect v1).
         """
         p = self.params
+        min_cyl_r = p.cylinder_min_radius_sigmas * model_sigma
+        min_sph_r = p.sphere_min_radius_sigmas * model_sigma
         cyl_thr = float(np.clip(p.fit_noise_sigmas * sigma, p.cylinder_distance_threshold,
                                 max(p.fit_distance_threshold_max, p.cylinder_distance_threshold)))
         sph_thr = float(np.clip(p.fit_noise_sigmas * sigma, p.sphere_distance_threshold,
@@ -927,12 +1066,16 @@ class PrimitiveExtractor:
             fl = np.flatnonzero(full_left)
             if use_sphere:
                 prim, used = self._finish_sphere(best, full[fl], sph_thr)
+                if prim is not None and prim.radius < min_sph_r:
+                    prim = None
                 if prim is not None:
                     spheres.append(prim)
                     gone, _ = sphere_distances(cp, None, prim.center, prim.radius)
                     gone = gone < p.fit_removal_factor * sph_thr
             else:
                 prim, used = self._finish_cylinder(best, full[fl], origin, cyl_thr)
+                if prim is not None and prim.radius < min_cyl_r:
+                    prim = None
                 if prim is not None:
                     cylinders.append(prim)
                     gone, _ = cylinder_distances(cp, None, prim.center, prim.axis, prim.radius)

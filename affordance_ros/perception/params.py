@@ -41,23 +41,44 @@ class ExtractorParams:
     random_seed: int = _p("RANSAC seed: the same cloud always gives the same primitives", 0, 2 ** 31 - 1)
     max_frames: int = _p("clouds the node processes before it ignores further ones (0 = every cloud); 1 = "
                          "perceive the scene once, as in the paper's kitchen experiment", 0, 2 ** 31 - 1)
+    world_frame: str = _p("node: frame of the world; clouds in another frame are in the camera's frame, moved into "
+                          "this one with the camera pose, and the primitives are published in it")
+    camera_pose_source: str = _p("node: the camera pose of camera-frame clouds: 'topic' (/camera/pose of the cloud's "
+                                 "stamp, else the newest) or 'parameter' (camera_position, camera_orientation)")
+    camera_position: list = _p("node: [x, y, z] of a static camera in world_frame (camera_pose_source 'parameter')")
+    camera_orientation: list = _p("node: quaternion [x, y, z, w] of a static camera in world_frame (optical frame "
+                                  "-> world)")
     start_time: float = _p("the node ignores clouds stamped before this time, seconds (0 = none); with "
                            "max_frames 1 it picks a frame of a recorded session deterministically", 0.0, 1e12)
+    # ---- sensor model (perception/sensor.py): expected depth error sigma(r) at range r
+    sensor_noise_base: float = _p("depth noise of the sensor at range 0 (m): sigma_n = base + quadratic r^2", 0.0, 1.0)
+    sensor_noise_quadratic: float = _p("depth noise growth with the squared range (1/m)", 0.0, 1.0)
+    sensor_quantization_quadratic: float = _p("depth quantization step q = this x r^2 (1/m; Kinect v1: 2.9e-3); "
+                                              "sigma = sqrt(sigma_n^2 + q^2 / 12)", 0.0, 1.0)
     # ---- plane stage (coarse voxel grid)
     plane_voxel_size: float = _p("voxel edge of the coarse grid of the plane stage", 0.001, 1.0)
     plane_max_coarse_points: int = _p("more coarse points are randomly thinned to this for the plane stage "
                                       "(time bound)", 100, 100000000)
     plane_normal_radius: float = _p("Open3D normal estimation radius on the coarse grid", 0.001, 1.0)
     plane_normal_max_nn: int = _p("Open3D normal estimation neighbour limit on the coarse grid", 3, 1000)
-    plane_distance_threshold: float = _p("plane RANSAC inlier distance (coarse points)", 1e-4, 1.0)
+    plane_normal_steps: float = _p("where the sensor's depth step q(r) is coarse, coarse normals are taken over a "
+                                   "neighbourhood at least this many steps wide (0 = never)", 0.0, 100.0)
+    plane_normal_max_scale: float = _p("... on grid cells of at most this size (m)", 0.001, 10.0)
+    plane_distance_threshold: float = _p("plane RANSAC inlier distance (coarse points): minimum; beyond it "
+                                         "plane_noise_sigmas x the sensor model's sigma at the point's range",
+                                         1e-4, 1.0)
     plane_normal_threshold_deg: float = _p("coarse inlier normals must lie within this angle of the plane", 0.1, 90.0)
-    plane_ransac_n: int = _p("points per plane RANSAC sample", 3, 100)
-    plane_ransac_iterations: int = _p("plane RANSAC iterations (Open3D stops earlier once confident)", 1, 100000)
+    plane_ransac_n: int = _p("points per plane RANSAC hypothesis (3: the plane through them; more: least squares)",
+                             3, 100)
+    plane_ransac_iterations: int = _p("plane RANSAC hypotheses per plane (all scored at once)", 1, 100000)
     plane_ransac_sample: int = _p("plane RANSAC runs on at most this many random coarse points", 3, 10000000)
-    plane_ransac_probability: float = _p("Open3D RANSAC early-termination confidence", 1e-6, 1.0)
     plane_min_inliers: int = _p("coarse points of an accepted plane component", 3, 10000000)
     plane_component_cell: float = _p("grid cell splitting a RANSAC plane into connected components", 0.001, 1.0)
-    plane_point_threshold: float = _p("full-resolution plane membership distance: minimum", 1e-4, 1.0)
+    plane_component_steps: float = _p("... at least this many depth steps q(r) of the sensor at the plane's far "
+                                      "end (lines of a quantized far floor stay connected)", 0.0, 100.0)
+    plane_point_threshold: float = _p("full-resolution plane membership distance: minimum (the distance is also at "
+                                      "least plane_noise_sigmas x the sensor model's sigma at the point's range)",
+                                      1e-4, 1.0)
     plane_point_threshold_max: float = _p("full-resolution plane membership distance: maximum", 1e-4, 1.0)
     plane_noise_sigmas: float = _p("membership distance = this many sigmas of the plane's measured noise", 0.0, 100.0)
     plane_noise_stride: int = _p("every n-th point measures a plane's noise (1.4826 x median |distance|)", 1, 1000000)
@@ -119,6 +140,8 @@ class ExtractorParams:
     cylinder_min_arc_deg: float = _p("inliers must cover this arc of the circumference", 0.0, 360.0)
     cylinder_min_silhouette: float = _p("inliers must span this fraction of the diameter seen from the sensor",
                                         0.0, 1.0)
+    cylinder_min_radius_sigmas: float = _p("a cylinder's radius must be at least this many sigmas of the sensor "
+                                           "model's depth error at its range", 0.0, 100.0)
     cylinder_silhouette_spacing: float = _p("the silhouette width counts this many sample spacings (median "
                                             "nearest-neighbour distance of the inliers) on top of the inliers' "
                                             "width", 0.0, 10.0)
@@ -132,6 +155,8 @@ class ExtractorParams:
     sphere_min_cone_deg: float = _p("inlier normals of a sphere must spread at least this much", 0.0, 180.0)
     sphere_min_isotropy: float = _p("a sphere's inlier directions must spread in two directions (1: round)",
                                     0.0, 1.0)
+    sphere_min_radius_sigmas: float = _p("a sphere's radius must be at least this many sigmas of the sensor model's "
+                                         "depth error at its range", 0.0, 100.0)
     sphere_skip_ratio: float = _p("no sphere is tried if a cylinder explains this fraction of the cluster",
                                   0.0, _INF)
     sphere_stub_ratio: float = _p("a sphere is dropped if a cylinder of any height explains this fraction of its "
@@ -185,6 +210,13 @@ class ExtractorParams:
                 raise ParameterError(f"{f.name} = {value} is outside [{rng[0]}, {rng[1]}]")
         if len(self.sensor_origin) != 3 or not all(math.isfinite(v) for v in self.sensor_origin):
             raise ParameterError(f"sensor_origin must be 3 finite numbers, got {self.sensor_origin}")
+        if self.camera_pose_source not in ("topic", "parameter"):
+            raise ParameterError(f"camera_pose_source must be 'topic' or 'parameter', got {self.camera_pose_source!r}")
+        if len(self.camera_position) != 3 or len(self.camera_orientation) != 4 or not all(
+                math.isfinite(v) for v in [*self.camera_position, *self.camera_orientation]) or not any(
+                self.camera_orientation):
+            raise ParameterError("camera_position must be 3 finite numbers and camera_orientation a non-zero "
+                                 f"quaternion x y z w, got {self.camera_position} and {self.camera_orientation}")
         pairs = [("min_range", "max_range", True), ("plane_point_threshold", "plane_point_threshold_max", False),
                  ("cylinder_radius_min", "cylinder_radius_max", False),
                  ("sphere_radius_min", "sphere_radius_max", False), ("cluster_min_size", "cluster_max_size", False)]
@@ -211,6 +243,10 @@ def _coerce(name: str, typ, value):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ParameterError(f"{name} must be a finite number, got {value!r}")
         return float(value)
+    if typ == "str":
+        if not isinstance(value, str):
+            raise ParameterError(f"{name} must be a string, got {value!r}")
+        return value
     if typ == "list":
         if not isinstance(value, (list, tuple)) or any(isinstance(v, bool) or not isinstance(v, (int, float))
                                                        for v in value):
@@ -231,14 +267,29 @@ def read_param_file(path, node_name: str = NODE_NAME) -> dict:
     return values
 
 
-def load_params(path: str | Path | None = None, overrides: dict | None = None) -> ExtractorParams:
-    """Defaults from config/primitive_extractor.yaml (or ``path``), then ``overrides``.
+def load_params(path: str | Path | None = None, overrides: dict | None = None,
+                sensor: str | None = None) -> ExtractorParams:
+    """Defaults from config/primitive_extractor.yaml (or ``path``), then a sensor preset, then ``overrides``.
 
-    The file must define every parameter (it is the source of the defaults).
+    The file must define every parameter (it is the source of the defaults);
+    ``sensor`` names a ``config/sensor_<name>.yaml`` (:data:`SENSORS`).
     """
     path = Path(path) if path is not None else config_path(CONFIG_FILE)
-    params = ExtractorParams.from_dict(read_param_file(path))
+    values = dict(read_param_file(path))
+    if sensor is not None:
+        values.update(sensor_preset(sensor))
+    params = ExtractorParams.from_dict(values)
     return params.replace(**overrides) if overrides else params
+
+
+SENSORS = ("simulator", "kinect_v1", "stereo")
+
+
+def sensor_preset(name: str) -> dict:
+    """The sensor-model parameters of ``config/sensor_<name>.yaml`` (names in :data:`SENSORS`)."""
+    if name not in SENSORS:
+        raise ParameterError(f"unknown sensor {name!r} (known: {', '.join(SENSORS)})")
+    return dict(read_param_file(config_path(f"sensor_{name}.yaml")))
 
 
 @dataclass(frozen=True)

@@ -81,8 +81,8 @@ DEFAULT_MAX_POINTS = 2_000_000
 PACK_CHUNK = 16384
 
 
-class PointCloudError(ValueError):
-    """A point cloud that cannot be used; the message names the failed check."""
+# defined with the ROS-free core (perception/cloud.py), which raises it for bad arrays too
+from ..perception.cloud import PointCloudError  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -442,3 +442,20 @@ def read_xyz(msg, *, max_points: int = DEFAULT_MAX_POINTS, datatype="float32",
     for i, axis in enumerate("xyz"):
         out[..., i] = arr[axis]
     return out
+
+
+def extract_from_msg(extractor, msg, sensor_origin=None, camera_pose=None):
+    """Primitives of a sensor_msgs/PointCloud2 by a ``perception.PrimitiveExtractor``.
+
+    The x, y, z fields are read and validated (:func:`read_xyz`, raising
+    :class:`PointCloudError`), then ``extractor.extract`` runs on the array;
+    the time of reading is added to the result's timings as ``parse``.
+    """
+    import time
+
+    t0 = time.perf_counter()
+    xyz = read_xyz(msg, max_points=extractor.params.max_points)
+    t1 = time.perf_counter()
+    result = extractor.extract(xyz, sensor_origin=sensor_origin, camera_pose=camera_pose)
+    result.timings = {"parse": t1 - t0, **result.timings}
+    return result
