@@ -79,6 +79,7 @@ class Client:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.received: dict[str, list] = {}
+        self.spin_hook = None      # called before every spin of spin_until / spin_for (e.g. re-send a message)
 
     def subscribe(self, msg_type, topic: str, qos, raw: bool = False):
         self.received.setdefault(topic, [])
@@ -90,6 +91,8 @@ class Client:
     def spin_until(self, condition, timeout: float = 30.0, what: str = "condition") -> None:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
+            if self.spin_hook is not None:
+                self.spin_hook()
             self.executor.spin_once(timeout_sec=0.05)
             if condition():
                 return

@@ -30,15 +30,29 @@ def extractor(tmp_path, frame):
     client.subscribe(MarkerArray, "/primitives", latched_qos())
     clouds = client.publisher(PointCloud2, "/camera/points", latest_qos())
     pose = client.publisher(PoseStamped, "/camera/pose", 10)
-    client.wait_for_subscribers(clouds)
-    msg = PoseStamped()
-    msg.header.frame_id = "world"
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in frame.camera.position)
-    client.wait_for_subscribers(pose)
-    pose.publish(msg)
-    client.spin_for(0.3)
+    client.wait_for_subscribers(clouds, timeout=60)
+    client.wait_for_subscribers(pose, timeout=60)
+
+    def publish(msg, position=None, orientation=(0.0, 0.0, 0.0, 1.0)):
+        """The cloud, and with it a /camera/pose of the cloud's stamp (the node pairs them by stamp).
+
+        The first sample on a just-matched topic can be lost while the reader side is still matching the
+        writer, so the pose is sent again on every spin until the test's condition holds (client.spin_hook).
+        """
+        client.spin_hook = None
+        if position is not None:
+            m = PoseStamped()
+            m.header.frame_id = "world"
+            m.header.stamp = msg.header.stamp
+            m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in position)
+            o = m.pose.orientation
+            o.x, o.y, o.z, o.w = (float(v) for v in orientation)
+            pose.publish(m)
+            client.spin_hook = lambda: pose.publish(m)
+        clouds.publish(msg)
+
     try:
-        yield client, clouds, node
+        yield client, publish, node
     finally:
         client.close()
         node.stop()
@@ -51,8 +65,8 @@ def cloud_msg(points, stamp_sec=1):
 
 
 def test_cloud_in_primitives_out(extractor, frame):
-    client, clouds, node = extractor
-    clouds.publish(cloud_msg(frame.points, 7))
+    client, publish, node = extractor
+    publish(cloud_msg(frame.points, 7), frame.camera.position)
     client.spin_until(lambda: client.received["/primitives"], 60, "/primitives")
     out = client.received["/primitives"][-1]
     prims = marker_array_to_primitives(out)
@@ -100,15 +114,80 @@ def bad_clouds(frame):
 
 
 def test_bad_clouds_are_dropped_and_the_node_keeps_running(extractor, frame):
-    client, clouds, node = extractor
+    client, publish, node = extractor
+    dropped = 0
     for name, msg in bad_clouds(frame):
-        clouds.publish(msg)
-        client.spin_for(0.4 if name != "5 million points" else 3.0)
+        publish(msg)
+        if name in ("empty", "all NaN", "infinities"):     # valid but useless: one rate-limited warning
+            client.spin_until(lambda: "no valid points" in node.output(), 30, f"the warning for {name}")
+        else:                                              # each is dropped with its own line
+            dropped += 1
+            client.spin_until(lambda: node.output().count("dropped a cloud") >= dropped, 60,
+                              f"the dropped-cloud line for {name}")
     assert not client.received["/primitives"], "nothing may be published for bad clouds"
     assert node.alive()
-    log = node.output()
-    assert log.count("dropped a cloud") == 7, log[-2000:]       # layout errors and the oversized cloud
-    assert "no valid points" in log                           # empty / NaN / inf (rate-limited line)
-    clouds.publish(cloud_msg(frame.points, 9))          # and a good cloud still works
+    publish(cloud_msg(frame.points, 9), frame.camera.position)          # and a good cloud still works
     client.spin_until(lambda: client.received["/primitives"], 60, "/primitives after bad input")
     assert client.received["/primitives"][-1].markers[-1].header.stamp.sec == 9
+
+
+def camera_frame_cloud(frame, stamp_sec):
+    """The frame's world points in the camera's optical frame (z forward, x right, y down), and that pose."""
+    from affordance_ros.perception.cloud import matrix_quaternion
+
+    R = np.asarray(frame.camera.rotation, dtype=np.float64)      # optical-frame vectors -> world
+    t = np.asarray(frame.camera.position, dtype=np.float64)
+    cam = (frame.points.reshape(-1, 3).astype(np.float64) - t) @ R          # R^T (p - t)
+    msg = create_xyz_cloud(cam.astype(np.float32).reshape(frame.points.shape), frame_id="camera_optical")
+    msg.header.stamp.sec = stamp_sec
+    return msg, t, matrix_quaternion(R)
+
+
+def world_planes(client):
+    prims = marker_array_to_primitives(client.received["/primitives"][-1])
+    return sorted((p for p in prims if p.kind == "plane"), key=lambda p: -p.area)
+
+
+def test_camera_frame_cloud_with_a_static_pose_gives_world_primitives(tmp_path, frame):
+    from sensor_msgs.msg import PointCloud2
+    from visualization_msgs.msg import MarkerArray
+
+    from affordance_ros.nodes.common import latched_qos, latest_qos
+    from affordance_ros.perception import PrimitiveExtractor
+
+    msg, t, q = camera_frame_cloud(frame, 11)
+    node = NodeProcess("primitive_extractor", {"camera_pose_source": "parameter", "camera_position": list(t),
+                                               "camera_orientation": list(q)}, log_dir=tmp_path)
+    client = Client("extractor_camera_test")
+    try:
+        client.subscribe(MarkerArray, "/primitives", latched_qos())
+        clouds = client.publisher(PointCloud2, "/camera/points", latest_qos())
+        client.wait_for_subscribers(clouds, timeout=60)
+        clouds.publish(msg)
+        client.spin_until(lambda: client.received["/primitives"], 60, "/primitives")
+        out = client.received["/primitives"][-1]
+        assert all(m.header.frame_id == "world" for m in out.markers if m.header.frame_id)
+        got = world_planes(client)
+        ref = sorted(PrimitiveExtractor(track=False).extract(frame.points, sensor_origin=t).planes,
+                     key=lambda p: -p.area)
+        for a, b in zip(got[:3], ref[:3]):               # the largest planes, as the world-frame cloud gives them
+            assert a.normal @ b.normal > np.cos(np.radians(1.0)) and abs(a.offset - b.offset) < 0.01
+        assert node.alive()
+    finally:
+        client.close()
+        node.stop()
+
+
+def test_camera_frame_cloud_takes_the_pose_of_its_stamp_or_is_dropped(extractor, frame):
+    client, publish, node = extractor
+    msg, t, q = camera_frame_cloud(frame, 13)
+    publish(msg)                                          # no pose at all yet: dropped, with the reason
+    client.spin_until(lambda: "no camera pose" in node.output(), 30, "the missing-pose line")
+    assert not client.received["/primitives"]
+    msg.header.stamp.sec = 14
+    publish(msg, t, q)
+    client.spin_until(lambda: client.received["/primitives"], 60, "/primitives")
+    out = client.received["/primitives"][-1]
+    assert all(m.header.frame_id == "world" and m.header.stamp.sec == 14 for m in out.markers if m.header.frame_id)
+    for p in world_planes(client):
+        assert (t - p.centroid) @ p.normal > 0             # normals face the camera's world position

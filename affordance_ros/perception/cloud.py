@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PointCloudError", "ValidPoints", "prepare_points", "voxelize", "quaternion_matrix", "rigid_transform"]
+__all__ = ["PointCloudError", "ValidPoints", "prepare_points", "voxelize", "quaternion_matrix", "matrix_quaternion",
+           "level_camera_pose", "rigid_transform"]
 
 
 class PointCloudError(ValueError):
@@ -33,6 +34,50 @@ def quaternion_matrix(q) -> np.ndarray:
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def matrix_quaternion(R) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of a 3 x 3 rotation matrix (w >= 0)."""
+    R = np.asarray(R, dtype=np.float64)
+    w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
+    x = np.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2
+    y = np.sqrt(max(0.0, 1.0 - R[0, 0] + R[1, 1] - R[2, 2])) / 2
+    z = np.sqrt(max(0.0, 1.0 - R[0, 0] - R[1, 1] + R[2, 2])) / 2
+    x = np.copysign(x, R[2, 1] - R[1, 2])
+    y = np.copysign(y, R[0, 2] - R[2, 0])
+    z = np.copysign(z, R[1, 0] - R[0, 1])
+    q = np.array([x, y, z, w])
+    return q / np.linalg.norm(q)
+
+
+def level_camera_pose(floor_normal, floor_offset) -> tuple[np.ndarray, np.ndarray]:
+    """The camera pose (position, quaternion x y z w) in a world whose floor is z = 0, x ahead, z up.
+
+    ``floor_normal`` (unit, pointing up, towards the camera) and ``floor_offset``
+    (n . p + offset = 0; the camera's height) are the floor plane in the camera's
+    optical frame (z forward, x right, y down). The camera looks along +x, at
+    (0, 0, offset); its pitch and roll are those the floor normal says.
+    """
+    n = np.asarray(floor_normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    R0 = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])     # optical -> level world (x ahead)
+    a = R0 @ n
+    up = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(a, up)
+    s, c = np.linalg.norm(axis), float(a @ up)
+    if s < 1e-12:
+        Rm = np.eye(3)
+    else:
+        k = axis / s
+        K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+        Rm = np.eye(3) + s * K + (1 - c) * K @ K                             # Rodrigues: a -> up
+    R = Rm @ R0
+    # yaw: keep the optical axis's horizontal part along +x
+    f = R @ np.array([0.0, 0.0, 1.0])
+    yaw = -np.arctan2(f[1], f[0])
+    Rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    R = Rz @ R
+    return np.array([0.0, 0.0, float(floor_offset)]), matrix_quaternion(R)
 
 
 def rigid_transform(pose) -> tuple[np.ndarray, np.ndarray]:
