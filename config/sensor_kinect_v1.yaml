@@ -13,3 +13,11 @@ primitive_extractor:
     sensor_noise_base: 0.0007
     sensor_noise_quadratic: 0.0007
     sensor_quantization_quadratic: 0.00289
+    # The coarse grid of the plane stage at the sensor's scale: a Kinect v1's pixels are 1.7 mm apart per metre
+    # of range and its depth error is 4-28 mm at 2-5 m, so 5 cm voxels lose nothing a 2.5 cm grid sees on the
+    # shipped clouds (the section-2 facts of test_perception_real.py hold with both) and cost a third as much
+    # (office1: 16,800 coarse voxels instead of 48,600).
+    plane_voxel_size: 0.05
+    plane_normal_radius: 0.08
+    plane_component_cell: 0.06
+    plane_split_cell: 0.075

@@ -1,13 +1,21 @@
-"""Benchmark: one 640 x 480 organized cloud -> primitives (issue 4, section 4).
+"""Benchmark: 640 x 480 organized clouds -> primitives, simulated and real (issues 4 and 13).
 
-The cloud is the synthetic kitchen of :mod:`affordance_ros.perception.synthetic`
+The simulated cloud is the synthetic kitchen of :mod:`affordance_ros.perception.synthetic`
 (ray-cast boxes, cylinders and spheres with depth noise) packed into a
 sensor_msgs/PointCloud2 with float32 x, y, z, as the node receives it. Each
 repetition parses the message, extracts the primitives (with id tracking, as
 the node does) and encodes them as a MarkerArray; the median time of every
 stage and of the whole is printed.
 
+``--real`` adds the shipped real clouds (test/data/real, Kinect v1-class,
+with the ``kinect_v1`` sensor preset), each run the same way in the same
+process, and reports their median and worst time beside the simulated cloud's,
+which is the same-run baseline (ratios real / simulated). ``--first-call``
+starts a fresh process per cloud and reports the first extraction after the
+node's warm-up against the later ones (and without the warm-up).
+
     python -m affordance_ros.bench.perception --repeats 30
+    python -m affordance_ros.bench.perception --repeats 15 --real --first-call
 
 The script checks that every repetition gives the same primitives (the
 pipeline is deterministic); it never asserts on timings.
@@ -68,6 +76,96 @@ def run(repeats: int = 20, warmup: int = 2, seed: int = 0, noise=(0.0005, 0.001)
     }
 
 
+def run_real(names, repeats: int = 15, warmup: int = 2, sensor: str = "kinect_v1") -> list[dict]:
+    """Time each shipped real cloud like :func:`run` (message in, markers out); medians and maxima in ms."""
+    from ..perception.extraction import PrimitiveExtractor
+    from ..perception.params import load_params
+    from ..perception.pcd import read_pcd, xyz_array
+    from ..perception.real_clouds import REAL
+    from ..ros_msgs.pointcloud import create_xyz_cloud, extract_from_msg
+    from ..ros_msgs.primitives import primitives_to_marker_array
+
+    params = load_params(sensor=sensor)
+    out = []
+    for name in names:
+        msg = create_xyz_cloud(xyz_array(read_pcd(REAL / name)), frame_id="camera_optical")
+        extractor = PrimitiveExtractor(params, track=True)
+        for _ in range(warmup):
+            extract_from_msg(extractor, msg)
+        totals, signatures, stages = [], [], {}
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            result = extract_from_msg(extractor, msg)
+            primitives_to_marker_array(result.primitives)
+            totals.append(time.perf_counter() - t0)
+            signatures.append(_signature(result))
+            for s, v in result.timings.items():
+                stages.setdefault(s, []).append(v)
+        if any(sig != signatures[0] for sig in signatures):
+            raise AssertionError(f"{name}: repetitions gave different primitives")
+        out.append({"cloud": name, "median_ms": 1000 * statistics.median(totals), "max_ms": 1000 * max(totals),
+                    "stages_median_ms": {s: 1000 * statistics.median(v) for s, v in stages.items()},
+                    "planes": len(result.planes), "cylinders": len(result.cylinders),
+                    "spheres": len(result.spheres)})
+    return out
+
+
+_FIRST_CALL = """
+import sys, time
+t0 = time.perf_counter()
+from affordance_ros.perception.extraction import PrimitiveExtractor
+from affordance_ros.perception.params import load_params
+from affordance_ros.perception.pcd import read_pcd, xyz_array
+from affordance_ros.perception.warmup import warm_up
+params = load_params(sensor="kinect_v1")
+xyz = xyz_array(read_pcd(sys.argv[1]))
+t1 = time.perf_counter()
+if sys.argv[2] == "1":
+    warm_up(params)
+t2 = time.perf_counter()
+ex = PrimitiveExtractor(params)
+times = []
+for _ in range(4):
+    t = time.perf_counter(); ex.extract(xyz); times.append(time.perf_counter() - t)
+print(t2 - t1, *times)
+"""
+
+
+def first_call(names, warm: bool = True) -> list[dict]:
+    """Per cloud, in a fresh process: (warm-up time,) first extraction, median of the next three (ms)."""
+    import subprocess
+
+    from ..perception.real_clouds import REAL
+
+    out = []
+    for name in names:
+        proc = subprocess.run([sys.executable, "-c", _FIRST_CALL, str(REAL / name), "1" if warm else "0"],
+                              capture_output=True, text=True, check=True)
+        w, first, *later = (float(v) for v in proc.stdout.split())
+        out.append({"cloud": name, "warm_up": warm, "warm_up_ms": 1000 * w, "first_ms": 1000 * first,
+                    "later_median_ms": 1000 * statistics.median(later),
+                    "ratio": first / statistics.median(later)})
+    return out
+
+
+def format_real(sim: dict, real: list[dict], first: list[dict]) -> str:
+    lines = ["", f"same run, baseline = the simulated cloud above ({sim['median_ms']:.1f} ms median):", "",
+             "| cloud | median (ms) | worst (ms) | median / simulated | planes | cylinders | spheres | slowest stages (ms) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in real:
+        top = sorted(r["stages_median_ms"].items(), key=lambda kv: -kv[1])[:3]
+        lines.append(f"| {r['cloud']} | {r['median_ms']:.0f} | {r['max_ms']:.0f} | "
+                     f"{r['median_ms'] / sim['median_ms']:.2f} | {r['planes']} | {r['cylinders']} | {r['spheres']} | "
+                     + ", ".join(f"{k} {v:.0f}" for k, v in top) + " |")
+    if first:
+        lines += ["", "| cloud | warm-up at start | warm-up (ms) | first cloud (ms) | later clouds, median (ms) | "
+                      "first / later |", "|---|---|---|---|---|---|"]
+        for r in first:
+            lines.append(f"| {r['cloud']} | {'yes' if r['warm_up'] else 'no'} | {r['warm_up_ms']:.0f} | "
+                         f"{r['first_ms']:.0f} | {r['later_median_ms']:.0f} | {r['ratio']:.2f} |")
+    return "\n".join(lines)
+
+
 def format_report(r: dict) -> str:
     lines = [f"primitive extraction, {r['points']:,} points (synthetic kitchen, seed {r['seed']}, noise "
              f"{r['noise'][0] * 1000:g} mm + {r['noise'][1] * 1000:g} mm/m^2 z^2), {r['repeats']} repetitions",
@@ -89,10 +187,20 @@ def main(argv=None) -> int:
                     help="depth noise sigma = A + B z^2 (metres)")
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=480)
+    ap.add_argument("--real", action="store_true", help="also time the shipped real clouds (test/data/real)")
+    ap.add_argument("--first-call", action="store_true",
+                    help="with --real: first extraction after start, with and without warm-up, fresh processes")
     ap.add_argument("--json", help="also write the numbers to this file")
     args = ap.parse_args(argv)
     r = run(args.repeats, args.warmup, args.seed, tuple(args.noise), args.width, args.height)
     print(format_report(r))
+    if args.real:
+        from ..perception.real_clouds import CLOUDS
+
+        r["real"] = run_real(CLOUDS, args.repeats, args.warmup)
+        r["first_call"] = (first_call(["office1.pcd"], True) + first_call(["office1.pcd"], False)
+                           if args.first_call else [])
+        print(format_real(r, r["real"], r["first_call"]))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(r, fh, indent=2)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.primitives import Cylinder, Plane, Sphere, points_in_polygon, to_plane_coords
+from ..core.primitives import Cylinder, Plane, Sphere, plane_basis, points_in_polygon
 
 _BIG = 1e9
 
@@ -68,16 +68,17 @@ class PrimitiveTracker:
         cos = float(np.dot(old.normal, new.normal))
         if cos < self.cos_tol or abs(old.offset - new.offset) > self.offset_tol:
             return None
-        c_old, c_new = old.centroid, new.centroid
+        c_old, c_new = self._centroid(old), self._centroid(new)
         dist = float(np.linalg.norm(c_old - c_new))
         if dist > self.position_tol:
             inside = False
             for a, b in ((old, c_new), (new, c_old)):
                 if len(a.polygon) >= 3:
-                    origin = a.polygon[0]
-                    poly_xy = to_plane_coords(a.polygon, a.normal, origin)
-                    pt_xy = to_plane_coords(b[None, :], a.normal, origin)
-                    inside |= bool(points_in_polygon(pt_xy, poly_xy)[0])
+                    origin, u, v, poly_xy = self._plane_frame(a)
+                    q = b - origin
+                    inside |= bool(points_in_polygon(np.array([[q @ u, q @ v]]), poly_xy)[0])
+                    if inside:
+                        break
             if not inside:
                 return None
         angle = float(np.arccos(np.clip(cos, -1.0, 1.0)))
@@ -102,6 +103,25 @@ class PrimitiveTracker:
             return None
         return dist / self.position_tol + abs(old.radius - new.radius) / self.radius_tol
 
+    def _plane_frame(self, plane: Plane):
+        """(origin, u, v, polygon in (u, v)) of a plane, once per update (as core.primitives.to_plane_coords)."""
+        key = ("frame", id(plane))
+        f = self._centroids.get(key)
+        if f is None:
+            origin = plane.polygon[0]
+            u, v = plane_basis(plane.normal)
+            rel = plane.polygon - origin
+            f = self._centroids[key] = (origin, u, v, np.stack([rel @ u, rel @ v], axis=1))
+        return f
+
+    def _centroid(self, plane: Plane) -> np.ndarray:
+        """A plane's polygon centroid, computed once per update (the cost of every pair needs it)."""
+        key = id(plane)
+        c = self._centroids.get(key)
+        if c is None:
+            c = self._centroids[key] = plane.centroid
+        return c
+
     _COSTS = {"plane": "_plane_cost", "cylinder": "_cylinder_cost", "sphere": "_sphere_cost"}
 
     # -------------------------------------------------------------- update
@@ -112,6 +132,7 @@ class PrimitiveTracker:
 
         matched_tracks: set[int] = set()
         new_tracks: list[_Track] = []
+        self._centroids: dict = {}
         for kind, cost_name in self._COSTS.items():
             cost_fn = getattr(self, cost_name)
             cur = [p for p in primitives if p.kind == kind]
@@ -119,11 +140,18 @@ class PrimitiveTracker:
             assigned: dict[int, int] = {}
             if cur and olds:
                 cost = np.full((len(olds), len(cur)), _BIG)
-                for a, k in enumerate(olds):
-                    for b, p in enumerate(cur):
-                        c = cost_fn(self._tracks[k].primitive, p)
-                        if c is not None:
-                            cost[a, b] = c
+                maybe = np.ones(cost.shape, dtype=bool)
+                if kind == "plane":     # the cheap tests for all pairs at once: normal angle and offset
+                    n_old = np.array([self._tracks[k].primitive.normal for k in olds])
+                    n_new = np.array([p.normal for p in cur])
+                    d_old = np.array([self._tracks[k].primitive.offset for k in olds])
+                    d_new = np.array([p.offset for p in cur])
+                    maybe = ((n_old @ n_new.T >= self.cos_tol - 1e-12)
+                             & (np.abs(d_old[:, None] - d_new[None, :]) <= self.offset_tol + 1e-12))
+                for a, b in zip(*np.nonzero(maybe)):     # the exact tests (the same ones) on the rest
+                    c = cost_fn(self._tracks[olds[a]].primitive, cur[b])
+                    if c is not None:
+                        cost[a, b] = c
                 rows, cols = linear_sum_assignment(cost)
                 for a, b in zip(rows, cols):
                     if cost[a, b] < _BIG:
