@@ -1,7 +1,7 @@
 """Over DDS, each node its own process: pcd_publisher -> primitive_extractor -> belief_evaluator on office1.pcd.
 
 The cloud comes in the camera's optical frame with the camera's pose that
-levels the office floor (1.34 m up, docs/perception.md); the primitives and
+levels the office floor (1.35 m up, docs/perception.md); the primitives and
 the belief grids are in the world frame, and the floor affords support.
 """
 from pathlib import Path
@@ -17,8 +17,8 @@ from ros_harness import Client, NodeProcess
 
 pytestmark = pytest.mark.ros
 OFFICE = Path(__file__).parent / "data" / "real" / "office1.pcd"
-POSITION = [0.0, 0.0, 1.344]
-ORIENTATION = [-0.4776, 0.5174, -0.4816, 0.5217]      # python -m affordance_ros.perception.real_clouds --level-pose
+POSITION = [0.0, 0.0, 1.35]
+ORIENTATION = [-0.4779, 0.5180, -0.4811, 0.5214]      # python -m affordance_ros.perception.real_clouds --level-pose
 
 
 def test_office_floor_affords_support_end_to_end(tmp_path):

@@ -22,7 +22,7 @@ def test_yaml_types_match_the_declared_types():
     raw = yaml.safe_load(config_path("primitive_extractor.yaml").read_text())["primitive_extractor"]["ros__parameters"]
     for f in dataclasses.fields(ExtractorParams):
         value = raw[f.name]
-        expected = {"int": int, "float": float, "bool": bool, "list": list}[f.type]
+        expected = {"int": int, "float": float, "bool": bool, "list": list, "str": str}[f.type]
         assert type(value) is expected, (f.name, value)
 
 
@@ -81,3 +81,21 @@ def test_docs_mention_every_parameter():
     doc = (Path(__file__).resolve().parents[1] / "docs" / "perception.md").read_text()
     missing = [n for n in ExtractorParams.names() if f"`{n}`" not in doc]
     assert not missing, f"docs/perception.md does not mention {missing}"
+
+
+def test_sensor_presets_and_frame_parameters():
+    from affordance_ros.perception.params import SENSORS, ParameterError, sensor_preset
+
+    for name in SENSORS:
+        preset = sensor_preset(name)
+        assert {"sensor_noise_base", "sensor_noise_quadratic", "sensor_quantization_quadratic"} <= set(preset)
+        assert load_params(sensor=name).sensor_noise_quadratic == preset["sensor_noise_quadratic"]
+    assert load_params(sensor="simulator") == load_params()           # the default is the simulator's camera
+    with pytest.raises(ParameterError, match="unknown sensor"):
+        sensor_preset("lidar")
+    with pytest.raises(ParameterError, match="camera_pose_source"):
+        load_params(overrides={"camera_pose_source": "tf"})
+    with pytest.raises(ParameterError, match="camera_orientation"):
+        load_params(overrides={"camera_orientation": [0.0, 0.0, 0.0, 0.0]})
+    with pytest.raises(ParameterError, match="must be a string"):
+        load_params(overrides={"world_frame": 3})

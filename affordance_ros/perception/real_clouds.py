@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.primitives import plane_basis, points_in_polygon
+from .cloud import level_camera_pose
 from .extraction import PrimitiveExtractor
 from .params import load_params
 from .pcd import read_pcd, xyz_array
@@ -149,7 +150,25 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("clouds", nargs="*", default=list(CLOUDS), help="file names in test/data/real")
     ap.add_argument("--plot", metavar="DIR", help="write real_<name>.png pictures into DIR")
+    ap.add_argument("--level-pose", action="store_true",
+                    help="print the camera pose that makes each cloud's floor (its largest plane facing up, -y, "
+                         "within 20 deg) the world's z = 0, as pcd_publisher parameters")
     args = ap.parse_args(argv)
+    if args.level_pose:
+        params = load_params(sensor="kinect_v1")
+        for name in args.clouds:
+            res = PrimitiveExtractor(params, track=False).extract(xyz_array(read_pcd(REAL / name)))
+            up = [p for p in res.planes if p.normal[1] < -np.cos(np.radians(20.0))]
+            if not up:
+                print(f"{name}: no floor-like plane")
+                continue
+            floor = max(up, key=lambda p: p.area)
+            t, q = level_camera_pose(floor.normal, floor.offset)
+            n = floor.normal
+            print(f"{name}: floor normal ({n[0]:+.3f}, {n[1]:+.3f}, {n[2]:+.3f}), {floor.offset:.3f} m below the "
+                  f"camera, {floor.area:.2f} m^2 -> camera_position:=[{t[0]:.3f}, {t[1]:.3f}, {t[2]:.3f}] "
+                  f"camera_orientation:=[{q[0]:.4f}, {q[1]:.4f}, {q[2]:.4f}, {q[3]:.4f}]")
+        return 0
     print("\n".join(run(args.clouds, args.plot)))
     return 0
 
