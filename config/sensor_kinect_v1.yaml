@@ -21,3 +21,6 @@ primitive_extractor:
     plane_normal_radius: 0.08
     plane_component_cell: 0.06
     plane_split_cell: 0.075
+    # At this sensor's resolution the clusters beyond the 20 largest are clutter (on the four shipped clouds the
+    # primitives are the same with 20 and with the default 60; office1's object stage ~165 -> ~130 ms).
+    cluster_max_count: 20
