@@ -99,3 +99,14 @@ def test_sensor_presets_and_frame_parameters():
         load_params(overrides={"camera_orientation": [0.0, 0.0, 0.0, 0.0]})
     with pytest.raises(ParameterError, match="must be a string"):
         load_params(overrides={"world_frame": 3})
+
+
+def test_perception_is_ros_free():
+    """affordance_ros/perception works on numpy arrays: no rclpy, no message packages, no ros_msgs."""
+    import re
+    from pathlib import Path
+
+    pkg = Path(__file__).resolve().parents[1] / "affordance_ros" / "perception"
+    pattern = re.compile(r"^\s*(from|import)\s+(rclpy|[a-z_]+_msgs\b|\.\.ros_msgs|affordance_ros\.ros_msgs)", re.M)
+    offenders = [p.name for p in pkg.glob("*.py") if pattern.search(p.read_text())]
+    assert not offenders, offenders
