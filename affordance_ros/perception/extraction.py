@@ -6,8 +6,10 @@ Pipeline (every threshold is a field of :class:`~.params.ExtractorParams`):
    max_range] from the sensor origin are dropped (:func:`.cloud.prepare_points`).
 2. **coarse grid**: voxel-grid downsampling (``plane_voxel_size``, numpy,
    keeping the point -> voxel map), Open3D normals turned towards the sensor.
-3. **planes** (Open3D RANSAC): sequential ``segment_plane`` on a random
-   sample of the remaining coarse points; the plane's inliers are
+3. **planes** (RANSAC, :func:`_ransac_plane`): sequential vectorized RANSAC
+   on a random sample of the remaining coarse points, each point with its
+   own distance (the configured minimum or ``plane_noise_sigmas`` x the
+   sensor model's sigma at its range, :mod:`.sensor`); the plane's inliers are
    re-selected with a normal test and refit by least squares, split into
    connected components on a 2-D grid in the plane, and every component is
    refit on its own and re-selected (:meth:`PrimitiveExtractor._component_plane`),
