@@ -53,10 +53,14 @@ def replay(name: str, tmp_path, overrides: dict | None = None):
                                                                    "evidence_fusion")]
     try:
         client.spin_for(2.0)
-        player = NodeProcess("bag_player", {"bag": str(bag), "rate": 2.0, "wait_for_subscribers": 1,
-                                            "topics": ["/camera/points", "/camera/pose",
-                                                       f"/affordances/{a}/observation"]}, log_dir=tmp_path)
-        procs.append(player)
+        # The camera first; the observations only once the visual grid is out. Played together at rate 2 the
+        # first observation can come a few wall seconds after the perceived cloud (3.6 s in stepping_armar4),
+        # and on a loaded machine it then reached fusion before the visual grid did.
+        procs.append(NodeProcess("bag_player", {"bag": str(bag), "rate": 2.0, "wait_for_subscribers": 1,
+                                                "topics": ["/camera/points", "/camera/pose"]}, log_dir=tmp_path))
+        client.spin_until(lambda: client.received[f"/affordances/{a}/visual"], 240, "the visual grid")
+        procs.append(NodeProcess("bag_player", {"bag": str(bag), "rate": 2.0, "wait_for_subscribers": 1,
+                                                "topics": [f"/affordances/{a}/observation"]}, log_dir=tmp_path))
 
         def done():
             beliefs = client.received[f"/affordances/{a}/belief"]

@@ -1,4 +1,6 @@
 """primitive_extractor as its own process over DDS: a cloud in, primitives out; bad clouds dropped."""
+import time
+
 import numpy as np
 import pytest
 
@@ -32,14 +34,24 @@ def extractor(tmp_path, frame):
     pose = client.publisher(PoseStamped, "/camera/pose", 10)
     client.wait_for_subscribers(clouds, timeout=60)
     client.wait_for_subscribers(pose, timeout=60)
+    # The writer seeing the node's subscription does not mean the node's reader has matched the writer yet
+    # (samples sent before that are lost). Probe poses in a foreign frame are logged and ignored by the node:
+    # once that line appears, poses get through, and none has been stored.
+    probe = PoseStamped()
+    probe.header.frame_id = "probe_frame"
+    client.spin_hook = lambda: pose.publish(probe)
+    client.spin_until(lambda: "'probe_frame'" in node.output(), 60, "the node to receive /camera/pose")
+    client.spin_hook = None
 
     def publish(msg, position=None, orientation=(0.0, 0.0, 0.0, 1.0)):
         """The cloud, and with it a /camera/pose of the cloud's stamp (the node pairs them by stamp).
 
-        The first sample on a just-matched topic can be lost while the reader side is still matching the
-        writer, so the pose is sent again on every spin until the test's condition holds (client.spin_hook).
+        A sample can be lost while the node's reader is still matching the writer, so until the test's
+        condition holds (client.spin_hook) the pose is sent again on every spin and the cloud every second
+        (the node keeps only the newest cloud; the conditions tolerate repeats).
         """
         client.spin_hook = None
+        m = None
         if position is not None:
             m = PoseStamped()
             m.header.frame_id = "world"
@@ -48,8 +60,17 @@ def extractor(tmp_path, frame):
             o = m.pose.orientation
             o.x, o.y, o.z, o.w = (float(v) for v in orientation)
             pose.publish(m)
-            client.spin_hook = lambda: pose.publish(m)
         clouds.publish(msg)
+        last = [time.monotonic()]
+
+        def again():
+            if m is not None:
+                pose.publish(m)
+            if time.monotonic() - last[0] > 1.0:
+                last[0] = time.monotonic()
+                clouds.publish(msg)
+
+        client.spin_hook = again
 
     try:
         yield client, publish, node
