@@ -21,7 +21,7 @@ from ros_harness import REPO
 PKG = REPO / "affordance_ros"
 SIM_USERS = ("affordance_ros.sim", "affordance_ros.experiments", "affordance_ros.bench",
              "affordance_ros.nodes.pybullet_bridge")
-ROS_FREE = ("core", "robot", "sim", "affordances", "evidence", "validation", "viz", "synthetic")
+ROS_FREE = ("core", "robot", "sim", "affordances", "evidence", "validation", "viz", "synthetic", "perception")
 ROS_MODULES = ("rclpy", "rosidl_runtime_py", "rosbags", "builtin_interfaces", "rcl_interfaces")
 
 

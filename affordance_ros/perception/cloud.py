@@ -6,11 +6,10 @@ The extractor accepts
   any real floating or integer dtype; NaN or infinite coordinates mark invalid
   points and are dropped, as are points outside [min_range, max_range] from
   the sensor origin;
-* a sensor_msgs/PointCloud2 with float32 fields x, y, z in any layout
-  (parsed and validated by :mod:`affordance_ros.ros_msgs.pointcloud`).
-
 Anything else raises :class:`PointCloudError` with a message naming the
 problem; an empty or all-invalid cloud is not an error (it yields no points).
+No ROS here: messages (sensor_msgs/PointCloud2) are turned into arrays by
+:mod:`affordance_ros.ros_msgs.pointcloud`, which raises the same error.
 """
 from __future__ import annotations
 
@@ -18,9 +17,84 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..ros_msgs.pointcloud import PointCloudError, read_xyz
+__all__ = ["PointCloudError", "ValidPoints", "prepare_points", "voxelize", "quaternion_matrix", "matrix_quaternion",
+           "level_camera_pose", "rigid_transform"]
 
-__all__ = ["PointCloudError", "ValidPoints", "prepare_points", "points_from_msg", "voxelize"]
+
+class PointCloudError(ValueError):
+    """A point cloud that cannot be used; the message names the failed check."""
+
+
+def quaternion_matrix(q) -> np.ndarray:
+    """3 x 3 rotation matrix of a quaternion (x, y, z, w), normalized; PointCloudError if not usable."""
+    q = np.asarray(q, dtype=np.float64)
+    if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
+        raise PointCloudError(f"orientation must be a non-zero quaternion x y z w, got {q.tolist()}")
+    x, y, z, w = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def matrix_quaternion(R) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of a 3 x 3 rotation matrix (w >= 0)."""
+    R = np.asarray(R, dtype=np.float64)
+    w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
+    x = np.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2
+    y = np.sqrt(max(0.0, 1.0 - R[0, 0] + R[1, 1] - R[2, 2])) / 2
+    z = np.sqrt(max(0.0, 1.0 - R[0, 0] - R[1, 1] + R[2, 2])) / 2
+    x = np.copysign(x, R[2, 1] - R[1, 2])
+    y = np.copysign(y, R[0, 2] - R[2, 0])
+    z = np.copysign(z, R[1, 0] - R[0, 1])
+    q = np.array([x, y, z, w])
+    return q / np.linalg.norm(q)
+
+
+def level_camera_pose(floor_normal, floor_offset) -> tuple[np.ndarray, np.ndarray]:
+    """The camera pose (position, quaternion x y z w) in a world whose floor is z = 0, x ahead, z up.
+
+    ``floor_normal`` (unit, pointing up, towards the camera) and ``floor_offset``
+    (n . p + offset = 0; the camera's height) are the floor plane in the camera's
+    optical frame (z forward, x right, y down). The camera looks along +x, at
+    (0, 0, offset); its pitch and roll are those the floor normal says.
+    """
+    n = np.asarray(floor_normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    R0 = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])     # optical -> level world (x ahead)
+    a = R0 @ n
+    up = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(a, up)
+    s, c = np.linalg.norm(axis), float(a @ up)
+    if s < 1e-12:
+        Rm = np.eye(3)
+    else:
+        k = axis / s
+        K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+        Rm = np.eye(3) + s * K + (1 - c) * K @ K                             # Rodrigues: a -> up
+    R = Rm @ R0
+    # yaw: keep the optical axis's horizontal part along +x
+    f = R @ np.array([0.0, 0.0, 1.0])
+    yaw = -np.arctan2(f[1], f[0])
+    Rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+    R = Rz @ R
+    return np.array([0.0, 0.0, float(floor_offset)]), matrix_quaternion(R)
+
+
+def rigid_transform(pose) -> tuple[np.ndarray, np.ndarray]:
+    """(R, t) of a pose given as (position (3,), quaternion x y z w (4,)) or a 4 x 4 matrix."""
+    if isinstance(pose, np.ndarray) and pose.shape == (4, 4):
+        R, t = pose[:3, :3].astype(np.float64), pose[:3, 3].astype(np.float64)
+    else:
+        try:
+            position, orientation = pose
+        except (TypeError, ValueError):
+            raise PointCloudError("camera_pose must be (position, quaternion x y z w) or a 4 x 4 matrix") from None
+        R, t = quaternion_matrix(orientation), np.asarray(position, dtype=np.float64)
+    if t.shape != (3,) or not np.all(np.isfinite(t)) or not np.all(np.isfinite(R)):
+        raise PointCloudError(f"camera position must be 3 finite numbers, got {np.asarray(t).tolist()}")
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise PointCloudError("camera rotation is not a rotation matrix")
+    return R, t
 
 
 @dataclass
@@ -66,11 +140,6 @@ def prepare_points(points, *, max_points: int, sensor_origin, min_range: float =
         out[i] = cols[i] if n_keep == n else cols[i][keep]
     return ValidPoints(points=out.T, n_input=n, n_nonfinite=n - n_finite, n_out_of_range=n_finite - n_keep,
                        shape=tuple(shape))
-
-
-def points_from_msg(msg, *, max_points: int) -> np.ndarray:
-    """(height, width, 3) float32 x, y, z of a PointCloud2 (validated, NaNs kept)."""
-    return read_xyz(msg, max_points=max_points)
 
 
 #: voxelize() counts cells densely (linear time) when there are at most this many cells per point.

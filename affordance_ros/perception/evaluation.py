@@ -1,4 +1,4 @@
-"""Accuracy of extracted primitives against ground truth (issue 4, section 3).
+"""Accuracy of extracted primitives against ground truth.
 
 Ground truth is a list of surfaces (a primitive each, with a label such as
 'handle' or 'door') and, per surface, its visible noise-free points. The
