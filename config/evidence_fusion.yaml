@@ -9,10 +9,11 @@ evidence_fusion:
     kernel_cutoff: 1.0e-09                    # kernel values below this are treated as zero (bounded support; 0 = exact)
     combination_rule: dempster                # dempster (the paper's) or yager (conflict becomes uncertainty)
     journal_path: ~/.ros/affordance_ros/evidence_journal.jsonl # append-only journal of accepted observations, replayed on start; empty = no journal
-    journal_fsync: true                       # fsync the journal after every record (crash-safe)
+    journal_fsync: true                       # fsync the journal before its records are applied (crash-safe)
     frame_id: world                           # frame of published grids and markers
     max_points: 5000000                       # belief grids with more poses are rejected
     marker_max_points: 20000                  # points per affordance in /affordances/markers (subsampled)
     marker_scale: 0.02                        # marker point size, metres
     status_period: 1.0                        # seconds between /affordances/status messages
     marker_period: 1.0                        # at most one /affordances/markers update per this many seconds
+    batch_period: 0.01                        # seconds between fusing the observations received meanwhile (one batch, one publish)

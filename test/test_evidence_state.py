@@ -181,3 +181,58 @@ def test_affected_rows_are_the_rows_sharing_a_changed_scene_pose(setup):
             expected = (np.flatnonzero(np.isin(dep_idx, changed).reshape(len(dep_idx), -1).any(axis=1))
                         if len(dep_idx) else np.zeros(0, dtype=np.intp))
             np.testing.assert_array_equal(st._affected_rows(dep, touched), expected, err_msg=f"{name} -> {dep}")
+
+
+def test_a_batch_of_observations_equals_fusing_them_one_by_one():
+    """What evidence_fusion does with the observations of one batch timer tick (Dempster: associative)."""
+    from affordance_ros.core.generalization import fuse_selective, fuse_selective_batch
+
+    H = Hierarchy.from_yaml()
+    rng = np.random.default_rng(11)
+    scene = H.sample(ALL)
+    visual = H.evaluate(scene, eta=0.5)
+    layout = H.layout(scene)
+
+    def fresh():
+        st = EvidenceState(H, cutoff=1e-9)
+        st.set_properties(PropertyTable(H.property_masses(ALL), [p.id for p in ALL]))
+        for n in H.order:
+            st.offer_visual(n, visual[n], layout[n].scene_index, stamp=(1, 0))
+        return st
+
+    def random_obs(name, k):
+        g = visual[name]
+        out = []
+        for i in rng.integers(0, len(g), k):
+            b = float(rng.random())
+            d = float(rng.random()) * (1 - b)
+            out.append(SelectiveObservation.create(g.poses.positions[i] + rng.normal(0, 0.02, g.poses.positions[i].shape),
+                                                   g.poses.quaternions[i], b, d, float(rng.uniform(0.1, 0.9)),
+                                                   float(rng.uniform(0.02, 0.1)), float(rng.uniform(0.2, 1.0))))
+        return out
+
+    batch = {"g_prismatic": random_obs("g_prismatic", 40), "g_platform": random_obs("g_platform", 30),
+             "pull": random_obs("pull", 10), "bi_g_platform": random_obs("bi_g_platform", 5)}
+    one_by_one, together = fresh(), fresh()
+    sequence = [(n, o) for n, obs in batch.items() for o in obs]
+    for j in rng.permutation(len(sequence)):           # arrival order interleaved across affordances
+        one_by_one.add_observations(*[sequence[j][0]], [sequence[j][1]])
+    for n in reversed(list(batch)):                    # the batch: grouped per affordance, another order
+        together.add_observations(n, batch[n])
+    for n in H.order:
+        for a, b in zip(together.joint(n).masses, one_by_one.joint(n).masses):
+            np.testing.assert_allclose(a, b, atol=1e-12, rtol=0, err_msg=n)
+    # the core function against the one-by-one rule, including a certain observation (total conflict)
+    g = visual["g_prismatic"]
+    obs = random_obs("g_prismatic", 20)
+    certain = [SelectiveObservation.create(g.poses.positions[0], g.poses.quaternions[0], 1.0, 0.0, 1.0, 0.05, 0.4),
+               SelectiveObservation.create(g.poses.positions[0], g.poses.quaternions[0], 0.0, 1.0, 1.0, 0.05, 0.4)]
+    for observations in (obs, obs[:5] + certain + obs[5:]):
+        seq, bat = g.copy(), g.copy()
+        for o in observations:
+            fuse_selective(seq, o, inplace=True)
+        rows = fuse_selective_batch(bat, observations)
+        for a, b in zip(bat.masses, seq.masses):
+            np.testing.assert_allclose(a, b, atol=1e-12, rtol=0)
+        changed = np.flatnonzero(np.any(np.stack(seq.masses) != np.stack(g.masses), axis=0))
+        assert np.isin(changed, rows).all()

@@ -19,7 +19,7 @@ def graph(tmp_path):
     from sensor_msgs.msg import PointCloud2
     from visualization_msgs.msg import MarkerArray
 
-    from affordance_ros.nodes.common import events_qos, latched_qos
+    from affordance_ros.nodes.common import latched_qos, observations_qos
 
     sim = {"use_sim_time": True}
     procs = {
@@ -35,7 +35,7 @@ def graph(tmp_path):
     }
     c = Client("executor_test")
     c.subscribe(PointCloud2, "/affordances/g_prismatic/belief", latched_qos())
-    c.subscribe(PointCloud2, "/affordances/g_prismatic/observation", events_qos())
+    c.subscribe(PointCloud2, "/affordances/g_prismatic/accepted", observations_qos())
     c.subscribe(MarkerArray, "/primitives", latched_qos())
     c.subscribe(DiagnosticArray, "/validation/status", 10)
     req = c.publisher(PoseStamped, "/affordances/g_prismatic/validate", 10)
@@ -105,12 +105,12 @@ def request_pose(client, pub, p, q):
 
 
 def wait_observation(client, count, timeout=120):
-    client.spin_until(lambda: len(client.received["/affordances/g_prismatic/observation"]) > count, timeout,
+    client.spin_until(lambda: len(client.received["/affordances/g_prismatic/accepted"]) > count, timeout,
                       "an observation")
     n = len(client.received["/affordances/g_prismatic/belief"])
     client.spin_until(lambda: len(client.received["/affordances/g_prismatic/belief"]) > n - 1, 30, "fused belief")
     client.spin_for(1.0)
-    return msg_to_observations(client.received["/affordances/g_prismatic/observation"][-1], sigma_pos=0.05,
+    return msg_to_observations(client.received["/affordances/g_prismatic/accepted"][-1], sigma_pos=0.05,
                                sigma_rot=0.4)[0]
 
 
@@ -153,7 +153,7 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     assert call(client, SetBool, "/validation_executor/pause", SetBool.Request(data=True)).success
     assert call(client, Trigger, "/validation_executor/trigger", Trigger.Request()).success
     client.spin_for(4.0)
-    assert len(client.received["/affordances/g_prismatic/observation"]) == 3
+    assert len(client.received["/affordances/g_prismatic/accepted"]) == 3
     client.spin_until(lambda: status(client).get("paused") == "True", 10, "the paused status")
     assert call(client, SetBool, "/validation_executor/pause", SetBool.Request(data=False)).success
     wait_observation(client, 3)
@@ -164,7 +164,7 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     assert found, log[-3000:]
     pid, k, n = (int(v) for v in found.groups())
     assert 0 < k <= n <= 64
-    obs_all = msg_to_observations(client.received["/affordances/g_prismatic/observation"][3], sigma_pos=0.05,
+    obs_all = msg_to_observations(client.received["/affordances/g_prismatic/accepted"][3], sigma_pos=0.05,
                                   sigma_rot=0.4)
     assert len(obs_all) == k and all(o.disbelief == 1.0 and o.belief == 0.0 for o in obs_all)
     assert not any(planned(client, pid, o.positions[0], o.quaternions[0]) for o in obs_all[:3])
@@ -193,7 +193,7 @@ def test_reset_and_silent_driver_abort_without_an_observation(graph):
     client.spin_until(lambda: any(k in status(client).get("state", "") for k in arm_phase), 60, "the arm moving")
     assert call(client, Trigger, "/pybullet_bridge/reset", Trigger.Request()).success
     client.spin_until(lambda: "aborted" in status(client).get("last_outcome", ""), 30, "the abort")
-    assert not client.received["/affordances/g_prismatic/observation"]
+    assert not client.received["/affordances/g_prismatic/accepted"]
     assert "driver reset" in procs["executor"].output()
     # The driver dies in the middle of an experiment: a timeout, no observation, the executor lives on.
     request(client, req, grid, row)
@@ -202,5 +202,5 @@ def test_reset_and_silent_driver_abort_without_an_observation(graph):
     time.sleep(7.0)
     client.spin_for(1.0)
     assert "does not answer" in procs["executor"].output()
-    assert not client.received["/affordances/g_prismatic/observation"]
+    assert not client.received["/affordances/g_prismatic/accepted"]
     assert procs["executor"].alive()

@@ -32,7 +32,7 @@ def graph(tmp_path):
     from sensor_msgs.msg import PointCloud2
     from visualization_msgs.msg import MarkerArray
 
-    from affordance_ros.nodes.common import events_qos, latched_qos
+    from affordance_ros.nodes.common import latched_qos, observations_qos
 
     journal = tmp_path / "journal.jsonl"
     procs = [NodeProcess("belief_evaluator", log_dir=tmp_path),
@@ -42,11 +42,12 @@ def graph(tmp_path):
         client.subscribe(PointCloud2, f"/affordances/{n}/visual", latched_qos())
         client.subscribe(PointCloud2, f"/affordances/{n}/belief", latched_qos())
     pub = client.publisher(MarkerArray, "/primitives", latched_qos())
-    obs_pub = client.publisher(PointCloud2, "/affordances/g_prismatic/observation", events_qos())
+    obs_pub = client.publisher(PointCloud2, "/affordances/g_prismatic/observation", observations_qos())
     pub.publish(primitives_msg())
     try:
         client.spin_until(lambda: all(client.received[f"/affordances/{n}/belief"] for n in NAMES), 90,
                           "every belief grid")
+        client.wait_for_subscribers(obs_pub)
         yield client, procs, obs_pub, journal, tmp_path
     finally:
         client.close()
@@ -145,7 +146,7 @@ def test_observation_fused_climbs_and_late_joiner_sees_it(graph):
 def test_bad_observations_rejected_without_changing_state(graph):
     from sensor_msgs.msg import PointCloud2
 
-    from affordance_ros.nodes.common import events_qos
+    from affordance_ros.nodes.common import observations_qos
     from affordance_ros.ros_msgs.belief_grid import observation_fields
     from affordance_ros.ros_msgs.pointcloud import create_cloud, packed_fields, structured_dtype
 
@@ -160,15 +161,22 @@ def test_bad_observations_rejected_without_changing_state(graph):
     bad_layout = observations_to_msg([bar_obs()])
     bad_layout.fields = bad_layout.fields[1:]
     obs_pub.publish(bad_layout)
-    stray = client.publisher(PointCloud2, "/affordances/fly/observation", events_qos())
+    stray = client.publisher(PointCloud2, "/affordances/fly/observation", observations_qos())
     stray.publish(observations_to_msg([bar_obs()]))
-    client.spin_for(2.0)
-    assert len(client.received["/affordances/g_prismatic/belief"]) == count
+    # wait on what the node says, not for a fixed time: five rejections and the warning about 'fly'
+    client.spin_until(lambda: procs[1].output().count("/affordances/g_prismatic/observation: rejected") >= 5
+                      and "/affordances/fly/observation: unknown affordance 'fly'" in procs[1].output(), 30,
+                      "five rejections and the unknown-topic warning in the fusion log")
+    # then a good observation: it is the only one fused, so the bad ones changed nothing before it
+    obs_pub.publish(observations_to_msg([bar_obs()]))
+    client.spin_until(lambda: len(client.received["/affordances/g_prismatic/belief"]) > count, 30, "the good one")
+    assert len(client.received["/affordances/g_prismatic/belief"]) == count + 1
     assert procs[1].alive()
-    assert not journal.exists() or len(Journal(journal).records) == 0
-    log = procs[1].output()
-    assert log.count("rejected") >= 5
-    assert "/affordances/fly/observation: unknown affordance 'fly'" in log
+    assert len(Journal(journal).records) == 1
+    ref = reference_state(client)
+    ref.add_observations("g_prismatic", [bar_obs()])
+    np.testing.assert_allclose(last_grid(client, "/affordances/g_prismatic/belief").grid.belief,
+                               ref.joint("g_prismatic").belief, atol=1e-9)
 
 
 def test_kill_9_and_restart_restores_the_joint_belief(graph):
@@ -211,3 +219,166 @@ def test_readme_pilot_example_is_fused(graph):
     client.spin_until(lambda: len(client.received["/affordances/support/belief"]) > count, 30, "support update")
     rec = Journal(journal).records
     assert [r.affordance for r in rec] == ["support"] and rec[0].observations[0].eta == 0.9
+
+
+BURST_PUBLISHER = r"""
+import sys, numpy as np, rclpy
+from sensor_msgs.msg import PointCloud2
+from affordance_ros.core.generalization import SelectiveObservation
+from affordance_ros.nodes.common import observations_qos
+from affordance_ros.ros_msgs.belief_grid import observations_to_msg
+from std_msgs.msg import Header
+
+pub_id, count = int(sys.argv[1]), int(sys.argv[2])
+data = np.load(sys.argv[3])
+rclpy.init()
+node = rclpy.create_node(f"burst_{pub_id}")
+pub = node.create_publisher(PointCloud2, "/affordances/g_prismatic/observation", observations_qos())
+while pub.get_subscription_count() == 0:
+    rclpy.spin_once(node, timeout_sec=0.05)
+for i in range(count):
+    o = SelectiveObservation.create(data["pos"][i], data["q"][i], float(data["b"][i]), 1.0 - float(data["b"][i]),
+                                    0.05, 0.05, np.pi / 8)
+    header = Header(frame_id="world")
+    header.stamp.sec, header.stamp.nanosec = pub_id, i       # identifies the message in the journal
+    pub.publish(observations_to_msg([o], stamp=header.stamp))
+assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=120)), "not every sample was acknowledged"
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+
+def test_a_burst_from_two_publishers_loses_nothing(graph):
+    """2000 one-observation messages from two processes at once: each journaled and fused exactly once."""
+    import subprocess
+    import sys
+
+    from ros_harness import REPO
+
+    client, procs, _, journal, tmp_path = graph
+    scene = H.sample([BAR])
+    rows = np.flatnonzero(scene.kind == 1)
+    rng = np.random.default_rng(3)
+    per, pubs = 1000, 2
+    data = []
+    for p in range(pubs):
+        i = rng.choice(rows, per)
+        data.append({"pos": scene.poses.positions[i, 0], "q": scene.poses.quaternions[i, 0], "b": rng.random(per)})
+        np.savez(tmp_path / f"burst{p}.npz", **data[-1])
+    env_py = [sys.executable, "-c", BURST_PUBLISHER]
+    runs = [subprocess.Popen(env_py + [str(p), str(per), str(tmp_path / f"burst{p}.npz")], cwd=REPO)
+            for p in range(pubs)]
+    # the condition: every message is in the journal (then fused: the journal is written before fusing)
+    client.spin_until(lambda: journal.exists() and len(Journal(journal).records) >= pubs * per, 180,
+                      f"{pubs * per} journal records")
+    assert [r.wait(60) for r in runs] == [0] * pubs
+    count = len(client.received["/affordances/g_prismatic/belief"])
+    client.spin_until(lambda: "fused" in procs[1].output().splitlines()[-1], 30, "the last batch")
+    client.spin_for(0.5)    # a belief message still on its way
+    records = Journal(journal).records
+    assert len(records) == pubs * per
+    assert sorted(r.stamp for r in records) == sorted((p, i) for p in range(pubs) for i in range(per))
+    assert "rejected" not in procs[1].output()
+    # the joint belief equals the core fusing all 2000 one by one
+    ref = EvidenceState(H, ["g_prismatic"], cutoff=1e-9)
+    ref.set_properties(PropertyTable(H.property_masses(ALL), [p.id for p in ALL]))
+    gm = last_grid(client, "/affordances/g_prismatic/visual")
+    ref.offer_visual("g_prismatic", gm.grid, gm.pose_index, stamp=(5, 0))
+    for d in data:
+        for i in range(per):
+            ref.add_observations("g_prismatic", [SelectiveObservation.create(
+                d["pos"][i], d["q"][i], float(d["b"][i]), 1.0 - float(d["b"][i]), 0.05, 0.05, np.pi / 8)])
+    got = last_grid(client, "/affordances/g_prismatic/belief").grid
+    for a, b in zip(got.masses, ref.joint("g_prismatic").masses):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+    # fused in batches, each published once: fewer belief messages than observations
+    batches = procs[1].output().count("fused ")
+    assert 1 <= batches < pubs * per
+    assert count >= 1
+
+
+def observe_request(client, entries, timeout=30):
+    from rcl_interfaces.srv import SetParameters
+
+    from affordance_ros.ros_msgs.observe import SERVICE, make_request
+
+    cli = client.node.create_client(SetParameters, SERVICE)
+    client.spin_until(cli.service_is_ready, 30, SERVICE)
+    future = cli.call_async(make_request(entries))
+    client.spin_until(future.done, timeout, "the answer")
+    return future.result().results
+
+
+def test_acknowledged_path_accepts_after_the_journal_write_and_rejects_with_a_reason(graph):
+    from rcl_interfaces.msg import Parameter, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    from affordance_ros.ros_msgs.belief_grid import observation_fields
+    from affordance_ros.ros_msgs.observe import SERVICE
+    from affordance_ros.ros_msgs.pointcloud import create_cloud, packed_fields, structured_dtype
+
+    client, procs, _, journal, _ = graph
+    count = len(client.received["/affordances/g_prismatic/belief"])
+    good = observations_to_msg([bar_obs(True, k=1)])
+    [res] = observe_request(client, [("g_prismatic", "req-1", good)])
+    assert res.successful, res.reason
+    # the answer came after the journal write: the record is in the file now
+    recs = Journal(journal).records
+    assert [(r.affordance, r.id) for r in recs] == [("g_prismatic", "req-1")]
+    client.spin_until(lambda: len(client.received["/affordances/g_prismatic/belief"]) > count, 30, "fused belief")
+    ref = reference_state(client)
+    ref.add_observations("g_prismatic", [bar_obs(True, k=1)])
+    np.testing.assert_allclose(last_grid(client, "/affordances/g_prismatic/belief").grid.belief,
+                               ref.joint("g_prismatic").belief, atol=1e-9)
+    # a retry of the same request id is confirmed again and not fused twice
+    [res] = observe_request(client, [("g_prismatic", "req-1", good)])
+    assert res.successful and "not fused again" in res.reason
+    assert len(Journal(journal).records) == 1
+    # rejections, each with its reason, nothing journaled
+    fields = observation_fields()
+    arr = np.zeros(1, dtype=structured_dtype(packed_fields(fields)))
+    arr["qw"], arr["belief"], arr["eta"] = 1.0, 1.5, 0.5
+    results = observe_request(client, [("g_prismatic", "bad-mass", create_cloud(arr, fields)),
+                                        ("fly", "bad-name", good),
+                                        ("bi_g_prismatic", "bad-hands", good)])
+    assert [r.successful for r in results] == [False, False, False]
+    assert "belief" in results[0].reason and "rejected" in results[0].reason
+    assert "unknown affordance 'fly'" in results[1].reason
+    assert "2 reference pose(s)" in results[2].reason
+    cli = client.node.create_client(SetParameters, SERVICE)
+    junk = Parameter(name="g_prismatic/junk", value=ParameterValue(type=5, byte_array_value=b"\x00\x01\x02"))
+    no_id = Parameter(name="g_prismatic", value=ParameterValue(type=5, byte_array_value=b""))
+    future = cli.call_async(SetParameters.Request(parameters=[junk, no_id]))
+    client.spin_until(future.done, 30, "the answer")
+    r1, r2 = future.result().results
+    assert not r1.successful and "not a serialized sensor_msgs/PointCloud2" in r1.reason
+    assert not r2.successful and "<affordance>/<request id>" in r2.reason
+    assert len(Journal(journal).records) == 1
+    assert procs[1].alive()
+
+
+def test_the_executor_sender_retries_until_confirmed(tmp_path):
+    """AcknowledgedSender (the executor's) keeps an observation until a fusion node exists and accepts it."""
+    from affordance_ros.nodes.observe_client import AcknowledgedSender
+
+    journal = tmp_path / "journal.jsonl"
+    client = Client("sender_test")
+    fusion = None
+    try:
+        sender = AcknowledgedSender(client.node, "g_prismatic", retry_period=0.1, timeout=2.0)
+        rid = sender.send(observations_to_msg([bar_obs(True)]))
+        client.spin_for(1.0)                      # nobody answers yet
+        assert sender.unconfirmed == 1 and sender.confirmed == 0
+        fusion = NodeProcess("evidence_fusion", {"journal_path": str(journal)}, log_dir=tmp_path)
+        client.spin_until(lambda: sender.confirmed == 1, 60, "the confirmation")
+        assert sender.unconfirmed == 0 and not sender.rejected
+        assert [r.id for r in Journal(journal).records] == [rid]
+        bad = observations_to_msg([bar_obs(True)])
+        bad.fields = bad.fields[1:]
+        sender.send(bad)
+        client.spin_until(lambda: sender.rejected, 30, "the rejection")
+        assert sender.unconfirmed == 0 and len(Journal(journal).records) == 1
+    finally:
+        client.close()
+        if fusion is not None:
+            fusion.stop()

@@ -228,3 +228,148 @@ def fuse_selective(grid: BeliefGrid, observation: SelectiveObservation, *, cutof
     k = np.zeros(len(grid))
     k[idx] = k_idx
     return out, k
+
+
+BATCH_PAIRS = 1 << 19        # (observation, pose) pairs per block of fuse_selective_batch
+
+
+def position_groups(poses: PoseGrid):
+    """Poses grouped by identical (stacked) positions, cached on the grid.
+
+    Returns (unique positions (U, 3E), KD-tree over them, rows ordered by
+    group, group starts (U + 1)). Sampled grids hold K orientations per
+    position, so supports and positional kernels are found per position, K
+    times fewer than per pose.
+    """
+    cached = poses.__dict__.get("_position_groups")
+    if cached is None:
+        from scipy.spatial import cKDTree
+
+        flat = np.ascontiguousarray(poses.positions.reshape(len(poses), -1))
+        uniq, inverse = np.unique(flat, axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        order = np.argsort(inverse, kind="stable")
+        starts = np.zeros(len(uniq) + 1, dtype=np.intp)
+        np.cumsum(np.bincount(inverse, minlength=len(uniq)), out=starts[1:])
+        cached = (uniq, cKDTree(uniq), order.astype(np.intp), starts)
+        object.__setattr__(poses, "_position_groups", cached)
+    return cached
+
+
+def _expand_groups(group_ids: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(index into ``group_ids`` per member, position in the group-ordered row array) for every member."""
+    counts = starts[group_ids + 1] - starts[group_ids]
+    owner = np.repeat(np.arange(len(group_ids)), counts)
+    offsets = np.arange(len(owner)) - np.repeat(np.cumsum(counts) - counts, counts)
+    return owner, starts[group_ids][owner] + offsets
+
+
+def fuse_selective_batch(grid: BeliefGrid, observations, *, cutoff: float = DEFAULT_CUTOFF) -> np.ndarray:
+    """Fuse many selective observations into ``grid`` in place by Dempster's rule, all at once.
+
+    The result equals :func:`fuse_selective` applied to the observations one
+    by one (Dempster's rule is commutative and associative; tested within
+    1e-12): on the binary frame the combination of sources i is
+    m(a+) ~ prod(b_i + u_i) - prod(u_i), m(a-) ~ prod(d_i + u_i) - prod(u_i),
+    m(X) ~ prod(u_i), so each pose needs three sums of logarithms over the
+    observations that reach it (the batch Eq. 7 of ``fusion.dempster_many``,
+    with the grid's current masses as one more source). Supports come from one
+    KD-tree query over the grid's distinct positions for all observations;
+    positional kernels are computed per (observation, position), orientation
+    kernels per (observation, pose), in blocks of :data:`BATCH_PAIRS`.
+
+    Where the one-by-one rule could meet total conflict (a certain source:
+    zero uncertainty at a pose, in the grid or in a generalized observation)
+    the sequential order matters for the vacuous result the rule gives there,
+    so the whole batch is fused one by one instead. Unbounded kernels
+    (``cutoff`` 0) are fused one by one too. Returns the sorted rows that
+    changed (non-zero kernel of at least one observation).
+    """
+    obs = list(observations)
+    n = len(grid)
+    if n == 0 or not obs:
+        return np.zeros(0, dtype=np.intp)
+    if cutoff <= 0:
+        for o in obs:
+            fuse_selective(grid, o, cutoff=cutoff, inplace=True)
+        return np.arange(n)
+    poses = grid.poses
+    e_count = poses.n_effectors
+    for o in obs:
+        if o.positions.shape[0] != e_count:
+            raise BeliefError(f"observation has {o.positions.shape[0]} end effector(s), grid has {e_count}")
+    uniq, tree, order, starts = position_groups(poses)
+    refs = np.stack([o.positions.reshape(-1) for o in obs])
+    radii = np.array([support_radius(o.sigma_pos, cutoff) for o in obs])
+    lists = tree.query_ball_point(refs, radii, return_sorted=False)
+    lens = np.fromiter((len(x) for x in lists), dtype=np.intp, count=len(obs))
+    if lens.sum() == 0:
+        return np.zeros(0, dtype=np.intp)
+    # (observation, position) pairs and their positional kernel
+    pos_ids = np.fromiter((i for x in lists for i in x), dtype=np.intp, count=int(lens.sum()))
+    pos_obs = np.repeat(np.arange(len(obs)), lens)
+    inv2s2 = np.array([-0.5 / (o.sigma_pos * o.sigma_pos) for o in obs])
+    sq = np.zeros(len(pos_ids))
+    for c in range(refs.shape[1]):
+        diff = uniq[pos_ids, c] - refs[pos_obs, c]
+        diff *= diff
+        sq += diff
+    sq *= inv2s2[pos_obs]
+    np.maximum(sq, -700.0, out=sq)
+    pos_kernel = np.exp(sq, out=sq)
+    keep = pos_kernel >= cutoff
+    pos_ids, pos_obs, pos_kernel = pos_ids[keep], pos_obs[keep], pos_kernel[keep]
+    owner, member = _expand_groups(pos_ids, starts)
+    pair_rows = order[member]
+    pair_obs = pos_obs[owner]
+    pair_pk = pos_kernel[owner]
+    ref_q = np.stack([o.quaternions for o in obs])                       # (M, E, 4)
+    kappa = np.array([kappa_from_sigma(o.sigma_rot) for o in obs])
+    w_b = np.array([o.eta * o.belief for o in obs])
+    w_d = np.array([o.eta * o.disbelief for o in obs])
+    quats = poses.quaternions
+    log_pos, log_neg, log_unc = np.zeros(n), np.zeros(n), np.zeros(n)
+    certain = False
+    for start in range(0, len(pair_rows), BATCH_PAIRS):
+        blk = slice(start, start + BATCH_PAIRS)
+        r, o = pair_rows[blk], pair_obs[blk]
+        total = np.zeros(len(r))
+        for e in range(e_count):
+            dot = quats[r, e, 0] * ref_q[o, e, 0]
+            for c in range(1, 4):
+                dot += quats[r, e, c] * ref_q[o, e, c]
+            np.abs(dot, out=dot)
+            np.minimum(dot, 1.0, out=dot)
+            total += dot
+        total -= e_count
+        total *= kappa[o]
+        delta = np.exp(total, out=total)
+        delta *= pair_pk[blk]
+        b = delta * w_b[o]
+        d = delta * w_d[o]
+        u = 1.0 - b
+        u -= d
+        if np.any(u <= 0.0):
+            certain = True
+            break
+        log_pos += np.bincount(r, weights=np.log1p(-d), minlength=n)     # log(b + u)
+        log_neg += np.bincount(r, weights=np.log1p(-b), minlength=n)     # log(d + u)
+        log_unc += np.bincount(r, weights=np.log(u), minlength=n)
+    rows = np.unique(pair_rows)
+    b0, d0, u0 = grid.belief[rows], grid.disbelief[rows], grid.uncertainty[rows]
+    if certain or np.any(u0 <= 0.0):
+        for o in obs:
+            fuse_selective(grid, o, cutoff=cutoff, inplace=True)
+        return rows
+    lp = np.log(b0 + u0) + log_pos[rows]
+    ln = np.log(d0 + u0) + log_neg[rows]
+    lu = np.log(u0) + log_unc[rows]
+    top = np.maximum(lp, ln)
+    p, q, w = np.exp(lp - top), np.exp(ln - top), np.exp(lu - top)
+    nb = np.maximum(p - w, 0.0)
+    nd = np.maximum(q - w, 0.0)
+    norm = nb + nd + w
+    grid.belief[rows] = nb / norm
+    grid.disbelief[rows] = nd / norm
+    grid.uncertainty[rows] = w / norm
+    return rows

@@ -32,6 +32,7 @@ class Record:
     observations: list
     source: str = ""
     stamp: tuple = (0, 0)
+    id: str = ""              # the sender's request id (acknowledged path), "" for topic messages
 
 
 def _obs_to_json(o: SelectiveObservation) -> dict:
@@ -69,7 +70,7 @@ class Journal:
             try:
                 d = json.loads(line)
                 out.append(Record(int(d["seq"]), str(d["affordance"]), [_obs_from_json(o) for o in d["observations"]],
-                                  str(d.get("source", "")), tuple(d.get("stamp", (0, 0)))))
+                                  str(d.get("source", "")), tuple(d.get("stamp", (0, 0))), str(d.get("id", ""))))
             except (ValueError, KeyError, TypeError) as exc:
                 if last:
                     self.warnings.append(f"{self.path}: skipped an incomplete last record ({len(line)} bytes): {exc}")
@@ -80,17 +81,31 @@ class Journal:
                 raise ValueError(f"{self.path}: line {i + 1} is corrupt: {exc}") from None
         return out
 
-    def append(self, affordance: str, observations, source: str = "", stamp=(0, 0)) -> Record:
-        rec = Record(self.next_seq, affordance, list(observations), source, tuple(int(x) for x in stamp))
-        line = json.dumps({"seq": rec.seq, "affordance": affordance, "source": source, "stamp": list(rec.stamp),
-                           "observations": [_obs_to_json(o) for o in rec.observations]}, separators=(",", ":"))
-        self._fh.write(line + "\n")
+    def append(self, affordance: str, observations, source: str = "", stamp=(0, 0), *, id: str = "",
+               sync: bool = True) -> Record:
+        """Write one record; with ``sync`` (the default) it is on disk (flushed, fsync'ed) when this returns.
+
+        ``sync=False`` only buffers it: call :meth:`sync` before acting on the
+        record (evidence_fusion writes a whole batch of topic messages, then
+        syncs once, then fuses).
+        """
+        rec = Record(self.next_seq, affordance, list(observations), source, tuple(int(x) for x in stamp), str(id))
+        d = {"seq": rec.seq, "affordance": affordance, "source": source, "stamp": list(rec.stamp)}
+        if rec.id:
+            d["id"] = rec.id
+        d["observations"] = [_obs_to_json(o) for o in rec.observations]
+        self._fh.write(json.dumps(d, separators=(",", ":")) + "\n")
+        self.next_seq += 1
+        self.records.append(rec)
+        if sync:
+            self.sync()
+        return rec
+
+    def sync(self) -> None:
+        """Flush buffered records to the file and, with ``fsync``, to the disk."""
         self._fh.flush()
         if self.fsync:
             os.fsync(self._fh.fileno())
-        self.next_seq += 1
-        self.records.append(rec)
-        return rec
 
     def close(self) -> None:
         if not self._fh.closed:

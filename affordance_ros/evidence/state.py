@@ -37,7 +37,7 @@ import numpy as np
 from ..affordances.hierarchy import Hierarchy, IndexMap, Placed, PropertyTable
 from ..core.belief import BeliefGrid, Masses, vacuous
 from ..core.fusion import combination_rule
-from ..core.generalization import DEFAULT_CUTOFF, SelectiveObservation, fuse_selective, support
+from ..core.generalization import DEFAULT_CUTOFF, SelectiveObservation, fuse_selective, fuse_selective_batch, support
 
 
 @dataclass
@@ -141,12 +141,7 @@ class EvidenceState:
         if not self.states:
             return []
         st = self.states[name]
-        rows_all = []
-        for o in obs:
-            _, _ = fuse_selective(st.selective, o, cutoff=self.cutoff, rule=self.rule, inplace=True)
-            r = support(st.selective.poses, o, self.cutoff)
-            rows_all.append(np.arange(len(st.selective)) if isinstance(r, slice) else r)
-        rows = np.unique(np.concatenate(rows_all)) if rows_all else np.zeros(0, dtype=np.intp)
+        rows = self._fuse_selective(st.selective, obs)
         self._update_joint(name, rows)
         touched = self._touched_mask()
         self._mark_touched(touched, name, rows)
@@ -164,6 +159,22 @@ class EvidenceState:
         return changed
 
     # -- computation ----------------------------------------------------------------------------
+    def _fuse_selective(self, grid: BeliefGrid, obs) -> np.ndarray:
+        """Fuse observations into a selective grid in place; the rows that may have changed, ascending.
+
+        Dempster's rule: all at once (``fuse_selective_batch``, equal to one by
+        one because the rule is associative). Yager's rule is not associative:
+        one by one, in arrival order.
+        """
+        if self.rule == "dempster":
+            return fuse_selective_batch(grid, obs, cutoff=self.cutoff)
+        rows_all = []
+        for o in obs:
+            fuse_selective(grid, o, cutoff=self.cutoff, rule=self.rule, inplace=True)
+            r = support(grid.poses, o, self.cutoff)
+            rows_all.append(np.arange(len(grid)) if isinstance(r, slice) else r)
+        return np.unique(np.concatenate(rows_all)) if rows_all else np.zeros(0, dtype=np.intp)
+
     def _index_map(self, name: str) -> IndexMap:
         if name not in self._maps:
             self._maps[name] = IndexMap(self.layout[name].scene_index)
@@ -220,8 +231,8 @@ class EvidenceState:
 
         def hook(name, prior: BeliefGrid) -> BeliefGrid:
             sel = BeliefGrid(prior.poses, *vacuous(len(prior)), validate=False)
-            for o in self.observations[name]:
-                fuse_selective(sel, o, cutoff=self.cutoff, rule=self.rule, inplace=True)
+            if self.observations[name]:
+                self._fuse_selective(sel, self.observations[name])
             if self.observations[name]:
                 m, k = self._combine(prior.masses, sel.masses)
                 joint = BeliefGrid(prior.poses, *(np.array(x, dtype=np.float64) for x in m), validate=False)

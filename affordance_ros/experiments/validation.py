@@ -65,7 +65,7 @@ def graph_for(scene: str, experiments: int, out: Path, rtf: float, extra_executo
                   **s.get("executor", {}), **(extra_executor or {})}),
     ]
     if record_bag is not None:
-        topics = RECORDED + [f"/affordances/{a}/{t}" for t in ("visual", "observation", "belief")]
+        topics = RECORDED + [f"/affordances/{a}/{t}" for t in ("visual", "observation", "accepted", "belief")]
         nodes.append(NodeSpec("bag_recorder", "bag_recorder", {**sim, "output": str(record_bag), "topics": topics}))
     from ..graph.cli import apply_overrides
 
@@ -83,7 +83,7 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
     from visualization_msgs.msg import MarkerArray
 
     from ..affordances.checks import primitives_from_msg
-    from ..nodes.common import events_qos, latched_qos
+    from ..nodes.common import latched_qos, observations_qos
     from ..ros_msgs.belief_grid import msg_to_grid, msg_to_observations
     from ..sim import SimWorld
     from ..viz.scene import render_grid
@@ -107,7 +107,8 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
     # every fused belief is scored, also those that arrive while the truth is computed: a deep reader queue
     node.create_subscription(PointCloud2, f"/affordances/{a}/belief", beliefs.append, latched_qos(depth=10000))
     node.create_subscription(MarkerArray, "/primitives", lambda m: prims.append(m), latched_qos())
-    node.create_subscription(PointCloud2, f"/affordances/{a}/observation", obs_seen.append, events_qos())
+    # what evidence_fusion accepted (the executor sends over the acknowledged path, not the topic)
+    node.create_subscription(PointCloud2, f"/affordances/{a}/accepted", obs_seen.append, observations_qos())
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     rows: list[dict] = []

@@ -72,6 +72,22 @@ def latest_qos():
                       durability=DurabilityPolicy.VOLATILE)
 
 
+def observations_qos():
+    """Reliable, volatile, KEEP_ALL: the no-loss contract of the observation topics (README, msg_defs).
+
+    KEEP_ALL on both ends means neither the publisher's history nor the
+    subscription's queue ever overwrites a sample: a reliable writer keeps
+    every sample until the reader acknowledged it, and a reader that falls
+    behind holds the writer back (``publish`` blocks) instead of losing
+    evidence. A KEEP_LAST publisher still matches, but its own history can
+    drop samples in a burst: publishers of evidence use this profile.
+    """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
 def events_qos(depth: int = 100):
     """Reliable, volatile, deep queue: every message counts (observations, commands)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy

@@ -10,7 +10,7 @@ import os
 import time
 
 
-from .common import Param, declare, events_qos, latched_qos, load_hierarchy, release_free_memory, run
+from .common import Param, declare, latched_qos, load_hierarchy, observations_qos, release_free_memory, run
 
 NODE = "evidence_fusion"
 DESCRIPTION = ("Fuses visual belief grids (/affordances/<name>/visual) and selective observations "
@@ -26,18 +26,22 @@ PARAMS = [
     Param("combination_rule", "dempster", "dempster (the paper's) or yager (conflict becomes uncertainty)"),
     Param("journal_path", "~/.ros/affordance_ros/evidence_journal.jsonl",
           "append-only journal of accepted observations, replayed on start; empty = no journal"),
-    Param("journal_fsync", True, "fsync the journal after every record (crash-safe)"),
+    Param("journal_fsync", True, "fsync the journal before its records are applied (crash-safe)"),
     Param("frame_id", "world", "frame of published grids and markers"),
     Param("max_points", 5_000_000, "belief grids with more poses are rejected", (1, 50_000_000)),
     Param("marker_max_points", 20000, "points per affordance in /affordances/markers (subsampled)", (1, 1_000_000)),
     Param("marker_scale", 0.02, "marker point size, metres", (0.001, 1.0)),
     Param("status_period", 1.0, "seconds between /affordances/status messages", (0.05, 60.0)),
     Param("marker_period", 1.0, "at most one /affordances/markers update per this many seconds", (0.05, 60.0)),
+    Param("batch_period", 0.01, "seconds between fusing the observations received meanwhile (one batch, one "
+          "publish)", (0.001, 1.0)),
 ]
 TOPICS = [
     "sub /primitives (visualization_msgs/MarkerArray, latched)",
     "sub /affordances/<name>/visual (sensor_msgs/PointCloud2, latched)",
-    "sub /affordances/<name>/observation (sensor_msgs/PointCloud2, reliable, depth 100)",
+    "sub /affordances/<name>/observation (sensor_msgs/PointCloud2, reliable, keep all: nothing is dropped)",
+    "srv /affordances/observe (rcl_interfaces/SetParameters: observations, answered after the journal write)",
+    "pub /affordances/<name>/accepted (sensor_msgs/PointCloud2, reliable, keep all: every accepted observation)",
     "pub /affordances/<name>/belief (sensor_msgs/PointCloud2, reliable + transient local)",
     "pub /affordances/markers (visualization_msgs/MarkerArray, reliable + transient local)",
     "pub /affordances/status (diagnostic_msgs/DiagnosticArray)",
@@ -54,7 +58,11 @@ def make_node():
     from ..evidence.journal import Journal
     from ..evidence.state import EvidenceError, EvidenceState
     from ..ros_msgs.belief_grid import GridMessageError, grid_to_msg, msg_to_grid, msg_to_observations
+    from rcl_interfaces.msg import SetParametersResult
+    from rcl_interfaces.srv import SetParameters
+
     from ..ros_msgs.markers import belief_marker
+    from ..ros_msgs.observe import SERVICE, parse_parameter
     from ..affordances.checks import primitives_from_msg
 
     class EvidenceFusion(Node):
@@ -65,6 +73,8 @@ def make_node():
             self.state = EvidenceState(self.hierarchy, wanted or None, cutoff=self.p["kernel_cutoff"],
                                        rule=self.p["combination_rule"])
             self.props_by_stamp: dict = {}
+            self.pending: list = []             # accepted observations not fused yet: (name, obs, msg, journaled)
+            self.accepted_ids: set = set()      # request ids of the acknowledged path (also from the journal)
             self.journal = None
             if self.p["journal_path"]:
                 path = os.path.expanduser(self.p["journal_path"])
@@ -72,6 +82,7 @@ def make_node():
                 for w in self.journal.warnings:
                     self.get_logger().warning(w)
                 restored = 0
+                self.accepted_ids.update(rec.id for rec in self.journal.records if rec.id)
                 for rec in self.journal.records:
                     if rec.affordance in self.state.names:
                         self.state.add_observations(rec.affordance, rec.observations)
@@ -81,12 +92,19 @@ def make_node():
             latched = latched_qos()
             self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
             self.belief_pubs = {}
+            self.accepted_pubs = {}
+            self.obs_subs = {}
             for name in self.state.order:
                 self.create_subscription(PointCloud2, f"/affordances/{name}/visual",
                                          lambda msg, n=name: self.on_visual(n, msg), latched)
-                self.create_subscription(PointCloud2, f"/affordances/{name}/observation",
-                                         lambda msg, n=name: self.on_observation(n, msg), events_qos())
+                self.obs_subs[name] = self.create_subscription(
+                    PointCloud2, f"/affordances/{name}/observation", lambda msg, n=name: self.on_observation(n, msg),
+                    observations_qos())
                 self.belief_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/belief", latched)
+                self.accepted_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/accepted",
+                                                                 observations_qos())
+            self.create_service(SetParameters, SERVICE, self.srv_observe)
+            self.create_timer(self.p["batch_period"], self.fuse_pending)
             self.marker_pub = self.create_publisher(MarkerArray, "/affordances/markers", latched)
             self.status_pub = self.create_publisher(DiagnosticArray, "/affordances/status", 10)
             self.create_timer(self.p["status_period"], self.publish_status)
@@ -129,22 +147,102 @@ def make_node():
                                        + ("" if self.state.ready else "; waiting for /primitives"))
                 self.publish(self.state.order)
 
+        def parse_observations(self, name, msg):
+            obs = msg_to_observations(msg, sigma_pos=self.p["sigma_pos"], sigma_rot=self.p["sigma_rot"])
+            return self.state.validate_observations(name, obs)
+
         def on_observation(self, name, msg):
-            t0 = time.perf_counter()
+            """Topic path: validate now, journal and fuse with the next batch (:meth:`fuse_pending`)."""
             try:
-                obs = msg_to_observations(msg, sigma_pos=self.p["sigma_pos"], sigma_rot=self.p["sigma_rot"])
-                obs = self.state.validate_observations(name, obs)
+                obs = self.parse_observations(name, msg)
             except (GridMessageError, EvidenceError) as exc:
                 self.get_logger().warning(f"/affordances/{name}/observation: rejected: {exc}")
                 return
-            if self.journal is not None:
-                self.journal.append(name, obs, source=f"/affordances/{name}/observation",
-                                    stamp=(msg.header.stamp.sec, msg.header.stamp.nanosec))
-            changed = self.state.add_observations(name, obs)
-            self.publish(changed)
+            self.pending.append((name, obs, msg, False))
+
+        def drain_observations(self, limit: int = 5000):
+            """Take every observation message already queued (up to ``limit``) into the batch.
+
+            The executor hands a subscription one message per wait cycle, and
+            this timer is ready again in each one while a burst is fused, so
+            without the drain every batch would be a single message. Uses
+            rclpy's Subscription.handle.take_message, what the executor itself
+            calls.
+            """
+            taken = 0
+            for name, sub in self.obs_subs.items():
+                while taken < limit:
+                    with sub.handle:
+                        got = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if got is None:
+                        break
+                    taken += 1
+                    self.on_observation(name, got[0])
+            return taken
+
+        def srv_observe(self, request, response):
+            """Acknowledged path: each parameter is answered after its observations are in the journal."""
+            for param in request.parameters:
+                result = SetParametersResult(successful=False)
+                try:
+                    entry = parse_parameter(param)
+                    if entry.request_id in self.accepted_ids:
+                        result.successful, result.reason = True, (
+                            f"accepted before (request id {entry.request_id!r}): not fused again")
+                        response.results.append(result)
+                        continue
+                    obs = self.parse_observations(entry.affordance, entry.msg)
+                except (GridMessageError, EvidenceError) as exc:
+                    result.reason = f"rejected: {exc}"
+                    self.get_logger().warning(f"{SERVICE} {param.name}: {result.reason}")
+                    response.results.append(result)
+                    continue
+                where = "in memory only (no journal)"
+                if self.journal is not None:
+                    rec = self.journal.append(entry.affordance, obs, source=SERVICE, id=entry.request_id,
+                                              stamp=(entry.msg.header.stamp.sec, entry.msg.header.stamp.nanosec))
+                    where = f"journal record {rec.seq}"
+                self.accepted_ids.add(entry.request_id)
+                self.pending.append((entry.affordance, obs, entry.msg, True))
+                result.successful = True
+                result.reason = f"accepted: {len(obs)} observation(s), {where}; fused with the next batch"
+                response.results.append(result)
+            return response
+
+        def fuse_pending(self):
+            """Fuse every observation received since the last batch at once and publish each changed grid once.
+
+            Dempster's rule is commutative and associative, so one batch gives
+            the joint belief of fusing the observations one by one (tested).
+            Topic messages are journaled here, all with one fsync, before any
+            is applied.
+            """
+            self.drain_observations()
+            if not self.pending:
+                return
+            t0 = time.perf_counter()
+            batch, self.pending = self.pending, []
+            if self.journal is not None and not all(j for *_, j in batch):
+                for name, obs, msg, journaled in batch:
+                    if not journaled:
+                        self.journal.append(name, obs, source=f"/affordances/{name}/observation", sync=False,
+                                            stamp=(msg.header.stamp.sec, msg.header.stamp.nanosec))
+                self.journal.sync()
+            by_name: dict = {}
+            for name, obs, _, _ in batch:
+                by_name.setdefault(name, []).extend(obs)
+            changed = []
+            for name, obs in by_name.items():
+                changed += [n for n in self.state.add_observations(name, obs) if n not in changed]
+            t1 = time.perf_counter()
+            self.publish([n for n in self.state.order if n in changed])
+            for name, _, msg, _ in batch:
+                self.accepted_pubs[name].publish(msg)
+            n_obs = sum(len(o) for o in by_name.values())
             self.get_logger().info(
-                f"{name}: fused {len(obs)} observation(s) (b={obs[0].belief:g}, d={obs[0].disbelief:g}, "
-                f"eta={obs[0].eta:g}); updated {len(changed)} affordance(s) in {1e3 * (time.perf_counter() - t0):.1f} ms")
+                f"fused {n_obs} observation(s) from {len(batch)} message(s) "
+                f"({', '.join(f'{n}: {len(o)}' for n, o in by_name.items())}); updated {len(changed)} affordance(s) "
+                f"in {1e3 * (t1 - t0):.1f} ms, published in {1e3 * (time.perf_counter() - t1):.1f} ms")
 
         # -- outputs ------------------------------------------------------------------------
         def publish(self, names):

@@ -15,13 +15,13 @@ import time
 
 import numpy as np
 
-from .common import Param, declare, events_qos, latched_qos, latest_qos, run
+from .common import Param, declare, latched_qos, latest_qos, run
 
 NODE = "validation_executor"
 DESCRIPTION = ("Validates an affordance by experiment: picks the most uncertain or conflicting pose "
                "(Eq. 13) on the smallest unvalidated primitive, drives the robot there through /base_goal and "
-               "/joint_trajectory, decides the outcome from /joint_states (and the camera), and publishes "
-               "the observation on /affordances/<affordance>/observation.")
+               "/joint_trajectory, decides the outcome from /joint_states (and the camera), and sends "
+               "the observation to evidence_fusion over /affordances/observe until it is accepted.")
 PARAMS = [
     Param("affordance", "g_prismatic", "affordance to validate: g_prismatic (ARMAR-III grasp) or support (ARMAR-4 foot press)"),
     Param("robot", "armar3", "robot model used for planning (armar3 | armar4); must match the driver"),
@@ -77,7 +77,7 @@ TOPICS = [
     "sub /base_pose (geometry_msgs/PoseStamped)",
     "sub /camera/points (sensor_msgs/PointCloud2, latest only)",
     "sub /affordances/<affordance>/validate (geometry_msgs/PoseStamped): pilot request",
-    "pub /affordances/<affordance>/observation (sensor_msgs/PointCloud2, reliable, depth 100)",
+    "client /affordances/observe (rcl_interfaces/SetParameters): every observation, retried until accepted",
     "pub /joint_trajectory (trajectory_msgs/JointTrajectory)",
     "pub /base_goal (geometry_msgs/PoseStamped)",
     "pub /validation/status (diagnostic_msgs/DiagnosticArray)",
@@ -109,6 +109,7 @@ def make_node():
     from ..validation.experiments import Aborted, Tolerances, prismatic_grasp, support_press
     from ..validation.outcome import Outcome, observation_for
     from ..validation.planning import GraspPlanner, PressPlanner, obstacles_from_primitives
+    from .observe_client import AcknowledgedSender
 
     class ValidationExecutor(Node):
         def __init__(self):
@@ -163,7 +164,8 @@ def make_node():
             self.create_subscription(PoseStamped, "/base_pose", self.on_base, 10)
             self.create_subscription(PointCloud2, "/camera/points", self.on_cloud, latest_qos())
             self.create_subscription(PoseStamped, f"/affordances/{a}/validate", self.on_request, 10)
-            self.obs_pub = self.create_publisher(PointCloud2, f"/affordances/{a}/observation", events_qos())
+            # observations go over the acknowledged path and are retried until evidence_fusion confirms them
+            self.obs_sender = AcknowledgedSender(self, a)
             self.traj_pub = self.create_publisher(JointTrajectory, "/joint_trajectory", 10)
             self.base_pub = self.create_publisher(PoseStamped, "/base_goal", 10)
             self.status_pub = self.create_publisher(DiagnosticArray, "/validation/status", 10)
@@ -415,7 +417,7 @@ def make_node():
             obs = [observation_for(out, c["positions"][i], c["quaternions"][i], eta=self.p["eta_unreachable"],
                                    sigma_pos=self.p["sigma_pos_unreachable"], sigma_rot=self.p["sigma_rot_unreachable"])
                    for i in bad]
-            self.obs_pub.publish(observations_to_msg(obs, frame_id="world", stamp=self.get_clock().now().to_msg()))
+            self.obs_sender.send(observations_to_msg(obs, frame_id="world", stamp=self.get_clock().now().to_msg()))
             self.awaiting_update = (self.grid_count, time.monotonic())
             self.state = "waiting for the fused belief"
             self.publish_status()
@@ -484,7 +486,7 @@ def make_node():
             where = t.position if outcome.position is None else np.asarray([outcome.position], dtype=float)
             obs = observation_for(outcome, where, t.quaternion, eta=eta, sigma_pos=sp, sigma_rot=sr)
             msg = observations_to_msg([obs], frame_id="world", stamp=self.get_clock().now().to_msg())
-            self.obs_pub.publish(msg)
+            self.obs_sender.send(msg)
             self.last_outcome = f"{outcome.reason} ({outcome.value:.3f})"
             self.get_logger().info(f"experiment {self.count} on primitive {t.primitive_id}: {outcome.reason} "
                                    f"(value {outcome.value:.3f}) -> observation b={obs.belief:g} d={obs.disbelief:g} "
