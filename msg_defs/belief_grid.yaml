@@ -2,6 +2,8 @@
 # Read by affordance_ros/ros_msgs/belief_grid.py: the field lists below ARE the
 # layout the code produces and requires. Fields are packed in this order, without
 # padding, little endian (see affordance_ros/ros_msgs/pointcloud.py).
+format: affordance_ros/belief_grid
+version: 1
 message: sensor_msgs/msg/PointCloud2
 topics:
   - /affordances/<name>/visual   # belief_evaluator: visual evidence (extensive observation)

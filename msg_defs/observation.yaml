@@ -2,9 +2,17 @@
 # sensor_msgs/msg/PointCloud2 on /affordances/<name>/observation. Each point is one
 # observation at one reference pose (or pose pair), before spatial generalization
 # (Eq. 8). Read by affordance_ros/ros_msgs/observation.py.
+format: affordance_ros/observation
+version: 1
 message: sensor_msgs/msg/PointCloud2
 topics:
-  - /affordances/<name>/observation
+  - /affordances/<name>/observation   # into evidence_fusion
+  - /affordances/<name>/accepted      # out of evidence_fusion: every accepted observation message, by either path
+# QoS contract (no evidence lost): reliable, volatile, history KEEP_ALL on publishers AND subscribers
+# (nodes/common.observations_qos). No queue overwrites a sample; a reader that falls behind holds the
+# writer back (publish blocks) instead of dropping. A KEEP_LAST publisher still matches but may lose
+# samples in a burst from its own history. evidence_fusion journals and fuses every message exactly
+# once; senders that must know it arrived use the service of observe_service.yaml.
 header:
   frame_id: frame of the reference poses (the world frame)
   stamp: time of the experiment or statement

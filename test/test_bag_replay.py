@@ -33,14 +33,18 @@ def replay(name: str, tmp_path, overrides: dict | None = None):
     from sensor_msgs.msg import PointCloud2
     from visualization_msgs.msg import MarkerArray
 
-    from affordance_ros.nodes.common import latched_qos
+    from affordance_ros.nodes.common import latched_qos, observations_qos
 
     s = SESSIONS[name]
     a = s["affordance"]
     bag = REPO / "bags" / name
     outs = ["/primitives", f"/affordances/{a}/visual", f"/affordances/{a}/belief"]
-    rec = recorded(bag, outs + [f"/affordances/{a}/observation"])
-    n_obs = len(rec[f"/affordances/{a}/observation"])
+    # The evidence the fusion accepted: bags since issue 14 hold the fusion's echo /accepted (the executor
+    # uses the acknowledged service), older ones the /observation topic. The echo is replayed onto the topic.
+    obs_topic = f"/affordances/{a}/observation"
+    rec = recorded(bag, outs + [obs_topic, f"/affordances/{a}/accepted"])
+    source = f"/affordances/{a}/accepted" if rec[f"/affordances/{a}/accepted"] else obs_topic
+    n_obs = len(rec[source])
     params = {k: dict(v) for k, v in s.items() if k != "affordance"}
     for node, extra in (overrides or {}).items():
         params[node].update(extra)
@@ -49,21 +53,28 @@ def replay(name: str, tmp_path, overrides: dict | None = None):
     client.subscribe(MarkerArray, "/primitives", latched_qos())
     client.subscribe(PointCloud2, f"/affordances/{a}/visual", latched_qos())
     client.subscribe(PointCloud2, f"/affordances/{a}/belief", latched_qos())
+    client.subscribe(PointCloud2, f"/affordances/{a}/accepted", observations_qos())
     procs = [NodeProcess(n, params[n], log_dir=tmp_path) for n in ("primitive_extractor", "belief_evaluator",
                                                                    "evidence_fusion")]
     try:
         client.spin_for(2.0)
         player = NodeProcess("bag_player", {"bag": str(bag), "rate": 2.0, "wait_for_subscribers": 1,
-                                            "topics": ["/camera/points", "/camera/pose",
-                                                       f"/affordances/{a}/observation"]}, log_dir=tmp_path)
+                                            "topics": ["/camera/points", "/camera/pose", source],
+                                            "remap": [f"{source}:={obs_topic}"]}, log_dir=tmp_path)
         procs.append(player)
 
-        def done():
-            beliefs = client.received[f"/affordances/{a}/belief"]
-            return len(beliefs) >= 1 + n_obs and client.received["/primitives"]
-
-        client.spin_until(done, 240, f"{n_obs + 1} belief messages")
-        client.spin_for(1.0)
+        # every recorded observation accepted (echoed by the fusion after it published their belief) ...
+        client.spin_until(lambda: len(client.received[f"/affordances/{a}/accepted"]) >= n_obs
+                          and client.received["/primitives"] and client.received[f"/affordances/{a}/belief"], 240,
+                          f"{n_obs} accepted observation messages")
+        # ... and a joint belief with all of them fused: the newest one with the final stamp equal to the
+        # recording, or (for a changed replay) no newer one within 5 s
+        final = deserialize(*rec[f"/affordances/{a}/belief"][-1])
+        try:
+            client.spin_until(lambda: not compare_grids(final, client.received[f"/affordances/{a}/belief"][-1], ""),
+                              5, "the recorded final joint belief")
+        except TimeoutError:
+            pass
         for p in procs[:3]:
             assert p.alive(), p.output()[-2000:]
     finally:

@@ -45,8 +45,8 @@ def graph(tmp_path):
     obs_pub = client.publisher(PointCloud2, "/affordances/g_prismatic/observation", observations_qos())
     pub.publish(primitives_msg())
     try:
-        client.spin_until(lambda: all(client.received[f"/affordances/{n}/belief"] for n in NAMES), 90,
-                          "every belief grid")
+        client.spin_until(lambda: all(client.received[f"/affordances/{n}/{t}"] for n in NAMES
+                                      for t in ("belief", "visual")), 90, "every visual and belief grid")
         client.wait_for_subscribers(obs_pub)
         yield client, procs, obs_pub, journal, tmp_path
     finally:
@@ -60,13 +60,22 @@ def last_grid(client, topic):
     return msg_to_grid(client.received[topic][-1])
 
 
-def reference_state(client):
+def as_sent(grid):
+    """The grid as evidence_fusion receives it: masses through the compact (float32) layout."""
+    from affordance_ros.core.belief import BeliefGrid
+    from affordance_ros.ros_msgs import compact
+
+    arr, _ = compact.read(compact.masses_msg(grid.belief, grid.disbelief, scene=0), compact.MASSES)
+    return BeliefGrid(grid.poses, *compact.masses_from(arr), validate=False)
+
+
+def reference_state(client, names=None):
     """The core's computation of the same inputs, from the grids the evaluator published."""
-    st = EvidenceState(H, cutoff=1e-9)
+    st = EvidenceState(H, names, cutoff=1e-9)
     st.set_properties(PropertyTable(H.property_masses(ALL), [p.id for p in ALL]))
-    for n in NAMES:
+    for n in st.order:
         gm = last_grid(client, f"/affordances/{n}/visual")
-        st.offer_visual(n, gm.grid, gm.pose_index, stamp=(5, 0))
+        st.offer_visual(n, as_sent(gm.grid), gm.pose_index, stamp=(5, 0))
     return st
 
 
@@ -88,9 +97,10 @@ def test_visual_grids_match_the_core(graph):
             # The primitives went through a MarkerArray and back: equal up to rounding.
             np.testing.assert_allclose(a, b, atol=1e-12, rtol=0)
         np.testing.assert_allclose(got.grid.poses.positions, expected[n].poses.positions, atol=1e-6)
-        # The joint belief without observations is the visual evidence.
+        # The joint belief without observations is the visual evidence, up to the float32 masses it
+        # crossed as (derived affordances: their rule over float32 operands; 2e-8 measured).
         joint = last_grid(client, f"/affordances/{n}/belief")
-        np.testing.assert_array_equal(joint.grid.belief, got.grid.belief)
+        np.testing.assert_allclose(joint.grid.belief, got.grid.belief, atol=1e-7, rtol=0)
     assert all(p.alive() for p in procs)
 
 
@@ -280,10 +290,7 @@ def test_a_burst_from_two_publishers_loses_nothing(graph):
     assert sorted(r.stamp for r in records) == sorted((p, i) for p in range(pubs) for i in range(per))
     assert "rejected" not in procs[1].output()
     # the joint belief equals the core fusing all 2000 one by one
-    ref = EvidenceState(H, ["g_prismatic"], cutoff=1e-9)
-    ref.set_properties(PropertyTable(H.property_masses(ALL), [p.id for p in ALL]))
-    gm = last_grid(client, "/affordances/g_prismatic/visual")
-    ref.offer_visual("g_prismatic", gm.grid, gm.pose_index, stamp=(5, 0))
+    ref = reference_state(client, ["g_prismatic"])
     for d in data:
         for i in range(per):
             ref.add_observations("g_prismatic", [SelectiveObservation.create(
@@ -382,3 +389,45 @@ def test_the_executor_sender_retries_until_confirmed(tmp_path):
         client.close()
         if fusion is not None:
             fusion.stop()
+
+
+def test_compact_topics_and_the_subscriber_helper_equal_the_full_grids(graph):
+    """Late joiner from the latched compact grids, then live updates: equal to the layout-1 grids."""
+    from affordance_ros.nodes.belief_client import BeliefSubscriber
+
+    client, procs, obs_pub, _, _ = graph
+    live = BeliefSubscriber(client.node, NAMES)
+    client.spin_until(lambda: all(live.ready(n) for n in NAMES), 60, "every compact belief")
+
+    def check(helper):
+        for n in NAMES:
+            full = last_grid(client, f"/affordances/{n}/belief").grid
+            got = helper.grid(n)
+            assert len(got) == len(full), n
+            # float32 poses on both paths (a few rows of a derived grid differ by 1e-8 in float32 rounding)
+            np.testing.assert_allclose(got.poses.positions, full.poses.positions, atol=1e-6, rtol=0, err_msg=n)
+            np.testing.assert_allclose(got.poses.quaternions, full.poses.quaternions, atol=1e-6, rtol=0)
+            for a, b in zip(got.masses, full.masses):   # float32 masses: 3e-8 each, 6e-8 for m(X)
+                np.testing.assert_allclose(a, b, atol=6e-8, rtol=0, err_msg=n)
+
+    check(live)
+    touched = ["g_prismatic"] + H.dependents("g_prismatic")
+    for i in range(5):
+        count = {n: len(client.received[f"/affordances/{n}/belief"]) for n in touched}
+        applied = live.received["update"]
+        obs_pub.publish(observations_to_msg([bar_obs(i % 3 != 0, k=i)]))
+        client.spin_until(lambda: all(len(client.received[f"/affordances/{n}/belief"]) > count[n] for n in touched)
+                          and live.received["update"] >= applied + len(touched), 30, f"observation {i}")
+    assert live.received["update"] >= 5 and not live.errors
+    check(live)
+    # a late joiner (latched full grids only) holds exactly what the live subscriber built from updates
+    late = BeliefSubscriber(client.node, NAMES)
+    client.spin_until(lambda: all(late.ready(n) for n in NAMES), 60, "the late joiner's grids")
+    for n in NAMES:
+        assert late.trackers[n].seq == live.trackers[n].seq, n
+        np.testing.assert_array_equal(late.trackers[n].belief, live.trackers[n].belief, err_msg=n)
+        np.testing.assert_array_equal(late.trackers[n].disbelief, live.trackers[n].disbelief, err_msg=n)
+    # on the wire: the compact joint beliefs with their pose grid are a fraction of the layout-1 grids
+    v1 = sum(len(client.received[f"/affordances/{n}/belief"][-1].data) for n in NAMES)
+    assert late.bytes < v1 / 3, (late.bytes, v1)
+

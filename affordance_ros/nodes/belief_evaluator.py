@@ -10,11 +10,15 @@ from __future__ import annotations
 
 import time
 
-from .common import Param, declare, latched_qos, load_hierarchy, run
+import numpy as np
+
+from .common import OnDemandPublisher, Param, declare, latched_qos, load_hierarchy, run
 
 NODE = "belief_evaluator"
-DESCRIPTION = ("Evaluates the affordance hierarchy on /primitives and publishes one visual belief grid per "
-               "affordance on /affordances/<name>/visual (sensor_msgs/PointCloud2, latched).")
+DESCRIPTION = ("Evaluates the affordance hierarchy on /primitives and publishes the scene's pose grid once "
+               "(/affordances/poses, /affordances/pairs) and per affordance its layout and visual masses "
+               "(msg_defs/compact_grid.yaml); the full version-1 grids on /affordances/<name>/visual only while "
+               "subscribed (sensor_msgs/PointCloud2, all latched).")
 PARAMS = [
     Param("hierarchy_file", "", "affordance hierarchy YAML; empty = the package's config/affordances.yaml"),
     Param("affordances", [""], "affordances to publish (their rule operands are added); [''] = all"),
@@ -22,10 +26,13 @@ PARAMS = [
     Param("orientations", 16, "sampled orientations per position (about the approach axis)", (1, 64)),
     Param("eta", 0.5, "certainty of visual evidence in [0, 1]; 1 - eta becomes uncertainty", (0.0, 1.0)),
     Param("frame_id", "", "frame of the published grids; empty = the frame of /primitives"),
+    Param("warm_up", True, "evaluate a small synthetic scene at start, so the first real one runs warm"),
 ]
 TOPICS = [
     "sub /primitives (visualization_msgs/MarkerArray, reliable + transient local)",
-    "pub /affordances/<name>/visual (sensor_msgs/PointCloud2, reliable + transient local)",
+    "pub /affordances/poses, /affordances/pairs (sensor_msgs/PointCloud2, latched; once per scene)",
+    "pub /affordances/<name>/layout, /affordances/<name>/visual_masses (sensor_msgs/PointCloud2, latched)",
+    "pub /affordances/<name>/visual (sensor_msgs/PointCloud2, latched; layout 1, only while subscribed)",
 ]
 
 
@@ -35,6 +42,7 @@ def make_node():
     from visualization_msgs.msg import MarkerArray
 
     from ..affordances.checks import primitives_from_msg
+    from ..ros_msgs import compact
     from ..ros_msgs.belief_grid import grid_to_msg
 
     class BeliefEvaluator(Node):
@@ -44,8 +52,18 @@ def make_node():
             self.hierarchy, wanted = load_hierarchy(NODE, self.p["hierarchy_file"], self.p["affordances"])
             self.names = self.hierarchy.closure(wanted) if wanted else set(self.hierarchy.order)
             latched = latched_qos()
-            self.pubs = {n: self.create_publisher(PointCloud2, f"/affordances/{n}/visual", latched)
-                         for n in self.hierarchy.order if n in self.names}
+            ordered = [n for n in self.hierarchy.order if n in self.names]
+            self.pubs = {n: OnDemandPublisher(self, PointCloud2, f"/affordances/{n}/visual", latched) for n in ordered}
+            self.layout_pubs = {n: self.create_publisher(PointCloud2, f"/affordances/{n}/layout", latched)
+                                for n in ordered}
+            self.masses_pubs = {n: self.create_publisher(PointCloud2, f"/affordances/{n}/visual_masses", latched)
+                                for n in ordered}
+            self.poses_pub = self.create_publisher(PointCloud2, "/affordances/poses", latched)
+            self.pairs_pub = self.create_publisher(PointCloud2, "/affordances/pairs", latched)
+            self.scene_id = None
+            self.create_timer(0.25, lambda: [p.poll() for p in self.pubs.values()])
+            if self.p["warm_up"]:
+                self.warm_up()
             self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
             self.get_logger().info(f"evaluating {len(self.pubs)} affordances at {self.p['spacing']:g} m, "
                                    f"{self.p['orientations']} orientations, eta {self.p['eta']:g}")
@@ -66,11 +84,55 @@ def make_node():
                 self.get_logger().error(f"/primitives: evaluation failed, nothing published: {exc}")
                 return
             t1 = time.perf_counter()
+            pose_msg, pair_msg, sid = compact.scene_messages(scene.poses, scene.pairs, frame_id=frame, stamp=stamp)
+            new_scene = sid != self.scene_id
+            if new_scene:       # an unchanged view keeps its latched pose grid: receivers have it
+                self.poses_pub.publish(pose_msg)
+                self.pairs_pub.publish(pair_msg)
+                self.scene_id = sid
             for name, pub in self.pubs.items():
-                pub.publish(grid_to_msg(grids[name], layout[name].scene_index, frame_id=frame, stamp=stamp))
+                g, idx = grids[name], layout[name].scene_index
+                self.layout_pubs[name].publish(compact.layout_msg(idx, bimanual=g.poses.n_effectors == 2,
+                                                                  pairs=scene.pairs, scene=sid, frame_id=frame,
+                                                                  stamp=stamp))
+                self.masses_pubs[name].publish(compact.masses_msg(g.belief, g.disbelief, scene=sid, frame_id=frame,
+                                                                  stamp=stamp))
+                pub.offer(lambda g=g, idx=idx: grid_to_msg(g, idx, frame_id=frame, stamp=stamp))
             self.get_logger().info(
                 f"{len(prims)} primitives -> {len(scene.poses)} poses, {len(scene.pairs)} pairs; evaluated in "
-                f"{1e3 * (t1 - t0):.0f} ms, published {len(self.pubs)} grids in {1e3 * (time.perf_counter() - t1):.0f} ms")
+                f"{1e3 * (t1 - t0):.0f} ms, published {len(self.pubs)} grids in {1e3 * (time.perf_counter() - t1):.0f} ms"
+                f" (scene {sid:016x}{', new pose grid' if new_scene else ', pose grid unchanged'})")
+
+        def warm_up(self):
+            """Run sampling, evaluation and message building once on a small synthetic scene (nothing published).
+
+            The first evaluation in a process pays for imports, lazily built
+            tables and numpy / scipy first calls; doing that at start keeps
+            the first real view as fast as later ones (issue 14, section 6).
+            """
+            from ..core.primitives import Cylinder, Plane, Sphere
+
+            t0 = time.perf_counter()
+            # a table, a wall, a bar and a knob: every kind of primitive, so every code path runs once
+            table = np.array([[0.0, 0.0, 0.8], [0.6, 0.0, 0.8], [0.6, 0.4, 0.8], [0.0, 0.4, 0.8]])
+            wall = np.array([[1.0, -0.5, 0.0], [1.0, 0.5, 0.0], [1.0, 0.5, 1.5], [1.0, -0.5, 1.5]])
+            prims = [Plane(0, np.array([0.0, 0.0, 1.0]), -0.8, table),
+                     Plane(1, np.array([-1.0, 0.0, 0.0]), 1.0, wall),
+                     Cylinder(2, np.array([0.9, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]), 0.015, 0.3),
+                     Sphere(3, np.array([0.9, 0.3, 0.9]), 0.02)]
+            try:
+                scene = self.hierarchy.sample(prims, self.p["spacing"], self.p["orientations"])
+                layout = self.hierarchy.layout(scene, self.names)
+                grids = self.hierarchy.evaluate(scene, eta=self.p["eta"], only=self.names)
+                _, _, sid = compact.scene_messages(scene.poses, scene.pairs)
+                for name in self.pubs:
+                    compact.masses_msg(grids[name].belief, grids[name].disbelief, scene=sid)
+                    compact.layout_msg(layout[name].scene_index, bimanual=grids[name].poses.n_effectors == 2,
+                                       pairs=scene.pairs, scene=sid)
+            except Exception as exc:   # a warm-up problem must not stop the node; the real scene will say more
+                self.get_logger().warning(f"warm-up failed: {type(exc).__name__}: {exc}")
+                return
+            self.get_logger().info(f"warmed up in {1e3 * (time.perf_counter() - t0):.0f} ms")
 
     return BeliefEvaluator()
 

@@ -96,6 +96,35 @@ def events_qos(depth: int = 100):
                       durability=DurabilityPolicy.VOLATILE)
 
 
+class OnDemandPublisher:
+    """A latched publisher of large display messages, published only while somebody subscribes.
+
+    The version-1 belief grids (every pose, float64 masses) are what RViz and
+    the pilot's tools display, but 10x the bytes of the compact layout: they
+    are built and sent only when the topic has subscribers. :meth:`offer`
+    gives the builder of the current message (sent at once if subscribed);
+    :meth:`poll` (a node timer) sends it when a subscriber appeared since.
+    """
+
+    def __init__(self, node, msg_type, topic: str, qos):
+        self.pub = node.create_publisher(msg_type, topic, qos)
+        self.build = None
+        self.dirty = False
+        self.sent = 0
+
+    def offer(self, build) -> bool:
+        self.build, self.dirty = build, True
+        return self.poll()
+
+    def poll(self) -> bool:
+        if not self.dirty or self.build is None or self.pub.get_subscription_count() == 0:
+            return False
+        self.pub.publish(self.build())
+        self.dirty = False
+        self.sent += 1
+        return True
+
+
 # --- main ------------------------------------------------------------------------------------
 
 def usage(executable: str, description: str, params: Sequence[Param], topics: Sequence[str] = ()) -> str:

@@ -9,8 +9,11 @@ import math
 import os
 import time
 
+import numpy as np
 
-from .common import Param, declare, latched_qos, load_hierarchy, observations_qos, release_free_memory, run
+
+from .common import (OnDemandPublisher, Param, declare, latched_qos, load_hierarchy, observations_qos,
+                     release_free_memory, run)
 
 NODE = "evidence_fusion"
 DESCRIPTION = ("Fuses visual belief grids (/affordances/<name>/visual) and selective observations "
@@ -38,11 +41,14 @@ PARAMS = [
 ]
 TOPICS = [
     "sub /primitives (visualization_msgs/MarkerArray, latched)",
-    "sub /affordances/<name>/visual (sensor_msgs/PointCloud2, latched)",
+    "sub /affordances/poses, /affordances/pairs, /affordances/<name>/layout, /affordances/<name>/visual_masses "
+    "(sensor_msgs/PointCloud2, latched; msg_defs/compact_grid.yaml)",
     "sub /affordances/<name>/observation (sensor_msgs/PointCloud2, reliable, keep all: nothing is dropped)",
     "srv /affordances/observe (rcl_interfaces/SetParameters: observations, answered after the journal write)",
     "pub /affordances/<name>/accepted (sensor_msgs/PointCloud2, reliable, keep all: every accepted observation)",
-    "pub /affordances/<name>/belief (sensor_msgs/PointCloud2, reliable + transient local)",
+    "pub /affordances/<name>/belief_masses (sensor_msgs/PointCloud2, latched: the joint belief, compact)",
+    "pub /affordances/<name>/belief_updates (sensor_msgs/PointCloud2, reliable, keep all: changed rows)",
+    "pub /affordances/<name>/belief (sensor_msgs/PointCloud2, latched; layout 1, only while subscribed)",
     "pub /affordances/markers (visualization_msgs/MarkerArray, reliable + transient local)",
     "pub /affordances/status (diagnostic_msgs/DiagnosticArray)",
 ]
@@ -57,10 +63,11 @@ def make_node():
     from ..affordances.hierarchy import PropertyTable
     from ..evidence.journal import Journal
     from ..evidence.state import EvidenceError, EvidenceState
-    from ..ros_msgs.belief_grid import GridMessageError, grid_to_msg, msg_to_grid, msg_to_observations
+    from ..ros_msgs.belief_grid import GridMessageError, grid_to_msg, msg_to_observations
     from rcl_interfaces.msg import SetParametersResult
     from rcl_interfaces.srv import SetParameters
 
+    from ..ros_msgs import compact
     from ..ros_msgs.markers import belief_marker
     from ..ros_msgs.observe import SERVICE, parse_parameter
     from ..affordances.checks import primitives_from_msg
@@ -91,16 +98,36 @@ def make_node():
                                        f"from {len(self.journal.records)} record(s)")
             latched = latched_qos()
             self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
+            self.scene = compact.SceneGrids()
+            self.waiting: dict = {}             # name -> visual masses message whose scene is not complete yet
+            self.scene_id = 0
+            self.seq: dict = {}                 # name -> state number of the last published joint belief
+            self.sent: dict = {}                # name -> (belief, disbelief) float32 last published
+            self.create_subscription(PointCloud2, "/affordances/poses",
+                                     lambda m: self.on_scene_part(self.scene.add_poses, m, "/affordances/poses"),
+                                     latched)
+            self.create_subscription(PointCloud2, "/affordances/pairs",
+                                     lambda m: self.on_scene_part(self.scene.add_pairs, m, "/affordances/pairs"),
+                                     latched)
             self.belief_pubs = {}
+            self.masses_pubs, self.update_pubs = {}, {}
             self.accepted_pubs = {}
             self.obs_subs = {}
             for name in self.state.order:
-                self.create_subscription(PointCloud2, f"/affordances/{name}/visual",
+                self.create_subscription(PointCloud2, f"/affordances/{name}/visual_masses",
                                          lambda msg, n=name: self.on_visual(n, msg), latched)
+                self.create_subscription(
+                    PointCloud2, f"/affordances/{name}/layout",
+                    lambda msg, n=name: self.on_scene_part(lambda m: self.scene.add_layout(n, m), msg,
+                                                           f"/affordances/{n}/layout"), latched)
                 self.obs_subs[name] = self.create_subscription(
                     PointCloud2, f"/affordances/{name}/observation", lambda msg, n=name: self.on_observation(n, msg),
                     observations_qos())
-                self.belief_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/belief", latched)
+                self.belief_pubs[name] = OnDemandPublisher(self, PointCloud2, f"/affordances/{name}/belief", latched)
+                self.masses_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/belief_masses",
+                                                               latched)
+                self.update_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/belief_updates",
+                                                               observations_qos())
                 self.accepted_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/accepted",
                                                                  observations_qos())
             self.create_service(SetParameters, SERVICE, self.srv_observe)
@@ -111,6 +138,7 @@ def make_node():
             self.markers, self.dirty_markers = {}, set()
             self.warned_topics = set()
             self.create_timer(self.p["marker_period"], self.publish_markers)
+            self.create_timer(0.25, lambda: [p.poll() for p in self.belief_pubs.values()])
             self.last_stamp = None
             self.get_logger().info(f"fusing {len(self.state.order)} affordances: {', '.join(self.state.order)} "
                                    f"(rule {self.p['combination_rule']}, sigma_pos {self.p['sigma_pos']:g} m, "
@@ -131,18 +159,35 @@ def make_node():
                 self.state.set_properties(self.props_by_stamp[stamp])
                 self.publish(self.state.order)
 
+        def on_scene_part(self, add, msg, topic):
+            """A pose grid, pairs or layout message: store it, then offer the visual grids it completes."""
+            try:
+                add(msg)
+            except GridMessageError as exc:
+                self.get_logger().warning(f"{topic}: dropped: {exc}")
+                return
+            for name, waiting in list(self.waiting.items()):
+                self.on_visual(name, waiting)
+
         def on_visual(self, name, msg):
             try:
-                gm = msg_to_grid(msg, max_points=self.p["max_points"])
+                arr, meta = compact.read(msg, compact.MASSES, max_points=self.p["max_points"])
+                if not self.scene.ready(name, meta.scene):
+                    self.waiting[name] = msg         # its pose grid or layout is still on the way
+                    return
+                self.waiting.pop(name, None)
+                grid, scene_index, meta = self.scene.grid(name, msg)
                 stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-                adopted = self.state.offer_visual(name, gm.grid, gm.pose_index, stamp,
+                adopted = self.state.offer_visual(name, grid, scene_index, stamp,
                                                   props=self.props_by_stamp.get(stamp))
             except (GridMessageError, EvidenceError) as exc:
-                self.get_logger().warning(f"/affordances/{name}/visual: dropped: {exc}")
+                self.waiting.pop(name, None)
+                self.get_logger().warning(f"/affordances/{name}/visual_masses: dropped: {exc}")
                 return
             if adopted:
                 release_free_memory()           # the rebuild's temporaries (see nodes/common.py)
                 self.last_stamp = msg.header.stamp
+                self.scene_id = meta.scene
                 self.get_logger().info(f"adopted the visual grids of stamp {stamp[0]}.{stamp[1]:09d}"
                                        + ("" if self.state.ready else "; waiting for /primitives"))
                 self.publish(self.state.order)
@@ -235,7 +280,7 @@ def make_node():
             for name, obs in by_name.items():
                 changed += [n for n in self.state.add_observations(name, obs) if n not in changed]
             t1 = time.perf_counter()
-            self.publish([n for n in self.state.order if n in changed])
+            self.publish([n for n in self.state.order if n in changed], updates=True)
             for name, _, msg, _ in batch:
                 self.accepted_pubs[name].publish(msg)
             n_obs = sum(len(o) for o in by_name.values())
@@ -245,14 +290,34 @@ def make_node():
                 f"in {1e3 * (t1 - t0):.1f} ms, published in {1e3 * (time.perf_counter() - t1):.1f} ms")
 
         # -- outputs ------------------------------------------------------------------------
-        def publish(self, names):
+        def publish(self, names, updates: bool = False):
+            """Publish the joint beliefs of ``names``: compact updates (the changed rows, first: they are what
+            live subscribers wait for), the latched compact full grids, and the layout-1 grids if subscribed."""
             if not self.state.ready:
                 return
             stamp = self.last_stamp
+            frame = self.p["frame_id"]
             for name in names:
                 st = self.state.states[name]
-                self.belief_pubs[name].publish(grid_to_msg(st.joint, st.placed.scene_index,
-                                                           frame_id=self.p["frame_id"], stamp=stamp))
+                b32 = st.joint.belief.astype(np.float32)
+                d32 = st.joint.disbelief.astype(np.float32)
+                sid = self.scene_id
+                prev = self.sent.get(name)
+                base = self.seq.get(name, 0)
+                seq = max(base + 1, time.time_ns())
+                if updates and prev is not None and prev[2] == sid and len(prev[0]) == len(b32):
+                    rows = np.flatnonzero((b32 != prev[0]) | (d32 != prev[1]))
+                    self.update_pubs[name].publish(compact.update_msg(rows, b32[rows], d32[rows], scene=sid,
+                                                                      seq=seq, base=base, frame_id=frame,
+                                                                      stamp=stamp))
+                self.seq[name] = seq
+                self.sent[name] = (b32, d32, sid)
+                self.masses_pubs[name].publish(compact.masses_msg(b32, d32, scene=sid, seq=seq, frame_id=frame,
+                                                                  stamp=stamp))
+            for name in names:
+                st = self.state.states[name]
+                self.belief_pubs[name].offer(lambda st=st: grid_to_msg(st.joint, st.placed.scene_index,
+                                                                       frame_id=frame, stamp=self.last_stamp))
             self.dirty_markers.update(n for n in names if not self.hierarchy.affordances[n].bimanual)
 
         def publish_markers(self):

@@ -90,6 +90,10 @@ def msg_to_grid(msg, *, max_points: int = DEFAULT_MAX_POINTS) -> GridMessage:
     layout = _layout("belief_grid.yaml")
     try:
         names = {f.name for f in msg.fields}
+        if "x" not in names and {"belief", "disbelief"} <= names:
+            raise GridMessageError("belief grid: a compact layout-2 message (masses without poses, "
+                                   "msg_defs/compact_grid.yaml): read it with ros_msgs.compact or "
+                                   "nodes.belief_client.BeliefSubscriber")
         bimanual = "x2" in names
         fields = grid_fields(bimanual)
         arr = read_cloud(msg, required={n: dt for n, dt, _ in fields}, max_points=max_points).reshape(-1)
