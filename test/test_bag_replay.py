@@ -16,8 +16,12 @@ SESSIONS = yaml.safe_load((REPO / "bags" / "sessions.yaml").read_text())
 
 
 def recorded(bag: Path, topics):
+    """The bag's messages on ``topics`` (a topic the bag does not hold gives an empty list)."""
+    from affordance_ros.bags.io import bag_info
+
     out = {t: [] for t in topics}
-    for topic, msgtype, _, data in read_messages(bag, topics):
+    present = [t for t in topics if t in bag_info(bag).topics]
+    for topic, msgtype, _, data in read_messages(bag, present):
         out[topic].append((msgtype, data))
     return out
 

@@ -176,6 +176,7 @@ def make_node():
                     self.waiting[name] = msg         # its pose grid or layout is still on the way
                     return
                 self.waiting.pop(name, None)
+                t0 = time.perf_counter()
                 grid, scene_index, meta = self.scene.grid(name, msg)
                 stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
                 adopted = self.state.offer_visual(name, grid, scene_index, stamp,
@@ -188,9 +189,12 @@ def make_node():
                 release_free_memory()           # the rebuild's temporaries (see nodes/common.py)
                 self.last_stamp = msg.header.stamp
                 self.scene_id = meta.scene
-                self.get_logger().info(f"adopted the visual grids of stamp {stamp[0]}.{stamp[1]:09d}"
-                                       + ("" if self.state.ready else "; waiting for /primitives"))
+                t1 = time.perf_counter()
                 self.publish(self.state.order)
+                self.get_logger().info(f"adopted the visual grids of stamp {stamp[0]}.{stamp[1]:09d}"
+                                       + (f" in {1e3 * (t1 - t0):.0f} ms, published in "
+                                          f"{1e3 * (time.perf_counter() - t1):.0f} ms" if self.state.ready
+                                          else "; waiting for /primitives"))
 
         def parse_observations(self, name, msg):
             obs = msg_to_observations(msg, sigma_pos=self.p["sigma_pos"], sigma_rot=self.p["sigma_rot"])

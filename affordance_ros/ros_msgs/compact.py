@@ -286,6 +286,7 @@ class SceneGrids:
         self.scenes: dict[int, Scene] = {}
         self.pairs: dict[int, np.ndarray] = {}
         self.layouts: dict[tuple, tuple] = {}     # (name, scene) -> (bimanual, rows)
+        self._poses: dict[tuple, tuple] = {}      # (name, scene) -> (PoseGrid, scene index), built once
         self._order: list[int] = []
 
     def _touch(self, sid: int) -> None:
@@ -297,6 +298,7 @@ class SceneGrids:
             self.pairs.pop(old, None)
             for key in [k for k in self.layouts if k[1] == old]:
                 del self.layouts[key]
+                self._poses.pop(key, None)
         self._order = self._order[-self.keep:]
 
     def add_poses(self, msg) -> int:
@@ -313,7 +315,11 @@ class SceneGrids:
 
     def add_layout(self, name: str, msg) -> int:
         meta, bimanual, rows = layout_from_msg(msg)
-        self.layouts[(name, meta.scene)] = (bimanual, rows)
+        key = (name, meta.scene)
+        old = self.layouts.get(key)
+        if old is None or old[0] != bimanual or not np.array_equal(old[1], rows):
+            self._poses.pop(key, None)
+        self.layouts[key] = (bimanual, rows)
         return meta.scene
 
     def ready(self, name: str, sid: int) -> bool:
@@ -337,6 +343,11 @@ class SceneGrids:
         return idx
 
     def poses(self, name: str, sid: int) -> tuple[PoseGrid, np.ndarray]:
+        """(PoseGrid, scene index) of an affordance's grid; built once per scene and layout (then shared,
+        with the KD-trees and position groups cached on it: a new stamp of the same view costs nothing)."""
+        cached = self._poses.get((name, sid))
+        if cached is not None:
+            return cached
         sc = self.scenes[sid]
         idx = self.scene_index(name, sid)
         take = idx.reshape(len(idx), -1)
@@ -344,6 +355,7 @@ class SceneGrids:
             pg = PoseGrid.create(sc.positions[take], sc.quaternions[take], sc.primitive_ids[take[:, 0]])
         except BeliefError as exc:
             raise GridMessageError(f"{name}: {exc}") from None
+        self._poses[(name, sid)] = (pg, idx)
         return pg, idx
 
     def grid(self, name: str, masses_msg_) -> tuple[BeliefGrid, np.ndarray, Meta]:
