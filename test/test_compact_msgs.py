@@ -150,3 +150,25 @@ def test_the_layout_1_reader_names_the_compact_layout(kitchenette):
     g = kitchenette[3]["g_prismatic"]
     with pytest.raises(GridMessageError, match="compact layout-2 message"):
         msg_to_grid(compact.masses_msg(g.belief, g.disbelief, scene=1))
+
+
+def test_empty_grids_round_trip(kitchenette):
+    """An affordance with no poses (the kitchen's bi_g_prismatic: no bar pairs) is a valid grid."""
+    from affordance_ros.core.primitives import Plane
+
+    h = Hierarchy.from_yaml()
+    table = Plane(0, np.array([0.0, 0.0, 1.0]), -0.8,
+                  np.array([[0.0, 0.0, 0.8], [0.6, 0.0, 0.8], [0.6, 0.4, 0.8], [0.0, 0.4, 0.8]]))
+    scene = h.sample([table])
+    layout, grids = h.layout(scene), h.evaluate(scene, eta=0.5)
+    pose_msg, pair_msg, sid = compact.scene_messages(scene.poses, scene.pairs)
+    sg = compact.SceneGrids()
+    sg.add_poses(pose_msg)
+    sg.add_pairs(pair_msg)
+    empty = [n for n, g in grids.items() if len(g) == 0]
+    assert {"g_prismatic", "bi_g_prismatic"} <= set(empty)
+    for n in empty:
+        bimanual = grids[n].poses.n_effectors == 2
+        sg.add_layout(n, compact.layout_msg(layout[n].scene_index, bimanual=bimanual, pairs=scene.pairs, scene=sid))
+        got, idx, _ = sg.grid(n, compact.masses_msg(grids[n].belief, grids[n].disbelief, scene=sid))
+        assert len(got) == 0 and got.poses.n_effectors == (2 if bimanual else 1)

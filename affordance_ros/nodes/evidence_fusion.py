@@ -163,7 +163,7 @@ def make_node():
             """A pose grid, pairs or layout message: store it, then offer the visual grids it completes."""
             try:
                 add(msg)
-            except GridMessageError as exc:
+            except (ValueError, IndexError) as exc:
                 self.get_logger().warning(f"{topic}: dropped: {exc}")
                 return
             for name, waiting in list(self.waiting.items()):
@@ -181,9 +181,9 @@ def make_node():
                 stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
                 adopted = self.state.offer_visual(name, grid, scene_index, stamp,
                                                   props=self.props_by_stamp.get(stamp))
-            except (GridMessageError, EvidenceError) as exc:
-                self.waiting.pop(name, None)
-                self.get_logger().warning(f"/affordances/{name}/visual_masses: dropped: {exc}")
+            except (ValueError, IndexError) as exc:     # GridMessageError, EvidenceError and whatever a bad
+                self.waiting.pop(name, None)           # message trips below them: dropped, never fatal
+                self.get_logger().warning(f"/affordances/{name}/visual_masses: dropped: {type(exc).__name__}: {exc}")
                 return
             if adopted:
                 release_free_memory()           # the rebuild's temporaries (see nodes/common.py)

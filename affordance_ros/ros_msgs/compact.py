@@ -335,7 +335,7 @@ class SceneGrids:
             pairs = self.pairs[sid]
             if rows.size and (rows.max() >= len(pairs)):
                 raise GridMessageError(f"{name}: layout refers to pair {int(rows.max())}, the scene has {len(pairs)}")
-            idx = pairs[rows]
+            idx = pairs[rows].reshape(len(rows), 2)
         else:
             idx = rows
         if idx.size and (idx.min() < 0 or idx.max() >= n_poses):
@@ -350,7 +350,8 @@ class SceneGrids:
             return cached
         sc = self.scenes[sid]
         idx = self.scene_index(name, sid)
-        take = idx.reshape(len(idx), -1)
+        bimanual = self.layouts[(name, sid)][0]
+        take = idx.reshape(len(idx), 2 if bimanual else 1)
         try:
             pg = PoseGrid.create(sc.positions[take], sc.quaternions[take], sc.primitive_ids[take[:, 0]])
         except BeliefError as exc:
