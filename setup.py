@@ -35,7 +35,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.rviz") + glob("config/*.npz")),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.rviz") + glob("config/*.npz")
+         + glob("config/*.xml")),
         (f"share/{PACKAGE}/msg_defs", glob("msg_defs/*")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],

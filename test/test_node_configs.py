@@ -36,3 +36,20 @@ def test_help_lists_every_parameter(module, capsys):
     for p in mod.PARAMS:
         assert f"  {p.name} (" in out
     assert usage(mod.NODE, mod.DESCRIPTION, mod.PARAMS, mod.TOPICS) in out
+
+
+def test_nodes_use_the_package_dds_profile_unless_one_is_chosen():
+    import xml.etree.ElementTree as ET
+
+    from affordance_ros.nodes.common import use_dds_profile
+
+    env = {}
+    path = use_dds_profile(env)
+    assert path and env["FASTRTPS_DEFAULT_PROFILES_FILE"] == path
+    root = ET.parse(path).getroot()        # well-formed, with the two settings docs/graph.md explains
+    text = ET.tostring(root, encoding="unicode")
+    assert "segment_size" in text and "heartbeatPeriod" in text
+    mine = {"FASTRTPS_DEFAULT_PROFILES_FILE": "/elsewhere.xml"}
+    assert use_dds_profile(mine) is None and mine["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/elsewhere.xml"
+    other = {"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}
+    assert use_dds_profile(other) is None and "FASTRTPS_DEFAULT_PROFILES_FILE" not in other

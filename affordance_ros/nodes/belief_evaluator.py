@@ -61,6 +61,7 @@ def make_node():
             self.poses_pub = self.create_publisher(PointCloud2, "/affordances/poses", latched)
             self.pairs_pub = self.create_publisher(PointCloud2, "/affordances/pairs", latched)
             self.scene_id = None
+            self.seq = 0
             self.create_timer(0.25, lambda: [p.poll() for p in self.pubs.values()])
             if self.p["warm_up"]:
                 self.warm_up()
@@ -86,6 +87,7 @@ def make_node():
             t1 = time.perf_counter()
             pose_msg, pair_msg, sid = compact.scene_messages(scene.poses, scene.pairs, frame_id=frame, stamp=stamp)
             new_scene = sid != self.scene_id
+            self.seq = seq = max(self.seq + 1, time.time_ns())   # state number: increasing, also across restarts
             if new_scene:       # an unchanged view keeps its latched pose grid: receivers have it
                 self.poses_pub.publish(pose_msg)
                 self.pairs_pub.publish(pair_msg)
@@ -95,8 +97,8 @@ def make_node():
                 self.layout_pubs[name].publish(compact.layout_msg(idx, bimanual=g.poses.n_effectors == 2,
                                                                   pairs=scene.pairs, scene=sid, frame_id=frame,
                                                                   stamp=stamp))
-                self.masses_pubs[name].publish(compact.masses_msg(g.belief, g.disbelief, scene=sid, frame_id=frame,
-                                                                  stamp=stamp))
+                self.masses_pubs[name].publish(compact.masses_msg(g.belief, g.disbelief, scene=sid, seq=seq,
+                                                                  frame_id=frame, stamp=stamp))
                 pub.offer(lambda g=g, idx=idx: grid_to_msg(g, idx, frame_id=frame, stamp=stamp))
             self.get_logger().info(
                 f"{len(prims)} primitives -> {len(scene.poses)} poses, {len(scene.pairs)} pairs; evaluated in "

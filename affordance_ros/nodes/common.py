@@ -127,6 +127,26 @@ class OnDemandPublisher:
 
 # --- main ------------------------------------------------------------------------------------
 
+def use_dds_profile(environ=None) -> str | None:
+    """Point Fast DDS at ``config/fastdds.xml`` (large shared-memory segment, 50 ms heartbeats).
+
+    Only when the RMW is Fast DDS (the default) and the user has not chosen a
+    profile file (``FASTRTPS_DEFAULT_PROFILES_FILE``); must run before
+    ``rclpy.init``. Returns the file used, or None. Why: docs/graph.md.
+    """
+    import os
+
+    env = os.environ if environ is None else environ
+    if env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") != "rmw_fastrtps_cpp" \
+            or env.get("FASTRTPS_DEFAULT_PROFILES_FILE"):
+        return None
+    path = config_path("fastdds.xml")
+    if not path.is_file():
+        return None
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
+    return str(path)
+
+
 def usage(executable: str, description: str, params: Sequence[Param], topics: Sequence[str] = ()) -> str:
     lines = [f"usage: ros2 run affordance_ros {executable} [--ros-args [-p NAME:=VALUE]... "
              f"[--params-file config/{executable}.yaml] [-r FROM:=TO]...]", "", description, ""]
@@ -174,6 +194,7 @@ def run(make_node: Callable, executable: str, description: str, params: Sequence
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
+    use_dds_profile()
     rclpy.init(args=argv)
 
     def stop(signum, frame):   # SIGTERM behaves like Ctrl-C
@@ -213,6 +234,7 @@ def run_until_stopped(work: Callable, executable: str, description: str, params:
     def on_signal(signum, frame):
         stop["signal"] = signum
 
+    use_dds_profile()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
