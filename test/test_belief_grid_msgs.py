@@ -10,7 +10,7 @@ from affordance_ros.core.generalization import SelectiveObservation
 from affordance_ros.paths import msg_def_path
 from affordance_ros.ros_msgs.belief_grid import (GridMessageError, grid_fields, grid_to_msg, msg_to_grid,
                                                  msg_to_observations, observations_to_msg)
-from affordance_ros.ros_msgs.pointcloud import create_cloud, packed_fields, structured_dtype
+from affordance_ros.ros_msgs.pointcloud import create_cloud, packed_fields, read_cloud, structured_dtype
 
 
 def random_grid(n, e=1, seed=0):
@@ -166,3 +166,32 @@ def test_empty_grid_round_trip(e):
     assert msg.width == 0 and len(msg.data) == 0 and len(msg.fields) == len(grid_fields(e == 2))
     back = msg_to_grid(msg)
     assert len(back.grid) == 0 and back.grid.poses.n_effectors == e
+
+
+@pytest.mark.parametrize("e", [1, 2])
+def test_observations_read_at_once_equal_row_by_row(e):
+    """The array fast path of msg_to_observations gives exactly what SelectiveObservation.create gives."""
+    from affordance_ros.core.generalization import SelectiveObservation
+    from affordance_ros.ros_msgs import belief_grid
+
+    rng = np.random.default_rng(4)
+    obs = []
+    for _ in range(30):
+        q = rng.normal(size=(e, 4))
+        b = float(rng.random())
+        obs.append(SelectiveObservation.create(rng.normal(size=(e, 3)), q / np.linalg.norm(q, axis=1, keepdims=True),
+                                               b, float(rng.random()) * (1 - b), float(rng.random()),
+                                               float(rng.uniform(0.01, 1)), float(rng.uniform(0.01, 6))))
+    msg = observations_to_msg(obs)
+    assert belief_grid._canonical_observations(msg, e == 2, 10_000) is not None     # the fast path is taken
+    got = msg_to_observations(msg, sigma_pos=0.1, sigma_rot=0.3)
+    arr = read_cloud(msg).reshape(-1)
+    for j, (g, o) in enumerate(zip(got, obs)):
+        ref = SelectiveObservation.create(g.positions, g.quaternions, float(arr["belief"][j]),
+                                          float(arr["disbelief"][j]), float(arr["eta"][j]), float(arr["sigma_pos"][j]),
+                                          float(arr["sigma_rot"][j]), uncertainty=float(arr["uncertainty"][j]))
+        np.testing.assert_array_equal(g.positions, ref.positions)
+        np.testing.assert_array_equal(g.quaternions, ref.quaternions)
+        assert (g.belief, g.disbelief, g.eta, g.sigma_pos, g.sigma_rot) == \
+            (ref.belief, ref.disbelief, ref.eta, ref.sigma_pos, ref.sigma_rot)
+        np.testing.assert_allclose(g.positions, o.positions, rtol=0, atol=0)

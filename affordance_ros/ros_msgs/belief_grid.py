@@ -161,8 +161,10 @@ def msg_to_observations(msg, *, sigma_pos: float, sigma_rot: float, max_points: 
     try:
         names = {f.name for f in msg.fields}
         bimanual = "x2" in names
-        required = observation_fields(bimanual=bimanual)
-        arr = read_cloud(msg, required={n: dt for n, dt, _ in required}, max_points=max_points).reshape(-1)
+        arr = _canonical_observations(msg, bimanual, max_points)
+        if arr is None:   # any other field layout: the general reader with every check
+            required = observation_fields(bimanual=bimanual)
+            arr = read_cloud(msg, required={n: dt for n, dt, _ in required}, max_points=max_points).reshape(-1)
     except (PointCloudError, AttributeError, TypeError) as exc:
         raise GridMessageError(f"observation: {exc}") from None
     if len(arr) == 0:
@@ -174,7 +176,10 @@ def msg_to_observations(msg, *, sigma_pos: float, sigma_rot: float, max_points: 
     for n, dt in optional.items():
         if n in names and arr.dtype[n] != np.dtype(dt).newbyteorder("<"):
             raise GridMessageError(f"observation: optional field {n!r} must be {dt}")
-    out = []
+    fast = _observations_at_once(arr, names, e_count, sigma_pos, sigma_rot)
+    if fast is not None:
+        return fast
+    out = []        # some row is invalid: row by row, so the error names the row and the problem
     for j in range(len(arr)):
         row = arr[j]
         pos = np.array([[row[n] for n in _pose_names(s)[0]] for s in ["", "2"][:e_count]], dtype=np.float64)
@@ -187,3 +192,60 @@ def msg_to_observations(msg, *, sigma_pos: float, sigma_rot: float, max_points: 
         except BeliefError as exc:
             raise GridMessageError(f"observation {j}: {exc}") from None
     return out
+
+
+@lru_cache(maxsize=None)
+def _canonical_layout(bimanual: bool):
+    """(field signature, dtype) of the layout observations_to_msg writes (all fields, packed)."""
+    specs = packed_fields(observation_fields(bimanual=bimanual, optional=True))
+    return tuple((f.name, f.offset, f.datatype, f.count) for f in specs), structured_dtype(specs)
+
+
+def _canonical_observations(msg, bimanual: bool, max_points: int):
+    """The rows of a message in exactly the layout observations_to_msg writes, read without the
+    general checks (which cost more than the fusion of one observation); None for any other layout."""
+    signature, dtype = _canonical_layout(bimanual)
+    if tuple((f.name, f.offset, f.datatype, f.count) for f in msg.fields) != signature:
+        return None
+    n = int(msg.height) * int(msg.width)
+    if msg.is_bigendian or int(msg.height) != 1 or int(msg.point_step) != dtype.itemsize \
+            or int(msg.row_step) != n * dtype.itemsize or n > max_points or len(msg.data) != n * dtype.itemsize:
+        return None       # let the general reader name the problem
+    return np.frombuffer(msg.data, dtype=dtype, count=n)
+
+
+def _observations_at_once(arr, names, e_count: int, sigma_pos: float, sigma_rot: float):
+    """All rows validated with array operations and built without per-row checks; None if any row fails.
+
+    The same checks as :meth:`SelectiveObservation.create` (finite positions,
+    unit quaternions, masses in [0, 1] summing to one, eta in [0, 1], positive
+    sigma_pos, sigma_rot in (0, 2 pi)) and the same values (masses clipped as
+    ``validate_masses`` clips them); a failing message is parsed again row by
+    row, whose error names the row.
+    """
+    from ..core import quaternion as quat
+    from ..core.belief import validate_masses
+
+    n = len(arr)
+    suffixes = ["", "2"][:e_count]
+    pos = np.stack([np.stack([arr[c].astype(np.float64) for c in _pose_names(s)[0]], axis=-1) for s in suffixes],
+                   axis=1)
+    q = np.stack([np.stack([arr[c].astype(np.float64) for c in _pose_names(s)[1]], axis=-1) for s in suffixes],
+                 axis=1)
+    sp = arr["sigma_pos"].astype(np.float64) if "sigma_pos" in names else np.full(n, float(sigma_pos))
+    sr = arr["sigma_rot"].astype(np.float64) if "sigma_rot" in names else np.full(n, float(sigma_rot))
+    eta = arr["eta"].astype(np.float64)
+    try:
+        if not np.all(np.isfinite(pos)):
+            return None
+        quat.check_unit(q)
+        m = validate_masses(arr["belief"], arr["disbelief"], arr["uncertainty"])
+    except BeliefError:
+        return None
+    ok = np.isfinite(eta) & (eta >= 0.0) & (eta <= 1.0) & np.isfinite(sp) & (sp > 0) & np.isfinite(sr) \
+        & (sr > 0) & (sr < 2 * np.pi)
+    if not np.all(ok):
+        return None
+    b, d = m.belief.tolist(), m.disbelief.tolist()
+    eta_l, sp_l, sr_l = eta.tolist(), sp.tolist(), sr.tolist()
+    return [SelectiveObservation(pos[j], q[j], b[j], d[j], eta_l[j], sp_l[j], sr_l[j]) for j in range(n)]
