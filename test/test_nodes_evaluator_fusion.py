@@ -431,3 +431,21 @@ def test_compact_topics_and_the_subscriber_helper_equal_the_full_grids(graph):
     v1 = sum(len(client.received[f"/affordances/{n}/belief"][-1].data) for n in NAMES)
     assert late.bytes < v1 / 3, (late.bytes, v1)
 
+
+
+def test_readme_acknowledged_pilot_example(graph):
+    """The README's example with confirmation, run as it stands: accepted after the journal write."""
+    import re
+    import subprocess
+    import sys
+
+    from ros_harness import REPO
+
+    client, procs, _, journal, _ = graph
+    readme = (REPO / "README.md").read_text()
+    code = re.search(r"### Human evidence.*?With confirmation.*?```python\n(.*?)```", readme, re.S).group(1)
+    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=90)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("True accepted"), proc.stdout
+    rec = Journal(journal).records
+    assert [(r.affordance, r.id) for r in rec] == [("support", "pilot-board-7")]
