@@ -1,7 +1,6 @@
 """pcd_publisher as its own process: PCD files in, organized PointCloud2 + camera pose out; bad files rejected."""
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np

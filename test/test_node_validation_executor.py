@@ -18,7 +18,7 @@ def graph(tmp_path):
     from sensor_msgs.msg import PointCloud2
     from visualization_msgs.msg import MarkerArray
 
-    from affordance_ros.nodes.common import events_qos, latched_qos
+    from affordance_ros.nodes.common import latched_qos, observations_qos
 
     sim = {"use_sim_time": True}
     procs = {
@@ -34,7 +34,7 @@ def graph(tmp_path):
     }
     c = Client("executor_test")
     c.subscribe(PointCloud2, "/affordances/g_prismatic/belief", latched_qos())
-    c.subscribe(PointCloud2, "/affordances/g_prismatic/observation", events_qos())
+    c.subscribe(PointCloud2, "/affordances/g_prismatic/accepted", observations_qos())
     c.subscribe(MarkerArray, "/primitives", latched_qos())
     c.subscribe(DiagnosticArray, "/validation/status", 10)
     req = c.publisher(PoseStamped, "/affordances/g_prismatic/validate", 10)
@@ -113,11 +113,11 @@ def wait_observation(client, count, beliefs_before, timeout=120):
     after an observation, so a belief beyond ``beliefs_before`` (counted before
     the request went out) is the one that fused it.
     """
-    client.spin_until(lambda: len(client.received["/affordances/g_prismatic/observation"]) > count, timeout,
+    client.spin_until(lambda: len(client.received["/affordances/g_prismatic/accepted"]) > count, timeout,
                       "an observation")
     client.spin_until(lambda: len(client.received["/affordances/g_prismatic/belief"]) > beliefs_before, 60,
                       "the belief that fused it")
-    return msg_to_observations(client.received["/affordances/g_prismatic/observation"][-1], sigma_pos=0.05,
+    return msg_to_observations(client.received["/affordances/g_prismatic/accepted"][-1], sigma_pos=0.05,
                                sigma_rot=0.4)[0]
 
 
@@ -165,7 +165,7 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     client.spin_until(lambda: len(statuses) >= k + 15, 30, "15 status messages")
     after = [{kv.key: kv.value for kv in s.status[0].values} for s in statuses[k:]]
     assert all(s["paused"] == "True" and s["experiments"] == "3" and s["primitive"] == "" for s in after), after
-    assert len(client.received["/affordances/g_prismatic/observation"]) == 3
+    assert len(client.received["/affordances/g_prismatic/accepted"]) == 3
     n = len(client.received["/affordances/g_prismatic/belief"])
     assert call(client, SetBool, "/validation_executor/pause", SetBool.Request(data=False)).success
     wait_observation(client, 3, n)
@@ -176,7 +176,7 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     assert found, log[-3000:]
     pid, k, n = (int(v) for v in found.groups())
     assert 0 < k <= n <= 64
-    obs_all = msg_to_observations(client.received["/affordances/g_prismatic/observation"][3], sigma_pos=0.05,
+    obs_all = msg_to_observations(client.received["/affordances/g_prismatic/accepted"][3], sigma_pos=0.05,
                                   sigma_rot=0.4)
     assert len(obs_all) == k and all(o.disbelief == 1.0 and o.belief == 0.0 for o in obs_all)
     assert not any(planned(client, pid, o.positions[0], o.quaternions[0]) for o in obs_all[:3])
@@ -205,7 +205,7 @@ def test_reset_and_silent_driver_abort_without_an_observation(graph):
     client.spin_until(lambda: any(k in status(client).get("state", "") for k in arm_phase), 60, "the arm moving")
     assert call(client, Trigger, "/pybullet_bridge/reset", Trigger.Request()).success
     client.spin_until(lambda: "aborted" in status(client).get("last_outcome", ""), 30, "the abort")
-    assert not client.received["/affordances/g_prismatic/observation"]
+    assert not client.received["/affordances/g_prismatic/accepted"]
     assert "driver reset" in procs["executor"].output()
     # The driver dies in the middle of an experiment: a timeout, no observation, the executor lives on.
     request(client, req, grid, row)
@@ -213,5 +213,5 @@ def test_reset_and_silent_driver_abort_without_an_observation(graph):
     procs["bridge"].kill9()
     client.spin_until(lambda: "does not answer" in procs["executor"].output(), 60, "the executor's timeout")
     client.spin_until(lambda: "aborted" in status(client).get("last_outcome", ""), 30, "the abort in the status")
-    assert not client.received["/affordances/g_prismatic/observation"]
+    assert not client.received["/affordances/g_prismatic/accepted"]
     assert procs["executor"].alive()

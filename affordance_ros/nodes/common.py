@@ -80,6 +80,22 @@ def latest_qos():
                       durability=DurabilityPolicy.VOLATILE)
 
 
+def observations_qos():
+    """Reliable, volatile, KEEP_ALL: the no-loss contract of the observation topics (README, msg_defs).
+
+    KEEP_ALL on both ends means neither the publisher's history nor the
+    subscription's queue ever overwrites a sample: a reliable writer keeps
+    every sample until the reader acknowledged it, and a reader that falls
+    behind holds the writer back (``publish`` blocks) instead of losing
+    evidence. A KEEP_LAST publisher still matches, but its own history can
+    drop samples in a burst: publishers of evidence use this profile.
+    """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
 def events_qos(depth: int = 100):
     """Reliable, volatile, deep queue: every message counts (observations, commands)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -88,7 +104,56 @@ def events_qos(depth: int = 100):
                       durability=DurabilityPolicy.VOLATILE)
 
 
+class OnDemandPublisher:
+    """A latched publisher of large display messages, published only while somebody subscribes.
+
+    The version-1 belief grids (every pose, float64 masses) are what RViz and
+    the pilot's tools display, but 10x the bytes of the compact layout: they
+    are built and sent only when the topic has subscribers. :meth:`offer`
+    gives the builder of the current message (sent at once if subscribed);
+    :meth:`poll` (a node timer) sends it when a subscriber appeared since.
+    """
+
+    def __init__(self, node, msg_type, topic: str, qos):
+        self.pub = node.create_publisher(msg_type, topic, qos)
+        self.build = None
+        self.dirty = False
+        self.sent = 0
+
+    def offer(self, build) -> bool:
+        self.build, self.dirty = build, True
+        return self.poll()
+
+    def poll(self) -> bool:
+        if not self.dirty or self.build is None or self.pub.get_subscription_count() == 0:
+            return False
+        self.pub.publish(self.build())
+        self.dirty = False
+        self.sent += 1
+        return True
+
+
 # --- main ------------------------------------------------------------------------------------
+
+def use_dds_profile(environ=None) -> str | None:
+    """Point Fast DDS at ``config/fastdds.xml`` (large shared-memory segment, 50 ms heartbeats).
+
+    Only when the RMW is Fast DDS (the default) and the user has not chosen a
+    profile file (``FASTRTPS_DEFAULT_PROFILES_FILE``); must run before
+    ``rclpy.init``. Returns the file used, or None. Why: docs/graph.md.
+    """
+    import os
+
+    env = os.environ if environ is None else environ
+    if env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") != "rmw_fastrtps_cpp" \
+            or env.get("FASTRTPS_DEFAULT_PROFILES_FILE"):
+        return None
+    path = config_path("fastdds.xml")
+    if not path.is_file():
+        return None
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
+    return str(path)
+
 
 def usage(executable: str, description: str, params: Sequence[Param], topics: Sequence[str] = ()) -> str:
     lines = [f"usage: ros2 run affordance_ros {executable} [--ros-args [-p NAME:=VALUE]... "
@@ -145,6 +210,7 @@ def run(make_node: Callable, executable: str, description: str, params: Sequence
     from rclpy.signals import SignalHandlerOptions
 
     stop = {"signal": None}
+    use_dds_profile()
 
     def on_signal(signum, frame):
         stop["signal"] = signum
@@ -191,6 +257,7 @@ def run_until_stopped(work: Callable, executable: str, description: str, params:
     def on_signal(signum, frame):
         stop["signal"] = signum
 
+    use_dds_profile()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:

@@ -9,8 +9,11 @@ import math
 import os
 import time
 
+import numpy as np
 
-from .common import Param, declare, events_qos, latched_qos, load_hierarchy, release_free_memory, run
+
+from .common import (OnDemandPublisher, Param, declare, latched_qos, load_hierarchy, observations_qos,
+                     release_free_memory, run)
 
 NODE = "evidence_fusion"
 DESCRIPTION = ("Fuses visual belief grids (/affordances/<name>/visual) and selective observations "
@@ -26,19 +29,26 @@ PARAMS = [
     Param("combination_rule", "dempster", "dempster (the paper's) or yager (conflict becomes uncertainty)"),
     Param("journal_path", "~/.ros/affordance_ros/evidence_journal.jsonl",
           "append-only journal of accepted observations, replayed on start; empty = no journal"),
-    Param("journal_fsync", True, "fsync the journal after every record (crash-safe)"),
+    Param("journal_fsync", True, "fsync the journal before its records are applied (crash-safe)"),
     Param("frame_id", "world", "frame of published grids and markers"),
     Param("max_points", 5_000_000, "belief grids with more poses are rejected", (1, 50_000_000)),
     Param("marker_max_points", 20000, "points per affordance in /affordances/markers (subsampled)", (1, 1_000_000)),
     Param("marker_scale", 0.02, "marker point size, metres", (0.001, 1.0)),
     Param("status_period", 1.0, "seconds between /affordances/status messages", (0.05, 60.0)),
     Param("marker_period", 1.0, "at most one /affordances/markers update per this many seconds", (0.05, 60.0)),
+    Param("batch_period", 0.01, "seconds between fusing the observations received meanwhile (one batch, one "
+          "publish)", (0.001, 1.0)),
 ]
 TOPICS = [
     "sub /primitives (visualization_msgs/MarkerArray, latched)",
-    "sub /affordances/<name>/visual (sensor_msgs/PointCloud2, latched)",
-    "sub /affordances/<name>/observation (sensor_msgs/PointCloud2, reliable, depth 100)",
-    "pub /affordances/<name>/belief (sensor_msgs/PointCloud2, reliable + transient local)",
+    "sub /affordances/poses, /affordances/pairs, /affordances/<name>/layout, /affordances/<name>/visual_masses "
+    "(sensor_msgs/PointCloud2, latched; msg_defs/compact_grid.yaml)",
+    "sub /affordances/<name>/observation (sensor_msgs/PointCloud2, reliable, keep all: nothing is dropped)",
+    "srv /affordances/observe (rcl_interfaces/SetParameters: observations, answered after the journal write)",
+    "pub /affordances/<name>/accepted (sensor_msgs/PointCloud2, reliable, keep all: every accepted observation)",
+    "pub /affordances/<name>/belief_masses (sensor_msgs/PointCloud2, latched: the joint belief, compact)",
+    "pub /affordances/<name>/belief_updates (sensor_msgs/PointCloud2, reliable, keep all: changed rows)",
+    "pub /affordances/<name>/belief (sensor_msgs/PointCloud2, latched; layout 1, only while subscribed)",
     "pub /affordances/markers (visualization_msgs/MarkerArray, reliable + transient local)",
     "pub /affordances/status (diagnostic_msgs/DiagnosticArray)",
 ]
@@ -53,8 +63,13 @@ def make_node():
     from ..affordances.hierarchy import PropertyTable
     from ..evidence.journal import Journal
     from ..evidence.state import EvidenceError, EvidenceState
-    from ..ros_msgs.belief_grid import GridMessageError, grid_to_msg, msg_to_grid, msg_to_observations
+    from ..ros_msgs.belief_grid import GridMessageError, grid_to_msg, msg_to_observations
+    from rcl_interfaces.msg import SetParametersResult
+    from rcl_interfaces.srv import SetParameters
+
+    from ..ros_msgs import compact
     from ..ros_msgs.markers import belief_marker
+    from ..ros_msgs.observe import SERVICE, parse_parameter
     from ..ros_msgs.primitives import primitives_from_msg
 
     class EvidenceFusion(Node):
@@ -65,6 +80,8 @@ def make_node():
             self.state = EvidenceState(self.hierarchy, wanted or None, cutoff=self.p["kernel_cutoff"],
                                        rule=self.p["combination_rule"])
             self.props_by_stamp: dict = {}
+            self.pending: list = []             # accepted observations not fused yet: (name, obs, msg, journaled)
+            self.accepted_ids: set = set()      # request ids of the acknowledged path (also from the journal)
             self.journal = None
             if self.p["journal_path"]:
                 path = os.path.expanduser(self.p["journal_path"])
@@ -72,6 +89,7 @@ def make_node():
                 for w in self.journal.warnings:
                     self.get_logger().warning(w)
                 restored = 0
+                self.accepted_ids.update(rec.id for rec in self.journal.records if rec.id)
                 for rec in self.journal.records:
                     if rec.affordance in self.state.names:
                         self.state.add_observations(rec.affordance, rec.observations)
@@ -80,19 +98,47 @@ def make_node():
                                        f"from {len(self.journal.records)} record(s)")
             latched = latched_qos()
             self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
+            self.scene = compact.SceneGrids()
+            self.waiting: dict = {}             # name -> visual masses message whose scene is not complete yet
+            self.scene_id = 0
+            self.seq: dict = {}                 # name -> state number of the last published joint belief
+            self.sent: dict = {}                # name -> (belief, disbelief) float32 last published
+            self.create_subscription(PointCloud2, "/affordances/poses",
+                                     lambda m: self.on_scene_part(self.scene.add_poses, m, "/affordances/poses"),
+                                     latched)
+            self.create_subscription(PointCloud2, "/affordances/pairs",
+                                     lambda m: self.on_scene_part(self.scene.add_pairs, m, "/affordances/pairs"),
+                                     latched)
             self.belief_pubs = {}
+            self.masses_pubs, self.update_pubs = {}, {}
+            self.accepted_pubs = {}
+            self.obs_subs = {}
             for name in self.state.order:
-                self.create_subscription(PointCloud2, f"/affordances/{name}/visual",
+                self.create_subscription(PointCloud2, f"/affordances/{name}/visual_masses",
                                          lambda msg, n=name: self.on_visual(n, msg), latched)
-                self.create_subscription(PointCloud2, f"/affordances/{name}/observation",
-                                         lambda msg, n=name: self.on_observation(n, msg), events_qos())
-                self.belief_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/belief", latched)
+                self.create_subscription(
+                    PointCloud2, f"/affordances/{name}/layout",
+                    lambda msg, n=name: self.on_scene_part(lambda m: self.scene.add_layout(n, m), msg,
+                                                           f"/affordances/{n}/layout"), latched)
+                self.obs_subs[name] = self.create_subscription(
+                    PointCloud2, f"/affordances/{name}/observation", lambda msg, n=name: self.on_observation(n, msg),
+                    observations_qos())
+                self.belief_pubs[name] = OnDemandPublisher(self, PointCloud2, f"/affordances/{name}/belief", latched)
+                self.masses_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/belief_masses",
+                                                               latched)
+                self.update_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/belief_updates",
+                                                               observations_qos())
+                self.accepted_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/accepted",
+                                                                 observations_qos())
+            self.create_service(SetParameters, SERVICE, self.srv_observe)
+            self.create_timer(self.p["batch_period"], self.fuse_pending)
             self.marker_pub = self.create_publisher(MarkerArray, "/affordances/markers", latched)
             self.status_pub = self.create_publisher(DiagnosticArray, "/affordances/status", 10)
             self.create_timer(self.p["status_period"], self.publish_status)
             self.markers, self.dirty_markers = {}, set()
             self.warned_topics = set()
             self.create_timer(self.p["marker_period"], self.publish_markers)
+            self.create_timer(0.25, lambda: [p.poll() for p in self.belief_pubs.values()])
             self.last_stamp = None
             self.get_logger().info(f"fusing {len(self.state.order)} affordances: {', '.join(self.state.order)} "
                                    f"(rule {self.p['combination_rule']}, sigma_pos {self.p['sigma_pos']:g} m, "
@@ -113,48 +159,169 @@ def make_node():
                 self.state.set_properties(self.props_by_stamp[stamp])
                 self.publish(self.state.order)
 
+        def on_scene_part(self, add, msg, topic):
+            """A pose grid, pairs or layout message: store it, then offer the visual grids it completes."""
+            try:
+                add(msg)
+            except (ValueError, IndexError) as exc:
+                self.get_logger().warning(f"{topic}: dropped: {exc}")
+                return
+            for name, waiting in list(self.waiting.items()):
+                self.on_visual(name, waiting)
+
         def on_visual(self, name, msg):
             try:
-                gm = msg_to_grid(msg, max_points=self.p["max_points"])
+                arr, meta = compact.read(msg, compact.MASSES, max_points=self.p["max_points"])
+                if not self.scene.ready(name, meta.scene):
+                    self.waiting[name] = msg         # its pose grid or layout is still on the way
+                    return
+                self.waiting.pop(name, None)
+                t0 = time.perf_counter()
+                grid, scene_index, meta = self.scene.grid(name, msg)
                 stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-                adopted = self.state.offer_visual(name, gm.grid, gm.pose_index, stamp,
+                adopted = self.state.offer_visual(name, grid, scene_index, stamp,
                                                   props=self.props_by_stamp.get(stamp))
-            except (GridMessageError, EvidenceError) as exc:
-                self.get_logger().warning(f"/affordances/{name}/visual: dropped: {exc}")
+            except (ValueError, IndexError) as exc:     # GridMessageError, EvidenceError and whatever a bad
+                self.waiting.pop(name, None)           # message trips below them: dropped, never fatal
+                self.get_logger().warning(f"/affordances/{name}/visual_masses: dropped: {type(exc).__name__}: {exc}")
                 return
             if adopted:
                 release_free_memory()           # the rebuild's temporaries (see nodes/common.py)
                 self.last_stamp = msg.header.stamp
-                self.get_logger().info(f"adopted the visual grids of stamp {stamp[0]}.{stamp[1]:09d}"
-                                       + ("" if self.state.ready else "; waiting for /primitives"))
+                self.scene_id = meta.scene
+                t1 = time.perf_counter()
                 self.publish(self.state.order)
+                self.get_logger().info(f"adopted the visual grids of stamp {stamp[0]}.{stamp[1]:09d}"
+                                       + (f" in {1e3 * (t1 - t0):.0f} ms, published in "
+                                          f"{1e3 * (time.perf_counter() - t1):.0f} ms" if self.state.ready
+                                          else "; waiting for /primitives"))
+
+        def parse_observations(self, name, msg):
+            obs = msg_to_observations(msg, sigma_pos=self.p["sigma_pos"], sigma_rot=self.p["sigma_rot"])
+            return self.state.validate_observations(name, obs)
 
         def on_observation(self, name, msg):
-            t0 = time.perf_counter()
+            """Topic path: validate now, journal and fuse with the next batch (:meth:`fuse_pending`)."""
             try:
-                obs = msg_to_observations(msg, sigma_pos=self.p["sigma_pos"], sigma_rot=self.p["sigma_rot"])
-                obs = self.state.validate_observations(name, obs)
+                obs = self.parse_observations(name, msg)
             except (GridMessageError, EvidenceError) as exc:
                 self.get_logger().warning(f"/affordances/{name}/observation: rejected: {exc}")
                 return
-            if self.journal is not None:
-                self.journal.append(name, obs, source=f"/affordances/{name}/observation",
-                                    stamp=(msg.header.stamp.sec, msg.header.stamp.nanosec))
-            changed = self.state.add_observations(name, obs)
-            self.publish(changed)
+            self.pending.append((name, obs, msg, False))
+
+        def drain_observations(self, limit: int = 5000):
+            """Take every observation message already queued (up to ``limit``) into the batch.
+
+            The executor hands a subscription one message per wait cycle, and
+            this timer is ready again in each one while a burst is fused, so
+            without the drain every batch would be a single message. Uses
+            rclpy's Subscription.handle.take_message, what the executor itself
+            calls.
+            """
+            taken = 0
+            for name, sub in self.obs_subs.items():
+                while taken < limit:
+                    with sub.handle:
+                        got = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if got is None:
+                        break
+                    taken += 1
+                    self.on_observation(name, got[0])
+            return taken
+
+        def srv_observe(self, request, response):
+            """Acknowledged path: each parameter is answered after its observations are in the journal."""
+            for param in request.parameters:
+                result = SetParametersResult(successful=False)
+                try:
+                    entry = parse_parameter(param)
+                    if entry.request_id in self.accepted_ids:
+                        result.successful, result.reason = True, (
+                            f"accepted before (request id {entry.request_id!r}): not fused again")
+                        response.results.append(result)
+                        continue
+                    obs = self.parse_observations(entry.affordance, entry.msg)
+                except (GridMessageError, EvidenceError) as exc:
+                    result.reason = f"rejected: {exc}"
+                    self.get_logger().warning(f"{SERVICE} {param.name}: {result.reason}")
+                    response.results.append(result)
+                    continue
+                where = "in memory only (no journal)"
+                if self.journal is not None:
+                    rec = self.journal.append(entry.affordance, obs, source=SERVICE, id=entry.request_id,
+                                              stamp=(entry.msg.header.stamp.sec, entry.msg.header.stamp.nanosec))
+                    where = f"journal record {rec.seq}"
+                self.accepted_ids.add(entry.request_id)
+                self.pending.append((entry.affordance, obs, entry.msg, True))
+                result.successful = True
+                result.reason = f"accepted: {len(obs)} observation(s), {where}; fused with the next batch"
+                response.results.append(result)
+            return response
+
+        def fuse_pending(self):
+            """Fuse every observation received since the last batch at once and publish each changed grid once.
+
+            Dempster's rule is commutative and associative, so one batch gives
+            the joint belief of fusing the observations one by one (tested).
+            Topic messages are journaled here, all with one fsync, before any
+            is applied.
+            """
+            self.drain_observations()
+            if not self.pending:
+                return
+            t0 = time.perf_counter()
+            batch, self.pending = self.pending, []
+            if self.journal is not None and not all(j for *_, j in batch):
+                for name, obs, msg, journaled in batch:
+                    if not journaled:
+                        self.journal.append(name, obs, source=f"/affordances/{name}/observation", sync=False,
+                                            stamp=(msg.header.stamp.sec, msg.header.stamp.nanosec))
+                self.journal.sync()
+            by_name: dict = {}
+            for name, obs, _, _ in batch:
+                by_name.setdefault(name, []).extend(obs)
+            changed = []
+            for name, obs in by_name.items():
+                changed += [n for n in self.state.add_observations(name, obs) if n not in changed]
+            t1 = time.perf_counter()
+            self.publish([n for n in self.state.order if n in changed], updates=True)
+            for name, _, msg, _ in batch:
+                self.accepted_pubs[name].publish(msg)
+            n_obs = sum(len(o) for o in by_name.values())
             self.get_logger().info(
-                f"{name}: fused {len(obs)} observation(s) (b={obs[0].belief:g}, d={obs[0].disbelief:g}, "
-                f"eta={obs[0].eta:g}); updated {len(changed)} affordance(s) in {1e3 * (time.perf_counter() - t0):.1f} ms")
+                f"fused {n_obs} observation(s) from {len(batch)} message(s) "
+                f"({', '.join(f'{n}: {len(o)}' for n, o in by_name.items())}); updated {len(changed)} affordance(s) "
+                f"in {1e3 * (t1 - t0):.1f} ms, published in {1e3 * (time.perf_counter() - t1):.1f} ms")
 
         # -- outputs ------------------------------------------------------------------------
-        def publish(self, names):
+        def publish(self, names, updates: bool = False):
+            """Publish the joint beliefs of ``names``: compact updates (the changed rows, first: they are what
+            live subscribers wait for), the latched compact full grids, and the layout-1 grids if subscribed."""
             if not self.state.ready:
                 return
             stamp = self.last_stamp
+            frame = self.p["frame_id"]
             for name in names:
                 st = self.state.states[name]
-                self.belief_pubs[name].publish(grid_to_msg(st.joint, st.placed.scene_index,
-                                                           frame_id=self.p["frame_id"], stamp=stamp))
+                b32 = st.joint.belief.astype(np.float32)
+                d32 = st.joint.disbelief.astype(np.float32)
+                sid = self.scene_id
+                prev = self.sent.get(name)
+                base = self.seq.get(name, 0)
+                seq = max(base + 1, time.time_ns())
+                if updates and prev is not None and prev[2] == sid and len(prev[0]) == len(b32):
+                    rows = np.flatnonzero((b32 != prev[0]) | (d32 != prev[1]))
+                    self.update_pubs[name].publish(compact.update_msg(rows, b32[rows], d32[rows], scene=sid,
+                                                                      seq=seq, base=base, frame_id=frame,
+                                                                      stamp=stamp))
+                self.seq[name] = seq
+                self.sent[name] = (b32, d32, sid)
+                self.masses_pubs[name].publish(compact.masses_msg(b32, d32, scene=sid, seq=seq, frame_id=frame,
+                                                                  stamp=stamp))
+            for name in names:
+                st = self.state.states[name]
+                self.belief_pubs[name].offer(lambda st=st: grid_to_msg(st.joint, st.placed.scene_index,
+                                                                       frame_id=frame, stamp=self.last_stamp))
             self.dirty_markers.update(n for n in names if not self.hierarchy.affordances[n].bimanual)
 
         def publish_markers(self):

@@ -10,13 +10,13 @@ commands. The experiment loop runs on a wall-clock timer.
 from __future__ import annotations
 
 import math
-from .common import Param, declare, events_qos, latched_qos, run, stamp_seconds
+from .common import Param, declare, latched_qos, run, stamp_seconds
 
 NODE = "validation_executor"
 DESCRIPTION = ("Validates an affordance by experiment: picks the most uncertain or conflicting pose "
                "(Eq. 13) on the smallest unvalidated primitive, drives the robot there through /base_goal and "
-               "/joint_trajectory, decides the outcome from /joint_states (and the camera), and publishes "
-               "the observation on /affordances/<affordance>/observation.")
+               "/joint_trajectory, decides the outcome from /joint_states (and the camera), and sends "
+               "the observation to evidence_fusion over /affordances/observe until it is accepted.")
 PARAMS = [
     Param("affordance", "g_prismatic", "affordance to validate: g_prismatic (ARMAR-III grasp) or support (ARMAR-4 foot press)"),
     Param("robot", "armar3", "robot model used for planning (armar3 | armar4); must match the driver"),
@@ -74,7 +74,7 @@ TOPICS = [
     "sub /base_pose (geometry_msgs/PoseStamped)",
     "sub /camera/points (sensor_msgs/PointCloud2, latest only)",
     "sub /affordances/<affordance>/validate (geometry_msgs/PoseStamped): pilot request",
-    "pub /affordances/<affordance>/observation (sensor_msgs/PointCloud2, reliable, depth 100)",
+    "client /affordances/observe (rcl_interfaces/SetParameters): every observation, retried until accepted",
     "pub /joint_trajectory (trajectory_msgs/JointTrajectory)",
     "pub /base_goal (geometry_msgs/PoseStamped)",
     "pub /validation/status (diagnostic_msgs/DiagnosticArray)",
@@ -105,6 +105,7 @@ def make_node():
     from ..ros_msgs.primitives import primitives_from_msg
     from ..validation.executor import Executor, ExecutorConfig
     from ..validation.experiments import Tolerances
+    from .observe_client import AcknowledgedSender
 
     class ValidationExecutor(Node):
         def __init__(self):
@@ -130,7 +131,8 @@ def make_node():
                 e = drv["publishers"][key]
                 self.create_subscription(message_class(e["type"]), e["topic"], callback, qos_profile(e["qos"]))
             self.create_subscription(PoseStamped, f"/affordances/{a}/validate", self.on_request, 10)
-            self.obs_pub = self.create_publisher(PointCloud2, f"/affordances/{a}/observation", events_qos())
+            # observations go over the acknowledged path and are retried until evidence_fusion confirms them
+            self.obs_sender = AcknowledgedSender(self, a)
             e = drv["subscriptions"]["joint_trajectory"]
             self.traj_pub = self.create_publisher(message_class(e["type"]), e["topic"], qos_profile(e["qos"]))
             e = drv["subscriptions"]["base_goal"]
@@ -171,7 +173,7 @@ def make_node():
             self.traj_pub.publish(msg)
 
         def send_observations(self, observations):
-            self.obs_pub.publish(observations_to_msg(observations, frame_id="world",
+            self.obs_sender.send(observations_to_msg(observations, frame_id="world",
                                                      stamp=self.get_clock().now().to_msg()))
 
         # -- inputs -----------------------------------------------------------------------
