@@ -14,6 +14,7 @@ primitive_extractor:
     camera_pose_source: topic        # node: their camera pose: topic (/camera/pose) or parameter (the two below)
     camera_position: [0.0, 0.0, 0.0]           # node: static camera position in world_frame
     camera_orientation: [0.0, 0.0, 0.0, 1.0]   # node: static camera orientation, quaternion x y z w (optical -> world)
+    pose_wait: 2.0                   # node: wall seconds a cloud waits for the /camera/pose of its stamp
     start_time: 0.0                  # node: clouds stamped before this (seconds) are ignored (0 = none)
 
     # ---- sensor model: expected depth error sigma(r) = sqrt((base + quadratic r^2)^2 + (quantization r^2)^2 / 12)

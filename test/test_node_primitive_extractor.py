@@ -27,7 +27,7 @@ def extractor(tmp_path, frame):
 
     from affordance_ros.nodes.common import latched_qos, latest_qos
 
-    node = NodeProcess("primitive_extractor", {"max_points": 1_000_000}, log_dir=tmp_path)
+    node = NodeProcess("primitive_extractor", {"max_points": 1_000_000, "pose_wait": 5.0}, log_dir=tmp_path)
     client = Client("extractor_test")
     client.subscribe(MarkerArray, "/primitives", latched_qos())
     clouds = client.publisher(PointCloud2, "/camera/points", latest_qos())
@@ -203,7 +203,7 @@ def test_camera_frame_cloud_takes_the_pose_of_its_stamp_or_is_dropped(extractor,
     client, publish, node = extractor
     msg, t, q = camera_frame_cloud(frame, 13)
     publish(msg)                                          # no pose at all yet: dropped, with the reason
-    client.spin_until(lambda: "no camera pose" in node.output(), 30, "the missing-pose line")
+    client.spin_until(lambda: "no camera pose" in node.output(), 60, "the missing-pose line")   # after pose_wait
     assert not client.received["/primitives"]
     msg.header.stamp.sec = 14
     publish(msg, t, q)

@@ -31,7 +31,6 @@ import time
 from .common import Param, declare, latched_qos, latest_qos, run
 
 NODE = "primitive_extractor"
-POSE_WAIT = 0.3   # wall seconds a cloud waits for the /camera/pose of its stamp (then: the newest pose)
 DESCRIPTION = ("Extracts planes, cylinders and spheres from /camera/points and publishes them latched on "
                "/primitives (visualization_msgs/MarkerArray, layout msg_defs/primitives.yaml).")
 TOPICS = [
@@ -92,7 +91,7 @@ def make_node():
                                    f"max {self.params.max_points} points, world frame {self.world!r})")
 
         # The camera pose of a cloud is the /camera/pose with the same stamp. The two topics may be delivered in
-        # either order, so a cloud waits (newest only) until its pose has arrived, or until POSE_WAIT passes, then
+        # either order, so a cloud waits (newest only) until its pose has arrived, or until pose_wait passes, then
         # uses the newest pose (or the parameters).
         def on_pose(self, msg):
             p, o = msg.pose.position, msg.pose.orientation
@@ -122,13 +121,18 @@ def make_node():
             if msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec < self.params.start_time:
                 return
             static = not self.in_world(msg) and self.params.camera_pose_source == "parameter"
-            if static or self.stamp(msg) in self.poses:
+            # A world-frame cloud needs the pose only for the sensor origin: without anyone publishing poses
+            # it goes on at once (sensor_origin).
+            no_source = self.in_world(msg) and self.latest_pose is None and self.count_publishers("/camera/pose") == 0
+            if static or no_source or self.stamp(msg) in self.poses:
                 self.process(msg)
             else:
-                self.pending, self.pending_since = msg, time.monotonic()
+                if self.pending is None or self.stamp(self.pending) != self.stamp(msg):
+                    self.pending_since = time.monotonic()      # a resent copy does not restart the wait
+                self.pending = msg
 
         def flush(self):
-            if self.pending is not None and time.monotonic() - self.pending_since > POSE_WAIT:
+            if self.pending is not None and time.monotonic() - self.pending_since > self.params.pose_wait:
                 self.process(self.pending)
 
         def process(self, msg):

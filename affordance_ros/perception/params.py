@@ -48,6 +48,8 @@ class ExtractorParams:
     camera_position: list = _p("node: [x, y, z] of a static camera in world_frame (camera_pose_source 'parameter')")
     camera_orientation: list = _p("node: quaternion [x, y, z, w] of a static camera in world_frame (optical frame "
                                   "-> world)")
+    pose_wait: float = _p("node: wall seconds a cloud waits for the /camera/pose of its stamp before the newest pose "
+                          "is used (a busy machine delivers the two topics seconds apart)", 0.0, 600.0)
     start_time: float = _p("the node ignores clouds stamped before this time, seconds (0 = none); with "
                            "max_frames 1 it picks a frame of a recorded session deterministically", 0.0, 1e12)
     # ---- sensor model (perception/sensor.py): expected depth error sigma(r) at range r
