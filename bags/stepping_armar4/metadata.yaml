@@ -4,20 +4,20 @@ rosbag2_bagfile_information:
   custom_data:
     recorded_by: affordance_ros bag_recorder
   duration:
-    nanoseconds: 31666666667
+    nanoseconds: 25933333334
   files:
   - duration:
-      nanoseconds: 31666666667
-    message_count: 1930
+      nanoseconds: 25933333334
+    message_count: 1589
     path: stepping_armar4.mcap
     starting_time:
-      nanoseconds_since_epoch: 133333333
-  message_count: 1930
+      nanoseconds_since_epoch: 33333333
+  message_count: 1589
   relative_file_paths:
   - stepping_armar4.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 133333333
+    nanoseconds_since_epoch: 33333333
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 4
@@ -89,6 +89,29 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/PointCloud2
       type_description_hash: 
         RIHS01_9198cabf7da3796ae6fe19c4cb3bdd3525492988c70522628af5daa124bae2b5
+  - message_count: 17
+    topic_metadata:
+      name: /validation/status
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: diagnostic_msgs/msg/DiagnosticArray
+      type_description_hash: 
+        RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
   - message_count: 1
     topic_metadata:
       name: /primitives
@@ -112,30 +135,7 @@ rosbag2_bagfile_information:
       type: visualization_msgs/msg/MarkerArray
       type_description_hash: 
         RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
-  - message_count: 29
-    topic_metadata:
-      name: /validation/status
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: diagnostic_msgs/msg/DiagnosticArray
-      type_description_hash: 
-        RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-  - message_count: 944
+  - message_count: 779
     topic_metadata:
       name: /base_pose
       offered_qos_profiles:
@@ -158,7 +158,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 2
+  - message_count: 1
     topic_metadata:
       name: /camera/camera_info
       offered_qos_profiles:
@@ -227,7 +227,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 942
+  - message_count: 779
     topic_metadata:
       name: /joint_states
       offered_qos_profiles:
