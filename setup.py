@@ -19,6 +19,7 @@ CONSOLE_SCRIPTS = [
     "validation_executor = affordance_ros.nodes.validation_executor:main",
     "bag_recorder = affordance_ros.nodes.bag_recorder:main",
     "bag_player = affordance_ros.nodes.bag_player:main",
+    "pilot_console = affordance_ros.nodes.pilot_console:main",
     "run_graph = affordance_ros.graph.cli:main",
     "synthetic_evaluation = affordance_ros.synthetic.evaluation:main",
     "benchmark_core = affordance_ros.bench.core:main",
