@@ -1,0 +1,262 @@
+"""pilot_console as a process over real DDS, seen from a plain Foxglove WebSocket protocol client."""
+import json
+import math
+import re
+import time
+
+import numpy as np
+import pytest
+
+from affordance_ros.core.belief import BeliefGrid, PoseGrid
+from affordance_ros.core.color import belief_colors
+from affordance_ros.ros_msgs.belief_grid import grid_to_msg, msg_to_observations
+
+from pilot_wire import FoxgloveClient, decode_point_cloud
+from ros_harness import Client, NodeProcess
+
+pytestmark = pytest.mark.ros
+TOKEN = "pilot-token-for-tests-0123456789"
+BELIEF = "/affordances/support/belief"
+
+
+def grid(n=60, belief=0.6, disbelief=0.1, seed=0):
+    rng = np.random.default_rng(seed)
+    q = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+    poses = PoseGrid.create(rng.uniform(-1, 1, size=(n, 3)), q, np.arange(n, dtype=np.int32) % 4)
+    b = np.full(n, belief)
+    d = np.full(n, disbelief)
+    b[0], d[0] = 0.0, 1.0                       # one certain "no"
+    return BeliefGrid(poses, b, d, 1.0 - b - d)
+
+
+def console_port(proc: NodeProcess, timeout: float = 40.0) -> int:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = re.search(r"pilot console on ws://[^:]+:(\d+)", proc.output())
+        if m:
+            return int(m.group(1))
+        if not proc.alive():
+            raise AssertionError("pilot_console exited:\n" + proc.output())
+        time.sleep(0.05)
+    raise TimeoutError("pilot_console did not report its port:\n" + proc.output())
+
+
+def wait_both(ros: Client, ws: FoxgloveClient, condition, timeout=20.0, what="condition"):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        ros.executor.spin_once(timeout_sec=0.02)
+        ws.pump(0.02)
+        value = condition()
+        if value:
+            return value
+    raise TimeoutError(f"timed out after {timeout:.0f} s waiting for {what}")
+
+
+@pytest.fixture()
+def console(tmp_path):
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import PointCloud2
+
+    from affordance_ros.nodes.common import events_qos, latched_qos
+
+    proc = NodeProcess("pilot_console", {"port": 0, "affordances": ["support", "g_prismatic"],
+                                         "camera_topic": "", "summary_period": 0.2}, log_dir=tmp_path)
+    ros = Client("pilot_console_test")
+    belief_pub = ros.publisher(PointCloud2, BELIEF, latched_qos())
+    subs = [ros.subscribe(PoseStamped, "/affordances/support/validate", 10),
+            ros.subscribe(PointCloud2, "/affordances/support/observation", events_qos())]
+    try:
+        port = console_port(proc)
+        # The console's publishers are volatile: its messages reach only subscribers it has discovered.
+        ros.spin_until(lambda: all(s.get_publisher_count() >= 1 for s in subs), 30, "the console's publishers")
+        yield proc, ros, belief_pub, port
+    finally:
+        ros.close()
+        proc.stop()
+
+
+def pose_json(x=0.4, y=-0.2, z=0.8, q=(0.0, 0.0, 0.0, 1.0)):
+    return {"header": {"frame_id": "world"},
+            "pose": {"position": {"x": x, "y": y, "z": z}, "orientation": dict(zip("xyzw", q))}}
+
+
+def test_belief_arrives_coloured_latched_and_live(console):
+    proc, ros, belief_pub, port = console
+    g1 = grid()
+    belief_pub.publish(grid_to_msg(g1))          # before any client: latched, it must still arrive
+    ros.wait_for_subscribers(belief_pub)
+    ws = FoxgloveClient(f"ws://127.0.0.1:{port}")
+    try:
+        ws.subscribe(BELIEF)
+        wait_both(ros, ws, lambda: ws.messages.get(BELIEF), what="the latched belief")
+        frame, arr = decode_point_cloud(ws.messages[BELIEF][-1])
+        assert frame == "world" and len(arr) == len(g1)
+        rgb = np.stack([arr["red"], arr["green"], arr["blue"]], axis=1) / 255.0
+        np.testing.assert_allclose(rgb, belief_colors(g1.masses), atol=0.5 / 255 + 1e-9)
+        assert arr["red"][0] > 0 and arr["green"][0] == 0          # the certain "no" is red
+        # Live: a changed belief replaces it.
+        g2 = grid(belief=0.05, disbelief=0.05)
+        belief_pub.publish(grid_to_msg(g2))
+        wait_both(ros, ws, lambda: decode_point_cloud(ws.messages[BELIEF][-1])[1]["uncertainty"][1] > 0.85,
+                  what="the changed belief")
+    finally:
+        ws.close()
+
+
+def test_requests_and_evidence_reach_ros_and_bad_messages_are_rejected_on_a_live_connection(console):
+    proc, ros, _, port = console
+    ws = FoxgloveClient(f"ws://127.0.0.1:{port}")
+    try:
+        ws.wait(lambda: ws.server_info, what="serverInfo")
+        assert "clientPublish" in ws.server_info["capabilities"]
+        validate = ws.advertise("/affordances/support/validate", "geometry_msgs/msg/PoseStamped")
+        evidence = ws.advertise("/affordances/support/observation", "affordance_ros/PilotEvidence")
+        unknown = ws.advertise("/affordances/no_such_thing/validate", "geometry_msgs/msg/PoseStamped")
+        bad = [(validate, b"{not json"),
+               (validate, json.dumps(pose_json(x=float("nan"))).encode()),
+               (validate, json.dumps(pose_json(q=(0.0, 0.0, 0.3, 0.3))).encode()),
+               (unknown, json.dumps(pose_json()).encode()),
+               (evidence, json.dumps({"evidence": "a-", "eta": 1.5, **pose_json()}).encode()),
+               (evidence, json.dumps({"evidence": "a-", "eta": 0.0, **pose_json()}).encode())]
+        for cid, payload in bad:
+            ws.publish(cid, payload)
+        wait_both(ros, ws, lambda: len(ws.statuses) >= len(bad), what="a rejection per bad message")
+        reasons = [s["message"] for s in ws.statuses]
+        assert all(s["level"] == 1 and s["message"].startswith("rejected:") for s in ws.statuses), reasons
+        for words in ("not valid JSON", "not finite", "unit quaternion", "unknown affordance", "eta must", "eta must"):
+            assert any(words in r for r in reasons), (words, reasons)
+        # The same connection still works: a good request and a good statement go through.
+        half = math.sqrt(0.5)
+        ws.publish(validate, json.dumps(pose_json(1.25, 0.5, 0.75, (0.0, 0.0, half, half))).encode())
+        ws.publish(evidence, json.dumps({"evidence": "a-", "eta": 0.9, "sigma_pos": 0.1, **pose_json(2.0, 0.3, 0.12)}).encode())
+        wait_both(ros, ws, lambda: ros.received["/affordances/support/validate"]
+                  and ros.received["/affordances/support/observation"], what="the request and the evidence on ROS")
+        assert len(ros.received["/affordances/support/validate"]) == 1          # nothing of the bad ones
+        msg = ros.received["/affordances/support/validate"][0]
+        assert msg.header.frame_id == "world"
+        p, o = msg.pose.position, msg.pose.orientation
+        assert (p.x, p.y, p.z) == (1.25, 0.5, 0.75)
+        assert (o.x, o.y, o.z, o.w) == pytest.approx((0.0, 0.0, half, half))
+        obs, = msg_to_observations(ros.received["/affordances/support/observation"][0], sigma_pos=1.0, sigma_rot=1.0)
+        assert (obs.belief, obs.disbelief, obs.eta, obs.sigma_pos) == (0.0, 1.0, pytest.approx(0.9), pytest.approx(0.1))
+        np.testing.assert_allclose(obs.positions[0], [2.0, 0.3, 0.12])
+        assert proc.alive()
+        assert "rejected a message" in proc.output()
+    finally:
+        ws.close()
+
+
+def test_executor_commands_call_its_services(console):
+    from std_srvs.srv import SetBool, Trigger
+
+    proc, ros, _, port = console
+    calls = []
+
+    def trigger(req, resp):
+        calls.append("trigger")
+        resp.success, resp.message = True, "triggered"
+        return resp
+
+    def pause(req, resp):
+        calls.append(("pause", req.data))
+        resp.success, resp.message = True, "paused" if req.data else "resumed"
+        return resp
+
+    ros.node.create_service(Trigger, "/validation_executor/trigger", trigger)
+    ros.node.create_service(SetBool, "/validation_executor/pause", pause)
+    ws = FoxgloveClient(f"ws://127.0.0.1:{port}")
+    try:
+        cmd = ws.advertise("/pilot/executor", "affordance_ros/ExecutorCommand")
+        # The console's service clients must have discovered the services first.
+        sent = {"n": 0}
+
+        def answered():
+            if not any("trigger:" in s["message"] for s in ws.statuses) and sent["n"] < 200:
+                ws.publish(cmd, b'{"command": "trigger"}')
+                sent["n"] += 1
+            return any("trigger: triggered" in s["message"] for s in ws.statuses)
+
+        wait_both(ros, ws, answered, timeout=30, what="the trigger service's answer")
+        for c in ("pause", "resume"):
+            ws.publish(cmd, json.dumps({"command": c}).encode())
+        wait_both(ros, ws, lambda: ("pause", False) in calls, what="pause and resume")
+        assert ("pause", True) in calls and calls.index(("pause", True)) < calls.index(("pause", False))
+        ws.publish(cmd, b'{"command": "self_destruct"}')
+        wait_both(ros, ws, lambda: any("command must be one of" in s["message"] for s in ws.statuses), what="rejection")
+    finally:
+        ws.close()
+
+
+def test_status_is_relayed_as_a_diagnostic_array(console):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    proc, ros, _, port = console
+    pub = ros.publisher(DiagnosticArray, "/validation/status", 10)
+    ws = FoxgloveClient(f"ws://127.0.0.1:{port}")
+    try:
+        ws.subscribe("/validation/status")
+        ws.subscribe("/pilot/summary")
+        assert ws.channels["/validation/status"]["schemaName"] == "diagnostic_msgs/msg/DiagnosticArray"
+        arr = DiagnosticArray()
+        arr.status.append(DiagnosticStatus(name="validation_executor/support", message="moving",
+                                           values=[KeyValue(key="state", value="moving"),
+                                                   KeyValue(key="last_outcome", value="held")]))
+
+        def got():
+            pub.publish(arr)
+            summaries = [json.loads(m) for m in ws.messages.get("/pilot/summary", [])]
+            return ws.messages.get("/validation/status") and any(s["state"] == "moving" for s in summaries)
+
+        wait_both(ros, ws, got, what="status and summary")
+        status = json.loads(ws.messages["/validation/status"][-1])
+        assert status["status"][0]["name"] == "validation_executor/support"
+        assert {"key": "last_outcome", "value": "held"} in status["status"][0]["values"]
+        summary = json.loads(ws.messages["/pilot/summary"][-1])
+        assert summary["last_outcome"] == "held"
+    finally:
+        ws.close()
+
+
+def test_old_subprotocol_name_is_accepted(console):
+    _, _, _, port = console
+    from websockets.sync.client import connect
+
+    with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.websocket.v1"]) as ws:
+        assert ws.subprotocol == "foxglove.websocket.v1"
+        assert json.loads(ws.recv(timeout=10))["op"] == "serverInfo"
+
+
+def test_off_loopback_needs_a_token_and_refuses_clients_without_it(tmp_path):
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    no_token = NodeProcess("pilot_console", {"host": "0.0.0.0", "port": 0, "camera_topic": ""}, log_dir=tmp_path)
+    assert no_token.proc.wait(60) != 0
+    assert "a token (token or token_file) is required" in no_token.output()
+    no_token.stop()
+
+    token_file = tmp_path / "token"
+    token_file.write_text(TOKEN + "\n")
+    proc = NodeProcess("pilot_console", {"host": "0.0.0.0", "port": 0, "camera_topic": "",
+                                         "token_file": str(token_file)}, log_dir=tmp_path)
+    try:
+        port = console_port(proc)
+        for url in (f"ws://127.0.0.1:{port}", f"ws://127.0.0.1:{port}/?token=wrong-token-0123456789"):
+            with pytest.raises(InvalidStatus) as info:
+                connect(url, subprotocols=["foxglove.sdk.v1"], open_timeout=10)
+            assert info.value.response.status_code == 401
+        ws = FoxgloveClient(f"ws://127.0.0.1:{port}/?token={TOKEN}")
+        ws.wait(lambda: ws.server_info, what="serverInfo with the token")
+        ws.close()
+        with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], open_timeout=10,
+                     additional_headers={"Authorization": f"Bearer {TOKEN}"}) as ws2:
+            assert json.loads(ws2.recv(timeout=10))["op"] == "serverInfo"
+        end = time.monotonic() + 10
+        while "refused a connection" not in proc.output() and time.monotonic() < end:
+            time.sleep(0.05)
+        assert "refused a connection" in proc.output() and "token required" in proc.output()
+        assert proc.alive()
+    finally:
+        proc.stop()
+    log = proc.log_path.read_text()
+    assert "refused a connection" in log and TOKEN not in log
