@@ -260,3 +260,45 @@ def test_off_loopback_needs_a_token_and_refuses_clients_without_it(tmp_path):
         proc.stop()
     log = proc.log_path.read_text()
     assert "refused a connection" in log and TOKEN not in log
+
+
+def test_primitives_and_camera_cloud_arrive_as_scene_update_and_point_cloud(tmp_path):
+    from sensor_msgs.msg import PointCloud2
+    from std_msgs.msg import Header
+    from visualization_msgs.msg import MarkerArray
+
+    from affordance_ros.nodes.common import latched_qos, latest_qos
+    from affordance_ros.ros_msgs.pointcloud import create_xyz_cloud
+    from affordance_ros.ros_msgs.primitives import primitives_to_marker_array
+    from pilot_wire import protobuf_fields
+    from test_affordances_hierarchy import ALL
+
+    proc = NodeProcess("pilot_console", {"port": 0, "affordances": ["support"], "camera_max_points": 100},
+                       log_dir=tmp_path)
+    ros = Client("pilot_console_scene_test")
+    prim_pub = ros.publisher(MarkerArray, "/primitives", latched_qos())
+    cam_pub = ros.publisher(PointCloud2, "/camera/points", latest_qos())
+    prim_pub.publish(primitives_to_marker_array(ALL, header=Header(frame_id="world")))
+    pts = np.random.default_rng(1).uniform(-1, 1, size=(20, 30, 3))
+    pts[0, :5] = np.nan                                   # invalid pixels are dropped
+    try:
+        port = console_port(proc)
+        ws = FoxgloveClient(f"ws://127.0.0.1:{port}")
+        ws.subscribe("/primitives")
+        ws.subscribe("/camera/points")
+        wait_both(ros, ws, lambda: ws.messages.get("/primitives"), what="the latched primitives")
+        update = protobuf_fields(ws.messages["/primitives"][-1])
+        ids = sorted(protobuf_fields(e)[3][0].decode() for e in update[2])
+        assert ids == sorted(f"{p.kind}/{p.id}" for p in ALL)
+
+        def camera():
+            cam_pub.publish(create_xyz_cloud(pts, frame_id="world"))
+            return ws.messages.get("/camera/points")
+
+        wait_both(ros, ws, camera, what="the camera cloud")
+        frame, arr = decode_point_cloud(ws.messages["/camera/points"][-1])
+        assert frame == "world" and len(arr) == 100 and np.all(np.isfinite(arr["x"]))
+        ws.close()
+    finally:
+        ros.close()
+        proc.stop()
