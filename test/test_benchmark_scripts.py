@@ -21,3 +21,11 @@ def test_affordance_benchmark_runs(capsys, tmp_path):
     for name in Hierarchy.from_yaml().order:
         assert f"| {name} | " in out
     assert plot.stat().st_size > 10_000
+
+
+def test_pilot_console_benchmark_runs(capsys):
+    """A belief grid through DDS, the console and its gate to a protocol client (tiny size; no timing checked)."""
+    from affordance_ros.bench import pilot_console
+
+    assert pilot_console.main(["--poses", "2000", "--repeats", "2", "--timeout", "30"]) == 0
+    assert "| 2,000 | " in capsys.readouterr().out

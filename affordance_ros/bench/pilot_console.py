@@ -1,0 +1,113 @@
+"""Latency of the pilot console: a belief grid published on ROS until a WebSocket client holds its cloud.
+
+``python -m affordance_ros.bench.pilot_console --poses 200000 --repeats 5``
+starts ``pilot_console`` as its own process (a private ROS domain is up to
+the caller: set ``ROS_DOMAIN_ID``), publishes latched belief grids of the
+given size from this process, and times each from ``publish()`` to the last
+byte of the matching ``foxglove.PointCloud`` at a Foxglove protocol client
+(``websockets``), through DDS, the conversion and the gate. Also times the
+conversion alone (``msg_to_grid`` + ``belief_cloud`` + encoding).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import struct
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from pathlib import Path
+
+
+def _grid(n: int, seed: int):
+    from ..core.belief import BeliefGrid, PoseGrid
+
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    m = rng.dirichlet([1.0, 1.0, 1.0], size=n)
+    return BeliefGrid(PoseGrid.create(rng.uniform(-2, 2, size=(n, 3)), q, np.arange(n, dtype=np.int32) % 50),
+                      m[:, 0], m[:, 1], 1.0 - m[:, 0] - m[:, 1])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--poses", type=int, default=200_000)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--timeout", type=float, default=60.0)
+    args = ap.parse_args(argv)
+
+    import rclpy
+    from sensor_msgs.msg import PointCloud2
+    from websockets.sync.client import connect
+
+    from ..nodes.common import latched_qos
+    from ..pilot.console import belief_cloud
+    from ..ros_msgs.belief_grid import grid_to_msg, msg_to_grid
+
+    grids = [_grid(args.poses, s) for s in range(args.repeats)]
+    msgs = [grid_to_msg(g) for g in grids]
+    conv = []
+    for m in msgs:
+        t = time.perf_counter()
+        belief_cloud(msg_to_grid(m).grid).encode()
+        conv.append(time.perf_counter() - t)
+
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[2]) + os.pathsep + env.get("PYTHONPATH", "")
+    proc = subprocess.Popen([sys.executable, "-m", "affordance_ros.nodes.pilot_console", "--ros-args", "-p", "port:=0",
+                             "-p", "affordances:=['support']", "-p", "camera_topic:=''"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    rclpy.init()
+    node = rclpy.create_node("bench_pilot_console")
+    pub = node.create_publisher(PointCloud2, "/affordances/support/belief", latched_qos())
+    lat = []
+    try:
+        port = None
+        for line in proc.stdout:
+            m = re.search(r"pilot console on ws://[^:]+:(\d+)", line)
+            if m:
+                port = int(m.group(1))
+                break
+        if port is None:
+            raise SystemExit("pilot_console did not start")
+        with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], max_size=None,
+                     compression=None) as ws:
+            chan = None
+            while chan is None:
+                msg = json.loads(ws.recv(timeout=args.timeout))
+                if msg.get("op") == "advertise":
+                    chan = next((c["id"] for c in msg["channels"] if c["topic"] == "/affordances/support/belief"), None)
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": chan}]}))
+            end = time.monotonic() + args.timeout
+            while pub.get_subscription_count() == 0 and time.monotonic() < end:
+                rclpy.spin_once(node, timeout_sec=0.05)
+            time.sleep(0.5)       # let the subscription settle (the first publish is timed too)
+            for m in msgs:
+                t0 = time.perf_counter()
+                pub.publish(m)
+                while True:
+                    frame = ws.recv(timeout=args.timeout)
+                    if isinstance(frame, bytes) and frame[0] == 1 and struct.unpack_from("<I", frame, 1)[0] == 1 \
+                            and len(frame) > 32 * args.poses:
+                        break
+                lat.append(time.perf_counter() - t0)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+        proc.terminate()
+        proc.wait(15)
+    print(f"| poses | conversion (median of {args.repeats}) | publish -> client holds the cloud (median, max) |")
+    print("|---|---|---|")
+    print(f"| {args.poses:,} | {1e3 * float(np.median(conv)):.0f} ms | {1e3 * float(np.median(lat)):.0f} ms, "
+          f"{1e3 * max(lat):.0f} ms |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
