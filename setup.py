@@ -39,6 +39,8 @@ setup(
         (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.rviz") + glob("config/*.npz")),
         (f"share/{PACKAGE}/msg_defs", glob("msg_defs/*")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
+        # The pilot page, when scripts/setup_env.sh has built it (npm, pinned in web/package-lock.json).
+        (f"share/{PACKAGE}/web/dist", glob("web/dist/*")),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

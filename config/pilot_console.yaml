@@ -14,5 +14,5 @@ pilot_console:
     sigma_pos: 0.05                 # spread of a pilot's statement on a pose, metres (unless the message says)
     sigma_rot: 0.785                # rotational spread of a pilot's statement, radians
     max_message_bytes: 65536        # client messages larger than this are rejected
-    static_dir: ''                  # directory of the pilot page served over HTTP on the same port; empty = none
+    static_dir: ''                  # directory of the pilot page on the same port; empty = the package's web/dist (scripts/setup_env.sh builds it), none = no page
     summary_period: 1.0             # seconds between /pilot/summary messages

@@ -38,6 +38,7 @@ def test_belief_cloud_carries_positions_masses_and_fig6_colours(m):
     assert np.all(arr["alpha"] == 255)
     np.testing.assert_allclose(arr["uncertainty"], m.uncertainty, atol=1e-6)
     np.testing.assert_array_equal(arr["primitive_id"], grid.poses.primitive_ids)
+    np.testing.assert_array_equal(arr["qw"], grid.poses.quaternions[:, 0, 3].astype(np.float32))
 
 
 def test_belief_colours_follow_decision_and_uncertainty():
@@ -75,6 +76,16 @@ def test_scene_update_has_one_entity_per_primitive_after_a_delete_all():
     assert len(f[1]) == 1                       # one deletion (type ALL)
     ids = [protobuf_fields(e)[3][0].decode() for e in f[2]]
     assert ids == ["plane/1", "cylinder/2", "sphere/3"]
+
+
+def test_primitives_json_for_the_page():
+    prims = [Plane(id=1, normal=np.array([0, 0, 1.0]), offset=-0.8,
+                   polygon=np.array([[0, 0, 0.8], [1, 0, 0.8], [1, 1, 0.8]])),
+             Cylinder(id=2, center=np.array([1.0, 0, 1]), axis=np.array([1.0, 0, 0]), radius=0.02, height=0.5),
+             Sphere(id=3, center=np.array([0, 1.0, 1]), radius=0.1)]
+    out = json.loads(json.dumps(c.primitives_json(prims)))["primitives"]
+    assert [(e["kind"], e["id"]) for e in out] == [("plane", 1), ("cylinder", 2), ("sphere", 3)]
+    assert out[0]["polygon"][1] == [1, 0, 0.8] and out[1]["height"] == 0.5 and out[2]["radius"] == 0.1
 
 
 def test_cylinder_orientation_turns_z_onto_axis():

@@ -32,7 +32,8 @@ PARAMS = [
     Param("sigma_pos", 0.05, "spread of a pilot's statement on a pose, metres (unless the message says)", (1e-4, 2.0)),
     Param("sigma_rot", 0.785, "rotational spread of a pilot's statement, radians", (1e-3, 6.28)),
     Param("max_message_bytes", 65536, "client messages larger than this are rejected", (256, 1 << 20)),
-    Param("static_dir", "", "directory of the pilot page served over HTTP on the same port; empty = none"),
+    Param("static_dir", "", "directory of the pilot page served over HTTP on the same port; empty = the package's "
+          "web/dist (built by scripts/setup_env.sh), none = no page"),
     Param("summary_period", 1.0, "seconds between /pilot/summary messages", (0.05, 60.0)),
 ]
 TOPICS = [
@@ -41,6 +42,7 @@ TOPICS = [
     "sub <camera_topic> (sensor_msgs/PointCloud2) -> ws <camera_topic> (foxglove.PointCloud)",
     "sub /validation/status (diagnostic_msgs/DiagnosticArray) -> ws /validation/status (JSON DiagnosticArray)",
     "sub /affordances/<a>/observation (counted) -> ws /pilot/summary (JSON)",
+    "ws /pilot/primitives (JSON, for the pilot page)",
     "ws client publish /affordances/<a>/validate (JSON PoseStamped) -> pub /affordances/<a>/validate",
     "ws client publish /affordances/<a>/observation (JSON evidence) -> pub /affordances/<a>/observation",
     "ws client publish /pilot/executor (JSON command) -> srv <executor>/trigger, /pause, /stop",
@@ -59,7 +61,7 @@ def make_node():
     from visualization_msgs.msg import MarkerArray
 
     from ..pilot import console as pc
-    from ..pilot.gate import Gate
+    from ..pilot.gate import Gate, default_page_dir
     from ..ros_msgs.belief_grid import GridMessageError, msg_to_grid, observations_to_msg
     from ..ros_msgs.pointcloud import PointCloudError, read_xyz
     from ..ros_msgs.primitives import primitives_from_msg
@@ -121,11 +123,16 @@ def make_node():
             self.ch["/validation/status"] = foxglove.Channel(
                 "/validation/status", message_encoding="json",
                 schema=foxglove.Schema(name=pc.DIAGNOSTICS_SCHEMA, encoding="jsonschema", data=b'{"type": "object"}'))
+            self.ch["/pilot/primitives"] = foxglove.Channel(
+                "/pilot/primitives", message_encoding="json",
+                schema=foxglove.Schema(name=pc.PRIMITIVES_SCHEMA, encoding="jsonschema", data=b'{"type": "object"}'))
             self.ch["/pilot/summary"] = foxglove.Channel(
                 "/pilot/summary", message_encoding="json",
                 schema=foxglove.Schema(name=pc.SUMMARY_SCHEMA, encoding="jsonschema", data=b'{"type": "object"}'))
-            self.gate = Gate(self.p["host"], self.p["port"], self.server.port, token,
-                             static_dir=self.p["static_dir"] or None, max_client_message=2 * self.p["max_message_bytes"],
+            page = self.p["static_dir"]
+            page = None if page == "none" else (page or default_page_dir())
+            self.gate = Gate(self.p["host"], self.p["port"], self.server.port, token, static_dir=page,
+                             max_client_message=2 * self.p["max_message_bytes"],
                              on_event=lambda level, text: self.inbox.put(("event", level, text)))
             try:
                 port = self.gate.start()
@@ -157,7 +164,7 @@ def make_node():
             self.create_timer(self.p["summary_period"], self.publish_summary)
             self.get_logger().info(
                 f"pilot console on ws://{self.p['host']}:{port} ({'token required' if token else 'no token: loopback'}"
-                f"{', page served' if self.p['static_dir'] else ''}); affordances: {', '.join(self.names)}")
+                f"{', page served' if page else ', no page'}); affordances: {', '.join(self.names)}")
 
         # -- to the clients -----------------------------------------------------------------------
         def send(self, topic: str, msg) -> None:
@@ -181,6 +188,7 @@ def make_node():
             self.primitives = {p.id: p for p in prims}
             frame = msg.markers[0].header.frame_id if msg.markers else "world"
             self.send("/primitives", pc.scene_update(prims, frame or "world", time.time_ns()))
+            self.send("/pilot/primitives", pc.primitives_json(prims))
 
         def on_camera(self, msg) -> None:
             self.camera_msg = msg

@@ -48,6 +48,7 @@ POSE_STAMPED_SCHEMA = "geometry_msgs/msg/PoseStamped"
 EVIDENCE_SCHEMA = "affordance_ros/PilotEvidence"
 EXECUTOR_SCHEMA = "affordance_ros/ExecutorCommand"
 SUMMARY_SCHEMA = "affordance_ros/PilotSummary"
+PRIMITIVES_SCHEMA = "affordance_ros/PilotPrimitives"
 DIAGNOSTICS_SCHEMA = "diagnostic_msgs/msg/DiagnosticArray"
 
 
@@ -309,7 +310,8 @@ def token_ok(expected: str, presented: str | None) -> bool:
 
 BELIEF_DTYPE = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"),
                          ("blue", "u1"), ("alpha", "u1"), ("belief", "<f4"), ("disbelief", "<f4"),
-                         ("uncertainty", "<f4"), ("primitive_id", "<i4")])
+                         ("uncertainty", "<f4"), ("primitive_id", "<i4"), ("qx", "<f4"), ("qy", "<f4"),
+                         ("qz", "<f4"), ("qw", "<f4")])
 XYZ_DTYPE = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4")])
 
 
@@ -325,6 +327,8 @@ def belief_points(grid: BeliefGrid) -> np.ndarray:
     out["alpha"] = 255
     out["belief"], out["disbelief"], out["uncertainty"] = grid.belief, grid.disbelief, grid.uncertainty
     out["primitive_id"] = grid.poses.primitive_ids
+    q = grid.poses.quaternions[:, 0, :]
+    out["qx"], out["qy"], out["qz"], out["qw"] = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     return out
 
 
@@ -433,6 +437,24 @@ def scene_update(primitives, frame_id: str = "world", stamp_ns: int = 0):
                                               KeyValuePair(key="primitive_id", value=str(p.id))], **kw))
     return SceneUpdate(deletions=[SceneEntityDeletion(timestamp=ts, type=SceneEntityDeletionType.All, id="")],
                        entities=entities)
+
+
+def primitives_json(primitives) -> dict:
+    """The primitives as plain JSON for the pilot page (/pilot/primitives): what it draws and picks."""
+    out = []
+    for p in primitives:
+        e = {"kind": p.kind, "id": int(p.id)}
+        if p.kind == "plane":
+            e["polygon"] = np.asarray(p.polygon, dtype=float).round(5).tolist()
+            e["normal"] = np.asarray(p.normal, dtype=float).round(6).tolist()
+        else:
+            e["center"] = np.asarray(p.center, dtype=float).round(5).tolist()
+            e["radius"] = round(float(p.radius), 5)
+            if p.kind == "cylinder":
+                e["axis"] = np.asarray(p.axis, dtype=float).round(6).tolist()
+                e["height"] = round(float(p.height), 5)
+        out.append(e)
+    return {"primitives": out}
 
 
 def _identity_pose():

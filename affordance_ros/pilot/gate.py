@@ -34,6 +34,14 @@ UPSTREAM_SUBPROTOCOL = "foxglove.sdk.v1"
 COOKIE = "pilot_token"
 
 
+def default_page_dir() -> Path | None:
+    """The built pilot page (web/dist, made by scripts/setup_env.sh; share/affordance_ros/web/dist when installed)."""
+    from ..paths import share_dir
+
+    d = share_dir() / "web" / "dist"
+    return d if (d / "index.html").is_file() else None
+
+
 def _cookie_token(headers) -> str | None:
     for raw in headers.get_all("Cookie"):
         for part in raw.split(";"):

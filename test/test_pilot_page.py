@@ -1,0 +1,155 @@
+"""The pilot page in headless Chromium (the system's, driven by playwright-core) against pilot_console over DDS.
+
+The test plays the executor: it takes the page's request on /affordances/support/validate and answers with a
+changed belief, which must show on the page. The page must be built (scripts/setup_env.sh: web/dist).
+``PILOT_SCREENSHOT=docs/img/pilot_console.png`` keeps the screenshot of the first test there.
+"""
+import json
+import os
+import queue
+import shutil
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from affordance_ros.affordances.hierarchy import Hierarchy
+from affordance_ros.core.belief import BeliefGrid
+from affordance_ros.ros_msgs.belief_grid import grid_to_msg
+
+from ros_harness import REPO, Client, NodeProcess
+from test_affordances_hierarchy import ALL
+from test_node_pilot_console import TOKEN, console_port
+
+pytestmark = pytest.mark.ros
+SCRIPT = REPO / "web" / "test" / "pilot_page.mjs"
+CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def page_built():
+    missing = [str(p) for p in (REPO / "web/dist/index.html", REPO / "web/node_modules/playwright-core", CHROMIUM)
+               if not os.path.exists(p)]
+    assert not missing, f"run scripts/setup_env.sh first (missing: {missing})"
+    assert shutil.which("node"), "node is needed for the browser test"
+
+
+class Browser:
+    """The driver script as a process; its JSON lines arrive on a queue."""
+
+    def __init__(self, *args):
+        self.proc = subprocess.Popen(["node", str(SCRIPT), *map(str, args)], stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True, cwd=REPO / "web")
+        self.events: queue.Queue = queue.Queue()
+        self.lines: list[str] = []
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+            try:
+                self.events.put(json.loads(line))
+            except ValueError:
+                pass
+
+    def next(self, timeout=60.0, spin=None):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if spin:
+                spin()
+            try:
+                ev = self.events.get(timeout=0.02)
+            except queue.Empty:
+                continue
+            if ev.get("event") == "console":
+                continue
+            assert ev.get("event") != "error", "".join(self.lines)
+            return ev
+        raise TimeoutError("the browser said nothing:\n" + "".join(self.lines))
+
+    def close(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait(10)
+
+
+def support_grid():
+    h = Hierarchy.from_yaml()
+    return h.evaluate(h.sample(ALL), eta=0.5, only={"support"})["support"]
+
+
+def test_click_a_pose_ask_for_validation_and_see_the_belief_change(tmp_path):
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import PointCloud2
+    from std_msgs.msg import Header
+    from visualization_msgs.msg import MarkerArray
+
+    from affordance_ros.nodes.common import latched_qos
+    from affordance_ros.ros_msgs.primitives import primitives_to_marker_array
+
+    grid = support_grid()
+    proc = NodeProcess("pilot_console", {"port": 0, "affordances": ["support"], "camera_topic": ""}, log_dir=tmp_path)
+    ros = Client("pilot_page_test")
+    pub = ros.publisher(PointCloud2, "/affordances/support/belief", latched_qos())
+    requests = ros.subscribe(PoseStamped, "/affordances/support/validate", 10)
+    pub.publish(grid_to_msg(grid))
+    prim_pub = ros.publisher(MarkerArray, "/primitives", latched_qos())
+    prim_pub.publish(primitives_to_marker_array(ALL, header=Header(frame_id="world")))
+    shot = os.environ.get("PILOT_SCREENSHOT") or str(tmp_path / "pilot_console.png")
+    browser = None
+    try:
+        port = console_port(proc)
+        ros.spin_until(lambda: requests.get_publisher_count() >= 1, 30, "the console's request publisher")
+        browser = Browser("validate", f"http://127.0.0.1:{port}/", shot)
+        spin = lambda: ros.executor.spin_once(timeout_sec=0.01)
+        ev = browser.next(spin=spin)
+        assert ev["event"] == "belief" and ev["n"] == len(grid)
+        ev = browser.next(spin=spin)
+        assert ev["event"] == "selected"
+        picked = ev["pose"]["position"]
+        ev = browser.next(spin=spin)
+        assert ev["event"] == "requested" and ev["status"].startswith("validation of support")
+        ros.spin_until(lambda: ros.received["/affordances/support/validate"], 15, "the request on ROS")
+        req = ros.received["/affordances/support/validate"][0]
+        assert (req.pose.position.x, req.pose.position.y, req.pose.position.z) == \
+            pytest.approx((picked["x"], picked["y"], picked["z"]), abs=1e-6)
+        # The "executor" tries it: the poses within 3 cm become certain a+.
+        p = np.array([req.pose.position.x, req.pose.position.y, req.pose.position.z])
+        near = np.linalg.norm(grid.poses.positions[:, 0, :] - p, axis=1) < 0.03
+        b, d, u = grid.belief.copy(), grid.disbelief.copy(), grid.uncertainty.copy()
+        b[near], d[near], u[near] = 1.0, 0.0, 0.0
+        pub.publish(grid_to_msg(BeliefGrid(grid.poses, b, d, u)))
+        ev = browser.next(spin=spin)
+        assert ev["event"] == "changed" and ev["masses"][0] > 0.95, ev
+        ev = browser.next(spin=spin)
+        assert ev["event"] == "screenshot" and os.path.getsize(shot) > 10_000
+        assert browser.proc.wait(30) == 0, "".join(browser.lines)
+    finally:
+        if browser:
+            browser.close()
+        ros.close()
+        proc.stop()
+
+
+def test_the_page_is_refused_without_the_token(tmp_path):
+    token_file = tmp_path / "token"
+    token_file.write_text(TOKEN)
+    proc = NodeProcess("pilot_console", {"host": "0.0.0.0", "port": 0, "camera_topic": "",
+                                         "token_file": str(token_file)}, log_dir=tmp_path)
+    try:
+        port = console_port(proc)
+        for url, status, runs in ((f"http://127.0.0.1:{port}/", 401, False),
+                                  (f"http://127.0.0.1:{port}/?token=not-the-token-0123456789", 401, False),
+                                  (f"http://127.0.0.1:{port}/?token={TOKEN}", 200, True)):
+            browser = Browser("refused", url)
+            try:
+                ev = browser.next()
+                assert ev["event"] == "loaded" and (ev["status"], ev["hasPilot"]) == (status, runs), (url, ev)
+                assert browser.proc.wait(30) == 0
+            finally:
+                browser.close()
+    finally:
+        proc.stop()
+    assert TOKEN not in proc.log_path.read_text()
