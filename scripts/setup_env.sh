@@ -11,7 +11,8 @@ cd "$root"
 log() { printf '[setup] %s\n' "$*"; }
 
 # 1. Debian packages ---------------------------------------------------------
-apt_pkgs=(libusb-1.0-0)   # libusb: Open3D's shared library links against it
+apt_pkgs=(libusb-1.0-0 chromium)   # libusb: Open3D's shared library links against it; chromium: the pilot page's browser test
+command -v npm >/dev/null 2>&1 || apt_pkgs+=(nodejs npm)           # builds the pilot page (web/)
 missing=()
 for p in "${apt_pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -42,9 +43,18 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "$want" > "$stamp"
 fi
 
-# 3. colcon build of the package into install/ ---------------------------------
+# 3. The pilot page: npm packages pinned in web/package-lock.json, bundled into web/dist ----------------
+page_stamp=$(cat web/package-lock.json web/src/* | sha256sum | cut -d' ' -f1)
+if [ "$(cat web/dist/.sha256 2>/dev/null)" != "$page_stamp" ]; then
+  log "npm ci + build of the pilot page into web/dist"
+  ( cd web && npm ci --no-audit --no-fund >/dev/null 2>&1 && npm run build >/dev/null 2>&1 ) || {
+    echo "[setup] npm ci / build of web/ failed" >&2; exit 1; }
+  echo "$page_stamp" > web/dist/.sha256
+fi
+
+# 4. colcon build of the package into install/ ---------------------------------
 # Skipped when nothing under the package changed since the last build.
-src_stamp=$(find package.xml setup.py setup.cfg resource affordance_ros config msg_defs \
+src_stamp=$(find package.xml setup.py setup.cfg resource affordance_ros config msg_defs web/dist \
   -type f ! -name '*.pyc' -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
 if [ "$(cat install/.affordance_ros.sha256 2>/dev/null)" != "$src_stamp" ]; then
   log "colcon build into install/"
