@@ -261,3 +261,14 @@ def test_primitive_uncertainty_is_the_max_per_primitive():
     u = np.array([0.1, 0.9, 0.3, 0.2, 0.0, 0.5])
     grid = grid_of(Masses(np.zeros(6), 1 - u, u))       # primitive ids 0 1 2 0 1 2
     assert c.primitive_uncertainty(grid) == pytest.approx({0: 0.2, 1: 0.9, 2: 0.5})
+
+
+def test_the_pilot_package_imports_no_ros():
+    from test_package_layers import MODULES, ROS_MODULES, within
+
+    pilot = {m: imps for m, imps in MODULES.items() if within(m, ["affordance_ros.pilot"])}
+    assert {"affordance_ros.pilot.console", "affordance_ros.pilot.gate"} <= set(pilot)
+    bad = {m: sorted(i for i in imps if within(i, ROS_MODULES) or i.split(".")[0].endswith(("_msgs", "_srvs"))
+                     or within(i, ["affordance_ros.ros_msgs", "affordance_ros.nodes"]))
+           for m, imps in pilot.items()}
+    assert {m: v for m, v in bad.items() if v} == {}
