@@ -11,6 +11,7 @@ a timer publishes them to ROS and calls the executor's services.
 from __future__ import annotations
 
 import queue
+import re
 import time
 
 from .common import Param, RateLimiter, declare, events_qos, latched_qos, latest_qos, load_hierarchy, run
@@ -104,6 +105,7 @@ def make_node():
             self.inbox: queue.Queue = queue.Queue()
             self.cache: dict = {}                    # ws topic -> last message (resent on subscribe)
             self.primitives: dict = {}
+            self.belief_msgs: dict = {}              # affordance -> belief not converted yet (no subscriber)
             self.summary = pc.Summary(observations={n: 0 for n in self.names})
             self.accepted = 0
             self.rejected = 0
@@ -172,13 +174,25 @@ def make_node():
             self.ch[topic].log(msg, log_time=time.time_ns())
 
         def on_belief(self, name: str, msg) -> None:
+            # Converted only while a client is subscribed (a kitchen's grids are ~90 MB); else kept for later.
+            self.belief_msgs[name] = msg
+            if self.ch[f"/affordances/{name}/belief"].has_sinks():
+                self.send_belief(name)
+
+        def send_belief(self, name: str) -> None:
+            msg = self.belief_msgs.pop(name, None)
+            topic = f"/affordances/{name}/belief"
+            if msg is None:                 # nothing new since the last conversion: resend that
+                if topic in self.cache:
+                    self.ch[topic].log(self.cache[topic], log_time=time.time_ns())
+                return
             try:
                 grid = msg_to_grid(msg).grid
             except GridMessageError as exc:
-                self.warn(f"/affordances/{name}/belief dropped: {exc}")
+                self.warn(f"{topic} dropped: {exc}")
                 return
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            self.send(f"/affordances/{name}/belief", pc.belief_cloud(grid, msg.header.frame_id or "world", stamp))
+            self.send(topic, pc.belief_cloud(grid, msg.header.frame_id or "world", stamp))
             self.summary.uncertainty[name] = pc.primitive_uncertainty(grid)
 
         def on_primitives(self, msg) -> None:
@@ -248,8 +262,11 @@ def make_node():
             kind = item[0]
             if kind == "subscribed":                    # latched: the newcomer gets the last state
                 topic = item[1]
+                belief = re.fullmatch(r"/affordances/(.+)/belief", topic)
                 if topic == self.p["camera_topic"]:
                     self.send_camera()
+                elif belief and belief.group(1) in self.names:
+                    self.send_belief(belief.group(1))
                 elif topic in self.cache:
                     self.ch[topic].log(self.cache[topic], log_time=time.time_ns())
                 return
