@@ -153,3 +153,38 @@ def test_the_page_is_refused_without_the_token(tmp_path):
     finally:
         proc.stop()
     assert TOKEN not in proc.log_path.read_text()
+
+
+def test_evidence_from_the_page_moves_the_fused_belief(tmp_path):
+    """The real evaluator and fusion: the pilot clicks a pose and says a-; fusion's new belief shows it."""
+    from std_msgs.msg import Header
+    from visualization_msgs.msg import MarkerArray
+
+    from affordance_ros.nodes.common import latched_qos
+    from affordance_ros.ros_msgs.primitives import primitives_to_marker_array
+
+    procs = [NodeProcess("belief_evaluator", {"affordances": ["support"]}, log_dir=tmp_path),
+             NodeProcess("evidence_fusion", {"affordances": ["support"], "journal_path": str(tmp_path / "j.jsonl")},
+                         log_dir=tmp_path),
+             NodeProcess("pilot_console", {"port": 0, "affordances": ["support"], "camera_topic": ""},
+                         log_dir=tmp_path)]
+    ros = Client("pilot_page_fusion_test")
+    pub = ros.publisher(MarkerArray, "/primitives", latched_qos())
+    pub.publish(primitives_to_marker_array(ALL, header=Header(frame_id="world")))
+    browser = None
+    try:
+        port = console_port(procs[2])
+        browser = Browser("evidence", f"http://127.0.0.1:{port}/", "", 0)
+        spin = lambda: ros.executor.spin_once(timeout_sec=0.01)
+        ev = browser.next(timeout=120, spin=spin)
+        assert ev["event"] == "selected"
+        ev = browser.next(timeout=90, spin=spin)
+        assert ev["event"] == "changed" and ev["masses"][1] > 0.3, ev
+        assert any(m.startswith("evidence a- on support") for m in ev["status"]), ev["status"]
+        assert browser.proc.wait(30) == 0, "".join(browser.lines)
+    finally:
+        if browser:
+            browser.close()
+        ros.close()
+        for p in procs:
+            p.stop()

@@ -3,6 +3,8 @@
 //
 //   node web/test/pilot_page.mjs validate URL SCREENSHOT   click a pose, ask for its validation, wait for the
 //                                                         belief to change on the page, take a screenshot
+//   node web/test/pilot_page.mjs evidence URL "" INDEX  click pose INDEX, state a- (eta 0.9), wait for the fused
+//                                                         belief to show disbelief there
 //   node web/test/pilot_page.mjs refused URL              load the page without the token: report the HTTP status
 import { chromium } from "playwright-core";
 import { mkdtempSync, rmSync } from "node:fs";
@@ -26,6 +28,24 @@ try {
   const response = await page.goto(url);
   if (mode === "refused") {
     say({ event: "loaded", status: response.status(), hasPilot: await page.evaluate(() => "pilot" in window) });
+  } else if (mode === "evidence") {
+    // Click a pose, state a- with eta 0.9, wait for the fused belief to move there.
+    await page.waitForFunction(() => window.pilot && window.pilot.beliefCount > 0, null, { timeout: 60000 });
+    const index = Number(process.argv[5] || 0);
+    await page.evaluate((i) => { const p = window.pilot.poseOf(i).position; window.pilot.lookAt(p.x, p.y, p.z, 0.6); },
+      index);
+    const xy = await page.evaluate((i) => window.pilot.screenOfPose(i), index);
+    await page.mouse.click(xy.x, xy.y);
+    await page.waitForFunction(() => window.pilot.selection && window.pilot.selection.type === "pose", null,
+      { timeout: 10000 });
+    const before = await page.evaluate(() => window.pilot.selection);
+    say({ event: "selected", index: before.index, pose: before.pose });
+    await page.fill("#eta", "0.9");
+    await page.click("#aminus");
+    await page.waitForFunction((d) => window.pilot.selection.pose.masses[1] > d + 0.3, before.pose.masses[1],
+      { timeout: 60000 });
+    say({ event: "changed", masses: await page.evaluate(() => window.pilot.selection.pose.masses),
+      status: await page.evaluate(() => window.pilot.statuses.map((s) => s.message)) });
   } else {
     await page.waitForFunction(() => window.pilot && window.pilot.beliefCount > 0, null, { timeout: 30000 });
     const first = await page.evaluate(() => ({ n: window.pilot.beliefCount, webgl: window.pilot.webgl,
