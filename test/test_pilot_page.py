@@ -188,3 +188,46 @@ def test_evidence_from_the_page_moves_the_fused_belief(tmp_path):
         ros.close()
         for p in procs:
             p.stop()
+
+
+def test_the_executor_takes_the_page_request_and_is_paused_and_resumed(tmp_path):
+    """The real validation_executor (no driver: it queues the request, its services answer, its status shows)."""
+    from sensor_msgs.msg import PointCloud2
+
+    from affordance_ros.nodes.common import latched_qos
+
+    h = Hierarchy.from_yaml()
+    grid = h.evaluate(h.sample(ALL), eta=0.5, only={"g_prismatic"})["g_prismatic"]
+    procs = [NodeProcess("validation_executor", {"mode": "on_request", "status_period": 0.2}, log_dir=tmp_path),
+             NodeProcess("pilot_console", {"port": 0, "affordances": ["g_prismatic"], "camera_topic": "",
+                                           "summary_period": 0.2}, log_dir=tmp_path)]
+    ros = Client("pilot_page_executor_test")
+    pub = ros.publisher(PointCloud2, "/affordances/g_prismatic/belief", latched_qos())
+    pub.publish(grid_to_msg(grid))
+    browser = None
+    try:
+        port = console_port(procs[1])
+        ros.spin_until(lambda: ros.node.count_subscribers("/affordances/g_prismatic/validate") >= 1, 60,
+                       "the executor's request subscription")
+        browser = Browser("request", f"http://127.0.0.1:{port}/?affordance=g_prismatic")
+        spin = lambda: ros.executor.spin_once(timeout_sec=0.01)
+        ev = browser.next(timeout=90, spin=spin)
+        assert ev["event"] == "selected"
+        p = ev["pose"]["position"]
+        ev = browser.next(timeout=60, spin=spin)
+        assert ev["event"] == "paused" and "(paused)" in ev["state"]
+        ev = browser.next(timeout=60, spin=spin)
+        assert ev["event"] == "resumed"
+        assert "pause: paused" in ev["status"] and "resume: resumed" in ev["status"], ev["status"]
+        assert browser.proc.wait(30) == 0, "".join(browser.lines)
+        want = f"pilot request: validate near ({p['x']:.2f}, {p['y']:.2f}, {p['z']:.2f})"
+        end = time.monotonic() + 15
+        while want not in procs[0].output() and time.monotonic() < end:
+            time.sleep(0.05)
+        assert want in procs[0].output(), procs[0].output()[-2000:]
+    finally:
+        if browser:
+            browser.close()
+        ros.close()
+        for proc in procs:
+            proc.stop()

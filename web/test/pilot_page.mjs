@@ -5,6 +5,7 @@
 //                                                         belief to change on the page, take a screenshot
 //   node web/test/pilot_page.mjs evidence URL "" INDEX  click pose INDEX, state a- (eta 0.9), wait for the fused
 //                                                         belief to show disbelief there
+//   node web/test/pilot_page.mjs request URL              click pose 0, validate it, pause and resume the executor
 //   node web/test/pilot_page.mjs refused URL              load the page without the token: report the HTTP status
 import { chromium } from "playwright-core";
 import { mkdtempSync, rmSync } from "node:fs";
@@ -28,6 +29,24 @@ try {
   const response = await page.goto(url);
   if (mode === "refused") {
     say({ event: "loaded", status: response.status(), hasPilot: await page.evaluate(() => "pilot" in window) });
+  } else if (mode === "request") {
+    // Click pose 0, ask for its validation, then pause and resume the executor from the page.
+    await page.waitForFunction(() => window.pilot && window.pilot.beliefCount > 0, null, { timeout: 60000 });
+    await page.evaluate(() => { const p = window.pilot.poseOf(0).position; window.pilot.lookAt(p.x, p.y, p.z, 0.6); });
+    const xy = await page.evaluate(() => window.pilot.screenOfPose(0));
+    await page.mouse.click(xy.x, xy.y);
+    await page.waitForFunction(() => window.pilot.selection && window.pilot.selection.type === "pose", null,
+      { timeout: 10000 });
+    say({ event: "selected", pose: await page.evaluate(() => window.pilot.selection.pose) });
+    await page.click("#validate");
+    await page.click("#pause");
+    await page.waitForFunction(() => document.getElementById("state").textContent.includes("(paused)"), null,
+      { timeout: 30000 });
+    say({ event: "paused", state: await page.evaluate(() => document.getElementById("state").textContent) });
+    await page.click("#resume");
+    await page.waitForFunction(() => !document.getElementById("state").textContent.includes("(paused)"), null,
+      { timeout: 30000 });
+    say({ event: "resumed", status: await page.evaluate(() => window.pilot.statuses.map((s) => s.message)) });
   } else if (mode === "evidence") {
     // Click a pose, state a- with eta 0.9, wait for the fused belief to move there.
     await page.waitForFunction(() => window.pilot && window.pilot.beliefCount > 0, null, { timeout: 60000 });
