@@ -302,3 +302,27 @@ def test_primitives_and_camera_cloud_arrive_as_scene_update_and_point_cloud(tmp_
     finally:
         ros.close()
         proc.stop()
+
+
+def test_the_token_parameter_is_not_readable_on_the_graph(tmp_path):
+    from rcl_interfaces.srv import GetParameters
+
+    proc = NodeProcess("pilot_console", {"host": "0.0.0.0", "port": 0, "camera_topic": "", "token": TOKEN},
+                       log_dir=tmp_path)
+    ros = Client("pilot_console_param_test")
+    try:
+        console_port(proc)
+        cli = ros.node.create_client(GetParameters, "/pilot_console/get_parameters")
+        ros.spin_until(cli.service_is_ready, 30, "the console's parameter service")
+        fut = cli.call_async(GetParameters.Request(names=["token", "host"]))
+        ros.spin_until(fut.done, 30, "the parameter answer")
+        token, host = fut.result().values
+        assert host.string_value == "0.0.0.0" and token.string_value == "***"
+        from websockets.sync.client import connect
+        port = console_port(proc)
+        with connect(f"ws://127.0.0.1:{port}/?token={TOKEN}", subprotocols=["foxglove.sdk.v1"], open_timeout=10) as ws:
+            assert json.loads(ws.recv(timeout=10))["op"] == "serverInfo"       # the token itself still works
+    finally:
+        ros.close()
+        proc.stop()
+    assert TOKEN not in proc.log_path.read_text()

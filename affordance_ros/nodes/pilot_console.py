@@ -97,6 +97,9 @@ def make_node():
                 token = pc.load_token(self.p["token"], self.p["token_file"], self.p["host"])
             except pc.TokenError as exc:
                 raise SystemExit(f"{NODE}: {exc}") from None
+            # The parameter services would hand the token to anyone on the ROS graph: blank it there.
+            from rclpy.parameter import Parameter
+            self.set_parameters([Parameter("token", Parameter.Type.STRING, "***" if token else "")])
             hierarchy, wanted = load_hierarchy(NODE, self.p["hierarchy_file"], self.p["affordances"])
             self.names = [n for n in hierarchy.order if not wanted or n in wanted]
             self.pilot_names = {n for n in self.names if not hierarchy.affordances[n].bimanual}
