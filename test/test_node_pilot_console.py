@@ -267,7 +267,7 @@ def test_primitives_and_camera_cloud_arrive_as_scene_update_and_point_cloud(tmp_
     from std_msgs.msg import Header
     from visualization_msgs.msg import MarkerArray
 
-    from affordance_ros.nodes.common import latched_qos, latest_qos
+    from affordance_ros.nodes.common import events_qos, latched_qos, latest_qos
     from affordance_ros.ros_msgs.pointcloud import create_xyz_cloud
     from affordance_ros.ros_msgs.primitives import primitives_to_marker_array
     from pilot_wire import protobuf_fields
@@ -278,6 +278,7 @@ def test_primitives_and_camera_cloud_arrive_as_scene_update_and_point_cloud(tmp_
     ros = Client("pilot_console_scene_test")
     prim_pub = ros.publisher(MarkerArray, "/primitives", latched_qos())
     cam_pub = ros.publisher(PointCloud2, "/camera/points", latest_qos())
+    obs_sub = ros.subscribe(PointCloud2, "/affordances/support/observation", events_qos())
     prim_pub.publish(primitives_to_marker_array(ALL, header=Header(frame_id="world")))
     pts = np.random.default_rng(1).uniform(-1, 1, size=(20, 30, 3))
     pts[0, :5] = np.nan                                   # invalid pixels are dropped
@@ -298,6 +299,17 @@ def test_primitives_and_camera_cloud_arrive_as_scene_update_and_point_cloud(tmp_
         wait_both(ros, ws, camera, what="the camera cloud")
         frame, arr = decode_point_cloud(ws.messages["/camera/points"][-1])
         assert frame == "world" and len(arr) == 100 and np.all(np.isfinite(arr["x"]))
+        # Evidence on a whole primitive (the table): an observation at its centre, spread over it.
+        table = next(p for p in ALL if p.kind == "plane")
+        ros.spin_until(lambda: obs_sub.get_publisher_count() >= 1, 30, "the console's observation publisher")
+        cid = ws.advertise("/affordances/support/observation", "affordance_ros/PilotEvidence")
+        ws.publish(cid, json.dumps({"evidence": "a+", "eta": 0.7, "primitive_id": int(table.id)}).encode())
+        wait_both(ros, ws, lambda: ros.received["/affordances/support/observation"], what="the observation")
+        obs, = msg_to_observations(ros.received["/affordances/support/observation"][0], sigma_pos=1.0, sigma_rot=1.0)
+        centre = np.asarray(table.polygon, dtype=float).mean(axis=0)
+        np.testing.assert_allclose(obs.positions[0], centre)
+        assert obs.belief == 1.0 and obs.eta == pytest.approx(0.7)
+        assert obs.sigma_pos == pytest.approx(np.max(np.linalg.norm(np.asarray(table.polygon) - centre, axis=1)))
         ws.close()
     finally:
         ros.close()
