@@ -27,5 +27,6 @@ def test_pilot_console_benchmark_runs(capsys):
     """A belief grid through DDS, the console and its gate to a protocol client (tiny size; no timing checked)."""
     from affordance_ros.bench import pilot_console
 
-    assert pilot_console.main(["--poses", "2000", "--repeats", "2", "--timeout", "30"]) == 0
-    assert "| 2,000 | " in capsys.readouterr().out
+    assert pilot_console.main(["--poses", "2000", "--repeats", "2", "--timeout", "30", "--browser"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("| 2,000 | ") == 2

@@ -6,7 +6,9 @@ the caller: set ``ROS_DOMAIN_ID``), publishes latched belief grids of the
 given size from this process, and times each from ``publish()`` to the last
 byte of the matching ``foxglove.PointCloud`` at a Foxglove protocol client
 (``websockets``), through DDS, the conversion and the gate. Also times the
-conversion alone (``msg_to_grid`` + ``belief_cloud`` + encoding).
+conversion alone (``msg_to_grid`` + ``belief_cloud`` + encoding). With
+``--browser``, the same grids once more to the pilot page in the system's
+headless Chromium: until it has decoded a grid, and until it has drawn it.
 """
 from __future__ import annotations
 
@@ -40,6 +42,9 @@ def main(argv=None) -> int:
     ap.add_argument("--poses", type=int, default=200_000)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--timeout", type=float, default=60.0)
+    ap.add_argument("--browser", action="store_true",
+                    help="also time the pilot page in the system's headless Chromium (web/ built by setup_env.sh): "
+                         "publish() until the page has decoded the cloud and drawn it")
     args = ap.parse_args(argv)
 
     import rclpy
@@ -97,6 +102,7 @@ def main(argv=None) -> int:
                             and len(frame) > 32 * args.poses:
                         break
                 lat.append(time.perf_counter() - t0)
+        page = _browser(port, node, pub, msgs, args) if args.browser else None
     finally:
         node.destroy_node()
         rclpy.shutdown()
@@ -106,7 +112,46 @@ def main(argv=None) -> int:
     print("|---|---|---|")
     print(f"| {args.poses:,} | {1e3 * float(np.median(conv)):.0f} ms | {1e3 * float(np.median(lat)):.0f} ms, "
           f"{1e3 * max(lat):.0f} ms |")
+    if page:
+        print(f"\n| poses | publish -> the page has decoded it (median) | publish -> drawn (median, max) |")
+        print("|---|---|---|")
+        dec = [d for d, _ in page]
+        drawn = [w for _, w in page]
+        print(f"| {args.poses:,} | {float(np.median(dec)):.0f} ms | {float(np.median(drawn)):.0f} ms, "
+              f"{max(drawn):.0f} ms |")
     return 0
+
+
+def _browser(port, node, pub, msgs, args) -> list[tuple[float, float]]:
+    """(ms to decoded, ms to drawn) per grid, from publish() to the page's Date.now() (same machine clock)."""
+    import rclpy
+
+    script = Path(__file__).resolve().parents[2] / "web" / "test" / "pilot_page.mjs"
+    page = subprocess.Popen(["node", str(script), "latency", f"http://127.0.0.1:{port}/?affordance=support", "",
+                             str(len(msgs))], stdout=subprocess.PIPE, text=True, cwd=script.parent.parent)
+    out = []
+    try:
+        for m in msgs:
+            while True:
+                line = page.stdout.readline()
+                if not line:
+                    raise SystemExit("the browser script ended early")
+                ev = json.loads(line)
+                if ev.get("event") == "error":
+                    raise SystemExit(f"browser: {ev['text']}")
+                if ev.get("event") == "ready":
+                    break
+            t0 = time.time() * 1e3
+            pub.publish(m)
+            while True:
+                rclpy.spin_once(node, timeout_sec=0.0)
+                ev = json.loads(page.stdout.readline())
+                if ev.get("event") == "latency":
+                    out.append((ev["wall"] - t0, ev["drawn"] - t0))
+                    break
+    finally:
+        page.wait(30)
+    return out
 
 
 if __name__ == "__main__":

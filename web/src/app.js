@@ -297,7 +297,8 @@ client.on("message", ({ subscriptionId, data }) => {
     setCloud(beliefPoints, belief, true);
     state.beliefCount = belief.count;
     state.beliefVersion += 1;
-    state.beliefAt = performance.now();
+    state.beliefWallMs = Date.now();   // decoded and in the scene; drawn after the next frame:
+    requestAnimationFrame(() => requestAnimationFrame(() => { state.beliefDrawnMs = Date.now(); }));
     if (state.selection && state.selection.type === "pose" && state.selection.index < belief.count) select(state.selection);
   }
 });

@@ -6,6 +6,7 @@
 //   node web/test/pilot_page.mjs evidence URL "" INDEX  click pose INDEX, state a- (eta 0.9), wait for the fused
 //                                                         belief to show disbelief there
 //   node web/test/pilot_page.mjs request URL              click pose 0, validate it, pause and resume the executor
+//   node web/test/pilot_page.mjs latency URL "" REPEATS   time belief arrival and drawing (bench/pilot_console.py)
 //   node web/test/pilot_page.mjs refused URL              load the page without the token: report the HTTP status
 import { chromium } from "playwright-core";
 import { mkdtempSync, rmSync } from "node:fs";
@@ -29,6 +30,18 @@ try {
   const response = await page.goto(url);
   if (mode === "refused") {
     say({ event: "loaded", status: response.status(), hasPilot: await page.evaluate(() => "pilot" in window) });
+  } else if (mode === "latency") {
+    // For bench/pilot_console.py --browser: "ready" after each drawn belief; the next one's arrival and drawing.
+    const repeats = Number(process.argv[5] || 1);
+    await page.waitForFunction(() => window.pilot && window.pilot.beliefDrawnMs, null, { timeout: 60000 });
+    for (let r = 0; r < repeats; r++) {
+      const v = await page.evaluate(() => window.pilot.beliefVersion);
+      say({ event: "ready", version: v });
+      await page.waitForFunction((v0) => window.pilot.beliefVersion > v0 && window.pilot.beliefDrawnMs >= window.pilot.beliefWallMs,
+        v, { timeout: 60000, polling: 10 });
+      say({ event: "latency", ...(await page.evaluate(() => ({ wall: window.pilot.beliefWallMs,
+        drawn: window.pilot.beliefDrawnMs, n: window.pilot.beliefCount }))) });
+    }
   } else if (mode === "request") {
     // Click pose 0, ask for its validation, then pause and resume the executor from the page.
     await page.waitForFunction(() => window.pilot && window.pilot.beliefCount > 0, null, { timeout: 60000 });
