@@ -125,6 +125,13 @@ def test_requests_and_evidence_reach_ros_and_bad_messages_are_rejected_on_a_live
         assert all(s["level"] == 1 and s["message"].startswith("rejected:") for s in ws.statuses), reasons
         for words in ("not valid JSON", "not finite", "unit quaternion", "unknown affordance", "eta must", "eta must"):
             assert any(words in r for r in reasons), (words, reasons)
+        # Malformed protocol messages: foxglove-sdk answers with an error status, the connection stays up.
+        n = len(ws.statuses)
+        ws.ws.send("garbage")
+        ws.ws.send(b"\x07\x00\x00")
+        ws.publish(999, b"{}")                       # a channel the client never advertised
+        wait_both(ros, ws, lambda: len(ws.statuses) >= n + 3, what="protocol errors")
+        assert all(s["level"] == 2 for s in ws.statuses[n:]), ws.statuses[n:]
         # The same connection still works: a good request and a good statement go through.
         half = math.sqrt(0.5)
         ws.publish(validate, json.dumps(pose_json(1.25, 0.5, 0.75, (0.0, 0.0, half, half))).encode())
