@@ -264,7 +264,8 @@ def test_off_loopback_needs_a_token_and_refuses_clients_without_it(tmp_path):
         assert "refused a connection" in proc.output() and "token required" in proc.output()
         assert proc.alive()
     finally:
-        proc.stop()
+        code = proc.stop()
+    assert code == 0                                   # SIGINT: gate and server stopped, clean exit
     log = proc.log_path.read_text()
     assert "refused a connection" in log and TOKEN not in log
 
