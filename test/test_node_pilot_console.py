@@ -346,3 +346,68 @@ def test_the_token_parameter_is_not_readable_on_the_graph(tmp_path):
         ros.close()
         proc.stop()
     assert TOKEN not in proc.log_path.read_text()
+
+
+def test_a_recorded_kitchen_session_through_the_console(tmp_path):
+    """The real graph's messages (bags/kitchen_armar3), replayed as recorded bytes, seen by a protocol client."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import PointCloud2
+    from visualization_msgs.msg import MarkerArray
+
+    from affordance_ros.bags.io import read_messages
+    from affordance_ros.nodes.common import events_qos, latched_qos, latest_qos
+    from affordance_ros.ros_msgs.belief_grid import msg_to_grid
+    from affordance_ros.ros_msgs.primitives import primitives_from_msg
+    from pilot_wire import protobuf_fields
+    from ros_harness import REPO
+
+    belief_topic, obs_topic = "/affordances/g_prismatic/belief", "/affordances/g_prismatic/observation"
+    recorded: dict = {}
+    for topic, _, _, data in read_messages(REPO / "bags" / "kitchen_armar3", [
+            belief_topic, obs_topic, "/primitives", "/camera/points", "/validation/status"]):
+        recorded.setdefault(topic, []).append(data)
+    proc = NodeProcess("pilot_console", {"port": 0, "affordances": ["g_prismatic"], "summary_period": 0.2},
+                       log_dir=tmp_path)
+    ros = Client("pilot_console_bag_test")
+    pubs = {belief_topic: ros.publisher(PointCloud2, belief_topic, latched_qos()),
+            "/primitives": ros.publisher(MarkerArray, "/primitives", latched_qos()),
+            "/camera/points": ros.publisher(PointCloud2, "/camera/points", latest_qos()),
+            "/validation/status": ros.publisher(DiagnosticArray, "/validation/status", 10),
+            obs_topic: ros.publisher(PointCloud2, obs_topic, events_qos())}
+    pubs[belief_topic].publish(recorded[belief_topic][-1])           # serialized bytes, as recorded
+    pubs["/primitives"].publish(recorded["/primitives"][-1])
+    try:
+        port = console_port(proc)
+        ws = FoxgloveClient(f"ws://127.0.0.1:{port}")
+        for t in (belief_topic, "/primitives", "/camera/points", "/validation/status", "/pilot/summary"):
+            ws.subscribe(t)
+        ros.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs.values()), 30, "the console")
+        for data in recorded[obs_topic]:
+            pubs[obs_topic].publish(data)
+
+        def everything():
+            pubs["/camera/points"].publish(recorded["/camera/points"][0])
+            pubs["/validation/status"].publish(recorded["/validation/status"][-1])
+            summaries = [json.loads(m) for m in ws.messages.get("/pilot/summary", [])]
+            return all(ws.messages.get(t) for t in (belief_topic, "/primitives", "/camera/points",
+                                                    "/validation/status")) \
+                and any(s["observations"].get("g_prismatic") == len(recorded[obs_topic]) for s in summaries)
+
+        wait_both(ros, ws, everything, timeout=60, what="every topic of the session")
+        grid = msg_to_grid(deserialize_message(recorded[belief_topic][-1], PointCloud2)).grid
+        _, arr = decode_point_cloud(ws.messages[belief_topic][-1])
+        assert len(arr) == len(grid) > 1000
+        rgb = np.stack([arr["red"], arr["green"], arr["blue"]], axis=1) / 255.0
+        np.testing.assert_allclose(rgb, belief_colors(grid.masses), atol=0.5 / 255 + 1e-9)
+        prims, _ = primitives_from_msg(deserialize_message(recorded["/primitives"][-1], MarkerArray))
+        assert len(protobuf_fields(ws.messages["/primitives"][-1])[2]) == len(prims) > 3
+        assert len(decode_point_cloud(ws.messages["/camera/points"][-1])[1]) > 10_000
+        status = json.loads(ws.messages["/validation/status"][-1])
+        assert status["status"][0]["name"].startswith("validation_executor/")
+        summary = json.loads(ws.messages["/pilot/summary"][-1])
+        assert set(summary["uncertainty"]["g_prismatic"]) == {str(i) for i in np.unique(grid.poses.primitive_ids)}
+        ws.close()
+    finally:
+        ros.close()
+        proc.stop()
