@@ -2,7 +2,7 @@
 
 The test plays the executor: it takes the page's request on /affordances/support/validate and answers with a
 changed belief, which must show on the page. The page must be built (scripts/setup_env.sh: web/dist).
-``PILOT_SCREENSHOT=docs/img/pilot_console.png`` keeps the screenshot of the first test there.
+``PILOT_SCREENSHOT_DIR=docs/img`` keeps the screenshots (pilot_console.png, pilot_console_kitchen.png) there.
 """
 import json
 import os
@@ -97,7 +97,7 @@ def test_click_a_pose_ask_for_validation_and_see_the_belief_change(tmp_path):
     pub.publish(grid_to_msg(grid))
     prim_pub = ros.publisher(MarkerArray, "/primitives", latched_qos())
     prim_pub.publish(primitives_to_marker_array(ALL, header=Header(frame_id="world")))
-    shot = os.environ.get("PILOT_SCREENSHOT") or str(tmp_path / "pilot_console.png")
+    shot = os.path.join(os.environ.get("PILOT_SCREENSHOT_DIR") or str(tmp_path), "pilot_console.png")
     browser = None
     try:
         port = console_port(proc)
@@ -231,3 +231,55 @@ def test_the_executor_takes_the_page_request_and_is_paused_and_resumed(tmp_path)
         ros.close()
         for proc in procs:
             proc.stop()
+
+
+def test_the_page_shows_a_recorded_kitchen_session(tmp_path):
+    """bags/kitchen_armar3 replayed as recorded bytes: the page draws its belief, primitives and camera cloud."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import PointCloud2
+    from visualization_msgs.msg import MarkerArray
+
+    from affordance_ros.bags.io import read_messages
+    from affordance_ros.nodes.common import latched_qos, latest_qos
+    from affordance_ros.ros_msgs.belief_grid import msg_to_grid
+    from affordance_ros.ros_msgs.primitives import primitives_from_msg
+
+    belief_topic = "/affordances/g_prismatic/belief"
+    recorded: dict = {}
+    for topic, _, _, data in read_messages(REPO / "bags" / "kitchen_armar3", [belief_topic, "/primitives",
+                                                                              "/camera/points"]):
+        recorded.setdefault(topic, []).append(data)
+    proc = NodeProcess("pilot_console", {"port": 0, "affordances": ["g_prismatic"]}, log_dir=tmp_path)
+    ros = Client("pilot_page_bag_test")
+    belief_pub = ros.publisher(PointCloud2, belief_topic, latched_qos())
+    prim_pub = ros.publisher(MarkerArray, "/primitives", latched_qos())
+    cam_pub = ros.publisher(PointCloud2, "/camera/points", latest_qos())
+    belief_pub.publish(recorded[belief_topic][-1])
+    prim_pub.publish(recorded["/primitives"][-1])
+    shot = os.path.join(os.environ.get("PILOT_SCREENSHOT_DIR") or str(tmp_path), "pilot_console_kitchen.png")
+    browser = None
+    try:
+        port = console_port(proc)
+        ros.spin_until(lambda: cam_pub.get_subscription_count() >= 1, 30, "the console's camera subscription")
+        browser = Browser("shot", f"http://127.0.0.1:{port}/?affordance=g_prismatic&zoom=2.4", shot)
+        last = {"t": 0.0}
+
+        def spin():                                   # the camera publishes at 2 Hz, like a driver
+            ros.executor.spin_once(timeout_sec=0.01)
+            if time.monotonic() - last["t"] > 0.5:
+                cam_pub.publish(recorded["/camera/points"][0])
+                last["t"] = time.monotonic()
+
+        ev = browser.next(timeout=90, spin=spin)
+        grid = msg_to_grid(deserialize_message(recorded[belief_topic][-1], PointCloud2)).grid
+        prims, _ = primitives_from_msg(deserialize_message(recorded["/primitives"][-1], MarkerArray))
+        assert ev["event"] == "shown" and ev["n"] == len(grid) and ev["primitives"] == len(prims), ev
+        assert ev["camera"] > 10_000
+        ev = browser.next(timeout=60, spin=spin)
+        assert ev["event"] == "screenshot" and os.path.getsize(shot) > 10_000
+        assert browser.proc.wait(30) == 0, "".join(browser.lines)
+    finally:
+        if browser:
+            browser.close()
+        ros.close()
+        proc.stop()

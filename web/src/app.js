@@ -103,7 +103,7 @@ function frame() {
 }
 requestAnimationFrame(frame);
 
-const cameraPoints = new THREE.Points(new THREE.BufferGeometry(), new THREE.PointsMaterial({ size: 0.01, color: 0x777777 }));
+const cameraPoints = new THREE.Points(new THREE.BufferGeometry(), new THREE.PointsMaterial({ size: 0.004, color: 0x8a8a8a, transparent: true, opacity: 0.5 }));
 scene.add(cameraPoints);
 const beliefPoints = new THREE.Points(new THREE.BufferGeometry(),
   new THREE.PointsMaterial({ size: 0.025, vertexColors: true }));
@@ -223,6 +223,12 @@ function toScreen(v) {
 }
 state.screenOfPose = (i) => toScreen(new THREE.Vector3(belief.get("x", i), belief.get("y", i), belief.get("z", i)));
 state.poseOf = (i) => poseOf(i);
+state.cameraCount = () => cameraPoints.geometry.getAttribute("position")?.count || 0;
+state.frameBelief = (scale = 1.4) => {      // look at the whole belief cloud from the front left, above
+  const s = beliefPoints.geometry.boundingSphere;
+  if (!s) return;
+  state.lookAt(s.center.x, s.center.y, s.center.z, scale * s.radius);
+};
 state.lookAt = (x, y, z, dist) => {
   controls.target.set(x, y, z);
   camera.position.set(x - 0.4 * dist, y - 0.8 * dist, z + 0.6 * dist);
@@ -319,7 +325,7 @@ function renderSummary() {
   const body = $("uncertainty").querySelector("tbody");
   body.innerHTML = "";
   const u = (s.uncertainty || {})[state.affordance] || {};
-  for (const [pid, v] of Object.entries(u).sort((a, b) => b[1] - a[1])) {
+  for (const [pid, v] of Object.entries(u).sort((a, b) => b[1] - a[1]).slice(0, 12)) {   // the 12 most uncertain
     const tr = body.insertRow();
     tr.insertCell().textContent = pid;
     tr.insertCell().textContent = v.toFixed(3);

@@ -7,6 +7,7 @@
 //                                                         belief to show disbelief there
 //   node web/test/pilot_page.mjs request URL              click pose 0, validate it, pause and resume the executor
 //   node web/test/pilot_page.mjs latency URL "" REPEATS   time belief arrival and drawing (bench/pilot_console.py)
+//   node web/test/pilot_page.mjs shot URL SCREENSHOT      wait for belief, primitives and camera cloud; screenshot
 //   node web/test/pilot_page.mjs refused URL              load the page without the token: report the HTTP status
 import { chromium } from "playwright-core";
 import { mkdtempSync, rmSync } from "node:fs";
@@ -30,6 +31,17 @@ try {
   const response = await page.goto(url);
   if (mode === "refused") {
     say({ event: "loaded", status: response.status(), hasPilot: await page.evaluate(() => "pilot" in window) });
+  } else if (mode === "shot") {
+    // Everything of a session on the page (belief, primitives, camera cloud), framed, then a screenshot.
+    await page.waitForFunction(() => window.pilot && window.pilot.beliefDrawnMs && window.pilot.primitives.length &&
+      window.pilot.cameraCount() > 0, null, { timeout: 60000 });
+    say({ event: "shown", n: await page.evaluate(() => window.pilot.beliefCount),
+      primitives: await page.evaluate(() => window.pilot.primitives.length),
+      camera: await page.evaluate(() => window.pilot.cameraCount()) });
+    await page.evaluate(() => window.pilot.frameBelief(Number(new URLSearchParams(location.search).get("zoom") || 1.4)));
+    await page.waitForTimeout(500);   // frames for the screenshot only; nothing is asserted after it
+    await page.screenshot({ path: screenshot });
+    say({ event: "screenshot", path: screenshot });
   } else if (mode === "latency") {
     // For bench/pilot_console.py --browser: "ready" after each drawn belief; the next one's arrival and drawing.
     const repeats = Number(process.argv[5] || 1);
