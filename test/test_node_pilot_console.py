@@ -175,12 +175,12 @@ def test_executor_commands_call_its_services(console):
     try:
         cmd = ws.advertise("/pilot/executor", "affordance_ros/ExecutorCommand")
         # The console's service clients must have discovered the services first.
-        sent = {"n": 0}
+        sent = {"t": 0.0}
 
-        def answered():
-            if not any("trigger:" in s["message"] for s in ws.statuses) and sent["n"] < 200:
+        def answered():       # "not available" until discovered: ask again every 0.3 s until answered
+            if not any("trigger:" in s["message"] for s in ws.statuses) and time.monotonic() - sent["t"] > 0.3:
                 ws.publish(cmd, b'{"command": "trigger"}')
-                sent["n"] += 1
+                sent["t"] = time.monotonic()
             return any("trigger: triggered" in s["message"] for s in ws.statuses)
 
         wait_both(ros, ws, answered, timeout=30, what="the trigger service's answer")
@@ -209,8 +209,12 @@ def test_status_is_relayed_as_a_diagnostic_array(console):
                                            values=[KeyValue(key="state", value="moving"),
                                                    KeyValue(key="last_outcome", value="held")]))
 
+        last = {"t": 0.0}
+
         def got():
-            pub.publish(arr)
+            if time.monotonic() - last["t"] > 0.2:
+                pub.publish(arr)
+                last["t"] = time.monotonic()
             summaries = [json.loads(m) for m in ws.messages.get("/pilot/summary", [])]
             return ws.messages.get("/validation/status") and any(s["state"] == "moving" for s in summaries)
 
@@ -300,8 +304,12 @@ def test_primitives_and_camera_cloud_arrive_as_scene_update_and_point_cloud(tmp_
         ids = sorted(protobuf_fields(e)[3][0].decode() for e in update[2])
         assert ids == sorted(f"{p.kind}/{p.id}" for p in ALL)
 
+        cloud, last = create_xyz_cloud(pts, frame_id="world"), {"t": 0.0}
+
         def camera():
-            cam_pub.publish(create_xyz_cloud(pts, frame_id="world"))
+            if time.monotonic() - last["t"] > 0.5:
+                cam_pub.publish(cloud)
+                last["t"] = time.monotonic()
             return ws.messages.get("/camera/points")
 
         wait_both(ros, ws, camera, what="the camera cloud")
@@ -386,9 +394,13 @@ def test_a_recorded_kitchen_session_through_the_console(tmp_path):
         for data in recorded[obs_topic]:
             pubs[obs_topic].publish(data)
 
+        last = {"t": 0.0}
+
         def everything():
-            pubs["/camera/points"].publish(recorded["/camera/points"][0])
-            pubs["/validation/status"].publish(recorded["/validation/status"][-1])
+            if time.monotonic() - last["t"] > 0.5:      # 2 Hz, like a driver and the executor
+                pubs["/camera/points"].publish(recorded["/camera/points"][0])
+                pubs["/validation/status"].publish(recorded["/validation/status"][-1])
+                last["t"] = time.monotonic()
             summaries = [json.loads(m) for m in ws.messages.get("/pilot/summary", [])]
             return all(ws.messages.get(t) for t in (belief_topic, "/primitives", "/camera/points",
                                                     "/validation/status")) \
