@@ -20,6 +20,7 @@ CONSOLE_SCRIPTS = [
     "bag_recorder = affordance_ros.nodes.bag_recorder:main",
     "bag_player = affordance_ros.nodes.bag_player:main",
     "pcd_publisher = affordance_ros.nodes.pcd_publisher:main",
+    "pilot_console = affordance_ros.nodes.pilot_console:main",
     "run_graph = affordance_ros.graph.cli:main",
     "synthetic_evaluation = affordance_ros.synthetic.evaluation:main",
     "benchmark_core = affordance_ros.bench.core:main",
@@ -40,6 +41,8 @@ setup(
          + glob("config/*.xml")),
         (f"share/{PACKAGE}/msg_defs", glob("msg_defs/*")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
+        # The pilot page, when scripts/setup_env.sh has built it (npm, pinned in web/package-lock.json).
+        (f"share/{PACKAGE}/web/dist", glob("web/dist/*")),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
