@@ -31,7 +31,8 @@ def test_every_stratum_is_sampled_and_the_rest_goes_by_size():
     count = {k: sum(1 for r, _ in s if (int(ids[r]), bool(g.decision[r] > 0.5)) == k) for k in sizes}
     assert count[(3, False)] == 3 and count[(2, True)] >= 4                # small strata: all, or the minimum
     assert count[(1, True)] > count[(1, False)] > count[(2, True)]         # the rest in proportion to size
-    assert abs(len(s) - 40) <= len(sizes)
+    assert len(s) == 40                                                    # exactly the number asked for
+    assert len(stratified_sample(g, [1, 2, 3], 500, 4, np.random.default_rng(0))) == 113   # or all there are
 
 
 @settings(max_examples=60)

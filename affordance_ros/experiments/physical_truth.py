@@ -62,8 +62,16 @@ def stratified_sample(grid, primitive_ids, n: int, min_per_stratum: int, rng) ->
     base = np.minimum(sizes, min_per_stratum)
     extra = max(0, n - int(base.sum()))
     room = sizes - base
-    alloc = base + np.floor(extra * room / max(room.sum(), 1.0))
-    alloc = np.minimum(alloc, sizes).astype(int)
+    share = extra * room / max(room.sum(), 1.0)
+    alloc = np.minimum(base + np.floor(share), sizes).astype(int)
+    # the poses the flooring left over go to the strata with the largest remainders (and room left)
+    short = min(n, int(sizes.sum())) - int(alloc.sum())
+    for i in np.argsort(-(share - np.floor(share)), kind="stable"):
+        if short <= 0:
+            break
+        if alloc[i] < sizes[i]:
+            alloc[i] += 1
+            short -= 1
     out = []
     for rows, k in zip(strata, alloc):
         for r in rng.choice(rows, size=int(k), replace=False):
