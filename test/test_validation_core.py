@@ -169,31 +169,11 @@ def test_press_points_move_back_until_the_stance_is_off_the_board():
 
 # --- whole experiments against the simulator (no ROS) ----------------------------------------------
 
-class SimRobot:
-    """The experiment's Robot interface backed directly by a SimWorld."""
+def SimRobot(w):
+    """The experiments' Robot interface on a SimWorld, with the camera (the package's, as physical_truth uses)."""
+    from affordance_ros.experiments.physical_truth import SimRobot as Robot
 
-    def __init__(self, w):
-        self.w, self._cloud = w, (None, -1.0)
-
-    def now(self):
-        return self.w.time
-
-    def joints(self):
-        return self.w.joint_states().as_dict()
-
-    def base(self):
-        return self.w.base_pose2d()
-
-    def cloud(self):
-        if self._cloud[1] < self.w.time - 0.2:
-            self._cloud = (self.w.render_camera(exclude_robot=True).points, self.w.time)
-        return self._cloud
-
-    def send_base(self, x, y, yaw):
-        self.w.set_base_goal(x, y, yaw=yaw)
-
-    def send_trajectory(self, names, points):
-        self.w.execute_trajectory(names, points)
+    return Robot(w, camera=True)
 
 
 @pytest.fixture(scope="module")

@@ -132,7 +132,7 @@ def _grasp(job) -> tuple[int, str, float, int, int]:
                 touch["links"] = hand_contacts(world, planner.hand.joints, *true_part)
 
         try:
-            out = _run(ex.prismatic_grasp(_SimRobot(world), planner, target, primitive, primitives,
+            out = _run(ex.prismatic_grasp(SimRobot(world), planner, target, primitive, primitives,
                                           world.spec.home, world.spec.grasp_threshold, min_closure=0.1),
                        world, on_wait)
         except ex.Aborted as exc:
@@ -142,11 +142,11 @@ def _grasp(job) -> tuple[int, str, float, int, int]:
         world.close()
 
 
-class _SimRobot:
-    """The experiments' Robot interface straight on a SimWorld (no ROS)."""
+class SimRobot:
+    """The experiments' Robot interface straight on a SimWorld (no ROS); ``camera``: render clouds on demand."""
 
-    def __init__(self, world):
-        self.w = world
+    def __init__(self, world, camera: bool = False):
+        self.w, self.camera, self._cloud = world, camera, (None, -1.0)
 
     def now(self):
         return self.w.time
@@ -158,7 +158,9 @@ class _SimRobot:
         return self.w.base_pose2d()
 
     def cloud(self):
-        return None, -1.0
+        if self.camera and self._cloud[1] < self.w.time - 0.2:
+            self._cloud = (self.w.render_camera(exclude_robot=True).points, self.w.time)
+        return self._cloud
 
     def send_base(self, x, y, yaw):
         self.w.set_base_goal(x, y, yaw=yaw)
