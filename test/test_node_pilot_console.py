@@ -285,8 +285,8 @@ def test_primitives_and_camera_cloud_arrive_as_scene_update_and_point_cloud(tmp_
     from pilot_wire import protobuf_fields
     from test_affordances_hierarchy import ALL
 
-    proc = NodeProcess("pilot_console", {"port": 0, "affordances": ["support"], "camera_max_points": 100},
-                       log_dir=tmp_path)
+    proc = NodeProcess("pilot_console", {"port": 0, "affordances": ["support"], "camera_max_points": 100,
+                                         "camera_period": 1.0}, log_dir=tmp_path)
     ros = Client("pilot_console_scene_test")
     prim_pub = ros.publisher(MarkerArray, "/primitives", latched_qos())
     cam_pub = ros.publisher(PointCloud2, "/camera/points", latest_qos())
@@ -315,6 +315,18 @@ def test_primitives_and_camera_cloud_arrive_as_scene_update_and_point_cloud(tmp_
         wait_both(ros, ws, camera, what="the camera cloud")
         frame, arr = decode_point_cloud(ws.messages["/camera/points"][-1])
         assert frame == "world" and len(arr) == 100 and np.all(np.isfinite(arr["x"]))
+        # A fast camera (20 Hz for 2 s) reaches the client at most once per camera_period (1 s).
+        n0, start = len(ws.messages["/camera/points"]), time.monotonic()
+        for _ in range(40):
+            cam_pub.publish(cloud)
+            end = time.monotonic() + 0.05
+            while time.monotonic() < end:
+                ros.executor.spin_once(timeout_sec=0.01)
+                ws.pump(0.01)
+        while time.monotonic() < start + 3.0:          # the window the bound below is about
+            ws.pump(0.05)
+        sent = len(ws.messages["/camera/points"]) - n0
+        assert 1 <= sent <= 4, sent
         # Evidence on a whole primitive (the table): an observation at its centre, spread over it.
         table = next(p for p in ALL if p.kind == "plane")
         ros.spin_until(lambda: obs_sub.get_publisher_count() >= 1, 30, "the console's observation publisher")

@@ -29,6 +29,8 @@ PARAMS = [
     Param("hierarchy_file", "", "affordance hierarchy YAML; empty = the package's config/affordances.yaml"),
     Param("camera_topic", "/camera/points", "the camera cloud to show; empty = none"),
     Param("camera_max_points", 200000, "camera points sent per cloud at most (evenly subsampled)", (100, 10_000_000)),
+    Param("camera_period", 0.5, "seconds between camera clouds sent at least (a 30 Hz camera must not starve the "
+          "pilot's commands)", (0.0, 60.0)),
     Param("executor", "/validation_executor", "the executor whose trigger / pause / stop services the pilot calls"),
     Param("sigma_pos", 0.05, "spread of a pilot's statement on a pose, metres (unless the message says)", (1e-4, 2.0)),
     Param("sigma_rot", 0.785, "rotational spread of a pilot's statement, radians", (1e-3, 6.28)),
@@ -165,6 +167,7 @@ def make_node():
                              "pause": self.create_client(SetBool, f"{ex}/pause"),
                              "stop": self.create_client(Trigger, f"{ex}/stop")}
             self.camera_msg = None
+            self.camera_sent = -float("inf")
             self.create_timer(0.02, self.drain)
             self.create_timer(self.p["summary_period"], self.publish_summary)
             self.get_logger().info(
@@ -210,13 +213,14 @@ def make_node():
         def on_camera(self, msg) -> None:
             self.camera_msg = msg
             ch = self.ch[self.p["camera_topic"]]
-            if ch.has_sinks():
+            if ch.has_sinks() and time.monotonic() - self.camera_sent >= self.p["camera_period"]:
                 self.send_camera()
 
         def send_camera(self) -> None:
             msg = self.camera_msg
             if msg is None:
                 return
+            self.camera_sent = time.monotonic()
             try:
                 xyz = read_xyz(msg)
             except PointCloudError as exc:
