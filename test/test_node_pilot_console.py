@@ -414,11 +414,13 @@ def test_a_recorded_kitchen_session_through_the_console(tmp_path):
                 pubs["/validation/status"].publish(recorded["/validation/status"][-1])
                 last["t"] = time.monotonic()
             summaries = [json.loads(m) for m in ws.messages.get("/pilot/summary", [])]
+            # A summary made after the belief's conversion (its uncertainty) and after the observations.
             return all(ws.messages.get(t) for t in (belief_topic, "/primitives", "/camera/points",
                                                     "/validation/status")) \
-                and any(s["observations"].get("g_prismatic") == len(recorded[obs_topic]) for s in summaries)
+                and next((s for s in summaries if s["observations"].get("g_prismatic") == len(recorded[obs_topic])
+                          and "g_prismatic" in s["uncertainty"]), None)
 
-        wait_both(ros, ws, everything, timeout=60, what="every topic of the session")
+        summary = wait_both(ros, ws, everything, timeout=60, what="every topic of the session")
         grid = msg_to_grid(deserialize_message(recorded[belief_topic][-1], PointCloud2)).grid
         _, arr = decode_point_cloud(ws.messages[belief_topic][-1])
         assert len(arr) == len(grid) > 1000
@@ -429,7 +431,6 @@ def test_a_recorded_kitchen_session_through_the_console(tmp_path):
         assert len(decode_point_cloud(ws.messages["/camera/points"][-1])[1]) > 10_000
         status = json.loads(ws.messages["/validation/status"][-1])
         assert status["status"][0]["name"].startswith("validation_executor/")
-        summary = json.loads(ws.messages["/pilot/summary"][-1])
         assert set(summary["uncertainty"]["g_prismatic"]) == {str(i) for i in np.unique(grid.poses.primitive_ids)}
         ws.close()
     finally:
