@@ -285,8 +285,8 @@ def test_primitives_and_camera_cloud_arrive_as_scene_update_and_point_cloud(tmp_
     from pilot_wire import protobuf_fields
     from test_affordances_hierarchy import ALL
 
-    proc = NodeProcess("pilot_console", {"port": 0, "affordances": ["support"], "camera_max_points": 100},
-                       log_dir=tmp_path)
+    proc = NodeProcess("pilot_console", {"port": 0, "affordances": ["support"], "camera_max_points": 100,
+                                         "camera_period": 1.0}, log_dir=tmp_path)
     ros = Client("pilot_console_scene_test")
     prim_pub = ros.publisher(MarkerArray, "/primitives", latched_qos())
     cam_pub = ros.publisher(PointCloud2, "/camera/points", latest_qos())
@@ -315,6 +315,18 @@ def test_primitives_and_camera_cloud_arrive_as_scene_update_and_point_cloud(tmp_
         wait_both(ros, ws, camera, what="the camera cloud")
         frame, arr = decode_point_cloud(ws.messages["/camera/points"][-1])
         assert frame == "world" and len(arr) == 100 and np.all(np.isfinite(arr["x"]))
+        # A fast camera (20 Hz for 2 s) reaches the client at most once per camera_period (1 s).
+        n0, start = len(ws.messages["/camera/points"]), time.monotonic()
+        for _ in range(40):
+            cam_pub.publish(cloud)
+            end = time.monotonic() + 0.05
+            while time.monotonic() < end:
+                ros.executor.spin_once(timeout_sec=0.01)
+                ws.pump(0.01)
+        while time.monotonic() < start + 3.0:          # the window the bound below is about
+            ws.pump(0.05)
+        sent = len(ws.messages["/camera/points"]) - n0
+        assert 1 <= sent <= 4, sent
         # Evidence on a whole primitive (the table): an observation at its centre, spread over it.
         table = next(p for p in ALL if p.kind == "plane")
         ros.spin_until(lambda: obs_sub.get_publisher_count() >= 1, 30, "the console's observation publisher")
@@ -402,11 +414,13 @@ def test_a_recorded_kitchen_session_through_the_console(tmp_path):
                 pubs["/validation/status"].publish(recorded["/validation/status"][-1])
                 last["t"] = time.monotonic()
             summaries = [json.loads(m) for m in ws.messages.get("/pilot/summary", [])]
+            # A summary made after the belief's conversion (its uncertainty) and after the observations.
             return all(ws.messages.get(t) for t in (belief_topic, "/primitives", "/camera/points",
                                                     "/validation/status")) \
-                and any(s["observations"].get("g_prismatic") == len(recorded[obs_topic]) for s in summaries)
+                and next((s for s in summaries if s["observations"].get("g_prismatic") == len(recorded[obs_topic])
+                          and "g_prismatic" in s["uncertainty"]), None)
 
-        wait_both(ros, ws, everything, timeout=60, what="every topic of the session")
+        summary = wait_both(ros, ws, everything, timeout=60, what="every topic of the session")
         grid = msg_to_grid(deserialize_message(recorded[belief_topic][-1], PointCloud2)).grid
         _, arr = decode_point_cloud(ws.messages[belief_topic][-1])
         assert len(arr) == len(grid) > 1000
@@ -417,7 +431,6 @@ def test_a_recorded_kitchen_session_through_the_console(tmp_path):
         assert len(decode_point_cloud(ws.messages["/camera/points"][-1])[1]) > 10_000
         status = json.loads(ws.messages["/validation/status"][-1])
         assert status["status"][0]["name"].startswith("validation_executor/")
-        summary = json.loads(ws.messages["/pilot/summary"][-1])
         assert set(summary["uncertainty"]["g_prismatic"]) == {str(i) for i in np.unique(grid.poses.primitive_ids)}
         ws.close()
     finally:
