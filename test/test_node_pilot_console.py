@@ -382,7 +382,8 @@ def test_a_recorded_kitchen_session_through_the_console(tmp_path):
     from pilot_wire import protobuf_fields
     from ros_harness import REPO
 
-    belief_topic, obs_topic = "/affordances/g_prismatic/belief", "/affordances/g_prismatic/observation"
+    # observations as the session recorded them: what fusion accepted (its echo; the console counts it)
+    belief_topic, obs_topic = "/affordances/g_prismatic/belief", "/affordances/g_prismatic/accepted"
     recorded: dict = {}
     for topic, _, _, data in read_messages(REPO / "bags" / "kitchen_armar3", [
             belief_topic, obs_topic, "/primitives", "/camera/points", "/validation/status"]):

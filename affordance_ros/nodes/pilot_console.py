@@ -14,7 +14,7 @@ import queue
 import re
 import time
 
-from .common import Param, RateLimiter, declare, events_qos, latched_qos, latest_qos, load_hierarchy, run
+from .common import Param, RateLimiter, declare, latched_qos, latest_qos, load_hierarchy, observations_qos, run
 
 NODE = "pilot_console"
 DESCRIPTION = ("Serves the camera cloud, the primitives, every affordance's belief (Fig. 6 colours) and the "
@@ -44,7 +44,7 @@ TOPICS = [
     "sub /primitives (visualization_msgs/MarkerArray, latched) -> ws /primitives (foxglove.SceneUpdate)",
     "sub <camera_topic> (sensor_msgs/PointCloud2) -> ws <camera_topic> (foxglove.PointCloud)",
     "sub /validation/status (diagnostic_msgs/DiagnosticArray) -> ws /validation/status (JSON DiagnosticArray)",
-    "sub /affordances/<a>/observation (counted) -> ws /pilot/summary (JSON)",
+    "sub /affordances/<a>/accepted (what evidence_fusion accepted, counted) -> ws /pilot/summary (JSON)",
     "ws /pilot/primitives (JSON, for the pilot page)",
     "ws client publish /affordances/<a>/validate (JSON PoseStamped) -> pub /affordances/<a>/validate",
     "ws client publish /affordances/<a>/observation (JSON evidence) -> pub /affordances/<a>/observation",
@@ -152,15 +152,16 @@ def make_node():
             for n in self.names:
                 self.create_subscription(PointCloud2, f"/affordances/{n}/belief",
                                          lambda m, n=n: self.on_belief(n, m), latched)
-                self.create_subscription(PointCloud2, f"/affordances/{n}/observation",
-                                         lambda m, n=n: self.on_observation(n), events_qos())
+                # every observation fusion accepted (the executor's come over the acknowledged service)
+                self.create_subscription(PointCloud2, f"/affordances/{n}/accepted",
+                                         lambda m, n=n: self.on_observation(n), observations_qos())
             self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
             if cam:
                 self.create_subscription(PointCloud2, cam, self.on_camera, latest_qos())
             self.create_subscription(DiagnosticArray, "/validation/status", self.on_status, 10)
             self.validate_pubs = {n: self.create_publisher(PoseStamped, f"/affordances/{n}/validate", 10)
                                   for n in self.pilot_names}
-            self.obs_pubs = {n: self.create_publisher(PointCloud2, f"/affordances/{n}/observation", events_qos())
+            self.obs_pubs = {n: self.create_publisher(PointCloud2, f"/affordances/{n}/observation", observations_qos())
                              for n in self.pilot_names}
             ex = self.p["executor"].rstrip("/")
             self.exec_clients = {"trigger": self.create_client(Trigger, f"{ex}/trigger"),
