@@ -39,7 +39,9 @@ def test_office_floor_affords_support_end_to_end(tmp_path):
                     log_dir=tmp_path),
     ]
     try:
-        client.spin_until(lambda: client.received["/affordances/support/visual"], 240, "the support grid")
+        # both latched: they may arrive in either order
+        client.spin_until(lambda: client.received["/affordances/support/visual"] and client.received["/primitives"],
+                          240, "the support grid and the primitives")
         out = client.received["/primitives"][-1]
         assert all(m.header.frame_id == "world" for m in out.markers if m.header.frame_id)
         prims = marker_array_to_primitives(out)
