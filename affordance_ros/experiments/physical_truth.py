@@ -90,24 +90,6 @@ def hand_contacts(world, hand_joints, obj: str, part: str) -> int:
     return len(touching & links)
 
 
-def _run(experiment, world, on_wait):
-    """Drive an experiment like :func:`validation.experiments.drive`, calling ``on_wait(what)`` as each wait holds."""
-    from ..validation import experiments as ex
-
-    try:
-        wait = next(experiment)
-        while True:
-            t0 = world.time
-            while not wait.done():
-                if world.time - t0 > wait.timeout:
-                    experiment.throw(ex.Aborted(f"timed out waiting for {wait.what}"))
-                world.step(4)
-            on_wait(wait.what)
-            wait = experiment.send(None)
-    except StopIteration as stop:
-        return stop.value
-
-
 def _grasp(job) -> tuple[int, str, float, int, int]:
     """One grasp in a fresh simulator instance: (row, outcome reason, hand closure, hand links on the true
     handle when the fingers had settled (-1: no true handle matched), physics restores)."""
@@ -132,9 +114,9 @@ def _grasp(job) -> tuple[int, str, float, int, int]:
                 touch["links"] = hand_contacts(world, planner.hand.joints, *true_part)
 
         try:
-            out = _run(ex.prismatic_grasp(SimRobot(world), planner, target, primitive, primitives,
-                                          world.spec.home, world.spec.grasp_threshold, min_closure=0.1),
-                       world, on_wait)
+            out = ex.drive(ex.prismatic_grasp(SimRobot(world), planner, target, primitive, primitives,
+                                              world.spec.home, world.spec.grasp_threshold, min_closure=0.1),
+                           lambda: world.step(4), lambda: world.time, on_wait=on_wait)
         except ex.Aborted as exc:
             return row, f"aborted: {exc}", float("nan"), touch["links"], world.health_events
         return row, out.reason, float(out.value), touch["links"], world.health_events

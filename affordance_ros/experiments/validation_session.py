@@ -215,10 +215,9 @@ def physical_scores(grid, sample) -> dict:
     from .physical_truth import grid_score
 
     if sample is None:
-        return {"f1_physical": float("nan"), "f1_physical_lo": float("nan"), "f1_physical_hi": float("nan")}
-    s = grid_score(grid, sample)
-    s.pop("sample_unmatched")
-    return s
+        return {"f1_physical": float("nan"), "f1_physical_lo": float("nan"), "f1_physical_hi": float("nan"),
+                "sample_unmatched": 0}
+    return grid_score(grid, sample)
 
 
 def save_snapshots(path: Path, snapshots: dict, truth: np.ndarray, scored: np.ndarray) -> None:
@@ -253,7 +252,8 @@ def executor_event(log: Path, k: int, timeout: float = 5.0) -> str:
 def write_outputs(scene: str, affordance: str, rows: list[dict], snapshots: dict, out: Path, render_grid) -> None:
     from ..core.render import _pyplot
 
-    keys = ["step", "experiment", "kind", "f1_physical", "f1_physical_lo", "f1_physical_hi", "f1", "tp", "fp", "fn",
+    keys = ["step", "experiment", "kind", "f1_physical", "f1_physical_lo", "f1_physical_hi", "sample_unmatched",
+            "f1", "tp", "fp", "fn",
             "total_uncertainty", "mean_uncertainty", "poses", "primitive", "outcome"]
     with open(out / f"{scene}.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)

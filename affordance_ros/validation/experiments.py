@@ -155,10 +155,13 @@ def support_press(robot: Robot, planner: PressPlanner, target, plane, home: dict
     return replace(outcome, position=tuple(float(v) for v in p))
 
 
-def drive(experiment: Generator, step: Callable[[], None], now: Callable[[], float]) -> Outcome:
+def drive(experiment: Generator, step: Callable[[], None], now: Callable[[], float],
+          on_wait: Callable[[str], None] | None = None) -> Outcome:
     """Run an experiment to its end by calling ``step()`` (advance the world) until each wait holds.
 
-    For tests and offline use with a SimWorld; the ROS node drives experiments from a timer instead.
+    ``on_wait(what)`` is called as each wait holds, before the experiment goes on (a judge reading the
+    simulator at that moment). For tests and offline use with a SimWorld; the ROS node drives
+    experiments from a timer instead.
     """
     try:
         wait = next(experiment)
@@ -168,6 +171,8 @@ def drive(experiment: Generator, step: Callable[[], None], now: Callable[[], flo
                 if now() - t0 > wait.timeout:
                     experiment.throw(Aborted(f"timed out waiting for {wait.what}"))
                 step()
+            if on_wait is not None:
+                on_wait(wait.what)
             wait = experiment.send(None)
     except StopIteration as stop:
         return stop.value
