@@ -10,3 +10,4 @@ bag_recorder:
     compression: zstd                         # MCAP chunk compression: zstd or none
     duration: 0.0                             # stop after this many seconds (wall time); 0 = until Ctrl-C
     max_messages: 0                           # stop after this many messages in total; 0 = no limit
+    progress_period: 0.0                      # seconds between 'recorded N messages' log lines while the count grows; 0 = none

@@ -8,10 +8,10 @@ pilot_console:
     token_file: ''                  # file holding the token (wins over token)
     affordances: ['']               # affordances to serve; [''] = every affordance of the hierarchy
     hierarchy_file: ''              # affordance hierarchy YAML; empty = the package's config/affordances.yaml
-    camera_topic: /camera/points    # the camera cloud to show; empty = none
+    camera_topic: camera/points    # the camera cloud to show; empty = none
     camera_max_points: 200000       # camera points sent per cloud at most (evenly subsampled)
     camera_period: 0.5              # seconds between camera clouds sent at least (a 30 Hz camera must not starve the pilot's commands)
-    executor: /validation_executor  # the executor whose trigger / pause / stop services the pilot calls
+    executor: validation_executor  # the executor whose trigger / pause / stop services the pilot calls
     sigma_pos: 0.05                 # spread of a pilot's statement on a pose, metres (unless the message says)
     sigma_rot: 0.785                # rotational spread of a pilot's statement, radians
     max_message_bytes: 65536        # client messages larger than this are rejected

@@ -8,5 +8,5 @@ render_beliefs:
     output_dir: results/beliefs               # where the PNG files go (created if missing)
     prefix: ''                                # file name prefix, e.g. a step label
     timeout: 15.0                             # seconds to wait for the grids
-    context_topic: /camera/points             # a PointCloud2 drawn in grey behind the beliefs; empty = none
+    context_topic: camera/points             # a PointCloud2 drawn in grey behind the beliefs; empty = none
     max_points: 30000                         # points drawn per image (subsampled)

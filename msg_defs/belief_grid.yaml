@@ -5,9 +5,7 @@
 format: affordance_ros/belief_grid
 version: 1
 message: sensor_msgs/msg/PointCloud2
-topics:
-  - /affordances/<name>/visual   # belief_evaluator: visual evidence (extensive observation)
-  - /affordances/<name>/belief   # evidence_fusion: the joint belief (latched)
+topics: [visual, belief]        # keys of msg_defs/graph.yaml (names, QoS): the evaluator's visual evidence, fusion's joint belief
 header:
   frame_id: frame of the poses (the world frame; there is no tf here)
   stamp: stamp of the primitives message the grid was computed from

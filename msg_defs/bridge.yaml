@@ -14,15 +14,11 @@ format: affordance_ros/bridge
 version: 1
 node: pybullet_bridge
 
-# QoS profiles (history is always KEEP_LAST). A RELIABLE publisher also serves BEST_EFFORT
-# subscribers, so every publisher is reliable; subscriptions are reliable, so command publishers
-# must be reliable too (the ROS default).
-qos_profiles:
-  clock:   {reliability: reliable, durability: volatile, depth: 1}          # only the newest time matters; rclpy's own /clock subscription is best effort, depth 1 (compatible)
-  state:   {reliability: reliable, durability: volatile, depth: 10}         # joint states and poses: the ROS default (what robot_state_publisher expects)
-  latest:  {reliability: reliable, durability: volatile, depth: 1}          # camera clouds: newest frame only, no queue of stale 1-4 MB frames builds up
-  latched: {reliability: reliable, durability: transient_local, depth: 1}   # camera_info: late subscribers get it at once
-  command: {reliability: reliable, durability: volatile, depth: 10}         # commands: none is lost; transient-local publishers also match
+# QoS: each entry names a profile of msg_defs/graph.yaml (the package's one list of profiles). Every
+# publisher is reliable (a RELIABLE publisher also serves BEST_EFFORT subscribers); subscriptions are
+# reliable, so command publishers must be reliable too (the ROS default).
+# Names are relative (they resolve in the node's namespace: `-r __ns:=/robot1` moves them all), except
+# /clock, which is global as in ROS.
 
 publishers:
   clock:
@@ -33,7 +29,7 @@ publishers:
     frame: null
     units: seconds of simulated time (clock.sec, clock.nanosec); starts at 0, advances by whole physics steps
   joint_states:
-    topic: /joint_states
+    topic: joint_states
     type: sensor_msgs/msg/JointState
     qos: state
     rate: every control tick
@@ -44,7 +40,7 @@ publishers:
       ARMAR-III 44 (base_x/base_y/base_yaw, hip, head, 2 x 7 arm, 2 x 10 hand joints),
       ARMAR-4 52 (2 x 6 leg, 2 torso, 2 x 8 arm, 2 x 11 hand joints); names: docs/simulation.md
   base_pose:
-    topic: /base_pose
+    topic: base_pose
     type: geometry_msgs/msg/PoseStamped
     qos: state
     rate: every control tick
@@ -52,7 +48,7 @@ publishers:
     units: m, unit quaternion
     content: measured pose of the robot base frame on the floor (x forward, z up; ARMAR-III base_link, ARMAR-4 pelvis projected onto the floor)
   camera_points:
-    topic: /camera/points
+    topic: camera/points
     type: sensor_msgs/msg/PointCloud2
     qos: latest
     rate: camera_rate per simulated second (rendered at the first control tick at or after each camera time)
@@ -69,7 +65,7 @@ publishers:
       - {name: y, datatype: float32, count: 1, meaning: "world y, metres"}
       - {name: z, datatype: float32, count: 1, meaning: "world z (up), metres"}
   camera_pose:
-    topic: /camera/pose
+    topic: camera/pose
     type: geometry_msgs/msg/PoseStamped
     qos: state
     rate: with every camera frame, same stamp as the cloud
@@ -79,7 +75,7 @@ publishers:
       world_T_optical: pose of the camera's optical frame (z along the view, x right, y down; the frame
       named in camera_info.header.frame_id) when the frame was rendered; the sensor origin for perception
   camera_info:
-    topic: /camera/camera_info
+    topic: camera/camera_info
     type: sensor_msgs/msg/CameraInfo
     qos: latched
     rate: at start and with every camera frame, same stamp as the cloud
@@ -92,19 +88,19 @@ publishers:
 
 subscriptions:
   joint_trajectory:
-    topic: /joint_trajectory
+    topic: joint_trajectory
     type: trajectory_msgs/msg/JointTrajectory
     qos: command
     frame: null
     units: positions rad or m; time_from_start s from receipt
     content: >-
       position trajectory for any subset of the arm, hand, torso / hip, head and leg joints (not the base joints:
-      use /base_goal). Executed by position control in the physics: linear interpolation from the current
+      use base_goal). Executed by position control in the physics: linear interpolation from the current
       setpoints through the points, at most at the joints' velocity limits. Starts when received (header.stamp
       is not used); a new trajectory takes over only the joints it names. velocities, accelerations and
       effort are ignored.
   base_goal:
-    topic: /base_goal
+    topic: base_goal
     type: geometry_msgs/msg/PoseStamped
     qos: command
     frame: world                      # header.frame_id must be the world frame or empty

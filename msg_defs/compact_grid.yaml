@@ -33,7 +33,7 @@ header:
 kinds:
   pose_grid:
     kind: 1
-    topic: /affordances/poses            # belief_evaluator, reliable + transient local (latched), once per scene
+    topic: poses            # (a msg_defs/graph.yaml key) belief_evaluator, reliable + transient local (latched), once per scene
     rows: "every pose sampled in the scene (all primitives, all kinds), in scene order: row = scene pose index"
     fields:
       - {name: x, datatype: float32, meaning: "end-effector position, metres"}
@@ -46,14 +46,14 @@ kinds:
       - {name: primitive_id, datatype: int32, meaning: "primitive the pose was sampled on (/primitives)"}
   pairs:
     kind: 2
-    topic: /affordances/pairs            # belief_evaluator, latched, once per scene
+    topic: pairs            # belief_evaluator, latched, once per scene
     rows: "the scene's pose pairs for bimanual affordances (Eq. 2)"
     fields:
       - {name: pose_index, datatype: uint32, meaning: "first hand: row of the pose grid"}
       - {name: pose_index2, datatype: uint32, meaning: "second hand: row of the pose grid"}
   layout:
     kind: 3
-    topic: /affordances/<name>/layout    # belief_evaluator, latched, with every evaluation
+    topic: layout           # belief_evaluator, latched, with every evaluation
     rows: "runs; the affordance's grid rows are the concatenation of [start, start + count) over the pose grid (unimanual) or over the pairs (bimanual)"
     fields_unimanual:
       - {name: pose_start, datatype: uint32, meaning: "first pose grid row of the run"}
@@ -64,15 +64,15 @@ kinds:
   masses:
     kind: 4
     topics:
-      - /affordances/<name>/visual_masses   # belief_evaluator: visual evidence, latched
-      - /affordances/<name>/belief_masses   # evidence_fusion: the joint belief, latched, after every change
+      - visual_masses    # (msg_defs/graph.yaml keys) belief_evaluator: visual evidence, latched
+      - belief_masses    # evidence_fusion: the joint belief, latched, after every change
     rows: "the affordance's grid rows, in layout order"
     fields:
       - {name: belief, datatype: float32, meaning: "m(a+)"}
       - {name: disbelief, datatype: float32, meaning: "m(a-); m(X) = 1 - belief - disbelief"}
   update:
     kind: 5
-    topic: /affordances/<name>/belief_updates   # evidence_fusion: reliable, volatile, keep all
+    topic: belief_updates   # evidence_fusion: reliable, volatile, keep all
     rows: "the rows that changed from state base to state seq, ascending"
     fields:
       - {name: row, datatype: uint32, meaning: "grid row (layout order)"}

@@ -5,9 +5,7 @@
 format: affordance_ros/observation
 version: 1
 message: sensor_msgs/msg/PointCloud2
-topics:
-  - /affordances/<name>/observation   # into evidence_fusion
-  - /affordances/<name>/accepted      # out of evidence_fusion: every accepted observation message, by either path
+topics: [observation, accepted]    # keys of msg_defs/graph.yaml: into evidence_fusion; every message it accepted, by either path
 # QoS contract (no evidence lost): reliable, volatile, history KEEP_ALL on publishers AND subscribers
 # (nodes/common.observations_qos). No queue overwrites a sample; a reader that falls behind holds the
 # writer back (publish blocks) instead of dropping. A KEEP_LAST publisher still matches but may lose

@@ -1,8 +1,8 @@
-# The acknowledged observation path: service /affordances/observe of evidence_fusion.
+# The acknowledged observation path: service affordances/observe of evidence_fusion (name in graph.yaml).
 # Read by affordance_ros/ros_msgs/observe.py (client: affordance_ros/nodes/observe_client.py).
 format: affordance_ros/observe_service
 version: 1
-service: /affordances/observe
+service: observe          # a msg_defs/graph.yaml key (affordances/observe, relative to the namespace)
 type: rcl_interfaces/srv/SetParameters
 # Why this type: custom .srv files cannot be generated here (no rosidl toolchain), so the carrier is a
 # standard service. SetParameters is the only one in the installed interfaces whose request carries an

@@ -82,8 +82,10 @@ class Client:
         self.spin_hook = None      # called before every spin of spin_until / spin_for (e.g. re-send a message)
 
     def subscribe(self, msg_type, topic: str, qos, raw: bool = False):
-        self.received.setdefault(topic, [])
-        return self.node.create_subscription(msg_type, topic, lambda m: self.received[topic].append(m), qos, raw=raw)
+        # kept under the fully qualified name (relative names resolve in this node's namespace) and as given
+        box = self.received.setdefault(self.node.resolve_topic_name(topic), [])
+        self.received[topic] = box
+        return self.node.create_subscription(msg_type, topic, box.append, qos, raw=raw)
 
     def publisher(self, msg_type, topic: str, qos):
         return self.node.create_publisher(msg_type, topic, qos)

@@ -99,7 +99,8 @@ def recording(tmp_path_factory):
     state = client.publisher(String, STATE, latched_qos())
     sent = {CHATTER: [], POINTS: [], STATE: [String(data="state 0 (latched before the recorder started)")]}
     state.publish(sent[STATE][-1])
-    all_topics = NodeProcess("bag_recorder", {"output": str(tmp / "all"), "discovery_period": 0.2}, log_dir=tmp)
+    all_topics = NodeProcess("bag_recorder", {"output": str(tmp / "all"), "discovery_period": 0.2,
+                                              "progress_period": 0.1}, log_dir=tmp)
     chosen = NodeProcess("bag_recorder", {"output": str(tmp / "chosen"), "topics": [CHATTER], "max_messages": 5,
                                           "compression": "none"}, log_dir=tmp)
     procs = [all_topics, chosen]
@@ -107,7 +108,9 @@ def recording(tmp_path_factory):
         client.wait_for_subscribers(chatter, 3)          # ours + both recorders
         client.wait_for_subscribers(points, 2)
         client.wait_for_subscribers(state, 2)
-        client.spin_for(0.5)                             # let the recorders' side of discovery finish too
+        # the recorders' side of discovery: each logs when its reader matched our publisher
+        client.spin_until(lambda: all(f"{t}: 1 publisher(s) matched" in all_topics.output() for t in (CHATTER, POINTS))
+                          and f"{CHATTER}: 1 publisher(s) matched" in chosen.output(), 30, "the recorders' readers")
         for i, gap in enumerate([0.0] + GAPS):
             client.spin_for(gap)
             if i == 4:
@@ -124,7 +127,8 @@ def recording(tmp_path_factory):
         state.publish(sent[STATE][-1])
         client.spin_until(lambda: len(cap.got[CHATTER]) == 9 and len(cap.got[POINTS]) == 9
                           and len(cap.got[STATE]) == 3, 10, "our own messages")
-        client.spin_for(0.5)
+        # stopped once it has everything: 9 chatter, 9 clouds, 3 states
+        client.spin_until(lambda: "recorded 21 messages" in all_topics.output(), 30, "the recorder's 21 messages")
         codes = {"chosen": wait_exit(chosen, 10.0), "all": all_topics.stop()}
     finally:
         for p in procs:

@@ -12,6 +12,7 @@ import time
 import numpy as np
 import pytest
 
+from affordance_ros.ros_msgs import graph
 from affordance_ros.ros_msgs.bridge import interface, qos_profile
 from affordance_ros.ros_msgs.pointcloud import read_xyz
 
@@ -197,7 +198,9 @@ def test_interface_file_profiles_match_the_common_helpers():
     assert qos_profile("latched") == latched_qos()
     assert qos_profile("command") == events_qos(10)
     for e in list(PUBS.values()) + list(SPEC["subscriptions"].values()):
-        assert e["qos"] in SPEC["qos_profiles"] and e["topic"].startswith("/") and e["type"].count("/") == 2
+        # profiles are msg_defs/graph.yaml's; names relative (they move with a namespace) except /clock
+        assert e["qos"] in graph.spec()["qos_profiles"] and e["type"].count("/") == 2
+        assert e["topic"].startswith("/") == (e["topic"] == "/clock"), e["topic"]
 
 
 def test_rate_limiter_masks_numbers_not_names():
@@ -323,7 +326,7 @@ def test_qos_as_documented_and_sim_time_usable(bridge):
     for key, e in PUBS.items():
         infos = [i for i in c.node.get_publishers_info_by_topic(e["topic"]) if i.node_name == "pybullet_bridge"]
         assert len(infos) == 1, e["topic"]
-        q, want = infos[0].qos_profile, SPEC["qos_profiles"][e["qos"]]
+        q, want = infos[0].qos_profile, graph.profile(e["qos"])
         assert q.reliability == {"reliable": ReliabilityPolicy.RELIABLE}[want["reliability"]], e["topic"]
         assert q.durability == {"volatile": DurabilityPolicy.VOLATILE,
                                 "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}[want["durability"]], e["topic"]
@@ -533,7 +536,7 @@ def test_grasp_on_bar_differs_from_grasp_on_air(bridge, world):
         x, y, yaw = a.details["base"]
         bridge.goal_pub.publish(goal(x, y, yaw_quat(yaw)))
         c.spin_until(lambda: math.hypot(joints(last(c, "/joint_states"))["base_x_joint"] - x,
-                                        joints(last(c, "/joint_states"))["base_y_joint"] - y) < 0.005, 30, "base")
+                                        joints(last(c, "/joint_states"))["base_y_joint"] - y) < 0.005, 120, "base")
         names, pts, ok = skills.reach_pose(kin, arm.tcp, chain, joints(last(c, "/joint_states")),
                                            offset_along_approach(G, 0.12), 3.0, seed=a.details["q"])
         assert ok

@@ -17,14 +17,14 @@ H = Hierarchy.from_yaml()
 NAMES = H.order
 
 
-def primitives_msg(stamp_sec=5):
+def primitives_msg(prims=ALL, stamp_sec=5):
     from std_msgs.msg import Header
 
     from affordance_ros.ros_msgs.primitives import primitives_to_marker_array
 
     header = Header(frame_id="world")
     header.stamp.sec = stamp_sec
-    return primitives_to_marker_array(ALL, header=header)
+    return primitives_to_marker_array(prims, header=header)
 
 
 @pytest.fixture()

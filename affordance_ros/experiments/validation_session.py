@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..ros_msgs import stamps
 from ..graph.runner import Graph, NodeSpec
 
 SCENES = {
@@ -121,7 +122,7 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
     try:
         # 1. perception and visual affordance detection
         def stamp(m):
-            return (m.header.stamp.sec, m.header.stamp.nanosec)
+            return stamps.key(m.header.stamp)
 
         def consistent():   # the joint belief of the perceived scene (not a stale latched one)
             return prims and beliefs and prims[-1].markers and stamp(beliefs[-1]) == stamp(prims[-1].markers[-1])

@@ -1,6 +1,7 @@
 """run_graph: start the node graph of a YAML file, every node its own process, until Ctrl-C.
 
-    python -m affordance_ros.graph.cli config/graph_kitchen.yaml [--log-dir DIR] [--set node.param=value ...]
+    python -m affordance_ros.graph.cli config/graph_kitchen.yaml [--log-dir DIR] [--namespace NS]
+        [--set node.param=value ...]
 
 Exit 0 after Ctrl-C / SIGTERM (every node stopped cleanly), 1 if a node died.
 """
@@ -13,11 +14,15 @@ from pathlib import Path
 import yaml
 
 from ..paths import config_path, load_yaml
-from .runner import Graph, NodeSpec, run_until_interrupted
+from .runner import Graph, NodeSpec, normalize_namespace, run_until_interrupted
 
 
-def load_graph(path) -> list[NodeSpec]:
-    """NodeSpecs of a graph file (``config/graph_*.yaml``)."""
+def load_graph(path, namespace: str | None = None) -> list[NodeSpec]:
+    """NodeSpecs of a graph file (``config/graph_*.yaml``).
+
+    Every node goes into ``namespace`` (else the file's top-level ``namespace``, else "/"); the
+    package's topic names are relative, so the whole graph moves with it.
+    """
     p = Path(path)
     if not p.exists() and (config_path(p.name)).exists():
         p = config_path(p.name)
@@ -25,11 +30,13 @@ def load_graph(path) -> list[NodeSpec]:
     nodes = data.get("nodes")
     if not isinstance(nodes, list) or not nodes:
         raise ValueError(f"{p}: expected a non-empty list under 'nodes'")
+    ns = normalize_namespace(str(namespace if namespace is not None else data.get("namespace") or ""))
     out = []
     for i, n in enumerate(nodes):
         try:
             out.append(NodeSpec(str(n["name"]), str(n["executable"]), dict(n.get("parameters") or {}),
-                                list(n.get("param_files") or []), dict(n.get("remap") or {})))
+                                list(n.get("param_files") or []), dict(n.get("remap") or {}),
+                                namespace=ns))
         except (KeyError, TypeError) as exc:
             raise ValueError(f"{p}: node {i}: needs name and executable ({exc})") from None
     return out
@@ -49,11 +56,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="run_graph", description=__doc__.split("\n\n")[0])
     ap.add_argument("graph", nargs="?", default="graph_kitchen.yaml", help="graph YAML (default: config/graph_kitchen.yaml)")
     ap.add_argument("--log-dir", default="results/graph_logs")
+    ap.add_argument("--namespace", default=None,
+                    help="put every node in this namespace (e.g. robot1: /robot1/primitives, ...)")
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE")
     ap.add_argument("--source-tree", action="store_true", help="run python -m from the source even if installed")
     args = ap.parse_args(argv)
     try:
-        nodes = load_graph(args.graph)
+        nodes = load_graph(args.graph, args.namespace)
         apply_overrides(nodes, args.set)
     except (OSError, ValueError) as exc:
         print(f"run_graph: {exc}", file=sys.stderr)

@@ -32,6 +32,7 @@ class NodeSpec:
     param_files: list = field(default_factory=list)
     remaps: dict = field(default_factory=dict)  # -r from:=to
     env: dict = field(default_factory=dict)
+    namespace: str = ""                         # -r __ns:=<namespace>; "" = the default namespace "/"
 
 
 def _value(v) -> str:
@@ -45,6 +46,16 @@ def _value(v) -> str:
     return repr(v)
 
 
+def normalize_namespace(ns: str) -> str:
+    """``robot1`` / ``/robot1/`` -> ``/robot1``; ValueError for a name ROS would reject."""
+    import re
+
+    ns = "/" + ns.strip().strip("/")
+    if ns != "/" and not re.fullmatch(r"(/[A-Za-z_][A-Za-z0-9_]*)+", ns):
+        raise ValueError(f"namespace {ns!r}: tokens of letters, digits and _, not starting with a digit")
+    return ns
+
+
 def command(spec: NodeSpec, prefer_install: bool = True) -> list[str]:
     """The command line of one node, ``ros2 run`` style when the package is installed."""
     exe = None
@@ -56,6 +67,8 @@ def command(spec: NodeSpec, prefer_install: bool = True) -> list[str]:
     if exe is None:
         exe = [sys.executable, "-m", f"{PACKAGE}.nodes.{spec.executable}"]
     args = ["--ros-args", "-r", f"__node:={spec.name}"]
+    if spec.namespace.strip("/"):
+        args += ["-r", f"__ns:={normalize_namespace(spec.namespace)}"]
     for f in spec.param_files:
         args += ["--params-file", str(f)]
     for k, v in spec.params.items():

@@ -121,13 +121,12 @@ class Player:
                            f"({info.duration_ns / 1e9:.3f} s)")
         self.clock_pub = None
         if self.clock_frequency > 0:
-            from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
             from rosgraph_msgs.msg import Clock
 
+            from ..ros_msgs.bridge import qos_profile, topic
+
             self.Clock = Clock
-            self.clock_pub = node.create_publisher(
-                Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                                            durability=DurabilityPolicy.VOLATILE))
+            self.clock_pub = node.create_publisher(Clock, topic("clock"), qos_profile("clock"))
         length = "looping" if p["loop"] else f"{self.schedule.total:.3f} s"
         offset = f", from {p['start_offset']:g} s" if p["start_offset"] else ""
         clock = f", /clock at {self.clock_frequency:g} Hz" if self.clock_pub else ""

@@ -30,6 +30,8 @@ PARAMS = [
     Param("compression", "zstd", "MCAP chunk compression: zstd or none"),
     Param("duration", 0.0, "stop after this many seconds (wall time); 0 = until Ctrl-C", (0.0, 1.0e7)),
     Param("max_messages", 0, "stop after this many messages in total; 0 = no limit", (0, 2 ** 31 - 1)),
+    Param("progress_period", 0.0, "seconds between 'recorded N messages' log lines while the count grows; 0 = none",
+          (0.0, 3600.0)),
 ]
 TOPICS = ["sub <every chosen or discovered topic> (its own type, raw; QoS matching its publishers' offers)"]
 
@@ -74,6 +76,9 @@ def make_node():
             self.create_timer(self.p["discovery_period"], self.discover, clock=steady)
             if self.p["duration"] > 0:
                 self.create_timer(min(0.1, self.p["duration"]), self.check_duration, clock=steady)
+            self.logged_count = 0
+            if self.p["progress_period"] > 0:
+                self.create_timer(self.p["progress_period"], self.log_progress, clock=steady)
             self.discover()
 
         # --- discovery ---------------------------------------------------------------------
@@ -112,10 +117,19 @@ def make_node():
                                               f"installed {msgtype} ({ours}): their definition may differ")
                 conn = self.writer.add_topic(name, msgtype, offers)
                 sub_qos = bq.recording_qos(offers, self.p["queue_depth"])
-                sub = self.create_subscription(cls, name, self.callback(name), bq.to_rclpy(sub_qos), raw=True)
+                sub = self.create_subscription(cls, name, self.callback(name), bq.to_rclpy(sub_qos), raw=True,
+                                               event_callbacks=self.match_events(name))
                 self.recorded[name] = [sub, conn, 0]
                 self.get_logger().info(f"recording {name} ({msgtype}; {bq.describe(offers)}; subscribed "
                                        f"{sub_qos.reliability}/{sub_qos.durability})")
+
+        def match_events(self, name):
+            """Log each change in the number of matched publishers (the reader side of discovery)."""
+            from rclpy.event_handler import SubscriptionEventCallbacks
+
+            def on_matched(status):
+                self.get_logger().info(f"{name}: {status.current_count} publisher(s) matched")
+            return SubscriptionEventCallbacks(matched=on_matched)
 
         def callback(self, name):
             def on_raw(data, info):     # two arguments: rclpy passes the MessageInfo (receive time)
@@ -143,6 +157,11 @@ def make_node():
             if self.p["max_messages"] and self.count >= self.p["max_messages"]:
                 self.get_logger().info(f"max_messages {self.p['max_messages']} reached")
                 self.done = True
+
+        def log_progress(self):
+            if self.count != self.logged_count:
+                self.logged_count = self.count
+                self.get_logger().info(f"recorded {self.count} messages")
 
         def check_duration(self):
             if not self.done and time.monotonic() - self.t0 >= self.p["duration"]:

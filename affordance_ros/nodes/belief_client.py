@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import time
 
+from ..ros_msgs import graph
+
 
 class BeliefSubscriber:
     def __init__(self, node, names, *, source: str = "belief", on_change=None):
@@ -38,15 +40,15 @@ class BeliefSubscriber:
         self.last_change: dict = {}        # name -> time.monotonic() of the last applied message
         latched = latched_qos()
         self._subs = [
-            node.create_subscription(PointCloud2, "/affordances/poses", lambda m: self._part("poses", m), latched),
-            node.create_subscription(PointCloud2, "/affordances/pairs", lambda m: self._part("pairs", m), latched)]
+            node.create_subscription(PointCloud2, graph.topic("poses"), lambda m: self._part("poses", m), latched),
+            node.create_subscription(PointCloud2, graph.topic("pairs"), lambda m: self._part("pairs", m), latched)]
         for n in self.names:
-            self._subs.append(node.create_subscription(PointCloud2, f"/affordances/{n}/layout",
+            self._subs.append(node.create_subscription(PointCloud2, graph.topic("layout", n),
                                                        lambda m, n=n: self._part("layout", m, n), latched))
-            self._subs.append(node.create_subscription(PointCloud2, f"/affordances/{n}/{source}_masses",
+            self._subs.append(node.create_subscription(PointCloud2, graph.topic(f"{source}_masses", n),
                                                        lambda m, n=n: self._masses(n, m, full=True), latched))
             if source == "belief":
-                self._subs.append(node.create_subscription(PointCloud2, f"/affordances/{n}/belief_updates",
+                self._subs.append(node.create_subscription(PointCloud2, graph.topic("belief_updates", n),
                                                            lambda m, n=n: self._masses(n, m, full=False),
                                                            observations_qos()))
 

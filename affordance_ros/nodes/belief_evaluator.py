@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 
+from ..ros_msgs import graph
 from .common import OnDemandPublisher, Param, declare, latched_qos, load_hierarchy, run
 
 NODE = "belief_evaluator"
@@ -53,19 +54,19 @@ def make_node():
             self.names = self.hierarchy.closure(wanted) if wanted else set(self.hierarchy.order)
             latched = latched_qos()
             ordered = [n for n in self.hierarchy.order if n in self.names]
-            self.pubs = {n: OnDemandPublisher(self, PointCloud2, f"/affordances/{n}/visual", latched) for n in ordered}
-            self.layout_pubs = {n: self.create_publisher(PointCloud2, f"/affordances/{n}/layout", latched)
+            self.pubs = {n: OnDemandPublisher(self, PointCloud2, graph.topic("visual", n), latched) for n in ordered}
+            self.layout_pubs = {n: self.create_publisher(PointCloud2, graph.topic("layout", n), latched)
                                 for n in ordered}
-            self.masses_pubs = {n: self.create_publisher(PointCloud2, f"/affordances/{n}/visual_masses", latched)
+            self.masses_pubs = {n: self.create_publisher(PointCloud2, graph.topic("visual_masses", n), latched)
                                 for n in ordered}
-            self.poses_pub = self.create_publisher(PointCloud2, "/affordances/poses", latched)
-            self.pairs_pub = self.create_publisher(PointCloud2, "/affordances/pairs", latched)
+            self.poses_pub = self.create_publisher(PointCloud2, graph.topic("poses"), latched)
+            self.pairs_pub = self.create_publisher(PointCloud2, graph.topic("pairs"), latched)
             self.scene_id = None
             self.seq = 0
             self.create_timer(0.25, lambda: [p.poll() for p in self.pubs.values()])
             if self.p["warm_up"]:
                 self.warm_up()
-            self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
+            self.create_subscription(MarkerArray, graph.topic("primitives"), self.on_primitives, latched)
             self.get_logger().info(f"evaluating {len(self.pubs)} affordances at {self.p['spacing']:g} m, "
                                    f"{self.p['orientations']} orientations, eta {self.p['eta']:g}")
 

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 from ..paths import config_path, load_yaml
+from ..ros_msgs import stamps
+from ..ros_msgs import graph
 
 
 @dataclass(frozen=True)
@@ -61,23 +63,17 @@ def defaults_file(node_name: str) -> dict:
 
 def stamp_seconds(stamp) -> float:
     """A builtin_interfaces Time or Duration (``sec``, ``nanosec``) in seconds."""
-    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+    return stamps.seconds(stamp)
 
 
 def latched_qos(depth: int = 1):
     """Reliable + transient-local: late subscribers get the last state at once (belief grids, primitives)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return graph.qos("latched", depth)
 
 
 def latest_qos():
     """Reliable, volatile, depth 1: only the newest message matters (camera clouds); no queue builds up."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+    return graph.qos("latest")
 
 
 def observations_qos():
@@ -90,18 +86,12 @@ def observations_qos():
     evidence. A KEEP_LAST publisher still matches, but its own history can
     drop samples in a burst: publishers of evidence use this profile.
     """
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+    return graph.qos("observations")
 
 
 def events_qos(depth: int = 100):
     """Reliable, volatile, deep queue: every message counts (observations, commands)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+    return graph.qos("events", depth)
 
 
 class OnDemandPublisher:

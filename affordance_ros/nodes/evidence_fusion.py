@@ -12,6 +12,8 @@ import time
 import numpy as np
 
 
+from ..ros_msgs import stamps
+from ..ros_msgs import graph
 from .common import (OnDemandPublisher, Param, declare, latched_qos, load_hierarchy, observations_qos,
                      release_free_memory, run)
 
@@ -97,16 +99,16 @@ def make_node():
                 self.get_logger().info(f"journal {path}: restored {restored} observation(s) "
                                        f"from {len(self.journal.records)} record(s)")
             latched = latched_qos()
-            self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
+            self.create_subscription(MarkerArray, graph.topic("primitives"), self.on_primitives, latched)
             self.scene = compact.SceneGrids()
             self.waiting: dict = {}             # name -> visual masses message whose scene is not complete yet
             self.scene_id = 0
             self.seq: dict = {}                 # name -> state number of the last published joint belief
             self.sent: dict = {}                # name -> (belief, disbelief) float32 last published
-            self.create_subscription(PointCloud2, "/affordances/poses",
+            self.create_subscription(PointCloud2, graph.topic("poses"),
                                      lambda m: self.on_scene_part(self.scene.add_poses, m, "/affordances/poses"),
                                      latched)
-            self.create_subscription(PointCloud2, "/affordances/pairs",
+            self.create_subscription(PointCloud2, graph.topic("pairs"),
                                      lambda m: self.on_scene_part(self.scene.add_pairs, m, "/affordances/pairs"),
                                      latched)
             self.belief_pubs = {}
@@ -114,26 +116,26 @@ def make_node():
             self.accepted_pubs = {}
             self.obs_subs = {}
             for name in self.state.order:
-                self.create_subscription(PointCloud2, f"/affordances/{name}/visual_masses",
+                self.create_subscription(PointCloud2, graph.topic("visual_masses", name),
                                          lambda msg, n=name: self.on_visual(n, msg), latched)
                 self.create_subscription(
-                    PointCloud2, f"/affordances/{name}/layout",
+                    PointCloud2, graph.topic("layout", name),
                     lambda msg, n=name: self.on_scene_part(lambda m: self.scene.add_layout(n, m), msg,
                                                            f"/affordances/{n}/layout"), latched)
                 self.obs_subs[name] = self.create_subscription(
-                    PointCloud2, f"/affordances/{name}/observation", lambda msg, n=name: self.on_observation(n, msg),
+                    PointCloud2, graph.topic("observation", name), lambda msg, n=name: self.on_observation(n, msg),
                     observations_qos())
-                self.belief_pubs[name] = OnDemandPublisher(self, PointCloud2, f"/affordances/{name}/belief", latched)
-                self.masses_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/belief_masses",
+                self.belief_pubs[name] = OnDemandPublisher(self, PointCloud2, graph.topic("belief", name), latched)
+                self.masses_pubs[name] = self.create_publisher(PointCloud2, graph.topic("belief_masses", name),
                                                                latched)
-                self.update_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/belief_updates",
+                self.update_pubs[name] = self.create_publisher(PointCloud2, graph.topic("belief_updates", name),
                                                                observations_qos())
-                self.accepted_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/accepted",
+                self.accepted_pubs[name] = self.create_publisher(PointCloud2, graph.topic("accepted", name),
                                                                  observations_qos())
             self.create_service(SetParameters, SERVICE, self.srv_observe)
             self.create_timer(self.p["batch_period"], self.fuse_pending)
-            self.marker_pub = self.create_publisher(MarkerArray, "/affordances/markers", latched)
-            self.status_pub = self.create_publisher(DiagnosticArray, "/affordances/status", 10)
+            self.marker_pub = self.create_publisher(MarkerArray, graph.topic("markers"), latched)
+            self.status_pub = self.create_publisher(DiagnosticArray, graph.topic("fusion_status"), graph.topic_qos("fusion_status"))
             self.create_timer(self.p["status_period"], self.publish_status)
             self.markers, self.dirty_markers = {}, set()
             self.warned_topics = set()
@@ -149,7 +151,7 @@ def make_node():
             prims, problems = primitives_from_msg(msg)
             for line in problems:
                 self.get_logger().warning(f"/primitives: skipped {line}")
-            stamp = (msg.markers[0].header.stamp.sec, msg.markers[0].header.stamp.nanosec) if msg.markers else (0, 0)
+            stamp = stamps.key(msg.markers[0].header.stamp if msg.markers else None)
             self.props_by_stamp[stamp] = PropertyTable(self.hierarchy.property_masses(prims), [p.id for p in prims])
             for old in sorted(self.props_by_stamp)[:-4]:
                 del self.props_by_stamp[old]
@@ -178,7 +180,7 @@ def make_node():
                 self.waiting.pop(name, None)
                 t0 = time.perf_counter()
                 grid, scene_index, meta = self.scene.grid(name, msg)
-                stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+                stamp = stamps.key(msg.header.stamp)
                 adopted = self.state.offer_visual(name, grid, scene_index, stamp,
                                                   props=self.props_by_stamp.get(stamp))
             except (ValueError, IndexError) as exc:     # GridMessageError, EvidenceError and whatever a bad
@@ -249,7 +251,7 @@ def make_node():
                 where = "in memory only (no journal)"
                 if self.journal is not None:
                     rec = self.journal.append(entry.affordance, obs, source=SERVICE, id=entry.request_id,
-                                              stamp=(entry.msg.header.stamp.sec, entry.msg.header.stamp.nanosec))
+                                              stamp=stamps.key(entry.msg.header.stamp))
                     where = f"journal record {rec.seq}"
                 self.accepted_ids.add(entry.request_id)
                 self.pending.append((entry.affordance, obs, entry.msg, True))
@@ -275,7 +277,7 @@ def make_node():
                 for name, obs, msg, journaled in batch:
                     if not journaled:
                         self.journal.append(name, obs, source=f"/affordances/{name}/observation", sync=False,
-                                            stamp=(msg.header.stamp.sec, msg.header.stamp.nanosec))
+                                            stamp=stamps.key(msg.header.stamp))
                 self.journal.sync()
             by_name: dict = {}
             for name, obs, _, _ in batch:

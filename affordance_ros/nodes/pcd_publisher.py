@@ -17,6 +17,8 @@ unreadable file inside a folder is skipped with a one-line warning.
 """
 from __future__ import annotations
 
+from ..ros_msgs import graph
+from ..ros_msgs.bridge import qos_profile, topic as bridge_topic
 from .common import Param, latest_qos, run
 
 NODE = "pcd_publisher"
@@ -80,8 +82,8 @@ def make_node():
                     self.cache[self.files[0]] = self._message(self.files[0])
                 except PCDError as exc:
                     raise SystemExit(f"{NODE}: error: {exc}") from None
-            self.pub = self.create_publisher(type(self._empty()), "/camera/points", latest_qos())
-            self.pose_pub = self.create_publisher(PoseStamped, "/camera/pose", 10)
+            self.pub = self.create_publisher(type(self._empty()), bridge_topic("camera_points"), latest_qos())
+            self.pose_pub = self.create_publisher(PoseStamped, bridge_topic("camera_pose"), qos_profile("state"))
             self.index, self.published, self.done = 0, 0, False
             self.create_timer(1.0 / p["rate"], self.tick)
             self.get_logger().info(f"playing {len(self.files)} PCD file(s) from {p['path']} at {p['rate']:g} Hz"

@@ -14,6 +14,8 @@ import queue
 import re
 import time
 
+from ..ros_msgs import stamps
+from ..ros_msgs import graph
 from .common import Param, RateLimiter, declare, latched_qos, latest_qos, load_hierarchy, observations_qos, run
 
 NODE = "pilot_console"
@@ -27,11 +29,11 @@ PARAMS = [
     Param("token_file", "", "file holding the token (wins over token)"),
     Param("affordances", [""], "affordances to serve; [''] = every affordance of the hierarchy"),
     Param("hierarchy_file", "", "affordance hierarchy YAML; empty = the package's config/affordances.yaml"),
-    Param("camera_topic", "/camera/points", "the camera cloud to show; empty = none"),
+    Param("camera_topic", "camera/points", "the camera cloud to show; empty = none"),
     Param("camera_max_points", 200000, "camera points sent per cloud at most (evenly subsampled)", (100, 10_000_000)),
     Param("camera_period", 0.5, "seconds between camera clouds sent at least (a 30 Hz camera must not starve the "
           "pilot's commands)", (0.0, 60.0)),
-    Param("executor", "/validation_executor", "the executor whose trigger / pause / stop services the pilot calls"),
+    Param("executor", "validation_executor", "the executor whose trigger / pause / stop services the pilot calls"),
     Param("sigma_pos", 0.05, "spread of a pilot's statement on a pose, metres (unless the message says)", (1e-4, 2.0)),
     Param("sigma_rot", 0.785, "rotational spread of a pilot's statement, radians", (1e-3, 6.28)),
     Param("max_message_bytes", 65536, "client messages larger than this are rejected", (256, 1 << 20)),
@@ -150,18 +152,20 @@ def make_node():
             # ROS side.
             latched = latched_qos()
             for n in self.names:
-                self.create_subscription(PointCloud2, f"/affordances/{n}/belief",
+                self.create_subscription(PointCloud2, graph.topic("belief", n),
                                          lambda m, n=n: self.on_belief(n, m), latched)
                 # every observation fusion accepted (the executor's come over the acknowledged service)
-                self.create_subscription(PointCloud2, f"/affordances/{n}/accepted",
+                self.create_subscription(PointCloud2, graph.topic("accepted", n),
                                          lambda m, n=n: self.on_observation(n), observations_qos())
-            self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
+            self.create_subscription(MarkerArray, graph.topic("primitives"), self.on_primitives, latched)
             if cam:
                 self.create_subscription(PointCloud2, cam, self.on_camera, latest_qos())
-            self.create_subscription(DiagnosticArray, "/validation/status", self.on_status, 10)
-            self.validate_pubs = {n: self.create_publisher(PoseStamped, f"/affordances/{n}/validate", 10)
+            self.create_subscription(DiagnosticArray, graph.topic("validation_status"), self.on_status,
+                                     graph.topic_qos("validation_status"))
+            self.validate_pubs = {n: self.create_publisher(PoseStamped, graph.topic("validate", n),
+                                                         graph.topic_qos("validate"))
                                   for n in self.pilot_names}
-            self.obs_pubs = {n: self.create_publisher(PointCloud2, f"/affordances/{n}/observation", observations_qos())
+            self.obs_pubs = {n: self.create_publisher(PointCloud2, graph.topic("observation", n), observations_qos())
                              for n in self.pilot_names}
             ex = self.p["executor"].rstrip("/")
             self.exec_clients = {"trigger": self.create_client(Trigger, f"{ex}/trigger"),
@@ -198,7 +202,7 @@ def make_node():
             except GridMessageError as exc:
                 self.warn(f"{topic} dropped: {exc}")
                 return
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            stamp = stamps.nanoseconds(msg.header.stamp)
             self.send(topic, pc.belief_cloud(grid, msg.header.frame_id or "world", stamp))
             self.summary.uncertainty[name] = pc.primitive_uncertainty(grid)
 
@@ -227,12 +231,12 @@ def make_node():
             except PointCloudError as exc:
                 self.warn(f"{self.p['camera_topic']} dropped: {exc}")
                 return
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            stamp = stamps.nanoseconds(msg.header.stamp)
             self.send(self.p["camera_topic"], pc.camera_cloud(xyz, msg.header.frame_id or "world", stamp,
                                                               self.p["camera_max_points"]))
 
         def on_status(self, msg) -> None:
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            stamp = stamps.nanoseconds(msg.header.stamp)
             statuses = [(int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level), s.name,
                          s.message, s.hardware_id, {kv.key: kv.value for kv in s.values}) for s in msg.status]
             self.send("/validation/status", pc.diagnostics_json(stamp, statuses))

@@ -28,6 +28,9 @@ from __future__ import annotations
 import os
 import time
 
+from ..ros_msgs import graph
+from ..ros_msgs import stamps
+from ..ros_msgs.bridge import qos_profile, topic as bridge_topic
 from .common import Param, declare, latched_qos, latest_qos, run
 
 NODE = "primitive_extractor"
@@ -79,9 +82,9 @@ def make_node():
             self.world = self.params.world_frame.lstrip("/")
             self.pending, self.pending_since = None, 0.0
             self.create_timer(0.05, self.flush)
-            self.pub = self.create_publisher(MarkerArray, "/primitives", latched_qos())
-            self.create_subscription(PointCloud2, "/camera/points", self.on_cloud, latest_qos())
-            self.create_subscription(PoseStamped, "/camera/pose", self.on_pose, 10)
+            self.pub = self.create_publisher(MarkerArray, graph.topic("primitives"), graph.topic_qos("primitives"))
+            self.create_subscription(PointCloud2, bridge_topic("camera_points"), self.on_cloud, latest_qos())
+            self.create_subscription(PoseStamped, bridge_topic("camera_pose"), self.on_pose, qos_profile("state"))
             self.frames = 0
             self._Header = Header
             self._encode = primitives_to_marker_array
@@ -110,7 +113,7 @@ def make_node():
 
         @staticmethod
         def stamp(msg):
-            return (msg.header.stamp.sec, msg.header.stamp.nanosec)
+            return stamps.key(msg.header.stamp)
 
         def in_world(self, msg) -> bool:
             return msg.header.frame_id.lstrip("/") in ("", self.world)
@@ -118,12 +121,12 @@ def make_node():
         def on_cloud(self, msg):
             if self.params.max_frames and self.frames >= self.params.max_frames:
                 return
-            if msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec < self.params.start_time:
+            if stamps.seconds(msg.header.stamp) < self.params.start_time:
                 return
             static = not self.in_world(msg) and self.params.camera_pose_source == "parameter"
             # A world-frame cloud needs the pose only for the sensor origin: without anyone publishing poses
             # it goes on at once (sensor_origin).
-            no_source = self.in_world(msg) and self.latest_pose is None and self.count_publishers("/camera/pose") == 0
+            no_source = self.in_world(msg) and self.latest_pose is None and self.count_publishers(bridge_topic("camera_pose")) == 0
             if static or no_source or self.stamp(msg) in self.poses:
                 self.process(msg)
             else:

@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+from ..ros_msgs import graph
 from .common import Param, declare, latched_qos, latest_qos, print_help_if_asked
 
 NODE = "render_beliefs"
@@ -23,7 +24,7 @@ PARAMS = [
     Param("output_dir", "results/beliefs", "where the PNG files go (created if missing)"),
     Param("prefix", "", "file name prefix, e.g. a step label"),
     Param("timeout", 15.0, "seconds to wait for the grids", (0.1, 3600.0)),
-    Param("context_topic", "/camera/points", "a PointCloud2 drawn in grey behind the beliefs; empty = none"),
+    Param("context_topic", "camera/points", "a PointCloud2 drawn in grey behind the beliefs; empty = none"),
     Param("max_points", 30000, "points drawn per image (subsampled)", (100, 1_000_000)),
 ]
 TOPICS = ["sub /affordances/<name>/<source> (sensor_msgs/PointCloud2, latched)",
@@ -52,7 +53,7 @@ def render(argv=None) -> tuple[int, list[str]]:
         got: dict = {}
         cloud: list = []
         for n in names:
-            node.create_subscription(PointCloud2, f"/affordances/{n}/{p['source']}",
+            node.create_subscription(PointCloud2, graph.topic(p["source"], n),
                                      lambda m, n=n: got.__setitem__(n, m), latched_qos())
         if p["context_topic"]:
             node.create_subscription(PointCloud2, p["context_topic"], lambda m: cloud.append(m), latest_qos())

@@ -10,6 +10,7 @@ commands. The experiment loop runs on a wall-clock timer.
 from __future__ import annotations
 
 import math
+from ..ros_msgs import graph
 from .common import Param, declare, latched_qos, run, stamp_seconds
 
 NODE = "validation_executor"
@@ -122,22 +123,24 @@ def make_node():
                                leg=self.p["leg"], press_station=self.p["press_station"],
                                press_depth=self.p["press_depth"], tolerances=tol)
             latched = latched_qos()
-            self.create_subscription(PointCloud2, f"/affordances/{a}/belief", self.on_belief, latched)
-            self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
+            self.create_subscription(PointCloud2, graph.topic("belief", a), self.on_belief, latched)
+            self.create_subscription(MarkerArray, graph.topic("primitives"), self.on_primitives, latched)
             # The driver's side: names, types and QoS of msg_defs/bridge.yaml (what a real driver offers too).
             drv = interface()
             for key, callback in (("joint_states", self.on_joints), ("base_pose", self.on_base),
                                   ("camera_points", self.on_cloud)):
                 e = drv["publishers"][key]
                 self.create_subscription(message_class(e["type"]), e["topic"], callback, qos_profile(e["qos"]))
-            self.create_subscription(PoseStamped, f"/affordances/{a}/validate", self.on_request, 10)
+            self.create_subscription(PoseStamped, graph.topic("validate", a), self.on_request,
+                                     graph.topic_qos("validate"))
             # observations go over the acknowledged path and are retried until evidence_fusion confirms them
             self.obs_sender = AcknowledgedSender(self, a)
             e = drv["subscriptions"]["joint_trajectory"]
             self.traj_pub = self.create_publisher(message_class(e["type"]), e["topic"], qos_profile(e["qos"]))
             e = drv["subscriptions"]["base_goal"]
             self.base_pub = self.create_publisher(message_class(e["type"]), e["topic"], qos_profile(e["qos"]))
-            self.status_pub = self.create_publisher(DiagnosticArray, "/validation/status", 10)
+            self.status_pub = self.create_publisher(DiagnosticArray, graph.topic("validation_status"),
+                                                   graph.topic_qos("validation_status"))
             self.create_service(Trigger, "~/trigger", self.srv_trigger)
             self.create_service(SetBool, "~/pause", self.srv_pause)
             self.create_service(Trigger, "~/stop", self.srv_stop)

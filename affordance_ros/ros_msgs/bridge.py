@@ -6,6 +6,7 @@ offers the same interface.
 from __future__ import annotations
 
 import importlib
+from . import stamps
 from functools import lru_cache
 
 
@@ -17,30 +18,37 @@ def interface() -> dict:
     return load_yaml(msg_def_path("bridge.yaml"))
 
 
+def topic(key: str) -> str:
+    """The (relative) name of the driver's topic ``key`` (a publisher or subscription of bridge.yaml)."""
+    spec = interface()
+    entry = spec["publishers"].get(key) or spec["subscriptions"].get(key)
+    if entry is None:
+        raise KeyError(f"no topic {key!r} in msg_defs/bridge.yaml")
+    return entry["topic"]
+
+
 def topics_help() -> list[str]:
     """One line per topic and service of the interface, for ``--help``."""
+    from . import graph
+
     spec = interface()
     lines = []
     for kind, key in (("pub", "publishers"), ("sub", "subscriptions")):
         for e in spec[key].values():
-            q = spec["qos_profiles"][e["qos"]]
+            q = graph.profile(e["qos"])
+            depth = "keep all" if q.get("history") == "keep_all" else f"depth {q['depth']}"
             lines.append(f"{kind} {e['topic']} ({e['type'].replace('/msg/', '/')}, {q['reliability']}, "
-                         f"{q['durability'].replace('_', ' ')}, depth {q['depth']})")
+                         f"{q['durability'].replace('_', ' ')}, {depth})")
     for e in spec["services"].values():
         lines.append(f"srv {e['name']} ({e['type'].replace('/srv/', '/')})")
     return lines
 
 
 def qos_profile(name: str):
-    """A QoSProfile of msg_defs/bridge.yaml's ``qos_profiles``."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    """The QoSProfile named by msg_defs/bridge.yaml (the profiles themselves are msg_defs/graph.yaml's)."""
+    from . import graph
 
-    q = interface()["qos_profiles"][name]
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(q["depth"]),
-                      reliability={"reliable": ReliabilityPolicy.RELIABLE,
-                                   "best_effort": ReliabilityPolicy.BEST_EFFORT}[q["reliability"]],
-                      durability={"volatile": DurabilityPolicy.VOLATILE,
-                                  "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}[q["durability"]])
+    return graph.qos(name)
 
 
 def cloud_fields() -> list[tuple[str, str, int]]:
@@ -58,14 +66,8 @@ def message_class(type_name: str):
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
-def stamp_ns(t: float) -> int:
-    return int(round(t * 1e9))
-
-
-def to_time_msg(ns: int):
-    from builtin_interfaces.msg import Time
-
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+stamp_ns = stamps.ns_from_seconds
+to_time_msg = stamps.to_msg
 
 
 def pose_msg(T, frame_id: str, ns: int):

@@ -18,6 +18,7 @@ import numpy as np
 from ..core.belief import BeliefGrid, PoseGrid
 from ..core.errors import BeliefError
 from ..paths import load_yaml, msg_def_path
+from . import stamps
 from .belief_grid import GridMessageError
 from .pointcloud import _point_field_msgs, packed_fields, structured_dtype
 
@@ -57,8 +58,7 @@ class Meta(NamedTuple):
     frame_id: str
 
 
-def _stamp_tuple(stamp) -> tuple:
-    return (0, 0) if stamp is None else (int(stamp.sec), int(stamp.nanosec))
+_stamp_tuple = stamps.key
 
 
 def _build(kind: int, columns: dict, n: int, *, bimanual=False, scene=0, seq=0, base=0, frame_id="world",

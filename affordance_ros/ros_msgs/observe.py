@@ -17,9 +17,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from . import graph
 from .belief_grid import GridMessageError
 
-SERVICE = "/affordances/observe"
+SERVICE = graph.service("observe")
 LAYOUT = "affordance_ros/observe_service"
 VERSION = 1
 BYTE_ARRAY = 5            # rcl_interfaces/msg/ParameterType.PARAMETER_BYTE_ARRAY
