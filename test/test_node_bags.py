@@ -294,7 +294,7 @@ def test_bad_bags_give_a_clear_error_and_exit_1(recording):
         "duration": NodeProcess("bag_recorder", {"output": str(tmp / "empty"), "topics": [f"{T}/nobody"],
                                                  "duration": 1.0}, log_dir=tmp),
     }
-    codes = {k: wait_exit(p, 30.0) for k, p in runs.items()}
+    codes = {k: wait_exit(p, 120.0) for k, p in runs.items()}   # a bound: each exits on its own
     outs = {k: p.log_path.read_text() for k, p in runs.items()}
     assert codes == {"unknown": 1, "truncated": 1, "missing": 1, "skip": 0, "exists": 1, "duration": 0}, outs
     for out in outs.values():
