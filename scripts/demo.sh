@@ -3,7 +3,8 @@
 # embedded PyBullet simulation (ARMAR-III in the kitchen): perception, visual affordance detection,
 # evidence fusion and a bounded number of validation experiments, each node its own process over DDS.
 # Writes belief PNGs, the F1 / uncertainty CSV and plot, and a rosbag2 bag of the session to
-# results/demo/. Extra arguments go to the experiment command (e.g. --experiments 40, --scene stepping).
+# results/demo/. The pilot's console runs in the graph: open http://localhost:8765/ during the run
+# (PILOT_PORT=... to change the port). Extra arguments go to the experiment command (e.g. --experiments 40).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 bash "$root/scripts/setup_env.sh"
@@ -16,4 +17,4 @@ set +u
 set -u
 exec .venv/bin/python -m affordance_ros.experiments.validation_session --scene kitchen --experiments 20 \
   --output results/demo --record-bag results/demo/session_bag --isolated \
-  --set pybullet_bridge.camera_rate=0.1 "$@"
+  --set pybullet_bridge.camera_rate=0.1 --pilot-console "${PILOT_PORT:-8765}" "$@"

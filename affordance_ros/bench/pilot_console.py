@@ -26,14 +26,23 @@ import numpy as np
 from pathlib import Path
 
 
-def _grid(n: int, seed: int):
+def _grid(n: int, seed: int, layout: str = "sampled"):
+    """A belief grid of n poses: ``sampled`` as the evaluator's (16 orientations per position of a 2.5 cm
+    lattice, consecutive), or ``distinct`` (every pose at its own random position: the page's worst case)."""
     from ..core.belief import BeliefGrid, PoseGrid
 
     rng = np.random.default_rng(seed)
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     m = rng.dirichlet([1.0, 1.0, 1.0], size=n)
-    return BeliefGrid(PoseGrid.create(rng.uniform(-2, 2, size=(n, 3)), q, np.arange(n, dtype=np.int32) % 50),
+    if layout == "distinct":
+        pos = rng.uniform(-2, 2, size=(n, 3))
+    else:
+        side = int(np.ceil(np.sqrt(-(-n // 16))))
+        cells = np.stack(np.meshgrid(np.arange(side), np.arange(side), indexing="ij"), -1).reshape(-1, 2)
+        lattice = np.column_stack([0.025 * cells, np.full(len(cells), 0.75)])
+        pos = np.repeat(lattice, 16, axis=0)[:n]
+    return BeliefGrid(PoseGrid.create(pos, q, np.arange(n, dtype=np.int32) % 50),
                       m[:, 0], m[:, 1], 1.0 - m[:, 0] - m[:, 1])
 
 
@@ -45,6 +54,11 @@ def main(argv=None) -> int:
     ap.add_argument("--browser", action="store_true",
                     help="also time the pilot page in the system's headless Chromium (web/ built by setup_env.sh): "
                          "publish() until the page has decoded the cloud and drawn it")
+    ap.add_argument("--layout", choices=("sampled", "distinct"), default="sampled",
+                    help="sampled: 16 orientations per position, as the evaluator's grids (default); "
+                         "distinct: every pose at its own position")
+    ap.add_argument("--draw-all", action="store_true",
+                    help="the page draws every pose (draw=all) instead of one point per position: the baseline")
     args = ap.parse_args(argv)
 
     import rclpy
@@ -55,7 +69,7 @@ def main(argv=None) -> int:
     from ..pilot.console import belief_cloud
     from ..ros_msgs.belief_grid import grid_to_msg, msg_to_grid
 
-    grids = [_grid(args.poses, s) for s in range(args.repeats)]
+    grids = [_grid(args.poses, s, args.layout) for s in range(args.repeats)]
     msgs = [grid_to_msg(g) for g in grids]
     conv = []
     for m in msgs:
@@ -113,12 +127,14 @@ def main(argv=None) -> int:
     print(f"| {args.poses:,} | {1e3 * float(np.median(conv)):.0f} ms | {1e3 * float(np.median(lat)):.0f} ms, "
           f"{1e3 * max(lat):.0f} ms |")
     if page:
-        print(f"\n| poses | publish -> the page has decoded it (median) | publish -> drawn (median, max) |")
-        print("|---|---|---|")
+        print("\n| poses | layout | page draws | publish -> the page has decoded it (median) | "
+              "publish -> drawn (median, max) |")
+        print("|---|---|---|---|---|")
         dec = [d for d, _ in page]
         drawn = [w for _, w in page]
-        print(f"| {args.poses:,} | {float(np.median(dec)):.0f} ms | {float(np.median(drawn)):.0f} ms, "
-              f"{max(drawn):.0f} ms |")
+        what = "every pose" if args.draw_all else "one point per position"
+        print(f"| {args.poses:,} | {args.layout} | {what} | {float(np.median(dec)):.0f} ms | "
+              f"{float(np.median(drawn)):.0f} ms, {max(drawn):.0f} ms |")
     return 0
 
 
@@ -127,7 +143,7 @@ def _browser(port, node, pub, msgs, args) -> list[tuple[float, float]]:
     import rclpy
 
     script = Path(__file__).resolve().parents[2] / "web" / "test" / "pilot_page.mjs"
-    page = subprocess.Popen(["node", str(script), "latency", f"http://127.0.0.1:{port}/?affordance=support", "",
+    page = subprocess.Popen(["node", str(script), "latency", f"http://127.0.0.1:{port}/?affordance=support" + ("&draw=all" if args.draw_all else ""), "",
                              str(len(msgs))], stdout=subprocess.PIPE, text=True, cwd=script.parent.parent)
     out = []
     try:

@@ -50,7 +50,7 @@ RECORDED = ["/camera/points", "/camera/pose", "/camera/camera_info", "/joint_sta
 
 
 def graph_for(scene: str, experiments: int, out: Path, rtf: float, extra_executor: dict | None = None,
-              record_bag: Path | None = None, overrides: list[str] = ()) -> Graph:
+              record_bag: Path | None = None, overrides: list[str] = (), pilot_port: int = 0) -> Graph:
     s = SCENES[scene]
     a = s["affordance"]
     sim = {"use_sim_time": True}
@@ -68,6 +68,9 @@ def graph_for(scene: str, experiments: int, out: Path, rtf: float, extra_executo
     if record_bag is not None:
         topics = RECORDED + [f"/affordances/{a}/{t}" for t in ("visual", "observation", "accepted", "belief")]
         nodes.append(NodeSpec("bag_recorder", "bag_recorder", {**sim, "output": str(record_bag), "topics": topics}))
+    if pilot_port:
+        # the pilot's console in the graph: http://localhost:<port>/ shows the live belief and takes requests
+        nodes.append(NodeSpec("pilot_console", "pilot_console", {"affordances": [a], "port": pilot_port}))
     from ..graph.cli import apply_overrides
 
     apply_overrides(nodes, list(overrides))
@@ -76,7 +79,7 @@ def graph_for(scene: str, experiments: int, out: Path, rtf: float, extra_executo
 
 def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: float = 1800.0,
         quiet: bool = False, extra_executor: dict | None = None, record_bag: Path | None = None,
-        overrides: list[str] = ()) -> list[dict]:
+        overrides: list[str] = (), pilot_port: int = 0) -> list[dict]:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import PointCloud2
@@ -100,7 +103,7 @@ def run(scene: str, experiments: int, out: Path, rtf: float = 0.0, timeout: floa
     gt = world.ground_truth()
     reachable = reach_checker(world, s["robot"]) if a == "g_prismatic" else None
     world.close()
-    graph = graph_for(scene, experiments, out, rtf, extra_executor, record_bag, overrides)
+    graph = graph_for(scene, experiments, out, rtf, extra_executor, record_bag, overrides, pilot_port)
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("validation_experiment", context=ctx)
@@ -298,6 +301,8 @@ def main(argv=None) -> int:
     p.add_argument("--record-bag", default=None, help="also record the session into this new bag directory")
     p.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
                    help="override a node parameter, e.g. pybullet_bridge.camera_rate=0.1")
+    p.add_argument("--pilot-console", type=int, default=0, metavar="PORT",
+                   help="also run pilot_console on this port (open http://localhost:PORT/ during the run); 0 = none")
     args = p.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if args.isolated:
@@ -312,8 +317,11 @@ def main(argv=None) -> int:
 
 def _main(args) -> int:
     out = Path(args.output)
+    if args.pilot_console:
+        print(f"pilot console: open http://localhost:{args.pilot_console}/ in a browser during the run", flush=True)
     rows = run(args.scene, args.experiments, out, args.real_time_factor, args.timeout, args.quiet,
-               record_bag=Path(args.record_bag) if args.record_bag else None, overrides=args.set)
+               record_bag=Path(args.record_bag) if args.record_bag else None, overrides=args.set,
+               pilot_port=args.pilot_console)
     first, last = rows[0], rows[-1]
     if not np.isnan(first["f1_physical"]):
         print(f"{args.scene}: F1 against executed grasps {first['f1_physical']:.3f} "

@@ -22,6 +22,7 @@ NODE = "pilot_console"
 DESCRIPTION = ("Serves the camera cloud, the primitives, every affordance's belief (Fig. 6 colours) and the "
                "validation status over the Foxglove WebSocket protocol (Foxglove, Lichtblick, the pilot page), and "
                "turns the pilot's messages into validation requests, evidence and executor commands.")
+CAMERA_CHANNEL = "/camera/points"      # the Foxglove channel of the camera cloud, whatever the ROS topic
 PARAMS = [
     Param("host", "127.0.0.1", "interface to listen on; any non-loopback address requires a token"),
     Param("port", 8765, "port of the console (WebSocket and the page); 0 = any free port", (0, 65535)),
@@ -44,7 +45,7 @@ PARAMS = [
 TOPICS = [
     "sub /affordances/<a>/belief (sensor_msgs/PointCloud2, latched) -> ws /affordances/<a>/belief (foxglove.PointCloud)",
     "sub /primitives (visualization_msgs/MarkerArray, latched) -> ws /primitives (foxglove.SceneUpdate)",
-    "sub <camera_topic> (sensor_msgs/PointCloud2) -> ws <camera_topic> (foxglove.PointCloud)",
+    "sub <camera_topic> (sensor_msgs/PointCloud2) -> ws /camera/points (foxglove.PointCloud)",
     "sub /validation/status (diagnostic_msgs/DiagnosticArray) -> ws /validation/status (JSON DiagnosticArray)",
     "sub /affordances/<a>/accepted (what evidence_fusion accepted, counted) -> ws /pilot/summary (JSON)",
     "ws /pilot/primitives (JSON, for the pilot page)",
@@ -125,7 +126,9 @@ def make_node():
             self.ch = {}
             cam = self.p["camera_topic"]
             if cam:
-                self.ch[cam] = PointCloudChannel(cam)
+                # the console's channels keep fixed names (the page and the apps find them there);
+                # the ROS topic behind it is the parameter, resolved in the node's namespace
+                self.ch[CAMERA_CHANNEL] = PointCloudChannel(CAMERA_CHANNEL)
             self.ch["/primitives"] = SceneUpdateChannel("/primitives")
             for n in self.names:
                 self.ch[f"/affordances/{n}/belief"] = PointCloudChannel(f"/affordances/{n}/belief")
@@ -217,7 +220,7 @@ def make_node():
 
         def on_camera(self, msg) -> None:
             self.camera_msg = msg
-            ch = self.ch[self.p["camera_topic"]]
+            ch = self.ch[CAMERA_CHANNEL]
             if ch.has_sinks() and time.monotonic() - self.camera_sent >= self.p["camera_period"]:
                 self.send_camera()
 
@@ -232,7 +235,7 @@ def make_node():
                 self.warn(f"{self.p['camera_topic']} dropped: {exc}")
                 return
             stamp = stamps.nanoseconds(msg.header.stamp)
-            self.send(self.p["camera_topic"], pc.camera_cloud(xyz, msg.header.frame_id or "world", stamp,
+            self.send(CAMERA_CHANNEL, pc.camera_cloud(xyz, msg.header.frame_id or "world", stamp,
                                                               self.p["camera_max_points"]))
 
         def on_status(self, msg) -> None:

@@ -46,9 +46,31 @@ function decodePointCloud(u8) {
     const pf = pbFields(raw);
     fields[decoder.decode(pf.get(1)[0])] = { offset: (pf.get(2) || [0])[0], type: (pf.get(3) || [0])[0] };
   }
-  const data = (f.get(6) || [new Uint8Array(0)])[0];
+  let data = (f.get(6) || [new Uint8Array(0)])[0];
+  if (data.byteOffset % 8) data = data.slice();        // an aligned copy: typed views need aligned offsets
   const count = stride ? Math.floor(data.length / stride) : 0;
   const dv = new DataView(data.buffer, data.byteOffset, data.byteLength);
+  const typed = { 1: [Uint8Array, 1], 6: [Int32Array, 4], 7: [Float32Array, 4], 8: [Float64Array, 8] };
+  // column(name): the field of every point as one typed array (a strided view's copy; no per-value calls)
+  const columns = new Map();
+  const column = (name) => {
+    if (!columns.has(name)) columns.set(name, readColumn(name));
+    return columns.get(name);
+  };
+  const readColumn = (name) => {
+    const fd = fields[name];
+    const [T, size] = typed[fd.type] || [];
+    if (!T) throw new Error(`numeric type ${fd.type}`);
+    const out = new T(count);
+    if (stride % size === 0 && fd.offset % size === 0) {
+      const all = new T(data.buffer, data.byteOffset, Math.floor(data.byteLength / size));
+      const step = stride / size, o = fd.offset / size;
+      for (let i = 0; i < count; i++) out[i] = all[i * step + o];
+    } else {
+      for (let i = 0; i < count; i++) out[i] = get(name, i);
+    }
+    return out;
+  };
   const get = (name, i) => {
     const fd = fields[name];
     const o = i * stride + fd.offset;
@@ -60,7 +82,7 @@ function decodePointCloud(u8) {
       default: throw new Error(`numeric type ${fd.type}`);
     }
   };
-  return { count, fields, get };
+  return { count, fields, get, column };
 }
 
 // --- the 3D view ----------------------------------------------------------------------------------------------
@@ -117,17 +139,43 @@ marker.visible = false;
 scene.add(marker);
 let belief = null;          // the decoded cloud of the chosen affordance
 
-function setCloud(points, cloud, withColor) {
+// One drawn point per position: a belief grid has several orientations at each position (16 on the
+// sampled grids, consecutive), drawn on top of each other. The page draws the one with the highest belief
+// (ties: the first); drawnPose maps a drawn point back to its pose, so a click selects that pose.
+let drawnPose = new Int32Array(0);
+function representatives(cloud) {
   const n = cloud.count;
+  if (!n || !cloud.column || !cloud.fields.belief) return null;
+  const x = cloud.column("x"), y = cloud.column("y"), z = cloud.column("z"), b = cloud.column("belief");
+  const out = new Int32Array(n);
+  let m = 0, best = 0;
+  let start = 0;                // first pose of the current run of equal positions
+  for (let i = 1; i <= n; i++) {
+    if (i < n && x[i] === x[start] && y[i] === y[start] && z[i] === z[start]) {
+      if (b[i] > b[best]) best = i;
+      continue;
+    }
+    out[m++] = best;
+    best = start = i;
+  }
+  return out.subarray(0, m);
+}
+
+function setCloud(points, cloud, withColor) {
+  const rep = withColor && params.get("draw") !== "all" ? representatives(cloud) : null;
+  const n = rep ? rep.length : cloud.count;
   const pos = new Float32Array(3 * n);
   const col = withColor ? new Float32Array(3 * n) : null;
-  for (let i = 0; i < n; i++) {
-    pos[3 * i] = cloud.get("x", i); pos[3 * i + 1] = cloud.get("y", i); pos[3 * i + 2] = cloud.get("z", i);
-    if (col) {
-      col[3 * i] = cloud.get("red", i) / 255; col[3 * i + 1] = cloud.get("green", i) / 255;
-      col[3 * i + 2] = cloud.get("blue", i) / 255;
+  if (cloud.column && n) {
+    const x = cloud.column("x"), y = cloud.column("y"), z = cloud.column("z");
+    const [r, g, b] = col ? [cloud.column("red"), cloud.column("green"), cloud.column("blue")] : [];
+    for (let k = 0; k < n; k++) {
+      const i = rep ? rep[k] : k;
+      pos[3 * k] = x[i]; pos[3 * k + 1] = y[i]; pos[3 * k + 2] = z[i];
+      if (col) { col[3 * k] = r[i] / 255; col[3 * k + 1] = g[i] / 255; col[3 * k + 2] = b[i] / 255; }
     }
   }
+  if (withColor) drawnPose = rep || Int32Array.from({ length: n }, (_, i) => i);
   const g = new THREE.BufferGeometry();
   g.setAttribute("position", new THREE.BufferAttribute(pos, 3));
   if (col) g.setAttribute("color", new THREE.BufferAttribute(col, 3));
@@ -177,7 +225,7 @@ function pick(clientX, clientY) {
   raycaster.setFromCamera(ndc, camera);
   const hits = raycaster.intersectObjects([beliefPoints, ...primitiveGroup.children], false);
   const poseHit = hits.find((h) => h.object === beliefPoints);
-  if (poseHit && belief) select({ type: "pose", index: poseHit.index });
+  if (poseHit && belief && poseHit.index < drawnPose.length) select({ type: "pose", index: drawnPose[poseHit.index] });
   else if (hits.length) select({ type: "primitive", id: hits[0].object.userData.primitive.id });
 }
 
@@ -302,6 +350,7 @@ client.on("message", ({ subscriptionId, data }) => {
     belief = decodePointCloud(u8);
     setCloud(beliefPoints, belief, true);
     state.beliefCount = belief.count;
+    state.beliefDrawn = drawnPose.length;     // points drawn: one per position
     state.beliefVersion += 1;
     state.beliefWallMs = Date.now();   // decoded and in the scene; drawn after the next frame:
     requestAnimationFrame(() => requestAnimationFrame(() => { state.beliefDrawnMs = Date.now(); }));
