@@ -161,6 +161,7 @@ class Deployment:
         return "".join(p.read_text(errors="replace") for k, p in self.logs.items() if k.split(".")[0] == name)
 
     def probe(self, host: str, name: str = "pilot_probe", names: str = "") -> Probe:
+        name = re.sub(r"\W", "_", name)           # a valid node name
         argv = [sys.executable, "-m", "affordance_ros.bench.pilot_probe", "--node-name", name]
         if names:
             argv += ["--names", names]
@@ -269,11 +270,18 @@ def observation_latency(pilot: Probe, poses: list, timeout: float = 60.0) -> lis
 
 
 def late_join(dep: Deployment, host: str, name: str, timeout: float) -> dict:
-    """A fresh pilot probe on ``host``: seconds from its start to every belief complete, bytes received."""
+    """A fresh pilot probe on ``host``: seconds from its start to every belief complete, bytes received.
+
+    ``complete`` is False (and ``seconds`` the time waited) when not every belief arrived within ``timeout``.
+    """
     pr = dep.probe(host, name)
-    start = pr.wait(lambda e: e["ev"] == "start", timeout, "the probe's start")
-    done = pr.wait(lambda e: e["ev"] == "all", timeout, "every belief")
-    return {"probe": pr, "seconds": done["t"] - start["t"], "bytes": done["bytes"]}
+    start = pr.wait(lambda e: e["ev"] == "start", 120, "the probe's start")
+    try:
+        done = pr.wait(lambda e: e["ev"] == "all", timeout, "every belief")
+    except TimeoutError:
+        return {"probe": pr, "complete": False, "seconds": time.monotonic() - start["t"], "bytes": None,
+                "grids": len({e["name"] for e in pr.snapshot() if e["ev"] == "change"})}
+    return {"probe": pr, "complete": True, "seconds": done["t"] - start["t"], "bytes": done["bytes"], "grids": 15}
 
 
 def _stats(xs) -> dict:
@@ -313,7 +321,7 @@ def scenario_d(dep: Deployment, pilot: Probe, ws: Probe, tmp: Path, phase: str =
     5 s and is sent again with the same request id; longer down, the service disappears and the
     observation waits for it. Either way it must be fused once when the link is back.
     """
-    k = len(pilot.snapshot())
+    k, kw = len(pilot.snapshot()), len(ws.snapshot())
     pilot.wait(lambda e: e["ev"] == "status" and phase in e["state"], timeout,
                f"the experiment's '{phase}' phase", k)
     pos = len(dep.log("validation_executor"))
@@ -337,15 +345,19 @@ def scenario_d(dep: Deployment, pilot: Probe, ws: Probe, tmp: Path, phase: str =
     records = journal_records(dep.journal)
     mine = [r for r in records if r.get("id") == rid]
     stamp = mine[0]["stamp"] if mine else None
-    pilot.wait(lambda e: e["ev"] == "accepted" and e["stamp"] == stamp, 120, "the accepted echo at the pilot", k)
+    # The echo is volatile: the workstation's own subscriber sees every one; the pilot only those published
+    # after its subscription matched again (a lease that ran out while the link was down is rediscovered).
+    ws.wait(lambda e: e["ev"] == "accepted" and e["stamp"] == stamp, 120, "the accepted echo at the workstation", kw)
     consistent_s = wait_same(pilot, ws, tmp, 120, "after the workstation's link came back")
+    ws_accepted = [e for e in ws.snapshot()[kw:] if e["ev"] == "accepted" and e["stamp"] == stamp]
     pilot_accepted = [e for e in pilot.snapshot()[k:] if e["ev"] == "accepted" and e["stamp"] == stamp]
     exlog = dep.log("validation_executor")[pos:]
     return {"experiment": int(outcome.group(1)), "outcome": outcome.group(2), "request_id": rid,
             "link_down_s": t_up - t_down, "down_before_outcome_s": t_outcome - t_down,
             "service_lost": "not available yet" in exlog, "confirmed_after_up_s": t_confirmed - t_up,
             "consistent_after_confirm_s": consistent_s, "journal_records_with_id": len(mine),
-            "journal_records_added": len(records) - records_before, "pilot_accepted_echoes": len(pilot_accepted),
+            "journal_records_added": len(records) - records_before, "ws_accepted_echoes": len(ws_accepted),
+            "pilot_accepted_echoes": len(pilot_accepted),
             "executor_retries": len(re.findall(r"retrying \(attempt", exlog)),
             "fusion_not_fused_again": len(re.findall(r"not fused again", dep.log("evidence_fusion")[fpos:]))}
 
@@ -410,7 +422,7 @@ def scenario_link(dep: Deployment, label: str, poses: list, *, mbit=None, loss=N
     c0 = dep.hosts.counters(host)
     try:
         lj = late_join(dep, host, f"pilot_{label}", timeout)
-        lat = observation_latency(lj["probe"], poses, timeout)
+        lat = observation_latency(lj["probe"], poses, timeout) if lj["complete"] else []
         lj["probe"].stop()
         dropped = dep.hosts.dropped(host) if loss else 0
     finally:
@@ -419,38 +431,42 @@ def scenario_link(dep: Deployment, label: str, poses: list, *, mbit=None, loss=N
         if loss is not None:
             dep.hosts.loss(host, None)
     c1 = dep.hosts.counters(host)
-    return {"label": label, "mbit": mbit, "loss": loss, "all_beliefs_s": lj["seconds"], "bytes": lj["bytes"],
+    return {"label": label, "mbit": mbit, "loss": loss, "complete": lj["complete"], "grids": lj["grids"],
+            "all_beliefs_s": lj["seconds"], "bytes": lj["bytes"],
             "latency": _stats(lat), "dropped_packets": dropped,
             "rx_bytes": c1["rx_bytes"] - c0["rx_bytes"], "rx_packets": c1["rx_packets"] - c0["rx_packets"]}
 
 
 # --- the command line -----------------------------------------------------------------------------
 
-def across(tmp: Path, rates, repeat: int, n_obs: int, loss: float, log) -> dict:
-    res: dict = {}
-    with Hosts() as hosts:
+def across(tmp: Path, rates, repeat: int, n_obs: int, loss: float, log, *, profile=None,
+           only: str = "adecbf", join_timeout: float = 120.0) -> dict:
+    res: dict = {"profile": str(profile or "config/fastdds_udp.xml")}
+    with Hosts(profile=profile) as hosts:
         dep = Deployment(hosts, tmp / "three_hosts", overrides={"validation_executor": {"max_experiments": 1}})
         dep.start_all()
         pilot, ws = dep.probe("pilot", "pilot_probe"), dep.probe("workstation", "ws_probe")
         try:
             res["a"] = scenario_a(dep, pilot, ws)
             log(f"a: {json.dumps({k: v for k, v in res['a'].items() if k != 'counters'})}")
-            res["d"] = scenario_d(dep, pilot, ws, tmp)
-            log(f"d: {json.dumps(res['d'])}")
-            res["e"] = scenario_e(dep, pilot, ws, tmp)
-            log(f"e: {json.dumps(res['e'])}")
+            if "d" in only:
+                res["d"] = scenario_d(dep, pilot, ws, tmp)
+                log(f"d: {json.dumps(res['d'])}")
+            if "e" in only:
+                res["e"] = scenario_e(dep, pilot, ws, tmp)
+                log(f"e: {json.dumps(res['e'])}")
             poses = observation_poses(ws, tmp, n_obs)
-            res["c"] = scenario_c(dep, pilot, ws, tmp, poses[:2])
-            log(f"c: {json.dumps(res['c'])}")
-            res["b"] = []
-            for _ in range(repeat):
+            if "c" in only:
+                res["c"] = scenario_c(dep, pilot, ws, tmp, poses[:2])
+                log(f"c: {json.dumps(res['c'])}")
+            res["b"], res["f"] = [], []
+            for _ in range(repeat if "b" in only else 0):
                 for mbit in [None, *rates]:
-                    r = scenario_link(dep, f"{mbit or 'free'}", poses, mbit=mbit)
+                    r = scenario_link(dep, f"{mbit or 'free'}", poses, mbit=mbit, timeout=join_timeout)
                     res["b"].append(r)
                     log(f"b: {json.dumps(r)}")
-            res["f"] = []
-            for _ in range(repeat):
-                r = scenario_link(dep, "loss", poses, loss=loss)
+            for _ in range(repeat if "f" in only else 0):
+                r = scenario_link(dep, "loss", poses, loss=loss, timeout=join_timeout)
                 res["f"].append(r)
                 log(f"f: {json.dumps(r)}")
         finally:
@@ -485,6 +501,10 @@ def main(argv=None) -> int:
     ap.add_argument("--observations", type=int, default=6, help="pilot observations per late join")
     ap.add_argument("--loss", type=float, default=0.05, help="random loss on the pilot's link (f)")
     ap.add_argument("--no-one-host", action="store_true", help="skip the one-host reference")
+    ap.add_argument("--profile", type=Path, default=None, help="Fast DDS profile of the hosts (default "
+                    "config/fastdds_udp.xml; config/fastdds_udp_unpaced.xml for the comparison)")
+    ap.add_argument("--only", default="adecbf", help="scenarios to run (a always runs)")
+    ap.add_argument("--join-timeout", type=float, default=120.0, help="seconds a late pilot waits for every belief")
     ap.add_argument("--out", type=Path, default=None, help="write every figure as JSON here")
     ap.add_argument("--tmp", type=Path, default=None, help="logs and dumps (default: a new temporary folder)")
     args = ap.parse_args(argv)
@@ -499,7 +519,8 @@ def main(argv=None) -> int:
 
     log(f"logs in {tmp}")
     rates = [float(r) for r in args.rates.split(",") if r]
-    res = {"three_hosts": across(tmp, rates, args.repeat, args.observations, args.loss, log)}
+    res = {"three_hosts": across(tmp, rates, args.repeat, args.observations, args.loss, log, profile=args.profile,
+                                 only=args.only, join_timeout=args.join_timeout)}
     if not args.no_one_host:
         res["one_host"] = one_host(tmp, args.repeat, args.observations, log)
     if args.out:
@@ -512,14 +533,21 @@ def print_table(res: dict) -> None:
     rows = []
     for r in res["three_hosts"]["b"] + res["three_hosts"]["f"] + res.get("one_host", {}).get("b", []):
         name = {"one_host": "one host (shared memory)", "free": "3 hosts, pilot link unlimited",
-                "loss": f"3 hosts, pilot link {100 * (r['loss'] or 0):g} % loss"}.get(
+                "loss": f"3 hosts, pilot link {100 * (r['loss'] or 0):g} % packet loss"}.get(
             r["label"], f"3 hosts, pilot link {r['label']} Mbit/s")
-        rows.append((name, r["all_beliefs_s"], r["bytes"] / 1e6, r["latency"]["median"], r["latency"]["max"],
-                     r["dropped_packets"]))
-    print("\n| setting | every belief at a late pilot (s) | MB | observation -> belief at the pilot, median / max (ms) "
-          "| packets dropped |\n|---|---:|---:|---:|---:|")
-    for name, s, mb, med, mx, dr in rows:
-        print(f"| {name} | {s:.2f} | {mb:.1f} | {1e3 * med:.0f} / {1e3 * mx:.0f} | {dr} |")
+        rows.append((name, r))
+    print(f"\nprofile of the 3 hosts: {res['three_hosts']['profile']}")
+    print("| setting | every belief at a late pilot (s) | MB of beliefs / MB on the pilot's eth0 | "
+          "observation -> belief at the pilot, median / max (ms) | packets dropped |\n|---|---:|---:|---:|---:|")
+    for name, r in rows:
+        if r["complete"]:
+            s = f"{r['all_beliefs_s']:.1f}"
+            lat = f"{1e3 * r['latency']['median']:.0f} / {1e3 * r['latency']['max']:.0f}"
+            mb = f"{r['bytes'] / 1e6:.1f} / {r['rx_bytes'] / 1e6:.1f}"
+        else:
+            s = f"not complete after {r['all_beliefs_s']:.0f} ({r['grids']} of 15 grids)"
+            lat, mb = "-", f"- / {r['rx_bytes'] / 1e6:.1f}"
+        print(f"| {name} | {s} | {mb} | {lat} | {r['dropped_packets']} |")
 
 
 if __name__ == "__main__":

@@ -116,9 +116,11 @@ def check_namespaces() -> None:
 class Hosts:
     """Namespaces ``robot``, ``workstation``, ``pilot`` (or ``names``) on a bridge; see the module text."""
 
-    def __init__(self, names=HOSTS, *, subnet: str = "10.17.0", mtu: int = 1500, udp_only: bool = True):
+    def __init__(self, names=HOSTS, *, subnet: str = "10.17.0", mtu: int = 1500, udp_only: bool = True,
+                 profile=None):
         self.names = tuple(names)
         self.udp_only = udp_only
+        self.profile = Path(profile) if profile else UDP_PROFILE
         self.tag = f"{PREFIX}-{os.getpid()}-{next(_counter)}"
         self.subnet = subnet
         self.mtu = int(mtu)
@@ -209,7 +211,9 @@ class Hosts:
         env.update(PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0",
                    PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
         if self.udp_only:
-            env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTRTPS_DEFAULT_PROFILES_FILE=str(UDP_PROFILE))
+            # AUTO: the publish mode (asynchronous, paced by the profile's flow controller) comes from the XML
+            env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTRTPS_DEFAULT_PROFILES_FILE=str(self.profile),
+                       RMW_FASTRTPS_PUBLICATION_MODE="AUTO")
         else:
             env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         return env
@@ -241,19 +245,28 @@ class Hosts:
                   "rate", f"{mbit}mbit", "burst", str(burst), "latency", f"{latency_ms:g}ms"])
 
     def loss(self, host: str, fraction: float | None) -> None:
-        """Drop each packet on ``host``'s eth0 (both directions) with probability ``fraction``; None: none."""
-        ns = self.ns(host)
-        for chain, flag in (("INPUT", "-i"), ("OUTPUT", "-o")):
-            self.exec(host, ["iptables", "-F", chain])
-            if fraction:
-                self.exec(host, ["iptables", "-A", chain, flag, "eth0", "-m", "statistic", "--mode", "random",
-                                 "--probability", f"{float(fraction):.6f}", "-j", "DROP"])
-        del ns
+        """Drop each packet to and from ``host`` with probability ``fraction`` (None: no loss).
 
-    def dropped(self, host: str) -> int:
-        """Packets dropped so far by :meth:`loss` rules on ``host``."""
-        out = self.exec(host, ["iptables", "-L", "-v", "-n", "-x"]).stdout
-        return sum(int(line.split()[0]) for line in out.splitlines() if "DROP" in line and "statistic" in line)
+        iptables' statistic match in the raw table's PREROUTING of the receiving namespace: that hook
+        sees every IP fragment (no conntrack, so no defragmentation before it), as a radio link loses
+        packets, not whole datagrams (INPUT and OUTPUT would only see whole datagrams). Packets from
+        ``host`` are dropped where the other hosts receive them.
+        """
+        for other in self.names:
+            self.exec(other, ["iptables", "-t", "raw", "-F", "PREROUTING"])
+            if not fraction:
+                continue
+            match = ["-i", "eth0"] if other == host else ["-i", "eth0", "-s", self.address(host)]
+            self.exec(other, ["iptables", "-t", "raw", "-A", "PREROUTING", *match, "-m", "statistic",
+                              "--mode", "random", "--probability", f"{float(fraction):.6f}", "-j", "DROP"])
+
+    def dropped(self, host: str | None = None) -> int:
+        """Packets dropped so far by the :meth:`loss` rules (in every host's namespace)."""
+        total = 0
+        for other in self.names:
+            out = self.exec(other, ["iptables", "-t", "raw", "-L", "PREROUTING", "-v", "-n", "-x"]).stdout
+            total += sum(int(line.split()[0]) for line in out.splitlines() if "DROP" in line and "statistic" in line)
+        return total
 
     def counters(self, host: str) -> dict:
         """Bytes and packets through ``host``'s eth0 so far (rx / tx, from the kernel)."""
