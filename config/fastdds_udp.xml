@@ -5,18 +5,13 @@
     machine share /dev/shm, so with config/fastdds.xml their participants would meet in shared
     memory). Discovery is the default: multicast 239.255.0.1 on the subnet (set
     ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET; ROS_STATIC_PEERS where multicast does not pass).
-  * Paced writers: every writer publishes asynchronously through a flow controller of
-    18750 bytes per 10 ms (15 Mbit/s per participant). Unpaced, the multi-MB belief grids leave at
-    memory speed, overflow the queue of a slower link (a pilot on WiFi), and the writer's repairs
-    of fragments still in flight multiply the traffic: a late pilot on a 20 Mbit/s link had 4 of 15
-    grids after 75 s, having received 160-210 MB for an 18.6 MB state (config/fastdds_udp_unpaced.xml).
-    Pace below the slowest link a reader of the big topics sits on.
   * maxMessageSize 1472: one UDP datagram = one Ethernet frame. A lost packet then costs one
     fragment, not a 64 KB datagram of 45 IP fragments (which also fill the kernel's reassembly memory).
   * The 50 ms heartbeat of config/fastdds.xml is kept (a lost fragment is repaired after 50 ms).
     Socket buffers: 8 MB asked for; the kernel caps them at net.core.rmem_max / wmem_max.
-  Use:  FASTRTPS_DEFAULT_PROFILES_FILE=<this file> RMW_FASTRTPS_PUBLICATION_MODE=AUTO
-  (AUTO: the publish mode comes from this file; nodes/common.use_dds_profile keeps a chosen file).
+  * Writers publish unpaced. The host that publishes the belief grids to a pilot on a slower
+    link (the workstation) uses config/fastdds_udp_paced.xml instead.
+  Use:  FASTRTPS_DEFAULT_PROFILES_FILE=<this file>  (nodes/common.use_dds_profile keeps a chosen file).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
@@ -34,23 +29,9 @@
         <transport_id>affordance_ros_udp_only</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
-      <flow_controller_descriptor_list>
-        <flow_controller_descriptor>
-          <name>affordance_ros_link</name>
-          <scheduler>FIFO</scheduler>
-          <max_bytes_per_period>18750</max_bytes_per_period>
-          <period_ms>10</period_ms>
-        </flow_controller_descriptor>
-      </flow_controller_descriptor_list>
     </rtps>
   </participant>
   <data_writer profile_name="affordance_ros_writer_udp" is_default_profile="true">
-    <qos>
-      <publishMode>
-        <kind>ASYNCHRONOUS</kind>
-        <flow_controller_name>affordance_ros_link</flow_controller_name>
-      </publishMode>
-    </qos>
     <times>
       <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
     </times>

@@ -1,6 +1,7 @@
 """ROS 2 launch file of the affordance_ros graph, for users with a full ROS 2 installation.
 
     ros2 launch affordance_ros affordance_graph.launch.py graph:=graph_kitchen.yaml
+    ros2 launch affordance_ros affordance_graph.launch.py host:=robot   # only the nodes placed on this machine
 
 It starts the nodes listed in config/<graph> (the same file the graph runner
 reads), each its own process. launch_ros is not installable where this
@@ -25,13 +26,17 @@ def _nodes(context, *args, **kwargs):
     path = graph if os.path.isabs(graph) else os.path.join(share, "config", graph)
     with open(path) as fh:
         spec = yaml.safe_load(fh)
+    host = LaunchConfiguration("host").perform(context)
     return [Node(package=PACKAGE, executable=n["executable"], name=n["name"], output="screen",
-                 parameters=[n.get("parameters") or {}]) for n in spec["nodes"]]
+                 parameters=[n.get("parameters") or {}]) for n in spec["nodes"]
+            if not host or n.get("host", "") == host]
 
 
 def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument("graph", default_value="graph_kitchen.yaml",
                               description="graph file in the package's config/ (or an absolute path)"),
+        DeclareLaunchArgument("host", default_value="",
+                              description="start only the nodes whose 'host' in the graph file is this; empty = all"),
         OpaqueFunction(function=_nodes),
     ])

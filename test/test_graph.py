@@ -110,3 +110,15 @@ def test_bad_graph_file(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "affordance_ros.graph.cli", str(g)], capture_output=True, text=True,
                           env=dict(os.environ, PYTHONPATH=str(REPO)))
     assert proc.returncode == 2 and "needs name and executable" in proc.stderr
+
+
+def test_graph_file_places_nodes_on_hosts(tmp_path):
+    hosts = {s.name: s.host for s in load_graph(REPO / "config" / "graph_kitchen.yaml")}
+    assert hosts == {"pybullet_bridge": "robot", "primitive_extractor": "robot", "validation_executor": "robot",
+                     "belief_evaluator": "workstation", "evidence_fusion": "workstation"}
+    from affordance_ros.bench.across_hosts import PLACEMENT
+    assert hosts == PLACEMENT
+    proc = subprocess.run([sys.executable, "-m", "affordance_ros.graph.cli", "graph_kitchen.yaml", "--host", "pilot"],
+                          capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert proc.returncode == 2 and "no node of the graph is placed on host 'pilot'" in proc.stderr
+    assert "robot" in proc.stderr and "workstation" in proc.stderr

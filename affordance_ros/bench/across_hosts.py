@@ -43,7 +43,7 @@ import numpy as np
 
 from ..graph.cli import load_graph
 from ..graph.runner import command
-from .hosts import Hosts, shared_memory_files
+from .hosts import UDP_PROFILE, Hosts, shared_memory_files
 
 REPO = Path(__file__).resolve().parents[2]
 PLACEMENT = {"pybullet_bridge": "robot", "primitive_extractor": "robot", "validation_executor": "robot",
@@ -127,9 +127,10 @@ class Deployment:
         self.hosts = hosts
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        self.placement = dict(placement or PLACEMENT)
         self.journal = self.log_dir / "journal.jsonl"
         self.specs = {s.name: s for s in load_graph(graph)}
+        # the graph file's own placement (its 'host' keys), as run_graph --host would start it
+        self.placement = dict(placement or {s.name: s.host or PLACEMENT[s.name] for s in self.specs.values()})
         base = {"pybullet_bridge": {"camera_rate": 0.2},
                 "evidence_fusion": {"journal_path": str(self.journal), "status_period": 1.0},
                 "validation_executor": {"status_period": 0.5}}
@@ -441,8 +442,10 @@ def scenario_link(dep: Deployment, label: str, poses: list, *, mbit=None, loss=N
 
 def across(tmp: Path, rates, repeat: int, n_obs: int, loss: float, log, *, profile=None,
            only: str = "adecbf", join_timeout: float = 120.0) -> dict:
-    res: dict = {"profile": str(profile or "config/fastdds_udp.xml")}
-    with Hosts(profile=profile) as hosts:
+    """The three-host runs; ``profile``: the workstation's Fast DDS profile (default: the paced one)."""
+    profiles = {"workstation": Path(profile).resolve()} if profile else None
+    with Hosts(profiles=profiles) as hosts:
+        res: dict = {"profile": {h: str(hosts.profiles.get(h, UDP_PROFILE)) for h in hosts.names}}
         dep = Deployment(hosts, tmp / "three_hosts", overrides={"validation_executor": {"max_experiments": 1}})
         dep.start_all()
         pilot, ws = dep.probe("pilot", "pilot_probe"), dep.probe("workstation", "ws_probe")
@@ -501,8 +504,8 @@ def main(argv=None) -> int:
     ap.add_argument("--observations", type=int, default=6, help="pilot observations per late join")
     ap.add_argument("--loss", type=float, default=0.05, help="random loss on the pilot's link (f)")
     ap.add_argument("--no-one-host", action="store_true", help="skip the one-host reference")
-    ap.add_argument("--profile", type=Path, default=None, help="Fast DDS profile of the hosts (default "
-                    "config/fastdds_udp.xml; config/fastdds_udp_unpaced.xml for the comparison)")
+    ap.add_argument("--profile", type=Path, default=None, help="Fast DDS profile of the workstation (default "
+                    "config/fastdds_udp_paced.xml; config/fastdds_udp.xml for the unpaced comparison)")
     ap.add_argument("--only", default="adecbf", help="scenarios to run (a always runs)")
     ap.add_argument("--join-timeout", type=float, default=120.0, help="seconds a late pilot waits for every belief")
     ap.add_argument("--out", type=Path, default=None, help="write every figure as JSON here")
@@ -536,7 +539,7 @@ def print_table(res: dict) -> None:
                 "loss": f"3 hosts, pilot link {100 * (r['loss'] or 0):g} % packet loss"}.get(
             r["label"], f"3 hosts, pilot link {r['label']} Mbit/s")
         rows.append((name, r))
-    print(f"\nprofile of the 3 hosts: {res['three_hosts']['profile']}")
+    print(f"\nFast DDS profiles of the 3 hosts: {res['three_hosts']['profile']}")
     print("| setting | every belief at a late pilot (s) | MB of beliefs / MB on the pilot's eth0 | "
           "observation -> belief at the pilot, median / max (ms) | packets dropped |\n|---|---:|---:|---:|---:|")
     for name, r in rows:

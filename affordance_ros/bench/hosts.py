@@ -42,6 +42,8 @@ PREFIX = "afr"
 HOSTS = ("robot", "workstation", "pilot")
 REPO = Path(__file__).resolve().parents[2]
 UDP_PROFILE = REPO / "config" / "fastdds_udp.xml"
+PACED_PROFILE = REPO / "config" / "fastdds_udp_paced.xml"
+PROFILES = {"workstation": PACED_PROFILE}     # the host that publishes the belief grids paces its writers
 _counter = itertools.count()
 
 
@@ -117,10 +119,11 @@ class Hosts:
     """Namespaces ``robot``, ``workstation``, ``pilot`` (or ``names``) on a bridge; see the module text."""
 
     def __init__(self, names=HOSTS, *, subnet: str = "10.17.0", mtu: int = 1500, udp_only: bool = True,
-                 profile=None):
+                 profiles: dict | None = None):
         self.names = tuple(names)
         self.udp_only = udp_only
-        self.profile = Path(profile) if profile else UDP_PROFILE
+        # Fast DDS profile per host (others: UDP_PROFILE)
+        self.profiles = {h: Path(p) for h, p in (PROFILES if profiles is None else profiles).items()}
         self.tag = f"{PREFIX}-{os.getpid()}-{next(_counter)}"
         self.subnet = subnet
         self.mtu = int(mtu)
@@ -199,7 +202,7 @@ class Hosts:
 
     # --- processes -----------------------------------------------------------------------------
     def env(self, host: str, base: dict | None = None) -> dict:
-        """Environment of a DDS process on ``host``: UDP only, discovery on the subnet.
+        """Environment of a DDS process on ``host``: UDP only, discovery on the subnet, the host's profile.
 
         With ``udp_only=False`` (a one-host reference): the package's default profile
         (config/fastdds.xml: shared memory and UDP) and discovery on localhost.
@@ -212,7 +215,7 @@ class Hosts:
                    PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
         if self.udp_only:
             # AUTO: the publish mode (asynchronous, paced by the profile's flow controller) comes from the XML
-            env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTRTPS_DEFAULT_PROFILES_FILE=str(self.profile),
+            env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTRTPS_DEFAULT_PROFILES_FILE=str(self.profiles.get(host, UDP_PROFILE)),
                        RMW_FASTRTPS_PUBLICATION_MODE="AUTO")
         else:
             env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")

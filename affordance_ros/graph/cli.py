@@ -1,6 +1,7 @@
 """run_graph: start the node graph of a YAML file, every node its own process, until Ctrl-C.
 
     python -m affordance_ros.graph.cli config/graph_kitchen.yaml [--log-dir DIR] [--set node.param=value ...]
+                                      [--host robot]   # only the nodes placed on this host (docs/across_machines.md)
 
 Exit 0 after Ctrl-C / SIGTERM (every node stopped cleanly), 1 if a node died.
 """
@@ -29,7 +30,8 @@ def load_graph(path) -> list[NodeSpec]:
     for i, n in enumerate(nodes):
         try:
             out.append(NodeSpec(str(n["name"]), str(n["executable"]), dict(n.get("parameters") or {}),
-                                list(n.get("param_files") or []), dict(n.get("remap") or {})))
+                                list(n.get("param_files") or []), dict(n.get("remap") or {}),
+                                host=str(n.get("host") or "")))
         except (KeyError, TypeError) as exc:
             raise ValueError(f"{p}: node {i}: needs name and executable ({exc})") from None
     return out
@@ -51,10 +53,17 @@ def main(argv=None) -> int:
     ap.add_argument("--log-dir", default="results/graph_logs")
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE")
     ap.add_argument("--source-tree", action="store_true", help="run python -m from the source even if installed")
+    ap.add_argument("--host", default="", help="run only the nodes whose 'host' is this (one graph file, "
+                    "one run_graph per machine)")
     args = ap.parse_args(argv)
     try:
         nodes = load_graph(args.graph)
         apply_overrides(nodes, args.set)
+        if args.host:
+            hosts = sorted({n.host for n in nodes})
+            nodes = [n for n in nodes if n.host == args.host]
+            if not nodes:
+                raise ValueError(f"no node of the graph is placed on host {args.host!r} (hosts: {hosts})")
     except (OSError, ValueError) as exc:
         print(f"run_graph: {exc}", file=sys.stderr)
         return 2

@@ -32,6 +32,7 @@ class NodeSpec:
     param_files: list = field(default_factory=list)
     remaps: dict = field(default_factory=dict)  # -r from:=to
     env: dict = field(default_factory=dict)
+    host: str = ""                              # the machine it runs on (graph files; run_graph --host)
 
 
 def _value(v) -> str:
