@@ -11,7 +11,8 @@ cd "$root"
 log() { printf '[setup] %s\n' "$*"; }
 
 # 1. Debian packages ---------------------------------------------------------
-apt_pkgs=(libusb-1.0-0 chromium)   # libusb: Open3D's shared library links against it; chromium: the pilot page's browser test
+apt_pkgs=(libusb-1.0-0 chromium iproute2 iptables)   # libusb: Open3D's shared library links against it; chromium: the pilot page's browser test
+# iproute2, iptables: network namespaces, links and random packet loss of the across-machines tests (test/test_across_hosts.py)
 command -v npm >/dev/null 2>&1 || apt_pkgs+=(nodejs npm)           # builds the pilot page (web/)
 missing=()
 for p in "${apt_pkgs[@]}"; do

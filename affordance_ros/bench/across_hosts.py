@@ -397,11 +397,16 @@ def scenario_c(dep: Deployment, pilot: Probe, ws: Probe, tmp: Path, poses: list,
     t_down = time.monotonic()
     try:
         k_ws, k_p = len(ws.snapshot()), len(pilot.snapshot())
-        observation_latency(ws, poses)                       # the workstation's probe states evidence meanwhile
-        changes_ws = sum(1 for e in ws.snapshot()[k_ws:] if e["ev"] == "change")
+        for i, (pos, q) in enumerate(poses):               # the workstation's probe states evidence meanwhile
+            ws.send("observe " + json.dumps({"name": "g_prismatic", "position": [float(v) for v in pos],
+                                             "quaternion": [float(v) for v in q], "belief": float(i % 2 == 0),
+                                             "disbelief": float(i % 2 == 1), "eta": 0.3}))
+        ws.wait(lambda e: e["ev"] == "change" and e["name"] == "g_prismatic", 60, "a change at the workstation",
+                k_ws)
         rest = down - (time.monotonic() - t_down)
         if rest > 0:
             time.sleep(rest)                                 # the scenario: the link stays down this long
+        changes_ws = sum(1 for e in ws.snapshot()[k_ws:] if e["ev"] == "change")
         changes_pilot_down = sum(1 for e in pilot.snapshot()[k_p:] if e["ev"] == "change")
     finally:
         dep.hosts.link("pilot", True)
