@@ -493,6 +493,8 @@ def one_host(tmp: Path, repeat: int, n_obs: int, log) -> dict:
         try:
             ws.wait(lambda e: e["ev"] == "all", 300, "every belief")
             res["shared_memory"] = dep.shared_memory()
+            # as on three hosts, where b runs after d's experiment: measure once the executor is done
+            dep.wait_log("validation_executor", r"validation finished", 900)
             poses = observation_poses(ws, tmp, n_obs)
             res["b"] = [scenario_link(dep, "one_host", poses, host="one") for _ in range(repeat)]
             for r in res["b"]:
@@ -509,6 +511,7 @@ def main(argv=None) -> int:
     ap.add_argument("--observations", type=int, default=6, help="pilot observations per late join")
     ap.add_argument("--loss", type=float, default=0.05, help="random loss on the pilot's link (f)")
     ap.add_argument("--no-one-host", action="store_true", help="skip the one-host reference")
+    ap.add_argument("--only-one-host", action="store_true", help="only the one-host reference")
     ap.add_argument("--profile", type=Path, default=None, help="Fast DDS profile of the workstation (default "
                     "config/fastdds_udp_paced.xml; config/fastdds_udp.xml for the unpaced comparison)")
     ap.add_argument("--only", default="adecbf", help="scenarios to run (a always runs)")
@@ -527,8 +530,9 @@ def main(argv=None) -> int:
 
     log(f"logs in {tmp}")
     rates = [float(r) for r in args.rates.split(",") if r]
-    res = {"three_hosts": across(tmp, rates, args.repeat, args.observations, args.loss, log, profile=args.profile,
-                                 only=args.only, join_timeout=args.join_timeout)}
+    res = {"three_hosts": {"b": [], "f": [], "profile": {}}} if args.only_one_host else {
+        "three_hosts": across(tmp, rates, args.repeat, args.observations, args.loss, log, profile=args.profile,
+                              only=args.only, join_timeout=args.join_timeout)}
     if not args.no_one_host:
         res["one_host"] = one_host(tmp, args.repeat, args.observations, log)
     if args.out:
