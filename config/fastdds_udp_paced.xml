@@ -9,12 +9,11 @@
     ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET; ROS_STATIC_PEERS where multicast does not pass).
   * Paced writers: every writer publishes asynchronously through a flow controller of
     18750 bytes per 10 ms (15 Mbit/s per participant). Unpaced, the multi-MB belief grids leave at
-    memory speed, overflow the queue of a slower link (a pilot on WiFi), and the writer's repairs
-    of fragments still in flight multiply the traffic: a late pilot on a 20 Mbit/s link had 4 of 15
-    grids after 75 s, having received 160-210 MB for an 18.6 MB state (config/fastdds_udp.xml there).
-    Pace below the slowest link a reader of the big topics sits on. Not for the robot's driver:
-    the pace is per participant, FIFO, so /joint_states would wait behind camera clouds (seen: the
-    executor aborted every experiment, "the driver does not answer").
+    memory speed, overflow the queue of a slower link (a pilot on WiFi), and repairs of fragments
+    still in flight multiply the traffic: a late pilot on a 20 Mbit/s link received 117 MB for the
+    18.6 MB state, paced 35 MB (docs/across_machines.md, with the commands).
+    Pace below the slowest link a reader of the big topics sits on. Only on the workstation: the
+    pace is per participant and FIFO; a driver's /joint_states must not wait behind camera clouds.
   * maxMessageSize 1472: one UDP datagram = one Ethernet frame. A lost packet then costs one
     fragment, not a 64 KB datagram of 45 IP fragments (which also fill the kernel's reassembly memory).
   * The 50 ms heartbeat of config/fastdds.xml is kept (a lost fragment is repaired after 50 ms).

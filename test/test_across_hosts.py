@@ -132,7 +132,10 @@ def test_interrupted_and_killed_sessions_leave_nothing():
 @pytest.fixture(scope="module")
 def kitchen(hosts_fixture, tmp_path_factory):  # noqa: F811
     tmp = tmp_path_factory.mktemp("across")
-    dep = Deployment(hosts_fixture, tmp / "logs", overrides={"validation_executor": {"max_experiments": 1}})
+    # sensor_timeout 30 s: on a 2-core machine at load 30 /joint_states went silent for 5 s and every
+    # experiment aborted ("the driver does not answer"); the link faults are what this module tests
+    dep = Deployment(hosts_fixture, tmp / "logs",
+                     overrides={"validation_executor": {"max_experiments": 1, "sensor_timeout": 30.0}})
     dep.start_all()
     pilot, ws = dep.probe("pilot", "pilot_probe"), dep.probe("workstation", "ws_probe")
     try:
@@ -163,10 +166,10 @@ def test_a_kitchen_graph_across_three_hosts_udp_only(kitchen):
     assert r["render_code"] == 0 and r["rendered"] and r["rendered"][0].endswith("g_prismatic_belief.png")
 
 
-@pytest.mark.timeout(420)
+@pytest.mark.timeout(600)
 def test_d_workstation_link_down_during_an_experiment_fused_exactly_once(kitchen):
     dep, pilot, ws, tmp = kitchen
-    r = scenario_d(dep, pilot, ws, tmp)
+    r = scenario_d(dep, pilot, ws, tmp, timeout=480)
     assert r["executor_retries"] >= 1 or r["service_lost"], r   # no answer while down: retried, or waited
     assert r["journal_records_with_id"] == 1, r            # ... and its observation is journaled once
     assert r["journal_records_added"] == 1, r
