@@ -33,6 +33,7 @@ class NodeSpec:
     remaps: dict = field(default_factory=dict)  # -r from:=to
     env: dict = field(default_factory=dict)
     namespace: str = ""                         # -r __ns:=<namespace>; "" = the default namespace "/"
+    host: str = ""                              # the machine it runs on (graph files; run_graph --host)
 
 
 def _value(v) -> str:
