@@ -9,6 +9,7 @@ primitive_extractor:
     max_range: 8.0                   # points farther from the sensor origin are dropped (also bounds the voxel grid)
     sensor_origin: [0.0, 0.0, 0.0]   # sensor position in the cloud's frame; plane normals point towards it
     random_seed: 0                   # RANSAC seed: the same cloud always gives the same primitives
+    reuse_identical: true            # a bit-identical repeat of the previous cloud (and pose) reuses its primitives
     max_frames: 0                    # node: clouds processed before further ones are ignored (0 = all; 1 = perceive once)
     world_frame: world               # node: clouds in another frame are camera-frame clouds, moved into this frame
     camera_pose_source: topic        # node: their camera pose: topic (/camera/pose) or parameter (the two below)

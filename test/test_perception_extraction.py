@@ -225,3 +225,52 @@ def test_far_thin_bars_are_found(params, seed):
                                  track=False).extract(frame.points, sensor_origin=eye)
     assert evaluate(frame_truth(frame, 75.0), without.primitives, Criteria(),
                     view_point=eye).summary()["handles_ok"] < 1.0
+
+
+def _fields(prim) -> list:
+    """Every field of a primitive, arrays as bytes: equal lists = bit-identical primitives."""
+    from dataclasses import fields
+
+    return [(f.name, np.asarray(getattr(prim, f.name)).tobytes()) for f in fields(prim)]
+
+
+def test_identical_cloud_reuses_the_primitives_exactly(params, frame):
+    """A bit-identical repeat (same points, same origin) is not extracted again, and gives what extracting would."""
+    reuse = PrimitiveExtractor(params, track=True)
+    fresh = PrimitiveExtractor(params.replace(reuse_identical=False), track=True)
+    runs = []
+    for _ in range(3):
+        a = reuse.extract(frame.points, sensor_origin=frame.camera.position)
+        b = fresh.extract(frame.points, sensor_origin=frame.camera.position)
+        assert [_fields(p) for p in a.primitives] == [_fields(p) for p in b.primitives]
+        runs.append(a)
+    assert "reused_identical" not in runs[0].stats and "reused_identical" not in b.stats
+    assert runs[1].stats["reused_identical"] == 1 and runs[2].stats["reused_identical"] == 1
+    assert {k: v for k, v in runs[1].stats.items() if k != "reused_identical"} == runs[0].stats
+    assert runs[1].timings["plane_ransac"] == 0.0 and runs[0].timings["plane_ransac"] > 0
+    # a caller changing the returned primitives does not change the next reuse (without tracking: the tracker
+    # keeps the primitives it returned as its tracks)
+    untracked = PrimitiveExtractor(params, track=False)
+    first = untracked.extract(frame.points, sensor_origin=frame.camera.position)
+    expected = [_fields(p) for p in first.primitives]
+    first.planes[0].normal[:] = 0.0
+    first.planes[0].offset = 99.0
+    again = untracked.extract(frame.points, sensor_origin=frame.camera.position)
+    assert again.stats["reused_identical"] == 1
+    assert [_fields(p) for p in again.primitives] == expected
+
+
+@pytest.mark.parametrize("change", ["one point", "origin", "layout"])
+def test_changed_cloud_is_extracted_again(params, frame, change):
+    ex = PrimitiveExtractor(params, track=False)
+    ex.extract(frame.points, sensor_origin=frame.camera.position)
+    pts, origin = frame.points.copy(), np.array(frame.camera.position, dtype=np.float64)
+    if change == "one point":
+        i = np.flatnonzero(np.isfinite(pts.reshape(-1, 3)[:, 0]))[1000]
+        pts.reshape(-1, 3)[i, 0] = np.nextafter(pts.reshape(-1, 3)[i, 0], np.inf)    # one ulp
+    elif change == "origin":
+        origin[2] = np.nextafter(origin[2], np.inf)
+    else:
+        pts = pts.reshape(-1, 3)
+    r = ex.extract(pts, sensor_origin=origin)
+    assert "reused_identical" not in r.stats and r.timings["plane_ransac"] > 0

@@ -21,7 +21,9 @@ Two kinds of cloud are accepted (msg_defs/point_cloud_input.md):
 Every extractor threshold is a ROS parameter (defaults:
 config/primitive_extractor.yaml, the only place with values; sensor models:
 config/sensor_*.yaml). The extractor warms up on a synthetic cloud at start,
-so the first real cloud is not slower than later ones.
+so the first real cloud is not slower than later ones. A cloud bit-identical
+to the previous one (a new stamp of the same frame, same camera pose) reuses
+that frame's primitives (``reuse_identical``; the log line says so).
 """
 from __future__ import annotations
 
@@ -164,6 +166,8 @@ def make_node():
             self.pub.publish(self._encode(result.primitives, header=header))
             self.frames += 1
             stages = ", ".join(f"{k} {1e3 * v:.0f}" for k, v in result.timings.items())
+            if result.stats.get("reused_identical"):
+                stages = "bit-identical to the previous cloud: its primitives reused, " + stages
             self.get_logger().info(
                 f"frame {self.frames}: {len(result.planes)} planes, {len(result.cylinders)} cylinders, "
                 f"{len(result.spheres)} spheres in {1e3 * (time.perf_counter() - t0):.0f} ms ({stages} ms)",

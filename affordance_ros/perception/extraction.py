@@ -451,11 +451,44 @@ class PrimitiveExtractor:
     def __init__(self, params: ExtractorParams | None = None, *, track: bool = True):
         self.params = params if params is not None else load_params()
         self.tracker = PrimitiveTracker.from_params(self.params) if track else None
+        self._last = None       # (input key, input bytes, primitives before tracking, stats) of the previous cloud
 
     def reset(self) -> None:
-        """Forget the tracks (next frame starts a new scene)."""
+        """Forget the tracks (next frame starts a new scene) and the previous cloud."""
         if self.tracker is not None:
             self.tracker.reset()
+        self._last = None
+
+    @staticmethod
+    def _input_bytes(points, origin, camera_pose):
+        """(key, bytes as a uint8 array) of one call's input: what must be equal for the result to be equal."""
+        arr = np.ascontiguousarray(points)
+        if arr.dtype.kind not in "fiu":
+            return None, None                       # not a cloud: prepare_points says why
+        pose = b"" if camera_pose is None else b"".join(np.ascontiguousarray(v, dtype=np.float64).tobytes()
+                                                         for v in rigid_transform(camera_pose))
+        key = (arr.shape, arr.dtype.str, np.asarray(origin, dtype=np.float64).tobytes(), pose)
+        return key, arr.reshape(-1).view(np.uint8)
+
+    def _reuse(self, key, data, timer: _Timer):
+        """The previous cloud's result if this input is bit-identical to it (``reuse_identical``), else None.
+
+        The pipeline is deterministic (its random generator is seeded per
+        call) and keeps no state between calls but the tracker, so the
+        primitives of an identical input are those of the previous call: they
+        are copied and go through the tracker as a recomputed frame would.
+        """
+        import copy
+
+        last = self._last
+        if key is None or last is None or last[0] != key or not np.array_equal(last[1], data):
+            return None
+        prims = copy.deepcopy(last[2])
+        result = ExtractionResult(stats={**last[3], "reused_identical": 1})
+        for prim in prims:
+            {"plane": result.planes, "cylinder": result.cylinders, "sphere": result.spheres}[prim.kind].append(prim)
+        timer.lap("input")
+        return result
 
     # ---------------------------------------------------------------- entry points
 
@@ -475,7 +508,7 @@ class PrimitiveExtractor:
         """
         p = self.params
         if camera_pose is not None:
-            R, t = rigid_transform(camera_pose)
+            rigid_transform(camera_pose)            # PointCloudError for a bad pose, before anything else
             sensor_origin = np.zeros(3)
         try:
             origin = np.asarray(p.sensor_origin if sensor_origin is None else sensor_origin, dtype=np.float64)
@@ -484,6 +517,33 @@ class PrimitiveExtractor:
         if origin.shape != (3,) or not np.all(np.isfinite(origin)):
             raise PointCloudError(f"sensor_origin must be 3 finite numbers, got {sensor_origin!r}")
         timer = _Timer()
+        key = data = result = None
+        if p.reuse_identical:
+            key, data = self._input_bytes(points, origin, camera_pose)
+            result = self._reuse(key, data, timer)
+        if result is None:
+            result = self._extract(points, origin, camera_pose, timer)
+            if key is not None:
+                import copy
+
+                self._last = (key, data.copy(), copy.deepcopy(result.primitives), dict(result.stats))
+        prims = result.primitives
+        if self.tracker is not None:
+            self.tracker.update(prims)
+        else:
+            for i, prim in enumerate(prims):
+                prim.id = i
+        for lst in (result.planes, result.cylinders, result.spheres):
+            lst.sort(key=lambda q: q.id)
+        timer.lap("tracking")
+        result.timings = {s: timer.times.get(s, 0.0) for s in STAGES}
+        return result
+
+    def _extract(self, points, origin, camera_pose, timer: _Timer) -> ExtractionResult:
+        """The pipeline up to the ids (primitives with id -1)."""
+        p = self.params
+        if camera_pose is not None:
+            R, t = rigid_transform(camera_pose)
         valid = prepare_points(points, max_points=p.max_points, sensor_origin=origin, min_range=p.min_range,
                                max_range=p.max_range)
         if camera_pose is not None:
@@ -502,16 +562,6 @@ class PrimitiveExtractor:
         result.planes = planes
         cylinders, spheres = self._objects(residual, origin, noise_scale, rng, timer, result.stats)
         result.cylinders, result.spheres = cylinders, spheres
-        prims = result.primitives
-        if self.tracker is not None:
-            self.tracker.update(prims)
-        else:
-            for i, prim in enumerate(prims):
-                prim.id = i
-        for lst in (result.planes, result.cylinders, result.spheres):
-            lst.sort(key=lambda q: q.id)
-        timer.lap("tracking")
-        result.timings = {s: timer.times.get(s, 0.0) for s in STAGES}
         return result
 
     # ---------------------------------------------------------------- planes

@@ -39,6 +39,9 @@ class ExtractorParams:
     max_range: float = _p("points farther from the sensor origin are dropped; bounds the voxel grids", 0.01, 100.0)
     sensor_origin: list = _p("[x, y, z] of the sensor in the cloud's frame; plane normals point towards it")
     random_seed: int = _p("RANSAC seed: the same cloud always gives the same primitives", 0, 2 ** 31 - 1)
+    reuse_identical: bool = _p("a cloud bit-identical to the previous one (same points, same sensor pose) reuses its "
+                               "primitives instead of extracting them again (the result is the same: the pipeline is "
+                               "deterministic); ids are still tracked")
     max_frames: int = _p("clouds the node processes before it ignores further ones (0 = every cloud); 1 = "
                          "perceive the scene once, as in the paper's kitchen experiment", 0, 2 ** 31 - 1)
     world_frame: str = _p("node: frame of the world; clouds in another frame are in the camera's frame, moved into "
