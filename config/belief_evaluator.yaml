@@ -9,3 +9,4 @@ belief_evaluator:
     eta: 0.5                                  # certainty of visual evidence in [0, 1]; 1 - eta becomes uncertainty
     frame_id: ''                              # frame of the published grids; empty = the frame of /primitives
     warm_up: true                             # evaluate a small synthetic scene at start, so the first real one runs warm
+    reuse_identical: true                     # primitives identical to the previous ones: grids reused, re-published

@@ -449,3 +449,39 @@ def test_readme_acknowledged_pilot_example(graph):
     assert proc.stdout.startswith("True accepted"), proc.stdout
     rec = Journal(journal).records
     assert [(r.affordance, r.id) for r in rec] == [("support", "pilot-board-7")]
+
+
+def test_a_new_stamp_of_the_same_primitives_reuses_the_grids(graph):
+    """The same primitives with a new stamp: the evaluator re-publishes its grids (log says so), bit-identical,
+    with the new stamp, and the joint beliefs follow; changed primitives are evaluated again."""
+    client, procs, *_ = graph
+
+    def stamped(sec):
+        return lambda: all(client.received[f"/affordances/{n}/{t}"]
+                           and client.received[f"/affordances/{n}/{t}"][-1].header.stamp.sec == sec
+                           for n in NAMES for t in ("visual", "belief"))
+
+    first = {n: last_grid(client, f"/affordances/{n}/visual").grid for n in NAMES}
+    from visualization_msgs.msg import MarkerArray
+    from affordance_ros.nodes.common import latched_qos
+
+    pub = client.publisher(MarkerArray, "/primitives", latched_qos())
+    pub.publish(primitives_msg(stamp_sec=6))
+    client.spin_until(stamped(6), 60, "the grids of stamp 6")
+    client.spin_until(lambda: "grids reused" in procs[0].output(), 10, "the evaluator's reuse log line")
+    for n in NAMES:
+        again = last_grid(client, f"/affordances/{n}/visual").grid
+        for a, b in zip(again.masses, first[n].masses):
+            np.testing.assert_array_equal(a, b, err_msg=n)
+    assert procs[0].output().count("grids reused") == 1
+    # one primitive fewer: a new evaluation (no reuse), other grids
+    from std_msgs.msg import Header
+    from affordance_ros.ros_msgs.primitives import primitives_to_marker_array
+
+    header = Header(frame_id="world")
+    header.stamp.sec = 7
+    pub.publish(primitives_to_marker_array([p for p in ALL if p is not BAR], header=header))
+    client.spin_until(stamped(7), 60, "the grids of stamp 7")
+    assert procs[0].output().count("grids reused") == 1
+    assert len(last_grid(client, "/affordances/g_prismatic/visual").grid) != len(first["g_prismatic"])
+    assert all(p.alive() for p in procs)

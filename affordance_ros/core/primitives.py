@@ -73,6 +73,30 @@ class Sphere:
 Primitive = Plane | Cylinder | Sphere
 
 
+def fingerprint(primitives) -> bytes:
+    """A digest of every field of every primitive, in order: equal digests = the same primitives, bit for bit.
+
+    What evaluating a scene depends on, so a consumer can tell a repeated
+    scene (a new stamp of the same primitives) from a changed one.
+    """
+    import hashlib
+    from dataclasses import fields
+
+    h = hashlib.blake2b(digest_size=16)
+    for prim in primitives:
+        for f in fields(prim):
+            value = getattr(prim, f.name)
+            if isinstance(value, str):
+                data = value.encode()
+            elif isinstance(value, (int, np.integer)):
+                data = int(value).to_bytes(8, "little", signed=True)
+            else:
+                data = np.asarray(value, dtype=np.float64).tobytes() + str(np.shape(value)).encode()
+            h.update(f"{f.name}:{len(data)}:".encode())
+            h.update(data)
+    return h.digest()
+
+
 def plane_basis(normal) -> tuple[np.ndarray, np.ndarray]:
     """An orthonormal tangent basis (u, v) of a plane, with u x v = normal.
 

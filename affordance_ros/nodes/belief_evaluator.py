@@ -27,6 +27,8 @@ PARAMS = [
     Param("eta", 0.5, "certainty of visual evidence in [0, 1]; 1 - eta becomes uncertainty", (0.0, 1.0)),
     Param("frame_id", "", "frame of the published grids; empty = the frame of /primitives"),
     Param("warm_up", True, "evaluate a small synthetic scene at start, so the first real one runs warm"),
+    Param("reuse_identical", True, "primitives identical to the previous message's (a new stamp of the same view) "
+          "reuse that evaluation's grids (evaluation is deterministic: the same grids) and are only re-published"),
 ]
 TOPICS = [
     "sub /primitives (visualization_msgs/MarkerArray, reliable + transient local)",
@@ -41,6 +43,7 @@ def make_node():
     from sensor_msgs.msg import PointCloud2
     from visualization_msgs.msg import MarkerArray
 
+    from ..core.primitives import fingerprint
     from ..ros_msgs import compact
     from ..ros_msgs.primitives import primitives_from_msg
     from ..ros_msgs.belief_grid import grid_to_msg
@@ -62,6 +65,7 @@ def make_node():
             self.pairs_pub = self.create_publisher(PointCloud2, "/affordances/pairs", latched)
             self.scene_id = None
             self.seq = 0
+            self.last = None        # (fingerprint of primitives + frame, scene, layout, grids) of the last evaluation
             self.create_timer(0.25, lambda: [p.poll() for p in self.pubs.values()])
             if self.p["warm_up"]:
                 self.warm_up()
@@ -77,16 +81,26 @@ def make_node():
             header = msg.markers[0].header if msg.markers else None
             frame = self.p["frame_id"] or (header.frame_id if header is not None else "world")
             stamp = header.stamp if header is not None else self.get_clock().now().to_msg()
+            key = fingerprint(prims) + frame.encode()
+            reused = self.p["reuse_identical"] and self.last is not None and self.last[0] == key
             try:
-                scene = self.hierarchy.sample(prims, self.p["spacing"], self.p["orientations"])
-                layout = self.hierarchy.layout(scene, self.names)
-                grids = self.hierarchy.evaluate(scene, eta=self.p["eta"], only=self.names)
+                if reused:
+                    _, scene, layout, grids = self.last
+                else:
+                    scene = self.hierarchy.sample(prims, self.p["spacing"], self.p["orientations"])
+                    layout = self.hierarchy.layout(scene, self.names)
+                    grids = self.hierarchy.evaluate(scene, eta=self.p["eta"], only=self.names)
+                    self.last = (key, scene, layout, grids)
             except (ValueError, KeyError, FloatingPointError) as exc:
                 self.get_logger().error(f"/primitives: evaluation failed, nothing published: {exc}")
                 return
             t1 = time.perf_counter()
-            pose_msg, pair_msg, sid = compact.scene_messages(scene.poses, scene.pairs, frame_id=frame, stamp=stamp)
-            new_scene = sid != self.scene_id
+            if reused:          # the same poses: the same scene id, and receivers have the latched pose grid
+                sid, new_scene = self.scene_id, False
+            else:
+                pose_msg, pair_msg, sid = compact.scene_messages(scene.poses, scene.pairs, frame_id=frame,
+                                                                 stamp=stamp)
+                new_scene = sid != self.scene_id
             self.seq = seq = max(self.seq + 1, time.time_ns())   # state number: increasing, also across restarts
             if new_scene:       # an unchanged view keeps its latched pose grid: receivers have it
                 self.poses_pub.publish(pose_msg)
@@ -101,7 +115,8 @@ def make_node():
                                                                   frame_id=frame, stamp=stamp))
                 pub.offer(lambda g=g, idx=idx: grid_to_msg(g, idx, frame_id=frame, stamp=stamp))
             self.get_logger().info(
-                f"{len(prims)} primitives -> {len(scene.poses)} poses, {len(scene.pairs)} pairs; evaluated in "
+                f"{len(prims)} primitives -> {len(scene.poses)} poses, {len(scene.pairs)} pairs; "
+                f"{'identical to the previous primitives, grids reused: ' if reused else ''}evaluated in "
                 f"{1e3 * (t1 - t0):.0f} ms, published {len(self.pubs)} grids in {1e3 * (time.perf_counter() - t1):.0f} ms"
                 f" (scene {sid:016x}{', new pose grid' if new_scene else ', pose grid unchanged'})")
 
