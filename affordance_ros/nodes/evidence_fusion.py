@@ -19,6 +19,7 @@ NODE = "evidence_fusion"
 DESCRIPTION = ("Fuses visual belief grids (/affordances/<name>/visual) and selective observations "
                "(/affordances/<name>/observation) into joint beliefs (/affordances/<name>/belief, latched), "
                "with markers for RViz and per-primitive diagnostics; every accepted observation is journaled.")
+MAX_OBSERVATIONS = 10_000      # rows per observation message (ros_msgs.belief_grid.msg_to_observations)
 PARAMS = [
     Param("hierarchy_file", "", "affordance hierarchy YAML; empty = the package's config/affordances.yaml"),
     Param("affordances", [""], "affordances to fuse (their rule operands are added); [''] = all"),
@@ -68,6 +69,7 @@ def make_node():
     from rcl_interfaces.srv import SetParameters
 
     from ..ros_msgs import compact
+    from ..ros_msgs.cdr import CdrError, RawCloud, read_pointcloud2
     from ..ros_msgs.markers import belief_marker
     from ..ros_msgs.observe import SERVICE, parse_parameter
     from ..ros_msgs.primitives import primitives_from_msg
@@ -120,9 +122,9 @@ def make_node():
                     PointCloud2, f"/affordances/{name}/layout",
                     lambda msg, n=name: self.on_scene_part(lambda m: self.scene.add_layout(n, m), msg,
                                                            f"/affordances/{n}/layout"), latched)
-                self.obs_subs[name] = self.create_subscription(
-                    PointCloud2, f"/affordances/{name}/observation", lambda msg, n=name: self.on_observation(n, msg),
-                    observations_qos())
+                self.obs_subs[name] = self.create_subscription(      # raw: read by ros_msgs.cdr, echoed as is
+                    PointCloud2, f"/affordances/{name}/observation", lambda raw, n=name: self.on_raw([(n, raw)]),
+                    observations_qos(), raw=True)
                 self.belief_pubs[name] = OnDemandPublisher(self, PointCloud2, f"/affordances/{name}/belief", latched)
                 self.masses_pubs[name] = self.create_publisher(PointCloud2, f"/affordances/{name}/belief_masses",
                                                                latched)
@@ -209,6 +211,59 @@ def make_node():
                 return
             self.pending.append((name, obs, msg, False))
 
+        def on_raw(self, items):
+            """Serialized observation messages [(affordance, bytes)]: read (ros_msgs.cdr), then validated.
+
+            Messages of one affordance with the same layout are parsed as one
+            message holding all their rows (per-message parsing costs more than
+            fusing one observation), then split again; rows are read and
+            checked one by one in either case, so the observations are the
+            same. If that combined message is rejected, each message is parsed
+            on its own, so only the bad ones are rejected, each with its reason.
+            """
+            groups: dict = {}
+            for name, raw in items:
+                try:
+                    msg = read_pointcloud2(raw)
+                except CdrError as exc:
+                    self.get_logger().warning(f"/affordances/{name}/observation: rejected: {exc}")
+                    continue
+                plain = msg.height == 1 and 0 < msg.width and msg.row_step == msg.point_step * msg.width \
+                    and len(msg.data) == msg.row_step
+                key = (name, msg.fields, msg.point_step, msg.is_bigendian, msg.header.frame_id) if plain else None
+                groups.setdefault(key, []).append((name, msg))
+            for key, msgs in groups.items():
+                if key is None:
+                    for name, m in msgs:
+                        self.on_observation(name, m)
+                    continue
+                chunk, rows = [], 0         # at most MAX_OBSERVATIONS rows per combined message, as for one message
+                for _, m in msgs:
+                    if chunk and rows + m.width > MAX_OBSERVATIONS:
+                        self.take_chunk(key[0], chunk, rows)
+                        chunk, rows = [], 0
+                    chunk.append(m)
+                    rows += m.width
+                self.take_chunk(key[0], chunk, rows)
+
+        def take_chunk(self, name, chunk, rows):
+            if len(chunk) > 1:
+                m0 = chunk[0]
+                combined = m0._replace(width=rows, row_step=m0.point_step * rows,
+                                       data=memoryview(b"".join(m.data for m in chunk)))
+                try:
+                    obs = self.parse_observations(name, combined)
+                except (GridMessageError, EvidenceError):
+                    obs = None              # parsed again one by one below: the reason per message
+                if obs is not None:
+                    at = 0
+                    for m in chunk:
+                        self.pending.append((name, obs[at:at + m.width], m, False))
+                        at += m.width
+                    return
+            for m in chunk:
+                self.on_observation(name, m)
+
         def drain_observations(self, limit: int = 5000):
             """Take every observation message already queued (up to ``limit``) into the batch.
 
@@ -218,16 +273,16 @@ def make_node():
             rclpy's Subscription.handle.take_message, what the executor itself
             calls.
             """
-            taken = 0
+            items = []
             for name, sub in self.obs_subs.items():
-                while taken < limit:
+                while len(items) < limit:
                     with sub.handle:
                         got = sub.handle.take_message(sub.msg_type, sub.raw)
                     if got is None:
                         break
-                    taken += 1
-                    self.on_observation(name, got[0])
-            return taken
+                    items.append((name, got[0]))
+            self.on_raw(items)
+            return len(items)
 
         def srv_observe(self, request, response):
             """Acknowledged path: each parameter is answered after its observations are in the journal."""
@@ -285,8 +340,8 @@ def make_node():
                 changed += [n for n in self.state.add_observations(name, obs) if n not in changed]
             t1 = time.perf_counter()
             self.publish([n for n in self.state.order if n in changed], updates=True)
-            for name, _, msg, _ in batch:
-                self.accepted_pubs[name].publish(msg)
+            for name, _, msg, _ in batch:     # topic messages as they came (serialized), service ones as objects
+                self.accepted_pubs[name].publish(msg.raw if isinstance(msg, RawCloud) else msg)
             n_obs = sum(len(o) for o in by_name.values())
             self.get_logger().info(
                 f"fused {n_obs} observation(s) from {len(batch)} message(s) "
