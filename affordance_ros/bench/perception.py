@@ -47,7 +47,8 @@ def run(repeats: int = 20, warmup: int = 2, seed: int = 0, noise=(0.0005, 0.001)
     camera = kitchen_camera(width=width, height=height)
     frame = render(kitchen_scene(seed), camera, noise_a=noise[0], noise_b=noise[1], rng=seed)
     msg = create_xyz_cloud(frame.points, frame_id="world")
-    params = load_params(overrides={"sensor_origin": [float(v) for v in camera.position]})
+    # every repetition extracts (a repeat of a bit-identical cloud is otherwise reused: timed separately below)
+    params = load_params(overrides={"sensor_origin": [float(v) for v in camera.position], "reuse_identical": False})
     extractor = PrimitiveExtractor(params, track=True)
     for _ in range(warmup):
         extract_from_msg(extractor, msg)
@@ -66,11 +67,22 @@ def run(repeats: int = 20, warmup: int = 2, seed: int = 0, noise=(0.0005, 0.001)
         signatures.append(_signature(result))
     if any(sig != signatures[0] for sig in signatures):
         raise AssertionError("repetitions gave different primitives (the pipeline should be deterministic)")
+    # the same message again with reuse_identical (a new stamp of an unchanged view): compared, not extracted
+    reuse = PrimitiveExtractor(params.replace(reuse_identical=True), track=True)
+    extract_from_msg(reuse, msg)
+    reused = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        again = extract_from_msg(reuse, msg)
+        primitives_to_marker_array(again.primitives)
+        reused.append(time.perf_counter() - t0)
+        if _signature(again) != signatures[0] or not again.stats.get("reused_identical"):
+            raise AssertionError("a reused result differs from the extracted one")
     med = {s: 1000 * statistics.median(v) for s, v in per_stage.items() if v}
     return {
         "points": int(width * height), "repeats": repeats, "noise": list(noise), "seed": seed,
         "median_ms": 1000 * statistics.median(totals), "min_ms": 1000 * min(totals),
-        "max_ms": 1000 * max(totals), "stages_median_ms": med,
+        "max_ms": 1000 * max(totals), "stages_median_ms": med, "reused_median_ms": 1000 * statistics.median(reused),
         "planes": len(result.planes), "cylinders": len(result.cylinders), "spheres": len(result.spheres),
         "stats": {k: (float(v) if isinstance(v, (float, np.floating)) else int(v)) for k, v in result.stats.items()},
     }
@@ -85,7 +97,7 @@ def run_real(names, repeats: int = 15, warmup: int = 2, sensor: str = "kinect_v1
     from ..ros_msgs.pointcloud import create_xyz_cloud, extract_from_msg
     from ..ros_msgs.primitives import primitives_to_marker_array
 
-    params = load_params(sensor=sensor)
+    params = load_params(sensor=sensor).replace(reuse_identical=False)
     out = []
     for name in names:
         msg = create_xyz_cloud(xyz_array(read_pcd(REAL / name)), frame_id="camera_optical")
@@ -117,7 +129,7 @@ from affordance_ros.perception.extraction import PrimitiveExtractor
 from affordance_ros.perception.params import load_params
 from affordance_ros.perception.pcd import read_pcd, xyz_array
 from affordance_ros.perception.warmup import warm_up
-params = load_params(sensor="kinect_v1")
+params = load_params(sensor="kinect_v1").replace(reuse_identical=False)
 xyz = xyz_array(read_pcd(sys.argv[1]))
 t1 = time.perf_counter()
 if sys.argv[2] == "1":
@@ -175,6 +187,7 @@ def format_report(r: dict) -> str:
         lines.append(f"| {s} | {v:.1f} |")
     lines.append(f"| **total** (parse + extract + markers) | **{r['median_ms']:.1f}** "
                  f"(min {r['min_ms']:.1f}, max {r['max_ms']:.1f}) |")
+    lines.append(f"| the same message again, reused (reuse_identical) | {r['reused_median_ms']:.1f} |")
     return "\n".join(lines)
 
 

@@ -11,6 +11,11 @@ and logged, never raised into the executor.
     beliefs = BeliefSubscriber(node, ["g_prismatic", "pull"])
     ...   # spin
     grid = beliefs.grid("pull")          # None until the pieces have arrived
+
+``on_change(name, full)`` is called whenever the grid of ``name`` changed and
+is complete: after a full grid or an update was applied, or when the pose
+grid, pairs or layout it waited for arrived (``full`` True then), once per
+state.
 """
 from __future__ import annotations
 
@@ -36,6 +41,7 @@ class BeliefSubscriber:
         self.received = {"poses": 0, "pairs": 0, "layout": 0, "full": 0, "update": 0}
         self.bytes = 0
         self.last_change: dict = {}        # name -> time.monotonic() of the last applied message
+        self._told: dict = {}               # name -> (scene, seq) last passed to on_change
         latched = latched_qos()
         self._subs = [
             node.create_subscription(PointCloud2, "/affordances/poses", lambda m: self._part("poses", m), latched),
@@ -67,6 +73,16 @@ class BeliefSubscriber:
             self._error(f"{kind}: {exc}")
             return
         self.received[kind] += 1
+        for n in (self.names if name is None else [name]):
+            self._tell(n, True)
+
+    def _tell(self, name, full: bool) -> None:
+        t = self.trackers[name]
+        if self.on_change is None or t.belief is None or self._told.get(name) == (t.scene, t.seq) \
+                or not self.ready(name):
+            return
+        self._told[name] = (t.scene, t.seq)
+        self.on_change(name, full)
 
     def _masses(self, name, msg, full: bool):
         self.bytes += len(msg.data)
@@ -79,8 +95,7 @@ class BeliefSubscriber:
         self.received["full" if full else "update"] += 1
         if changed:
             self.last_change[name] = time.monotonic()
-            if self.on_change is not None:
-                self.on_change(name, full)
+            self._tell(name, full)
 
     def ready(self, name: str) -> bool:
         t = self.trackers[name]

@@ -68,7 +68,8 @@ PARAMS = [
     Param("status_period", 1.0, "seconds between status messages", (0.05, 60.0)),
 ]
 TOPICS = [
-    "sub /affordances/<affordance>/belief (sensor_msgs/PointCloud2, latched)",
+    "sub /affordances/poses, /affordances/pairs, /affordances/<affordance>/layout, .../belief_masses (latched), "
+    ".../belief_updates (keep all): the joint belief, compact (msg_defs/compact_grid.yaml; nodes/belief_client.py)",
     "sub /primitives (visualization_msgs/MarkerArray, latched)",
     "sub /joint_states (sensor_msgs/JointState)",
     "sub /base_pose (geometry_msgs/PoseStamped)",
@@ -93,18 +94,18 @@ def make_node():
     from geometry_msgs.msg import PoseStamped
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
-    from sensor_msgs.msg import PointCloud2
     from std_srvs.srv import SetBool, Trigger
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
     from visualization_msgs.msg import MarkerArray
 
     from ..robot.spec import load_robot_spec
-    from ..ros_msgs.belief_grid import GridMessageError, msg_to_grid, observations_to_msg
+    from ..ros_msgs.belief_grid import observations_to_msg
     from ..ros_msgs.bridge import interface, message_class, qos_profile
     from ..ros_msgs.pointcloud import PointCloudError, read_xyz
     from ..ros_msgs.primitives import primitives_from_msg
     from ..validation.executor import Executor, ExecutorConfig
     from ..validation.experiments import Tolerances
+    from .belief_client import BeliefSubscriber
     from .observe_client import AcknowledgedSender
 
     class ValidationExecutor(Node):
@@ -122,7 +123,9 @@ def make_node():
                                leg=self.p["leg"], press_station=self.p["press_station"],
                                press_depth=self.p["press_depth"], tolerances=tol)
             latched = latched_qos()
-            self.create_subscription(PointCloud2, f"/affordances/{a}/belief", self.on_belief, latched)
+            # the joint belief from the compact topics (pose grid once per scene, float32 masses, changed rows
+            # after an observation): the layout-1 /belief is then not built or sent for this node
+            self.beliefs = BeliefSubscriber(self, [a], on_change=lambda name, full: self.on_belief(name))
             self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
             # The driver's side: names, types and QoS of msg_defs/bridge.yaml (what a real driver offers too).
             drv = interface()
@@ -177,11 +180,10 @@ def make_node():
                                                      stamp=self.get_clock().now().to_msg()))
 
         # -- inputs -----------------------------------------------------------------------
-        def on_belief(self, msg):
-            try:
-                self.ex.on_belief(msg_to_grid(msg).grid)
-            except GridMessageError as exc:
-                self.get_logger().warning(f"belief dropped: {exc}")
+        def on_belief(self, name):
+            grid = self.beliefs.grid(name)      # None while the pose grid or layout of its scene is on the way
+            if grid is not None:
+                self.ex.on_belief(grid)
 
         def on_primitives(self, msg):
             prims, problems = primitives_from_msg(msg)

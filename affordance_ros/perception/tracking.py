@@ -57,6 +57,7 @@ class PrimitiveTracker:
     def reset(self) -> None:
         self._tracks: list[_Track] = []
         self._next_id = self._first_id
+        self._centroids: dict = {}     # ("centroid" | "frame", id(plane)) -> (plane, value), for the tracks' planes
 
     @property
     def track_count(self) -> int:
@@ -104,23 +105,24 @@ class PrimitiveTracker:
         return dist / self.position_tol + abs(old.radius - new.radius) / self.radius_tol
 
     def _plane_frame(self, plane: Plane):
-        """(origin, u, v, polygon in (u, v)) of a plane, once per update (as core.primitives.to_plane_coords)."""
+        """(origin, u, v, polygon in (u, v)) of a plane, once per plane (as core.primitives.to_plane_coords)."""
         key = ("frame", id(plane))
         f = self._centroids.get(key)
-        if f is None:
+        if f is None or f[0] is not plane:
             origin = plane.polygon[0]
             u, v = plane_basis(plane.normal)
             rel = plane.polygon - origin
-            f = self._centroids[key] = (origin, u, v, np.stack([rel @ u, rel @ v], axis=1))
-        return f
+            f = self._centroids[key] = (plane, (origin, u, v, np.stack([rel @ u, rel @ v], axis=1)))
+        return f[1]
 
     def _centroid(self, plane: Plane) -> np.ndarray:
-        """A plane's polygon centroid, computed once per update (the cost of every pair needs it)."""
-        key = id(plane)
+        """A plane's polygon centroid, computed once per plane: in the update that brings it, and kept while the
+        plane is a track's (the cost of every pair needs it; a track's plane is not recomputed every frame)."""
+        key = ("centroid", id(plane))
         c = self._centroids.get(key)
-        if c is None:
-            c = self._centroids[key] = plane.centroid
-        return c
+        if c is None or c[0] is not plane:
+            c = self._centroids[key] = (plane, plane.centroid)
+        return c[1]
 
     _COSTS = {"plane": "_plane_cost", "cylinder": "_cylinder_cost", "sphere": "_sphere_cost"}
 
@@ -132,7 +134,6 @@ class PrimitiveTracker:
 
         matched_tracks: set[int] = set()
         new_tracks: list[_Track] = []
-        self._centroids: dict = {}
         for kind, cost_name in self._COSTS.items():
             cost_fn = getattr(self, cost_name)
             cur = [p for p in primitives if p.kind == kind]
@@ -175,4 +176,6 @@ class PrimitiveTracker:
                     continue
             survivors.append(t)
         self._tracks = survivors + new_tracks
+        live = {id(t.primitive): t.primitive for t in self._tracks}
+        self._centroids = {k: v for k, v in self._centroids.items() if live.get(k[1]) is v[0]}
         return primitives
