@@ -104,11 +104,12 @@ def plane_basis(normal) -> tuple[np.ndarray, np.ndarray]:
     points "up" on walls and doors) and world x projected for horizontal ones.
     """
     n = np.asarray(normal, dtype=np.float64)
-    n = n / np.linalg.norm(n)
+    n = n / np.sqrt(n.dot(n))                      # = np.linalg.norm (its 1-D formula), without its overhead
     ref = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     u = ref - np.dot(ref, n) * n
-    u /= np.linalg.norm(u)
-    v = np.cross(n, u)
+    u /= np.sqrt(u.dot(u))
+    # n x u, the products and differences np.cross forms (same values, a tenth of its time on 3-vectors)
+    v = np.array([n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2], n[0] * u[1] - n[1] * u[0]])
     return u, v
 
 
@@ -121,7 +122,7 @@ def to_plane_coords(points, normal, origin) -> np.ndarray:
 def signed_area(xy: np.ndarray) -> float:
     """Signed area of a 2-D polygon (M, 2), positive counter-clockwise (shoelace formula)."""
     x, y = xy[:, 0], xy[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    return 0.5 * float(np.dot(x, _next(y)) - np.dot(y, _next(x)))
 
 
 def polygon_area(polygon, normal) -> float:
@@ -140,11 +141,17 @@ def polygon_centroid(polygon, normal) -> np.ndarray:
     if abs(a) < 1e-12:
         return poly.mean(axis=0)
     x, y = xy[:, 0], xy[:, 1]
-    cross = x * np.roll(y, -1) - np.roll(x, -1) * y
-    cx = float(np.sum((x + np.roll(x, -1)) * cross)) / (6 * a)
-    cy = float(np.sum((y + np.roll(y, -1)) * cross)) / (6 * a)
+    xn, yn = _next(x), _next(y)
+    cross = x * yn - xn * y
+    cx = float(np.sum((x + xn) * cross)) / (6 * a)
+    cy = float(np.sum((y + yn) * cross)) / (6 * a)
     u, v = plane_basis(normal)
     return poly[0] + cx * u + cy * v
+
+
+def _next(a: np.ndarray) -> np.ndarray:
+    """``np.roll(a, -1)`` of a 1-D array (the same values, without roll's generic-axis overhead)."""
+    return np.concatenate((a[1:], a[:1]))
 
 
 def polygon_extent(polygon, normal) -> np.ndarray:
@@ -175,7 +182,7 @@ def points_in_polygon(xy, polygon_xy) -> np.ndarray:
     poly = np.asarray(polygon_xy, dtype=np.float64)
     x, y = xy[:, 0:1], xy[:, 1:2]
     x0, y0 = poly[:, 0], poly[:, 1]
-    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    x1, y1 = _next(x0), _next(y0)
     crosses = (y0 > y) != (y1 > y)
     with np.errstate(divide="ignore", invalid="ignore"):
         x_at = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
