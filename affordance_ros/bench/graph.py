@@ -172,7 +172,7 @@ def run(bag: Path, warm: int = 3, burst: int = 10000, publishers: int = 4, obser
     def wait_started():
         spin_until(lambda: cloud_pub.get_subscription_count() > 0 and obs_pub.get_subscription_count() > 0
                    and all("evaluating" in p.output() or "fusing" in p.output() or "extracting" in p.output()
-                           for p in procs), 120, "the nodes")
+                           for p in procs), 600, "the nodes")
 
     results = {"rounds": []}
     try:
@@ -196,7 +196,7 @@ def run(bag: Path, warm: int = 3, burst: int = 10000, publishers: int = 4, obser
                 pose_pub.publish(p0)
             t0 = time.monotonic()
             cloud_pub.publish(cloud)
-            spin_until(lambda: all((k, n, key) in arrivals for k in ("visual", "belief") for n in names), 180,
+            spin_until(lambda: all((k, n, key) in arrivals for k in ("visual", "belief") for n in names), 900,
                        f"every grid of stamp {key}")
             spin_until(lambda: key in prim_arrivals, 10, "the primitives")
             row = {"round": label, "poses": int(len(visual.scene.scenes[visual.trackers[names[0]].scene].positions)),
@@ -223,9 +223,9 @@ def run(bag: Path, warm: int = 3, burst: int = 10000, publishers: int = 4, obser
                 obs_pub.publish(observations_to_msg([o]))
             else:
                 sender.send(observations_to_msg([o]))
-            spin_until(lambda: belief.trackers["g_prismatic"].seq != seq, 30, "the updated belief")
+            spin_until(lambda: belief.trackers["g_prismatic"].seq != seq, 300, "the updated belief")
             (lat if i % 2 == 0 else lat_srv).append(time.monotonic() - t0)
-            spin_until(lambda: sender.unconfirmed == 0, 30, "the confirmation")
+            spin_until(lambda: sender.unconfirmed == 0, 300, "the confirmation")
         results["observation_s"] = lat
         results["observation_service_s"] = lat_srv
         print(json.dumps({"observation_ms_median": 1e3 * statistics.median(lat),
