@@ -380,8 +380,13 @@ def make_node():
             self.dirty_markers.update(n for n in names if not self.hierarchy.affordances[n].bimanual)
 
         def publish_markers(self):
-            """Rebuild the markers of changed affordances (rate-limited: building them is slow in Python)."""
-            if not self.dirty_markers or not self.state.ready:
+            """Rebuild the markers of changed affordances (rate-limited: building them is slow in Python).
+
+            Only while someone subscribes (RViz, a recorder): the changed
+            affordances stay marked until then, so a subscriber that comes
+            later gets them at the next period, then latched.
+            """
+            if not self.dirty_markers or not self.state.ready or self.marker_pub.get_subscription_count() == 0:
                 return
             for name in self.dirty_markers:
                 self.markers[name] = belief_marker(name, self.state.joint(name), frame_id=self.p["frame_id"],
@@ -404,6 +409,8 @@ def make_node():
 
         def publish_status(self):
             self.warn_unknown_topics()
+            if self.status_pub.get_subscription_count() == 0:
+                return          # per-primitive statistics cost a search per observation: only for a listener
             arr = DiagnosticArray()
             arr.header.stamp = self.get_clock().now().to_msg()
             for name in self.state.order:
