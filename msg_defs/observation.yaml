@@ -33,6 +33,7 @@ fields:
   optional:
     - {name: sigma_pos, datatype: float64, meaning: "overrides the node's sigma_pos for this observation (metres, > 0)"}
     - {name: sigma_rot, datatype: float64, meaning: "overrides the node's sigma_rot (radians, in (0, 2 pi))"}
+    - {name: primitive_id, datatype: int32, meaning: "the primitive (/primitives id) the observation was made on; -1 or absent: not known. With evidence_fusion's kernel primitive_frame the observation is spread in that primitive's frame and onto no other primitive (core/shape_kernel.py); without it, Eq. 8. Fusion rejects an id that is not in the current scene. Added in layout version 1 without a version change: messages without the field read as before"}
   second_hand:   # bimanual affordances: the second reference pose
     - {name: x2, datatype: float64, meaning: ""}
     - {name: y2, datatype: float64, meaning: ""}

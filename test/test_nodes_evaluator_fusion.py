@@ -284,7 +284,6 @@ def test_a_burst_from_two_publishers_loses_nothing(graph):
     assert [r.wait(60) for r in runs] == [0] * pubs
     count = len(client.received["/affordances/g_prismatic/belief"])
     client.spin_until(lambda: "fused" in procs[1].output().splitlines()[-1], 30, "the last batch")
-    client.spin_for(0.5)    # a belief message still on its way
     records = Journal(journal).records
     assert len(records) == pubs * per
     assert sorted(r.stamp for r in records) == sorted((p, i) for p in range(pubs) for i in range(per))
@@ -295,6 +294,13 @@ def test_a_burst_from_two_publishers_loses_nothing(graph):
         for i in range(per):
             ref.add_observations("g_prismatic", [SelectiveObservation.create(
                 d["pos"][i], d["q"][i], float(d["b"][i]), 1.0 - float(d["b"][i]), 0.05, 0.05, np.pi / 8)])
+    want = ref.joint("g_prismatic").belief
+    # the last batch's belief may still be on its way (a loaded machine): wait for a grid that matches
+    try:
+        client.spin_until(lambda: np.allclose(last_grid(client, "/affordances/g_prismatic/belief").grid.belief,
+                                              want, atol=1e-9, rtol=0), 60, "the belief of every observation")
+    except TimeoutError:
+        pass                                    # the assertions below say how it differs
     got = last_grid(client, "/affordances/g_prismatic/belief").grid
     for a, b in zip(got.masses, ref.joint("g_prismatic").masses):
         np.testing.assert_allclose(a, b, atol=1e-9)

@@ -193,6 +193,7 @@ def test_a_grasp_becomes_one_observation_at_its_pose(closure, reason, belief, di
     assert len(d.sent) == 1 and len(d.sent[0]) == 1
     obs = d.sent[0][0]
     assert (obs.belief, obs.disbelief, obs.eta) == (belief, disbelief, 0.7)
+    assert obs.primitive_id == 3               # names the bar it was made on: fusion may spread it along it
     np.testing.assert_allclose(obs.positions, g.poses.positions[0])
     assert ex.count == 1 and ex.last_outcome.startswith(reason)
     assert ex.state == "waiting for the fused belief"
@@ -318,6 +319,7 @@ def test_reach_check_reports_unreachable_candidates_as_one_observation():
     assert run_until(d, ex, lambda: d.sent)
     obs = d.sent[0]
     assert len(obs) == 2 and all(o.disbelief == 1.0 and o.eta == 0.9 for o in obs)
+    assert all(o.primitive_id == -1 for o in obs)  # reach is the arm's, not the bar's shape: Eq. 8
     np.testing.assert_allclose(sorted(o.positions[0, 1] for o in obs), sorted(far[:, 1]))
     assert ex.reach.checked == {3: {0, 1, 2, 3}} and ex.reach.unreachable == {3: {1, 3}}
     assert ex.attempts == {}                       # reachable poses remain: experiments follow

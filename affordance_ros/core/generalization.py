@@ -138,10 +138,11 @@ class SelectiveObservation:
     eta: float                 # observation certainty in [0, 1]
     sigma_pos: float           # metres (or domain units)
     sigma_rot: float           # radians
+    primitive_id: int = -1     # the primitive the observation was made on (-1: not known); see shape_kernel
 
     @classmethod
     def create(cls, positions, quaternions, belief, disbelief, eta, sigma_pos, sigma_rot,
-               uncertainty=None) -> "SelectiveObservation":
+               uncertainty=None, primitive_id: int = -1) -> "SelectiveObservation":
         pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4)
         if pos.shape[0] != q.shape[0]:
@@ -158,7 +159,11 @@ class SelectiveObservation:
         if not (np.isfinite(sigma_pos) and sigma_pos > 0):
             raise BeliefError(f"observation: sigma_pos must be positive, got {sigma_pos!r}")
         kappa_from_sigma(sigma_rot)
-        return cls(pos, q, float(m.belief), float(m.disbelief), float(eta), float(sigma_pos), float(sigma_rot))
+        if isinstance(primitive_id, bool) or int(primitive_id) != primitive_id or primitive_id < -1:
+            raise BeliefError(f"observation: primitive_id must be an integer >= 0 (or -1: not known), "
+                              f"got {primitive_id!r}")
+        return cls(pos, q, float(m.belief), float(m.disbelief), float(eta), float(sigma_pos), float(sigma_rot),
+                   int(primitive_id))
 
     def kernel(self, positions, quaternions, cutoff: float = 0.0, *, sq_norms=None) -> np.ndarray:
         """delta(x_ref, x) for poses (..., E, 3) / (..., E, 4)."""

@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import quaternion as quat
+from .belief import Masses
 from .generalization import orientation_kernel, position_kernel
 from .primitives import Cylinder, Plane, Sphere, points_in_polygon, to_plane_coords
 
@@ -134,3 +135,46 @@ def primitive_frame_kernel(primitive, ref_position, ref_quaternion, positions, q
         orientation_kernel(mq[:, None, :], q[on][:, None, :], sigma_rot)
     out[np.flatnonzero(on)] = np.where(inside, w, 0.0)
     return out
+
+
+def primitive_rows(poses, primitive_id: int) -> np.ndarray:
+    """Rows of a unimanual pose grid sampled on ``primitive_id``, ascending (grouping cached on the grid)."""
+    cached = poses.__dict__.get("_primitive_rows")
+    if cached is None:
+        ids = np.asarray(poses.primitive_ids).reshape(-1)
+        order = np.argsort(ids, kind="stable").astype(np.intp)
+        uniq, starts = np.unique(ids[order], return_index=True)
+        ends = np.append(starts[1:], len(order))
+        cached = {int(u): order[s:e] for u, s, e in zip(uniq, starts, ends)}
+        object.__setattr__(poses, "_primitive_rows", cached)
+    return cached.get(int(primitive_id), np.zeros(0, dtype=np.intp))
+
+
+EXTENT_MARGIN = 1e-3
+"""Metres by which a primitive's extent is grown for the poses sampled on it: poses are sampled up to a
+bar's very ends, and positions that crossed a float32 message layout lie up to ~1e-7 m outside."""
+
+
+def generalize_on_primitive(observation, primitive, poses, cutoff: float = 0.0, *, around_axis: bool = True,
+                            margin: float = EXTENT_MARGIN):
+    """(rows, Masses on those rows): a unimanual observation spread in ``primitive``'s frame over a grid.
+
+    Only poses sampled on the primitive can get mass; kernel values below
+    ``cutoff`` are 0 (as for Eq. 8's bounded support). Every other row of the
+    grid receives the vacuous observation, the identity of the combination.
+    """
+    if observation.positions.shape[0] != 1 or poses.n_effectors != 1:
+        raise ValueError("the primitive frame is defined for unimanual observations and grids")
+    rows = primitive_rows(poses, primitive.id)
+    if rows.size == 0:
+        return rows, Masses(np.zeros(0), np.zeros(0), np.ones(0))
+    w = primitive_frame_kernel(primitive, observation.positions[0], observation.quaternions[0],
+                               poses.positions[rows, 0], poses.quaternions[rows, 0], poses.primitive_ids[rows],
+                               observation.sigma_pos, observation.sigma_rot, around_axis=around_axis,
+                               margin=margin)
+    keep = w >= cutoff if cutoff > 0 else w > 0
+    rows, w = rows[keep], w[keep]
+    w *= observation.eta
+    b = w * observation.belief
+    d = w * observation.disbelief
+    return rows, Masses(b, d, 1.0 - b - d)

@@ -7,7 +7,9 @@ journal restores exactly the accepted evidence. A record is one line::
     {"seq": 7, "affordance": "g_prismatic", "source": "validation", "stamp": [sec, nanosec],
      "observations": [{"positions": [[x, y, z]], "quaternions": [[qx, qy, qz, qw]],
                        "belief": 1.0, "disbelief": 0.0, "eta": 0.6,
-                       "sigma_pos": 0.05, "sigma_rot": 0.39}]}
+                       "sigma_pos": 0.05, "sigma_rot": 0.39, "primitive_id": 20}]}
+
+(``primitive_id``, the primitive the observation was made on, only when known.)
 
 Floats are written with ``repr`` precision (exact round trip). A last line
 cut short by a crash during the write was never acknowledged; it is skipped
@@ -36,15 +38,18 @@ class Record:
 
 
 def _obs_to_json(o: SelectiveObservation) -> dict:
-    return {"positions": o.positions.tolist(), "quaternions": o.quaternions.tolist(), "belief": o.belief,
-            "disbelief": o.disbelief, "eta": o.eta, "sigma_pos": o.sigma_pos, "sigma_rot": o.sigma_rot}
+    d = {"positions": o.positions.tolist(), "quaternions": o.quaternions.tolist(), "belief": o.belief,
+         "disbelief": o.disbelief, "eta": o.eta, "sigma_pos": o.sigma_pos, "sigma_rot": o.sigma_rot}
+    if o.primitive_id >= 0:
+        d["primitive_id"] = o.primitive_id
+    return d
 
 
 def _obs_from_json(d: dict) -> SelectiveObservation:
     # Stored values were validated when accepted; rebuilding without renormalizing keeps them exact.
     return SelectiveObservation(np.asarray(d["positions"], dtype=np.float64), np.asarray(d["quaternions"], dtype=np.float64),
                                 float(d["belief"]), float(d["disbelief"]), float(d["eta"]), float(d["sigma_pos"]),
-                                float(d["sigma_rot"]))
+                                float(d["sigma_rot"]), int(d.get("primitive_id", -1)))
 
 
 class Journal:

@@ -39,6 +39,7 @@ from ..affordances.index import IndexMap, Placed, PropertyTable
 from ..core.belief import BeliefGrid, Masses, vacuous
 from ..core.fusion import combination_rule
 from ..core.generalization import DEFAULT_CUTOFF, SelectiveObservation, fuse_selective, fuse_selective_batch, support
+from ..core.shape_kernel import generalize_on_primitive
 
 
 @dataclass
@@ -55,8 +56,28 @@ class EvidenceError(ValueError):
     """Evidence that cannot be accepted (the state is unchanged)."""
 
 
+KERNELS = ("primitive_frame", "isotropic")
+"""How a selective observation is spread (the ``kernel`` of :class:`EvidenceState`).
+
+``isotropic``: Eq. 8 of the paper, a Gaussian on position times a vMF kernel
+on orientation around the reference pose, whatever the poses were sampled on.
+``primitive_frame``: an observation that names its primitive (``primitive_id``
+>= 0) is spread in that primitive's frame (:mod:`affordance_ros.core.shape_kernel`:
+along a bar up to its ends, around its axis, across a plane inside its
+polygon) and onto no other primitive; observations that name no primitive,
+bimanual ones, and every observation while the state knows no primitives
+(:meth:`EvidenceState.set_primitives` was never called) still get Eq. 8. An observation whose primitive is not in
+the current scene reaches no pose (it stays in the journal and counts again
+if the primitive comes back)."""
+
+
 class EvidenceState:
-    def __init__(self, hierarchy: Hierarchy, names=None, *, cutoff: float = DEFAULT_CUTOFF, rule: str = "dempster"):
+    def __init__(self, hierarchy: Hierarchy, names=None, *, cutoff: float = DEFAULT_CUTOFF, rule: str = "dempster",
+                 kernel: str = "primitive_frame"):
+        if kernel not in KERNELS:
+            raise EvidenceError(f"unknown kernel {kernel!r} (known: {', '.join(KERNELS)})")
+        self.kernel = kernel
+        self.primitives: dict = {}          # primitive id -> primitive (geometry for the primitive-frame kernel)
         self.hierarchy = hierarchy
         self.names = hierarchy.closure(names) if names else set(hierarchy.order)
         self.order = [n for n in hierarchy.order if n in self.names]
@@ -75,11 +96,21 @@ class EvidenceState:
         self._has_props = False
 
     # -- inputs ---------------------------------------------------------------------------------
-    def set_properties(self, props: PropertyTable) -> None:
-        """Per-primitive property masses (from /primitives); recomputes when visual grids are there."""
+    def set_properties(self, props: PropertyTable, primitives=None) -> None:
+        """Per-primitive property masses (from /primitives); recomputes when visual grids are there.
+
+        ``primitives`` (the primitives themselves) give the frames of the
+        primitive-frame kernel; without them the previous ones are kept.
+        """
         self.props = props
         self._has_props = True
+        if primitives is not None:
+            self.set_primitives(primitives)
         self.recompute()
+
+    def set_primitives(self, primitives) -> None:
+        """The current primitives (no recomputation: :meth:`set_properties` and :meth:`offer_visual` do it)."""
+        self.primitives = {int(p.id): p for p in primitives}
 
     @property
     def ready(self) -> bool:
@@ -87,7 +118,7 @@ class EvidenceState:
         return bool(self.states)
 
     def offer_visual(self, name: str, grid: BeliefGrid, scene_index: np.ndarray, stamp,
-                     props: PropertyTable | None = None) -> bool:
+                     props: PropertyTable | None = None, primitives=None) -> bool:
         """Store a visual grid; once every affordance has one with this stamp, switch to that set.
 
         ``props`` are the properties of the primitives the grids were computed
@@ -117,6 +148,8 @@ class EvidenceState:
         self._scene_size = None
         if props is not None:
             self.props, self._has_props = props, True
+        if primitives is not None:
+            self.set_primitives(primitives)
         self.recompute()
         return True
 
@@ -130,6 +163,9 @@ class EvidenceState:
         for o in obs:
             if o.positions.shape[0] != e:
                 raise EvidenceError(f"{name}: observations need {e} reference pose(s), got {o.positions.shape[0]}")
+            if o.primitive_id >= 0 and self.primitives and o.primitive_id not in self.primitives:
+                raise EvidenceError(f"{name}: primitive {o.primitive_id} is not in the current scene (primitives: "
+                                    f"{', '.join(str(i) for i in sorted(self.primitives))})")
         return obs
 
     def add_observations(self, name: str, observations) -> list[str]:
@@ -168,13 +204,47 @@ class EvidenceState:
         one by one, in arrival order.
         """
         if self.rule == "dempster":
-            return fuse_selective_batch(grid, obs, cutoff=self.cutoff)
+            shaped = [o for o in obs if self._shaped(o, grid)]
+            rows = fuse_selective_batch(grid, [o for o in obs if not self._shaped(o, grid)], cutoff=self.cutoff)
+            return np.union1d(self._fuse_shaped(grid, shaped), rows) if shaped else rows
         rows_all = []
         for o in obs:
+            if self._shaped(o, grid):
+                rows_all.append(self._fuse_shaped(grid, [o]))
+                continue
             fuse_selective(grid, o, cutoff=self.cutoff, rule=self.rule, inplace=True)
             r = support(grid.poses, o, self.cutoff)
             rows_all.append(np.arange(len(grid)) if isinstance(r, slice) else r)
         return np.unique(np.concatenate(rows_all)) if rows_all else np.zeros(0, dtype=np.intp)
+
+    def _shaped(self, o: SelectiveObservation, grid: BeliefGrid) -> bool:
+        """Is ``o`` spread in its primitive's frame (else by Eq. 8)?"""
+        return self.kernel == "primitive_frame" and o.primitive_id >= 0 and bool(self.primitives) \
+            and o.positions.shape[0] == 1 and grid.poses.n_effectors == 1
+
+    def _fuse_shaped(self, grid: BeliefGrid, obs) -> np.ndarray:
+        """Fuse observations spread in their primitives' frames, one by one; the rows that changed, ascending."""
+        rows_all = []
+        for o in obs:
+            prim = self.primitives.get(o.primitive_id)
+            if prim is None:            # its primitive is not in this scene: it reaches no pose
+                continue
+            try:
+                rows, m = generalize_on_primitive(o, prim, grid.poses, self.cutoff)
+            except TypeError:           # a primitive kind without a frame: Eq. 8
+                rows, m = self._generalize_isotropic(o, grid)
+            if rows.size == 0:
+                continue
+            view = Masses(grid.belief[rows], grid.disbelief[rows], grid.uncertainty[rows])
+            fused, _ = self._combine(view, m)
+            grid.belief[rows], grid.disbelief[rows], grid.uncertainty[rows] = fused
+            rows_all.append(rows)
+        return np.unique(np.concatenate(rows_all)) if rows_all else np.zeros(0, dtype=np.intp)
+
+    def _generalize_isotropic(self, o: SelectiveObservation, grid: BeliefGrid):
+        r = support(grid.poses, o, self.cutoff)
+        rows = np.arange(len(grid)) if isinstance(r, slice) else np.sort(r)
+        return rows, o.generalize(grid.poses.positions[rows], grid.poses.quaternions[rows], self.cutoff)
 
     def _index_map(self, name: str) -> IndexMap:
         if name not in self._maps:
@@ -268,11 +338,13 @@ class EvidenceState:
         return out
 
     def observation_primitives(self, name: str) -> np.ndarray:
-        """The primitive of the grid pose nearest to each observation of ``name`` (-1 if no grid)."""
+        """The primitive of each observation of ``name``: the one it names, else that of the nearest grid pose
+        (-1 if no grid)."""
         obs = self.observations[name]
         if not obs or name not in self.states or len(self.states[name].joint) == 0:
             return np.full(len(obs), -1)
         poses = self.states[name].joint.poses
         tree = poses.spatial_index()
         _, i = tree.query(np.stack([o.positions.reshape(-1) for o in obs]))
-        return poses.primitive_ids[i]
+        named = np.array([o.primitive_id for o in obs])
+        return np.where(named >= 0, named, poses.primitive_ids[i])

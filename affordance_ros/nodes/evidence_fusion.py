@@ -27,6 +27,9 @@ PARAMS = [
     Param("kernel_cutoff", 1e-9, "kernel values below this are treated as zero (bounded support; 0 = exact)",
           (0.0, 0.1)),
     Param("combination_rule", "dempster", "dempster (the paper's) or yager (conflict becomes uncertainty)"),
+    Param("kernel", "primitive_frame", "how an observation is spread: primitive_frame (in the frame of the primitive "
+          "it names: along a bar, around its axis, across a plane, onto no other primitive) or isotropic (Eq. 8, the "
+          "paper's baseline); observations that name no primitive always get Eq. 8"),
     Param("journal_path", "~/.ros/affordance_ros/evidence_journal.jsonl",
           "append-only journal of accepted observations, replayed on start; empty = no journal"),
     Param("journal_fsync", True, "fsync the journal before its records are applied (crash-safe)"),
@@ -78,8 +81,9 @@ def make_node():
             self.p = declare(self, PARAMS)
             self.hierarchy, wanted = load_hierarchy(NODE, self.p["hierarchy_file"], self.p["affordances"])
             self.state = EvidenceState(self.hierarchy, wanted or None, cutoff=self.p["kernel_cutoff"],
-                                       rule=self.p["combination_rule"])
+                                       rule=self.p["combination_rule"], kernel=self.p["kernel"])
             self.props_by_stamp: dict = {}
+            self.prims_by_stamp: dict = {}
             self.pending: list = []             # accepted observations not fused yet: (name, obs, msg, journaled)
             self.accepted_ids: set = set()      # request ids of the acknowledged path (also from the journal)
             self.journal = None
@@ -141,7 +145,7 @@ def make_node():
             self.create_timer(0.25, lambda: [p.poll() for p in self.belief_pubs.values()])
             self.last_stamp = None
             self.get_logger().info(f"fusing {len(self.state.order)} affordances: {', '.join(self.state.order)} "
-                                   f"(rule {self.p['combination_rule']}, sigma_pos {self.p['sigma_pos']:g} m, "
+                                   f"(rule {self.p['combination_rule']}, kernel {self.p['kernel']}, sigma_pos {self.p['sigma_pos']:g} m, "
                                    f"sigma_rot {self.p['sigma_rot']:.3g} rad)")
 
         # -- inputs -------------------------------------------------------------------------
@@ -151,12 +155,14 @@ def make_node():
                 self.get_logger().warning(f"/primitives: skipped {line}")
             stamp = (msg.markers[0].header.stamp.sec, msg.markers[0].header.stamp.nanosec) if msg.markers else (0, 0)
             self.props_by_stamp[stamp] = PropertyTable(self.hierarchy.property_masses(prims), [p.id for p in prims])
+            self.prims_by_stamp[stamp] = prims
             for old in sorted(self.props_by_stamp)[:-4]:
                 del self.props_by_stamp[old]
+                self.prims_by_stamp.pop(old, None)
             if self.state.generation is not None and (stamp == self.state.generation or not self.state.ready):
                 if stamp != self.state.generation:
                     self.get_logger().warning("no /primitives with the stamp of the visual grids; using the newest")
-                self.state.set_properties(self.props_by_stamp[stamp])
+                self.state.set_properties(self.props_by_stamp[stamp], self.prims_by_stamp[stamp])
                 self.publish(self.state.order)
 
         def on_scene_part(self, add, msg, topic):
@@ -180,7 +186,8 @@ def make_node():
                 grid, scene_index, meta = self.scene.grid(name, msg)
                 stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
                 adopted = self.state.offer_visual(name, grid, scene_index, stamp,
-                                                  props=self.props_by_stamp.get(stamp))
+                                                  props=self.props_by_stamp.get(stamp),
+                                                  primitives=self.prims_by_stamp.get(stamp))
             except (ValueError, IndexError) as exc:     # GridMessageError, EvidenceError and whatever a bad
                 self.waiting.pop(name, None)           # message trips below them: dropped, never fatal
                 self.get_logger().warning(f"/affordances/{name}/visual_masses: dropped: {type(exc).__name__}: {exc}")

@@ -304,8 +304,8 @@ def make_node():
                     [cmd.observation], frame_id="world", stamp=self.get_clock().now().to_msg()))
                 self.summary.pilot_observations += 1
                 o = cmd.observation
-                where = f"primitive {cmd.primitive_id}" if cmd.primitive_id is not None else \
-                    f"({', '.join(f'{v:.3f}' for v in o.positions[0])})"
+                where = f"({', '.join(f'{v:.3f}' for v in o.positions[0])})" + (
+                    f" on primitive {cmd.primitive_id}" if cmd.primitive_id is not None else "")
                 self.accept(f"evidence {'a+' if o.belief > 0 else 'a-'} on {cmd.affordance} at {where}, eta {o.eta:g}")
             elif isinstance(cmd, pc.ExecutorCommand):
                 self.call_executor(client_id, cmd)

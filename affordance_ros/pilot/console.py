@@ -210,14 +210,15 @@ def _evidence(name: str, msg: dict, limits: EvidenceLimits, primitives: dict) ->
     if not (0.0 < sigma_rot < 2.0 * math.pi):
         raise _Bad("sigma_rot must lie in (0, 2 pi) radians")
     pid = None
-    if "pose" in msg:
-        _frame(msg)
-        pos, q = _pose(msg["pose"], "pose")
-    elif "primitive_id" in msg:
+    if "primitive_id" in msg:
         raw = msg["primitive_id"]
         if isinstance(raw, bool) or not isinstance(raw, int) or raw not in primitives:
             raise _Bad("primitive_id is not one of the current primitives")
         pid = int(raw)
+    if "pose" in msg:            # a pose, on the primitive it names if it names one
+        _frame(msg)
+        pos, q = _pose(msg["pose"], "pose")
+    elif pid is not None:
         pos, radius = primitive_centre(primitives[pid])
         q = (0.0, 0.0, 0.0, 1.0)
         if sigma_pos is None:        # the statement covers the primitive
@@ -228,7 +229,7 @@ def _evidence(name: str, msg: dict, limits: EvidenceLimits, primitives: dict) ->
     try:
         obs = SelectiveObservation.create(positions=list(pos), quaternions=list(q), belief=b, disbelief=d, eta=eta,
                                           sigma_pos=sigma_pos if sigma_pos is not None else limits.sigma_pos,
-                                          sigma_rot=sigma_rot)
+                                          sigma_rot=sigma_rot, primitive_id=-1 if pid is None else pid)
     except BeliefError as exc:
         raise _Bad(str(exc)) from None
     return Evidence(name, obs, pid)

@@ -148,6 +148,7 @@ def observations_to_msg(observations, *, frame_id: str = "world", stamp=None):
         arr["eta"][j] = o.eta
         arr["sigma_pos"][j] = o.sigma_pos
         arr["sigma_rot"][j] = o.sigma_rot
+        arr["primitive_id"][j] = o.primitive_id
     return create_cloud(arr, fields, frame_id=frame_id, stamp=stamp, is_dense=True)
 
 
@@ -186,26 +187,36 @@ def msg_to_observations(msg, *, sigma_pos: float, sigma_rot: float, max_points: 
         q = np.array([[row[n] for n in _pose_names(s)[1]] for s in ["", "2"][:e_count]], dtype=np.float64)
         sp = float(row["sigma_pos"]) if "sigma_pos" in names else sigma_pos
         sr = float(row["sigma_rot"]) if "sigma_rot" in names else sigma_rot
+        pid = int(row["primitive_id"]) if "primitive_id" in names else -1
         try:
             out.append(SelectiveObservation.create(pos, q, float(row["belief"]), float(row["disbelief"]),
-                                                   float(row["eta"]), sp, sr, uncertainty=float(row["uncertainty"])))
+                                                   float(row["eta"]), sp, sr, uncertainty=float(row["uncertainty"]),
+                                                   primitive_id=pid))
         except BeliefError as exc:
             raise GridMessageError(f"observation {j}: {exc}") from None
     return out
 
 
 @lru_cache(maxsize=None)
-def _canonical_layout(bimanual: bool):
-    """(field signature, dtype) of the layout observations_to_msg writes (all fields, packed)."""
-    specs = packed_fields(observation_fields(bimanual=bimanual, optional=True))
+def _canonical_layout(bimanual: bool, with_primitive: bool = True):
+    """(field signature, dtype) of the layout observations_to_msg writes (all fields, packed); without
+    ``with_primitive`` the layout it wrote before observations carried their primitive."""
+    fields = [f for f in observation_fields(bimanual=bimanual, optional=True)
+              if with_primitive or f[0] != "primitive_id"]
+    specs = packed_fields(fields)
     return tuple((f.name, f.offset, f.datatype, f.count) for f in specs), structured_dtype(specs)
 
 
 def _canonical_observations(msg, bimanual: bool, max_points: int):
-    """The rows of a message in exactly the layout observations_to_msg writes, read without the
-    general checks (which cost more than the fusion of one observation); None for any other layout."""
-    signature, dtype = _canonical_layout(bimanual)
-    if tuple((f.name, f.offset, f.datatype, f.count) for f in msg.fields) != signature:
+    """The rows of a message in exactly the layout observations_to_msg writes (or wrote before the
+    primitive_id field), read without the general checks (which cost more than the fusion of one
+    observation); None for any other layout."""
+    got = tuple((f.name, f.offset, f.datatype, f.count) for f in msg.fields)
+    for with_primitive in (True, False):
+        signature, dtype = _canonical_layout(bimanual, with_primitive)
+        if got == signature:
+            break
+    else:
         return None
     n = int(msg.height) * int(msg.width)
     if msg.is_bigendian or int(msg.height) != 1 or int(msg.point_step) != dtype.itemsize \
@@ -235,6 +246,7 @@ def _observations_at_once(arr, names, e_count: int, sigma_pos: float, sigma_rot:
     sp = arr["sigma_pos"].astype(np.float64) if "sigma_pos" in names else np.full(n, float(sigma_pos))
     sr = arr["sigma_rot"].astype(np.float64) if "sigma_rot" in names else np.full(n, float(sigma_rot))
     eta = arr["eta"].astype(np.float64)
+    pid = arr["primitive_id"].astype(np.int64) if "primitive_id" in names else np.full(n, -1, dtype=np.int64)
     try:
         if not np.all(np.isfinite(pos)):
             return None
@@ -243,9 +255,9 @@ def _observations_at_once(arr, names, e_count: int, sigma_pos: float, sigma_rot:
     except BeliefError:
         return None
     ok = np.isfinite(eta) & (eta >= 0.0) & (eta <= 1.0) & np.isfinite(sp) & (sp > 0) & np.isfinite(sr) \
-        & (sr > 0) & (sr < 2 * np.pi)
+        & (sr > 0) & (sr < 2 * np.pi) & (pid >= -1)
     if not np.all(ok):
         return None
     b, d = m.belief.tolist(), m.disbelief.tolist()
-    eta_l, sp_l, sr_l = eta.tolist(), sp.tolist(), sr.tolist()
-    return [SelectiveObservation(pos[j], q[j], b[j], d[j], eta_l[j], sp_l[j], sr_l[j]) for j in range(n)]
+    eta_l, sp_l, sr_l, pid_l = eta.tolist(), sp.tolist(), sr.tolist(), pid.tolist()
+    return [SelectiveObservation(pos[j], q[j], b[j], d[j], eta_l[j], sp_l[j], sr_l[j], pid_l[j]) for j in range(n)]

@@ -499,12 +499,16 @@ class Executor:
         self.experiment, self.wait, self.current = None, None, None
         self.count += 1
         self.backoff.succeeded(t.primitive_id)
+        # An outcome of the hand on the primitive (held, closed on air, gave way) names the primitive, so fusion
+        # may spread it along it; reachability is a matter of the arm, not of the primitive's shape: Eq. 8.
         if outcome.reason == "unreachable":
             eta, sp, sr = self.cfg.eta_unreachable, self.cfg.sigma_pos_unreachable, self.cfg.sigma_rot_unreachable
+            pid = -1
         else:
             eta, sp, sr = self.cfg.eta, self.cfg.sigma_pos, self.cfg.sigma_rot
+            pid = int(t.primitive_id)
         where = t.position if outcome.position is None else np.asarray([outcome.position], dtype=float)
-        obs = observation_for(outcome, where, t.quaternion, eta=eta, sigma_pos=sp, sigma_rot=sr)
+        obs = observation_for(outcome, where, t.quaternion, eta=eta, sigma_pos=sp, sigma_rot=sr, primitive_id=pid)
         self.last_outcome = f"{outcome.reason} ({outcome.value:.3f})"
         self.log.info(f"experiment {self.count} on primitive {t.primitive_id}: {outcome.reason} "
                       f"(value {outcome.value:.3f}) -> observation b={obs.belief:g} d={obs.disbelief:g} eta={eta:g}")

@@ -86,9 +86,14 @@ def support_outcome(surface_z: float, sole_z: float, before_z: float | None, aft
 
 
 def observation_for(outcome: Outcome, position, quaternion, *, eta: float, sigma_pos: float,
-                    sigma_rot: float) -> SelectiveObservation:
-    """The selective observation an experiment produces: certain a+ or a- at the tried pose, scaled by eta."""
+                    sigma_rot: float, primitive_id: int = -1) -> SelectiveObservation:
+    """The selective observation an experiment produces: certain a+ or a- at the tried pose, scaled by eta.
+
+    ``primitive_id`` names the primitive the experiment was made on (fusion
+    may then spread it in that primitive's frame); -1: not said.
+    """
     if outcome.exists is None:
         raise ValueError("no experiment happened: there is no observation to make")
     b, d = (1.0, 0.0) if outcome.exists else (0.0, 1.0)
-    return SelectiveObservation.create(position, quaternion, b, d, eta, sigma_pos, sigma_rot)
+    return SelectiveObservation.create(position, quaternion, b, d, eta, sigma_pos, sigma_rot,
+                                       primitive_id=primitive_id)
