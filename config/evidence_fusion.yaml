@@ -11,6 +11,7 @@ evidence_fusion:
     kernel: primitive_frame                   # primitive_frame (spread in the frame of the observation's primitive, onto no other) or isotropic (Eq. 8, the paper's baseline)
     journal_path: ~/.ros/affordance_ros/evidence_journal.jsonl # append-only journal of accepted observations, replayed on start; empty = no journal
     journal_fsync: true                       # fsync the journal before its records are applied (crash-safe)
+    map_id: ''                                # the map (scene) the evidence belongs to: records carry it, only its records are replayed; '' = the unnamed map
     frame_id: world                           # frame of published grids and markers
     max_points: 5000000                       # belief grids with more poses are rejected
     marker_max_points: 20000                  # points per affordance in /affordances/markers (subsampled)

@@ -16,7 +16,7 @@ nodes:
     parameters: {use_sim_time: true}
   - name: evidence_fusion
     executable: evidence_fusion
-    parameters: {use_sim_time: true}
+    parameters: {map_id: kitchen, use_sim_time: true}
   - name: validation_executor
     executable: validation_executor
     parameters: {use_sim_time: true, affordance: g_prismatic, robot: armar3, max_experiments: 20,

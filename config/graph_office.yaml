@@ -17,4 +17,4 @@ nodes:
     parameters: {affordances: [support, lean], spacing: 0.05, orientations: 8}
   - name: evidence_fusion
     executable: evidence_fusion
-    parameters: {affordances: [support, lean]}
+    parameters: {map_id: office, affordances: [support, lean]}

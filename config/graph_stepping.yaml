@@ -12,7 +12,7 @@ nodes:
     parameters: {use_sim_time: true, affordances: [support]}
   - name: evidence_fusion
     executable: evidence_fusion
-    parameters: {use_sim_time: true, affordances: [support]}
+    parameters: {map_id: stepping, use_sim_time: true, affordances: [support]}
   - name: validation_executor
     executable: validation_executor
     parameters: {use_sim_time: true, affordance: support, robot: armar4, max_experiments: 12,

@@ -59,7 +59,7 @@ def graph_for(scene: str, experiments: int, out: Path, rtf: float, extra_executo
         NodeSpec("primitive_extractor", "primitive_extractor", {**sim, "max_frames": 1}),
         NodeSpec("belief_evaluator", "belief_evaluator", {**sim, "affordances": [a]}),
         NodeSpec("evidence_fusion", "evidence_fusion",
-                 {**sim, "affordances": [a], "journal_path": str(out / f"{scene}_journal.jsonl")}),
+                 {**sim, "affordances": [a], "journal_path": str(out / f"{scene}_journal.jsonl"), "map_id": scene}),
         NodeSpec("validation_executor", "validation_executor",
                  {**sim, "affordance": a, "robot": s["robot"], "max_experiments": experiments,
                   **s.get("executor", {}), **(extra_executor or {})}),

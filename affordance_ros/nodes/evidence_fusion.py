@@ -33,6 +33,8 @@ PARAMS = [
     Param("journal_path", "~/.ros/affordance_ros/evidence_journal.jsonl",
           "append-only journal of accepted observations, replayed on start; empty = no journal"),
     Param("journal_fsync", True, "fsync the journal before its records are applied (crash-safe)"),
+    Param("map_id", "", "the map (scene) the evidence belongs to: new journal records carry it and only its records "
+          "are replayed on start (other maps' records stay in the file); '' = the unnamed map"),
     Param("frame_id", "world", "frame of published grids and markers"),
     Param("max_points", 5_000_000, "belief grids with more poses are rejected", (1, 50_000_000)),
     Param("marker_max_points", 20000, "points per affordance in /affordances/markers (subsampled)", (1, 1_000_000)),
@@ -94,12 +96,17 @@ def make_node():
                     self.get_logger().warning(w)
                 restored = 0
                 self.accepted_ids.update(rec.id for rec in self.journal.records if rec.id)
-                for rec in self.journal.records:
+                mine = self.journal.of_map(self.p["map_id"])
+                for rec in mine:
                     if rec.affordance in self.state.names:
                         self.state.add_observations(rec.affordance, rec.observations)
                         restored += len(rec.observations)
-                self.get_logger().info(f"journal {path}: restored {restored} observation(s) "
-                                       f"from {len(self.journal.records)} record(s)")
+                others = sorted({r.map for r in self.journal.records} - {self.p["map_id"]})
+                self.get_logger().info(
+                    f"journal {path}: restored {restored} observation(s) from {len(mine)} record(s) of map "
+                    f"{self.p['map_id']!r}" + (f"; {len(self.journal.records) - len(mine)} record(s) of other maps "
+                                               f"({', '.join(repr(m) for m in others)}) kept, not replayed"
+                                               if others else ""))
             latched = latched_qos()
             self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
             self.scene = compact.SceneGrids()
@@ -256,6 +263,7 @@ def make_node():
                 where = "in memory only (no journal)"
                 if self.journal is not None:
                     rec = self.journal.append(entry.affordance, obs, source=SERVICE, id=entry.request_id,
+                                              map=self.p["map_id"],
                                               stamp=(entry.msg.header.stamp.sec, entry.msg.header.stamp.nanosec))
                     where = f"journal record {rec.seq}"
                 self.accepted_ids.add(entry.request_id)
@@ -282,6 +290,7 @@ def make_node():
                 for name, obs, msg, journaled in batch:
                     if not journaled:
                         self.journal.append(name, obs, source=f"/affordances/{name}/observation", sync=False,
+                                            map=self.p["map_id"],
                                             stamp=(msg.header.stamp.sec, msg.header.stamp.nanosec))
                 self.journal.sync()
             by_name: dict = {}
