@@ -8,7 +8,7 @@ evidence_fusion:
     sigma_rot: 0.39269908169872414            # default rotational spread of a selective observation, radians
     kernel_cutoff: 1.0e-09                    # kernel values below this are treated as zero (bounded support; 0 = exact)
     combination_rule: dempster                # dempster (the paper's) or yager (conflict becomes uncertainty)
-    kernel: primitive_frame                   # primitive_frame (spread in the frame of the observation's primitive, onto no other) or isotropic (Eq. 8, the paper's baseline)
+    kernel: isotropic                         # isotropic (Eq. 8, the paper's; measured better, docs/validation.md) or primitive_frame (spread in the frame of the observation's primitive, onto no other)
     journal_path: ~/.ros/affordance_ros/evidence_journal.jsonl # append-only journal of accepted observations, replayed on start; empty = no journal
     journal_fsync: true                       # fsync the journal before its records are applied (crash-safe)
     map_id: ''                                # the map (scene) the evidence belongs to: records carry it, only its records are replayed; '' = the unnamed map

@@ -102,7 +102,7 @@ def test_a_restart_in_another_map_starts_from_visual_evidence(tmp_path, scene):
         # another map: the visual evidence only (up to the float32 masses it crossed as)
         np.testing.assert_allclose(got["stepping"].belief, visual.belief, atol=1e-7)
         # its own map: the kitchen's grasp, replayed
-        ref = make_state(scene, names=["g_prismatic"])
+        ref = make_state(scene, names=["g_prismatic"], kernel="isotropic")     # the node's default
         ref.add_observations("g_prismatic", [o])
         np.testing.assert_allclose(got["kitchen"].belief, ref.joint("g_prismatic").belief, atol=1e-6)
         on = g.poses.primitive_ids == BAR.id

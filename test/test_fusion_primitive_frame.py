@@ -31,6 +31,7 @@ def scene():
 
 def make_state(scene, primitives=PRIMS, **kw):
     visual, layout = scene
+    kw.setdefault("kernel", "primitive_frame")
     st = EvidenceState(H, **kw)
     st.set_properties(PropertyTable(H.property_masses(PRIMS), [p.id for p in PRIMS]), primitives=primitives)
     for n in st.order:
@@ -122,6 +123,7 @@ def test_the_parameter_and_observations_without_a_primitive(scene):
     eq8.add_observations("g_prismatic", [named])
     plain = make_state(scene)
     plain.add_observations("g_prismatic", [unnamed])
+    assert EvidenceState(H).kernel == "isotropic"              # the default (docs/validation.md)
     m = named.generalize(g.poses.positions, g.poses.quaternions, plain.cutoff)
     expected, _ = dempster(g.masses, m)
     for st in (eq8, plain):          # isotropic kernel, or no primitive named: Eq. 8, the paper's baseline

@@ -73,7 +73,7 @@ if the primitive comes back)."""
 
 class EvidenceState:
     def __init__(self, hierarchy: Hierarchy, names=None, *, cutoff: float = DEFAULT_CUTOFF, rule: str = "dempster",
-                 kernel: str = "primitive_frame"):
+                 kernel: str = "isotropic"):
         if kernel not in KERNELS:
             raise EvidenceError(f"unknown kernel {kernel!r} (known: {', '.join(KERNELS)})")
         self.kernel = kernel

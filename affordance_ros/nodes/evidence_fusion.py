@@ -27,9 +27,10 @@ PARAMS = [
     Param("kernel_cutoff", 1e-9, "kernel values below this are treated as zero (bounded support; 0 = exact)",
           (0.0, 0.1)),
     Param("combination_rule", "dempster", "dempster (the paper's) or yager (conflict becomes uncertainty)"),
-    Param("kernel", "primitive_frame", "how an observation is spread: primitive_frame (in the frame of the primitive "
-          "it names: along a bar, around its axis, across a plane, onto no other primitive) or isotropic (Eq. 8, the "
-          "paper's baseline); observations that name no primitive always get Eq. 8"),
+    Param("kernel", "isotropic", "how an observation is spread: isotropic (Eq. 8, the paper's; the default: it scored "
+          "higher in experiments.strategies, docs/validation.md) or primitive_frame (in the frame of the primitive it "
+          "names: along a bar, around its axis, across a plane, onto no other primitive); observations that name no "
+          "primitive always get Eq. 8"),
     Param("journal_path", "~/.ros/affordance_ros/evidence_journal.jsonl",
           "append-only journal of accepted observations, replayed on start; empty = no journal"),
     Param("journal_fsync", True, "fsync the journal before its records are applied (crash-safe)"),
