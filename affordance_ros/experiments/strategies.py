@@ -51,7 +51,7 @@ def setup(bag, sample_path):
 def run(strategy: str, h, perceived, grid, rows, at, *, experiments: int, kernel: str, seed: int = 0,
         max_attempts: int = 6, threshold: float = 0.3, eta: float = 0.8, sigma_pos: float = 0.03,
         sigma_rot: float = 0.1, eta_unreachable: float = 0.8, sigma_pos_unreachable: float = 0.01,
-        sigma_rot_unreachable: float = 0.1) -> list[dict]:
+        sigma_rot_unreachable: float = 0.1, outcomes: str = "both") -> list[dict]:
     """One strategy's curve: a dict per experiment (F1 against the judge, primitives meeting the stopping rule)."""
     from ..affordances.index import PropertyTable
     from ..core.generalization import SelectiveObservation
@@ -126,8 +126,9 @@ def run(strategy: str, h, perceived, grid, rows, at, *, experiments: int, kernel
         r = int(cand[i])
         tried.add(r)
         reading = rows[sample_at[r][0]]["outcome"].split(":")[0]
-        if reading in READING:
-            unreachable = reading == "unreachable"
+        unreachable = reading == "unreachable"
+        used = outcomes == "both" or (outcomes == "reach") == unreachable    # the ablation: which kind counts
+        if reading in READING and used:
             b = 1.0 if READING[reading] else 0.0
             o = SelectiveObservation.create(
                 g.poses.positions[r, 0], g.poses.quaternions[r, 0], b, 1.0 - b,
@@ -158,6 +159,8 @@ def main(argv=None) -> int:
                    default=["primitive_frame", "isotropic"])
     p.add_argument("--target", type=float, default=0.95, help="F1 (physical truth) to reach")
     p.add_argument("--max-attempts", type=int, default=6)
+    p.add_argument("--ablation", action="store_true",
+                   help="instead: C_a with reach outcomes only / physical grasp outcomes only / both, per kernel")
     a = p.parse_args(argv)
     h, perceived, grid, rows, at = setup(a.bag, a.sample)
     from .physical_truth import grid_score
@@ -165,6 +168,16 @@ def main(argv=None) -> int:
     f0 = grid_score(grid, rows)["f1_physical"]
     print(f"visual F1 (physical truth) {f0:.3f}; {int(np.sum(at >= 0))} of {len(rows)} sample poses on the grid",
           file=sys.stderr)
+    if a.ablation:
+        print("| kernel | outcomes fused (C_a) | F1 after the last | best F1 | change from visual |")
+        print("|---|---|---:|---:|---:|")
+        for kernel in a.kernel:
+            for outcomes in ("reach", "physical", "both"):
+                s = summary(run("ca", h, perceived, grid, rows, at, experiments=a.experiments, kernel=kernel,
+                                max_attempts=a.max_attempts, outcomes=outcomes), a.target)
+                print(f"| {kernel} | {outcomes} | {s['f1_end']:.3f} | {s['f1_best']:.3f} | {s['f1_end'] - f0:+.3f} |",
+                      flush=True)
+        return 0
     print(f"| kernel | strategy | runs | experiments run | to F1 >= {a.target:g} | F1 after the last "
           f"(mean, min-max) | best F1 | handles meeting max m(X) < 0.3 |")
     print("|---|---|---:|---:|---:|---:|---:|---:|")
