@@ -22,7 +22,7 @@ nodes:
   - name: evidence_fusion
     executable: evidence_fusion
     host: workstation
-    parameters: {use_sim_time: true}
+    parameters: {map_id: kitchen, use_sim_time: true}
   - name: validation_executor
     executable: validation_executor
     host: robot
