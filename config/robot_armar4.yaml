@@ -65,13 +65,18 @@ arms:
     tcp: arml_wri2
     hand: left
 
+# foot: the sole's outline in the sole frame (x forward), for stance and fit checks: the extent of legl_ank2's
+# collision mesh (pybullet getMeshData, inertial frame) at the home posture, robot facing +x: x -0.065..0.16,
+# y 0.026..0.146 with the sole frame at (0.065, 0.096): 0.225 x 0.12 m, centred 1.75 cm behind, 1 cm inside it.
 legs:
   left:
     joints: [legl_hip1_joint, legl_hip2_joint, legl_hip3_joint, legl_knee_joint, legl_ank1_joint, legl_ank2_joint]
     sole: legl_sole
+    foot: {length: 0.225, width: 0.12, offset: [-0.0175, -0.01]}
   right:
     joints: [legr_hip1_joint, legr_hip2_joint, legr_hip3_joint, legr_knee_joint, legr_ank1_joint, legr_ank2_joint]
     sole: legr_sole
+    foot: {length: 0.225, width: 0.12, offset: [-0.0175, 0.01]}
 
 hands:
   right:

@@ -22,11 +22,11 @@ validation_executor:
     min_closure: 0.1                          # hand closure (0 open, 1 closed) below which the fingers are jammed, not around a bar: no grasp ('blocked')
     arm: right                                # arm (and its hand) for grasps
     leg: left                                 # leg (and its sole) for support presses
-    press_station: [-0.31, -0.096]            # where the robot stands relative to a press point (x, y in its heading frame)
     press_depth: 0.05                         # how far past the seen surface the foot is pushed, metres
     heading: 0.0                              # yaw the legged robot faces while pressing, radians
-    stance_clearance: 0.16                    # a press point moves towards the robot until its station is this far outside the pressed surface (the standing foot must not be on it), metres
-    foot_margin: 0.06                         # a moved press point stays this far inside the surface's edge, else the pose is unreachable, metres
+    stance_clearance: 0.02                    # the standing foot's outline keeps this far from every perceived surface above the floor (it stands on the floor, never on the pressed surface), metres
+    edge_margin: 0.01                         # the pressing foot's whole outline stays this far inside the pressed surface's polygon (it presses at the near edge), metres
+    min_load: 20.0                            # a sole above the surface with the pressing leg's largest joint effort below this never touched it: no outcome ('no_contact'), N m
     base_tolerance: [0.01, 0.03]              # base goal reached within (metres, radians)
     joint_tolerance: 0.03                     # a trajectory counts as done within this of its end, radians
     sensor_timeout: 5.0                       # abort the experiment when /joint_states is silent this long (wall s)

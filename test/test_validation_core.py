@@ -147,24 +147,30 @@ def test_plane_footprints_are_obstacles_but_not_the_floor():
     assert [o.name for o in obstacles_from_primitives([top, floor])] == ["plane_1"]
 
 
-def test_press_points_move_back_until_the_stance_is_off_the_board():
+def test_press_points_go_to_the_near_edge_with_the_whole_foot_on_the_surface():
+    from affordance_ros.robot.legs import convex_margin
     from affordance_ros.robot.spec import load_robot_spec
     from affordance_ros.validation.planning import PressPlanner
 
-    pp = PressPlanner(load_robot_spec("armar4"), station_offset=(-0.31, -0.096))
+    pp = PressPlanner(load_robot_spec("armar4"))
     board = Plane(7, np.array([0, 0, 1.0]), -0.11, np.array([[0.22, -1.05, 0.11], [0.67, -1.05, 0.11],
                                                               [0.67, -0.75, 0.11], [0.22, -0.75, 0.11]]))
-    near = pp.clear_press_point([0.30, -0.9, 0.11], board)       # station at x -0.01: 0.23 m off the board
-    np.testing.assert_allclose(near, [0.30, -0.9, 0.11])
-    deep = pp.clear_press_point([0.60, -0.9, 0.11], board)       # moved back until the station is 0.16 m off
-    assert deep[0] == pytest.approx(0.37, abs=0.011) and deep[1] == pytest.approx(-0.9)
-    assert 0.22 - pp.station(deep)[0] >= 0.16 - 1e-9
-    assert pp.clear_press_point([0.60, -0.9, 0.11], board, stance_clearance=0.5) is None   # foot would leave it
+    foot = pp.foot
+    heel = foot.length / 2 - foot.offset[0]                       # sole frame to the back of the foot
+    for target in ([0.30, -0.9, 0.11], [0.60, -0.9, 0.11]):      # wherever on the board: at its near edge
+        p = pp.foot_point(np.array(target), board, 0.0)
+        assert p[0] == pytest.approx(0.22 + heel + pp.edge_margin, abs=0.006) and p[1] == pytest.approx(-0.9)
+        assert p[2] == pytest.approx(0.11)
+        corners = foot.corners(np.array([[1, 0, 0, p[0]], [0, 1, 0, p[1]], [0, 0, 1, p[2]], [0, 0, 0, 1.0]]))
+        assert convex_margin(corners, board.polygon[:, :2]).min() >= pp.edge_margin - 1e-9
+    side = pp.foot_point(np.array([0.45, -0.9, 0.11]), board, math.pi / 2)     # from the side: the right edge
+    assert side[1] == pytest.approx(-1.05 + heel + pp.edge_margin, abs=0.006) and side[0] == pytest.approx(0.45)
     strip = Plane(8, np.array([0, 0, 1.0]), -0.11, np.array([[0.22, -1.05, 0.11], [0.30, -1.05, 0.11],
                                                               [0.30, -0.75, 0.11], [0.22, -0.75, 0.11]]))
-    assert pp.clear_press_point([0.28, -0.9, 0.11], strip) is None                       # 2 cm inside its edge
+    assert pp.foot_point(np.array([0.28, -0.9, 0.11]), strip, 0.0) is None            # 8 cm: the foot fits nowhere
     floor = Plane(0, np.array([0, 0, 1.0]), 0.0, np.array([[-3, -3, 0], [3, -3, 0], [3, 3, 0], [-3, 3, 0.0]]))
-    np.testing.assert_allclose(pp.clear_press_point([0.45, 0.57, 0.0], floor), [0.45, 0.57, 0.0])  # stands on it
+    plan = pp.plan(np.array([0.45, 0.57, 0.0]), floor, [floor], {})
+    assert not plan.ok and plan.reason.startswith("ground")                                # it stands on it
 
 
 # --- whole experiments against the simulator (no ROS) ----------------------------------------------
@@ -266,6 +272,7 @@ def test_support_press_tells_fixed_from_loose(loose):
         t = strategy.Target(a.primitive_id, 0, np.array([a.details["press_point"]]), np.array([[1.0, 0, 0, 0]]),
                             1.0, 0.5)
         out = run(w, ex.support_press(SimRobot(w), PressPlanner(w.spec), t, plane, w.spec.home,
+                                      primitives=[p.primitive for p in gt.primitives],
                                       tol=ex.Tolerances(base_position=0.005, base_yaw=0.01)))
         assert out.exists is (not loose), out
         assert (out.value > 0.015) is loose

@@ -136,6 +136,10 @@ class SimRobot:
     def joints(self):
         return self.w.joint_states().as_dict()
 
+    def efforts(self):
+        js = self.w.joint_states()
+        return dict(zip(js.names, (float(v) for v in js.efforts)))
+
     def base(self):
         return self.w.base_pose2d()
 

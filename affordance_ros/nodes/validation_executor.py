@@ -48,13 +48,14 @@ PARAMS = [
           "bar: no grasp ('blocked')", (0.0, 1.0)),
     Param("arm", "right", "arm (and its hand) for grasps"),
     Param("leg", "left", "leg (and its sole) for support presses"),
-    Param("press_station", [-0.31, -0.096], "where the robot stands relative to a press point (x, y in its heading frame)"),
     Param("press_depth", 0.05, "how far past the seen surface the foot is pushed, metres", (0.0, 0.2)),
     Param("heading", 0.0, "yaw the legged robot faces while pressing, radians", (-7.0, 7.0)),
-    Param("stance_clearance", 0.16, "a press point moves towards the robot until its station is this far outside "
-          "the pressed surface (the standing foot must not be on it), metres", (0.0, 2.0)),
-    Param("foot_margin", 0.06, "a moved press point stays this far inside the surface's edge, else the pose is "
-          "unreachable, metres", (0.0, 1.0)),
+    Param("stance_clearance", 0.02, "the standing foot's outline keeps this far from every perceived surface above "
+          "the floor (it stands on the floor, never on the pressed surface), metres", (0.0, 2.0)),
+    Param("edge_margin", 0.01, "the pressing foot's whole outline stays this far inside the pressed surface's "
+          "polygon (it presses at the near edge), metres", (0.0, 1.0)),
+    Param("min_load", 20.0, "a sole above the surface with the pressing leg's largest joint effort below this "
+          "never touched it: no outcome ('no_contact'), N m", (0.0, 10000.0)),
     Param("base_tolerance", [0.01, 0.03], "base goal reached within (metres, radians)"),
     Param("joint_tolerance", 0.03, "a trajectory counts as done within this of its end, radians", (1e-4, 1.0)),
     Param("sensor_timeout", 5.0, "abort the experiment when /joint_states is silent this long (wall s)", (0.1, 600.0)),
@@ -119,8 +120,7 @@ def make_node():
             tol = Tolerances(joint=self.p["joint_tolerance"], base_position=self.p["base_tolerance"][0],
                              base_yaw=self.p["base_tolerance"][1])
             self.ex = Executor(config, load_robot_spec(self.p["robot"]), self.get_logger(), self, arm=self.p["arm"],
-                               leg=self.p["leg"], press_station=self.p["press_station"],
-                               press_depth=self.p["press_depth"], tolerances=tol)
+                               leg=self.p["leg"], press_depth=self.p["press_depth"], tolerances=tol)
             latched = latched_qos()
             self.create_subscription(PointCloud2, f"/affordances/{a}/belief", self.on_belief, latched)
             self.create_subscription(MarkerArray, "/primitives", self.on_primitives, latched)
@@ -193,7 +193,8 @@ def make_node():
             if len(msg.name) != len(msg.position) or not all(map(math.isfinite, msg.position)):
                 self.get_logger().warning("/joint_states: malformed message ignored", throttle_duration_sec=5.0)
                 return
-            self.ex.on_joints(msg.name, msg.position)
+            self.ex.on_joints(msg.name, msg.position,
+                              msg.effort if len(msg.effort) == len(msg.name) else None)
 
         def on_base(self, msg):
             p, o = msg.pose.position, msg.pose.orientation

@@ -187,7 +187,7 @@ class Kinematics:
     def solve_ik(self, frame: str, target: np.ndarray, joints: Sequence[str], q0=None, *,
                  position_only: bool = False, rotation_weight: float = 0.5, damping: float = 0.05,
                  max_iterations: int = 200, max_step: float = 0.2, position_tolerance: float = 0.005,
-                 rotation_tolerance: float = 0.05, limit_margin: float = 1e-3) -> IKResult:
+                 rotation_tolerance: float = 0.05, limit_margin: float = 1e-3, free_yaw: bool = False) -> IKResult:
         """Damped-least-squares IK of ``frame`` to the world pose ``target``, moving only ``joints``.
 
         Each iteration solves ``dq = J^T (J J^T + damping^2 I)^-1 e`` for the
@@ -196,7 +196,10 @@ class Kinematics:
         at ``max_step`` rad (or m) and clips the result into the joint
         limits (shrunk by ``limit_margin``), so every returned
         configuration is within limits. Success = both errors within
-        tolerance.
+        tolerance. With ``free_yaw`` the rotation about the target's z axis
+        is left free (a flat sole: its z axis must match the target's, its
+        heading may not), and the rotation error is the angle between the
+        two z axes.
         """
         fid = self.model.getFrameId(frame)
         if fid >= len(self.model.frames):
@@ -211,6 +214,10 @@ class Kinematics:
         oMdes = pin.SE3(target_local[:3, :3], target_local[:3, 3])
         w = np.array([1, 1, 1, rotation_weight, rotation_weight, rotation_weight], dtype=float)
         rows = slice(0, 3) if position_only else slice(0, 6)
+        z_des = oMdes.rotation[:, 2]
+
+        def tilt(oMf) -> float:      # angle between the frame's z axis and the target's
+            return float(np.arctan2(np.linalg.norm(np.cross(oMf.rotation[:, 2], z_des)), oMf.rotation[:, 2] @ z_des))
         it = 0
         pos_err = rot_err = float("inf")
         for it in range(1, max_iterations + 1):
@@ -219,7 +226,18 @@ class Kinematics:
             # error expressed in the frame: log(oMf^-1 oMdes)
             err6 = pin.log6(oMf.actInv(oMdes)).vector
             pos_err = float(np.linalg.norm(oMdes.translation - oMf.translation))
-            rot_err = float(np.linalg.norm(err6[3:]))
+            if free_yaw:
+                # only the tilt counts: the rotation taking the frame's z onto the target's, in the frame
+                zf = oMf.rotation[:, 2]
+                axis = np.cross(zf, z_des)
+                s_ = float(np.linalg.norm(axis))
+                ang = tilt(oMf)
+                err6 = err6.copy()
+                err6[:3] = oMf.rotation.T @ (oMdes.translation - oMf.translation)   # no yaw coupling
+                err6[3:] = oMf.rotation.T @ (axis / s_ * ang) if s_ > 1e-12 else 0.0
+                rot_err = ang
+            else:
+                rot_err = float(np.linalg.norm(err6[3:]))
             if pos_err < position_tolerance and (position_only or rot_err < rotation_tolerance):
                 break
             J = pin.computeFrameJacobian(self.model, self.data, v, fid, pin.ReferenceFrame.LOCAL)[:, cols]
@@ -234,7 +252,7 @@ class Kinematics:
             pin.framesForwardKinematics(self.model, self.data, v)
             oMf = self.data.oMf[fid]
             pos_err = float(np.linalg.norm(oMdes.translation - oMf.translation))
-            rot_err = float(np.linalg.norm(pin.log3(oMf.rotation.T @ oMdes.rotation)))
+            rot_err = tilt(oMf) if free_yaw else float(np.linalg.norm(pin.log3(oMf.rotation.T @ oMdes.rotation)))
         ok = pos_err < position_tolerance and (position_only or rot_err < rotation_tolerance)
         return IKResult(q=self.q_dict(v), success=bool(ok), position_error=pos_err,
                         rotation_error=rot_err, iterations=it, joints=list(joints))

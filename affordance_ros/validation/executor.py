@@ -68,8 +68,9 @@ class ExecutorConfig:
     reach_check_budget: float = 0.25
     min_closure: float = 0.1
     heading: float = 0.0
-    stance_clearance: float = 0.16
-    foot_margin: float = 0.06
+    stance_clearance: float = 0.02
+    edge_margin: float = 0.01
+    min_load: float = 20.0
     sensor_timeout: float = 5.0
     belief_timeout: float = 20.0
     reset_jump: float = 0.1
@@ -167,7 +168,7 @@ class Executor:
     """The validation state machine; see the module docstring."""
 
     def __init__(self, config: ExecutorConfig, spec, log: Log, driver: Driver, *, arm: str = "right",
-                 leg: str = "left", press_station=(-0.31, -0.096), press_depth: float = 0.05,
+                 leg: str = "left", press_depth: float = 0.05,
                  tolerances: Tolerances | None = None, planner=None, wall: Callable[[], float] = time.monotonic):
         self.cfg = config
         self.spec = spec
@@ -179,7 +180,8 @@ class Executor:
         elif config.affordance == "g_prismatic":
             self.planner = GraspPlanner(spec, arm)
         else:
-            self.planner = PressPlanner(spec, leg, press_station, depth=press_depth)
+            self.planner = PressPlanner(spec, leg, depth=press_depth, stance_clearance=config.stance_clearance,
+                                        edge_margin=config.edge_margin)
         self.tol = tolerances or Tolerances()
         # what the robot senses and knows
         self.grid: BeliefGrid | None = None
@@ -187,6 +189,7 @@ class Executor:
         self.primitives: list = []
         self.obstacles: list = []                  # floor footprints of the perceived furniture
         self.q: dict = {}
+        self.effort: dict = {}
         self.q_wall: float | None = None
         self.base_xyyaw: tuple | None = None
         self.base_t = 0.0
@@ -217,6 +220,9 @@ class Executor:
     def joints(self) -> dict:
         return dict(self.q)
 
+    def efforts(self) -> dict:
+        return dict(self.effort)
+
     def base(self) -> tuple:
         return self.base_xyyaw
 
@@ -241,8 +247,11 @@ class Executor:
         if isinstance(self.planner, GraspPlanner):     # what reach checks plan around, once per scene
             self.obstacles = obstacles_from_primitives(self.primitives)
 
-    def on_joints(self, names: Sequence[str], positions: Sequence[float]) -> None:
+    def on_joints(self, names: Sequence[str], positions: Sequence[float],
+                  efforts: Sequence[float] | None = None) -> None:
         self.q.update(zip(names, positions))
+        if efforts is not None:
+            self.effort.update(zip(names, efforts))
         self.q_wall = self.wall()
 
     def on_base(self, x: float, y: float, yaw: float, stamp: float) -> None:
@@ -461,8 +470,7 @@ class Executor:
                 self.current = None
                 return
             self.experiment = support_press(self, self.planner, target, prim, self.spec.home, self.cfg.heading,
-                                            self.tol, stance_clearance=self.cfg.stance_clearance,
-                                            foot_margin=self.cfg.foot_margin)
+                                            self.tol, primitives=self.primitives, min_load=self.cfg.min_load)
         p = target.position[0]
         self.log.info(f"experiment {self.count + 1}: primitive {target.primitive_id} "
                       f"(attempt {self.attempts[target.primitive_id]}), pose ({p[0]:.2f}, {p[1]:.2f}, "
@@ -499,6 +507,15 @@ class Executor:
         self.experiment, self.wait, self.current = None, None, None
         self.count += 1
         self.backoff.succeeded(t.primitive_id)
+        measured = "".join(f", {k} {v:.3f}" for k, v in (outcome.details or {}).items() if isinstance(v, float))
+        if outcome.exists is None:        # no experiment happened (no contact, the ground it stands on)
+            if outcome.reason == "stands_on_it":
+                self.attempts[t.primitive_id] = max(self.attempts.get(t.primitive_id, 0), self.cfg.max_attempts)
+            self.last_outcome = outcome.reason
+            self.log.info(f"experiment {self.count} (primitive {t.primitive_id}) ended without evidence: "
+                          f"{outcome.reason}{measured}")
+            self.state = "idle"
+            return
         if outcome.reason == "unreachable":
             eta, sp, sr = self.cfg.eta_unreachable, self.cfg.sigma_pos_unreachable, self.cfg.sigma_rot_unreachable
         else:
@@ -507,7 +524,8 @@ class Executor:
         obs = observation_for(outcome, where, t.quaternion, eta=eta, sigma_pos=sp, sigma_rot=sr)
         self.last_outcome = f"{outcome.reason} ({outcome.value:.3f})"
         self.log.info(f"experiment {self.count} on primitive {t.primitive_id}: {outcome.reason} "
-                      f"(value {outcome.value:.3f}) -> observation b={obs.belief:g} d={obs.disbelief:g} eta={eta:g}")
+                      f"(value {outcome.value:.3f}) -> observation b={obs.belief:g} d={obs.disbelief:g} eta={eta:g}"
+                      f"{measured}")
         self.send([obs])
 
     def send(self, observations: list[SelectiveObservation]) -> None:

@@ -40,6 +40,7 @@ class Robot(Protocol):
 
     def now(self) -> float: ...
     def joints(self) -> dict: ...
+    def efforts(self) -> dict: ...                  # joint efforts as the driver reports them (N m / N)
     def base(self) -> tuple: ...
     def cloud(self) -> tuple: ...                   # (points (H, W, 3) or None, stamp float)
     def send_base(self, x: float, y: float, yaw: float) -> None: ...
@@ -121,38 +122,54 @@ def prismatic_grasp(robot: Robot, planner: GraspPlanner, target, cylinder, primi
 
 
 def support_press(robot: Robot, planner: PressPlanner, target, plane, home: dict, heading: float = 0.0,
-                  tol: Tolerances | None = None, sink_threshold: float = 0.015,
-                  move_threshold: float = 0.01, stance_clearance: float = 0.16,
-                  foot_margin: float = 0.06) -> Generator:
-    """Stand in front of the surface, press a foot onto it, tell from joints and camera whether it gave way.
+                  tol: Tolerances | None = None, primitives=(), sink_threshold: float = 0.015,
+                  move_threshold: float = 0.01, contact_gap: float = 0.01, min_load: float = 20.0) -> Generator:
+    """Stand beside the surface, press a foot onto it, tell from joints, efforts and camera whether it gave way.
 
-    The surface height is the perceived plane's height at the press point; the
-    sole's sensed height comes from the joint encoders; the camera compares the
-    rest of the surface (away from the foot) before and after the press.
+    The planner chooses the station, the press point (near edge of the
+    perceived polygon) and the leg motion from the robot model
+    (:meth:`PressPlanner.plan`). The surface height is the perceived plane's
+    at the press point; the sole's sensed height comes from the joint
+    encoders (FK), the load on the pressing leg from its joint efforts (what a
+    driver publishes on /joint_states), and the camera compares the rest of
+    the surface (away from the foot) before and after the press.
     """
     tol = tol or Tolerances()
-    p = planner.clear_press_point(np.asarray(target.position[0], dtype=float), plane, heading, stance_clearance,
-                                  foot_margin)
-    if p is None:
-        return Outcome(False, "unreachable", float("nan"))
-    yield from move_base(robot, planner.station(p, heading), tol)
+    plan = planner.plan(np.asarray(target.position[0], dtype=float), plane, primitives, home, heading)
+    if plan.reason.startswith("ground"):
+        return Outcome(None, "stands_on_it")          # both feet are on it already: nothing to press
+    if not plan.ok:
+        return Outcome(False, "unreachable", float("nan"), details={"why": plan.reason})
+    p = plan.point
+    yield from move_base(robot, plan.station, tol)
     planner.set_base(*robot.base())
     yield from run_motion(robot, planner.lean(robot.joints()), tol)
     t = robot.now()
     yield from fresh_cloud(robot, t, "the surface before pressing")
     before = region_height(robot.cloud()[0], plane.polygon, p[:2])
-    press, ok = planner.press(robot.joints(), p)
+    press, ok = planner.press(robot.joints(), p, plan.depth)
     if not ok:
-        return Outcome(False, "unreachable", float("nan"))
+        return Outcome(False, "unreachable", float("nan"), details={"why": "no press path from the reached station"})
     yield from run_motion(robot, press, tol)
     yield from settle(robot, 0.5, "foot settles")
-    sole = planner.sole_height(robot.joints())
+    q = robot.joints()
+    sole = planner.sole_height(q)
+    load = leg_load(robot.efforts(), planner.leg.joints)
     t = robot.now()
     yield from fresh_cloud(robot, t, "the surface after pressing")
     after = region_height(robot.cloud()[0], plane.polygon, p[:2])
-    outcome = support_outcome(float(p[2]), sole, before, after, sink_threshold, move_threshold)
-    yield from run_motion(robot, planner.release(robot.joints(), home), tol)
-    return replace(outcome, position=tuple(float(v) for v in p))
+    outcome = support_outcome(float(p[2]), sole, before, after, sink_threshold, move_threshold, load=load,
+                              contact_gap=contact_gap, min_load=min_load)
+    yield from run_motion(robot, planner.release(q, home), tol)
+    details = {"com_margin": plan.com_margin, "load": load, "sole": sole, "surface": float(p[2]),
+               "seen_before": before, "seen_after": after, "heading": plan.heading, "station": plan.station}
+    return replace(outcome, position=tuple(float(v) for v in p), details=details)
+
+
+def leg_load(efforts: dict, joints) -> float:
+    """Force proxy of a pressing leg: the largest |effort| (N m) over its joints (nan without efforts)."""
+    vals = [abs(float(efforts[j])) for j in joints if j in efforts and np.isfinite(efforts[j])]
+    return max(vals) if vals else float("nan")
 
 
 def drive(experiment: Generator, step: Callable[[], None], now: Callable[[], float],

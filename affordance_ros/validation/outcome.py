@@ -27,6 +27,7 @@ class Outcome:
     reason: str                  # "holding", "closed_on_air", "unreachable", "held", "gave_way", ...
     value: float = float("nan")  # the measured quantity (closure, sink depth, ...)
     position: tuple | None = None  # where the experiment acted, when not at the target pose (a moved press point)
+    details: dict | None = None    # what else the experiment measured (CoM margin, leg load, ...), for the log
 
 
 def hand_closure(positions: dict, joints, limits: dict) -> float:
@@ -76,12 +77,23 @@ def region_height(cloud_xyz: np.ndarray, polygon, exclude_xy, exclude_radius: fl
 
 
 def support_outcome(surface_z: float, sole_z: float, before_z: float | None, after_z: float | None,
-                    sink_threshold: float = 0.015, move_threshold: float = 0.01) -> Outcome:
-    """Did the pressed surface give way? From the sensed sole height and the seen surface before / after."""
+                    sink_threshold: float = 0.015, move_threshold: float = 0.01, *, load: float = float("nan"),
+                    contact_gap: float = 0.01, min_load: float = 20.0) -> Outcome:
+    """Did the pressed surface give way? From the sensed sole height, the leg's load and the seen surface.
+
+    * sole more than ``sink_threshold`` below the seen surface, or the seen
+      surface moved more than ``move_threshold``: ``gave_way``;
+    * sole more than ``contact_gap`` above the surface while the leg carries
+      less than ``min_load`` (N m, :func:`~.experiments.leg_load`): the foot
+      never touched it, ``no_contact`` (no evidence either way);
+    * otherwise ``held``. Without efforts (``load`` nan) only heights decide.
+    """
     sink = surface_z - sole_z
     moved = None if before_z is None or after_z is None else abs(after_z - before_z)
     if sink > sink_threshold or (moved is not None and moved > move_threshold):
         return Outcome(False, "gave_way", sink)
+    if -sink > contact_gap and (not np.isfinite(load) or load < min_load):
+        return Outcome(None, "no_contact", sink)
     return Outcome(True, "held", sink)
 
 

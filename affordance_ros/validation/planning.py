@@ -189,69 +189,199 @@ class GraspPlanner:
                 Motion("trajectory", n3, p3, label="home")]
 
 
-class PressPlanner:
-    """Support experiments for a legged robot with a fixed pelvis (ARMAR-4): press a foot onto the surface."""
+@dataclass
+class PressPlan:
+    """Where and how a foot press is made, or why it cannot be (every number from the robot model)."""
 
-    def __init__(self, spec, leg: str = "left", station_offset=(-0.31, -0.096), torso_pitch: float = 0.4,
-                 depth: float = 0.05):
+    ok: bool
+    reason: str
+    point: np.ndarray | None = None      # where the sole presses (the target, moved to the surface's near edge)
+    heading: float = 0.0                 # yaw the robot faces
+    station: tuple | None = None         # (x, y, yaw) of the pelvis
+    offset: tuple | None = None          # the sole relative to the pelvis, heading frame
+    motion: Motion | None = None         # the press planned from the home legs at the station
+    com_margin: float = float("nan")     # m: CoM floor projection inside (+) / outside (-) the standing foot
+    stance: np.ndarray | None = None     # (4, 2) the standing foot's outline
+    foot: np.ndarray | None = None       # (4, 2) the pressing foot's outline at the press
+    depth: float = float("nan")          # m past the seen surface the sole is commanded
+
+
+DEFAULT_OFFSETS = ((0.34, 0.096), (0.36, 0.096), (0.38, 0.096), (0.42, 0.096), (0.46, 0.096), (0.50, 0.096),
+                   (0.40, 0.196), (0.50, 0.196))
+"""Sole positions relative to the pelvis (forward, left; heading frame) tried for the pressing left foot,
+in this order. The standing foot's toe is 0.16 m ahead of the pelvis, so a press with the heel at a near
+edge needs at least 0.34 m to keep the standing foot 2 cm off that edge; the swinging foot's toe must stay
+behind the edge until the sole is above the surface, which a fixed pelvis manages for 0.2 m surfaces only
+from about 0.45 m (flat-sole IK, ``robot.legs.reaches``; docs/stepping.md)."""
+
+
+class PressPlanner:
+    """Support experiments for a legged robot with a fixed pelvis (ARMAR-4): press a foot onto the surface.
+
+    :meth:`plan` chooses, from the robot model and the perceived primitives
+    only: the heading (the configured one, then from either side), where the
+    sole goes (the target moved along the heading to the surface's near edge,
+    the whole foot outline ``edge_margin`` inside the polygon: a board lying
+    on something narrower tips there, and nowhere else does the foot test
+    more), and the station (pelvis pose) from :data:`DEFAULT_OFFSETS` whose
+    standing foot keeps ``stance_clearance`` from every perceived surface
+    above the floor (it stands on the floor, never on the pressed surface)
+    and from which the flat-sole IK (:mod:`affordance_ros.robot.legs`)
+    reaches the press within tolerance and joint limits. It reports the
+    centre-of-mass margin over the standing foot at the deepest press pose.
+    """
+
+    def __init__(self, spec, leg: str = "left", offsets=DEFAULT_OFFSETS, torso_pitch: float = 0.4,
+                 depth: float = 0.05, min_depth: float = 0.03, clearance: float = 0.04, stance_clearance: float = 0.02,
+                 edge_margin: float = 0.01, headings=(0.0, math.pi / 2, -math.pi / 2), ground_height: float = 0.03):
+        from ..robot.legs import Foot
+
         self.spec = spec
         self.leg = spec.legs[leg]
+        others = [k for k in spec.legs if k != leg]
+        self.stance_leg = spec.legs[others[0]]
         self.kin = spec.kinematics()
-        self.station_offset = tuple(float(v) for v in station_offset)
+        legs_cfg = spec.config.get("legs", {})
+        self.foot = Foot.from_config(legs_cfg.get(leg, {}).get("foot"))
+        self.stance_foot = Foot.from_config(legs_cfg.get(others[0], {}).get("foot"))
+        self.offsets = [tuple(float(v) for v in o) for o in offsets]
         self.torso_pitch = float(torso_pitch)
         self.depth = float(depth)
+        self.min_depth = min(float(min_depth), self.depth)
+        self.clearance = float(clearance)
+        self.stance_clearance = float(stance_clearance)
+        self.edge_margin = float(edge_margin)
+        self.headings = tuple(float(h) for h in headings)
+        self.ground_height = float(ground_height)
 
     def set_base(self, x: float, y: float, yaw: float) -> None:
         """The pelvis pose the kinematics use (a fixed-pelvis robot's model has no base joints)."""
         self.kin.base_pose = self.spec.urdf_root_pose(x, y, yaw)
 
-    def station(self, press_point, heading: float = 0.0) -> tuple:
-        """Where the robot stands (x, y, yaw) to press ``press_point`` with the foot, facing ``heading``."""
+    @staticmethod
+    def station(press_point, offset, heading: float = 0.0) -> tuple:
+        """The pelvis pose (x, y, yaw) that puts the sole ``offset`` (forward, left) from it on ``press_point``."""
         c, s = math.cos(heading), math.sin(heading)
-        dx, dy = self.station_offset
-        return (float(press_point[0] + c * dx - s * dy), float(press_point[1] + s * dx + c * dy), float(heading))
+        dx, dy = offset
+        return (float(press_point[0] - c * dx + s * dy), float(press_point[1] - s * dx - c * dy), float(heading))
 
-    def clear_press_point(self, press_point, plane: Plane, heading: float = 0.0, stance_clearance: float = 0.16,
-                          foot_margin: float = 0.06, step: float = 0.01, max_shift: float = 0.5,
-                          ground_height: float = 0.03):
-        """The press point, moved back towards the robot until its stance keeps clear of the pressed surface.
+    def foot_point(self, target, plane: Plane, heading: float, step: float = 0.005, reach: float = 1.0):
+        """The press point on the line through ``target`` along ``heading`` nearest the robot with the whole
+        foot outline (at that heading) ``edge_margin`` inside the plane's polygon; None if the foot fits nowhere."""
+        from ..robot.kinematics import yaw_pose
+        from ..robot.legs import convex_margin
 
-        The robot stands ``station_offset`` behind the press point; deep inside
-        a large board that station would put the standing foot onto the board
-        (measured in the stepping scene: presses 0.2 m inside a board's near
-        edge sink 9 cm, presses 0.13 m inside hold). The point moves along
-        -heading in ``step`` until the station is ``stance_clearance`` outside
-        the surface's polygon; None when the foot would get closer than
-        ``foot_margin`` to the surface's edge first. The ground the robot stands
-        on (below ``ground_height``) is pressed where it is.
-        """
-        if float(np.asarray(press_point, dtype=float)[2]) < ground_height:
-            return np.asarray(press_point, dtype=float)
-        from ..affordances.geometry import convex_signed_distance
-        from ..core.primitives import to_plane_coords
-
+        poly = np.asarray(plane.polygon, dtype=float)[:, :2]
+        t = np.asarray(target, dtype=float)
+        h = np.array([math.cos(heading), math.sin(heading)])
+        s = np.arange(-reach, reach + step / 2, step)
+        pts = t[None, :2] + s[:, None] * h
+        R = yaw_pose(0.0, 0.0, heading)[:2, :2]
+        corners = pts[:, None, :] + (self.foot.corners(np.eye(4)) @ R.T)[None]                 # (S, 4, 2)
+        ok = convex_margin(corners.reshape(-1, 2), poly).reshape(len(s), 4).min(axis=1) >= self.edge_margin
+        if not ok.any():
+            return None
+        k = int(np.flatnonzero(ok)[0])
         n = np.asarray(plane.normal, dtype=float)
-        n = n / np.linalg.norm(n)
-        anchor = -plane.offset * n
-        poly = to_plane_coords(np.asarray(plane.polygon, dtype=float), n, anchor)
-        back = np.array([math.cos(heading), math.sin(heading), 0.0])
-        p0 = np.asarray(press_point, dtype=float)
-        for k in range(int(round(max_shift / step)) + 1):
-            p = p0 - k * step * back
-            if float(convex_signed_distance(to_plane_coords(p[None], n, anchor), poly)[0]) < foot_margin:
-                return None
-            st = np.array([*self.station(p, heading)[:2], p[2]])
-            if -float(convex_signed_distance(to_plane_coords(st[None], n, anchor), poly)[0]) >= stance_clearance:
-                return p
-        return None
+        z = -(float(plane.offset) + n[0] * pts[k, 0] + n[1] * pts[k, 1]) / n[2] if abs(n[2]) > 0.5 else float(t[2])
+        return np.array([pts[k, 0], pts[k, 1], z])
+
+    def _obstacles(self, primitives) -> list[np.ndarray]:
+        """Floor outlines of the perceived planes above the floor (where no standing foot may go)."""
+        out = []
+        for fp in obstacles_from_primitives(primitives, floor_height=self.ground_height):
+            c, s = math.cos(fp.yaw), math.sin(fp.yaw)
+            R = np.array([[c, -s], [s, c]])
+            local = np.array([[-fp.half_x, -fp.half_y], [fp.half_x, -fp.half_y], [fp.half_x, fp.half_y],
+                              [-fp.half_x, fp.half_y]])
+            out.append(local @ R.T + [fp.x, fp.y])
+        return out
+
+    def plan(self, target, plane: Plane, primitives, q_home: dict, heading: float = 0.0) -> PressPlan:
+        """The first heading, press point and station from which the press is feasible (see the class)."""
+        from ..robot.legs import com_margin, polygons_overlap, reaches
+
+        target = np.asarray(target, dtype=float)
+        if float(target[2]) < self.ground_height:
+            return PressPlan(False, "ground: the robot stands on it")
+        obstacles = self._obstacles(primitives)
+        q0 = dict(q_home)
+        why = "the foot fits nowhere on the surface"
+        for dh in self.headings:
+            hd = heading + dh
+            p = self.foot_point(target, plane, hd)
+            if p is None:
+                continue
+            foot = self.foot.corners(self._yaw_pose(p, hd))
+            for off in self.offsets:
+                st = self.station(p, off, hd)
+                self.set_base(*st)
+                stance = self.stance_foot.corners(self.kin.fk(self.stance_leg.sole, q0))
+                swing0 = self.foot.corners(self.kin.fk(self.leg.sole, q0))
+                if any(polygons_overlap(f, ob, self.stance_clearance) for ob in obstacles for f in (stance, swing0)):
+                    why = "no station keeps both feet on the floor"
+                    continue
+                depth = next((d for d in (self.depth, self.min_depth) if reaches(
+                    self.kin, self.leg.sole, self.leg.joints, q0, [p + [0.0, 0.0, self.clearance], p - [0.0, 0.0, d]])),
+                    None)
+                if depth is None:
+                    why = "the leg reaches the surface from no station"
+                    continue
+                m, ok = self.press(q0, p, depth)
+                if ok and not self._swing_clear(m, p, hd):
+                    why = "the swinging foot would hit the surface's edge"
+                    continue
+                if not ok:
+                    why = "no press path within the IK tolerance"
+                    continue
+                q_end = {**q0, **m.final(), "torso_pitch_joint": self.torso_pitch}
+                margin = com_margin(self.kin, q_end, self.stance_leg.sole, self.stance_foot)
+                return PressPlan(True, "reachable", p, hd, st, off, m, margin, stance, foot, depth)
+        return PressPlan(False, why)
+
+    @staticmethod
+    def _yaw_pose(p, yaw):
+        from ..robot.kinematics import yaw_pose
+
+        return yaw_pose(float(p[0]), float(p[1]), yaw, float(p[2]))
 
     def lean(self, q_now: dict) -> Motion:
         names, pts, _ = skills.joint_path(q_now, {**q_now, "torso_pitch_joint": self.torso_pitch},
                                           ["torso_pitch_joint"], 1.5)
         return Motion("trajectory", names, pts, label="lean to look")
 
-    def press(self, q_now: dict, press_point):
-        names, pts, ok = skills.foot_press(self.kin, self.leg.sole, self.leg.joints, q_now, press_point, depth=self.depth)
+    def lift_fraction(self, q_now: dict, press_point) -> float:
+        """How far (fraction of the way) the sole may move while rising: its toe stays ``edge_margin`` behind
+        the pressed surface's near edge (at the heel of the foot placed at the press point) until it is up."""
+        T0 = self.kin.fk(self.leg.sole, q_now)
+        d = np.asarray(press_point, dtype=float)[:2] - T0[:2, 3]
+        dist = float(np.linalg.norm(d))
+        ox = self.foot.offset[0]
+        heel, toe = self.foot.length / 2 - ox, self.foot.length / 2 + ox
+        room = dist - heel - toe - 2 * self.edge_margin
+        return float(np.clip(room / dist, 0.0, 0.5)) if dist > 1e-9 else 0.5
+
+    def _swing_clear(self, m: Motion, p, heading: float) -> bool:
+        """The sole is above the pressed surface before the toe passes its near edge (FK of the planned path)."""
+        h = np.array([math.cos(heading), math.sin(heading)])
+        ox = self.foot.offset[0]
+        edge = float(p[:2] @ h) - (self.foot.length / 2 - ox) - self.edge_margin
+        toe = self.foot.length / 2 + ox
+        for pt in m.points:
+            T = self.kin.fk(self.leg.sole, dict(zip(m.names, pt.positions)))
+            along = float(T[:2, 3] @ h)
+            if along + toe > edge + 1e-3 and T[2, 3] < p[2] - 1e-3 and along < float(p[:2] @ h) - 0.01:
+                return False
+        return True
+
+    def press(self, q_now: dict, press_point, depth: float | None = None):
+        """The press trajectory from ``q_now`` (``depth`` past the surface; default the planner's)."""
+        from ..robot.legs import flat_press, within_limits
+
+        names, pts, ok = flat_press(self.kin, self.leg.sole, self.leg.joints, q_now, press_point,
+                                    clearance=self.clearance, depth=self.depth if depth is None else depth,
+                                    lift_fraction=self.lift_fraction(q_now, press_point))
+        ok = ok and within_limits(self.kin, names, pts)
         return Motion("trajectory", names, pts, label="press", check_end=False), ok
 
     def sole_height(self, q: dict) -> float:
