@@ -25,7 +25,7 @@ validation_executor:
     press_depth: 0.05                         # how far past the seen surface the foot is pushed, metres
     heading: 0.0                              # yaw the legged robot faces while pressing, radians
     stance_clearance: 0.02                    # the standing foot's outline keeps this far from every perceived surface above the floor (it stands on the floor, never on the pressed surface), metres
-    edge_margin: 0.01                         # the pressing foot's whole outline stays this far inside the pressed surface's polygon (it presses at the near edge), metres
+    edge_margin: -0.04                        # the pressing foot's outline stays this far inside the pressed surface's polygon (negative: the heel hangs over the near edge by that much; a loose board tips there), metres
     min_load: 20.0                            # a sole above the surface with the pressing leg's largest joint effort below this never touched it: no outcome ('no_contact'), N m
     base_tolerance: [0.01, 0.03]              # base goal reached within (metres, radians)
     joint_tolerance: 0.03                     # a trajectory counts as done within this of its end, radians

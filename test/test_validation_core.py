@@ -100,8 +100,13 @@ def test_support_outcome_without_camera_heights_and_at_its_thresholds():
     assert support_outcome(1.0, 1.0, 1.0, 1.125, move_threshold=0.125).exists
     assert support_outcome(1.0, 1.0, 1.0, 0.75, move_threshold=0.125) == Outcome(False, "gave_way", 0.0)
     assert support_outcome(1.0, 1.0, 1.25, 1.0, move_threshold=0.125).reason == "gave_way"   # either sign
-    # a sole above the seen surface (negative sink) is no sinking
-    assert support_outcome(1.0, 1.5, None, None) == Outcome(True, "held", -0.5)
+    # a sole above the seen surface (negative sink) is no sinking: held when the leg carries load (the surface
+    # pushes back), no outcome when it does not or its efforts are unknown (the foot never touched it)
+    assert support_outcome(1.0, 1.5, None, None, load=20.0, min_load=20.0) == Outcome(True, "held", -0.5)
+    assert support_outcome(1.0, 1.5, None, None, load=19.5, min_load=20.0) == Outcome(None, "no_contact", -0.5)
+    assert support_outcome(1.0, 1.5, None, None) == Outcome(None, "no_contact", -0.5)
+    assert support_outcome(1.0, 1.0078125, None, None, contact_gap=0.0078125) == Outcome(True, "held", -0.0078125)
+    assert support_outcome(1.0, 1.5, 1.0, 1.25, load=5.0).reason == "gave_way"        # the camera saw it move
 
 
 @pytest.mark.parametrize("bad", ["best", "", "Plausible", None])
@@ -257,24 +262,47 @@ def test_experiment_times_out_when_the_robot_does_not_move(kitchen):
                                   w.spec.grasp_threshold, ex.Tolerances(slack=1.0)))
 
 
-@pytest.mark.parametrize("loose", [False, True])
-def test_support_press_tells_fixed_from_loose(loose):
+@pytest.fixture(scope="module")
+def stepping_world():
     from affordance_ros.sim import SimWorld
+
+    w = SimWorld("armar4", "stepping", camera={"width": 160, "height": 120})
+    yield w, w.ground_truth()
+    w.close()
+
+
+@pytest.mark.parametrize("surface", ["fixed board", "loose board", "0.2 m platform"])
+def test_support_press_tells_fixed_from_loose(stepping_world, surface):
+    """Whole presses in the simulator, read from the robot's senses. The 0.2 m platform is the case that 'gave
+    way' before: the swinging toe caught its near face on the way up and the sole ended 11 cm below its top."""
     from affordance_ros.sim.ground_truth import SUPPORT
     from affordance_ros.validation.planning import PressPlanner
 
-    w = SimWorld("armar4", "stepping", camera={"width": 160, "height": 120})
-    try:
-        gt = w.ground_truth()
+    w, gt = stepping_world
+    w.reset()
+    if surface == "0.2 m platform":
+        a = next(a for a in gt.affordances if a.affordance == SUPPORT and gt.primitive(a.primitive_id).object
+                 == "platform_1" and a.value)
+        target = gt.primitive(a.primitive_id).primitive.centroid
+    else:
         a = next(a for a in gt.affordances if a.affordance == SUPPORT and "station" in a.details
-                 and a.value == (not loose))
-        plane = gt.primitive(a.primitive_id).primitive
-        t = strategy.Target(a.primitive_id, 0, np.array([a.details["press_point"]]), np.array([[1.0, 0, 0, 0]]),
-                            1.0, 0.5)
-        out = run(w, ex.support_press(SimRobot(w), PressPlanner(w.spec), t, plane, w.spec.home,
-                                      primitives=[p.primitive for p in gt.primitives],
-                                      tol=ex.Tolerances(base_position=0.005, base_yaw=0.01)))
-        assert out.exists is (not loose), out
-        assert (out.value > 0.015) is loose
-    finally:
-        w.close()
+                 and a.value == (surface == "fixed board"))
+        target = a.details["press_point"]
+    plane = gt.primitive(a.primitive_id).primitive
+    t = strategy.Target(a.primitive_id, 0, np.array([target]), np.array([[1.0, 0, 0, 0]]), 1.0, 0.5)
+    obj = gt.primitive(a.primitive_id).object
+    before = w.scene.object_pose(obj)
+    out = run(w, ex.support_press(SimRobot(w), PressPlanner(w.spec), t, plane, w.spec.home,
+                                  primitives=[p.primitive for p in gt.primitives],
+                                  tol=ex.Tolerances(base_position=0.005, base_yaw=0.01)))
+    assert out.exists is a.value, out
+    assert (out.value > 0.015) is (not a.value)
+    d = out.details
+    assert d["load"] >= 20.0                                           # the leg pushed against something
+    assert -0.2 < d["com_margin"] < 0.2                                # computed, reported (not balanced on)
+    if a.value:
+        assert abs(d["sole"] - d["surface"]) < 0.005                   # the sole stands on the surface
+        assert np.linalg.norm(w.scene.object_pose(obj)[:3, 3] - before[:3, 3]) < 1e-6
+    else:
+        assert np.linalg.norm(w.scene.object_pose(obj)[:3, 3] - before[:3, 3]) > 0.01
+    assert w.health_events == 0

@@ -52,8 +52,8 @@ PARAMS = [
     Param("heading", 0.0, "yaw the legged robot faces while pressing, radians", (-7.0, 7.0)),
     Param("stance_clearance", 0.02, "the standing foot's outline keeps this far from every perceived surface above "
           "the floor (it stands on the floor, never on the pressed surface), metres", (0.0, 2.0)),
-    Param("edge_margin", 0.01, "the pressing foot's whole outline stays this far inside the pressed surface's "
-          "polygon (it presses at the near edge), metres", (0.0, 1.0)),
+    Param("edge_margin", -0.04, "the pressing foot's outline stays this far inside the pressed surface's polygon "
+          "(negative: the heel hangs over the near edge by that much; a loose board tips there), metres", (-0.1, 1.0)),
     Param("min_load", 20.0, "a sole above the surface with the pressing leg's largest joint effort below this "
           "never touched it: no outcome ('no_contact'), N m", (0.0, 10000.0)),
     Param("base_tolerance", [0.01, 0.03], "base goal reached within (metres, radians)"),

@@ -25,7 +25,7 @@ from ..core.generalization import SelectiveObservation
 from . import strategy
 from .experiments import Aborted, Tolerances, Wait, prismatic_grasp, support_press
 from .outcome import Outcome, observation_for
-from .planning import GraspPlanner, PressPlanner, obstacles_from_primitives
+from .planning import NO_FIT, GraspPlanner, PressPlanner, obstacles_from_primitives
 
 AFFORDANCES = ("g_prismatic", "support")
 MODES = ("autonomous", "on_request")
@@ -69,7 +69,7 @@ class ExecutorConfig:
     min_closure: float = 0.1
     heading: float = 0.0
     stance_clearance: float = 0.02
-    edge_margin: float = 0.01
+    edge_margin: float = -0.04
     min_load: float = 20.0
     sensor_timeout: float = 5.0
     belief_timeout: float = 20.0
@@ -507,7 +507,8 @@ class Executor:
         self.experiment, self.wait, self.current = None, None, None
         self.count += 1
         self.backoff.succeeded(t.primitive_id)
-        measured = "".join(f", {k} {v:.3f}" for k, v in (outcome.details or {}).items() if isinstance(v, float))
+        measured = "".join(f", {k} {v:.3f}" if isinstance(v, float) else f", {k}: {v}"
+                           for k, v in (outcome.details or {}).items() if isinstance(v, (float, str)))
         if outcome.exists is None:        # no experiment happened (no contact, the ground it stands on)
             if outcome.reason == "stands_on_it":
                 self.attempts[t.primitive_id] = max(self.attempts.get(t.primitive_id, 0), self.cfg.max_attempts)
@@ -518,6 +519,8 @@ class Executor:
             return
         # An outcome of the hand on the primitive (held, closed on air, gave way) names the primitive, so fusion
         # may spread it along it; reachability is a matter of the arm, not of the primitive's shape: Eq. 8.
+        if (outcome.details or {}).get("why") == NO_FIT:    # the same for every target on it: no more attempts
+            self.attempts[t.primitive_id] = max(self.attempts.get(t.primitive_id, 0), self.cfg.max_attempts)
         if outcome.reason == "unreachable":
             eta, sp, sr = self.cfg.eta_unreachable, self.cfg.sigma_pos_unreachable, self.cfg.sigma_rot_unreachable
             pid = -1

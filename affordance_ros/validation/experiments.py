@@ -143,11 +143,12 @@ def support_press(robot: Robot, planner: PressPlanner, target, plane, home: dict
     p = plan.point
     yield from move_base(robot, plan.station, tol)
     planner.set_base(*robot.base())
-    yield from run_motion(robot, planner.lean(robot.joints()), tol)
+    yield from run_motion(robot, planner.lean(robot.joints(), home), tol)     # legs home too (after a press)
     t = robot.now()
     yield from fresh_cloud(robot, t, "the surface before pressing")
     before = region_height(robot.cloud()[0], plane.polygon, p[:2])
-    press, ok = planner.press(robot.joints(), p, plan.depth)
+    legs_home = {j: float(home.get(j, 0.0)) for j in planner.leg.joints}
+    press, ok = planner.press({**robot.joints(), **legs_home}, p, plan.depth)
     if not ok:
         return Outcome(False, "unreachable", float("nan"), details={"why": "no press path from the reached station"})
     yield from run_motion(robot, press, tol)

@@ -215,6 +215,9 @@ behind the edge until the sole is above the surface, which a fixed pelvis manage
 from about 0.45 m (flat-sole IK, ``robot.legs.reaches``; docs/stepping.md)."""
 
 
+NO_FIT = "the foot fits nowhere on the surface"
+
+
 class PressPlanner:
     """Support experiments for a legged robot with a fixed pelvis (ARMAR-4): press a foot onto the surface.
 
@@ -233,7 +236,7 @@ class PressPlanner:
 
     def __init__(self, spec, leg: str = "left", offsets=DEFAULT_OFFSETS, torso_pitch: float = 0.4,
                  depth: float = 0.05, min_depth: float = 0.03, clearance: float = 0.04, stance_clearance: float = 0.02,
-                 edge_margin: float = 0.01, headings=(0.0, math.pi / 2, -math.pi / 2), ground_height: float = 0.03):
+                 edge_margin: float = -0.04, headings=(0.0, math.pi / 2, -math.pi / 2), ground_height: float = 0.03):
         from ..robot.legs import Foot
 
         self.spec = spec
@@ -306,10 +309,12 @@ class PressPlanner:
             return PressPlan(False, "ground: the robot stands on it")
         obstacles = self._obstacles(primitives)
         q0 = dict(q_home)
-        why = "the foot fits nowhere on the surface"
+        why = NO_FIT
         for dh in self.headings:
             hd = heading + dh
             p = self.foot_point(target, plane, hd)
+            if p is None:       # not on the line through the target: through the middle of the surface
+                p = self.foot_point(np.asarray(plane.centroid, dtype=float), plane, hd)
             if p is None:
                 continue
             foot = self.foot.corners(self._yaw_pose(p, hd))
@@ -345,20 +350,23 @@ class PressPlanner:
 
         return yaw_pose(float(p[0]), float(p[1]), yaw, float(p[2]))
 
-    def lean(self, q_now: dict) -> Motion:
-        names, pts, _ = skills.joint_path(q_now, {**q_now, "torso_pitch_joint": self.torso_pitch},
-                                          ["torso_pitch_joint"], 1.5)
+    def lean(self, q_now: dict, home: dict | None = None) -> Motion:
+        """Pitch the torso to look at the surface; with ``home``, bring the pressing leg to its home posture too
+        (the press is planned from there)."""
+        joints = ["torso_pitch_joint"] + (list(self.leg.joints) if home is not None else [])
+        goal = {"torso_pitch_joint": self.torso_pitch, **{j: float((home or {}).get(j, 0.0)) for j in joints[1:]}}
+        names, pts, _ = skills.joint_path(q_now, {**q_now, **goal}, joints, 1.5)
         return Motion("trajectory", names, pts, label="lean to look")
 
     def lift_fraction(self, q_now: dict, press_point) -> float:
-        """How far (fraction of the way) the sole may move while rising: its toe stays ``edge_margin`` behind
-        the pressed surface's near edge (at the heel of the foot placed at the press point) until it is up."""
+        """How far (fraction of the way) the sole may move while rising: its toe stays 1 cm behind the pressed
+        surface's near edge (``edge_margin`` behind the heel of the foot placed at the press point) until it is up."""
         T0 = self.kin.fk(self.leg.sole, q_now)
         d = np.asarray(press_point, dtype=float)[:2] - T0[:2, 3]
         dist = float(np.linalg.norm(d))
         ox = self.foot.offset[0]
         heel, toe = self.foot.length / 2 - ox, self.foot.length / 2 + ox
-        room = dist - heel - toe - 2 * self.edge_margin
+        room = dist - heel - toe - self.edge_margin - 0.01          # the real edge, and 1 cm to spare
         return float(np.clip(room / dist, 0.0, 0.5)) if dist > 1e-9 else 0.5
 
     def _swing_clear(self, m: Motion, p, heading: float) -> bool:
