@@ -387,3 +387,20 @@ def test_an_aborted_pose_is_not_tried_again_at_once():
     assert ex.current is None and not ex.finished and ex.state.startswith("backing off")
     assert run_until(d, ex, lambda: ex.current is not None, ticks=100)
     assert ex.current.primitive_id == 3 and ex.current.row not in (0,) and d.wall_t > 100 + 6
+
+
+@pytest.mark.parametrize("reason", ["stands_on_it", "no_contact"])
+def test_an_experiment_without_evidence_sends_no_observation(reason):
+    """A press that never touched the surface, or the ground the robot stands on: no observation, a log line;
+    the ground gets no more attempts, a missed contact may be tried again."""
+    from affordance_ros.validation.outcome import Outcome
+    from affordance_ros.validation.strategy import Target
+
+    driver = FakeDriver()
+    ex = make(driver, affordance="support", max_attempts=3)
+    ex.attempts[7] = 1
+    ex.current = Target(7, 0, np.array([[0.5, 0.0, 0.0]]), np.array([[0, 0, 0, 1.0]]), 1.0, 0.5)
+    ex.complete(Outcome(None, reason, details={"load": 5.0}))
+    assert driver.sent == [] and ex.state == "idle" and ex.count == 1
+    assert ex.log.has("info", f"ended without evidence: {reason}, load 5.000")
+    assert ex.attempts[7] == (3 if reason == "stands_on_it" else 1)
