@@ -100,8 +100,13 @@ def test_support_outcome_without_camera_heights_and_at_its_thresholds():
     assert support_outcome(1.0, 1.0, 1.0, 1.125, move_threshold=0.125).exists
     assert support_outcome(1.0, 1.0, 1.0, 0.75, move_threshold=0.125) == Outcome(False, "gave_way", 0.0)
     assert support_outcome(1.0, 1.0, 1.25, 1.0, move_threshold=0.125).reason == "gave_way"   # either sign
-    # a sole above the seen surface (negative sink) is no sinking
-    assert support_outcome(1.0, 1.5, None, None) == Outcome(True, "held", -0.5)
+    # a sole above the seen surface (negative sink) is no sinking: held when the leg carries load (the surface
+    # pushes back), no outcome when it does not or its efforts are unknown (the foot never touched it)
+    assert support_outcome(1.0, 1.5, None, None, load=20.0, min_load=20.0) == Outcome(True, "held", -0.5)
+    assert support_outcome(1.0, 1.5, None, None, load=19.5, min_load=20.0) == Outcome(None, "no_contact", -0.5)
+    assert support_outcome(1.0, 1.5, None, None) == Outcome(None, "no_contact", -0.5)
+    assert support_outcome(1.0, 1.0078125, None, None, contact_gap=0.0078125) == Outcome(True, "held", -0.0078125)
+    assert support_outcome(1.0, 1.5, 1.0, 1.25, load=5.0).reason == "gave_way"        # the camera saw it move
 
 
 @pytest.mark.parametrize("bad", ["best", "", "Plausible", None])
@@ -147,24 +152,30 @@ def test_plane_footprints_are_obstacles_but_not_the_floor():
     assert [o.name for o in obstacles_from_primitives([top, floor])] == ["plane_1"]
 
 
-def test_press_points_move_back_until_the_stance_is_off_the_board():
+def test_press_points_go_to_the_near_edge_with_the_whole_foot_on_the_surface():
+    from affordance_ros.robot.legs import convex_margin
     from affordance_ros.robot.spec import load_robot_spec
     from affordance_ros.validation.planning import PressPlanner
 
-    pp = PressPlanner(load_robot_spec("armar4"), station_offset=(-0.31, -0.096))
+    pp = PressPlanner(load_robot_spec("armar4"))
     board = Plane(7, np.array([0, 0, 1.0]), -0.11, np.array([[0.22, -1.05, 0.11], [0.67, -1.05, 0.11],
                                                               [0.67, -0.75, 0.11], [0.22, -0.75, 0.11]]))
-    near = pp.clear_press_point([0.30, -0.9, 0.11], board)       # station at x -0.01: 0.23 m off the board
-    np.testing.assert_allclose(near, [0.30, -0.9, 0.11])
-    deep = pp.clear_press_point([0.60, -0.9, 0.11], board)       # moved back until the station is 0.16 m off
-    assert deep[0] == pytest.approx(0.37, abs=0.011) and deep[1] == pytest.approx(-0.9)
-    assert 0.22 - pp.station(deep)[0] >= 0.16 - 1e-9
-    assert pp.clear_press_point([0.60, -0.9, 0.11], board, stance_clearance=0.5) is None   # foot would leave it
+    foot = pp.foot
+    heel = foot.length / 2 - foot.offset[0]                       # sole frame to the back of the foot
+    for target in ([0.30, -0.9, 0.11], [0.60, -0.9, 0.11]):      # wherever on the board: at its near edge
+        p = pp.foot_point(np.array(target), board, 0.0)
+        assert p[0] == pytest.approx(0.22 + heel + pp.edge_margin, abs=0.006) and p[1] == pytest.approx(-0.9)
+        assert p[2] == pytest.approx(0.11)
+        corners = foot.corners(np.array([[1, 0, 0, p[0]], [0, 1, 0, p[1]], [0, 0, 1, p[2]], [0, 0, 0, 1.0]]))
+        assert convex_margin(corners, board.polygon[:, :2]).min() >= pp.edge_margin - 1e-9
+    side = pp.foot_point(np.array([0.45, -0.9, 0.11]), board, math.pi / 2)     # from the side: the right edge
+    assert side[1] == pytest.approx(-1.05 + heel + pp.edge_margin, abs=0.006) and side[0] == pytest.approx(0.45)
     strip = Plane(8, np.array([0, 0, 1.0]), -0.11, np.array([[0.22, -1.05, 0.11], [0.30, -1.05, 0.11],
                                                               [0.30, -0.75, 0.11], [0.22, -0.75, 0.11]]))
-    assert pp.clear_press_point([0.28, -0.9, 0.11], strip) is None                       # 2 cm inside its edge
+    assert pp.foot_point(np.array([0.28, -0.9, 0.11]), strip, 0.0) is None            # 8 cm: the foot fits nowhere
     floor = Plane(0, np.array([0, 0, 1.0]), 0.0, np.array([[-3, -3, 0], [3, -3, 0], [3, 3, 0], [-3, 3, 0.0]]))
-    np.testing.assert_allclose(pp.clear_press_point([0.45, 0.57, 0.0], floor), [0.45, 0.57, 0.0])  # stands on it
+    plan = pp.plan(np.array([0.45, 0.57, 0.0]), floor, [floor], {})
+    assert not plan.ok and plan.reason.startswith("ground")                                # it stands on it
 
 
 # --- whole experiments against the simulator (no ROS) ----------------------------------------------
@@ -251,23 +262,47 @@ def test_experiment_times_out_when_the_robot_does_not_move(kitchen):
                                   w.spec.grasp_threshold, ex.Tolerances(slack=1.0)))
 
 
-@pytest.mark.parametrize("loose", [False, True])
-def test_support_press_tells_fixed_from_loose(loose):
+@pytest.fixture(scope="module")
+def stepping_world():
     from affordance_ros.sim import SimWorld
+
+    w = SimWorld("armar4", "stepping", camera={"width": 160, "height": 120})
+    yield w, w.ground_truth()
+    w.close()
+
+
+@pytest.mark.parametrize("surface", ["fixed board", "loose board", "0.2 m platform"])
+def test_support_press_tells_fixed_from_loose(stepping_world, surface):
+    """Whole presses in the simulator, read from the robot's senses. The 0.2 m platform is the case that 'gave
+    way' before: the swinging toe caught its near face on the way up and the sole ended 11 cm below its top."""
     from affordance_ros.sim.ground_truth import SUPPORT
     from affordance_ros.validation.planning import PressPlanner
 
-    w = SimWorld("armar4", "stepping", camera={"width": 160, "height": 120})
-    try:
-        gt = w.ground_truth()
+    w, gt = stepping_world
+    w.reset()
+    if surface == "0.2 m platform":
+        a = next(a for a in gt.affordances if a.affordance == SUPPORT and gt.primitive(a.primitive_id).object
+                 == "platform_1" and a.value)
+        target = gt.primitive(a.primitive_id).primitive.centroid
+    else:
         a = next(a for a in gt.affordances if a.affordance == SUPPORT and "station" in a.details
-                 and a.value == (not loose))
-        plane = gt.primitive(a.primitive_id).primitive
-        t = strategy.Target(a.primitive_id, 0, np.array([a.details["press_point"]]), np.array([[1.0, 0, 0, 0]]),
-                            1.0, 0.5)
-        out = run(w, ex.support_press(SimRobot(w), PressPlanner(w.spec), t, plane, w.spec.home,
-                                      tol=ex.Tolerances(base_position=0.005, base_yaw=0.01)))
-        assert out.exists is (not loose), out
-        assert (out.value > 0.015) is loose
-    finally:
-        w.close()
+                 and a.value == (surface == "fixed board"))
+        target = a.details["press_point"]
+    plane = gt.primitive(a.primitive_id).primitive
+    t = strategy.Target(a.primitive_id, 0, np.array([target]), np.array([[1.0, 0, 0, 0]]), 1.0, 0.5)
+    obj = gt.primitive(a.primitive_id).object
+    before = w.scene.object_pose(obj)
+    out = run(w, ex.support_press(SimRobot(w), PressPlanner(w.spec), t, plane, w.spec.home,
+                                  primitives=[p.primitive for p in gt.primitives],
+                                  tol=ex.Tolerances(base_position=0.005, base_yaw=0.01)))
+    assert out.exists is a.value, out
+    assert (out.value > 0.015) is (not a.value)
+    d = out.details
+    assert d["load"] >= 20.0                                           # the leg pushed against something
+    assert -0.2 < d["com_margin"] < 0.2                                # computed, reported (not balanced on)
+    if a.value:
+        assert abs(d["sole"] - d["surface"]) < 0.005                   # the sole stands on the surface
+        assert np.linalg.norm(w.scene.object_pose(obj)[:3, 3] - before[:3, 3]) < 1e-6
+    else:
+        assert np.linalg.norm(w.scene.object_pose(obj)[:3, 3] - before[:3, 3]) > 0.01
+    assert w.health_events == 0
