@@ -82,10 +82,13 @@ class Client:
         self.spin_hook = None      # called before every spin of spin_until / spin_for (e.g. re-send a message)
 
     def subscribe(self, msg_type, topic: str, qos, raw: bool = False):
-        # kept under the fully qualified name (relative names resolve in this node's namespace) and as given
-        box = self.received.setdefault(self.node.resolve_topic_name(topic), [])
-        self.received[topic] = box
-        return self.node.create_subscription(msg_type, topic, box.append, qos, raw=raw)
+        # kept under the name as given (a test may replace that list) and, for a relative name, also under
+        # the fully qualified one (it resolves in this node's namespace) as long as the list is not replaced
+        self.received.setdefault(topic, [])
+        full = self.node.resolve_topic_name(topic)
+        if full != topic:
+            self.received[full] = self.received[topic]
+        return self.node.create_subscription(msg_type, topic, lambda m: self.received[topic].append(m), qos, raw=raw)
 
     def publisher(self, msg_type, topic: str, qos):
         return self.node.create_publisher(msg_type, topic, qos)
