@@ -194,9 +194,19 @@ def fresh(bridge, world):
 def test_interface_file_profiles_match_the_common_helpers():
     from affordance_ros.nodes.common import events_qos, latched_qos, latest_qos
 
+    from rclpy.qos import DurabilityPolicy as D, HistoryPolicy as Hi, QoSProfile, ReliabilityPolicy as R
+
     assert qos_profile("latest") == latest_qos()
     assert qos_profile("latched") == latched_qos()
     assert qos_profile("command") == events_qos(10)
+    # both read msg_defs/graph.yaml: check the profiles against the contract written out here
+    want = {"clock": (R.RELIABLE, D.VOLATILE, 1), "state": (R.RELIABLE, D.VOLATILE, 10),
+            "latest": (R.RELIABLE, D.VOLATILE, 1), "latched": (R.RELIABLE, D.TRANSIENT_LOCAL, 1),
+            "command": (R.RELIABLE, D.VOLATILE, 10), "events": (R.RELIABLE, D.VOLATILE, 100)}
+    for name, (rel, dur, depth) in want.items():
+        assert qos_profile(name) == QoSProfile(history=Hi.KEEP_LAST, depth=depth, reliability=rel, durability=dur)
+    assert qos_profile("observations") == QoSProfile(history=Hi.KEEP_ALL, reliability=R.RELIABLE,
+                                                     durability=D.VOLATILE)
     for e in list(PUBS.values()) + list(SPEC["subscriptions"].values()):
         # profiles are msg_defs/graph.yaml's; names relative (they move with a namespace) except /clock
         assert e["qos"] in graph.spec()["qos_profiles"] and e["type"].count("/") == 2
