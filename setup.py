@@ -1,9 +1,11 @@
-"""ament_python build of affordance_ros.
+"""
+ament_python build of affordance_ros.
 
 Every executable that ``ros2 run affordance_ros <exe>`` should find is listed
 in CONSOLE_SCRIPTS; tests read this list to check each one after a colcon
 build, so keep new executables here.
 """
+
 from glob import glob
 
 from setuptools import find_packages, setup
@@ -37,11 +39,17 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.rviz") + glob("config/*.npz")
-         + glob("config/*.xml")),
+        (
+            f"share/{PACKAGE}/config",
+            glob("config/*.yaml")
+            + glob("config/*.rviz")
+            + glob("config/*.npz")
+            + glob("config/*.xml"),
+        ),
         (f"share/{PACKAGE}/msg_defs", glob("msg_defs/*")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
-        # The pilot page, when scripts/setup_env.sh has built it (npm, pinned in web/package-lock.json).
+        # The pilot page, when scripts/setup_env.sh has built it (npm, pinned in
+        # web/package-lock.json).
         (f"share/{PACKAGE}/web/dist", glob("web/dist/*")),
     ],
     install_requires=["setuptools"],

@@ -1,4 +1,5 @@
 """Where the package's data files are, in a source checkout and after a colcon install."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -8,7 +9,11 @@ _SOURCE_ROOT = Path(__file__).resolve().parents[1]
 
 
 def share_dir() -> Path:
-    """The directory holding config/ and msg_defs/: the source tree if run from it, else the ament share."""
+    """
+    Return the directory holding config/ and msg_defs/.
+
+    The source tree if run from it, else the ament share.
+    """
     if (_SOURCE_ROOT / "package.xml").is_file() and (_SOURCE_ROOT / "config").is_dir():
         return _SOURCE_ROOT
     from ament_index_python.packages import get_package_share_directory
@@ -48,12 +53,18 @@ def deep_update(base: dict, over) -> dict:
 
 
 def load_named_config(kind: str, name_or_path: str, known, overrides=None) -> dict:
-    """``config/<kind>_<name>.yaml`` for a known name, or any YAML path; then ``overrides`` merged in."""
+    """
+    ``config/<kind>_<name>.yaml`` for a known name, or any YAML path.
+
+    then ``overrides`` merged in.
+    """
     p = Path(name_or_path)
     if p.suffix in (".yaml", ".yml"):
         cfg = load_yaml(p)
     elif name_or_path in known:
         cfg = load_yaml(config_path(f"{kind}_{name_or_path}.yaml"))
     else:
-        raise ValueError(f"unknown {kind} {name_or_path!r}; expected one of {tuple(known)} or a YAML file")
+        raise ValueError(
+            f"unknown {kind} {name_or_path!r}; expected one of {tuple(known)} or a YAML file"
+        )
     return deep_update(cfg, overrides) if overrides else cfg

@@ -1,4 +1,5 @@
 """Session-wide settings: an isolated ROS domain for every test run."""
+
 import os
 
 import pytest
@@ -25,8 +26,15 @@ def ros_domain():
 
 
 def pytest_addoption(parser):
-    parser.addoption("--shuffle", type=int, default=None, metavar="SEED",
-                     help="run the collected tests in a random order drawn from SEED (checks order independence)")
+    parser.addoption(
+        "--shuffle",
+        type=int,
+        default=None,
+        metavar="SEED",
+        help=(
+            "run the collected tests in a random order drawn from SEED (checks order independence)"
+        ),
+    )
 
 
 def pytest_collection_modifyitems(config, items):

@@ -1,4 +1,7 @@
-"""Pytest side of the hosts harness (affordance_ros.bench.hosts): three network namespaces per test module.
+"""
+Pytest side of the hosts harness (affordance_ros.bench.hosts).
+
+Three network namespaces per test module.
 
 ``hosts_fixture`` creates ``robot``, ``workstation`` and ``pilot`` (names with
 this process id, so concurrent sessions never collide) and removes them, with
@@ -9,6 +12,7 @@ one here). Leftovers of sessions that died are removed first
 Where namespaces cannot be made, the tests FAIL with the reason: they never
 skip (CI runs as root on this kind of machine).
 """
+
 from __future__ import annotations
 
 import signal
@@ -24,8 +28,11 @@ def make_hosts(names=hostlib.HOSTS, **kw) -> hostlib.Hosts:
         hostlib.check_namespaces()
         return hostlib.Hosts(names, **kw).create()
     except hostlib.HostsError as exc:
-        pytest.fail(f"cannot create the network namespaces these tests need ({exc}); run them as root "
-                    "on a Linux machine with iproute2 (scripts/setup_env.sh installs iptables)", pytrace=False)
+        pytest.fail(
+            f"cannot create the network namespaces these tests need ({exc}); run them as root "
+            "on a Linux machine with iproute2 (scripts/setup_env.sh installs iptables)",
+            pytrace=False,
+        )
 
 
 def _sigterm_as_interrupt(signum, frame):

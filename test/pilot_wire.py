@@ -1,8 +1,12 @@
-"""Test helpers for the pilot console: a minimal protobuf reader and a Foxglove WebSocket protocol client.
+"""
+Test helpers for the pilot console.
+
+A minimal protobuf reader and a Foxglove WebSocket protocol client.
 
 Independent of foxglove-sdk on purpose: what the tests decode is what a
 Foxglove or Lichtblick app receives on the wire.
 """
+
 from __future__ import annotations
 
 import json
@@ -14,7 +18,16 @@ import numpy as np
 # foxglove.PointCloud / PackedElementField field numbers (foxglove/schemas PointCloud.proto)
 PC_FRAME, PC_STRIDE, PC_FIELDS, PC_DATA = 2, 4, 5, 6
 PEF_NAME, PEF_OFFSET, PEF_TYPE = 1, 2, 3
-NUMERIC = {1: "u1", 2: "i1", 3: "u2", 4: "i2", 5: "u4", 6: "i4", 7: "f4", 8: "f8"}   # NumericType enum
+NUMERIC = {
+    1: "u1",
+    2: "i1",
+    3: "u2",
+    4: "i2",
+    5: "u4",
+    6: "i4",
+    7: "f4",
+    8: "f8",
+}  # NumericType enum
 
 
 def _varint(buf: bytes, i: int) -> tuple[int, int]:
@@ -44,7 +57,7 @@ def protobuf_fields(buf: bytes) -> dict[int, list]:
             n, i = _varint(buf, i)
             v = bytes(buf[i:i + n])
             i += n
-        elif wire == 5:        # fixed32 (point_stride, offset)
+        elif wire == 5:  # fixed32 (point_stride, offset)
             v = int.from_bytes(buf[i:i + 4], "little")
             i += 4
         else:
@@ -76,11 +89,16 @@ class FoxgloveClient:
     def __init__(self, url: str, timeout: float = 10.0):
         from websockets.sync.client import connect
 
-        self.ws = connect(url, subprotocols=self.SUBPROTOCOLS, max_size=None, open_timeout=timeout,
-                          compression=None)
-        self.channels: dict[str, dict] = {}     # topic -> advertised channel
-        self.sub_topic: dict[int, str] = {}     # subscription id -> topic
-        self.messages: dict[str, list] = {}     # topic -> [payload bytes]
+        self.ws = connect(
+            url,
+            subprotocols=self.SUBPROTOCOLS,
+            max_size=None,
+            open_timeout=timeout,
+            compression=None,
+        )
+        self.channels: dict[str, dict] = {}  # topic -> advertised channel
+        self.sub_topic: dict[int, str] = {}  # subscription id -> topic
+        self.messages: dict[str, list] = {}  # topic -> [payload bytes]
         self.statuses: list[dict] = []
         self.server_info: dict | None = None
         self._next_sub = 1
@@ -101,8 +119,8 @@ class FoxgloveClient:
                     self.channels[ch["topic"]] = ch
             elif op == "status":
                 self.statuses.append(msg)
-        elif m[0] == 1:   # message data: opcode, subscription id u32, log time u64, payload
-            sub_id, = struct.unpack_from("<I", m, 1)
+        elif m[0] == 1:  # message data: opcode, subscription id u32, log time u64, payload
+            (sub_id,) = struct.unpack_from("<I", m, 1)
             topic = self.sub_topic.get(sub_id)
             if topic is not None:
                 self.messages.setdefault(topic, []).append(bytes(m[13:]))
@@ -121,13 +139,21 @@ class FoxgloveClient:
         sid = self._next_sub
         self._next_sub += 1
         self.sub_topic[sid] = topic
-        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": sid, "channelId": ch["id"]}]}))
+        self.ws.send(
+            json.dumps({"op": "subscribe", "subscriptions": [{"id": sid, "channelId": ch["id"]}]})
+        )
 
     def advertise(self, topic: str, schema_name: str, encoding: str = "json") -> int:
         cid = self._next_chan
         self._next_chan += 1
-        self.ws.send(json.dumps({"op": "advertise", "channels": [
-            {"id": cid, "topic": topic, "encoding": encoding, "schemaName": schema_name}]}))
+        self.ws.send(
+            json.dumps({
+                "op": "advertise",
+                "channels": [
+                    {"id": cid, "topic": topic, "encoding": encoding, "schemaName": schema_name}
+                ],
+            })
+        )
         return cid
 
     def publish(self, channel_id: int, payload: bytes) -> None:

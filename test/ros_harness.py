@@ -1,8 +1,10 @@
-"""Helpers for tests over real DDS: node processes and an in-test rclpy client.
+"""
+Helpers for tests over real DDS: node processes and an in-test rclpy client.
 
 Every test session runs in its own ROS_DOMAIN_ID (from domain_coordinator) with
 discovery restricted to this host, so parallel runs do not see each other.
 """
+
 from __future__ import annotations
 
 import os
@@ -31,15 +33,27 @@ def param_args(params: dict) -> list[str]:
 class NodeProcess:
     """A node started as its own process (``python -m affordance_ros.nodes.<module>``)."""
 
-    def __init__(self, module: str, params: dict | None = None, log_dir: Path | None = None, extra_args=()):
+    def __init__(
+        self, module: str, params: dict | None = None, log_dir: Path | None = None, extra_args=()
+    ):
         self.module = module
-        self.log_path = Path(log_dir or "/tmp") / f"{module}.{os.getpid()}.{time.monotonic_ns()}.log"
+        self.log_path = (
+            Path(log_dir or "/tmp") / f"{module}.{os.getpid()}.{time.monotonic_ns()}.log"
+        )
         self.log = open(self.log_path, "w")
-        cmd = [sys.executable, "-m", f"affordance_ros.nodes.{module}", "--ros-args", *param_args(params or {}),
-               *extra_args]
+        cmd = [
+            sys.executable,
+            "-m",
+            f"affordance_ros.nodes.{module}",
+            "--ros-args",
+            *param_args(params or {}),
+            *extra_args,
+        ]
         env = dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0")
         env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-        self.proc = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT, env=env, cwd=REPO)
+        self.proc = subprocess.Popen(
+            cmd, stdout=self.log, stderr=subprocess.STDOUT, env=env, cwd=REPO
+        )
 
     def output(self) -> str:
         self.log.flush()
@@ -79,16 +93,21 @@ class Client:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.received: dict[str, list] = {}
-        self.spin_hook = None      # called before every spin of spin_until / spin_for (e.g. re-send a message)
+        self.spin_hook = (
+            None  # called before every spin of spin_until / spin_for (e.g. re-send a message)
+        )
 
     def subscribe(self, msg_type, topic: str, qos, raw: bool = False):
-        # kept under the name as given (a test may replace that list) and, for a relative name, also under
-        # the fully qualified one (it resolves in this node's namespace) as long as the list is not replaced
+        # kept under the name as given (a test may replace that list) and, for a relative name,
+        # also under the fully qualified one (it resolves in this node's namespace) as long as the
+        # list is not replaced
         self.received.setdefault(topic, [])
         full = self.node.resolve_topic_name(topic)
         if full != topic:
             self.received[full] = self.received[topic]
-        return self.node.create_subscription(msg_type, topic, lambda m: self.received[topic].append(m), qos, raw=raw)
+        return self.node.create_subscription(
+            msg_type, topic, lambda m: self.received[topic].append(m), qos, raw=raw
+        )
 
     def publisher(self, msg_type, topic: str, qos):
         return self.node.create_publisher(msg_type, topic, qos)
@@ -109,7 +128,11 @@ class Client:
             self.executor.spin_once(timeout_sec=0.05)
 
     def wait_for_subscribers(self, pub, count: int = 1, timeout: float = 30.0) -> None:
-        self.spin_until(lambda: pub.get_subscription_count() >= count, timeout, f"subscribers on {pub.topic_name}")
+        self.spin_until(
+            lambda: pub.get_subscription_count() >= count,
+            timeout,
+            f"subscribers on {pub.topic_name}",
+        )
 
     def close(self) -> None:
         self.executor.shutdown()

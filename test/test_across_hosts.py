@@ -1,4 +1,7 @@
-"""Across machines (issue 17): the graph on three hosts (network namespaces), a slow pilot link, faults.
+"""
+Across machines (issue 17).
+
+The graph on three hosts (network namespaces), a slow pilot link, faults.
 
 The harness first (namespaces, links, loss, removal, leftovers), then the kitchen
 graph placed on ``robot`` / ``workstation`` / ``pilot`` with DDS over UDP only and
@@ -6,6 +9,7 @@ the short forms of scenarios a-f of ``affordance_ros.bench.across_hosts`` (the
 benchmark runs the same functions and prints the timings; here only behaviour is
 asserted). The graph tests share one deployment and run in file order.
 """
+
 from __future__ import annotations
 
 import os
@@ -17,8 +21,15 @@ import time
 import pytest
 
 from affordance_ros.bench import hosts as hostlib
-from affordance_ros.bench.across_hosts import (Deployment, observation_poses, scenario_a, scenario_c, scenario_d,
-                                               scenario_e, scenario_link)
+from affordance_ros.bench.across_hosts import (
+    Deployment,
+    observation_poses,
+    scenario_a,
+    scenario_c,
+    scenario_d,
+    scenario_e,
+    scenario_link,
+)
 
 from netns_harness import hosts_fixture, make_hosts  # noqa: F401  (fixture)
 from ros_harness import REPO
@@ -54,7 +65,9 @@ for i in range(int(sys.argv[2])):
 
 def udp_count(h: hostlib.Hosts, src: str, dst: str, count: int, quiet: float = 1.0) -> int:
     """Datagrams from ``src`` that ``dst`` received (the receiver stops after ``quiet`` s without one)."""
-    rx = h.popen(dst, [sys.executable, "-c", RECEIVER, str(quiet)], stdout=subprocess.PIPE, text=True)
+    rx = h.popen(
+        dst, [sys.executable, "-c", RECEIVER, str(quiet)], stdout=subprocess.PIPE, text=True
+    )
     assert rx.stdout.readline().strip() == "bound"
     h.popen(src, [sys.executable, "-c", SENDER, h.address(dst), str(count)]).wait(30)
     out, _ = rx.communicate(timeout=30)
@@ -76,7 +89,8 @@ def test_hosts_links_loss_and_removal():
         assert udp_count(h, "robot", "pilot", 50, quiet=0.5) == 0
         h.link("pilot", True)
         assert udp_count(h, "robot", "pilot", 50) == 50
-        # random loss on the pilot's link: what arrived and what the rule dropped add up to what was sent
+        # random loss on the pilot's link: what arrived and what the rule dropped add up to what
+        # was sent
         h.loss("pilot", 0.5)
         got = udp_count(h, "robot", "pilot", 400)
         dropped = h.dropped("pilot")
@@ -87,7 +101,7 @@ def test_hosts_links_loss_and_removal():
         h.limit("pilot", 20)
         assert "tbf" in h.exec("pilot", ["tc", "qdisc", "show", "dev", "eth0"]).stdout
         sleeper = h.popen("workstation", [sys.executable, "-c", "import time; time.sleep(300)"])
-        end = time.monotonic() + 30                   # until `ip netns exec` has entered the namespace
+        end = time.monotonic() + 30  # until `ip netns exec` has entered the namespace
         while sleeper.pid not in hostlib.ns_pids(h.ns("workstation")) and time.monotonic() < end:
             time.sleep(0.05)
         assert sleeper.pid in hostlib.ns_pids(h.ns("workstation"))
@@ -115,11 +129,13 @@ def test_interrupted_and_killed_sessions_leave_nothing():
                 p.kill()
         if how == signal.SIGINT:
             assert p.returncode == 0
-        else:   # killed: its namespaces stay until a cleanup, which leaves those of live sessions alone
+        else:  # killed: its namespaces stay until a cleanup, which leaves those of live sessions alone
             assert set(made) <= set(hostlib.namespaces())
             mine = hostlib.Hosts(("alive",)).create()
             try:
-                out = subprocess.run([*cmd[:-1], "cleanup"], capture_output=True, text=True, env=env).stdout
+                out = subprocess.run(
+                    [*cmd[:-1], "cleanup"], capture_output=True, text=True, env=env
+                ).stdout
                 assert "removed 4 namespace(s)" in out, out
                 assert mine.ns("alive") in hostlib.namespaces()
             finally:
@@ -129,20 +145,25 @@ def test_interrupted_and_killed_sessions_leave_nothing():
 
 # --- the kitchen graph on three hosts -------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def kitchen(hosts_fixture, tmp_path_factory):  # noqa: F811
     tmp = tmp_path_factory.mktemp("across")
-    # sensor_timeout 30 s: on a 2-core machine at load 30 /joint_states went silent for 5 s and every
-    # experiment aborted ("the driver does not answer"); the link faults are what this module tests
-    dep = Deployment(hosts_fixture, tmp / "logs",
-                     overrides={"validation_executor": {"max_experiments": 1, "sensor_timeout": 30.0}})
+    # sensor_timeout 30 s: on a 2-core machine at load 30 /joint_states went silent for 5 s and
+    # every experiment aborted ("the driver does not answer"); the link faults are what this module
+    # tests
+    dep = Deployment(
+        hosts_fixture,
+        tmp / "logs",
+        overrides={"validation_executor": {"max_experiments": 1, "sensor_timeout": 30.0}},
+    )
     dep.start_all()
     pilot, ws = dep.probe("pilot", "pilot_probe"), dep.probe("workstation", "ws_probe")
     try:
         yield dep, pilot, ws, tmp
     finally:
         codes = dep.stop()
-    assert all(c == 0 for c in codes.values()), codes      # Ctrl-C at the end: every node exits 0
+    assert all(c == 0 for c in codes.values()), codes  # Ctrl-C at the end: every node exits 0
 
 
 @pytest.mark.timeout(420)
@@ -152,29 +173,45 @@ def test_a_kitchen_graph_across_three_hosts_udp_only(kitchen):
     names = pilot.find(lambda e: e["ev"] == "start")["names"]
     assert len(names) == 15
     # every node and both probes: no Fast DDS shared-memory file mapped or open (UDP only) ...
-    assert len(r["shared_memory"]) == 7 and not any(r["shared_memory"].values()), r["shared_memory"]
+    assert len(r["shared_memory"]) == 7 and not any(r["shared_memory"].values()), r[
+        "shared_memory"
+    ]
     # ... while a participant with the package's default profile maps them (the check can see them)
-    probe = ("import os, time, rclpy; from affordance_ros.nodes.common import use_dds_profile; use_dds_profile(); "
-             "rclpy.init(); n = rclpy.create_node('shm_probe'); time.sleep(0.5); "
-             "from affordance_ros.bench.hosts import shared_memory_files; print(len(shared_memory_files(os.getpid())))")
-    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60,
-                         env=dict(os.environ, PYTHONPATH=str(REPO)))
+    probe = (
+        "import os, time, rclpy; from affordance_ros.nodes.common import use_dds_profile;"
+        " use_dds_profile(); rclpy.init(); n = rclpy.create_node('shm_probe'); time.sleep(0.5);"
+        " from affordance_ros.bench.hosts import shared_memory_files;"
+        " print(len(shared_memory_files(os.getpid())))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", probe],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=dict(os.environ, PYTHONPATH=str(REPO)),
+    )
     assert int(out.stdout.split()[-1]) > 0, out
     # the pilot's grids came over its link: its eth0 received at least their bytes
     assert r["counters"]["pilot"]["rx_bytes"] >= r["all_beliefs_bytes"] > 10_000_000
     assert r["executor_state"].startswith(("waiting: ", "reach check", "planning"))
-    assert r["render_code"] == 0 and r["rendered"] and r["rendered"][0].endswith("g_prismatic_belief.png")
+    assert (
+        r["render_code"] == 0
+        and r["rendered"]
+        and r["rendered"][0].endswith("g_prismatic_belief.png")
+    )
 
 
 @pytest.mark.timeout(600)
 def test_d_workstation_link_down_during_an_experiment_fused_exactly_once(kitchen):
     dep, pilot, ws, tmp = kitchen
     r = scenario_d(dep, pilot, ws, tmp, timeout=480)
-    assert r["executor_retries"] >= 1 or r["service_lost"], r   # no answer while down: retried, or waited
-    assert r["journal_records_with_id"] == 1, r            # ... and its observation is journaled once
+    assert (
+        r["executor_retries"] >= 1 or r["service_lost"]
+    ), r  # no answer while down: retried, or waited
+    assert r["journal_records_with_id"] == 1, r  # ... and its observation is journaled once
     assert r["journal_records_added"] == 1, r
-    assert r["ws_accepted_echoes"] == 1, r                 # fused once: one accepted echo
-    assert r["pilot_accepted_echoes"] <= 1, r              # (volatile: the pilot may have been rematching)
+    assert r["ws_accepted_echoes"] == 1, r  # fused once: one accepted echo
+    assert r["pilot_accepted_echoes"] <= 1, r  # (volatile: the pilot may have been rematching)
     assert all(dep.alive().values()), dep.alive()
 
 
@@ -185,7 +222,7 @@ def test_e_fusion_killed_and_restarted_restores_from_the_journal(kitchen):
     assert r["exit_code"] == -signal.SIGKILL
     assert all(r["others_alive_after_kill"].values()) and all(r["others_alive_now"].values()), r
     assert r["journal_records"] >= 1 and r["restored_records"] == r["journal_records"], r
-    assert r["differs_from_before"] == [], r               # the pilot's beliefs after = before the kill
+    assert r["differs_from_before"] == [], r  # the pilot's beliefs after = before the kill
 
 
 @pytest.mark.timeout(300)
@@ -195,7 +232,9 @@ def test_c_pilot_link_down_10_s_then_current_again(kitchen):
     r = scenario_c(dep, pilot, ws, tmp, poses, down=10.0)
     assert r["changes_at_workstation"] > 0 and r["changes_at_pilot_while_down"] == 0, r
     assert r["down_s"] >= 10.0
-    assert r["pilot_updates_after_up"] + r["pilot_full_after_up"] > 0, r   # and wait_same saw it current
+    assert (
+        r["pilot_updates_after_up"] + r["pilot_full_after_up"] > 0
+    ), r  # and wait_same saw it current
 
 
 @pytest.mark.timeout(300)
@@ -205,7 +244,8 @@ def test_b_pilot_on_a_20_mbit_link(kitchen):
     r = scenario_link(dep, "20", poses, mbit=20)
     assert r["bytes"] > 10_000_000 and r["rx_bytes"] >= r["bytes"], r
     assert r["latency"]["n"] == 2
-    # the limit was in place: 20 Mbit/s cannot carry these bytes faster (a bound of the link, not a timing claim)
+    # the limit was in place: 20 Mbit/s cannot carry these bytes faster (a bound of the link, not a
+    # timing claim)
     assert r["all_beliefs_s"] >= 0.9 * r["bytes"] * 8 / 20e6, r
 
 
@@ -214,5 +254,7 @@ def test_f_five_percent_loss_on_the_pilot_link(kitchen):
     dep, pilot, ws, tmp = kitchen
     poses = observation_poses(ws, tmp, 2)
     r = scenario_link(dep, "loss", poses, loss=0.05)
-    assert r["dropped_packets"] > 0, r                     # the kernel did drop packets ...
-    assert r["bytes"] > 10_000_000 and r["latency"]["n"] == 2, r   # ... and reliable topics still delivered
+    assert r["dropped_packets"] > 0, r  # the kernel did drop packets ...
+    assert (
+        r["bytes"] > 10_000_000 and r["latency"]["n"] == 2
+    ), r  # ... and reliable topics still delivered

@@ -1,5 +1,6 @@
 """CI replay: the recorded sessions in bags/ through primitive_extractor, belief_evaluator and
 evidence_fusion, each its own process over DDS; outputs compared with the recorded outputs."""
+
 from pathlib import Path
 
 import pytest
@@ -43,8 +44,9 @@ def replay(name: str, tmp_path, overrides: dict | None = None):
     a = s["affordance"]
     bag = REPO / "bags" / name
     outs = ["/primitives", f"/affordances/{a}/visual", f"/affordances/{a}/belief"]
-    # The evidence the fusion accepted: bags since issue 14 hold the fusion's echo /accepted (the executor
-    # uses the acknowledged service), older ones the /observation topic. The echo is replayed onto the topic.
+    # The evidence the fusion accepted: bags since issue 14 hold the fusion's echo /accepted (the
+    # executor uses the acknowledged service), older ones the /observation topic. The echo is
+    # replayed onto the topic.
     obs_topic = f"/affordances/{a}/observation"
     rec = recorded(bag, outs + [obs_topic, f"/affordances/{a}/accepted"])
     source = f"/affordances/{a}/accepted" if rec[f"/affordances/{a}/accepted"] else obs_topic
@@ -58,30 +60,65 @@ def replay(name: str, tmp_path, overrides: dict | None = None):
     client.subscribe(PointCloud2, f"/affordances/{a}/visual", latched_qos())
     client.subscribe(PointCloud2, f"/affordances/{a}/belief", latched_qos())
     client.subscribe(PointCloud2, f"/affordances/{a}/accepted", observations_qos())
-    procs = [NodeProcess(n, params[n], log_dir=tmp_path) for n in ("primitive_extractor", "belief_evaluator",
-                                                                   "evidence_fusion")]
+    procs = [
+        NodeProcess(n, params[n], log_dir=tmp_path)
+        for n in ("primitive_extractor", "belief_evaluator", "evidence_fusion")
+    ]
     try:
         client.spin_for(2.0)
-        # The camera first; the observations only once the visual grid is out. Played together at rate 2 the
-        # first observation can come a few wall seconds after the perceived cloud (3.6 s in stepping_armar4),
-        # and on a loaded machine it then reached fusion before the visual grid did.
-        procs.append(NodeProcess("bag_player", {"bag": str(bag), "rate": 2.0, "wait_for_subscribers": 1,
-                                                "topics": ["/camera/points", "/camera/pose"]}, log_dir=tmp_path))
-        client.spin_until(lambda: client.received[f"/affordances/{a}/visual"], 240, "the visual grid")
-        procs.append(NodeProcess("bag_player", {"bag": str(bag), "rate": 2.0, "wait_for_subscribers": 1,
-                                                "topics": [source], "remap": [f"{source}:={obs_topic}"]},
-                                 log_dir=tmp_path))
+        # The camera first; the observations only once the visual grid is out. Played together at
+        # rate 2 the first observation can come a few wall seconds after the perceived cloud (3.6 s
+        # in stepping_armar4), and on a loaded machine it then reached fusion before the visual
+        # grid did.
+        procs.append(
+            NodeProcess(
+                "bag_player",
+                {
+                    "bag": str(bag),
+                    "rate": 2.0,
+                    "wait_for_subscribers": 1,
+                    "topics": ["/camera/points", "/camera/pose"],
+                },
+                log_dir=tmp_path,
+            )
+        )
+        client.spin_until(
+            lambda: client.received[f"/affordances/{a}/visual"], 240, "the visual grid"
+        )
+        procs.append(
+            NodeProcess(
+                "bag_player",
+                {
+                    "bag": str(bag),
+                    "rate": 2.0,
+                    "wait_for_subscribers": 1,
+                    "topics": [source],
+                    "remap": [f"{source}:={obs_topic}"],
+                },
+                log_dir=tmp_path,
+            )
+        )
 
-        # every recorded observation accepted (echoed by the fusion after it published their belief) ...
-        client.spin_until(lambda: len(client.received[f"/affordances/{a}/accepted"]) >= n_obs
-                          and client.received["/primitives"] and client.received[f"/affordances/{a}/belief"], 240,
-                          f"{n_obs} accepted observation messages")
-        # ... and a joint belief with all of them fused: the newest one with the final stamp equal to the
-        # recording, or (for a changed replay) no newer one within 5 s
+        # every recorded observation accepted (echoed by the fusion after it published their
+        # belief) ...
+        client.spin_until(
+            lambda: len(client.received[f"/affordances/{a}/accepted"]) >= n_obs
+            and client.received["/primitives"]
+            and client.received[f"/affordances/{a}/belief"],
+            240,
+            f"{n_obs} accepted observation messages",
+        )
+        # ... and a joint belief with all of them fused: the newest one with the final stamp equal
+        # to the recording, or (for a changed replay) no newer one within 5 s
         final = deserialize(*rec[f"/affordances/{a}/belief"][-1])
         try:
-            client.spin_until(lambda: not compare_grids(final, client.received[f"/affordances/{a}/belief"][-1], ""),
-                              5, "the recorded final joint belief")
+            client.spin_until(
+                lambda: not compare_grids(
+                    final, client.received[f"/affordances/{a}/belief"][-1], ""
+                ),
+                5,
+                "the recorded final joint belief",
+            )
         except TimeoutError:
             pass
         for p in procs[:3]:
@@ -94,8 +131,12 @@ def replay(name: str, tmp_path, overrides: dict | None = None):
     first_visual = deserialize(*rec[f"/affordances/{a}/visual"][0])
     got = {t: client.received[t][-1] for t in outs}
     problems = compare_primitives(last["/primitives"], got["/primitives"])
-    problems += compare_grids(first_visual, client.received[f"/affordances/{a}/visual"][0], "visual grid")
-    problems += compare_grids(last[f"/affordances/{a}/belief"], got[f"/affordances/{a}/belief"], "final joint belief")
+    problems += compare_grids(
+        first_visual, client.received[f"/affordances/{a}/visual"][0], "visual grid"
+    )
+    problems += compare_grids(
+        last[f"/affordances/{a}/belief"], got[f"/affordances/{a}/belief"], "final joint belief"
+    )
     return problems, n_obs
 
 

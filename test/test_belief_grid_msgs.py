@@ -1,4 +1,5 @@
 """Belief grids and observations <-> PointCloud2, in the layout of msg_defs/."""
+
 import numpy as np
 import pytest
 import yaml
@@ -8,9 +9,20 @@ from hypothesis import strategies as st
 from affordance_ros.core.belief import BeliefGrid, PoseGrid
 from affordance_ros.core.generalization import SelectiveObservation
 from affordance_ros.paths import msg_def_path
-from affordance_ros.ros_msgs.belief_grid import (GridMessageError, grid_fields, grid_to_msg, msg_to_grid,
-                                                 msg_to_observations, observations_to_msg)
-from affordance_ros.ros_msgs.pointcloud import create_cloud, packed_fields, read_cloud, structured_dtype
+from affordance_ros.ros_msgs.belief_grid import (
+    GridMessageError,
+    grid_fields,
+    grid_to_msg,
+    msg_to_grid,
+    msg_to_observations,
+    observations_to_msg,
+)
+from affordance_ros.ros_msgs.pointcloud import (
+    create_cloud,
+    packed_fields,
+    read_cloud,
+    structured_dtype,
+)
 
 
 def random_grid(n, e=1, seed=0):
@@ -37,8 +49,10 @@ def test_round_trip(e):
     idx = np.arange(500 * e).reshape(500, e) if e == 2 else np.arange(500) * 3
     back = msg_to_grid(grid_to_msg(g, idx, frame_id="map"))
     for a, b in zip(back.grid.masses, g.masses):
-        np.testing.assert_array_equal(a, b)                      # masses are float64 on the wire: exact
-    np.testing.assert_allclose(back.grid.poses.positions, g.poses.positions, atol=1e-6)   # float32 poses
+        np.testing.assert_array_equal(a, b)  # masses are float64 on the wire: exact
+    np.testing.assert_allclose(
+        back.grid.poses.positions, g.poses.positions, atol=1e-6
+    )  # float32 poses
     np.testing.assert_allclose(back.grid.poses.quaternions, g.poses.quaternions, atol=1e-6)
     np.testing.assert_array_equal(back.grid.poses.primitive_ids, g.poses.primitive_ids)
     np.testing.assert_array_equal(back.pose_index, idx)
@@ -70,27 +84,41 @@ def test_bad_grids_are_rejected():
 
 
 def test_observation_round_trip_and_defaults():
-    o = [SelectiveObservation.create([1, 2, 3], [0, 0, 0, 1], 1.0, 0.0, 0.6, 0.07, 0.3),
-         SelectiveObservation.create([1, 2, 4], [0, 0, 1, 0], 0.2, 0.5, 0.9, 0.05, 0.4)]
+    o = [
+        SelectiveObservation.create([1, 2, 3], [0, 0, 0, 1], 1.0, 0.0, 0.6, 0.07, 0.3),
+        SelectiveObservation.create([1, 2, 4], [0, 0, 1, 0], 0.2, 0.5, 0.9, 0.05, 0.4),
+    ]
     back = msg_to_observations(observations_to_msg(o), sigma_pos=1.0, sigma_rot=1.0)
     for a, b in zip(back, o):
         np.testing.assert_array_equal(a.positions, b.positions)
-        assert (a.belief, a.disbelief, a.eta, a.sigma_pos, a.sigma_rot) == (b.belief, b.disbelief, b.eta,
-                                                                               b.sigma_pos, b.sigma_rot)
+        assert (
+            (a.belief, a.disbelief, a.eta, a.sigma_pos, a.sigma_rot)
+            == (b.belief, b.disbelief, b.eta, b.sigma_pos, b.sigma_rot)
+        )
     # Without the optional sigma fields the node's defaults apply.
     from affordance_ros.ros_msgs.belief_grid import observation_fields
+
     arr = np.zeros(1, dtype=structured_dtype(packed_fields(observation_fields())))
     arr["qw"], arr["belief"], arr["eta"] = 1.0, 1.0, 0.5
-    got = msg_to_observations(create_cloud(arr, observation_fields()), sigma_pos=0.11, sigma_rot=0.22)
+    got = msg_to_observations(
+        create_cloud(arr, observation_fields()), sigma_pos=0.11, sigma_rot=0.22
+    )
     assert got[0].sigma_pos == 0.11 and got[0].sigma_rot == 0.22
 
 
-@pytest.mark.parametrize("field,value,match", [
-    ("belief", 1.5, "above 1"), ("eta", -0.1, "eta"), ("qw", 0.5, "not unit"), ("x", np.nan, "not finite"),
-    ("uncertainty", 0.3, "must be 1"),
-])
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("belief", 1.5, "above 1"),
+        ("eta", -0.1, "eta"),
+        ("qw", 0.5, "not unit"),
+        ("x", np.nan, "not finite"),
+        ("uncertainty", 0.3, "must be 1"),
+    ],
+)
 def test_bad_observations_rejected_whole(field, value, match):
     from affordance_ros.ros_msgs.belief_grid import observation_fields
+
     arr = np.zeros(2, dtype=structured_dtype(packed_fields(observation_fields())))
     arr["qw"], arr["belief"], arr["eta"] = 1.0, 1.0, 0.5
     arr[field][1] = value
@@ -100,6 +128,7 @@ def test_bad_observations_rejected_whole(field, value, match):
 
 def test_empty_observation_message():
     from affordance_ros.ros_msgs.belief_grid import observation_fields
+
     arr = np.zeros(0, dtype=structured_dtype(packed_fields(observation_fields())))
     with pytest.raises(GridMessageError, match="no observation"):
         msg_to_observations(create_cloud(arr, observation_fields()), sigma_pos=0.1, sigma_rot=0.3)
@@ -116,7 +145,11 @@ def test_msg_defs_entries_are_well_formed(name):
 
 
 def straightforward_grid_bytes(grid, idx):
-    """The message data of a grid built the plain way: a structured array filled field by field, tobytes()."""
+    """
+    Return the message data of a grid built the plain way.
+
+    A structured array filled field by field, tobytes().
+    """
     e = grid.poses.n_effectors
     arr = np.zeros(len(grid), dtype=structured_dtype(packed_fields(grid_fields(e == 2))))
     for k, suffix in enumerate(["", "2"][:e]):
@@ -125,22 +158,33 @@ def straightforward_grid_bytes(grid, idx):
         for i, c in enumerate(("qx", "qy", "qz", "qw")):
             arr[c + suffix] = grid.poses.quaternions[:, k, i]
         arr["pose_index" + suffix] = idx[:, min(k, idx.shape[1] - 1)]
-    arr["belief"], arr["disbelief"], arr["uncertainty"] = grid.belief, grid.disbelief, grid.uncertainty
+    arr["belief"], arr["disbelief"], arr["uncertainty"] = (
+        grid.belief,
+        grid.disbelief,
+        grid.uncertainty,
+    )
     arr["primitive_id"] = grid.poses.primitive_ids
     return arr.tobytes()
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.integers(0, 70), st.sampled_from([1, 2]), st.integers(1, 9), st.sampled_from(["none", "own", "one"]),
-       st.integers(0, 2**31 - 1))
+@given(
+    st.integers(0, 70),
+    st.sampled_from([1, 2]),
+    st.integers(1, 9),
+    st.sampled_from(["none", "own", "one"]),
+    st.integers(0, 2**31 - 1),
+)
 def test_packed_message_equals_straightforward_packing(n, e, chunk, index_kind, seed):
     """grid_to_msg's blockwise packing gives the bytes of a plain structured array, for any block size."""
     import affordance_ros.ros_msgs.pointcloud as pc
 
     rng = np.random.default_rng(seed + 1)
     g = random_grid(n, e, seed)
-    g = BeliefGrid(PoseGrid.create(g.poses.positions, g.poses.quaternions, rng.integers(-1, 2**31 - 1, n)),
-                   *g.masses)
+    g = BeliefGrid(
+        PoseGrid.create(g.poses.positions, g.poses.quaternions, rng.integers(-1, 2**31 - 1, n)),
+        *g.masses,
+    )
     if index_kind == "none":
         idx, expected_idx = None, np.arange(n).reshape(n, 1)
     else:
@@ -151,9 +195,13 @@ def test_packed_message_equals_straightforward_packing(n, e, chunk, index_kind, 
         mp.setattr(pc, "PACK_CHUNK", chunk)
         msg = grid_to_msg(g, idx, frame_id="map")
     fields = packed_fields(grid_fields(e == 2))
-    assert [(f.name, f.offset, f.datatype, f.count) for f in msg.fields] == [
-        (s.name, s.offset, s.datatype, s.count) for s in fields]
-    assert msg.point_step == structured_dtype(fields).itemsize and msg.row_step == msg.point_step * n
+    assert (
+        [(f.name, f.offset, f.datatype, f.count) for f in msg.fields]
+        == [(s.name, s.offset, s.datatype, s.count) for s in fields]
+    )
+    assert (
+        msg.point_step == structured_dtype(fields).itemsize and msg.row_step == msg.point_step * n
+    )
     assert (msg.height, msg.width, msg.is_dense, msg.is_bigendian) == (1, n, True, False)
     assert bytes(msg.data) == straightforward_grid_bytes(g, expected_idx)
 
@@ -179,19 +227,38 @@ def test_observations_read_at_once_equal_row_by_row(e):
     for _ in range(30):
         q = rng.normal(size=(e, 4))
         b = float(rng.random())
-        obs.append(SelectiveObservation.create(rng.normal(size=(e, 3)), q / np.linalg.norm(q, axis=1, keepdims=True),
-                                               b, float(rng.random()) * (1 - b), float(rng.random()),
-                                               float(rng.uniform(0.01, 1)), float(rng.uniform(0.01, 6))))
+        obs.append(
+            SelectiveObservation.create(
+                rng.normal(size=(e, 3)),
+                q / np.linalg.norm(q, axis=1, keepdims=True),
+                b,
+                float(rng.random()) * (1 - b),
+                float(rng.random()),
+                float(rng.uniform(0.01, 1)),
+                float(rng.uniform(0.01, 6)),
+            )
+        )
     msg = observations_to_msg(obs)
-    assert belief_grid._canonical_observations(msg, e == 2, 10_000) is not None     # the fast path is taken
+    assert (
+        belief_grid._canonical_observations(msg, e == 2, 10_000) is not None
+    )  # the fast path is taken
     got = msg_to_observations(msg, sigma_pos=0.1, sigma_rot=0.3)
     arr = read_cloud(msg).reshape(-1)
     for j, (g, o) in enumerate(zip(got, obs)):
-        ref = SelectiveObservation.create(g.positions, g.quaternions, float(arr["belief"][j]),
-                                          float(arr["disbelief"][j]), float(arr["eta"][j]), float(arr["sigma_pos"][j]),
-                                          float(arr["sigma_rot"][j]), uncertainty=float(arr["uncertainty"][j]))
+        ref = SelectiveObservation.create(
+            g.positions,
+            g.quaternions,
+            float(arr["belief"][j]),
+            float(arr["disbelief"][j]),
+            float(arr["eta"][j]),
+            float(arr["sigma_pos"][j]),
+            float(arr["sigma_rot"][j]),
+            uncertainty=float(arr["uncertainty"][j]),
+        )
         np.testing.assert_array_equal(g.positions, ref.positions)
         np.testing.assert_array_equal(g.quaternions, ref.quaternions)
-        assert (g.belief, g.disbelief, g.eta, g.sigma_pos, g.sigma_rot) == \
-            (ref.belief, ref.disbelief, ref.eta, ref.sigma_pos, ref.sigma_rot)
+        assert (
+            (g.belief, g.disbelief, g.eta, g.sigma_pos, g.sigma_rot)
+            == (ref.belief, ref.disbelief, ref.eta, ref.sigma_pos, ref.sigma_rot)
+        )
         np.testing.assert_allclose(g.positions, o.positions, rtol=0, atol=0)

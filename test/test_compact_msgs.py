@@ -1,4 +1,5 @@
 """The compact grid layout (msg_defs/compact_grid.yaml, version 2) and the BeliefTracker helper."""
+
 import struct
 
 import numpy as np
@@ -23,7 +24,10 @@ def kitchenette():
 def test_layout_comes_from_msg_defs():
     y = compact.spec()
     assert y["version"] == compact.VERSION == 2
-    assert [f[0] for f in compact.fields(compact.MASSES)] == [e["name"] for e in y["kinds"]["masses"]["fields"]]
+    assert (
+        [f[0] for f in compact.fields(compact.MASSES)]
+        == [e["name"] for e in y["kinds"]["masses"]["fields"]]
+    )
     assert struct.calcsize(y["trailer"]["struct"]) == y["trailer"]["bytes"]
 
 
@@ -34,14 +38,18 @@ def test_scene_layout_and_masses_rebuild_every_grid(kitchenette):
     assert sg.add_poses(pose_msg) == sid and sg.add_pairs(pair_msg) == sid
     for name, g in grids.items():
         bimanual = g.poses.n_effectors == 2
-        sg.add_layout(name, compact.layout_msg(layout[name].scene_index, bimanual=bimanual, pairs=scene.pairs,
-                                               scene=sid))
+        sg.add_layout(
+            name,
+            compact.layout_msg(
+                layout[name].scene_index, bimanual=bimanual, pairs=scene.pairs, scene=sid
+            ),
+        )
         got, idx, meta = sg.grid(name, compact.masses_msg(g.belief, g.disbelief, scene=sid, seq=7))
         assert meta.seq == 7 and meta.scene == sid
         np.testing.assert_array_equal(idx, layout[name].scene_index)
         np.testing.assert_allclose(got.poses.positions, g.poses.positions, atol=1e-6)
         np.testing.assert_allclose(got.poses.quaternions, g.poses.quaternions, atol=1e-6)
-        for a, b in zip(got.masses, g.masses):       # float32 masses: the documented precision
+        for a, b in zip(got.masses, g.masses):  # float32 masses: the documented precision
             np.testing.assert_allclose(a, b, atol=6e-8, rtol=0)
         np.testing.assert_allclose(got.belief + got.disbelief + got.uncertainty, 1.0, atol=1e-12)
     # the same poses give the same scene id: an unchanged view does not resend them
@@ -89,7 +97,7 @@ def test_float32_rounding_is_renormalized_within_the_sum_tolerance():
 
 
 def _states(rng, n_rows, n_states):
-    """A sequence of float32 states, each changing a few rows of the previous one."""
+    """Return a sequence of float32 states, each changing a few rows of the previous one."""
     b = rng.random(n_rows).astype(np.float32) * np.float32(0.5)
     d = rng.random(n_rows).astype(np.float32) * np.float32(0.5)
     out = [(b.copy(), d.copy(), None)]
@@ -102,20 +110,31 @@ def _states(rng, n_rows, n_states):
 
 
 @settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), n_states=st.integers(1, 12), late=st.integers(0, 11),
-       order_seed=st.integers(0, 2**32 - 1))
-def test_tracker_equals_the_full_grid_after_any_sequence_of_updates(seed, n_states, late, order_seed):
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_states=st.integers(1, 12),
+    late=st.integers(0, 11),
+    order_seed=st.integers(0, 2**32 - 1),
+)
+def test_tracker_equals_the_full_grid_after_any_sequence_of_updates(
+    seed, n_states, late, order_seed
+):
     """Full grids (latched: a late joiner gets only the newest at subscription) and updates, any order."""
     rng = np.random.default_rng(seed)
     states = _states(rng, 20, n_states)
     seqs = [1000 + 3 * i for i in range(n_states)]
     late = min(late, n_states - 1)
-    # what a subscriber joining after state `late` receives: that full grid (transient local, depth 1),
-    # later full grids and every later update, in an arbitrary interleaving of the two topics
-    msgs = [("full", compact.masses_msg(states[late][0], states[late][1], scene=5, seq=seqs[late]))]
+    # what a subscriber joining after state `late` receives: that full grid (transient local, depth
+    # 1), later full grids and every later update, in an arbitrary interleaving of the two topics
+    msgs = [
+        ("full", compact.masses_msg(states[late][0], states[late][1], scene=5, seq=seqs[late]))
+    ]
     for i in range(late + 1, n_states):
         b, d, rows = states[i]
-        msgs.append(("update", compact.update_msg(rows, b[rows], d[rows], scene=5, seq=seqs[i], base=seqs[i - 1])))
+        msgs.append((
+            "update",
+            compact.update_msg(rows, b[rows], d[rows], scene=5, seq=seqs[i], base=seqs[i - 1]),
+        ))
         msgs.append(("full", compact.masses_msg(b, d, scene=5, seq=seqs[i])))
     fulls = [m for m in msgs if m[0] == "full"]
     updates = [m for m in msgs if m[0] == "update"]
@@ -135,7 +154,7 @@ def test_tracker_equals_the_full_grid_after_any_sequence_of_updates(seed, n_stat
     by_seq = {s: st_ for s, st_ in zip(seqs, states)}
     for kind, m in merged:
         (tracker.on_full if kind == "full" else tracker.on_update)(m)
-        if tracker.belief is not None:   # always a state that was published, never a mixture
+        if tracker.belief is not None:  # always a state that was published, never a mixture
             b, d, _ = by_seq[tracker.seq]
             np.testing.assert_array_equal(tracker.belief, b.astype(np.float64))
             np.testing.assert_array_equal(tracker.disbelief, d.astype(np.float64))
@@ -157,8 +176,12 @@ def test_empty_grids_round_trip(kitchenette):
     from affordance_ros.core.primitives import Plane
 
     h = Hierarchy.from_yaml()
-    table = Plane(0, np.array([0.0, 0.0, 1.0]), -0.8,
-                  np.array([[0.0, 0.0, 0.8], [0.6, 0.0, 0.8], [0.6, 0.4, 0.8], [0.0, 0.4, 0.8]]))
+    table = Plane(
+        0,
+        np.array([0.0, 0.0, 1.0]),
+        -0.8,
+        np.array([[0.0, 0.0, 0.8], [0.6, 0.0, 0.8], [0.6, 0.4, 0.8], [0.0, 0.4, 0.8]]),
+    )
     scene = h.sample([table])
     layout, grids = h.layout(scene), h.evaluate(scene, eta=0.5)
     pose_msg, pair_msg, sid = compact.scene_messages(scene.poses, scene.pairs)
@@ -169,6 +192,13 @@ def test_empty_grids_round_trip(kitchenette):
     assert {"g_prismatic", "bi_g_prismatic"} <= set(empty)
     for n in empty:
         bimanual = grids[n].poses.n_effectors == 2
-        sg.add_layout(n, compact.layout_msg(layout[n].scene_index, bimanual=bimanual, pairs=scene.pairs, scene=sid))
-        got, idx, _ = sg.grid(n, compact.masses_msg(grids[n].belief, grids[n].disbelief, scene=sid))
+        sg.add_layout(
+            n,
+            compact.layout_msg(
+                layout[n].scene_index, bimanual=bimanual, pairs=scene.pairs, scene=sid
+            ),
+        )
+        got, idx, _ = sg.grid(
+            n, compact.masses_msg(grids[n].belief, grids[n].disbelief, scene=sid)
+        )
         assert len(got) == 0 and got.poses.n_effectors == (2 if bimanual else 1)

@@ -1,11 +1,22 @@
 """Belief grids: validation and the measures of Eq. 5, 6, 9, 13."""
+
 import numpy as np
 import pytest
 from hypothesis import given
 
 from affordance_ros.core import quaternion as quat
-from affordance_ros.core.belief import (BeliefGrid, Masses, PoseGrid, bel, conflict, decision, expected, pl,
-                                        selection_measure, validate_masses)
+from affordance_ros.core.belief import (
+    BeliefGrid,
+    Masses,
+    PoseGrid,
+    bel,
+    conflict,
+    decision,
+    expected,
+    pl,
+    selection_measure,
+    validate_masses,
+)
 from affordance_ros.core.errors import BeliefError
 
 from strategies import masses
@@ -58,15 +69,18 @@ def test_bimanual_pose_grid():
     BeliefGrid(g, np.zeros(4), np.zeros(4), np.ones(4))
 
 
-@pytest.mark.parametrize("b,d,u,match", [
-    ([np.nan], [0], [1], "belief: 1 non-finite"),
-    ([0.5], [np.inf], [0.5], "disbelief: 1 non-finite"),
-    ([-0.1], [0.6], [0.5], "belief: 1 value\\(s\\) below 0"),
-    ([1.2], [0.0], [-0.2], "above 1"),
-    ([0.5], [0.4], [0.3], "must be 1 within"),
-    ([0.5, 0.5], [0.5], [0.0], "different shapes"),
-    (["a"], [0], [1], "not numeric"),
-])
+@pytest.mark.parametrize(
+    "b,d,u,match",
+    [
+        ([np.nan], [0], [1], "belief: 1 non-finite"),
+        ([0.5], [np.inf], [0.5], "disbelief: 1 non-finite"),
+        ([-0.1], [0.6], [0.5], "belief: 1 value\\(s\\) below 0"),
+        ([1.2], [0.0], [-0.2], "above 1"),
+        ([0.5], [0.4], [0.3], "must be 1 within"),
+        ([0.5, 0.5], [0.5], [0.0], "different shapes"),
+        (["a"], [0], [1], "not numeric"),
+    ],
+)
 def test_bad_masses_raise_clear_errors(b, d, u, match):
     with pytest.raises(BeliefError, match=match):
         validate_masses(b, d, u)
@@ -77,14 +91,17 @@ def test_masses_must_match_grid_size():
         BeliefGrid(poses(3), [1.0], [0.0], [0.0])
 
 
-@pytest.mark.parametrize("pos,q,match", [
-    (np.zeros((2, 3)), np.tile([0, 0, 0, 2.0], (2, 1)), "not unit length"),
-    (np.zeros((2, 3)), np.tile([0, 0, 0, np.nan], (2, 1)), "not finite"),
-    (np.full((2, 3), np.nan), np.tile(IDENTITY, (2, 1)), "positions: 2 pose"),
-    (np.zeros((2, 3)), np.tile(IDENTITY, (3, 1)), "disagree"),
-    (np.zeros((2, 2)), np.tile(IDENTITY, (2, 1)), "expected shape"),
-    (np.zeros((2, 3)), np.zeros((2, 3)), "expected shape"),
-])
+@pytest.mark.parametrize(
+    "pos,q,match",
+    [
+        (np.zeros((2, 3)), np.tile([0, 0, 0, 2.0], (2, 1)), "not unit length"),
+        (np.zeros((2, 3)), np.tile([0, 0, 0, np.nan], (2, 1)), "not finite"),
+        (np.full((2, 3), np.nan), np.tile(IDENTITY, (2, 1)), "positions: 2 pose"),
+        (np.zeros((2, 3)), np.tile(IDENTITY, (3, 1)), "disagree"),
+        (np.zeros((2, 2)), np.tile(IDENTITY, (2, 1)), "expected shape"),
+        (np.zeros((2, 3)), np.zeros((2, 3)), "expected shape"),
+    ],
+)
 def test_bad_poses_raise_clear_errors(pos, q, match):
     with pytest.raises(BeliefError, match=match):
         PoseGrid.create(pos, q)
@@ -109,7 +126,9 @@ def test_quaternion_round_trips():
     q *= np.where(q[:, 3:] < 0, -1, 1)
     np.testing.assert_allclose(quat.from_matrix(quat.to_matrix(q)), q, atol=1e-12)
     v = rng.normal(size=(50, 3))
-    np.testing.assert_allclose(quat.rotate(q, v), np.einsum("nij,nj->ni", quat.to_matrix(q), v), atol=1e-12)
+    np.testing.assert_allclose(
+        quat.rotate(q, v), np.einsum("nij,nj->ni", quat.to_matrix(q), v), atol=1e-12
+    )
     np.testing.assert_allclose(quat.angle_between(q, -q), 0.0, atol=1e-6)
     r = quat.from_axis_angle(np.array([0, 0, 1.0]), 0.3)
     assert quat.angle_between(r, np.array(IDENTITY)) == pytest.approx(0.3)

@@ -1,4 +1,9 @@
-"""core.primitives.fingerprint: equal for equal primitives, different after any change of any field."""
+"""
+core.primitives.fingerprint.
+
+Equal for equal primitives, different after any change of any field.
+"""
+
 import copy
 from dataclasses import fields
 
@@ -7,9 +12,11 @@ from hypothesis import given, strategies as st
 
 from affordance_ros.core.primitives import Cylinder, Plane, Sphere, fingerprint
 
-PRIMS = [Plane(0, np.array([0.0, 0.0, 1.0]), -0.8, np.array([[0, 0, 0.8], [1, 0, 0.8], [1, 1, 0.8]])),
-         Cylinder(1, np.array([0.5, 0.2, 1.0]), np.array([0.0, 1.0, 0.0]), 0.015, 0.3, 120, 0.001),
-         Sphere(2, np.array([0.1, 0.2, 0.9]), 0.04, 50, 0.002)]
+PRIMS = [
+    Plane(0, np.array([0.0, 0.0, 1.0]), -0.8, np.array([[0, 0, 0.8], [1, 0, 0.8], [1, 1, 0.8]])),
+    Cylinder(1, np.array([0.5, 0.2, 1.0]), np.array([0.0, 1.0, 0.0]), 0.015, 0.3, 120, 0.001),
+    Sphere(2, np.array([0.1, 0.2, 0.9]), 0.04, 50, 0.002),
+]
 
 
 def test_copies_agree_and_order_matters():

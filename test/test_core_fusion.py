@@ -1,4 +1,5 @@
 """Dempster's rule (Eq. 7): properties, brute force, total conflict, alternatives."""
+
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -6,8 +7,15 @@ from hypothesis import strategies as st
 
 from affordance_ros.core.belief import BeliefGrid, Masses, PoseGrid, vacuous, validate_masses
 from affordance_ros.core.errors import BeliefError
-from affordance_ros.core.fusion import (combine, combine_many, combination_rule, dempster, dempster_many,
-                                        discount, yager)
+from affordance_ros.core.fusion import (
+    combine,
+    combine_many,
+    combination_rule,
+    dempster,
+    dempster_many,
+    discount,
+    yager,
+)
 
 from strategies import brute_force_dempster, masses
 
@@ -24,7 +32,7 @@ def assert_normalized(m: Masses, atol=1e-9):
 
 
 def norm_of(m1, m2):
-    """The non-conflicting mass 1 - K of a pair."""
+    """Return the non-conflicting mass 1 - K of a pair."""
     b1, d1, u1 = m1
     b2, d2, u2 = m2
     return 1.0 - (b1 * d2 + d1 * b2)
@@ -71,21 +79,28 @@ def test_vacuous_is_identity(m):
 def test_batch_and_incremental_agree_with_brute_force(n_obs, data):
     obs = [data.draw(masses(N)) for _ in range(n_obs)]
     expected, k_expected = brute_force_dempster(obs)
-    # Total conflict by definition: no focal tuple intersects, i.e. one source puts no mass on a+ at all
-    # (b + u = 0) and another none on a- (d + u = 0). There the batch form gives the vacuous assignment, K = 1.
-    total = np.any([o.belief + o.uncertainty == 0 for o in obs], axis=0) & \
-        np.any([o.disbelief + o.uncertainty == 0 for o in obs], axis=0)
-    ok = ~total & (k_expected < 1 - 1e-6)       # (near-total conflict amplifies rounding: left out)
+    # Total conflict by definition: no focal tuple intersects, i.e. one source puts no mass on a+
+    # at all (b + u = 0) and another none on a- (d + u = 0). There the batch form gives the vacuous
+    # assignment, K = 1.
+    total = np.any([o.belief + o.uncertainty == 0 for o in obs], axis=0) & np.any(
+        [o.disbelief + o.uncertainty == 0 for o in obs], axis=0
+    )
+    ok = ~total & (k_expected < 1 - 1e-6)  # (near-total conflict amplifies rounding: left out)
     batch, k_batch = dempster_many(obs)
     inc = obs[0]
     for o in obs[1:]:
         inc, _ = dempster(inc, o)
     for fused in (batch, inc):
-        assert_masses_close(Masses(*(x[ok] for x in fused)), Masses(*(x[ok] for x in expected)), atol=1e-8)
+        assert_masses_close(
+            Masses(*(x[ok] for x in fused)), Masses(*(x[ok] for x in expected)), atol=1e-8
+        )
     # (Only the batch form: pairwise, a total conflict becomes vacuous, which the next source then
-    # overwrites, so the incremental result differs there; see test_total_conflict_order_dependence.)
-    np.testing.assert_array_equal(np.stack([x[total] for x in batch]),
-                                  np.stack([np.zeros(total.sum()), np.zeros(total.sum()), np.ones(total.sum())]))
+    # overwrites, so the incremental result differs there; see
+    # test_total_conflict_order_dependence.)
+    np.testing.assert_array_equal(
+        np.stack([x[total] for x in batch]),
+        np.stack([np.zeros(total.sum()), np.zeros(total.sum()), np.ones(total.sum())]),
+    )
     np.testing.assert_allclose(k_batch[ok], k_expected[ok], atol=1e-9)
     np.testing.assert_array_equal(k_batch[total], 1.0)
 
@@ -100,23 +115,33 @@ def test_brute_force_reference_is_not_trivial():
     u = 0.3 * 0.3 / (1 - k)
     for impl in (brute_force_dempster([m1, m2]), dempster(m1, m2), dempster_many([m1, m2])):
         fused, kk = impl
-        np.testing.assert_allclose([fused.belief[0], fused.disbelief[0], fused.uncertainty[0], kk[0]],
-                                   [b, d, u, k], atol=1e-12)
+        np.testing.assert_allclose(
+            [fused.belief[0], fused.disbelief[0], fused.uncertainty[0], kk[0]],
+            [b, d, u, k],
+            atol=1e-12,
+        )
 
 
 def test_total_conflict_gives_vacuous_not_nan():
     yes = Masses(np.array([1.0]), np.array([0.0]), np.array([0.0]))
     no = Masses(np.array([0.0]), np.array([1.0]), np.array([0.0]))
-    for fused, k in (dempster(yes, no), dempster(no, yes), dempster_many([yes, no]),
-                     dempster_many([yes, vacuous(1), no])):
+    for fused, k in (
+        dempster(yes, no),
+        dempster(no, yes),
+        dempster_many([yes, no]),
+        dempster_many([yes, vacuous(1), no]),
+    ):
         assert not any(np.isnan(x).any() for x in fused)
-        np.testing.assert_array_equal([fused.belief[0], fused.disbelief[0], fused.uncertainty[0]], [0, 0, 1])
+        np.testing.assert_array_equal(
+            [fused.belief[0], fused.disbelief[0], fused.uncertainty[0]], [0, 0, 1]
+        )
         assert k[0] == 1.0
 
 
 def test_total_conflict_order_dependence():
     """The documented convention (total conflict -> vacuous) makes Dempster's rule order dependent
-    there: the batch form stays vacuous, the pairwise form forgets the conflict at the next source."""
+    there: the batch form stays vacuous, the pairwise form forgets the conflict at the next source.
+    """
     yes = Masses(np.array([1.0]), np.array([0.0]), np.array([0.0]))
     no = Masses(np.array([0.0]), np.array([1.0]), np.array([0.0]))
     weak = Masses(np.array([0.0]), np.array([0.4]), np.array([0.6]))
@@ -134,7 +159,9 @@ def test_total_conflict_is_local_to_the_pose():
     fused, k = dempster(m1, m2)
     assert k[0] == 1.0 and fused.uncertainty[0] == 1.0
     # Second pose: K = 0.25, b = 0.25 / 0.75, d = 0.25 / 0.75, u = 0.25 / 0.75.
-    np.testing.assert_allclose([fused.belief[1], fused.disbelief[1], fused.uncertainty[1]], [1 / 3] * 3)
+    np.testing.assert_allclose(
+        [fused.belief[1], fused.disbelief[1], fused.uncertainty[1]], [1 / 3] * 3
+    )
     assert k[1] == pytest.approx(0.25)
 
 
@@ -185,8 +212,9 @@ def test_yager_moves_conflict_to_uncertainty():
     m2 = Masses(np.array([0.0]), np.array([0.8]), np.array([0.2]))
     fused, k = yager(m1, m2)
     assert k[0] == pytest.approx(0.64)
-    np.testing.assert_allclose([fused.belief[0], fused.disbelief[0], fused.uncertainty[0]],
-                               [0.16, 0.16, 0.04 + 0.64])
+    np.testing.assert_allclose(
+        [fused.belief[0], fused.disbelief[0], fused.uncertainty[0]], [0.16, 0.16, 0.04 + 0.64]
+    )
     d, _ = dempster(m1, m2)
     assert d.uncertainty[0] < fused.uncertainty[0]
 
@@ -200,7 +228,9 @@ def test_yager_normalized(m1, m2):
 def test_discount():
     m = Masses(np.array([0.6]), np.array([0.2]), np.array([0.2]))
     out = discount(m, 0.5)
-    np.testing.assert_allclose([out.belief[0], out.disbelief[0], out.uncertainty[0]], [0.3, 0.1, 0.6])
+    np.testing.assert_allclose(
+        [out.belief[0], out.disbelief[0], out.uncertainty[0]], [0.3, 0.1, 0.6]
+    )
     with pytest.raises(BeliefError):
         discount(m, 1.5)
 
@@ -229,7 +259,11 @@ def test_discount_keeps_a_fraction_of_the_committed_mass(m, r):
     out = discount(m, r)
     np.testing.assert_allclose(out.belief, r * m.belief, atol=1e-15, rtol=0)
     np.testing.assert_allclose(out.disbelief, r * m.disbelief, atol=1e-15, rtol=0)
-    np.testing.assert_allclose(out.uncertainty, 1 - r * (m.belief + m.disbelief), atol=1e-12, rtol=0)
+    np.testing.assert_allclose(
+        out.uncertainty, 1 - r * (m.belief + m.disbelief), atol=1e-12, rtol=0
+    )
     assert_normalized(out, atol=1e-12)
     if r == 0.0:
-        np.testing.assert_array_equal(out.uncertainty, 1.0)      # a source of no reliability says nothing
+        np.testing.assert_array_equal(
+            out.uncertainty, 1.0
+        )  # a source of no reliability says nothing

@@ -1,10 +1,20 @@
 """Subjective-logic AND / OR / NOT (Eq. 11, 12)."""
+
 import numpy as np
 import pytest
 from hypothesis import given
 
 from affordance_ros.core.belief import BeliefGrid, Masses, PoseGrid, validate_masses
-from affordance_ros.core.logic import and_, and_all, certain, grid_op, not_, or_, or_all, per_primitive
+from affordance_ros.core.logic import (
+    and_,
+    and_all,
+    certain,
+    grid_op,
+    not_,
+    or_,
+    or_all,
+    per_primitive,
+)
 
 from strategies import masses
 

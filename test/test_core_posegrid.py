@@ -1,10 +1,16 @@
 """Pose-grid sampling on planes, cylinders and spheres."""
+
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
 from affordance_ros.core import quaternion as quat
-from affordance_ros.core.posegrid import sample_cylinder, sample_plane, sample_primitives, sample_sphere
+from affordance_ros.core.posegrid import (
+    sample_cylinder,
+    sample_plane,
+    sample_primitives,
+    sample_sphere,
+)
 from affordance_ros.core.primitives import Cylinder, Plane, Sphere, polygon_area, polygon_extent
 
 K = 16
@@ -30,7 +36,9 @@ def tilted_rectangle(w=1.0, h=0.5):
     u = np.array([1.0, 0.0, 0.0])
     v = np.cross(n, u)
     c = np.array([0.3, 0.2, 0.8])
-    poly = np.array([c + a * u * w / 2 + b * v * h / 2 for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+    poly = np.array(
+        [c + a * u * w / 2 + b * v * h / 2 for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    )
     return Plane(5, n, -float(n @ c), poly)
 
 
@@ -42,7 +50,7 @@ def test_plane_samples():
     # On the plane, inside the polygon, on a 2.5 cm lattice: ~ area / s^2 positions.
     np.testing.assert_allclose(pos @ plane.normal + plane.offset, 0, atol=1e-12)
     unique = pos[::K]
-    assert abs(len(unique) - plane.area / S ** 2) < 0.1 * plane.area / S ** 2
+    assert abs(len(unique) - plane.area / S**2) < 0.1 * plane.area / S**2
     d, _ = cKDTree(unique).query(unique, k=2)
     np.testing.assert_allclose(d[:, 1], S, atol=1e-9)
     check_orientations(q, np.broadcast_to(-plane.normal, unique.shape))
@@ -50,7 +58,9 @@ def test_plane_samples():
 
 def test_plane_lattice_is_anchored_in_the_world():
     plane = tilted_rectangle()
-    shifted = Plane(5, plane.normal, plane.offset, plane.polygon + 0.003 * np.cross(plane.normal, [1, 0, 0]))
+    shifted = Plane(
+        5, plane.normal, plane.offset, plane.polygon + 0.003 * np.cross(plane.normal, [1, 0, 0])
+    )
     a, _, _ = sample_plane(plane, S, 1)
     b, _, _ = sample_plane(shifted, S, 1)
     common = cKDTree(a).query(b)[0]
@@ -68,7 +78,7 @@ def test_cylinder_samples():
     check_orientations(q, -radial / np.linalg.norm(radial, axis=1, keepdims=True))
     x, _, _ = axes(q.reshape(-1, K, 4)[:, 0])
     np.testing.assert_allclose(np.abs(x @ cyl.axis), 1.0, atol=1e-9)  # k = 0: hand x along the bar
-    assert len(unique) == 13 * 8   # 13 along the axis, at least MIN_AROUND = 8 around
+    assert len(unique) == 13 * 8  # 13 along the axis, at least MIN_AROUND = 8 around
 
 
 def test_sphere_samples():
@@ -76,7 +86,7 @@ def test_sphere_samples():
     pos, q, _ = sample_sphere(sph, S, K)
     unique = pos[::K]
     np.testing.assert_allclose(np.linalg.norm(unique - sph.center, axis=1), 0.1, atol=1e-12)
-    assert len(unique) == round(4 * np.pi * 0.01 / S ** 2)
+    assert len(unique) == round(4 * np.pi * 0.01 / S**2)
     check_orientations(q, -(unique - sph.center) / 0.1)
 
 
@@ -93,16 +103,34 @@ def test_sample_blocks_equal_the_samplers_concatenated():
     from affordance_ros.core.belief import BeliefError, PoseGrid
     from affordance_ros.core.posegrid import sample_blocks
 
-    tiny = Plane(3, np.array([0.0, 0.0, 1.0]), 0.0, np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0.0]]) + 0.004)
-    prims = [tilted_rectangle(), Cylinder(7, np.array([0.5, 0.0, 1.0]), np.array([0.0, 0.3, 1.0]), 0.015, 0.3),
-             tiny, Sphere(9, np.zeros(3), 0.05)]
+    tiny = Plane(
+        3,
+        np.array([0.0, 0.0, 1.0]),
+        0.0,
+        np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0.0]]) + 0.004,
+    )
+    prims = [
+        tilted_rectangle(),
+        Cylinder(7, np.array([0.5, 0.0, 1.0]), np.array([0.0, 0.3, 1.0]), 0.015, 0.3),
+        tiny,
+        Sphere(9, np.zeros(3), 0.05),
+    ]
     grid, counts = sample_blocks(prims, S, K)
-    parts = [{"plane": sample_plane, "cylinder": sample_cylinder, "sphere": sample_sphere}[p.kind](p, S, K)
-             for p in prims]
+    parts = [
+        {"plane": sample_plane, "cylinder": sample_cylinder, "sphere": sample_sphere}[p.kind](
+            p, S, K
+        )
+        for p in prims
+    ]
     ref = PoseGrid.create(*(np.concatenate(x) for x in zip(*parts)))
-    assert counts.tolist() == [len(x[0]) for x in parts] and counts[2] == 0    # a plane too small for a sample
-    for a, b in ((grid.positions, ref.positions), (grid.quaternions, ref.quaternions),
-                 (grid.primitive_ids, ref.primitive_ids)):
+    assert (
+        counts.tolist() == [len(x[0]) for x in parts] and counts[2] == 0
+    )  # a plane too small for a sample
+    for a, b in (
+        (grid.positions, ref.positions),
+        (grid.quaternions, ref.quaternions),
+        (grid.primitive_ids, ref.primitive_ids),
+    ):
         assert a.shape == b.shape and a.dtype == b.dtype and not a.flags.writeable
         np.testing.assert_array_equal(a, b)
     with pytest.raises(BeliefError, match="primitive 9"):

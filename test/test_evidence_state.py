@@ -1,4 +1,5 @@
 """Joint beliefs from visual and selective evidence; the journal."""
+
 import numpy as np
 import pytest
 
@@ -33,8 +34,15 @@ def make_state(setup, **kw):
 def bar_observation(h, visual, success=True, k=0):
     g = visual["g_prismatic"]
     i = int(np.flatnonzero(g.poses.primitive_ids == BAR.id)[k])
-    return SelectiveObservation.create(g.poses.positions[i, 0], g.poses.quaternions[i, 0],
-                                       1.0 if success else 0.0, 0.0 if success else 1.0, 0.8, 0.05, np.pi / 8)
+    return SelectiveObservation.create(
+        g.poses.positions[i, 0],
+        g.poses.quaternions[i, 0],
+        1.0 if success else 0.0,
+        0.0 if success else 1.0,
+        0.8,
+        0.05,
+        np.pi / 8,
+    )
 
 
 def test_without_observations_joint_equals_visual(setup):
@@ -77,12 +85,43 @@ def test_incremental_equals_full_recompute(setup):
     sup = visual["support"]
     obs_sets = [
         ("g_prismatic", [bar_observation(h, visual, True, 3)]),
-        ("g_platform", [SelectiveObservation.create(visual["g_platform"].poses.positions[100, 0],
-                                                    visual["g_platform"].poses.quaternions[100, 0], 0, 1, 0.7, 0.1, 0.4)]),
-        ("support", [SelectiveObservation.create(sup.poses.positions[i, 0], sup.poses.quaternions[i, 0], 1, 0, 0.6,
-                                                 0.08, 0.5) for i in rng.integers(0, len(sup), 3)]),
-        ("bi_g_platform", [SelectiveObservation.create(visual["bi_g_platform"].poses.positions[5],
-                                                       visual["bi_g_platform"].poses.quaternions[5], 1, 0, 0.9, 0.1, 0.5)]),
+        (
+            "g_platform",
+            [
+                SelectiveObservation.create(
+                    visual["g_platform"].poses.positions[100, 0],
+                    visual["g_platform"].poses.quaternions[100, 0],
+                    0,
+                    1,
+                    0.7,
+                    0.1,
+                    0.4,
+                )
+            ],
+        ),
+        (
+            "support",
+            [
+                SelectiveObservation.create(
+                    sup.poses.positions[i, 0], sup.poses.quaternions[i, 0], 1, 0, 0.6, 0.08, 0.5
+                )
+                for i in rng.integers(0, len(sup), 3)
+            ],
+        ),
+        (
+            "bi_g_platform",
+            [
+                SelectiveObservation.create(
+                    visual["bi_g_platform"].poses.positions[5],
+                    visual["bi_g_platform"].poses.quaternions[5],
+                    1,
+                    0,
+                    0.9,
+                    0.1,
+                    0.5,
+                )
+            ],
+        ),
     ]
     for name, obs in obs_sets:
         st.add_observations(name, obs)
@@ -107,11 +146,16 @@ def test_new_view_keeps_selective_evidence(setup):
     obs = bar_observation(h, visual)
     st.add_observations("g_prismatic", [obs])
     before = st.joint("g_prismatic").belief.copy()
-    for n in h.order:   # the same view again, newer stamp: replaces, does not add up
+    for n in h.order:  # the same view again, newer stamp: replaces, does not add up
         st.offer_visual(n, visual[n], layout[n].scene_index, stamp=2)
     np.testing.assert_allclose(st.joint("g_prismatic").belief, before, atol=1e-12)
     assert st.generation == 2
-    assert st.offer_visual("g_prismatic", visual["g_prismatic"], layout["g_prismatic"].scene_index, stamp=1) is False
+    assert (
+        st.offer_visual(
+            "g_prismatic", visual["g_prismatic"], layout["g_prismatic"].scene_index, stamp=1
+        )
+        is False
+    )
 
 
 def test_rejections_leave_state_unchanged(setup):
@@ -135,7 +179,9 @@ def test_rejections_leave_state_unchanged(setup):
 def test_statistics(setup):
     h, visual, _, _ = setup
     st = make_state(setup)
-    st.add_observations("g_prismatic", [bar_observation(h, visual), bar_observation(h, visual, k=5)])
+    st.add_observations(
+        "g_prismatic", [bar_observation(h, visual), bar_observation(h, visual, k=5)]
+    )
     rows = {r["primitive_id"]: r for r in st.statistics("g_prismatic")}
     assert rows[BAR.id]["observations"] == 2 and sum(r["observations"] for r in rows.values()) == 2
     assert 0 <= rows[BAR.id]["mean_uncertainty"] <= rows[BAR.id]["max_uncertainty"] <= 1
@@ -149,14 +195,16 @@ def test_journal_round_trip_and_truncated_tail(tmp_path, setup):
     j.append("g_prismatic", [o1], source="validation", stamp=(3, 4))
     j.append("support", [o1, o2])
     j.close()
-    with open(path, "ab") as fh:         # a crash in the middle of a write
+    with open(path, "ab") as fh:  # a crash in the middle of a write
         fh.write(b'{"seq": 2, "affordance": "pu')
     j2 = Journal(path)
     assert [r.seq for r in j2.records] == [0, 1] and j2.warnings
     r = j2.records[0]
     assert r.affordance == "g_prismatic" and r.source == "validation" and r.stamp == (3, 4)
     np.testing.assert_array_equal(r.observations[0].positions, o1.positions)
-    assert r.observations[0].sigma_rot == o1.sigma_rot and j2.records[1].observations[1].belief == 0.0
+    assert (
+        r.observations[0].sigma_rot == o1.sigma_rot and j2.records[1].observations[1].belief == 0.0
+    )
     j2.append("pull", [o2])
     j2.close()
     assert [x.seq for x in Journal(path).records] == [0, 1, 2]
@@ -178,9 +226,14 @@ def test_affected_rows_are_the_rows_sharing_a_changed_scene_pose(setup):
         changed = np.unique(idx[rows].reshape(-1))
         for dep in st.order:
             dep_idx = st.layout[dep].scene_index
-            expected = (np.flatnonzero(np.isin(dep_idx, changed).reshape(len(dep_idx), -1).any(axis=1))
-                        if len(dep_idx) else np.zeros(0, dtype=np.intp))
-            np.testing.assert_array_equal(st._affected_rows(dep, touched), expected, err_msg=f"{name} -> {dep}")
+            expected = (
+                np.flatnonzero(np.isin(dep_idx, changed).reshape(len(dep_idx), -1).any(axis=1))
+                if len(dep_idx)
+                else np.zeros(0, dtype=np.intp)
+            )
+            np.testing.assert_array_equal(
+                st._affected_rows(dep, touched), expected, err_msg=f"{name} -> {dep}"
+            )
 
 
 def test_a_batch_of_observations_equals_fusing_them_one_by_one():
@@ -206,27 +259,46 @@ def test_a_batch_of_observations_equals_fusing_them_one_by_one():
         for i in rng.integers(0, len(g), k):
             b = float(rng.random())
             d = float(rng.random()) * (1 - b)
-            out.append(SelectiveObservation.create(g.poses.positions[i] + rng.normal(0, 0.02, g.poses.positions[i].shape),
-                                                   g.poses.quaternions[i], b, d, float(rng.uniform(0.1, 0.9)),
-                                                   float(rng.uniform(0.02, 0.1)), float(rng.uniform(0.2, 1.0))))
+            out.append(
+                SelectiveObservation.create(
+                    g.poses.positions[i] + rng.normal(0, 0.02, g.poses.positions[i].shape),
+                    g.poses.quaternions[i],
+                    b,
+                    d,
+                    float(rng.uniform(0.1, 0.9)),
+                    float(rng.uniform(0.02, 0.1)),
+                    float(rng.uniform(0.2, 1.0)),
+                )
+            )
         return out
 
-    batch = {"g_prismatic": random_obs("g_prismatic", 40), "g_platform": random_obs("g_platform", 30),
-             "pull": random_obs("pull", 10), "bi_g_platform": random_obs("bi_g_platform", 5)}
+    batch = {
+        "g_prismatic": random_obs("g_prismatic", 40),
+        "g_platform": random_obs("g_platform", 30),
+        "pull": random_obs("pull", 10),
+        "bi_g_platform": random_obs("bi_g_platform", 5),
+    }
     one_by_one, together = fresh(), fresh()
     sequence = [(n, o) for n, obs in batch.items() for o in obs]
-    for j in rng.permutation(len(sequence)):           # arrival order interleaved across affordances
+    for j in rng.permutation(len(sequence)):  # arrival order interleaved across affordances
         one_by_one.add_observations(*[sequence[j][0]], [sequence[j][1]])
-    for n in reversed(list(batch)):                    # the batch: grouped per affordance, another order
+    for n in reversed(list(batch)):  # the batch: grouped per affordance, another order
         together.add_observations(n, batch[n])
     for n in H.order:
         for a, b in zip(together.joint(n).masses, one_by_one.joint(n).masses):
             np.testing.assert_allclose(a, b, atol=1e-12, rtol=0, err_msg=n)
-    # the core function against the one-by-one rule, including a certain observation (total conflict)
+    # the core function against the one-by-one rule, including a certain observation (total
+    # conflict)
     g = visual["g_prismatic"]
     obs = random_obs("g_prismatic", 20)
-    certain = [SelectiveObservation.create(g.poses.positions[0], g.poses.quaternions[0], 1.0, 0.0, 1.0, 0.05, 0.4),
-               SelectiveObservation.create(g.poses.positions[0], g.poses.quaternions[0], 0.0, 1.0, 1.0, 0.05, 0.4)]
+    certain = [
+        SelectiveObservation.create(
+            g.poses.positions[0], g.poses.quaternions[0], 1.0, 0.0, 1.0, 0.05, 0.4
+        ),
+        SelectiveObservation.create(
+            g.poses.positions[0], g.poses.quaternions[0], 0.0, 1.0, 1.0, 0.05, 0.4
+        ),
+    ]
     for observations in (obs, obs[:5] + certain + obs[5:]):
         seq, bat = g.copy(), g.copy()
         for o in observations:

@@ -1,4 +1,5 @@
 """The graph runner (each node its own process) and the ROS 2 launch file."""
+
 import ast
 import importlib
 import os
@@ -23,7 +24,10 @@ def test_launch_file_parses_and_reads_the_graph_files():
     tree = ast.parse(src)
     names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
     assert {"LaunchDescription", "Node", "DeclareLaunchArgument", "OpaqueFunction"} <= names
-    assert any(isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description" for n in tree.body)
+    assert any(
+        isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description"
+        for n in tree.body
+    )
     assert '"affordance_ros"' in src and "graph_kitchen.yaml" in src
     assert (REPO / "config" / "graph_kitchen.yaml").is_file()
 
@@ -43,9 +47,22 @@ def start_runner(tmp_path, graph_text):
     g = tmp_path / "graph.yaml"
     g.write_text(graph_text)
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    return subprocess.Popen([sys.executable, "-m", "affordance_ros.graph.cli", str(g), "--log-dir",
-                             str(tmp_path / "logs"), "--source-tree"], cwd=tmp_path, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "affordance_ros.graph.cli",
+            str(g),
+            "--log-dir",
+            str(tmp_path / "logs"),
+            "--source-tree",
+        ],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
 
 
 SMALL = """nodes:
@@ -70,8 +87,11 @@ def child_pids(tmp_path, runner):
 def wait_for_logs(tmp_path, names, timeout=30):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        if all((tmp_path / "logs" / f"{n}.log").exists() and "[INFO]" in (tmp_path / "logs" / f"{n}.log").read_text()
-               for n in names):
+        if all(
+            (tmp_path / "logs" / f"{n}.log").exists()
+            and "[INFO]" in (tmp_path / "logs" / f"{n}.log").read_text()
+            for n in names
+        ):
             return
         time.sleep(0.2)
     raise TimeoutError("nodes did not start")
@@ -87,7 +107,7 @@ def test_ctrl_c_stops_every_node_cleanly(tmp_path):
     out, _ = runner.communicate(timeout=30)
     assert runner.returncode == 0, out
     assert "belief_evaluator (0)" in out and "evidence_fusion (0)" in out
-    end = time.monotonic() + 10.0           # the runner has reaped them; /proc may lag a moment
+    end = time.monotonic() + 10.0  # the runner has reaped them; /proc may lag a moment
     while [p for p in pids if os.path.exists(f"/proc/{p}")] and time.monotonic() < end:
         time.sleep(0.05)
     assert not [p for p in pids if os.path.exists(f"/proc/{p}")]
@@ -107,18 +127,39 @@ def test_a_dying_node_stops_the_graph_with_an_error(tmp_path):
 def test_bad_graph_file(tmp_path):
     g = tmp_path / "bad.yaml"
     g.write_text("nodes: [{name: x}]\n")
-    proc = subprocess.run([sys.executable, "-m", "affordance_ros.graph.cli", str(g)], capture_output=True, text=True,
-                          env=dict(os.environ, PYTHONPATH=str(REPO)))
+    proc = subprocess.run(
+        [sys.executable, "-m", "affordance_ros.graph.cli", str(g)],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=str(REPO)),
+    )
     assert proc.returncode == 2 and "needs name and executable" in proc.stderr
 
 
 def test_graph_file_places_nodes_on_hosts(tmp_path):
     hosts = {s.name: s.host for s in load_graph(REPO / "config" / "graph_kitchen.yaml")}
-    assert hosts == {"pybullet_bridge": "robot", "primitive_extractor": "robot", "validation_executor": "robot",
-                     "belief_evaluator": "workstation", "evidence_fusion": "workstation"}
+    assert hosts == {
+        "pybullet_bridge": "robot",
+        "primitive_extractor": "robot",
+        "validation_executor": "robot",
+        "belief_evaluator": "workstation",
+        "evidence_fusion": "workstation",
+    }
     from affordance_ros.bench.across_hosts import PLACEMENT
+
     assert hosts == PLACEMENT
-    proc = subprocess.run([sys.executable, "-m", "affordance_ros.graph.cli", "graph_kitchen.yaml", "--host", "pilot"],
-                          capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(REPO)))
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "affordance_ros.graph.cli",
+            "graph_kitchen.yaml",
+            "--host",
+            "pilot",
+        ],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=str(REPO)),
+    )
     assert proc.returncode == 2 and "no node of the graph is placed on host 'pilot'" in proc.stderr
     assert "robot" in proc.stderr and "workstation" in proc.stderr

@@ -1,4 +1,8 @@
-"""Two graphs in two namespaces on one DDS domain: every name moves with ``__ns``, nothing crosses over."""
+"""
+Two graphs in two namespaces on one DDS domain.
+
+Every name moves with ``__ns``, nothing crosses over.
+"""
 
 import numpy as np
 import pytest
@@ -47,7 +51,12 @@ def test_layout_files_name_topics_only_through_graph_yaml():
             for v in node:
                 walk(v)
 
-    for name in ("belief_grid.yaml", "compact_grid.yaml", "observation.yaml", "observe_service.yaml"):
+    for name in (
+        "belief_grid.yaml",
+        "compact_grid.yaml",
+        "observation.yaml",
+        "observe_service.yaml",
+    ):
         walk(load_yaml(msg_def_path(name)))
     assert len(seen) >= 10 and set(seen) <= keys, set(seen) - keys
 
@@ -57,7 +66,9 @@ def test_run_graph_puts_every_node_in_the_namespace():
     assert nodes and all(n.namespace == "/robot1" for n in nodes)
     cmd = command(nodes[0], prefer_install=False)
     assert cmd[cmd.index("__ns:=/robot1") - 1] == "-r"
-    assert "__ns:=/robot1" not in " ".join(command(NodeSpec("a", "belief_evaluator"), prefer_install=False))
+    assert "__ns:=/robot1" not in " ".join(
+        command(NodeSpec("a", "belief_evaluator"), prefer_install=False)
+    )
     assert all(n.namespace == "/" for n in load_graph("graph_kitchen.yaml"))
     assert normalize_namespace("/a/b_2/") == "/a/b_2"
     for bad in ("1robot", "a b", "a//b", "ro-bot"):
@@ -76,9 +87,17 @@ def test_two_graphs_side_by_side_without_crosstalk(tmp_path):
     procs = []
     for ns in scenes:
         args = ["-r", f"__ns:={ns}"]
-        procs += [NodeProcess("belief_evaluator", {"affordances": NAMES, "warm_up": False}, tmp_path, args),
-                  NodeProcess("evidence_fusion", {"affordances": NAMES, "journal_path": str(tmp_path / f"{ns[1:]}.jsonl")},
-                              tmp_path, args)]
+        procs += [
+            NodeProcess(
+                "belief_evaluator", {"affordances": NAMES, "warm_up": False}, tmp_path, args
+            ),
+            NodeProcess(
+                "evidence_fusion",
+                {"affordances": NAMES, "journal_path": str(tmp_path / f"{ns[1:]}.jsonl")},
+                tmp_path,
+                args,
+            ),
+        ]
     c = Client("ns_test")
     try:
         pubs = {}
@@ -88,20 +107,40 @@ def test_two_graphs_side_by_side_without_crosstalk(tmp_path):
                 c.subscribe(PointCloud2, f"{ns}/affordances/{n}/accepted", observations_qos())
             pubs[ns] = c.publisher(MarkerArray, f"{ns}/primitives", latched_qos())
             pubs[ns].publish(primitives_msg(prims))
-        c.spin_until(lambda: all(c.received[f"{ns}/affordances/{n}/belief"] for ns in scenes for n in NAMES), 120,
-                     "the beliefs of both graphs")
+        c.spin_until(
+            lambda: all(
+                c.received[f"{ns}/affordances/{n}/belief"] for ns in scenes for n in NAMES
+            ),
+            120,
+            "the beliefs of both graphs",
+        )
         # each graph evaluated its own scene: the second one has nothing but the table
         for ns, prims in scenes.items():
-            ids = set(np.unique(msg_to_grid(c.received[f"{ns}/affordances/support/belief"][-1]).grid.poses.primitive_ids))
+            ids = set(
+                np.unique(
+                    msg_to_grid(
+                        c.received[f"{ns}/affordances/support/belief"][-1]
+                    ).grid.poses.primitive_ids
+                )
+            )
             assert ids and ids <= {p.id for p in prims}, (ns, ids)
-        ids_r1 = set(np.unique(msg_to_grid(c.received["/r1/affordances/g_prismatic/belief"][-1]).grid.poses.primitive_ids))
-        assert 3 in ids_r1                                                      # the bar exists only in /r1
-        # every topic and service of a node lives in its own namespace (or is one of ROS's global ones)
+        ids_r1 = set(
+            np.unique(
+                msg_to_grid(
+                    c.received["/r1/affordances/g_prismatic/belief"][-1]
+                ).grid.poses.primitive_ids
+            )
+        )
+        assert 3 in ids_r1  # the bar exists only in /r1
+        # every topic and service of a node lives in its own namespace (or is one of ROS's global
+        # ones)
         for ns in scenes:
             for node in ("belief_evaluator", "evidence_fusion"):
-                names = [t for t, _ in c.node.get_publisher_names_and_types_by_node(node, ns)] + \
-                        [t for t, _ in c.node.get_subscriber_names_and_types_by_node(node, ns)] + \
-                        [s for s, _ in c.node.get_service_names_and_types_by_node(node, ns)]
+                names = (
+                    [t for t, _ in c.node.get_publisher_names_and_types_by_node(node, ns)]
+                    + [t for t, _ in c.node.get_subscriber_names_and_types_by_node(node, ns)]
+                    + [s for s, _ in c.node.get_service_names_and_types_by_node(node, ns)]
+                )
                 stray = [t for t in names if not t.startswith(ns + "/") and t not in GLOBAL]
                 assert names and not stray, (ns, node, stray)
         services = {s for s, _ in c.node.get_service_names_and_types()}
@@ -109,12 +148,18 @@ def test_two_graphs_side_by_side_without_crosstalk(tmp_path):
         assert "/affordances/observe" not in services
         # evidence sent to /r1 is fused there, and only there
         before = {ns: len(c.received[f"{ns}/affordances/g_prismatic/belief"]) for ns in scenes}
-        obs_pub = c.publisher(PointCloud2, "/r1/affordances/g_prismatic/observation", observations_qos())
+        obs_pub = c.publisher(
+            PointCloud2, "/r1/affordances/g_prismatic/observation", observations_qos()
+        )
         c.wait_for_subscribers(obs_pub)
-        assert obs_pub.get_subscription_count() == 1            # the /r1 fusion only
+        assert obs_pub.get_subscription_count() == 1  # the /r1 fusion only
         obs_pub.publish(observations_to_msg([bar_obs()]))
-        c.spin_until(lambda: c.received["/r1/affordances/g_prismatic/accepted"]
-                     and len(c.received["/r1/affordances/g_prismatic/belief"]) > before["/r1"], 30, "/r1 fused it")
+        c.spin_until(
+            lambda: c.received["/r1/affordances/g_prismatic/accepted"]
+            and len(c.received["/r1/affordances/g_prismatic/belief"]) > before["/r1"],
+            30,
+            "/r1 fused it",
+        )
         assert not c.received["/r2/affordances/g_prismatic/accepted"]
         assert len(c.received["/r2/affordances/g_prismatic/belief"]) == before["/r2"]
         r1, r2 = (Journal(tmp_path / f"{ns}.jsonl").records for ns in ("r1", "r2"))

@@ -1,4 +1,9 @@
-"""Every node's parameters: declared with descriptions, and config/<node>.yaml matches the defaults."""
+"""
+Every node's parameters.
+
+Declared with descriptions, and config/<node>.yaml matches the defaults.
+"""
+
 import importlib
 import pkgutil
 
@@ -7,8 +12,11 @@ import pytest
 import affordance_ros.nodes as nodes_pkg
 from affordance_ros.nodes.common import defaults_file, usage
 
-NODE_MODULES = sorted(m.name for m in pkgutil.iter_modules(nodes_pkg.__path__)
-                      if hasattr(importlib.import_module(f"affordance_ros.nodes.{m.name}"), "PARAMS"))
+NODE_MODULES = sorted(
+    m.name
+    for m in pkgutil.iter_modules(nodes_pkg.__path__)
+    if hasattr(importlib.import_module(f"affordance_ros.nodes.{m.name}"), "PARAMS")
+)
 
 
 def test_there_are_nodes():
@@ -46,10 +54,13 @@ def test_nodes_use_the_package_dds_profile_unless_one_is_chosen():
     env = {}
     path = use_dds_profile(env)
     assert path and env["FASTRTPS_DEFAULT_PROFILES_FILE"] == path
-    root = ET.parse(path).getroot()        # well-formed, with the two settings docs/graph.md explains
+    root = ET.parse(path).getroot()  # well-formed, with the two settings docs/graph.md explains
     text = ET.tostring(root, encoding="unicode")
     assert "segment_size" in text and "heartbeatPeriod" in text
     mine = {"FASTRTPS_DEFAULT_PROFILES_FILE": "/elsewhere.xml"}
-    assert use_dds_profile(mine) is None and mine["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/elsewhere.xml"
+    assert (
+        use_dds_profile(mine) is None
+        and mine["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/elsewhere.xml"
+    )
     other = {"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}
     assert use_dds_profile(other) is None and "FASTRTPS_DEFAULT_PROFILES_FILE" not in other

@@ -35,18 +35,33 @@ def graph(tmp_path):
     from affordance_ros.nodes.common import latched_qos, observations_qos
 
     journal = tmp_path / "journal.jsonl"
-    procs = [NodeProcess("belief_evaluator", log_dir=tmp_path),
-             NodeProcess("evidence_fusion", {"journal_path": str(journal), "status_period": 0.5}, log_dir=tmp_path)]
+    procs = [
+        NodeProcess("belief_evaluator", log_dir=tmp_path),
+        NodeProcess(
+            "evidence_fusion",
+            {"journal_path": str(journal), "status_period": 0.5},
+            log_dir=tmp_path,
+        ),
+    ]
     client = Client("graph_test")
     for n in NAMES:
         client.subscribe(PointCloud2, f"/affordances/{n}/visual", latched_qos())
         client.subscribe(PointCloud2, f"/affordances/{n}/belief", latched_qos())
     pub = client.publisher(MarkerArray, "/primitives", latched_qos())
-    obs_pub = client.publisher(PointCloud2, "/affordances/g_prismatic/observation", observations_qos())
+    obs_pub = client.publisher(
+        PointCloud2, "/affordances/g_prismatic/observation", observations_qos()
+    )
     pub.publish(primitives_msg())
     try:
-        client.spin_until(lambda: all(client.received[f"/affordances/{n}/{t}"] for n in NAMES
-                                      for t in ("belief", "visual")), 90, "every visual and belief grid")
+        client.spin_until(
+            lambda: all(
+                client.received[f"/affordances/{n}/{t}"]
+                for n in NAMES
+                for t in ("belief", "visual")
+            ),
+            90,
+            "every visual and belief grid",
+        )
         client.wait_for_subscribers(obs_pub)
         yield client, procs, obs_pub, journal, tmp_path
     finally:
@@ -61,7 +76,11 @@ def last_grid(client, topic):
 
 
 def as_sent(grid):
-    """The grid as evidence_fusion receives it: masses through the compact (float32) layout."""
+    """
+    Return the grid as evidence_fusion receives it.
+
+    Masses through the compact (float32) layout.
+    """
     from affordance_ros.core.belief import BeliefGrid
     from affordance_ros.ros_msgs import compact
 
@@ -70,7 +89,7 @@ def as_sent(grid):
 
 
 def reference_state(client, names=None):
-    """The core's computation of the same inputs, from the grids the evaluator published."""
+    """Return the core's computation of the same inputs, from the grids the evaluator published."""
     st = EvidenceState(H, names, cutoff=1e-9)
     st.set_properties(PropertyTable(H.property_masses(ALL), [p.id for p in ALL]))
     for n in st.order:
@@ -82,8 +101,15 @@ def reference_state(client, names=None):
 def bar_obs(success=True, k=0):
     scene = H.sample([BAR])
     i = int(np.flatnonzero(scene.kind == 1)[k * 16])
-    return SelectiveObservation.create(scene.poses.positions[i, 0], scene.poses.quaternions[i, 0],
-                                       1.0 if success else 0.0, 0.0 if success else 1.0, 0.7, 0.05, np.pi / 8)
+    return SelectiveObservation.create(
+        scene.poses.positions[i, 0],
+        scene.poses.quaternions[i, 0],
+        1.0 if success else 0.0,
+        0.0 if success else 1.0,
+        0.7,
+        0.05,
+        np.pi / 8,
+    )
 
 
 def test_visual_grids_match_the_core(graph):
@@ -96,7 +122,9 @@ def test_visual_grids_match_the_core(graph):
         for a, b in zip(got.grid.masses, expected[n].masses):
             # The primitives went through a MarkerArray and back: equal up to rounding.
             np.testing.assert_allclose(a, b, atol=1e-12, rtol=0)
-        np.testing.assert_allclose(got.grid.poses.positions, expected[n].poses.positions, atol=1e-6)
+        np.testing.assert_allclose(
+            got.grid.poses.positions, expected[n].poses.positions, atol=1e-6
+        )
         # The joint belief without observations is the visual evidence, up to the float32 masses it
         # crossed as (derived affordances: their rule over float32 operands; 2e-8 measured).
         joint = last_grid(client, f"/affordances/{n}/belief")
@@ -110,10 +138,17 @@ def test_observation_fused_climbs_and_late_joiner_sees_it(graph):
     from affordance_ros.nodes.common import latched_qos
 
     client, procs, obs_pub, journal, _ = graph
-    n_before = {n: len(client.received[f"/affordances/{n}/belief"]) for n in ("g_prismatic", "pull", "support")}
+    n_before = {
+        n: len(client.received[f"/affordances/{n}/belief"])
+        for n in ("g_prismatic", "pull", "support")
+    }
     obs = [bar_obs(True)]
     obs_pub.publish(observations_to_msg(obs))
-    client.spin_until(lambda: len(client.received["/affordances/pull/belief"]) > n_before["pull"], 30, "pull update")
+    client.spin_until(
+        lambda: len(client.received["/affordances/pull/belief"]) > n_before["pull"],
+        30,
+        "pull update",
+    )
     ref = reference_state(client)
     ref.add_observations("g_prismatic", obs)
     for n in ("g_prismatic", "pull", "hold", "bi_g_prismatic"):
@@ -121,17 +156,23 @@ def test_observation_fused_climbs_and_late_joiner_sees_it(graph):
         got = last_grid(client, f"/affordances/{n}/belief").grid
         for a, b in zip(got.masses, ref.joint(n).masses):
             np.testing.assert_allclose(a, b, atol=1e-9, err_msg=n)
-    assert last_grid(client, "/affordances/pull/belief").grid.belief.max() > \
-        msg_to_grid(client.received["/affordances/pull/visual"][-1]).grid.belief.max()
+    assert (
+        last_grid(client, "/affordances/pull/belief").grid.belief.max()
+        > msg_to_grid(client.received["/affordances/pull/visual"][-1]).grid.belief.max()
+    )
     client.spin_for(0.5)
-    assert len(client.received["/affordances/support/belief"]) == n_before["support"]   # unrelated: untouched
+    assert (
+        len(client.received["/affordances/support/belief"]) == n_before["support"]
+    )  # unrelated: untouched
     # A pilot that subscribes now gets the current joint belief at once.
     late = Client("late_pilot")
     try:
         late.subscribe(PointCloud2, "/affordances/pull/belief", latched_qos())
         late.spin_until(lambda: late.received["/affordances/pull/belief"], 20, "latched belief")
-        np.testing.assert_array_equal(msg_to_grid(late.received["/affordances/pull/belief"][0]).grid.belief,
-                                      ref.joint("pull").belief)
+        np.testing.assert_array_equal(
+            msg_to_grid(late.received["/affordances/pull/belief"][0]).grid.belief,
+            ref.joint("pull").belief,
+        )
     finally:
         late.close()
     assert len(Journal(journal).records) == 1
@@ -142,14 +183,29 @@ def test_observation_fused_climbs_and_late_joiner_sees_it(graph):
     import matplotlib.image as mpimg
 
     out = graph[4] / "png"
-    proc = subprocess.run([sys.executable, "-m", "affordance_ros.nodes.render_beliefs", "--ros-args",
-                           "-p", "affordances:=['g_prismatic','support']", "-p", f"output_dir:={out}",
-                           "-p", "timeout:=30.0", "-p", "context_topic:=''"],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "affordance_ros.nodes.render_beliefs",
+            "--ros-args",
+            "-p",
+            "affordances:=['g_prismatic','support']",
+            "-p",
+            f"output_dir:={out}",
+            "-p",
+            "timeout:=30.0",
+            "-p",
+            "context_topic:=''",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     img = mpimg.imread(out / "g_prismatic_belief.png")[..., :3]
     greenish = (img[..., 1] > img[..., 0] + 0.2) & (img[..., 1] > img[..., 2] + 0.2)
-    assert greenish.sum() > 20          # the confirmed grasp around the observation
+    assert greenish.sum() > 20  # the confirmed grasp around the observation
     assert (out / "support_belief.png").is_file()
 
 
@@ -174,19 +230,27 @@ def test_bad_observations_rejected_without_changing_state(graph):
     stray = client.publisher(PointCloud2, "/affordances/fly/observation", observations_qos())
     stray.publish(observations_to_msg([bar_obs()]))
     # wait on what the node says, not for a fixed time: five rejections and the warning about 'fly'
-    client.spin_until(lambda: procs[1].output().count("/affordances/g_prismatic/observation: rejected") >= 5
-                      and "/affordances/fly/observation: unknown affordance 'fly'" in procs[1].output(), 30,
-                      "five rejections and the unknown-topic warning in the fusion log")
+    client.spin_until(
+        lambda: procs[1].output().count("/affordances/g_prismatic/observation: rejected") >= 5
+        and "/affordances/fly/observation: unknown affordance 'fly'" in procs[1].output(),
+        30,
+        "five rejections and the unknown-topic warning in the fusion log",
+    )
     # then a good observation: it is the only one fused, so the bad ones changed nothing before it
     obs_pub.publish(observations_to_msg([bar_obs()]))
-    client.spin_until(lambda: len(client.received["/affordances/g_prismatic/belief"]) > count, 30, "the good one")
+    client.spin_until(
+        lambda: len(client.received["/affordances/g_prismatic/belief"]) > count, 30, "the good one"
+    )
     assert len(client.received["/affordances/g_prismatic/belief"]) == count + 1
     assert procs[1].alive()
     assert len(Journal(journal).records) == 1
     ref = reference_state(client)
     ref.add_observations("g_prismatic", [bar_obs()])
-    np.testing.assert_allclose(last_grid(client, "/affordances/g_prismatic/belief").grid.belief,
-                               ref.joint("g_prismatic").belief, atol=1e-9)
+    np.testing.assert_allclose(
+        last_grid(client, "/affordances/g_prismatic/belief").grid.belief,
+        ref.joint("g_prismatic").belief,
+        atol=1e-9,
+    )
 
 
 def test_kill_9_and_restart_restores_the_joint_belief(graph):
@@ -196,15 +260,23 @@ def test_kill_9_and_restart_restores_the_joint_belief(graph):
     for i in range(k):
         count = {n: len(client.received[f"/affordances/{n}/belief"]) for n in touched}
         obs_pub.publish(observations_to_msg([bar_obs(i % 2 == 0, k=i)]))
-        client.spin_until(lambda: all(len(client.received[f"/affordances/{n}/belief"]) > count[n] for n in touched),
-                          30, f"observation {i} in every dependent")
+        client.spin_until(
+            lambda: all(
+                len(client.received[f"/affordances/{n}/belief"]) > count[n] for n in touched
+            ),
+            30,
+            f"observation {i} in every dependent",
+        )
     before = {n: last_grid(client, f"/affordances/{n}/belief").grid for n in NAMES}
     procs[1].kill9()
     assert len(Journal(journal).records) == k
     counts = {n: len(client.received[f"/affordances/{n}/belief"]) for n in NAMES}
     procs[1] = NodeProcess("evidence_fusion", {"journal_path": str(journal)}, log_dir=tmp_path)
-    client.spin_until(lambda: all(len(client.received[f"/affordances/{n}/belief"]) > counts[n] for n in NAMES),
-                      60, "beliefs after restart")
+    client.spin_until(
+        lambda: all(len(client.received[f"/affordances/{n}/belief"]) > counts[n] for n in NAMES),
+        60,
+        "beliefs after restart",
+    )
     for n in NAMES:
         after = last_grid(client, f"/affordances/{n}/belief").grid
         for a, b in zip(after.masses, before[n].masses):
@@ -224,9 +296,13 @@ def test_readme_pilot_example_is_fused(graph):
     readme = (REPO / "README.md").read_text()
     code = re.search(r"### Human evidence.*?```python\n(.*?)```", readme, re.S).group(1)
     count = len(client.received["/affordances/support/belief"])
-    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60
+    )
     assert proc.returncode == 0, proc.stderr
-    client.spin_until(lambda: len(client.received["/affordances/support/belief"]) > count, 30, "support update")
+    client.spin_until(
+        lambda: len(client.received["/affordances/support/belief"]) > count, 30, "support update"
+    )
     rec = Journal(journal).records
     assert [r.affordance for r in rec] == ["support"] and rec[0].observations[0].eta == 0.9
 
@@ -259,7 +335,11 @@ rclpy.shutdown()
 
 
 def test_a_burst_from_two_publishers_loses_nothing(graph):
-    """2000 one-observation messages from two processes at once: each journaled and fused exactly once."""
+    """
+    2000 one-observation messages from two processes at once.
+
+    Each journaled and fused exactly once.
+    """
     import subprocess
     import sys
 
@@ -273,34 +353,67 @@ def test_a_burst_from_two_publishers_loses_nothing(graph):
     data = []
     for p in range(pubs):
         i = rng.choice(rows, per)
-        data.append({"pos": scene.poses.positions[i, 0], "q": scene.poses.quaternions[i, 0], "b": rng.random(per)})
+        data.append({
+            "pos": scene.poses.positions[i, 0],
+            "q": scene.poses.quaternions[i, 0],
+            "b": rng.random(per),
+        })
         np.savez(tmp_path / f"burst{p}.npz", **data[-1])
     env_py = [sys.executable, "-c", BURST_PUBLISHER]
-    runs = [subprocess.Popen(env_py + [str(p), str(per), str(tmp_path / f"burst{p}.npz")], cwd=REPO)
-            for p in range(pubs)]
-    # the condition: every message is in the journal (then fused: the journal is written before fusing)
-    client.spin_until(lambda: journal.exists() and len(Journal(journal).records) >= pubs * per, 180,
-                      f"{pubs * per} journal records")
+    runs = [
+        subprocess.Popen(env_py + [str(p), str(per), str(tmp_path / f"burst{p}.npz")], cwd=REPO)
+        for p in range(pubs)
+    ]
+    # the condition: every message is in the journal (then fused: the journal is written before
+    # fusing)
+    client.spin_until(
+        lambda: journal.exists() and len(Journal(journal).records) >= pubs * per,
+        180,
+        f"{pubs * per} journal records",
+    )
     assert [r.wait(60) for r in runs] == [0] * pubs
     count = len(client.received["/affordances/g_prismatic/belief"])
     client.spin_until(lambda: "fused" in procs[1].output().splitlines()[-1], 30, "the last batch")
     records = Journal(journal).records
     assert len(records) == pubs * per
-    assert sorted(r.stamp for r in records) == sorted((p, i) for p in range(pubs) for i in range(per))
+    assert sorted(r.stamp for r in records) == sorted(
+        (p, i) for p in range(pubs) for i in range(per)
+    )
     assert "rejected" not in procs[1].output()
     # the joint belief equals the core fusing all 2000 one by one
     ref = reference_state(client, ["g_prismatic"])
     for d in data:
         for i in range(per):
-            ref.add_observations("g_prismatic", [SelectiveObservation.create(
-                d["pos"][i], d["q"][i], float(d["b"][i]), 1.0 - float(d["b"][i]), 0.05, 0.05, np.pi / 8)])
+            ref.add_observations(
+                "g_prismatic",
+                [
+                    SelectiveObservation.create(
+                        d["pos"][i],
+                        d["q"][i],
+                        float(d["b"][i]),
+                        1.0 - float(d["b"][i]),
+                        0.05,
+                        0.05,
+                        np.pi / 8,
+                    )
+                ],
+            )
     want = ref.joint("g_prismatic").belief
-    # the last batch's belief may still be on its way (a loaded machine): wait for a grid that matches
+    # the last batch's belief may still be on its way (a loaded machine): wait for a grid that
+    # matches
     try:
-        client.spin_until(lambda: np.allclose(last_grid(client, "/affordances/g_prismatic/belief").grid.belief,
-                                              want, atol=1e-9, rtol=0), 60, "the belief of every observation")
+        client.spin_until(
+            lambda: np.allclose(
+                last_grid(client, "/affordances/g_prismatic/belief").grid.belief,
+                want,
+                atol=1e-9,
+                rtol=0,
+            ),
+            60,
+            "the belief of every observation",
+        )
     except TimeoutError:
-        pass                                    # the assertions below say how it differs
+        pass  # the assertions below say how it differs
     got = last_grid(client, "/affordances/g_prismatic/belief").grid
     for a, b in zip(got.masses, ref.joint("g_prismatic").masses):
         np.testing.assert_allclose(a, b, atol=1e-9)
@@ -338,11 +451,16 @@ def test_acknowledged_path_accepts_after_the_journal_write_and_rejects_with_a_re
     # the answer came after the journal write: the record is in the file now
     recs = Journal(journal).records
     assert [(r.affordance, r.id) for r in recs] == [("g_prismatic", "req-1")]
-    client.spin_until(lambda: len(client.received["/affordances/g_prismatic/belief"]) > count, 30, "fused belief")
+    client.spin_until(
+        lambda: len(client.received["/affordances/g_prismatic/belief"]) > count, 30, "fused belief"
+    )
     ref = reference_state(client)
     ref.add_observations("g_prismatic", [bar_obs(True, k=1)])
-    np.testing.assert_allclose(last_grid(client, "/affordances/g_prismatic/belief").grid.belief,
-                               ref.joint("g_prismatic").belief, atol=1e-9)
+    np.testing.assert_allclose(
+        last_grid(client, "/affordances/g_prismatic/belief").grid.belief,
+        ref.joint("g_prismatic").belief,
+        atol=1e-9,
+    )
     # a retry of the same request id is confirmed again and not fused twice
     [res] = observe_request(client, [("g_prismatic", "req-1", good)])
     assert res.successful and "not fused again" in res.reason
@@ -351,15 +469,22 @@ def test_acknowledged_path_accepts_after_the_journal_write_and_rejects_with_a_re
     fields = observation_fields()
     arr = np.zeros(1, dtype=structured_dtype(packed_fields(fields)))
     arr["qw"], arr["belief"], arr["eta"] = 1.0, 1.5, 0.5
-    results = observe_request(client, [("g_prismatic", "bad-mass", create_cloud(arr, fields)),
-                                        ("fly", "bad-name", good),
-                                        ("bi_g_prismatic", "bad-hands", good)])
+    results = observe_request(
+        client,
+        [
+            ("g_prismatic", "bad-mass", create_cloud(arr, fields)),
+            ("fly", "bad-name", good),
+            ("bi_g_prismatic", "bad-hands", good),
+        ],
+    )
     assert [r.successful for r in results] == [False, False, False]
     assert "belief" in results[0].reason and "rejected" in results[0].reason
     assert "unknown affordance 'fly'" in results[1].reason
     assert "2 reference pose(s)" in results[2].reason
     cli = client.node.create_client(SetParameters, SERVICE)
-    junk = Parameter(name="g_prismatic/junk", value=ParameterValue(type=5, byte_array_value=b"\x00\x01\x02"))
+    junk = Parameter(
+        name="g_prismatic/junk", value=ParameterValue(type=5, byte_array_value=b"\x00\x01\x02")
+    )
     no_id = Parameter(name="g_prismatic", value=ParameterValue(type=5, byte_array_value=b""))
     future = cli.call_async(SetParameters.Request(parameters=[junk, no_id]))
     client.spin_until(future.done, 30, "the answer")
@@ -380,7 +505,7 @@ def test_the_executor_sender_retries_until_confirmed(tmp_path):
     try:
         sender = AcknowledgedSender(client.node, "g_prismatic", retry_period=0.1, timeout=2.0)
         rid = sender.send(observations_to_msg([bar_obs(True)]))
-        client.spin_for(1.0)                      # nobody answers yet
+        client.spin_for(1.0)  # nobody answers yet
         assert sender.unconfirmed == 1 and sender.confirmed == 0
         fusion = NodeProcess("evidence_fusion", {"journal_path": str(journal)}, log_dir=tmp_path)
         client.spin_until(lambda: sender.confirmed == 1, 60, "the confirmation")
@@ -398,7 +523,11 @@ def test_the_executor_sender_retries_until_confirmed(tmp_path):
 
 
 def test_compact_topics_and_the_subscriber_helper_equal_the_full_grids(graph):
-    """Late joiner from the latched compact grids, then live updates: equal to the layout-1 grids."""
+    """
+    Late joiner from the latched compact grids, then live updates.
+
+    Equal to the layout-1 grids.
+    """
     from affordance_ros.nodes.belief_client import BeliefSubscriber
 
     client, procs, obs_pub, _, _ = graph
@@ -410,10 +539,15 @@ def test_compact_topics_and_the_subscriber_helper_equal_the_full_grids(graph):
             full = last_grid(client, f"/affordances/{n}/belief").grid
             got = helper.grid(n)
             assert len(got) == len(full), n
-            # float32 poses on both paths (a few rows of a derived grid differ by 1e-8 in float32 rounding)
-            np.testing.assert_allclose(got.poses.positions, full.poses.positions, atol=1e-6, rtol=0, err_msg=n)
-            np.testing.assert_allclose(got.poses.quaternions, full.poses.quaternions, atol=1e-6, rtol=0)
-            for a, b in zip(got.masses, full.masses):   # float32 masses: 3e-8 each, 6e-8 for m(X)
+            # float32 poses on both paths (a few rows of a derived grid differ by 1e-8 in float32
+            # rounding)
+            np.testing.assert_allclose(
+                got.poses.positions, full.poses.positions, atol=1e-6, rtol=0, err_msg=n
+            )
+            np.testing.assert_allclose(
+                got.poses.quaternions, full.poses.quaternions, atol=1e-6, rtol=0
+            )
+            for a, b in zip(got.masses, full.masses):  # float32 masses: 3e-8 each, 6e-8 for m(X)
                 np.testing.assert_allclose(a, b, atol=6e-8, rtol=0, err_msg=n)
 
     check(live)
@@ -422,25 +556,38 @@ def test_compact_topics_and_the_subscriber_helper_equal_the_full_grids(graph):
         count = {n: len(client.received[f"/affordances/{n}/belief"]) for n in touched}
         applied = live.received["update"]
         obs_pub.publish(observations_to_msg([bar_obs(i % 3 != 0, k=i)]))
-        client.spin_until(lambda: all(len(client.received[f"/affordances/{n}/belief"]) > count[n] for n in touched)
-                          and live.received["update"] >= applied + len(touched), 30, f"observation {i}")
+        client.spin_until(
+            lambda: all(
+                len(client.received[f"/affordances/{n}/belief"]) > count[n] for n in touched
+            )
+            and live.received["update"] >= applied + len(touched),
+            30,
+            f"observation {i}",
+        )
     assert live.received["update"] >= 5 and not live.errors
     check(live)
-    # a late joiner (latched full grids only) holds exactly what the live subscriber built from updates
+    # a late joiner (latched full grids only) holds exactly what the live subscriber built from
+    # updates
     late = BeliefSubscriber(client.node, NAMES)
     client.spin_until(lambda: all(late.ready(n) for n in NAMES), 60, "the late joiner's grids")
     for n in NAMES:
         assert late.trackers[n].seq == live.trackers[n].seq, n
         np.testing.assert_array_equal(late.trackers[n].belief, live.trackers[n].belief, err_msg=n)
-        np.testing.assert_array_equal(late.trackers[n].disbelief, live.trackers[n].disbelief, err_msg=n)
-    # on the wire: the compact joint beliefs with their pose grid are a fraction of the layout-1 grids
+        np.testing.assert_array_equal(
+            late.trackers[n].disbelief, live.trackers[n].disbelief, err_msg=n
+        )
+    # on the wire: the compact joint beliefs with their pose grid are a fraction of the layout-1
+    # grids
     v1 = sum(len(client.received[f"/affordances/{n}/belief"][-1].data) for n in NAMES)
     assert late.bytes < v1 / 3, (late.bytes, v1)
 
 
-
 def test_readme_acknowledged_pilot_example(graph):
-    """The README's example with confirmation, run as it stands: accepted after the journal write."""
+    """
+    The README's example with confirmation, run as it stands.
+
+    Accepted after the journal write.
+    """
     import re
     import subprocess
     import sys
@@ -449,8 +596,12 @@ def test_readme_acknowledged_pilot_example(graph):
 
     client, procs, _, journal, _ = graph
     readme = (REPO / "README.md").read_text()
-    code = re.search(r"### Human evidence.*?With confirmation.*?```python\n(.*?)```", readme, re.S).group(1)
-    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=90)
+    code = re.search(
+        r"### Human evidence.*?With confirmation.*?```python\n(.*?)```", readme, re.S
+    ).group(1)
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=90
+    )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("True accepted"), proc.stdout
     rec = Journal(journal).records
@@ -458,14 +609,21 @@ def test_readme_acknowledged_pilot_example(graph):
 
 
 def test_a_new_stamp_of_the_same_primitives_reuses_the_grids(graph):
-    """The same primitives with a new stamp: the evaluator re-publishes its grids (log says so), bit-identical,
-    with the new stamp, and the joint beliefs follow; changed primitives are evaluated again."""
+    """
+    The same primitives with a new stamp.
+
+    The evaluator re-publishes its grids (log says so), bit-identical, with the new stamp, and the
+    joint beliefs follow; changed primitives are evaluated again.
+    """
     client, procs, *_ = graph
 
     def stamped(sec):
-        return lambda: all(client.received[f"/affordances/{n}/{t}"]
-                           and client.received[f"/affordances/{n}/{t}"][-1].header.stamp.sec == sec
-                           for n in NAMES for t in ("visual", "belief"))
+        return lambda: all(
+            client.received[f"/affordances/{n}/{t}"]
+            and client.received[f"/affordances/{n}/{t}"][-1].header.stamp.sec == sec
+            for n in NAMES
+            for t in ("visual", "belief")
+        )
 
     first = {n: last_grid(client, f"/affordances/{n}/visual").grid for n in NAMES}
     from visualization_msgs.msg import MarkerArray
@@ -474,7 +632,9 @@ def test_a_new_stamp_of_the_same_primitives_reuses_the_grids(graph):
     pub = client.publisher(MarkerArray, "/primitives", latched_qos())
     pub.publish(primitives_msg(stamp_sec=6))
     client.spin_until(stamped(6), 60, "the grids of stamp 6")
-    client.spin_until(lambda: "grids reused" in procs[0].output(), 10, "the evaluator's reuse log line")
+    client.spin_until(
+        lambda: "grids reused" in procs[0].output(), 10, "the evaluator's reuse log line"
+    )
     for n in NAMES:
         again = last_grid(client, f"/affordances/{n}/visual").grid
         for a, b in zip(again.masses, first[n].masses):
@@ -489,5 +649,7 @@ def test_a_new_stamp_of_the_same_primitives_reuses_the_grids(graph):
     pub.publish(primitives_to_marker_array([p for p in ALL if p is not BAR], header=header))
     client.spin_until(stamped(7), 60, "the grids of stamp 7")
     assert procs[0].output().count("grids reused") == 1
-    assert len(last_grid(client, "/affordances/g_prismatic/visual").grid) != len(first["g_prismatic"])
+    assert len(last_grid(client, "/affordances/g_prismatic/visual").grid) != len(
+        first["g_prismatic"]
+    )
     assert all(p.alive() for p in procs)

@@ -1,4 +1,5 @@
-"""Plane, cylinder and sphere fits on synthetic shapes with noise and outliers.
+"""
+Plane, cylinder and sphere fits on synthetic shapes with noise and outliers.
 
 Stated tolerances (noise sigma 1 mm along the viewing rays, normals perturbed
 by about 5 degrees, 20 % uniform outliers):
@@ -6,14 +7,24 @@ cylinders radius within 1.5 mm, axis within 2 deg, axis within 3 mm of the
 true axis; spheres centre within 3 mm, radius within 2 mm; planes normal
 within 0.5 deg, offset within 2 mm.
 """
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from affordance_ros.perception.fitting import (fit_cylinder, fit_plane, fit_sphere, quadratic_curvature,
-                                               refine_cylinder, refine_sphere, sample_spacing, silhouette_ok,
-                                               silhouette_width, sphere_algebraic)
+from affordance_ros.perception.fitting import (
+    fit_cylinder,
+    fit_plane,
+    fit_sphere,
+    quadratic_curvature,
+    refine_cylinder,
+    refine_sphere,
+    sample_spacing,
+    silhouette_ok,
+    silhouette_width,
+    sphere_algebraic,
+)
 
 VIEW = np.array([0.0, -1.5, 0.2])
 
@@ -57,7 +68,9 @@ def visible_cylinder(center, axis, radius, height, n, rng, sigma=0.001, outliers
 def visible_sphere(center, radius, n, rng, sigma=0.001, outliers=0.2, view=VIEW):
     d = rng.normal(size=(4 * n, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    d = d[(d @ (view - center)) > 0.3 * np.linalg.norm(view - center)][:n]     # the cap facing the viewer
+    d = d[(d @ (view - center)) > 0.3 * np.linalg.norm(view - center)][
+        :n
+    ]  # the cap facing the viewer
     pts = center + radius * d
     rays = pts - view
     rays /= np.linalg.norm(rays, axis=1, keepdims=True)
@@ -69,11 +82,30 @@ def visible_sphere(center, radius, n, rng, sigma=0.001, outliers=0.2, view=VIEW)
     return np.concatenate([pts, out]), np.concatenate([_perturb_normals(d, rng), out_n])
 
 
-CYL_KW = dict(distance_threshold=0.003, normal_threshold_deg=30.0, radius_range=(0.005, 0.2), min_inliers=30,
-              iterations=200, score_points=300, min_arc_deg=60.0, min_height=0.03, view_point=VIEW,
-              min_silhouette=0.8, convex_only=True, max_gap=0.01)
-SPH_KW = dict(distance_threshold=0.003, normal_threshold_deg=30.0, radius_range=(0.02, 0.3), min_inliers=30,
-              iterations=200, score_points=300, min_cone_deg=30.0, convex_only=True)
+CYL_KW = dict(
+    distance_threshold=0.003,
+    normal_threshold_deg=30.0,
+    radius_range=(0.005, 0.2),
+    min_inliers=30,
+    iterations=200,
+    score_points=300,
+    min_arc_deg=60.0,
+    min_height=0.03,
+    view_point=VIEW,
+    min_silhouette=0.8,
+    convex_only=True,
+    max_gap=0.01,
+)
+SPH_KW = dict(
+    distance_threshold=0.003,
+    normal_threshold_deg=30.0,
+    radius_range=(0.02, 0.3),
+    min_inliers=30,
+    iterations=200,
+    score_points=300,
+    min_cone_deg=30.0,
+    convex_only=True,
+)
 
 
 def _axis_point_distance(c_est, c_true, axis):
@@ -82,8 +114,13 @@ def _axis_point_distance(c_est, c_true, axis):
 
 
 @settings(max_examples=25, deadline=None)
-@given(radius=st.floats(0.01, 0.05), height=st.floats(0.1, 0.4), theta=st.floats(0.0, np.pi),
-       phi=st.floats(-np.pi, np.pi), seed=st.integers(0, 2**31 - 1))
+@given(
+    radius=st.floats(0.01, 0.05),
+    height=st.floats(0.1, 0.4),
+    theta=st.floats(0.0, np.pi),
+    phi=st.floats(-np.pi, np.pi),
+    seed=st.integers(0, 2**31 - 1),
+)
 def test_cylinder_recovered_with_noise_and_outliers(radius, height, theta, phi, seed):
     rng = np.random.default_rng(seed)
     axis = np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
@@ -100,14 +137,18 @@ def test_cylinder_recovered_with_noise_and_outliers(radius, height, theta, phi, 
     assert np.degrees(np.arccos(min(1.0, abs(fit.axis @ axis)))) <= 2.0
     assert _axis_point_distance(fit.center, center, axis) <= 0.003
     assert abs(fit.height - height) <= 0.02
-    assert fit.count >= 0.6 * 800            # most true points are inliers ...
-    # ... and few of the 160 uniform outliers: only those that happen to lie in the 3 mm shell with a normal
-    # within 30 deg of the surface's (well under 5 %; 2.5 % at most over 40 seeded draws)
+    assert fit.count >= 0.6 * 800  # most true points are inliers ...
+    # ... and few of the 160 uniform outliers: only those that happen to lie in the 3 mm shell with
+    # a normal within 30 deg of the surface's (well under 5 %; 2.5 % at most over 40 seeded draws)
     assert fit.inliers[800:].mean() < 0.05
 
 
 def test_handle_bar_accuracy_1cm():
-    """The issue's handle bar: radius 1 cm, 10 cm long, noise 2 mm: radius within 5 mm, axis within 5 deg."""
+    """
+    The issue's handle bar: radius 1 cm, 10 cm long, noise 2 mm.
+
+    Radius within 5 mm, axis within 5 deg.
+    """
     rng = np.random.default_rng(7)
     axis = np.array([1.0, 0.0, 0.0])
     pts, nrm = visible_cylinder(np.zeros(3), axis, 0.01, 0.1, 200, rng, sigma=0.002)
@@ -119,17 +160,25 @@ def test_handle_bar_accuracy_1cm():
 
 def test_cylinder_rejects_a_flat_patch():
     rng = np.random.default_rng(1)
-    pts = np.stack([rng.uniform(-0.1, 0.1, 600), np.zeros(600), rng.uniform(-0.1, 0.1, 600)], axis=1)
+    pts = np.stack(
+        [rng.uniform(-0.1, 0.1, 600), np.zeros(600), rng.uniform(-0.1, 0.1, 600)], axis=1
+    )
     pts[:, 1] += rng.normal(scale=0.001, size=600)
     nrm = _perturb_normals(np.tile([0.0, -1.0, 0.0], (600, 1)), rng)
     assert fit_cylinder(pts, nrm, rng=rng, **CYL_KW) is None
 
 
 def test_cylinder_rejects_a_line_of_points():
-    """A thin strip is explained by any thin cylinder through it: the silhouette test refuses it."""
+    """
+    A thin strip is explained by any thin cylinder through it.
+
+    The silhouette test refuses it.
+    """
     rng = np.random.default_rng(2)
     x = rng.uniform(-0.3, 0.3, 600)
-    pts = np.stack([x, rng.normal(scale=0.001, size=600), rng.normal(scale=0.002, size=600)], axis=1)
+    pts = np.stack(
+        [x, rng.normal(scale=0.001, size=600), rng.normal(scale=0.002, size=600)], axis=1
+    )
     nrm = rng.normal(size=(600, 3))
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
     nrm[nrm @ (VIEW - pts.mean(axis=0)) < 0] *= -1
@@ -139,9 +188,12 @@ def test_cylinder_rejects_a_line_of_points():
 def test_convex_only_rejects_the_inside_of_a_pipe():
     rng = np.random.default_rng(3)
     pts, nrm = visible_cylinder(np.zeros(3), [0, 0, 1], 0.05, 0.3, 600, rng, outliers=0.0)
-    inward = -nrm                       # seen from inside: normals point to the axis
+    inward = -nrm  # seen from inside: normals point to the axis
     assert fit_cylinder(pts, inward, rng=rng, **CYL_KW) is None
-    assert fit_cylinder(pts, inward, rng=rng, **{**CYL_KW, "convex_only": False, "view_point": None}) is not None
+    assert (
+        fit_cylinder(pts, inward, rng=rng, **{**CYL_KW, "convex_only": False, "view_point": None})
+        is not None
+    )
 
 
 @settings(max_examples=25, deadline=None)
@@ -161,7 +213,9 @@ def test_sphere_rejects_cylinder_and_plane():
     pts, nrm = visible_cylinder(np.zeros(3), [0, 0, 1], 0.05, 0.4, 800, rng, outliers=0.0)
     fit = fit_sphere(pts, nrm, rng=rng, **SPH_KW)
     assert fit is None or fit.count < 0.5 * len(pts)
-    flat = np.stack([rng.uniform(-0.1, 0.1, 500), np.zeros(500), rng.uniform(-0.1, 0.1, 500)], axis=1)
+    flat = np.stack(
+        [rng.uniform(-0.1, 0.1, 500), np.zeros(500), rng.uniform(-0.1, 0.1, 500)], axis=1
+    )
     assert fit_sphere(flat, np.tile([0.0, -1.0, 0.0], (500, 1)), rng=rng, **SPH_KW) is None
 
 
@@ -194,8 +248,12 @@ def test_plane_least_squares():
 
 def test_refinements_converge_from_a_perturbed_start():
     rng = np.random.default_rng(8)
-    pts, _ = visible_cylinder(np.zeros(3), [0, 0, 1], 0.02, 0.3, 600, rng, sigma=0.0005, outliers=0.0)
-    a, c, r = refine_cylinder(pts, np.array([0.05, 0.03, 1.0]), np.array([0.004, -0.003, 0.0]), 0.026, 30)
+    pts, _ = visible_cylinder(
+        np.zeros(3), [0, 0, 1], 0.02, 0.3, 600, rng, sigma=0.0005, outliers=0.0
+    )
+    a, c, r = refine_cylinder(
+        pts, np.array([0.05, 0.03, 1.0]), np.array([0.004, -0.003, 0.0]), 0.026, 30
+    )
     assert abs(r - 0.02) < 0.0005 and abs(a[2]) > np.cos(np.radians(0.5))
     assert np.linalg.norm(c[:2]) < 0.001
     spts, _ = visible_sphere(np.zeros(3), 0.05, 600, rng, sigma=0.0005, outliers=0.0)
@@ -209,32 +267,38 @@ def test_quadratic_curvature_flat_and_curved():
     u, v = rng.uniform(-0.1, 0.1, 1000), rng.uniform(-0.3, 0.3, 1000)
     k_flat, sag_flat = quadratic_curvature(u, v, rng.normal(scale=0.002, size=1000))
     assert k_flat < 1.0 and sag_flat < 0.001
-    w = u ** 2 / (2 * 0.1)                                    # a cylinder of radius 0.1 m
+    w = u**2 / (2 * 0.1)  # a cylinder of radius 0.1 m
     k, sag = quadratic_curvature(u, v, w + rng.normal(scale=0.001, size=1000))
     assert abs(k - 10.0) < 1.0
-    assert 0.03 < sag < 0.06       # 0.5 * 10 * 0.095^2
+    assert 0.03 < sag < 0.06  # 0.5 * 10 * 0.095^2
 
 
 def test_silhouette_width_of_a_visible_cylinder():
     rng = np.random.default_rng(10)
-    pts, _ = visible_cylinder(np.zeros(3), [0, 0, 1], 0.02, 0.3, 2000, rng, sigma=0.0, outliers=0.0)
+    pts, _ = visible_cylinder(
+        np.zeros(3), [0, 0, 1], 0.02, 0.3, 2000, rng, sigma=0.0, outliers=0.0
+    )
     w = silhouette_width(pts, np.zeros(3), np.array([0, 0, 1.0]), VIEW)
     assert 0.8 * 0.04 < w < 0.04
 
 
 def pixel_sampled_cylinder(radius, height, spacing, phase=0.3, view=VIEW):
-    """A vertical cylinder at the origin sampled like a depth camera: a square grid of ``spacing`` in the view.
+    """
+    Return a vertical cylinder at the origin sampled like a depth camera.
 
-    Orthographic (the bar is small and far): columns across the axis at (k + phase) * spacing from the limb.
+    A square grid of ``spacing`` in the view.
+
+    Orthographic (the bar is small and far): columns across the axis at (k + phase) * spacing from
+    the limb.
     """
     across = -radius + (np.arange(int(2 * radius / spacing) + 1) + phase) * spacing
     across = across[np.abs(across) < radius]
     along = np.arange(-0.5 * height, 0.5 * height, spacing)
     x, z = np.meshgrid(across, along)
-    to_view = (view - np.array([0.0, 0.0, view[2]]))
-    to_view /= np.linalg.norm(to_view)              # horizontal direction to the viewer
+    to_view = view - np.array([0.0, 0.0, view[2]])
+    to_view /= np.linalg.norm(to_view)  # horizontal direction to the viewer
     side = np.array([-to_view[1], to_view[0], 0.0])
-    depth = np.sqrt(radius ** 2 - x ** 2)
+    depth = np.sqrt(radius**2 - x**2)
     radial = x.reshape(-1, 1) * side + depth.reshape(-1, 1) * to_view
     pts = radial + z.reshape(-1, 1) * np.array([0.0, 0.0, 1.0])
     return pts, radial / radius
@@ -249,7 +313,7 @@ def test_silhouette_counts_the_sample_spacing():
     assert abs(sample_spacing(pts) - 0.004) < 0.001
     assert not silhouette_ok(pts, center, axis, 0.0125, VIEW, 0.85)
     assert silhouette_ok(pts, center, axis, 0.0125, VIEW, 0.85, spacing_factor=1.0)
-    assert silhouette_ok(pts, center, axis, 0.0125, VIEW, 0.0)          # test off
+    assert silhouette_ok(pts, center, axis, 0.0125, VIEW, 0.0)  # test off
 
 
 def test_coarsely_sampled_bar_is_accepted_and_a_line_still_rejected():
@@ -261,7 +325,9 @@ def test_coarsely_sampled_bar_is_accepted_and_a_line_still_rejected():
     assert fit is not None and abs(fit.radius - 0.0125) < 0.001 and abs(fit.axis[2]) > 0.999
     # a line of points 1 mm apart: the spacing is tiny, the line is still no cylinder
     x = rng.uniform(-0.3, 0.3, 600)
-    line = np.stack([x, rng.normal(scale=0.001, size=600), rng.normal(scale=0.002, size=600)], axis=1)
+    line = np.stack(
+        [x, rng.normal(scale=0.001, size=600), rng.normal(scale=0.002, size=600)], axis=1
+    )
     ln = rng.normal(size=(600, 3))
     ln /= np.linalg.norm(ln, axis=1, keepdims=True)
     ln[ln @ (VIEW - line.mean(axis=0)) < 0] *= -1

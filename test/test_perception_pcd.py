@@ -1,19 +1,33 @@
 """The PCD reader: the three DATA kinds, every field and the organization kept, and one-line errors."""
+
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from affordance_ros.perception.pcd import (PCDError, lzf_decompress, lzf_store, pcd_files, read_pcd, write_pcd,
-                                           xyz_array)
+from affordance_ros.perception.pcd import (
+    PCDError,
+    lzf_decompress,
+    lzf_store,
+    pcd_files,
+    read_pcd,
+    write_pcd,
+    xyz_array,
+)
 
 REAL = Path(__file__).parent / "data" / "real"
 CLOUDS = sorted(REAL.glob("*.pcd"))
 
 
 def small_cloud():
-    dt = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("rgba", "<u4"), ("label", "<i2"),
-                   ("normal", "<f8", (3,))])
+    dt = np.dtype([
+        ("x", "<f4"),
+        ("y", "<f4"),
+        ("z", "<f4"),
+        ("rgba", "<u4"),
+        ("label", "<i2"),
+        ("normal", "<f8", (3,)),
+    ])
     rng = np.random.default_rng(0)
     arr = np.zeros((3, 4), dtype=dt)
     for f in ("x", "y", "z"):
@@ -50,9 +64,15 @@ def read_pcd_after(tmp_path, arr, kind):
 
 
 def test_lzf_back_references_including_overlapping_copies():
-    # literal "abc", then copy 3 from 3 back ("abc"), then an overlapping copy of 7 from 1 back ("ccccccc"),
-    # then a long copy (length byte) of 9 + 7 + 2 = 18 bytes from 4 back
-    src = bytes([2]) + b"abc" + bytes([(1 << 5) | 0, 2]) + bytes([(5 << 5) | 0, 0]) + bytes([(7 << 5) | 0, 9, 3])
+    # literal "abc", then copy 3 from 3 back ("abc"), then an overlapping copy of 7 from 1 back
+    # ("ccccccc"), then a long copy (length byte) of 9 + 7 + 2 = 18 bytes from 4 back
+    src = (
+        bytes([2])
+        + b"abc"
+        + bytes([(1 << 5) | 0, 2])
+        + bytes([(5 << 5) | 0, 0])
+        + bytes([(7 << 5) | 0, 9, 3])
+    )
     expect = bytearray(b"abcabc" + b"c" * 7)
     for _ in range(18):
         expect.append(expect[-4])
@@ -74,8 +94,11 @@ def test_shipped_clouds_read_as_open3d_reads_them(path):
     assert cloud.points.shape == (480, 640) and cloud.data_kind == "binary_compressed"
     assert cloud.points.dtype.names[:3] == ("x", "y", "z") and len(cloud.points.dtype.names) == 4
     xyz = xyz_array(cloud)
-    ref = np.asarray(o3d.io.read_point_cloud(str(path), remove_nan_points=False,
-                                             remove_infinite_points=False).points).reshape(480, 640, 3)
+    ref = np.asarray(
+        o3d.io.read_point_cloud(
+            str(path), remove_nan_points=False, remove_infinite_points=False
+        ).points
+    ).reshape(480, 640, 3)
     np.testing.assert_array_equal(np.isnan(xyz), np.isnan(ref))
     ok = np.isfinite(ref)
     np.testing.assert_array_equal(xyz[ok], ref[ok].astype(np.float32))
@@ -91,29 +114,64 @@ def test_shipped_cloud_survives_rewriting_in_every_kind(tmp_path):
 
 
 def test_padding_fields_are_dropped(tmp_path):
-    head = ("VERSION 0.7\nFIELDS x _ y z\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 2\nHEIGHT 1\n"
-            "POINTS 2\nDATA ascii\n1 9 2 3\n4 9 5 6\n")
+    head = (
+        "VERSION 0.7\nFIELDS x _ y z\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 2\nHEIGHT"
+        " 1\nPOINTS 2\nDATA ascii\n1 9 2 3\n4 9 5 6\n"
+    )
     (tmp_path / "p.pcd").write_text(head)
     cloud = read_pcd(tmp_path / "p.pcd")
     assert cloud.points.dtype.names == ("x", "y", "z")
     np.testing.assert_array_equal(xyz_array(cloud), [[1, 2, 3], [4, 5, 6]])
 
 
-HEADER = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\n"
+HEADER = (
+    "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\n"
+)
 
 
-@pytest.mark.parametrize("name, content, message", [
-    ("empty", b"", "no DATA line"),
-    ("not pcd", b"\x89PNG\r\n\x1a\n" + bytes(100), "not ASCII|unknown header"),
-    ("unknown kind", (HEADER + "DATA binary_lz4\n").encode() + bytes(24), "unsupported DATA kind 'binary_lz4'"),
-    ("truncated binary", (HEADER + "DATA binary\n").encode() + bytes(20), "truncated: binary data has 20 bytes, 24"),
-    ("truncated ascii", (HEADER + "DATA ascii\n1 2 3\n").encode(), "truncated: ascii data have 1 of 2"),
-    ("bad number", (HEADER + "DATA ascii\n1 2 3\n4 five 6\n").encode(), "not a number"),
-    ("points mismatch", HEADER.replace("POINTS 2", "POINTS 3").encode() + b"DATA ascii\n", "POINTS 3 is not WIDTH"),
-    ("bad type", HEADER.replace("TYPE F F F", "TYPE F F Q").encode() + b"DATA ascii\n", "unsupported TYPE Q"),
-    ("size count", HEADER.replace("SIZE 4 4 4", "SIZE 4 4").encode() + b"DATA ascii\n", "SIZE has 2 values"),
-    ("no fields", HEADER.replace("FIELDS x y z\n", "").encode() + b"DATA ascii\n", "no FIELDS line"),
-])
+@pytest.mark.parametrize(
+    "name, content, message",
+    [
+        ("empty", b"", "no DATA line"),
+        ("not pcd", b"\x89PNG\r\n\x1a\n" + bytes(100), "not ASCII|unknown header"),
+        (
+            "unknown kind",
+            (HEADER + "DATA binary_lz4\n").encode() + bytes(24),
+            "unsupported DATA kind 'binary_lz4'",
+        ),
+        (
+            "truncated binary",
+            (HEADER + "DATA binary\n").encode() + bytes(20),
+            "truncated: binary data has 20 bytes, 24",
+        ),
+        (
+            "truncated ascii",
+            (HEADER + "DATA ascii\n1 2 3\n").encode(),
+            "truncated: ascii data have 1 of 2",
+        ),
+        ("bad number", (HEADER + "DATA ascii\n1 2 3\n4 five 6\n").encode(), "not a number"),
+        (
+            "points mismatch",
+            HEADER.replace("POINTS 2", "POINTS 3").encode() + b"DATA ascii\n",
+            "POINTS 3 is not WIDTH",
+        ),
+        (
+            "bad type",
+            HEADER.replace("TYPE F F F", "TYPE F F Q").encode() + b"DATA ascii\n",
+            "unsupported TYPE Q",
+        ),
+        (
+            "size count",
+            HEADER.replace("SIZE 4 4 4", "SIZE 4 4").encode() + b"DATA ascii\n",
+            "SIZE has 2 values",
+        ),
+        (
+            "no fields",
+            HEADER.replace("FIELDS x y z\n", "").encode() + b"DATA ascii\n",
+            "no FIELDS line",
+        ),
+    ],
+)
 def test_bad_files_raise_one_line_errors(tmp_path, name, content, message):
     path = tmp_path / "bad.pcd"
     path.write_bytes(content)
@@ -130,7 +188,9 @@ def test_truncated_compressed_file(tmp_path):
         read_pcd(path)
     corrupt = bytearray(raw)
     start = raw.index(b"DATA binary_compressed\n") + len("DATA binary_compressed\n") + 8
-    corrupt[start:start + 200] = bytes([0xFF]) * 200       # back references before the start of the output
+    corrupt[start:start + 200] = (
+        bytes([0xFF]) * 200
+    )  # back references before the start of the output
     path.write_bytes(bytes(corrupt))
     with pytest.raises(PCDError, match="corrupt compressed data"):
         read_pcd(path)

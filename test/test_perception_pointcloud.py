@@ -1,13 +1,28 @@
-"""sensor_msgs/PointCloud2 <-> numpy (affordance_ros.ros_msgs.pointcloud): layouts and strict validation."""
+"""
+sensor_msgs/PointCloud2 <-> numpy (affordance_ros.ros_msgs.pointcloud).
+
+Layouts and strict validation.
+"""
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from affordance_ros.ros_msgs.pointcloud import (DATATYPES, PointCloudError, create_cloud, create_xyz_cloud,
-                                                packed_fields, read_cloud, read_xyz, structured_dtype)
+from affordance_ros.ros_msgs.pointcloud import (
+    DATATYPES,
+    PointCloudError,
+    create_cloud,
+    create_xyz_cloud,
+    packed_fields,
+    read_cloud,
+    read_xyz,
+    structured_dtype,
+)
 
-from sensor_msgs.msg import PointField  # noqa: E402  (required, never skipped: the README installs it)
+from sensor_msgs.msg import (
+    PointField,
+)  # noqa: E402  (required, never skipped: the README installs it)
 
 
 def _xyz(n=10, seed=0):
@@ -15,8 +30,14 @@ def _xyz(n=10, seed=0):
 
 
 def test_packed_layout_offsets_and_step():
-    specs = packed_fields([("x", "float32", 1), ("y", 7, 1), ("z", np.float32, 1), ("rgb", "uint32", 1),
-                           ("hist", "float64", 3), ("flag", "uint8", 1)])
+    specs = packed_fields([
+        ("x", "float32", 1),
+        ("y", 7, 1),
+        ("z", np.float32, 1),
+        ("rgb", "uint32", 1),
+        ("hist", "float64", 3),
+        ("flag", "uint8", 1),
+    ])
     assert [s.offset for s in specs] == [0, 4, 8, 12, 16, 40]
     assert structured_dtype(specs).itemsize == 41
 
@@ -25,8 +46,10 @@ def test_xyz_cloud_layout_and_roundtrip():
     pts = _xyz(25)
     msg = create_xyz_cloud(pts, frame_id="cam")
     assert (msg.height, msg.width, msg.point_step, msg.row_step) == (1, 25, 12, 300)
-    assert [(f.name, f.offset, f.datatype, f.count) for f in msg.fields] == [
-        ("x", 0, 7, 1), ("y", 4, 7, 1), ("z", 8, 7, 1)]
+    assert (
+        [(f.name, f.offset, f.datatype, f.count) for f in msg.fields]
+        == [("x", 0, 7, 1), ("y", 4, 7, 1), ("z", 8, 7, 1)]
+    )
     assert msg.is_bigendian is False and msg.header.frame_id == "cam"
     assert len(msg.data) == 300
     back = read_xyz(msg)
@@ -52,8 +75,12 @@ DTYPE_NAMES = ["int8", "uint8", "int16", "uint16", "int32", "uint32", "float32",
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.tuples(st.sampled_from(DTYPE_NAMES), st.integers(1, 3)), min_size=1, max_size=5),
-       st.integers(0, 7), st.integers(1, 4), st.integers(0, 2**31 - 1))
+@given(
+    st.lists(st.tuples(st.sampled_from(DTYPE_NAMES), st.integers(1, 3)), min_size=1, max_size=5),
+    st.integers(0, 7),
+    st.integers(1, 4),
+    st.integers(0, 2**31 - 1),
+)
 def test_any_field_list_roundtrips(spec, width, height, seed):
     fields = [(f"f{i}", dt, count) for i, (dt, count) in enumerate(spec)]
     dtype = structured_dtype(packed_fields(fields))
@@ -67,7 +94,11 @@ def test_any_field_list_roundtrips(spec, width, height, seed):
 
 
 def _foreign_layout_msg(n=6, pad_point=8, pad_row=5, order=("z", "x", "y")):
-    """A cloud laid out like a driver might: other field order, padding per point and per row."""
+    """
+    Return a cloud laid out like a driver might.
+
+    Other field order, padding per point and per row.
+    """
     from sensor_msgs.msg import PointCloud2
 
     pts = _xyz(n, seed=3)
@@ -80,9 +111,13 @@ def _foreign_layout_msg(n=6, pad_point=8, pad_row=5, order=("z", "x", "y")):
             p = pts[r * width + c]
             base = r * row_step + c * point_step
             for k, name in enumerate(order):
-                buf[base + 4 * k: base + 4 * k + 4] = np.float32(p["xyz".index(name)]).tobytes()
-    msg = PointCloud2(height=height, width=width, point_step=point_step, row_step=row_step, is_bigendian=False)
-    msg.fields = [PointField(name=name, offset=4 * k, datatype=7, count=1) for k, name in enumerate(order)]
+                buf[base + 4 * k:base + 4 * k + 4] = np.float32(p["xyz".index(name)]).tobytes()
+    msg = PointCloud2(
+        height=height, width=width, point_step=point_step, row_step=row_step, is_bigendian=False
+    )
+    msg.fields = [
+        PointField(name=name, offset=4 * k, datatype=7, count=1) for k, name in enumerate(order)
+    ]
     msg.data = bytes(buf)
     return msg, pts.reshape(height, width, 3)
 
@@ -102,6 +137,7 @@ def test_empty_cloud_is_valid():
 
 # ----------------------------------------------------------------------------- invalid messages
 
+
 def test_missing_xyz_field():
     msg = create_xyz_cloud(_xyz())
     msg.fields = [f for f in msg.fields if f.name != "z"]
@@ -118,7 +154,7 @@ def test_xyz_not_float32():
 
 def test_wrong_point_step():
     msg = create_xyz_cloud(_xyz())
-    msg.point_step = 8          # z (offset 8) no longer fits
+    msg.point_step = 8  # z (offset 8) no longer fits
     with pytest.raises(PointCloudError, match="beyond point_step"):
         read_xyz(msg)
     msg.point_step = 0
@@ -161,7 +197,7 @@ def test_data_shorter_or_longer_than_declared():
 
 def test_too_many_points_rejected_before_reading_data():
     msg = create_xyz_cloud(_xyz(4))
-    msg.height, msg.width = 1000, 5000        # 5 million points declared, data not even there
+    msg.height, msg.width = 1000, 5000  # 5 million points declared, data not even there
     with pytest.raises(PointCloudError, match="more than max_points"):
         read_xyz(msg, max_points=2_000_000)
 
@@ -236,11 +272,22 @@ def test_data_is_assigned_as_bytes():
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.tuples(st.sampled_from(DTYPE_NAMES), st.integers(1, 3), st.sampled_from(DTYPE_NAMES)),
-                min_size=1, max_size=5),
-       st.integers(0, 40), st.integers(1, 7), st.integers(0, 2**31 - 1))
+@given(
+    st.lists(
+        st.tuples(st.sampled_from(DTYPE_NAMES), st.integers(1, 3), st.sampled_from(DTYPE_NAMES)),
+        min_size=1,
+        max_size=5,
+    ),
+    st.integers(0, 40),
+    st.integers(1, 7),
+    st.integers(0, 2**31 - 1),
+)
 def test_pack_points_equals_structured_array_bytes(spec, n, chunk, seed):
-    """pack_points, any block size, with values of other types: the bytes of a structured array filled the plain way."""
+    """
+    pack_points, any block size, with values of other types.
+
+    The bytes of a structured array filled the plain way.
+    """
     from affordance_ros.ros_msgs.pointcloud import pack_points
 
     fields = [(f"f{i}", dt, count) for i, (dt, count, _) in enumerate(spec)]
@@ -249,7 +296,11 @@ def test_pack_points_equals_structured_array_bytes(spec, n, chunk, seed):
     columns = {}
     for (name, _, count), (_, _, src) in zip(fields, spec):
         # in [0, 100): representable in every type, so every conversion is well defined
-        values = rng.integers(0, 100, size=(n, count)) if src[0] in "iu" else rng.uniform(0, 100, size=(n, count))
+        values = (
+            rng.integers(0, 100, size=(n, count))
+            if src[0] in "iu"
+            else rng.uniform(0, 100, size=(n, count))
+        )
         columns[name] = values.astype(src)[:, 0] if count == 1 else values.astype(src)
     arr = np.zeros(n, dtype=structured_dtype(specs))
     for name, values in columns.items():

@@ -1,10 +1,12 @@
-"""The extractor on the real Kinect v1-class clouds of test/data/real (issue 13, section 2).
+"""
+The extractor on the real Kinect v1-class clouds of test/data/real (issue 13, section 2).
 
 Checkable facts only: least-squares fits of image regions that show one
 surface (trimmed: points within 3 cm of the fit, refit, 15 times) against the
 extracted planes, counts of depth-quantization slabs, and nothing graspable
 or supporting on the people. Camera frame: z forward, x right, y down.
 """
+
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +48,9 @@ def region_fit(xyz, rows, cols, tol=0.03, rounds=15):
 
 
 def angle(a, b):
-    return float(np.degrees(np.arccos(np.clip(abs(a @ b) / np.linalg.norm(a) / np.linalg.norm(b), -1, 1))))
+    return float(
+        np.degrees(np.arccos(np.clip(abs(a @ b) / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)))
+    )
 
 
 def coplanar(plane, n, d, deg=5.0, dist=0.05):
@@ -57,13 +61,17 @@ def test_office_has_no_depth_slabs_one_floor_and_few_right_wall_pieces(params):
     xyz, res = extracted("office1.pcd", params)
     facing = [p for p in res.planes if angle(p.normal, np.array([0.0, 0.0, 1.0])) < 1.0]
     assert len(facing) <= 3, [(round(p.centroid[2], 2), round(p.area, 2)) for p in facing]
-    # the floor: the strip between the chair and the printer at the bottom of the image (3-5 m away)
+    # the floor: the strip between the chair and the printer at the bottom of the image (3-5 m
+    # away)
     n, d = region_fit(xyz, (380, 480), (250, 450))
-    assert angle(n, np.array([-0.081, -0.997, 0.010])) < 1.0 and 1.3 < d < 1.4     # the fit itself (camera 1.35 m up)
+    assert (
+        angle(n, np.array([-0.081, -0.997, 0.010])) < 1.0 and 1.3 < d < 1.4
+    )  # the fit itself (camera 1.35 m up)
     floor = [p for p in res.planes if coplanar(p, n, d)]
     assert len(floor) == 1 and floor[0].area >= 2.0, [(p.area, p.normal) for p in floor]
     assert angle(floor[0].normal, n) < 5.0
-    # the right-hand wall (beside the cabinets): at most 3 planes, the largest within 5 deg of its fit
+    # the right-hand wall (beside the cabinets): at most 3 planes, the largest within 5 deg of its
+    # fit
     n, d = region_fit(xyz, (60, 300), (400, 440))
     wall = [p for p in res.planes if coplanar(p, n, d, deg=10.0, dist=0.08)]
     assert 1 <= len(wall) <= 3, [(p.area, p.normal) for p in wall]
@@ -85,8 +93,11 @@ def test_carpet_is_the_floor_plane_and_nothing_else(params):
     floor = [p for p in res.planes if coplanar(p, n, d, dist=0.03)]
     assert floor and angle(max(floor, key=lambda p: p.area).normal, n) < 3.0
     assert max(p.area for p in floor) > 2.0
-    assert not res.spheres, [(s.center, s.radius) for s in res.spheres]     # once: a 13 cm ball on the carpet
-    # every other primitive lies off the carpet: at most 20 % of its pixels within 2 cm of the floor
+    assert not res.spheres, [
+        (s.center, s.radius) for s in res.spheres
+    ]  # once: a 13 cm ball on the carpet
+    # every other primitive lies off the carpet: at most 20 % of its pixels within 2 cm of the
+    # floor
     labels = label_pixels(xyz, res.primitives, params)
     on_floor = np.abs(xyz.astype(np.float64) @ n + d) < 0.02
     for i, prim in enumerate(res.primitives):
@@ -98,13 +109,17 @@ def test_carpet_is_the_floor_plane_and_nothing_else(params):
 
 def test_nothing_graspable_or_supporting_on_the_people(params):
     xyz, res = extracted("five_people.pcd", params)
-    floor = max((p for p in res.planes if angle(p.normal, np.array([0.0, -1.0, 0.0])) < 10.0), key=lambda p: p.area)
-    assert floor.area > 3.0 and floor.centroid[1] > 0.5          # the corridor floor, below the camera
+    floor = max(
+        (p for p in res.planes if angle(p.normal, np.array([0.0, -1.0, 0.0])) < 10.0),
+        key=lambda p: p.area,
+    )
+    assert floor.area > 3.0 and floor.centroid[1] > 0.5  # the corridor floor, below the camera
     # handle bars (radius up to 3 cm) nowhere; support surfaces (facing up) only on the floor
     assert not [c for c in res.cylinders if c.radius <= 0.03], res.cylinders
     up = [p for p in res.planes if angle(p.normal, floor.normal) < 20.0]
-    assert all(abs(floor.normal @ p.centroid + floor.offset) < 0.05 for p in up), \
-        [(p.centroid, p.normal, p.area) for p in up]
+    assert all(abs(floor.normal @ p.centroid + floor.offset) < 0.05 for p in up), [
+        (p.centroid, p.normal, p.area) for p in up
+    ]
 
 
 def test_simulator_model_changes_nothing_at_zero():
@@ -114,5 +129,5 @@ def test_simulator_model_changes_nothing_at_zero():
     default = load_params()
     assert float(np.max(depth_sigma(default, np.linspace(0, 10, 11)))) == 0.0
     kinect = load_params(sensor="kinect_v1")
-    q = kinect.sensor_quantization_quadratic * 25.0               # the depth step at 5 m
-    assert 0.07 < q < 0.075                                        # office1: 4.84, 4.91, 4.98, 5.05, 5.12 m
+    q = kinect.sensor_quantization_quadratic * 25.0  # the depth step at 5 m
+    assert 0.07 < q < 0.075  # office1: 4.84, 4.91, 4.98, 5.05, 5.12 m

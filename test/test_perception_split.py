@@ -1,4 +1,5 @@
 """Splitting planes whose members do not fill their convex hull (an L-shaped counter top -> two planes)."""
+
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
@@ -6,7 +7,7 @@ from scipy.spatial import ConvexHull
 from affordance_ros.perception import PrimitiveExtractor, load_params
 from affordance_ros.perception.extraction import _prefix_hull_areas, _split_boxes
 
-ORIGIN = np.array([0.5, 0.3, 1.5])         # the sensor, above the plates
+ORIGIN = np.array([0.5, 0.3, 1.5])  # the sensor, above the plates
 
 
 def _plate(rects, spacing=0.005, noise=0.001, seed=0, angle_deg=0.0):
@@ -18,15 +19,17 @@ def _plate(rects, spacing=0.005, noise=0.001, seed=0, angle_deg=0.0):
     inside = np.zeros(len(gx), dtype=bool)
     for x0, x1, y0, y1 in rects:
         inside |= (gx >= x0) & (gx < x1) & (gy >= y0) & (gy < y1)
-    pts = np.stack([gx[inside], gy[inside], noise * rng.standard_normal(np.count_nonzero(inside))], axis=1)
+    pts = np.stack(
+        [gx[inside], gy[inside], noise * rng.standard_normal(np.count_nonzero(inside))], axis=1
+    )
     a = np.radians(angle_deg)
     rot = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
     centre = np.array([0.5, 0.3, 0.0])
     return (pts - centre) @ rot.T + centre
 
 
-# an L: a 1.0 x 0.4 bar (y 0..0.4) and a 0.4 x 0.6 leg below its left end (x 0..0.4, y -0.6..0); the notch is
-# x 0.4..1.0, y -0.6..0
+# an L: a 1.0 x 0.4 bar (y 0..0.4) and a 0.4 x 0.6 leg below its left end (x 0..0.4, y -0.6..0);
+# the notch is x 0.4..1.0, y -0.6..0
 L_SHAPE = [(0.0, 1.0, 0.0, 0.4), (0.0, 0.4, -0.6, 0.0)]
 NOTCH = (0.4, 1.0, -0.6, 0.0)
 
@@ -52,7 +55,11 @@ def test_l_shape_is_split_into_two_parts_that_leave_the_notch_free(params):
     planes = _planes(params, _plate(L_SHAPE))
     assert len(planes) == 2
     x0, x1, y0, y1 = NOTCH
-    probes = [(x, y) for x in np.linspace(x0 + 0.03, x1 - 0.03, 8) for y in np.linspace(y0 + 0.03, y1 - 0.03, 8)]
+    probes = [
+        (x, y)
+        for x in np.linspace(x0 + 0.03, x1 - 0.03, 8)
+        for y in np.linspace(y0 + 0.03, y1 - 0.03, 8)
+    ]
     for pl in planes:
         assert abs(abs(pl.normal[2]) - 1.0) < 1e-3
         assert np.all(np.abs(pl.polygon @ pl.normal + pl.offset) < 1e-9)
@@ -73,7 +80,9 @@ def test_splitting_can_be_disabled(params):
     for changes in ({"plane_min_fill": 0.0}, {"plane_split_max_depth": 0}):
         planes = _planes(params.replace(**changes), _plate(L_SHAPE))
         assert len(planes) == 1
-        assert _inside(planes[0].polygon[:, :2], (0.6, -0.15), margin=0.05)    # the convex hull covers the notch
+        assert _inside(
+            planes[0].polygon[:, :2], (0.6, -0.15), margin=0.05
+        )  # the convex hull covers the notch
 
 
 @pytest.mark.parametrize("angle", [0.0, 30.0])
@@ -81,7 +90,12 @@ def test_convex_plates_are_not_split(params, angle):
     rect = _planes(params, _plate([(0.0, 1.0, -0.3, 0.4)], angle_deg=angle))
     assert len(rect) == 1 and rect[0].area == pytest.approx(0.7, rel=0.03)
     # a hole in the middle (an occlusion shadow) is no reason to split either
-    ring = [(0.0, 1.0, -0.3, 0.0), (0.0, 1.0, 0.2, 0.4), (0.0, 0.3, 0.0, 0.2), (0.7, 1.0, 0.0, 0.2)]
+    ring = [
+        (0.0, 1.0, -0.3, 0.0),
+        (0.0, 1.0, 0.2, 0.4),
+        (0.0, 0.3, 0.0, 0.2),
+        (0.7, 1.0, 0.0, 0.2),
+    ]
     holed = _planes(params, _plate(ring, angle_deg=angle))
     assert len(holed) == 1 and holed[0].area == pytest.approx(0.7, rel=0.03)
 
@@ -108,13 +122,13 @@ def test_prefix_hull_areas_match_qhull():
         hi = [int(np.flatnonzero(occ[r])[-1]) for r in rows]
         areas = _prefix_hull_areas(rows.tolist(), lo, hi)
         for k, r in enumerate(rows):
-            cells = np.argwhere(occ[:r + 1])
+            cells = np.argwhere(occ[: r + 1])
             corners = np.concatenate([cells + d for d in ([0, 0], [0, 1], [1, 0], [1, 1])])
             assert areas[k] == pytest.approx(ConvexHull(corners).volume, abs=1e-9)
 
 
 def test_split_boxes_on_grids():
-    t = np.zeros((30, 20), dtype=bool)          # a T: bar on rows 0-7, stem in columns 7-12
+    t = np.zeros((30, 20), dtype=bool)  # a T: bar on rows 0-7, stem in columns 7-12
     t[:8] = True
     t[8:, 7:13] = True
     boxes = _split_boxes(t, 0.9, 10, 2, 4)
@@ -124,9 +138,9 @@ def test_split_boxes_on_grids():
     assert _split_boxes(full, 0.9, 10, 2, 4) == [(0, 30, 0, 20)]
     # a side below the minimum size is never cut off: a small tab stays with the plate
     tab = full.copy()
-    tab[:10, 5:] = False                        # an L whose parts hold 50 + 400 or 150 + 300 cells
+    tab[:10, 5:] = False  # an L whose parts hold 50 + 400 or 150 + 300 cells
     assert len(_split_boxes(tab, 0.9, 100, 2, 4)) == 2
-    assert _split_boxes(tab, 0.9, 250, 2, 4) == [(0, 30, 0, 20)]     # no cut leaves 250 on both sides
+    assert _split_boxes(tab, 0.9, 250, 2, 4) == [(0, 30, 0, 20)]  # no cut leaves 250 on both sides
     # boxes tile the grid
     comb = np.zeros((40, 40), dtype=bool)
     comb[:10] = True

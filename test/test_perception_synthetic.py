@@ -1,17 +1,37 @@
 """The synthetic kitchen generator (ray casting) and the perception benchmark script."""
+
 import numpy as np
 
-from affordance_ros.perception.synthetic import Scene, kitchen_camera, kitchen_frame, look_at, render
+from affordance_ros.perception.synthetic import (
+    Scene,
+    kitchen_camera,
+    kitchen_frame,
+    look_at,
+    render,
+)
 
 
 def test_ray_cast_box_face_is_exact():
-    """A wall 2 m in front of the camera: every hit lies on it and the visible area matches the view."""
+    """
+    A wall 2 m in front of the camera.
+
+    Every hit lies on it and the visible area matches the view.
+    """
     s = Scene()
     s.add_box([-5, 2.0, -5], [5, 2.1, 5], "wall")
     cam_pos = np.zeros(3)
     from affordance_ros.perception.synthetic import Camera
-    cam = Camera(position=cam_pos, rotation=look_at(cam_pos, [0, 1, 0]), width=64, height=48, fx=50, fy=50,
-                 cx=31.5, cy=23.5)
+
+    cam = Camera(
+        position=cam_pos,
+        rotation=look_at(cam_pos, [0, 1, 0]),
+        width=64,
+        height=48,
+        fx=50,
+        fy=50,
+        cx=31.5,
+        cy=23.5,
+    )
     fr = render(s, cam, noise_a=0.0, noise_b=0.0)
     assert np.all(fr.surface >= 0)
     assert np.allclose(fr.points[..., 1], 2.0, atol=1e-5)
@@ -38,7 +58,11 @@ def test_kitchen_has_visible_handles_and_planes():
     vis = fr.visible_pixels()
     labels = {s.label for i, s in enumerate(fr.scene.surfaces) if vis[i] > 100}
     assert {"floor", "wall", "door", "counter", "handle", "sphere", "pot"} <= labels
-    handles = [s.primitive for i, s in enumerate(fr.scene.surfaces) if s.label == "handle" and vis[i] > 100]
+    handles = [
+        s.primitive
+        for i, s in enumerate(fr.scene.surfaces)
+        if s.label == "handle" and vis[i] > 100
+    ]
     assert len(handles) >= 4
     assert all(0.01 <= h.radius <= 0.02 and 0.1 <= h.height <= 0.4 for h in handles)
     hit = fr.surface >= 0
@@ -56,6 +80,9 @@ def test_kitchen_seeds_differ():
 def test_benchmark_script_runs(capsys):
     from affordance_ros.bench import perception
 
-    assert perception.main(["--repeats", "2", "--warmup", "0", "--width", "320", "--height", "240"]) == 0
+    assert (
+        perception.main(["--repeats", "2", "--warmup", "0", "--width", "320", "--height", "240"])
+        == 0
+    )
     out = capsys.readouterr().out
     assert "| plane_ransac |" in out and "**total**" in out and "76,800 points" in out

@@ -1,16 +1,26 @@
-"""The physical-truth sample: stratification, the weighted F1 estimate and its interval (no simulator)."""
+"""
+The physical-truth sample.
+
+Stratification, the weighted F1 estimate and its interval (no simulator).
+"""
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from affordance_ros.core.belief import BeliefGrid, PoseGrid
-from affordance_ros.experiments.physical_truth import f1_with_interval, score, stratified_sample, weighted_f1
+from affordance_ros.experiments.physical_truth import (
+    f1_with_interval,
+    score,
+    stratified_sample,
+    weighted_f1,
+)
 from affordance_ros.experiments.scoring import f1
 
 
 def grid(ids, v):
     n = len(ids)
-    pos = np.column_stack([0.1 * np.arange(n), np.zeros(n), np.zeros(n)])     # distinct positions
+    pos = np.column_stack([0.1 * np.arange(n), np.zeros(n), np.zeros(n)])  # distinct positions
     poses = PoseGrid.create(pos, np.tile([0, 0, 0, 1.0], (n, 1)), ids)
     b = np.clip(2 * np.asarray(v) - 1, 0, 1)
     d = np.clip(1 - 2 * np.asarray(v), 0, 1)
@@ -23,20 +33,26 @@ def test_every_stratum_is_sampled_and_the_rest_goes_by_size():
     g = grid(ids, v)
     s = stratified_sample(g, [1, 2, 3], 40, 4, np.random.default_rng(0))
     rows = np.array([r for r, _ in s])
-    assert len(set(rows.tolist())) == len(rows)                            # without replacement
+    assert len(set(rows.tolist())) == len(rows)  # without replacement
     strata = {(int(ids[r]), bool(g.decision[r] > 0.5)) for r in rows}
-    assert strata == {(1, True), (1, False), (2, True), (3, False)}        # every non-empty stratum
+    assert strata == {(1, True), (1, False), (2, True), (3, False)}  # every non-empty stratum
     sizes = dict(((int(ids[r]), bool(g.decision[r] > 0.5)), n) for r, n in s)
     assert sizes == {(1, True): 60, (1, False): 40, (2, True): 10, (3, False): 3}
-    count = {k: sum(1 for r, _ in s if (int(ids[r]), bool(g.decision[r] > 0.5)) == k) for k in sizes}
-    assert count[(3, False)] == 3 and count[(2, True)] >= 4                # small strata: all, or the minimum
-    assert count[(1, True)] > count[(1, False)] > count[(2, True)]         # the rest in proportion to size
-    assert len(s) == 40                                                    # exactly the number asked for
-    assert len(stratified_sample(g, [1, 2, 3], 500, 4, np.random.default_rng(0))) == 113   # or all there are
+    count = {
+        k: sum(1 for r, _ in s if (int(ids[r]), bool(g.decision[r] > 0.5)) == k) for k in sizes
+    }
+    assert count[3, False] == 3 and count[2, True] >= 4  # small strata: all, or the minimum
+    assert count[1, True] > count[1, False] > count[2, True]  # the rest in proportion to size
+    assert len(s) == 40  # exactly the number asked for
+    assert (
+        len(stratified_sample(g, [1, 2, 3], 500, 4, np.random.default_rng(0))) == 113
+    )  # or all there are
 
 
 @settings(max_examples=60)
-@given(st.lists(st.tuples(st.booleans(), st.booleans(), st.integers(1, 4)), min_size=1, max_size=30))
+@given(
+    st.lists(st.tuples(st.booleans(), st.booleans(), st.integers(1, 4)), min_size=1, max_size=30)
+)
 def test_weighted_f1_is_f1_of_the_rows_repeated_by_weight(rows):
     pred = np.array([r[0] for r in rows])
     truth = np.array([r[1] for r in rows])
@@ -59,9 +75,29 @@ def test_interval_brackets_the_estimate_and_shrinks_with_samples():
 
 
 def test_score_reads_the_stored_columns():
-    rows = [{"primitive_id": "1", "predicted": "1", "stratum_size": "10", "physical": "1", "geometric": "1"},
-            {"primitive_id": "1", "predicted": "1", "stratum_size": "10", "physical": "0", "geometric": "1"},
-            {"primitive_id": "1", "predicted": "0", "stratum_size": "30", "physical": "1", "geometric": "0"}]
+    rows = [
+        {
+            "primitive_id": "1",
+            "predicted": "1",
+            "stratum_size": "10",
+            "physical": "1",
+            "geometric": "1",
+        },
+        {
+            "primitive_id": "1",
+            "predicted": "1",
+            "stratum_size": "10",
+            "physical": "0",
+            "geometric": "1",
+        },
+        {
+            "primitive_id": "1",
+            "predicted": "0",
+            "stratum_size": "30",
+            "physical": "1",
+            "geometric": "0",
+        },
+    ]
     s = score(rows)
     # weights 5, 5, 30: tp 5, fp 5, fn 30 -> F1 = 10 / 45 physically; geometrically tp 10 -> F1 1
     assert np.isclose(s["physical"][0], 10 / 45) and np.isclose(s["geometric"][0], 1.0)
@@ -75,24 +111,40 @@ def test_grid_score_finds_the_sampled_poses_in_a_grid_and_scores_its_decisions()
     g = grid(ids, [0.9, 0.1, 0.8, 0.2])
     rows = []
     for r, (phys, size) in enumerate([(1, 10), (0, 10), (0, 5), (1, 5)]):
-        rows.append({"primitive_id": str(ids[r]), "predicted": str(int(g.decision[r] > 0.5)), "stratum_size": str(size),
-                     "physical": str(phys), "geometric": "1", "x": str(0.1 * r), "y": "0", "z": "0",
-                     "qx": "0", "qy": "0", "qz": "0", "qw": "1"})
+        rows.append({
+            "primitive_id": str(ids[r]),
+            "predicted": str(int(g.decision[r] > 0.5)),
+            "stratum_size": str(size),
+            "physical": str(phys),
+            "geometric": "1",
+            "x": str(0.1 * r),
+            "y": "0",
+            "z": "0",
+            "qx": "0",
+            "qy": "0",
+            "qz": "0",
+            "qw": "1",
+        })
     np.testing.assert_array_equal(sample_rows(g, rows), [0, 1, 2, 3])
     s = grid_score(g, rows)
-    # weights: strata (1, a+), (1, a-), (2, a+), (2, a-) one pose each: 10, 10, 5, 5 -> tp 10, fp 5, fn 5
+    # weights: strata (1, a+), (1, a-), (2, a+), (2, a-) one pose each: 10, 10, 5, 5 -> tp 10, fp
+    # 5, fn 5
     assert np.isclose(s["f1_physical"], 20 / 30) and s["sample_unmatched"] == 0
-    g2 = grid(ids, [0.9, 0.1, 0.2, 0.8])                      # a belief that learned: row 2 no, row 3 yes
+    g2 = grid(ids, [0.9, 0.1, 0.2, 0.8])  # a belief that learned: row 2 no, row 3 yes
     assert np.isclose(grid_score(g2, rows)["f1_physical"], 1.0)
-    rows[1]["x"] = "0.11"                                     # 1 cm off: still its grid pose
+    rows[1]["x"] = "0.11"  # 1 cm off: still its grid pose
     assert sample_rows(g, rows)[1] == 1
-    rows[0]["x"] = "5"                                        # a pose the grid does not have: predicted no
+    rows[0]["x"] = "5"  # a pose the grid does not have: predicted no
     assert sample_rows(g, rows)[0] == -1 and grid_score(g, rows)["sample_unmatched"] == 1
 
 
 def test_the_judge_sees_the_hand_on_the_true_bar_and_not_beside_it():
-    """Grasps executed as the command does: where the fingers stop on a handle, hand links touch the true bar;
-    15 cm out along the approach the hand closes on air and nothing touches it."""
+    """
+    Grasps executed as the command does.
+
+    Where the fingers stop on a handle, hand links touch the true bar; 15 cm out along the approach
+    the hand closes on air and nothing touches it.
+    """
     from affordance_ros.affordances.hierarchy import Hierarchy
     from affordance_ros.core import quaternion as quat
     from affordance_ros.experiments.physical_truth import MIN_LINKS, _grasp, is_held
@@ -108,12 +160,21 @@ def test_the_judge_sees_the_hand_on_the_true_bar_and_not_beside_it():
     g = h.evaluate(h.sample(prims), only={"g_prismatic"})["g_prismatic"]
     reachable = [a.primitive_id for a in gt.affordances if a.affordance == G_PRISMATIC and a.value]
     held = None
-    for pid in reachable[:4]:                      # the best-believed grasp of a few reachable handles
+    for pid in reachable[:4]:  # the best-believed grasp of a few reachable handles
         rows = np.flatnonzero(g.poses.primitive_ids == pid)
         r = int(rows[np.argmax(g.belief[rows])])
         bar = next(p for p in gt.primitives if p.id == pid)
-        job = (r, "kitchen", "armar3", None, g.poses.positions[r, 0], g.poses.quaternions[r, 0], by_id[pid], prims,
-               (bar.object, bar.part))
+        job = (
+            r,
+            "kitchen",
+            "armar3",
+            None,
+            g.poses.positions[r, 0],
+            g.poses.quaternions[r, 0],
+            by_id[pid],
+            prims,
+            (bar.object, bar.part),
+        )
         _, reason, _, links, _ = _grasp(job)
         if reason == "holding":
             held = job

@@ -1,4 +1,9 @@
-"""The console's gate without ROS: token on every request, the page's files and nothing else, relay subprotocols."""
+"""
+The console's gate without ROS.
+
+Token on every request, the page's files and nothing else, relay subprotocols.
+"""
+
 import http.client
 import json
 
@@ -31,7 +36,14 @@ def get(port, path, headers=None):
 @pytest.fixture()
 def gate(page):
     events = []
-    g = Gate("127.0.0.1", 0, 1, TOKEN, static_dir=str(page), on_event=lambda lvl, text: events.append(text))
+    g = Gate(
+        "127.0.0.1",
+        0,
+        1,
+        TOKEN,
+        static_dir=str(page),
+        on_event=lambda lvl, text: events.append(text),
+    )
     g.start()
     yield g, events
     g.stop()
@@ -43,16 +55,22 @@ def test_every_request_needs_the_token(gate):
     assert get(g.port, "/?token=wrong")[0] == 401
     assert get(g.port, "/app.js")[0] == 401
     status, headers, body = get(g.port, f"/?token={TOKEN}")
-    assert status == 200 and body == b"<html>pilot</html>" and headers["Content-Type"].startswith("text/html")
+    assert (
+        status == 200
+        and body == b"<html>pilot</html>"
+        and headers["Content-Type"].startswith("text/html")
+    )
     cookie = headers["Set-Cookie"].split(";")[0]
     assert "HttpOnly" in headers["Set-Cookie"] and "SameSite=Strict" in headers["Set-Cookie"]
-    status, headers, body = get(g.port, "/app.js", {"Cookie": cookie})        # the page's own requests
+    status, headers, body = get(g.port, "/app.js", {"Cookie": cookie})  # the page's own requests
     assert status == 200 and headers["Content-Type"] == "text/javascript"
     assert get(g.port, "/app.js", {"Authorization": f"Bearer {TOKEN}"})[0] == 200
     assert g.refused == 3 and all(TOKEN not in e for e in events) and len(events) == 3
 
 
-@pytest.mark.parametrize("path", ["/../secret.txt", "/%2e%2e/secret.txt", "/nothing.js", "/..%2fsecret.txt"])
+@pytest.mark.parametrize(
+    "path", ["/../secret.txt", "/%2e%2e/secret.txt", "/nothing.js", "/..%2fsecret.txt"]
+)
 def test_only_the_page_directory_is_served(gate, path):
     g, _ = gate
     status, _, body = get(g.port, path, {"Authorization": f"Bearer {TOKEN}"})
@@ -88,7 +106,9 @@ def test_relays_to_the_foxglove_server():
     g.start()
     try:
         for sub in ("foxglove.sdk.v1", "foxglove.websocket.v1"):
-            with connect(f"ws://127.0.0.1:{g.port}/?token={TOKEN}", subprotocols=[sub], open_timeout=5) as ws:
+            with connect(
+                f"ws://127.0.0.1:{g.port}/?token={TOKEN}", subprotocols=[sub], open_timeout=5
+            ) as ws:
                 assert ws.subprotocol == sub
                 info = json.loads(ws.recv(timeout=5))
                 assert info["op"] == "serverInfo" and info["name"] == "relay-test"

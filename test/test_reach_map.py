@@ -1,15 +1,27 @@
-"""The reach map (capability map): coordinates, interpolation, and agreement with the IK it summarizes."""
+"""
+The reach map (capability map).
+
+Coordinates, interpolation, and agreement with the IK it summarizes.
+"""
+
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from affordance_ros.affordances.reach_map import ReachMap, load_reach_map, placement_coordinates, tcp_rotation
+from affordance_ros.affordances.reach_map import (
+    ReachMap,
+    load_reach_map,
+    placement_coordinates,
+    tcp_rotation,
+)
 from affordance_ros.core import quaternion as quat
 
-
-unit_quaternions = st.tuples(*[st.floats(-1, 1)] * 4).filter(lambda q: np.linalg.norm(q) > 0.1).map(
-    lambda q: np.asarray(q) / np.linalg.norm(q))
+unit_quaternions = (
+    st.tuples(*[st.floats(-1, 1)] * 4)
+    .filter(lambda q: np.linalg.norm(q) > 0.1)
+    .map(lambda q: np.asarray(q) / np.linalg.norm(q))
+)
 
 
 def rot_z(yaw):
@@ -23,7 +35,9 @@ def test_placement_coordinates_invert_tcp_rotation_up_to_the_heading(q):
     e, r = placement_coordinates(R[None])
     a = R[:, 2]
     yaw = np.arctan2(a[1], a[0]) if np.hypot(a[0], a[1]) > 1e-6 else 0.0
-    np.testing.assert_allclose(rot_z(yaw) @ tcp_rotation(e[0], r[0]), R, atol=1e-5)   # 1e-6: vertical
+    np.testing.assert_allclose(
+        rot_z(yaw) @ tcp_rotation(e[0], r[0]), R, atol=1e-5
+    )  # 1e-6: vertical
 
 
 @given(st.floats(-1.5, 1.5), st.floats(-3.1, 3.1), st.floats(-3.1, 3.1))
@@ -39,22 +53,24 @@ def small_map():
     elevations = np.array([-0.5, 0.0, 0.5])
     rolls = np.arange(4) * np.pi / 2 - np.pi
     values = np.zeros((2, 3, 4))
-    values[1, 1, 2] = 1.0          # z = 1.0, e = 0, roll = 0
+    values[1, 1, 2] = 1.0  # z = 1.0, e = 0, roll = 0
     return ReachMap(heights, elevations, rolls, values)
 
 
 def test_lookup_is_exact_at_nodes_linear_between_and_periodic_in_roll():
     m = small_map()
-    at = lambda z, e, r: m.lookup(tcp_rotation(e, r)[None], [z])[0]   # noqa: E731
+    at = lambda z, e, r: m.lookup(tcp_rotation(e, r)[None], [z])[0]  # noqa: E731
     assert at(1.0, 0.0, 0.0) == pytest.approx(1.0)
-    assert at(0.75, 0.0, 0.0) == pytest.approx(0.5)               # halfway in height
-    assert at(1.0, 0.25, 0.0) == pytest.approx(0.5)               # halfway in elevation
-    assert at(1.0, 0.0, np.pi / 4) == pytest.approx(0.5)          # halfway in roll
+    assert at(0.75, 0.0, 0.0) == pytest.approx(0.5)  # halfway in height
+    assert at(1.0, 0.25, 0.0) == pytest.approx(0.5)  # halfway in elevation
+    assert at(1.0, 0.0, np.pi / 4) == pytest.approx(0.5)  # halfway in roll
     assert at(1.0, 0.0, np.pi) == pytest.approx(0.0)
-    m.values[1, 1, 0] = 1.0                                        # roll -pi == +pi: wraps around
-    assert at(1.0, 0.0, 3 * np.pi / 4) == pytest.approx(0.5)       # halfway from pi/2 to pi = -pi
+    m.values[1, 1, 0] = 1.0  # roll -pi == +pi: wraps around
+    assert at(1.0, 0.0, 3 * np.pi / 4) == pytest.approx(0.5)  # halfway from pi/2 to pi = -pi
     assert at(1.0, 0.0, -7 * np.pi / 8) == pytest.approx(0.75)
-    assert at(1.5, 0.0, 0.0) == 0.0 and at(0.2, 0.0, 0.0) == 0.0  # outside the heights: unreachable
+    assert (
+        at(1.5, 0.0, 0.0) == 0.0 and at(0.2, 0.0, 0.0) == 0.0
+    )  # outside the heights: unreachable
 
 
 def reference_lookup(m, R, z):
@@ -69,7 +85,9 @@ def reference_lookup(m, R, z):
         r = np.arctan2(xb @ np.cross(ab, [0.0, 1.0, 0.0]), xb[1])
         if not m.heights[0] <= z[k] <= m.heights[-1]:
             continue
-        zc, ec = np.clip(z[k], m.heights[0], m.heights[-1]), np.clip(e, m.elevations[0], m.elevations[-1])
+        zc, ec = np.clip(z[k], m.heights[0], m.heights[-1]), np.clip(
+            e, m.elevations[0], m.elevations[-1]
+        )
         ih = min(np.searchsorted(m.heights, zc, side="right") - 1, len(m.heights) - 2)
         ie = min(np.searchsorted(m.elevations, ec, side="right") - 1, len(m.elevations) - 2)
         wh = (zc - m.heights[ih]) / (m.heights[ih + 1] - m.heights[ih])
@@ -89,7 +107,9 @@ def test_lookup_equals_the_eight_corner_formula():
     rng = np.random.default_rng(5)
     q = rng.normal(size=(400, 4))
     R = quat.to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True))
-    R[:20] = [rot_z(y) @ tcp_rotation(np.pi / 2, r) for y, r in rng.uniform(-3, 3, size=(20, 2))]   # vertical
+    R[:20] = [
+        rot_z(y) @ tcp_rotation(np.pi / 2, r) for y, r in rng.uniform(-3, 3, size=(20, 2))
+    ]  # vertical
     z = rng.uniform(m.heights[0] - 0.1, m.heights[-1] + 0.1, size=len(R))
     ref = reference_lookup(m, R, z)
     assert np.ptp(ref) > 0.5
@@ -100,7 +120,9 @@ def test_bad_maps_are_rejected(tmp_path):
     with pytest.raises(ValueError):
         ReachMap([0.5, 1.0], [0.0, 1.0], [0.0, 1.0, 2.0], np.zeros((2, 2, 2)))
     with pytest.raises(ValueError):
-        ReachMap([0.5, 1.0], [0.0, 1.0], [0.0, 1.0], np.zeros((2, 2, 2)))    # rolls do not cover the circle
+        ReachMap(
+            [0.5, 1.0], [0.0, 1.0], [0.0, 1.0], np.zeros((2, 2, 2))
+        )  # rolls do not cover the circle
     m = small_map()
     m.save(tmp_path / "m.npz")
     back = ReachMap.load(tmp_path / "m.npz")
@@ -124,9 +146,11 @@ def test_the_armar3_map_agrees_with_the_planner_it_summarizes():
         q = rng.normal(size=4)
         R = quat.to_matrix(q / np.linalg.norm(q))
         z = rng.uniform(0.3, 1.6)
-        bp = planner.place_base(make_pose(np.array([1.0, -0.5, z]), R), "right", check_obstacles=False)
+        bp = planner.place_base(
+            make_pose(np.array([1.0, -0.5, z]), R), "right", check_obstacles=False
+        )
         ok = bool(bp is not None and bp.success)
         reachable += ok
         agree += ok == (m.lookup(R[None], [z])[0] > 0.5)
-    assert 0 < reachable < n                      # the sample has both kinds
+    assert 0 < reachable < n  # the sample has both kinds
     assert agree >= 0.8 * n, f"map and IK agree on {agree} of {n} poses"

@@ -1,4 +1,5 @@
-"""Every rule of config/affordances.yaml against an independent reference evaluator.
+"""
+Every rule of config/affordances.yaml against an independent reference evaluator.
 
 (And every rule of a variant of it with rule shapes the YAML does not use yet, see
 :func:`variant_spec`, so that evaluation paths the YAML does not reach are checked too.)
@@ -30,6 +31,7 @@ and a :class:`PropertyTable` to ``Hierarchy.evaluate_rules``, the rule propertie
 affordances through the ``hook`` (what the evidence-fusion node does). Hypothesis draws
 the opinions, certain and vacuous ones included.
 """
+
 from __future__ import annotations
 
 import copy
@@ -72,9 +74,12 @@ class Spec:
             a = self.affs[name]
             if "elementary" in a:
                 return frozenset(a["applies_to"])
-            return fold(parse_rule(a["rule"]), lambda n: Kinds(self.kinds_of(n)),
-                        both=lambda e: fold(e, lambda n: Kinds(self.kinds_of(n)))).kinds
-        return KINDS           # properties and pair properties hold on every kind
+            return fold(
+                parse_rule(a["rule"]),
+                lambda n: Kinds(self.kinds_of(n)),
+                both=lambda e: fold(e, lambda n: Kinds(self.kinds_of(n))),
+            ).kinds
+        return KINDS  # properties and pair properties hold on every kind
 
 
 # -- the reference ---------------------------------------------------------------------------
@@ -86,15 +91,21 @@ class Op:
         assert self.b.shape == self.d.shape == self.u.shape
 
     def _check(self, o):
-        assert self.b.shape == o.b.shape, "operands over different poses: a unimanual name outside both()?"
+        assert (
+            self.b.shape == o.b.shape
+        ), "operands over different poses: a unimanual name outside both()?"
 
     def __and__(self, o):
         self._check(o)
-        return Op(self.b * o.b, self.d + o.d - self.d * o.d, self.b * o.u + self.u * o.b + self.u * o.u)
+        return Op(
+            self.b * o.b, self.d + o.d - self.d * o.d, self.b * o.u + self.u * o.b + self.u * o.u
+        )
 
     def __or__(self, o):
         self._check(o)
-        return Op(self.b + o.b - self.b * o.b, self.d * o.d, self.d * o.u + self.u * o.d + self.u * o.u)
+        return Op(
+            self.b + o.b - self.b * o.b, self.d * o.d, self.d * o.u + self.u * o.d + self.u * o.u
+        )
 
     def __invert__(self):
         return Op(self.d, self.b, self.u)
@@ -176,7 +187,8 @@ def sigmoid(z):
 
 
 class Reference:
-    """The whole hierarchy recomputed from the operands' opinions.
+    """
+    The whole hierarchy recomputed from the operands' opinions.
 
     ``elementary[n]``: Op at the poses of n's domain (in scene order); ``props[p]``: (b, d, u)
     per primitive of ``prim_ids`` (absent primitives: vacuous); ``overrides[n]``: an Op
@@ -190,20 +202,28 @@ class Reference:
         self.pairs = np.asarray(scene.pairs)
         self.elementary, self.props, self.overrides = elementary, props, overrides or {}
         self.row = {pid: i for i, pid in enumerate(prim_ids)}
-        self.computed = {}    # rule results on the domain, before any override
-        self.uni = Lazy(self._uni)            # name -> Op over the scene's poses
-        self.bi = Lazy(self._bi)              # name -> Op over the scene's pose pairs
+        self.computed = {}  # rule results on the domain, before any override
+        self.uni = Lazy(self._uni)  # name -> Op over the scene's poses
+        self.bi = Lazy(self._bi)  # name -> Op over the scene's pose pairs
 
     def domain(self, name):
         """Scene pose indices (unimanual) or pair rows (bimanual) where ``name`` lives."""
         kinds = sorted(self.spec.kinds_of(name))
         codes = np.array([self.scene.primitives[i].kind for i in self.scene.prim_index])
         if self.spec.bimanual(name):
-            return np.flatnonzero(np.isin(codes[self.pairs[:, 0]], kinds)) if len(self.pairs) else np.zeros(0, int)
+            return (
+                np.flatnonzero(np.isin(codes[self.pairs[:, 0]], kinds))
+                if len(self.pairs)
+                else np.zeros(0, int)
+            )
         return np.flatnonzero(np.isin(codes, kinds))
 
     def _result(self, name, total, value):
-        """``name``'s Op over all poses (pairs): its own on its domain, certainly false elsewhere."""
+        """
+        ``name``'s Op over all poses (pairs).
+
+        Its own on its domain, certainly false elsewhere.
+        """
         dom = self.domain(name)
         if "elementary" in self.affs[name]:
             m = self.elementary[name]
@@ -221,14 +241,19 @@ class Reference:
             for k, prim in enumerate(self.scene.primitives):
                 rows = self.scene.prim_index == k
                 i = self.row.get(prim.id)
-                b[rows], d[rows], u[rows] = (0.0, 0.0, 1.0) if i is None else \
-                    (self.props[name][0][i], self.props[name][1][i], self.props[name][2][i])
+                b[rows], d[rows], u[rows] = (
+                    (0.0, 0.0, 1.0)
+                    if i is None
+                    else (self.props[name][0][i], self.props[name][1][i], self.props[name][2][i])
+                )
             return Op(b, d, u)
         assert name in self.affs and not self.spec.bimanual(name), f"{name} is not unimanual"
-        return self._result(name, self.n, lambda: fold(parse_rule(self.affs[name]["rule"]), self.uni.__getitem__))
+        return self._result(
+            name, self.n, lambda: fold(parse_rule(self.affs[name]["rule"]), self.uni.__getitem__)
+        )
 
     def _both(self, e):
-        m = fold(e, self.uni.__getitem__)           # e at every pose, then at the two hands of each pair
+        m = fold(e, self.uni.__getitem__)  # e at every pose, then at the two hands of each pair
         return m.at(self.pairs[:, 0]) & m.at(self.pairs[:, 1])
 
     def _bi(self, name):
@@ -241,11 +266,16 @@ class Reference:
             sep = np.linalg.norm(pos[self.pairs[:, 0]] - pos[self.pairs[:, 1]], axis=1)
             f = sigmoid((sep - lo) / w) * sigmoid((hi - sep) / w)
             return Op(c * f, c * (1 - f), np.full(len(f), 1 - c))
-        if name in self.props:        # outside both(): the pair's primitive (both hands are on one)
+        if name in self.props:  # outside both(): the pair's primitive (both hands are on one)
             return self.uni[name].at(self.pairs[:, 0])
         assert name in self.affs and self.spec.bimanual(name), f"unimanual {name} outside both()"
-        return self._result(name, len(self.pairs),
-                            lambda: fold(parse_rule(self.affs[name]["rule"]), self.bi.__getitem__, both=self._both))
+        return self._result(
+            name,
+            len(self.pairs),
+            lambda: fold(
+                parse_rule(self.affs[name]["rule"]), self.bi.__getitem__, both=self._both
+            ),
+        )
 
     def evaluate(self):
         for name in self.affs:
@@ -257,7 +287,9 @@ class Reference:
 def rect(center, normal, u, w, h, pid):
     n, u, c = (np.asarray(x, float) for x in (normal, u, center))
     v = np.cross(n, u)
-    poly = np.array([c + a * u * w / 2 + b * v * h / 2 for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+    poly = np.array(
+        [c + a * u * w / 2 + b * v * h / 2 for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    )
     return Plane(pid, n, -float(n @ c), poly)
 
 
@@ -269,18 +301,26 @@ KNOB = Sphere(5, np.array([0.0, -3.0, 1.0]), 0.02)
 PRIMS = {
     # kinds interleaved: a cylinder's poses after the sphere's (no kind is one run of poses)
     "interleaved": [TABLE, WALL, BAR, KNOB, POLE],
-    # kinds in blocks: the package's per-run fast paths (OR of disjoint operands, per-primitive blocks)
+    # kinds in blocks: the package's per-run fast paths (OR of disjoint operands, per-primitive
+    # blocks)
     "blocks": [WALL, TABLE, POLE, BAR, KNOB],
 }
 
 
 def variant_spec() -> dict:
-    """The YAML plus rules of shapes it does not have yet (a user may add them): OR with properties, NOT of an
-    affordance, rule properties over rule properties, three-way OR, bimanual rules over bimanual affordances
-    and NOT of a pair property; and a span of certainty 0.8 that the 0.3 m pairs mostly fail."""
+    """
+    Return the YAML plus rules of shapes it does not have yet (a user may add them).
+
+    OR with properties, NOT of an affordance, rule properties over rule properties, three-way OR,
+    bimanual rules over bimanual affordances and NOT of a pair property; and a span of certainty
+    0.8 that the 0.3 m pairs mostly fail.
+    """
     spec = copy.deepcopy(SPEC)
-    spec["pair_properties"]["span"] = {"function": "span", "certainty": 0.8,
-                                       "params": {"min": 0.35, "max": 0.6, "width": 0.03}}
+    spec["pair_properties"]["span"] = {
+        "function": "span",
+        "certainty": 0.8,
+        "params": {"min": 0.35, "max": 0.6, "width": 0.03},
+    }
     spec["properties"]["portable"] = {"rule": "movable AND NOT large"}
     spec["properties"]["flat_or_big"] = {"rule": "horizontal or large"}
     spec["affordances"].update({
@@ -292,14 +332,20 @@ def variant_spec() -> dict:
         "not_grab": {"rule": "NOT (g_prismatic OR g_spherical)"},
         "flat_ish": {"rule": "g_platform AND (horizontal OR large) AND NOT (vertical AND large)"},
         "bi_odd": {"bimanual": True, "rule": "bi_push OR both(NOT hold) AND NOT span"},
-        "bi_mixed": {"bimanual": True, "rule": "both(g_platform) AND both(g_prismatic OR portable) OR bi_lift AND portable"},
+        "bi_mixed": {
+            "bimanual": True,
+            "rule": "both(g_platform) AND both(g_prismatic OR portable) OR bi_lift AND portable",
+        },
     })
     return spec
 
 
 SPECS = {"config": Spec(SPEC), "variant": Spec(variant_spec())}
-CASES = {f"{s}/{p}": (SPECS[s], SPECS[s].hierarchy.sample(PRIMS[p], spacing=0.075, orientations=4))
-         for s in SPECS for p in PRIMS}
+CASES = {
+    f"{s}/{p}": (SPECS[s], SPECS[s].hierarchy.sample(PRIMS[p], spacing=0.075, orientations=4))
+    for s in SPECS
+    for p in PRIMS
+}
 CONFIG_CASES = [k for k in CASES if k.startswith("config/")]
 H = SPECS["config"].hierarchy
 
@@ -349,8 +395,12 @@ def grid_opinions(draw, n: int):
 
 def assert_same(got: BeliefGrid, ref: Op, name: str):
     np.testing.assert_allclose(got.belief, ref.b, atol=ATOL, rtol=0, err_msg=f"{name}: belief")
-    np.testing.assert_allclose(got.disbelief, ref.d, atol=ATOL, rtol=0, err_msg=f"{name}: disbelief")
-    np.testing.assert_allclose(got.uncertainty, ref.u, atol=ATOL, rtol=0, err_msg=f"{name}: uncertainty")
+    np.testing.assert_allclose(
+        got.disbelief, ref.d, atol=ATOL, rtol=0, err_msg=f"{name}: disbelief"
+    )
+    np.testing.assert_allclose(
+        got.uncertainty, ref.u, atol=ATOL, rtol=0, err_msg=f"{name}: uncertainty"
+    )
 
 
 def check_layout(scene, layout, ref: Reference):
@@ -361,7 +411,9 @@ def check_layout(scene, layout, ref: Reference):
         if ref.spec.bimanual(name):
             np.testing.assert_array_equal(placed.scene_index, ref.pairs[dom], err_msg=name)
             for hand in (0, 1):
-                np.testing.assert_array_equal(placed.poses.positions[:, hand], pos[ref.pairs[dom, hand]])
+                np.testing.assert_array_equal(
+                    placed.poses.positions[:, hand], pos[ref.pairs[dom, hand]]
+                )
         else:
             np.testing.assert_array_equal(placed.scene_index, dom, err_msg=name)
             np.testing.assert_array_equal(placed.poses.positions[:, 0], pos[dom])
@@ -384,7 +436,7 @@ def reference_rule_properties(spec: Spec, base: dict) -> dict:
         for n, rule in list(todo.items()):
             try:
                 out[n] = fold(parse_rule(rule), out.__getitem__)
-            except KeyError:         # needs a rule property not yet evaluated
+            except KeyError:  # needs a rule property not yet evaluated
                 continue
             del todo[n]
             progress = True
@@ -392,8 +444,11 @@ def reference_rule_properties(spec: Spec, base: dict) -> dict:
     return {n: (m.b, m.d, m.u) for n, m in out.items() if n not in base}
 
 
-@settings(max_examples=25, phases=(Phase.explicit, Phase.reuse, Phase.generate),
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(
+    max_examples=25,
+    phases=(Phase.explicit, Phase.reuse, Phase.generate),
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 @given(data=st.data(), case=st.sampled_from(sorted(CASES)))
 def test_every_rule_matches_the_reference(data, case):
     """Belief, disbelief and uncertainty of every derived affordance, unimanual and bimanual, for drawn
@@ -406,19 +461,30 @@ def test_every_rule_matches_the_reference(data, case):
     h = spec.hierarchy
     layout = h.layout(scene)
     n_prims = len(scene.primitives)
-    el_values = {n: data.draw(grid_opinions(len(layout[n].scene_index)), label=n) for n in spec.elementary}
+    el_values = {
+        n: data.draw(grid_opinions(len(layout[n].scene_index)), label=n) for n in spec.elementary
+    }
     base = draw_properties(data, spec, n_prims)
     prim_ids = [p.id for p in scene.primitives]
-    drop = data.draw(st.none() | st.integers(0, n_prims - 1), label="primitive missing from the table")
+    drop = data.draw(
+        st.none() | st.integers(0, n_prims - 1), label="primitive missing from the table"
+    )
     if drop is not None:
         keep = [i for i in range(n_prims) if i != drop]
         prim_ids = [prim_ids[i] for i in keep]
         base = {k: tuple(x[keep] for x in v) for k, v in base.items()}
-    replaced = data.draw(st.sets(st.sampled_from(spec.derived), max_size=4), label="replaced by the hook")
-    overrides = {n: data.draw(grid_opinions(len(layout[n].scene_index)), label=f"hook {n}") for n in sorted(replaced)}
+    replaced = data.draw(
+        st.sets(st.sampled_from(spec.derived), max_size=4), label="replaced by the hook"
+    )
+    overrides = {
+        n: data.draw(grid_opinions(len(layout[n].scene_index)), label=f"hook {n}")
+        for n in sorted(replaced)
+    }
 
     elementary = {n: BeliefGrid(layout[n].poses, *el_values[n]) for n in spec.elementary}
-    props = PropertyTable(h.derive_properties({k: Masses(*v) for k, v in base.items()}), list(prim_ids))
+    props = PropertyTable(
+        h.derive_properties({k: Masses(*v) for k, v in base.items()}), list(prim_ids)
+    )
     computed = {}
 
     def hook(name, grid):
@@ -427,12 +493,17 @@ def test_every_rule_matches_the_reference(data, case):
 
     out = h.evaluate_rules(layout, elementary, props, hook)
     assert set(out) == set(spec.affs) == set(computed)
-    for name in overrides:          # the hook's grid is the result
+    for name in overrides:  # the hook's grid is the result
         np.testing.assert_array_equal(out[name].belief, overrides[name][0])
 
-    ref = Reference(spec, scene, {n: Op(*el_values[n]) for n in spec.elementary},
-                    {**base, **reference_rule_properties(spec, base)}, prim_ids,
-                    {n: Op(*v) for n, v in overrides.items()})
+    ref = Reference(
+        spec,
+        scene,
+        {n: Op(*el_values[n]) for n in spec.elementary},
+        {**base, **reference_rule_properties(spec, base)},
+        prim_ids,
+        {n: Op(*v) for n, v in overrides.items()},
+    )
     expected = ref.evaluate()
     check_layout(scene, layout, ref)
     assert set(expected) == set(spec.derived)
@@ -453,7 +524,7 @@ def test_rule_properties_match_the_reference(data, which):
         np.testing.assert_allclose(got[name].belief, b, atol=ATOL, rtol=0)
         np.testing.assert_allclose(got[name].disbelief, d, atol=ATOL, rtol=0)
         np.testing.assert_allclose(got[name].uncertainty, u, atol=ATOL, rtol=0)
-    for name in spec.base_props:         # given masses pass through unchanged
+    for name in spec.base_props:  # given masses pass through unchanged
         np.testing.assert_array_equal(got[name].belief, base[name][0])
 
 
@@ -465,9 +536,13 @@ def test_derive_properties_needs_every_function_property():
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_visual_evaluation_matches_the_reference(case):
-    """Hierarchy.evaluate end to end (geometric fits, the YAML's certainties, eta): every derived grid
-    equals the reference composed from the package's elementary grids and property masses, and the
-    property masses are the documented (c f, c (1 - f), 1 - c) of the geometric functions."""
+    """
+    Hierarchy.evaluate end to end (geometric fits, the YAML's certainties, eta).
+
+    Every derived grid equals the reference composed from the package's elementary grids and
+    property masses, and the property masses are the documented (c f, c (1 - f), 1 - c) of the
+    geometric functions.
+    """
     from affordance_ros.affordances import geometry
 
     spec, scene = CASES[case]
@@ -478,20 +553,30 @@ def test_visual_evaluation_matches_the_reference(case):
     layout = h.layout(scene)
     props = h.property_masses(scene.primitives)
     for name, p in spec.spec["properties"].items():
-        if "function" not in p or p["function"] == "immobile":   # immobile depends on the whole scene
+        if (
+            "function" not in p or p["function"] == "immobile"
+        ):  # immobile depends on the whole scene
             continue
         c = p.get("certainty", 1.0)
-        f = np.array([getattr(geometry, p["function"])(prim, **p["params"]) for prim in scene.primitives], float)
+        f = np.array(
+            [getattr(geometry, p["function"])(prim, **p["params"]) for prim in scene.primitives],
+            float,
+        )
         np.testing.assert_allclose(props[name].belief, c * f, atol=ATOL)
         np.testing.assert_allclose(props[name].disbelief, c * (1 - f), atol=ATOL)
         np.testing.assert_allclose(props[name].uncertainty, 1 - c, atol=ATOL)
-    for name in spec.elementary:       # (f, 1 - f, 0) discounted by eta
+    for name in spec.elementary:  # (f, 1 - f, 0) discounted by eta
         g = computed[name]
         np.testing.assert_allclose(g.uncertainty, 1 - eta, atol=ATOL)
         np.testing.assert_allclose(g.belief + g.disbelief, eta, atol=ATOL)
     base = {k: tuple(props[k]) for k in spec.base_props}
-    ref = Reference(spec, scene, {n: Op(*computed[n].masses) for n in spec.elementary},
-                    {**base, **reference_rule_properties(spec, base)}, [p.id for p in scene.primitives])
+    ref = Reference(
+        spec,
+        scene,
+        {n: Op(*computed[n].masses) for n in spec.elementary},
+        {**base, **reference_rule_properties(spec, base)},
+        [p.id for p in scene.primitives],
+    )
     check_layout(scene, layout, ref)
     expected = ref.evaluate()
     for name in spec.derived:
@@ -502,31 +587,51 @@ def test_visual_evaluation_matches_the_reference(case):
         assert g.belief.max() > 1e-3 or g.disbelief.max() > 1e-3, name
 
 
-@settings(max_examples=15, phases=(Phase.explicit, Phase.reuse, Phase.generate),
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(
+    max_examples=15,
+    phases=(Phase.explicit, Phase.reuse, Phase.generate),
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 @given(data=st.data(), case=st.sampled_from(sorted(CASES)))
 def test_rules_at_some_rows_match_the_reference(data, case):
     """Hierarchy.rule_masses at a drawn subset of an affordance's poses (what the evidence state re-derives
-    after an observation touched them), with drawn grids of the operands, equals the reference there."""
+    after an observation touched them), with drawn grids of the operands, equals the reference there.
+    """
     spec, scene = CASES[case]
     h = spec.hierarchy
     layout = h.layout(scene)
-    operands = {n: data.draw(grid_opinions(len(layout[n].scene_index)), label=n) for n in spec.affs}
+    operands = {
+        n: data.draw(grid_opinions(len(layout[n].scene_index)), label=n) for n in spec.affs
+    }
     base = draw_properties(data, spec, len(scene.primitives))
     prim_ids = [p.id for p in scene.primitives]
     props = PropertyTable(h.derive_properties({k: Masses(*v) for k, v in base.items()}), prim_ids)
     grids = {n: BeliefGrid(layout[n].poses, *operands[n]) for n in spec.affs}
     # Every affordance's own drawn grid is what the rules above it use (as the joint beliefs are).
-    ref = Reference(spec, scene, {n: Op(*operands[n]) for n in spec.elementary},
-                    {**base, **reference_rule_properties(spec, base)}, prim_ids,
-                    {n: Op(*operands[n]) for n in spec.derived})
+    ref = Reference(
+        spec,
+        scene,
+        {n: Op(*operands[n]) for n in spec.elementary},
+        {**base, **reference_rule_properties(spec, base)},
+        prim_ids,
+        {n: Op(*operands[n]) for n in spec.derived},
+    )
     expected = ref.evaluate()
     maps = {}
     for name in spec.derived:
         n = len(layout[name].scene_index)
-        rows = np.array(sorted(data.draw(st.sets(st.integers(0, n - 1), min_size=1, max_size=12), label=name)))
+        rows = np.array(
+            sorted(data.draw(st.sets(st.integers(0, n - 1), min_size=1, max_size=12), label=name))
+        )
         m = h.rule_masses(name, layout[name].subset(rows), grids, layout, props, maps)
         want = expected[name].at(rows)
-        for got, ref_x, what in zip(m, (want.b, want.d, want.u), ("belief", "disbelief", "uncertainty")):
-            np.testing.assert_allclose(np.broadcast_to(got, (len(rows),)), ref_x, atol=ATOL, rtol=0,
-                                       err_msg=f"{name} {what} at rows {rows}")
+        for got, ref_x, what in zip(
+            m, (want.b, want.d, want.u), ("belief", "disbelief", "uncertainty")
+        ):
+            np.testing.assert_allclose(
+                np.broadcast_to(got, (len(rows),)),
+                ref_x,
+                atol=ATOL,
+                rtol=0,
+                err_msg=f"{name} {what} at rows {rows}",
+            )

@@ -1,4 +1,5 @@
 """config/pilot.rviz parses and names only topics the graph publishes (RViz itself is not installable here)."""
+
 import importlib
 import pkgutil
 import re
@@ -19,7 +20,9 @@ def published_topics() -> set[str]:
             hit = re.match(r"pub (\S+)", line)
             if hit:
                 topic = hit.group(1)
-                out |= {topic.replace("<name>", n) for n in names} if "<name>" in topic else {topic}
+                out |= (
+                    {topic.replace("<name>", n) for n in names} if "<name>" in topic else {topic}
+                )
     return out
 
 
@@ -48,6 +51,8 @@ def test_rviz_config_parses_and_names_existing_topics():
     missing = [t for t in topics if t not in known]
     assert not missing, f"topics no node publishes: {missing} (known: {sorted(known)[:8]}...)"
     for d in vm["Displays"]:
-        if "Topic" in d and ("/belief" in d["Topic"]["Value"] or d["Topic"]["Value"] in ("/primitives",
-                                                                                     "/affordances/markers")):
+        if "Topic" in d and (
+            "/belief" in d["Topic"]["Value"]
+            or d["Topic"]["Value"] in ("/primitives", "/affordances/markers")
+        ):
             assert d["Topic"]["Durability Policy"] == "Transient Local", d["Name"]

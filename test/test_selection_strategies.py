@@ -1,5 +1,9 @@
-"""Which pose to try (validation/selection.py): C_a, expected information gain, random, on small cases whose
-best choice is known by construction."""
+"""
+Which pose to try (validation/selection.py).
+
+C_a, expected information gain, random, on small cases whose best choice is known by construction.
+"""
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -20,19 +24,20 @@ def test_ca_picks_the_most_uncertain_or_conflicting_pose():
     # C_a = u + b d: 0.05+0.045, 0.8+0.01, 0.1+0.2025, 1.0
     assert choose("ca", b, d, u, [0, 1, 2, 3]) == 3
     assert choose("ca", b, d, u, [0, 1, 2]) == 1
-    assert choose("ca", b, d, u, [0, 2]) == 1          # the index into the candidates, not the row
+    assert choose("ca", b, d, u, [0, 2]) == 1  # the index into the candidates, not the row
 
 
 def test_info_gain_prefers_the_pose_whose_outcome_teaches_the_most():
-    # Ten uncertain poses along a bar (kernel 1 between them: the primitive frame) and one isolated pose that is
-    # a little more uncertain. C_a picks the isolated pose; a grasp on the bar teaches all ten at once.
+    # Ten uncertain poses along a bar (kernel 1 between them: the primitive frame) and one isolated
+    # pose that is a little more uncertain. C_a picks the isolated pose; a grasp on the bar teaches
+    # all ten at once.
     n_bar = 10
     b = np.r_[np.full(n_bar, 0.3), 0.0]
     d = np.r_[np.full(n_bar, 0.2), 0.0]
     b, d, u = masses(b, d)
     w = np.zeros((2, n_bar + 1))
-    w[0, :n_bar] = 1.0                  # candidate 0: row 0, on the bar
-    w[1, n_bar] = 1.0                   # candidate 1: the isolated row
+    w[0, :n_bar] = 1.0  # candidate 0: row 0, on the bar
+    w[1, n_bar] = 1.0  # candidate 1: the isolated row
     cand = [0, n_bar]
     assert choose("ca", b, d, u, cand) == 1
     assert choose("info_gain", b, d, u, cand, weights=w, eta=0.8) == 0
@@ -62,7 +67,7 @@ def test_info_gain_is_the_expected_drop_of_total_uncertainty_under_dempster():
 
 
 @settings(max_examples=50, deadline=None)
-@given(st.integers(1, 8), st.integers(0, 2 ** 31 - 1), st.floats(0.05, 1.0))
+@given(st.integers(1, 8), st.integers(0, 2**31 - 1), st.floats(0.05, 1.0))
 def test_info_gain_is_never_negative_and_zero_without_reach(n, seed, eta):
     rng = np.random.default_rng(seed)
     raw = rng.dirichlet([1, 1, 1], n)
@@ -71,7 +76,9 @@ def test_info_gain_is_never_negative_and_zero_without_reach(n, seed, eta):
     np.fill_diagonal(w, 1.0)
     g = expected_gain(b, d, u, w, eta, np.arange(n))
     assert np.all(g >= -1e-12)
-    assert np.allclose(expected_gain(b, d, u, np.zeros((n, n)), eta, np.arange(n)), 0.0, atol=1e-15)
+    assert np.allclose(
+        expected_gain(b, d, u, np.zeros((n, n)), eta, np.arange(n)), 0.0, atol=1e-15
+    )
 
 
 def test_random_is_seeded_and_the_arguments_are_checked():

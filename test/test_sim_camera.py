@@ -1,5 +1,6 @@
 """Depth camera: depth-buffer conversion, intrinsics, organized float32 world-frame cloud that lies on the
 ground-truth surfaces (>= 95 % of valid points within 1 cm), NaN where nothing is hit."""
+
 import math
 
 import numpy as np
@@ -37,12 +38,18 @@ def test_intrinsics_follow_the_vertical_fov():
         CameraConfig.from_dict({"fov": 60})
 
 
-@pytest.fixture(scope="module", params=[("armar3", "kitchen"), ("armar4", "stepping")], ids=lambda p: "-".join(p))
+@pytest.fixture(
+    scope="module",
+    params=[("armar3", "kitchen"), ("armar4", "stepping")],
+    ids=lambda p: "-".join(p),
+)
 def world(request):
     robot, scene = request.param
     w = SimWorld(robot, scene, camera={"width": 240, "height": 180})
     if robot == "armar4":
-        w.set_joint_targets({"torso_pitch_joint": 0.3})     # lean forward: boards in front of the feet in view
+        w.set_joint_targets(
+            {"torso_pitch_joint": 0.3}
+        )  # lean forward: boards in front of the feet in view
         w.run_until_idle(3.0)
     yield w
     w.close()
@@ -57,7 +64,8 @@ def test_point_cloud_layout_and_pose(world):
     kin = world.kinematics()
     dp, dr = pose_error(f.pose, kin.fk(world.spec.camera_frame, world.joint_states().as_dict()))
     assert dp < 1e-6 and dr < 1e-6
-    # optical frame: points have positive depth along +z of the camera and reproject onto their pixels
+    # optical frame: points have positive depth along +z of the camera and reproject onto their
+    # pixels
     cam = (f.points.reshape(-1, 3)[f.valid.reshape(-1)] - f.pose[:3, 3]) @ f.pose[:3, :3]
     assert np.all(cam[:, 2] > 0)
     k = f.intrinsics
@@ -93,8 +101,12 @@ def test_exclude_robot_masks_exactly_the_robot_pixels(world):
 
 
 def test_cloud_is_millimetre_exact_on_flat_surfaces():
-    """Boxes only (stepping scene, ARMAR-III view): the cloud is exact, which also pins the pixel-centre
-    convention (half a pixel off puts a floor at 2-4 m 3-6 mm off)."""
+    """
+    Boxes only (stepping scene, ARMAR-III view).
+
+    The cloud is exact, which also pins the pixel-centre convention (half a pixel off puts a floor
+    at 2-4 m 3-6 mm off).
+    """
     w = SimWorld("armar3", "stepping", camera={"width": 160, "height": 120})
     try:
         w.set_joint_targets({"neck_pitch_joint": 0.75})
@@ -129,10 +141,10 @@ def test_bounded_distance_matches_exact_distance(world):
 def test_no_hit_pixels_are_nan():
     w = SimWorld("armar3", scene=None, camera={"width": 64, "height": 48, "far": 3.0})
     try:
-        w.set_joint_targets({"neck_pitch_joint": -0.6})      # look up: only sky
+        w.set_joint_targets({"neck_pitch_joint": -0.6})  # look up: only sky
         w.run_until_idle(3.0)
         f = w.render_camera()
-        assert np.isnan(f.points[0]).all()                     # top row sees nothing
+        assert np.isnan(f.points[0]).all()  # top row sees nothing
         assert np.isnan(f.depth[0]).all()
     finally:
         w.close()

@@ -1,4 +1,5 @@
 """Kinematics helper: pose utilities, damped-least-squares IK within joint limits, ARMAR-III base placement."""
+
 import math
 
 import numpy as np
@@ -6,7 +7,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from affordance_ros.robot.kinematics import make_pose, matrix_to_quat, pose_error, quat_to_matrix, rpy_matrix
+from affordance_ros.robot.kinematics import (
+    make_pose,
+    matrix_to_quat,
+    pose_error,
+    quat_to_matrix,
+    rpy_matrix,
+)
 from affordance_ros.robot.reach import Footprint, ReachPlanner, bar_grasp_poses, footprints_overlap
 from affordance_ros.robot.spec import load_robot_spec
 
@@ -37,7 +44,11 @@ def test_quaternion_round_trip(r, p, y):
 
 
 def test_ik_reaches_fk_targets_within_limits(armar3):
-    """Targets = FK of random in-limit arm configurations: IK from another start reaches them, inside the limits."""
+    """
+    Targets = FK of random in-limit arm configurations.
+
+    IK from another start reaches them, inside the limits.
+    """
     spec, kin = armar3
     arm = spec.arms["right"]
     joints = arm.torso_joints + arm.joints
@@ -47,7 +58,9 @@ def test_ik_reaches_fk_targets_within_limits(armar3):
     for _ in range(12):
         q_true = kin.random_configuration(rng, joints, margin=0.1)
         target = kin.fk(arm.tcp, q_true)
-        r = kin.solve_ik_multistart(arm.tcp, target, joints, {"arm_r_elbow_joint": -1.0}, restarts=4, seed=1)
+        r = kin.solve_ik_multistart(
+            arm.tcp, target, joints, {"arm_r_elbow_joint": -1.0}, restarts=4, seed=1
+        )
         for j in joints:
             assert limits[j][0] <= r.q[j] <= limits[j][1], j
         if r.success:
@@ -76,7 +89,9 @@ def test_leg_ik_moves_armar4_sole_flat(armar4):
     spec, kin = armar4
     leg = spec.legs["left"]
     T0 = kin.fk(leg.sole, {})
-    assert T0[2, 3] == pytest.approx(spec.z_offset - 0.0034, abs=0.002)      # sole on the floor at zero
+    assert T0[2, 3] == pytest.approx(
+        spec.z_offset - 0.0034, abs=0.002
+    )  # sole on the floor at zero
     T = T0.copy()
     T[:3, 3] += [0.2, 0.0, 0.12]
     r = kin.solve_ik_multistart(leg.sole, T, leg.joints, {}, restarts=3)
@@ -90,41 +105,47 @@ def test_footprint_overlap():
     assert footprints_overlap(a, Footprint(0.9, 0, 0.5, 0.5, 0.0))
     assert not footprints_overlap(a, Footprint(1.1, 0, 0.5, 0.5, 0.0))
     # rotated by 45 deg the corner reaches 0.707: overlap at 1.1 - 0.5 = 0.6 < 0.707
-    assert footprints_overlap(Footprint(0, 0, 0.5, 0.5, math.pi / 4), Footprint(1.1, 0, 0.5, 0.5, 0.0))
-    assert not footprints_overlap(Footprint(0, 0, 0.5, 0.5, math.pi / 4), Footprint(1.3, 0, 0.5, 0.5, 0.0))
+    assert footprints_overlap(
+        Footprint(0, 0, 0.5, 0.5, math.pi / 4), Footprint(1.1, 0, 0.5, 0.5, 0.0)
+    )
+    assert not footprints_overlap(
+        Footprint(0, 0, 0.5, 0.5, math.pi / 4), Footprint(1.3, 0, 0.5, 0.5, 0.0)
+    )
 
 
 def test_bar_grasp_poses_face_the_surface():
     poses = bar_grasp_poses((1.0, 0.0, 0.8), (0, 1, 0), (-1, 0, 0))
     assert len(poses) == 2
     for T in poses:
-        assert np.allclose(T[:3, 2], [1, 0, 0])             # approach into the surface
+        assert np.allclose(T[:3, 2], [1, 0, 0])  # approach into the surface
         assert abs(T[:3, 1] @ [0, 1, 0]) == pytest.approx(1)  # y along the bar
         assert np.linalg.det(T[:3, :3]) == pytest.approx(1)
 
 
 def test_base_placement_avoids_obstacles_and_reaches(armar3):
     spec, kin = armar3
-    wall = Footprint(1.3, 0.0, 0.3, 1.0, 0.0, "counter")          # a counter with its front at x = 1.0
+    wall = Footprint(1.3, 0.0, 0.3, 1.0, 0.0, "counter")  # a counter with its front at x = 1.0
     planner = ReachPlanner(spec, kin, [wall])
     target = bar_grasp_poses((0.95, 0.0, 0.8), (0, 1, 0), (-1, 0, 0))[0]
     bp = planner.place_base(target, "right")
     assert bp is not None and bp.success
     assert planner.is_free(bp.x, bp.y, bp.yaw)
-    assert bp.x + spec.footprint[0] / 2 <= 1.0                      # platform stays in front of the counter
-    assert bp.y > 0.0                                               # shifted left: target in front of the right arm
+    assert bp.x + spec.footprint[0] / 2 <= 1.0  # platform stays in front of the counter
+    assert bp.y > 0.0  # shifted left: target in front of the right arm
     q = dict(bp.ik.q)
     dp, dr = pose_error(kin.fk(spec.arms["right"].tcp, q), target)
     assert dp < planner.position_tolerance and dr < planner.rotation_tolerance
-    assert q["base_x_joint"] == pytest.approx(bp.x) and q["base_yaw_joint"] == pytest.approx(bp.yaw)
+    assert q["base_x_joint"] == pytest.approx(bp.x) and q["base_yaw_joint"] == pytest.approx(
+        bp.yaw
+    )
 
 
 def test_reach_bar_classifies_failures(armar3):
     spec, kin = armar3
-    counter = Footprint(1.5, 0.0, 0.5, 1.5, 0.0, "deep counter")     # front at x = 1.0, 1 m deep
+    counter = Footprint(1.5, 0.0, 0.5, 1.5, 0.0, "deep counter")  # front at x = 1.0, 1 m deep
     planner = ReachPlanner(spec, kin, [counter])
     assert planner.reach_bar((0.95, 0.0, 0.8), (0, 1, 0), (-1, 0, 0)).reason == "reachable"
     assert planner.reach_bar((0.95, 0.0, 0.1), (0, 1, 0), (-1, 0, 0)).reason == "too_low"
     assert planner.reach_bar((0.95, 0.0, 2.3), (0, 1, 0), (-1, 0, 0)).reason == "too_high"
-    deep = planner.reach_bar((1.85, 0.0, 1.3), (0, 1, 0), (-1, 0, 0))   # behind 0.85 m of counter
+    deep = planner.reach_bar((1.85, 0.0, 1.3), (0, 1, 0), (-1, 0, 0))  # behind 0.85 m of counter
     assert not deep.reachable and deep.reason == "too_deep"

@@ -1,5 +1,6 @@
 """Robot models: the ARMAR-III URDF is generated and up to date, both robots load in PyBullet
 and Pinocchio, and forward kinematics agree between the two engines within 1 mm."""
+
 import math
 
 import numpy as np
@@ -22,8 +23,9 @@ def world(request):
 
 
 def test_committed_armar3_urdf_matches_generator():
-    assert armar3_urdf.DEFAULT_URDF_PATH.read_text(encoding="utf-8") == armar3_urdf.build_urdf(), \
-        "run: python -m affordance_ros.robot.armar3_urdf"
+    assert (
+        armar3_urdf.DEFAULT_URDF_PATH.read_text(encoding="utf-8") == armar3_urdf.build_urdf()
+    ), "run: python -m affordance_ros.robot.armar3_urdf"
 
 
 def test_armar3_structure_follows_armar3_md():
@@ -39,7 +41,7 @@ def test_armar3_structure_follows_armar3_md():
         assert model.lowerPositionLimit[model.joints[k].idx_q] == pytest.approx(-math.radians(45))
         assert model.upperPositionLimit[model.joints[k].idx_q] == pytest.approx(math.radians(45))
     expected = armar3_urdf.Armar3Geometry().arm_limits
-    for side in ("r", "l"):                      # same limits on both sides (the left arm mirrors the right)
+    for side in ("r", "l"):  # same limits on both sides (the left arm mirrors the right)
         arm = armar3_urdf.arm_joint_names(side)
         assert len(arm) == 7 and all(a in names for a in arm)
         for joint, key in zip(arm, armar3_urdf.ARM_JOINTS):
@@ -70,7 +72,8 @@ def test_armar3_left_arm_mirrors_right_arm():
         pr = kin.fk("hand_r_tcp", q)
         pl = kin.fk("hand_l_tcp", q)
         assert np.allclose(M @ pr[:3, 3], pl[:3, 3], atol=1e-9)
-        # rotations mirror as M R M up to the handedness flip of one axis: compare the approach (z) axes
+        # rotations mirror as M R M up to the handedness flip of one axis: compare the approach (z)
+        # axes
         assert np.allclose(M @ pr[:3, 2], pl[:3, 2], atol=1e-9)
 
 
@@ -83,13 +86,20 @@ def test_models_load_in_both_engines(world):
     for name, (lo, hi) in world.joint_limits().items():
         klo, khi = kin.joint_limits([name])[name]
         assert lo == pytest.approx(klo) and hi == pytest.approx(khi), name
-    for f in [world.spec.camera_frame] + [a.tcp for a in world.spec.arms.values()] + \
-             [leg.sole for leg in world.spec.legs.values()]:
+    for f in (
+        [world.spec.camera_frame]
+        + [a.tcp for a in world.spec.arms.values()]
+        + [leg.sole for leg in world.spec.legs.values()]
+    ):
         assert kin.has_frame(f), f
 
 
 def test_forward_kinematics_agree_within_1mm(world):
-    """Random in-limit configurations (and random base poses): every link and extra frame within 1 mm / 1 mrad."""
+    """
+    Random in-limit configurations (and random base poses).
+
+    Every link and extra frame within 1 mm / 1 mrad.
+    """
     p = world.p
     rng = np.random.default_rng(7)
     frames = [n for n in world.link_index if n != "world"] + list(world.spec.frames)
@@ -100,7 +110,9 @@ def test_forward_kinematics_agree_within_1mm(world):
         kin = world.kinematics()
         q = kin.random_configuration(rng, world.controlled)
         for name, v in q.items():
-            p.resetJointState(world.body, world.joints[name].index, v, physicsClientId=world.client)
+            p.resetJointState(
+                world.body, world.joints[name].index, v, physicsClientId=world.client
+            )
         q.update(world.joint_states().as_dict())
         poses = kin.fk_many(frames, q)
         for f in frames:

@@ -1,6 +1,7 @@
 """Physics that validation depends on, judged only from what the robot senses (joint states, point cloud):
 a power grasp on a handle bar vs on air, pulling a drawer, pressing a foot on a loose vs a fixed board.
 Ground truth is used to pick the targets and to check the verdicts, never to make them."""
+
 import numpy as np
 import pytest
 
@@ -9,11 +10,12 @@ from affordance_ros.sim.ground_truth import G_PRISMATIC, SUPPORT
 from affordance_ros.robot.reach import offset_along_approach
 from affordance_ros.sim.world import SimWorld
 
-PREGRASP = 0.12        # m in front of the bar
-LOOSE_DROP = 0.015     # m: the sole sinking this far below the seen surface = the surface gave way
+PREGRASP = 0.12  # m in front of the bar
+LOOSE_DROP = 0.015  # m: the sole sinking this far below the seen surface = the surface gave way
 
 
 # ---------------------------------------------------------------- ARMAR-III grasping
+
 
 @pytest.fixture(scope="module")
 def kitchen():
@@ -24,10 +26,15 @@ def kitchen():
 
 
 def _drawer_handle(gt):
-    """A reachable bar on a drawer, at a comfortable height."""
+    """Return a reachable bar on a drawer, at a comfortable height."""
     for a in gt.affordances:
         q = gt.primitive(a.primitive_id)
-        if a.affordance == G_PRISMATIC and a.value and q.mobility == "prismatic" and 0.5 < q.primitive.center[2] < 1.0:
+        if (
+            a.affordance == G_PRISMATIC
+            and a.value
+            and q.mobility == "prismatic"
+            and 0.5 < q.primitive.center[2] < 1.0
+        ):
             return a, q
     raise AssertionError("no reachable drawer handle in the kitchen")
 
@@ -39,8 +46,15 @@ def _go_to_pregrasp(w, a):
     arm = w.spec.arms[a.details["arm"]]
     joints = arm.torso_joints + arm.joints
     G = np.array(a.details["grasp_pose"])
-    names, pts, ok = skills.reach_pose(kin, arm.tcp, joints, w.joint_states().as_dict(),
-                                       offset_along_approach(G, PREGRASP), 3.0, seed=a.details["q"])
+    names, pts, ok = skills.reach_pose(
+        kin,
+        arm.tcp,
+        joints,
+        w.joint_states().as_dict(),
+        offset_along_approach(G, PREGRASP),
+        3.0,
+        seed=a.details["q"],
+    )
     assert ok
     w.execute_trajectory(names, pts)
     w.open_hand(arm.hand)
@@ -56,7 +70,9 @@ def _close(w, hand):
 
 
 def _approach(w, kin, arm, joints, G):
-    names, pts, ok = skills.cartesian_path(kin, arm.tcp, joints, w.joint_states().as_dict(), G, 1.5)
+    names, pts, ok = skills.cartesian_path(
+        kin, arm.tcp, joints, w.joint_states().as_dict(), G, 1.5
+    )
     assert ok
     w.execute_trajectory(names, pts)
     assert w.run_until_idle(5.0)
@@ -67,12 +83,12 @@ def test_power_grasp_on_bar_differs_from_grasp_on_air(kitchen):
     a, _ = _drawer_handle(gt)
     hand = w.spec.arms[a.details["arm"]].hand
     kin, arm, joints, G = _go_to_pregrasp(w, a)
-    air, q_air = _close(w, hand)                  # closing in free space, 12 cm in front of the bar
+    air, q_air = _close(w, hand)  # closing in free space, 12 cm in front of the bar
     _go_to_pregrasp(w, a)
     _approach(w, kin, arm, joints, G)
     bar, q_bar = _close(w, hand)
-    assert air > 0.97, air                        # all fingers reach their closed limits
-    assert bar < 0.8, bar                         # fingers stopped on the bar
+    assert air > 0.97, air  # all fingers reach their closed limits
+    assert bar < 0.8, bar  # fingers stopped on the bar
     assert air - bar > 0.2
     # the proximal phalanges stop at about half their range
     for f in ("index", "middle", "ring", "pinky"):
@@ -104,16 +120,16 @@ def test_pulling_a_grasped_drawer_opens_it_along_its_joint(kitchen):
     _close(w, hand)
     c0 = next(q for q in w.ground_truth().primitives if q.id == prim.id).primitive.center
     j0 = w.scene.joint_positions()[joint]
-    assert j0 < 0.01                              # closing the hand barely moves the drawer
+    assert j0 < 0.01  # closing the hand barely moves the drawer
     _pull(w, kin, arm, joints)
     opened = w.scene.joint_positions()[joint] - j0
-    assert opened > 0.1, opened                   # 0.2 m pull (finger compliance takes a few cm)
+    assert opened > 0.1, opened  # 0.2 m pull (finger compliance takes a few cm)
     c1 = next(q for q in w.ground_truth().primitives if q.id == prim.id).primitive.center
-    axis = w.scene.mounting_normal(prim.id)       # the drawer slides along its front's normal
+    axis = w.scene.mounting_normal(prim.id)  # the drawer slides along its front's normal
     moved = c1 - c0
     assert moved @ axis == pytest.approx(opened, abs=1e-3)
     assert np.linalg.norm(moved - (moved @ axis) * axis) < 1e-3
-    assert w.grasp_detected(hand)                 # still holding the bar
+    assert w.grasp_detected(hand)  # still holding the bar
     # control: the same pull with an open hand leaves the drawer where it is
     kin, arm, joints, G = _go_to_pregrasp(w, a)
     _approach(w, kin, arm, joints, G)
@@ -123,6 +139,7 @@ def test_pulling_a_grasped_drawer_opens_it_along_its_joint(kitchen):
 
 
 # ---------------------------------------------------------------- ARMAR-4 stepping
+
 
 @pytest.fixture(scope="module")
 def stepping():
@@ -151,11 +168,13 @@ def _press(w, a, depth=0.05):
     z = _surface_height(w, (px, py))
     kin = w.kinematics()
     leg = w.spec.legs["left"]
-    names, pts, ok = skills.foot_press(kin, leg.sole, leg.joints, w.joint_states().as_dict(), (px, py, z), depth=depth)
+    names, pts, ok = skills.foot_press(
+        kin, leg.sole, leg.joints, w.joint_states().as_dict(), (px, py, z), depth=depth
+    )
     assert ok
     w.execute_trajectory(names, pts)
     assert w.run_until_idle(8.0)
-    sole = kin.fk(leg.sole, w.joint_states().as_dict())[2, 3]      # from the joint encoders
+    sole = kin.fk(leg.sole, w.joint_states().as_dict())[2, 3]  # from the joint encoders
     return z, float(sole)
 
 
@@ -167,30 +186,35 @@ def test_foot_press_tells_loose_from_fixed_boards(stepping, kind):
     obj = gt.primitive(a.primitive_id).object
     before = w.scene.object_pose(obj)
     surface, sole = _press(w, a)
-    assert surface == pytest.approx(0.11, abs=0.005)             # the camera saw the board top
+    assert surface == pytest.approx(0.11, abs=0.005)  # the camera saw the board top
     gave_way = surface - sole > LOOSE_DROP
     assert gave_way == (not a.value), (kind, surface, sole)
     after = w.scene.object_pose(obj)
     moved = np.linalg.norm(after[:3, 3] - before[:3, 3])
     if a.value:
-        assert surface - sole < 0.005 and moved < 1e-6          # the foot stands on the fixed board
+        assert surface - sole < 0.005 and moved < 1e-6  # the foot stands on the fixed board
     else:
-        assert moved > 0.03                                      # the board tipped / slid away
+        assert moved > 0.03  # the board tipped / slid away
     assert w.health_events == 0
 
 
 def test_armar4_base_goal_relocates_the_fixed_pelvis(stepping):
-    """ARMAR-4 does not walk: a base goal moves its fixed pelvis along a straight line at the speed limit."""
+    """
+    ARMAR-4 does not walk.
+
+    A base goal moves its fixed pelvis along a straight line at the speed limit.
+    """
     w, _ = stepping
     w.reset()
     q0 = w.joint_states().positions.copy()
     assert w.set_base_goal(-0.5, 0.3, yaw=0.4) == []
     w.step_for(0.5)
     x, y, _ = w.base_pose2d()
-    assert 0.2 < np.hypot(x, y) < 0.26                    # 0.5 m/s for 0.5 s
+    assert 0.2 < np.hypot(x, y) < 0.26  # 0.5 m/s for 0.5 s
     assert w.run_until_idle(5.0)
     x, y, yaw = w.base_pose2d()
     assert (x, y, yaw) == pytest.approx((-0.5, 0.3, 0.4), abs=0.005)
     assert w.camera_pose()[:3, 3][:2] == pytest.approx(
-        (w.kinematics().fk(w.spec.camera_frame, w.joint_states().as_dict()))[:3, 3][:2], abs=1e-6)
-    assert np.allclose(w.joint_states().positions, q0, atol=0.01)     # legs keep their posture
+        (w.kinematics().fk(w.spec.camera_frame, w.joint_states().as_dict()))[:3, 3][:2], abs=1e-6
+    )
+    assert np.allclose(w.joint_states().positions, q0, atol=0.01)  # legs keep their posture

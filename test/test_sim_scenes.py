@@ -1,5 +1,10 @@
-"""Procedural scenes and their ground truth: seeded determinism, serialization, plane normals, the
-kitchen's reachability categories (decided by IK), the stepping scene's supportability truth."""
+"""
+Procedural scenes and their ground truth.
+
+Seeded determinism, serialization, plane normals, the kitchen's reachability categories (decided by
+IK), the stepping scene's supportability truth.
+"""
+
 import json
 
 import numpy as np
@@ -22,14 +27,22 @@ def kitchen():
 
 @pytest.fixture(scope="module")
 def stepping():
-    w = SimWorld("armar3", "stepping")     # ARMAR-III loads fast; the truth does not depend on the robot
+    w = SimWorld(
+        "armar3", "stepping"
+    )  # ARMAR-III loads fast; the truth does not depend on the robot
     yield w, w.ground_truth()
     w.close()
 
 
 def _signature(spec):
-    return [(o.name, np.round(o.xyz, 6).tolist(), [(s.kind, s.size, s.xyz) for pt in [o.base] + o.links
-                                                    for s in pt.shapes]) for o in spec.objects]
+    return [
+        (
+            o.name,
+            np.round(o.xyz, 6).tolist(),
+            [(s.kind, s.size, s.xyz) for pt in [o.base] + o.links for s in pt.shapes],
+        )
+        for o in spec.objects
+    ]
 
 
 def test_same_seed_same_scene_other_seed_other_scene():
@@ -96,7 +109,7 @@ def test_kitchen_contents(kitchen):
     assert len(bars) >= 12 and len(knobs) >= 1
     heights = [q.primitive.center[2] for q in bars]
     assert min(heights) < 0.25 and max(heights) > 1.8
-    for q in bars:                        # handles are on moving fronts
+    for q in bars:  # handles are on moving fronts
         assert q.mobility in ("prismatic", "revolute")
 
 
@@ -115,7 +128,11 @@ def test_kitchen_reachability_categories(kitchen):
 
 
 def test_reachable_handles_are_reached_by_the_stored_solution(kitchen):
-    """Independent check with a fresh planner: the stored base pose and arm configuration grasp the bar."""
+    """
+    Independent check with a fresh planner.
+
+    The stored base pose and arm configuration grasp the bar.
+    """
     w, gt = kitchen
     spec = load_robot_spec("armar3")
     kin = spec.kinematics()
@@ -130,13 +147,17 @@ def test_reachable_handles_are_reached_by_the_stored_solution(kitchen):
         T = kin.fk("hand_r_tcp", q)
         prim = gt.primitive(a.primitive_id).primitive
         assert np.linalg.norm(T[:3, 3] - prim.center) < 0.011
-        assert abs(T[:3, 1] @ prim.axis) > 0.99          # hand's bar axis along the bar
+        assert abs(T[:3, 1] @ prim.axis) > 0.99  # hand's bar axis along the bar
         n += 1
     assert n >= 8
 
 
 def test_unreachable_handle_really_fails_ik(kitchen):
-    """The too-high and too-low bars: no placement in front of them lets the IK reach either grasp."""
+    """
+    The too-high and too-low bars.
+
+    No placement in front of them lets the IK reach either grasp.
+    """
     w, gt = kitchen
     spec = load_robot_spec("armar3")
     planner = ReachPlanner(spec, obstacles=[], params={"standoffs": [0.4, 0.5], "ik_restarts": 2})
@@ -150,8 +171,11 @@ def test_unreachable_handle_really_fails_ik(kitchen):
 
 def test_stepping_support_truth(stepping):
     w, gt = stepping
-    boards = [(a, gt.primitive(a.primitive_id)) for a in gt.affordances
-              if a.affordance == SUPPORT and "station" in a.details]
+    boards = [
+        (a, gt.primitive(a.primitive_id))
+        for a in gt.affordances
+        if a.affordance == SUPPORT and "station" in a.details
+    ]
     assert len(boards) == w.scene_spec.params["boards"]["count"]
     loose = [a for a, _ in boards if not a.value]
     fixed = [a for a, _ in boards if a.value]
@@ -178,12 +202,16 @@ def test_ground_truth_follows_the_scene_state(kitchen):
     w, _ = kitchen
     import pybullet as p
 
-    name, (body, link, joint) = next((n, v) for n, v in w.scene.scene_joints.items() if v[2].type == "prismatic")
+    name, (body, link, joint) = next(
+        (n, v) for n, v in w.scene.scene_joints.items() if v[2].type == "prismatic"
+    )
     obj, part = name.split("/")
     before = {q.id: q for q in w.ground_truth().primitives if q.object == obj and q.part == part}
     p.resetJointState(body, link, 0.2, physicsClientId=w.client)
     try:
-        after = {q.id: q for q in w.ground_truth().primitives if q.object == obj and q.part == part}
+        after = {
+            q.id: q for q in w.ground_truth().primitives if q.object == obj and q.part == part
+        }
         bar = next(i for i, q in before.items() if isinstance(q.primitive, (Cylinder, Sphere)))
         moved = after[bar].primitive.center - before[bar].primitive.center
         assert np.linalg.norm(moved) == pytest.approx(0.2, abs=1e-6)

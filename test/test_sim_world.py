@@ -1,6 +1,7 @@
 """SimWorld: trajectory execution within tolerance, holonomic base motion, joint states, reset, and bad
 input (unknown joints, NaN, out-of-limit targets, malformed trajectories, bad base goals) that never
 crashes and never explodes the simulation."""
+
 import math
 
 import numpy as np
@@ -9,9 +10,12 @@ import pytest
 from affordance_ros.robot.trajectory import TrajectoryPoint
 from affordance_ros.sim.world import SimWorld
 
-# Tracking tolerance of executed joint trajectories (position control at the URDF efforts and limits):
-TRACK_TOL = 0.01        # rad, while moving, against the linearly interpolated command (measured: < 0.003)
-FINAL_TOL = 0.002       # rad, 0.5 s after the last point (measured: < 1e-4)
+# Tracking tolerance of executed joint trajectories (position control at the URDF efforts and
+# limits):
+TRACK_TOL = (
+    0.01  # rad, while moving, against the linearly interpolated command (measured: < 0.003)
+)
+FINAL_TOL = 0.002  # rad, 0.5 s after the last point (measured: < 1e-4)
 
 
 @pytest.fixture(scope="module")
@@ -47,10 +51,19 @@ def test_joint_states_cover_every_joint(world):
 
 
 def test_trajectory_is_tracked_within_tolerance(world):
-    names = ["hip_pitch_joint", "arm_r_shoulder1_joint", "arm_r_elbow_joint", "arm_l_shoulder2_joint",
-             "neck_yaw_joint"]
+    names = [
+        "hip_pitch_joint",
+        "arm_r_shoulder1_joint",
+        "arm_r_elbow_joint",
+        "arm_l_shoulder2_joint",
+        "neck_yaw_joint",
+    ]
     start = world.joint_states().as_dict()
-    way = [(1.0, [0.1, -0.5, -0.8, 0.4, 0.3]), (2.0, [0.2, -0.9, -1.2, 0.6, -0.2]), (3.0, [0.0, -0.3, -0.5, 0.2, 0.0])]
+    way = [
+        (1.0, [0.1, -0.5, -0.8, 0.4, 0.3]),
+        (2.0, [0.2, -0.9, -1.2, 0.6, -0.2]),
+        (3.0, [0.0, -0.3, -0.5, 0.2, 0.0]),
+    ]
     pts = [TrajectoryPoint(t, v) for t, v in way]
     assert world.execute_trajectory(names, pts) == []
     t0 = world.time
@@ -72,11 +85,13 @@ def test_trajectory_is_tracked_within_tolerance(world):
 
 def test_set_joint_targets_is_rate_limited_and_reached(world):
     assert world.set_joint_targets({"arm_r_elbow_joint": -1.5}) == []
-    world.step_for(0.5)                 # 1 rad/s: not there after 0.5 s
+    world.step_for(0.5)  # 1 rad/s: not there after 0.5 s
     q = world.joint_states().as_dict()["arm_r_elbow_joint"]
     assert -0.9 < q < -0.6
     world.run_until_idle(5.0)
-    assert world.joint_states().as_dict()["arm_r_elbow_joint"] == pytest.approx(-1.5, abs=FINAL_TOL)
+    assert world.joint_states().as_dict()["arm_r_elbow_joint"] == pytest.approx(
+        -1.5, abs=FINAL_TOL
+    )
 
 
 def test_new_command_preempts_only_its_joints(world):
@@ -128,11 +143,18 @@ def test_reset_restores_the_initial_state(world):
 
 # ---------------------------------------------------------------- bad input
 
+
 def test_unknown_nan_and_out_of_limit_targets(world):
     before = world.joint_targets()
-    w = world.set_joint_targets({"no_such_joint": 0.3, "arm_r_elbow_joint": float("nan"),
-                                 "arm_l_elbow_joint": float("inf"), "neck_yaw_joint": "fast",
-                                 "arm_r_wrist1_joint": 5.0, "base_x_joint": 1.0, 7: 0.1})
+    w = world.set_joint_targets({
+        "no_such_joint": 0.3,
+        "arm_r_elbow_joint": float("nan"),
+        "arm_l_elbow_joint": float("inf"),
+        "neck_yaw_joint": "fast",
+        "arm_r_wrist1_joint": 5.0,
+        "base_x_joint": 1.0,
+        7: 0.1,
+    })
     text = "\n".join(w)
     assert "unknown joint 'no_such_joint'" in text and "unknown joint 7" in text
     assert "arm_r_elbow_joint: non-finite" in text and "arm_l_elbow_joint: non-finite" in text
@@ -144,25 +166,28 @@ def test_unknown_nan_and_out_of_limit_targets(world):
     assert after["arm_r_wrist1_joint"] == pytest.approx(hi)
     for n in ("arm_r_elbow_joint", "arm_l_elbow_joint", "neck_yaw_joint"):
         assert after[n] == before[n]
-    assert world.set_joint_targets(["arm_r_elbow_joint", 0.1])       # not a mapping
+    assert world.set_joint_targets(["arm_r_elbow_joint", 0.1])  # not a mapping
     world.run_until_idle(4.0)
     assert world.joint_states().as_dict()["arm_r_wrist1_joint"] == pytest.approx(hi, abs=0.01)
     _sane(world)
 
 
-@pytest.mark.parametrize("names, points, expect", [
-    ([], [TrajectoryPoint(1.0, [])], "empty trajectory"),
-    (["arm_r_elbow_joint"], [], "empty trajectory"),
-    (["arm_r_elbow_joint", "arm_r_elbow_joint"], [TrajectoryPoint(1.0, [0, 0])], "duplicate"),
-    (["nope"], [TrajectoryPoint(1.0, [0.0])], "no usable joints"),
-    (["arm_r_elbow_joint"], [TrajectoryPoint(1.0, [0.0, 1.0])], "no valid points"),
-    (["arm_r_elbow_joint"], [TrajectoryPoint(float("nan"), [0.0])], "no valid points"),
-    (["arm_r_elbow_joint"], [TrajectoryPoint(-1.0, [0.0])], "no valid points"),
-    (["arm_r_elbow_joint"], [TrajectoryPoint(1.0, [float("nan")])], "no valid points"),
-    (["arm_r_elbow_joint"], [TrajectoryPoint(1.0, None)], "no valid points"),
-    (["arm_r_elbow_joint"], ["not a point"], "no valid points"),
-    ("arm_r_elbow_joint", 5, "must be sequences"),
-])
+@pytest.mark.parametrize(
+    "names, points, expect",
+    [
+        ([], [TrajectoryPoint(1.0, [])], "empty trajectory"),
+        (["arm_r_elbow_joint"], [], "empty trajectory"),
+        (["arm_r_elbow_joint", "arm_r_elbow_joint"], [TrajectoryPoint(1.0, [0, 0])], "duplicate"),
+        (["nope"], [TrajectoryPoint(1.0, [0.0])], "no usable joints"),
+        (["arm_r_elbow_joint"], [TrajectoryPoint(1.0, [0.0, 1.0])], "no valid points"),
+        (["arm_r_elbow_joint"], [TrajectoryPoint(float("nan"), [0.0])], "no valid points"),
+        (["arm_r_elbow_joint"], [TrajectoryPoint(-1.0, [0.0])], "no valid points"),
+        (["arm_r_elbow_joint"], [TrajectoryPoint(1.0, [float("nan")])], "no valid points"),
+        (["arm_r_elbow_joint"], [TrajectoryPoint(1.0, None)], "no valid points"),
+        (["arm_r_elbow_joint"], ["not a point"], "no valid points"),
+        ("arm_r_elbow_joint", 5, "must be sequences"),
+    ],
+)
 def test_malformed_trajectories_are_ignored(world, names, points, expect):
     before = world.joint_targets()
     w = world.execute_trajectory(names, points)
@@ -175,33 +200,42 @@ def test_malformed_trajectories_are_ignored(world, names, points, expect):
 
 def test_partly_bad_trajectory_keeps_the_good_part(world):
     names = ["arm_r_elbow_joint", "bogus", "arm_r_shoulder1_joint"]
-    pts = [TrajectoryPoint(0.5, [-0.4, 0.0, -0.2]), TrajectoryPoint(0.4, [-0.5, 0.0, -0.3]),     # time goes back
-           TrajectoryPoint(1.0, [-0.6, 1.0, float("nan")]), TrajectoryPoint(1.5, [-9.0, 0.0, -0.4])]
+    pts = [
+        TrajectoryPoint(0.5, [-0.4, 0.0, -0.2]),
+        TrajectoryPoint(0.4, [-0.5, 0.0, -0.3]),  # time goes back
+        TrajectoryPoint(1.0, [-0.6, 1.0, float("nan")]),
+        TrajectoryPoint(1.5, [-9.0, 0.0, -0.4]),
+    ]
     w = world.execute_trajectory(names, pts)
     text = "\n".join(w)
     assert "unknown joint 'bogus'" in text and "not after the previous" in text
     assert "non-finite" in text and "clamped" in text
     world.run_until_idle(6.0)
     q = world.joint_states().as_dict()
-    assert q["arm_r_elbow_joint"] == pytest.approx(world.joints["arm_r_elbow_joint"].lower, abs=0.01)
+    assert q["arm_r_elbow_joint"] == pytest.approx(
+        world.joints["arm_r_elbow_joint"].lower, abs=0.01
+    )
     assert q["arm_r_shoulder1_joint"] == pytest.approx(-0.4, abs=0.01)
     _sane(world)
 
 
-@pytest.mark.parametrize("args, kwargs, expect", [
-    ((float("nan"), 0.0), {}, "not finite"),
-    ((0.0, float("inf")), {}, "not finite"),
-    (("a", 0.0), {}, "not finite"),
-    ((0.5, 0.0, [0, 0, 0, 0]), {}, "invalid"),
-    ((0.5, 0.0, [0, 0, float("nan"), 1]), {}, "invalid"),
-    ((0.5, 0.0, [0, 0, 1]), {}, "invalid"),
-    ((0.5, 0.0, "quat"), {}, "not a quaternion"),
-    ((0.5, 0.0), {"yaw": float("nan")}, "not finite"),
-])
+@pytest.mark.parametrize(
+    "args, kwargs, expect",
+    [
+        ((float("nan"), 0.0), {}, "not finite"),
+        ((0.0, float("inf")), {}, "not finite"),
+        (("a", 0.0), {}, "not finite"),
+        ((0.5, 0.0, [0, 0, 0, 0]), {}, "invalid"),
+        ((0.5, 0.0, [0, 0, float("nan"), 1]), {}, "invalid"),
+        ((0.5, 0.0, [0, 0, 1]), {}, "invalid"),
+        ((0.5, 0.0, "quat"), {}, "not a quaternion"),
+        ((0.5, 0.0), {"yaw": float("nan")}, "not finite"),
+    ],
+)
 def test_bad_base_goals_are_ignored(world, args, kwargs, expect):
     w = world.set_base_goal(*args, **kwargs)
     assert any(expect in m for m in w), w
-    assert world.base_goal_reached               # no goal was set
+    assert world.base_goal_reached  # no goal was set
     world.step_for(0.3)
     x, y, yaw = world.base_pose2d()
     assert (x, y) == pytest.approx(world.start_pose[:2], abs=1e-3)
@@ -211,12 +245,12 @@ def test_bad_base_goals_are_ignored(world, args, kwargs, expect):
 def test_non_unit_and_tilted_quaternions_are_corrected(world):
     x0, y0, _ = world.start_pose
     yaw = -0.4
-    q = 3.0 * np.array([0, 0, math.sin(yaw / 2), math.cos(yaw / 2)])        # norm 3
+    q = 3.0 * np.array([0, 0, math.sin(yaw / 2), math.cos(yaw / 2)])  # norm 3
     w = world.set_base_goal(x0, y0 - 0.2, list(q))
     assert any("normalized" in m for m in w)
     world.run_until_idle(5.0)
     assert world.base_pose2d()[2] == pytest.approx(yaw, abs=0.02)
-    tilted = [math.sin(0.3), 0.0, 0.0, math.cos(0.3)]                     # pure roll: heading 0
+    tilted = [math.sin(0.3), 0.0, 0.0, math.cos(0.3)]  # pure roll: heading 0
     w = world.set_base_goal(x0, y0, tilted)
     assert any("roll/pitch" in m for m in w)
     world.run_until_idle(5.0)
@@ -224,14 +258,14 @@ def test_non_unit_and_tilted_quaternions_are_corrected(world):
     assert abs(yaw) < 0.02 and math.hypot(x - x0, y - y0) < 0.01
     w = world.set_base_goal(1e6, 0.0)
     assert any("clamped" in m for m in w)
-    world.set_base_goal(x0, y0)                  # cancel the far goal
+    world.set_base_goal(x0, y0)  # cancel the far goal
     world.step_for(0.2)
     _sane(world)
 
 
 def test_hand_commands(world):
-    assert world.close_hand("middle")            # unknown hand -> warning
-    assert world.close_hand("right", float("nan")) == []      # NaN fraction -> fully closed
+    assert world.close_hand("middle")  # unknown hand -> warning
+    assert world.close_hand("right", float("nan")) == []  # NaN fraction -> fully closed
     world.run_until_idle(4.0)
     assert world.hand_closure("right") > 0.98
     world.open_hand("right")
@@ -251,11 +285,17 @@ def test_bad_constructor_arguments():
 
 
 def test_health_check_restores_an_exploding_state(world):
-    """Inject a non-physical joint velocity: the next health check rolls back to the last good state."""
+    """
+    Inject a non-physical joint velocity.
+
+    The next health check rolls back to the last good state.
+    """
     world.step_for(0.5)
     good = world.joint_states().positions.copy()
     j = world.joints["arm_r_elbow_joint"].index
-    world.p.resetJointState(world.body, j, -0.3, targetVelocity=500.0, physicsClientId=world.client)
+    world.p.resetJointState(
+        world.body, j, -0.3, targetVelocity=500.0, physicsClientId=world.client
+    )
     world.step(world._health_interval)
     assert world.health_events == 1
     js = world.joint_states()

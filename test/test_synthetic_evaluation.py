@@ -1,4 +1,5 @@
 """The Sec. VI-A synthetic evaluation command, on a small configuration."""
+
 import csv
 
 import numpy as np
@@ -6,7 +7,18 @@ import pytest
 
 from affordance_ros.synthetic import evaluation as ev
 
-SMALL = ["--n-truths", "16", "--n-observations", "12", "--grid-size", "30", "--quiet", "--report-at", "1", "12"]
+SMALL = [
+    "--n-truths",
+    "16",
+    "--n-observations",
+    "12",
+    "--grid-size",
+    "30",
+    "--quiet",
+    "--report-at",
+    "1",
+    "12",
+]
 
 
 def read_rows(path):

@@ -1,4 +1,7 @@
-"""The validation state machine in-process: a fake driver and a scripted hand, no ROS and no simulator.
+"""
+The validation state machine in-process.
+
+A fake driver and a scripted hand, no ROS and no simulator.
 
 The fake driver moves the base and the joints to where they are commanded at
 once and lets simulated time pass on every tick; the hand closes fully (air)
@@ -6,6 +9,7 @@ or stops part-way (a bar) as the test says. Planning uses a small fake
 planner with the GraspPlanner interface, except where the real ARMAR-III
 model decides reachability.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -64,16 +68,25 @@ class FakePlanner:
         return self.place(position, quaternion, cylinder, primitives)
 
     def approach(self, q_now, plan):
-        return [self.hand_motion(0.0, "open hand"),
-                Motion("trajectory", ARM, [TrajectoryPoint(1.0, [0.5, 0.5])], label="pre-grasp")], True
+        return [
+            self.hand_motion(0.0, "open hand"),
+            Motion("trajectory", ARM, [TrajectoryPoint(1.0, [0.5, 0.5])], label="pre-grasp"),
+        ], True
 
     def hand_motion(self, fraction, label, duration=1.0):
-        return Motion("trajectory", HAND, [TrajectoryPoint(duration, [fraction] * len(HAND))], label=label,
-                      check_end=False)
+        return Motion(
+            "trajectory",
+            HAND,
+            [TrajectoryPoint(duration, [fraction] * len(HAND))],
+            label=label,
+            check_end=False,
+        )
 
     def leave(self, q_now, home):
-        return [self.hand_motion(0.0, "open hand"),
-                Motion("trajectory", ARM, [TrajectoryPoint(1.0, [0.0, 0.0])], label="home")]
+        return [
+            self.hand_motion(0.0, "open hand"),
+            Motion("trajectory", ARM, [TrajectoryPoint(1.0, [0.0, 0.0])], label="home"),
+        ]
 
 
 class Spec:
@@ -88,7 +101,7 @@ class FakeDriver:
     def __init__(self, bar_closure=None):
         self.t = 0.0
         self.wall_t = 100.0
-        self.bar_closure = bar_closure       # None: the hand closes on air; a number: it stops there
+        self.bar_closure = bar_closure  # None: the hand closes on air; a number: it stops there
         self.sent = []
         self.trajectories = []
         self.silent = False
@@ -146,7 +159,14 @@ def bar(pid=3, z=1.0):
 
 def make(driver, planner=None, **cfg):
     cfg.setdefault("reach_check", False)
-    ex = Executor(ExecutorConfig(**cfg), Spec(), Log(), driver, planner=planner or FakePlanner(), wall=driver.wall)
+    ex = Executor(
+        ExecutorConfig(**cfg),
+        Spec(),
+        Log(),
+        driver,
+        planner=planner or FakePlanner(),
+        wall=driver.wall,
+    )
     driver.ex = ex
     ex.on_joints(ARM + HAND, [0.0] * 4)
     ex.on_base(0.0, 0.0, 0.0, 0.0)
@@ -175,14 +195,18 @@ def test_config_rejects_unknown_values_and_reads_node_params():
 
 def test_waits_for_belief_joints_and_base():
     d = FakeDriver()
-    ex = Executor(ExecutorConfig(reach_check=False), Spec(), Log(), d, planner=FakePlanner(), wall=d.wall)
+    ex = Executor(
+        ExecutorConfig(reach_check=False), Spec(), Log(), d, planner=FakePlanner(), wall=d.wall
+    )
     d.ex = ex
     ex.tick()
     assert ex.state.startswith("waiting for belief") and ex.experiment is None and not d.sent
 
 
-@pytest.mark.parametrize("closure, reason, belief, disbelief", [(0.5, "holding", 1.0, 0.0),
-                                                                 (None, "closed_on_air", 0.0, 1.0)])
+@pytest.mark.parametrize(
+    "closure, reason, belief, disbelief",
+    [(0.5, "holding", 1.0, 0.0), (None, "closed_on_air", 0.0, 1.0)],
+)
 def test_a_grasp_becomes_one_observation_at_its_pose(closure, reason, belief, disbelief):
     d = FakeDriver(bar_closure=closure)
     ex = make(d, eta=0.7)
@@ -193,7 +217,7 @@ def test_a_grasp_becomes_one_observation_at_its_pose(closure, reason, belief, di
     assert len(d.sent) == 1 and len(d.sent[0]) == 1
     obs = d.sent[0][0]
     assert (obs.belief, obs.disbelief, obs.eta) == (belief, disbelief, 0.7)
-    assert obs.primitive_id == 3               # names the bar it was made on: fusion may spread it along it
+    assert obs.primitive_id == 3  # names the bar it was made on: fusion may spread it along it
     np.testing.assert_allclose(obs.positions, g.poses.positions[0])
     assert ex.count == 1 and ex.last_outcome.startswith(reason)
     assert ex.state == "waiting for the fused belief"
@@ -215,7 +239,9 @@ def test_no_updated_belief_times_out_and_the_loop_goes_on():
     ex.on_primitives([bar()])
     ex.on_belief(bar_grid())
     assert run_until(d, ex, lambda: d.sent)
-    assert run_until(d, ex, lambda: len(d.sent) == 2, ticks=200)     # 2 s of wall time later, without a belief
+    assert run_until(
+        d, ex, lambda: len(d.sent) == 2, ticks=200
+    )  # 2 s of wall time later, without a belief
     assert ex.log.has("warning", "no updated belief arrived")
 
 
@@ -223,7 +249,7 @@ def test_attempts_per_primitive_and_max_experiments_end_the_loop():
     d = FakeDriver(bar_closure=0.5)
     ex = make(d, max_attempts=2, belief_timeout=0.5)
     ex.on_primitives([bar()])
-    ex.on_belief(bar_grid())      # the belief never changes: u stays 0.5 > 0.3, so attempts end it
+    ex.on_belief(bar_grid())  # the belief never changes: u stays 0.5 > 0.3, so attempts end it
     assert run_until(d, ex, lambda: ex.finished, ticks=2000)
     assert ex.count == 2 and ex.attempts == {3: 2}
     assert ex.log.has("info", "every primitive is validated or out of attempts")
@@ -257,7 +283,7 @@ def test_pilot_requests_snap_to_the_grid_or_are_tried_as_asked():
     assert not ex.on_request([1, 0, 1], [0, 0, 0, 0])
     assert ex.pending_request is None and ex.log.has("warning", "NaN or zero pose")
     # 1 cm from row 2: that grid pose is validated
-    assert ex.on_request([1.0, 0.11, 1.0], [0, 0, 0, 2.0])             # normalized on the way in
+    assert ex.on_request([1.0, 0.11, 1.0], [0, 0, 0, 2.0])  # normalized on the way in
     np.testing.assert_allclose(ex.pending_request.quaternion, [0, 0, 0, 1])
     ex.tick()
     assert ex.current.row == 2
@@ -281,20 +307,20 @@ def test_a_silent_driver_aborts_the_experiment_without_an_observation():
     ex.tick()
     assert ex.experiment is not None
     d.silent = True
-    assert run_until(d, ex, lambda: ex.experiment is None, ticks=15)      # 1 s of silence: 10 ticks
+    assert run_until(d, ex, lambda: ex.experiment is None, ticks=15)  # 1 s of silence: 10 ticks
     assert not d.sent and ex.last_outcome.startswith("aborted: the driver does not answer")
     assert ex.log.has("warning", "no observation published")
 
 
 def test_a_base_jump_aborts_and_stop_pauses():
     d = FakeDriver(bar_closure=0.5)
-    ex = make(d, abort_backoff=0.0)          # the one primitive may be tried again at once
+    ex = make(d, abort_backoff=0.0)  # the one primitive may be tried again at once
     ex.on_primitives([bar()])
     ex.on_belief(bar_grid())
     ex.tick()
     assert ex.experiment is not None
     x, y, yaw = ex.base_xyyaw
-    ex.on_base(x + 2.0, y, yaw, d.t + 0.1)            # 2 m in 0.1 s with a 1 m/s base
+    ex.on_base(x + 2.0, y, yaw, d.t + 0.1)  # 2 m in 0.1 s with a 1 m/s base
     assert ex.experiment is None and "base jumped" in ex.last_outcome
     ex.tick()
     assert ex.experiment is not None
@@ -313,7 +339,9 @@ def test_reach_check_reports_unreachable_candidates_as_one_observation():
     g = bar_grid(n=4)
     far = g.poses.positions[[1, 3], 0]
     planner = FakePlanner(unreachable=far)
-    ex = make(d, planner=planner, reach_check=True, eta_unreachable=0.9, sigma_pos_unreachable=0.01)
+    ex = make(
+        d, planner=planner, reach_check=True, eta_unreachable=0.9, sigma_pos_unreachable=0.01
+    )
     ex.on_primitives([bar()])
     ex.on_belief(g)
     assert run_until(d, ex, lambda: d.sent)
@@ -322,10 +350,10 @@ def test_reach_check_reports_unreachable_candidates_as_one_observation():
     assert all(o.primitive_id == -1 for o in obs)  # reach is the arm's, not the bar's shape: Eq. 8
     np.testing.assert_allclose(sorted(o.positions[0, 1] for o in obs), sorted(far[:, 1]))
     assert ex.reach.checked == {3: {0, 1, 2, 3}} and ex.reach.unreachable == {3: {1, 3}}
-    assert ex.attempts == {}                       # reachable poses remain: experiments follow
+    assert ex.attempts == {}  # reachable poses remain: experiments follow
     ex.on_belief(g)
     assert run_until(d, ex, lambda: ex.experiment is not None)
-    assert ex.reach.checked == {3: {0, 1, 2, 3}}   # not planned again on the same grid
+    assert ex.reach.checked == {3: {0, 1, 2, 3}}  # not planned again on the same grid
 
 
 def test_reach_check_with_the_real_arm_gives_up_on_a_bar_out_of_reach():
@@ -366,23 +394,26 @@ def test_an_aborted_pose_is_not_tried_again_at_once():
     ex.on_primitives([b3, b4])
     ex.on_belief(two_bars_grid())
     ex.tick()
-    assert ex.current.primitive_id == 3 and ex.current.row == 0      # the smallest primitive first
-    ex.stop()                                                         # aborts the experiment
+    assert ex.current.primitive_id == 3 and ex.current.row == 0  # the smallest primitive first
+    ex.stop()  # aborts the experiment
     ex.pause(False)
     assert ex.aborted == 1 and ex.status()["aborted"] == "1"
     assert ex.log.has("warning", "trying other primitives for 3 s")
     ex.tick()
-    assert ex.current.primitive_id == 4                               # primitive 3 rests
+    assert ex.current.primitive_id == 4  # primitive 3 rests
     assert run_until(d, ex, lambda: d.sent)
     ex.on_belief(two_bars_grid())
     # after its rest primitive 3 is tried again, at another pose than the one that aborted
-    assert run_until(d, ex, lambda: ex.current is not None and ex.current.primitive_id == 3, ticks=100)
+    assert run_until(
+        d, ex, lambda: ex.current is not None and ex.current.primitive_id == 3, ticks=100
+    )
     assert ex.current.row != 0
-    # a second abort there doubles the rest; with nothing else to try the executor waits, it does not finish
+    # a second abort there doubles the rest; with nothing else to try the executor waits, it does
+    # not finish
     ex.stop()
     ex.pause(False)
     assert ex.log.has("warning", "trying other primitives for 6 s")
-    ex.attempts[4] = 5                                                # primitive 4 is out of attempts
+    ex.attempts[4] = 5  # primitive 4 is out of attempts
     ex.tick()
     assert ex.current is None and not ex.finished and ex.state.startswith("backing off")
     assert run_until(d, ex, lambda: ex.current is not None, ticks=100)
@@ -391,8 +422,12 @@ def test_an_aborted_pose_is_not_tried_again_at_once():
 
 @pytest.mark.parametrize("reason", ["stands_on_it", "no_contact"])
 def test_an_experiment_without_evidence_sends_no_observation(reason):
-    """A press that never touched the surface, or the ground the robot stands on: no observation, a log line;
-    the ground gets no more attempts, a missed contact may be tried again."""
+    """
+    A press that never touched the surface, or the ground the robot stands on.
+
+    No observation, a log line; the ground gets no more attempts, a missed contact may be tried
+    again.
+    """
     from affordance_ros.validation.outcome import Outcome
     from affordance_ros.validation.strategy import Target
 

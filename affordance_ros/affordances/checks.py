@@ -1,10 +1,12 @@
-"""Which primitives the hierarchy can evaluate.
+"""
+Which primitives the hierarchy can evaluate.
 
 Perceived primitives may be degenerate (zero area, negative or NaN radius,
 NaN poses); :func:`degenerate` says why, and such primitives are skipped
 (the message reader :func:`affordance_ros.ros_msgs.primitives.primitives_from_msg`
 logs them).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -27,7 +29,9 @@ def degenerate(p) -> str | None:
             return f"plane area {p.area:.3g} m^2 is (near) zero"
         return None
     if isinstance(p, Cylinder):
-        vals = np.concatenate([np.ravel(p.center), np.ravel(p.axis), [p.radius, p.height]]).astype(np.float64)
+        vals = np.concatenate([np.ravel(p.center), np.ravel(p.axis), [p.radius, p.height]]).astype(
+            np.float64
+        )
         if not np.all(np.isfinite(vals)):
             return "cylinder has non-finite values"
         if abs(np.linalg.norm(p.axis) - 1.0) > 1e-3:

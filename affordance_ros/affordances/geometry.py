@@ -1,4 +1,5 @@
-"""Geometric evidence for affordances: elementary grasps on poses and properties of primitives.
+"""
+Geometric evidence for affordances: elementary grasps on poses and properties of primitives.
 
 Every function returns a *geometric fit* f in [0, 1], smooth in the
 geometry (logistic edges instead of hard thresholds). The hierarchy turns a
@@ -11,6 +12,7 @@ bases), y along the fingers. A platform grasp puts the palm flat on the
 surface with the fingers extended along +y; a prismatic (power) grasp wraps
 the fingers around a bar whose axis is parallel to x.
 """
+
 from __future__ import annotations
 
 import math
@@ -63,16 +65,29 @@ class Hand:
 
 # --- polygons ---------------------------------------------------------------------------
 
+
 def unique_rows(a: np.ndarray):
-    """Exactly equal rows of a float array grouped: (unique rows, inverse), via a 64-bit hash of the bits.
+    """
+    Exactly equal rows of a float array grouped.
+
+    (unique rows, inverse), via a 64-bit hash of the bits.
 
     Much faster than ``np.unique(axis=0)``; a hash collision is detected (the
     rows would not match their representative) and then the exact method runs.
     """
     a = np.ascontiguousarray(a, dtype=np.float64)
-    bits = (a + 0.0).view(np.uint64)            # + 0.0 turns -0.0 into 0.0
-    mult = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9, 0x27D4EB2F165667C5,
-                     0xFF51AFD7ED558CCD, 0xC4CEB9FE1A85EC53][: a.shape[1]], dtype=np.uint64)
+    bits = (a + 0.0).view(np.uint64)  # + 0.0 turns -0.0 into 0.0
+    mult = np.array(
+        [
+            0x9E3779B97F4A7C15,
+            0xC2B2AE3D27D4EB4F,
+            0x165667B19E3779F9,
+            0x27D4EB2F165667C5,
+            0xFF51AFD7ED558CCD,
+            0xC4CEB9FE1A85EC53,
+        ][: a.shape[1]],
+        dtype=np.uint64,
+    )
     with np.errstate(over="ignore"):
         key = np.bitwise_xor.reduce(bits * mult, axis=1)
     _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
@@ -87,8 +102,9 @@ def _chord_distances(pts: np.ndarray) -> np.ndarray:
     prev, nxt = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)
     chord = nxt - prev
     length = np.linalg.norm(chord, axis=1)
-    return np.abs(chord[:, 0] * (pts[:, 1] - prev[:, 1]) - chord[:, 1] * (pts[:, 0] - prev[:, 0])) / \
-        np.maximum(length, 1e-12)
+    return np.abs(
+        chord[:, 0] * (pts[:, 1] - prev[:, 1]) - chord[:, 1] * (pts[:, 0] - prev[:, 0])
+    ) / np.maximum(length, 1e-12)
 
 
 def _chord_distance(prev, q, nxt) -> float:
@@ -117,7 +133,7 @@ def simplify_convex(poly: np.ndarray, tol: float = 0.002) -> np.ndarray:
     dist = _chord_distances(pts).tolist()
     xy = pts.tolist()
     while len(keep) > 3:
-        i = int(np.argmin(dist))          # the first of equal minima (and NaN first), as np.argmin
+        i = int(np.argmin(dist))  # the first of equal minima (and NaN first), as np.argmin
         if not dist[i] < tol:
             break
         del keep[i], dist[i]
@@ -139,7 +155,10 @@ def clear_caches() -> None:
 
 
 def _inward_edges(polygon_uv: np.ndarray):
-    """Unit inward normals (M, 2) and offsets (M,) of a convex polygon's edges: inside <=> n . p - c >= 0.
+    """
+    Return unit inward normals (M, 2) and offsets (M,) of a convex polygon's edges.
+
+    Inside <=> n . p - c >= 0.
 
     Memoized by the polygon's exact coordinates: one evaluation tests the same
     planes' polygons many times (platform grasps, every handle's free
@@ -223,7 +242,8 @@ def plane_frame(plane: Plane) -> PlaneFrame:
 
 
 def convex_signed_distance(points_uv: np.ndarray, polygon_uv: np.ndarray) -> np.ndarray:
-    """Signed distance (positive inside) of points (..., 2) to a convex polygon (M, 2).
+    """
+    Signed distance (positive inside) of points (..., 2) to a convex polygon (M, 2).
 
     Exact inside; outside it is the largest violated edge distance, a lower
     bound of the true distance, which is all the smooth edges below need.
@@ -235,6 +255,7 @@ def convex_signed_distance(points_uv: np.ndarray, polygon_uv: np.ndarray) -> np.
 
 
 # --- elementary grasps ------------------------------------------------------------------
+
 
 def grid_period(positions: np.ndarray, quaternions: np.ndarray) -> int | None:
     """``k`` if the poses are P positions x the same k orientations (position-major, as sampled grids), else None.
@@ -252,7 +273,9 @@ def grid_period(positions: np.ndarray, quaternions: np.ndarray) -> int | None:
         return None
     pos = positions.reshape(n // k, k, 3)
     q = np.asarray(quaternions).reshape(n // k, k, -1)
-    if np.array_equal(pos, np.broadcast_to(pos[:, :1], pos.shape)) and np.array_equal(q, np.broadcast_to(q[:1], q.shape)):
+    if np.array_equal(pos, np.broadcast_to(pos[:, :1], pos.shape)) and np.array_equal(
+        q, np.broadcast_to(q[:1], q.shape)
+    ):
         return k
     return None
 
@@ -273,9 +296,17 @@ def _min_of_sums(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def platform_grasp(plane: Plane, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
-                   edge_width: float = 0.01, edge_certainty: float = 0.5, period: int | None = None) -> np.ndarray:
-    """G-Platform fit for poses on ``plane``: the hand lies flat inside the polygon, or at an edge.
+def platform_grasp(
+    plane: Plane,
+    positions: np.ndarray,
+    quaternions: np.ndarray,
+    hand: Hand,
+    edge_width: float = 0.01,
+    edge_certainty: float = 0.5,
+    period: int | None = None,
+) -> np.ndarray:
+    """
+    G-Platform fit for poses on ``plane``: the hand lies flat inside the polygon, or at an edge.
 
     surface grasp: palm and fingers inside the polygon;
     edge grasp:    palm inside, fingertips beyond the boundary (the fingers wrap
@@ -291,18 +322,20 @@ def platform_grasp(plane: Plane, positions: np.ndarray, quaternions: np.ndarray,
     inward, c, u, v = fr.inward, fr.c, fr.u, fr.v
     if len(inward) == 0:
         return np.zeros(len(positions))
-    # Signed distance of a footprint corner = min over edges of (pos . n_e + off . n_e - c_e), where the
-    # position term depends only on the position and the corner offset only on the orientation. Grids
-    # repeat K orientations over many positions, so both terms are computed on unique values: the
-    # position term once per position, the corner term once per orientation.
+    # Signed distance of a footprint corner = min over edges of (pos . n_e + off . n_e - c_e),
+    # where the position term depends only on the position and the corner offset only on the
+    # orientation. Grids repeat K orientations over many positions, so both terms are computed on
+    # unique values: the position term once per position, the corner term once per orientation.
     k = grid_period(positions, quaternions) if period is None else int(period)
     if k is not None:
         if k < 1 or len(positions) % k:
-            raise ValueError(f"platform_grasp: {len(positions)} poses are not positions x {k} orientations")
+            raise ValueError(
+                f"platform_grasp: {len(positions)} poses are not positions x {k} orientations"
+            )
         first = np.arange(0, len(positions), k)
     else:
         first, run = position_runs(positions)
-    pos_term = fr.uv(positions[first]) @ inward.T - c                       # (P, M)
+    pos_term = fr.uv(positions[first]) @ inward.T - c  # (P, M)
     w, lp = hand.palm_width / 2, hand.palm_length / 2
     tip = lp + hand.finger_length
     # Poses whose whole footprint is deep inside (every corner more than 30 edge widths from the
@@ -310,37 +343,43 @@ def platform_grasp(plane: Plane, positions: np.ndarray, quaternions: np.ndarray,
     reach = float(np.hypot(w, tip))
     f = np.ones(len(positions))
     near_run = pos_term.min(axis=1) < reach + 30.0 * edge_width
-    corners = [(sx * w, sy) for sx in (-1, 1) for sy in (-lp, lp, tip)]     # palm: 4, fingertips: 2
+    corners = [(sx * w, sy) for sx in (-1, 1) for sy in (-lp, lp, tip)]  # palm: 4, fingertips: 2
 
     def corner_term(q):
-        """min over the palm's and over the fingertips' corners of off . n_e: (Q, 2, M).
+        """
+        min over the palm's and over the fingertips' corners of off . n_e: (Q, 2, M).
 
         The palm (tips) distance is min over its corners and the edges of
         pos_term + off_term; floating-point addition is monotonic, so taking
         the corners' minimum of off_term first gives the same numbers.
         """
         R = quat.to_matrix(q)
-        x_uv = np.stack([R[:, :, 0] @ u, R[:, :, 0] @ v], axis=-1)          # (Q, 2)
+        x_uv = np.stack([R[:, :, 0] @ u, R[:, :, 0] @ v], axis=-1)  # (Q, 2)
         y_uv = np.stack([R[:, :, 1] @ u, R[:, :, 1] @ v], axis=-1)
-        off = np.stack([cx * x_uv + cy * y_uv for cx, cy in corners], axis=1)   # (Q, 6, 2)
-        t = off @ inward.T                                                  # (Q, 6, M)
+        off = np.stack([cx * x_uv + cy * y_uv for cx, cy in corners], axis=1)  # (Q, 6, 2)
+        t = off @ inward.T  # (Q, 6, M)
         palm = np.minimum(np.minimum(t[:, 0], t[:, 1]), np.minimum(t[:, 3], t[:, 4]))
         return np.stack([palm, np.minimum(t[:, 2], t[:, 5])], axis=1)
 
-    if k is not None:        # positions x the same k orientations: (near positions, k, 2) by broadcasting
+    if (
+        k is not None
+    ):  # positions x the same k orientations: (near positions, k, 2) by broadcasting
         near_p = np.flatnonzero(near_run)
         if near_p.size == 0:
             return f
-        d = _min_of_sums(pos_term[near_p, None, None, :], corner_term(quaternions[:k])[None]).reshape(-1, 2)
+        d = _min_of_sums(
+            pos_term[near_p, None, None, :], corner_term(quaternions[:k])[None]
+        ).reshape(-1, 2)
     else:
         near = np.flatnonzero(near_run[run])
         if near.size == 0:
             return f
         q_unique, q_inv = unique_rows(quaternions[near])
-        d = _min_of_sums(pos_term[run[near], None, :], corner_term(q_unique)[q_inv])    # (n, 2)
+        d = _min_of_sums(pos_term[run[near], None, :], corner_term(q_unique)[q_inv])  # (n, 2)
     palm, tips = d[:, 0], d[:, 1]
     palm_in = smooth_step(palm, 0.0, edge_width)
-    # smooth_step(tips) = 1 / (1 + e) and smooth_step(-tips) = e / (1 + e), e = exp(-tips / width): one exp.
+    # smooth_step(tips) = 1 / (1 + e) and smooth_step(-tips) = e / (1 + e), e = exp(-tips / width):
+    # one exp.
     e = np.clip(tips / edge_width, -60.0, 60.0)
     np.negative(e, out=e)
     np.exp(e, out=e)
@@ -355,10 +394,18 @@ def platform_grasp(plane: Plane, positions: np.ndarray, quaternions: np.ndarray,
     return f
 
 
-def approach_free(positions: np.ndarray, approach: np.ndarray, planes: list[Plane], hand: Hand,
-                  depth: float = 0.3, width: float = 0.005, steps=(0.5, 1.0, 2.0, 3.0),
-                  chunk: int = 32) -> np.ndarray:
-    """1 where the hand, backed off from the contact along -approach, is not inside a plane's slab.
+def approach_free(
+    positions: np.ndarray,
+    approach: np.ndarray,
+    planes: list[Plane],
+    hand: Hand,
+    depth: float = 0.3,
+    width: float = 0.005,
+    steps=(0.5, 1.0, 2.0, 3.0),
+    chunk: int = 32,
+) -> np.ndarray:
+    """
+    1 where the hand, backed off from the contact along -approach, is not inside a plane's slab.
 
     Test points lie ``steps x approach_clearance`` behind the contact (where the
     palm, the back of the hand and the wrist are); each one counts as blocked
@@ -374,18 +421,26 @@ def approach_free(positions: np.ndarray, approach: np.ndarray, planes: list[Plan
     pruning does not change the result.
     """
     n_pos = len(positions)
-    positions, approach = np.asarray(positions, dtype=np.float64), np.asarray(approach, dtype=np.float64)
+    positions, approach = np.asarray(positions, dtype=np.float64), np.asarray(
+        approach, dtype=np.float64
+    )
     back = np.array([hand.approach_clearance * k for k in steps], dtype=np.float64)
     # Every test point of every step at once, step-major: (len(steps) * N, 3).
     test = (positions[None] - approach[None] * back[:, None, None]).reshape(-1, 3)
     free = np.ones(len(test))
     if planes and len(test):
         starts = np.arange(0, len(test), chunk)
-        lo, hi = np.minimum.reduceat(test, starts, axis=0), np.maximum.reduceat(test, starts, axis=0)
+        lo, hi = np.minimum.reduceat(test, starts, axis=0), np.maximum.reduceat(
+            test, starts, axis=0
+        )
         centre, radius = (lo + hi) / 2, np.linalg.norm(hi - lo, axis=1) / 2
         frames = [plane_frame(p) for p in planes]
-        s_centre = np.stack([fr.n for fr in frames]) @ centre.T + np.array([fr.offset for fr in frames])[:, None]
-        # Signed plane and polygon distances are 1-Lipschitz: a ball bounds them by centre +- radius.
+        s_centre = (
+            np.stack([fr.n for fr in frames]) @ centre.T
+            + np.array([fr.offset for fr in frames])[:, None]
+        )
+        # Signed plane and polygon distances are 1-Lipschitz: a ball bounds them by centre +-
+        # radius.
         near_slab = (s_centre - radius < width * 4) & (s_centre + radius > -depth - width * 4)
         for j in np.flatnonzero(near_slab.any(axis=1)):
             fr = frames[j]
@@ -402,22 +457,33 @@ def approach_free(positions: np.ndarray, approach: np.ndarray, planes: list[Plan
                 continue
             sn = sn[hit]
             inside = fr.inside(pts[hit])
-            blocked = smooth_step(-sn, 0.0, width) * smooth_step(sn + depth, 0.0, width) * \
-                smooth_step(inside, 0.0, width)
+            blocked = (
+                smooth_step(-sn, 0.0, width)
+                * smooth_step(sn + depth, 0.0, width)
+                * smooth_step(inside, 0.0, width)
+            )
             free[rows[hit]] *= 1.0 - blocked
     return free.reshape(len(steps), n_pos).prod(axis=0)
 
 
-def mount_plane(cyl: Cylinder, planes: list[Plane], max_distance: float = 0.12, frames=None) -> Plane | None:
-    """The plane a bar is mounted on: the nearest plane behind it (axis within ``max_distance``, facing it).
+def mount_plane(
+    cyl: Cylinder, planes: list[Plane], max_distance: float = 0.12, frames=None
+) -> Plane | None:
+    """
+    Return the plane a bar is mounted on.
+
+    The nearest plane behind it (axis within ``max_distance``, facing it).
 
     ``frames``: the planes' :func:`plane_frame` in the same order, if the caller has them already.
     """
     best, best_d = None, np.inf
     frames = [plane_frame(p) for p in planes] if frames is None else frames
     for plane, fr in zip(planes, frames):
-        d = float(cyl.center @ fr.n + plane.offset)       # > 0: the bar is on the plane's free side
-        if not 0.0 < d < max_distance or abs(float(fr.n @ (cyl.axis / np.linalg.norm(cyl.axis)))) > 0.3:
+        d = float(cyl.center @ fr.n + plane.offset)  # > 0: the bar is on the plane's free side
+        if (
+            not 0.0 < d < max_distance
+            or abs(float(fr.n @ (cyl.axis / np.linalg.norm(cyl.axis)))) > 0.3
+        ):
             continue
         inside = fr.inside(np.asarray(cyl.center, dtype=np.float64)[None])[0]
         if inside >= 0 and d < best_d:
@@ -425,10 +491,18 @@ def mount_plane(cyl: Cylinder, planes: list[Plane], max_distance: float = 0.12, 
     return best
 
 
-def prismatic_grasp(cyl: Cylinder, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
-                    planes: list[Plane], **params) -> np.ndarray:
+def prismatic_grasp(
+    cyl: Cylinder,
+    positions: np.ndarray,
+    quaternions: np.ndarray,
+    hand: Hand,
+    planes: list[Plane],
+    **params,
+) -> np.ndarray:
     """G-Prismatic fit for poses on one cylinder (:func:`prismatic_grasps` with one bar)."""
-    return prismatic_grasps([cyl], [len(positions)], positions, quaternions, hand, planes, **params)
+    return prismatic_grasps(
+        [cyl], [len(positions)], positions, quaternions, hand, planes, **params
+    )
 
 
 def _rowdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -436,12 +510,25 @@ def _rowdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]) + a[:, 2] * b[:, 2]
 
 
-def prismatic_grasps(cylinders, counts, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
-                     planes: list[Plane], radius_width: float = 0.002,
-                     align_sigma: float = np.radians(15.0), end_width: float = 0.005,
-                     mount_cone: float = np.radians(60.0), cone_width: float = np.radians(8.0),
-                     approach_depth: float = 0.3, reach_map: str | None = None) -> np.ndarray:
-    """G-Prismatic fit for poses on cylinders: graspable radius, hand across the bar, room, free approach.
+def prismatic_grasps(
+    cylinders,
+    counts,
+    positions: np.ndarray,
+    quaternions: np.ndarray,
+    hand: Hand,
+    planes: list[Plane],
+    radius_width: float = 0.002,
+    align_sigma: float = np.radians(15.0),
+    end_width: float = 0.005,
+    mount_cone: float = np.radians(60.0),
+    cone_width: float = np.radians(8.0),
+    approach_depth: float = 0.3,
+    reach_map: str | None = None,
+) -> np.ndarray:
+    """
+    G-Prismatic fit for poses on cylinders.
+
+    Graspable radius, hand across the bar, room, free approach.
 
     The poses come bar by bar: the first ``counts[0]`` rows lie on
     ``cylinders[0]``, and so on; all bars are evaluated in one set of array
@@ -461,7 +548,9 @@ def prismatic_grasps(cylinders, counts, positions: np.ndarray, quaternions: np.n
     cylinders = list(cylinders)
     counts = np.asarray(counts, dtype=np.intp)
     if len(cylinders) != len(counts) or counts.sum() != len(positions):
-        raise ValueError("prismatic_grasps: counts must give the number of poses of every cylinder")
+        raise ValueError(
+            "prismatic_grasps: counts must give the number of poses of every cylinder"
+        )
     if len(positions) == 0:
         return np.zeros(0)
 
@@ -470,21 +559,32 @@ def prismatic_grasps(cylinders, counts, positions: np.ndarray, quaternions: np.n
 
     axes = np.stack([c.axis / np.linalg.norm(c.axis) for c in cylinders])
     radii = np.array([c.radius for c in cylinders], dtype=np.float64)
-    radius = smooth_step(radii, hand.min_grasp_radius, radius_width) * \
-        smooth_step(-radii, -hand.max_grasp_radius, radius_width)
+    radius = smooth_step(radii, hand.min_grasp_radius, radius_width) * smooth_step(
+        -radii, -hand.max_grasp_radius, radius_width
+    )
     R = quat.to_matrix(quaternions)
     x_axis, approach = R[:, :, 0], R[:, :, 2]
     axis = per_pose(axes)
     angle = np.arccos(np.clip(np.abs(_rowdot(x_axis, axis)), 0.0, 1.0))
     align = gaussian_fit(angle, align_sigma)
     along = _rowdot(positions - per_pose([c.center for c in cylinders]), axis)
-    room = smooth_step(per_pose([c.height / 2 for c in cylinders]) - np.abs(along) - hand.palm_width / 2,
-                       0.0, end_width)
-    fit = per_pose(radius) * align * room * approach_free(positions, approach, planes, hand, depth=approach_depth)
+    room = smooth_step(
+        per_pose([c.height / 2 for c in cylinders]) - np.abs(along) - hand.palm_width / 2,
+        0.0,
+        end_width,
+    )
+    fit = (
+        per_pose(radius)
+        * align
+        * room
+        * approach_free(positions, approach, planes, hand, depth=approach_depth)
+    )
     frames = [plane_frame(p) for p in planes]
     mounts = [mount_plane(c, planes, frames=frames) for c in cylinders]
     if any(m is not None for m in mounts):
-        into = per_pose([-m.normal / np.linalg.norm(m.normal) if m is not None else np.zeros(3) for m in mounts])
+        into = per_pose([
+            -m.normal / np.linalg.norm(m.normal) if m is not None else np.zeros(3) for m in mounts
+        ])
         angle = np.arccos(np.clip(_rowdot(approach, into), -1.0, 1.0))
         cone = smooth_step(mount_cone - angle, 0.0, cone_width)
         fit = fit * np.where(per_pose([m is not None for m in mounts]) > 0, cone, 1.0)
@@ -492,30 +592,53 @@ def prismatic_grasps(cylinders, counts, positions: np.ndarray, quaternions: np.n
         from .reach_map import load_reach_map
 
         tcp = np.stack([-R[:, :, 1], R[:, :, 0], approach], axis=2)
-        fit = fit * load_reach_map(reach_map).lookup(tcp, positions[:, 2] + per_pose(radii) * approach[:, 2])
+        fit = fit * load_reach_map(reach_map).lookup(
+            tcp, positions[:, 2] + per_pose(radii) * approach[:, 2]
+        )
     return fit
 
 
-def spherical_grasp(sph: Sphere, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
-                    planes: list[Plane], **params) -> np.ndarray:
+def spherical_grasp(
+    sph: Sphere,
+    positions: np.ndarray,
+    quaternions: np.ndarray,
+    hand: Hand,
+    planes: list[Plane],
+    **params,
+) -> np.ndarray:
     """Power grasp of one knob (:func:`spherical_grasps` with one sphere)."""
-    return spherical_grasps([sph], [len(positions)], positions, quaternions, hand, planes, **params)
+    return spherical_grasps(
+        [sph], [len(positions)], positions, quaternions, hand, planes, **params
+    )
 
 
-def spherical_grasps(spheres, counts, positions: np.ndarray, quaternions: np.ndarray, hand: Hand,
-                     planes: list[Plane], radius_width: float = 0.002, approach_depth: float = 0.3) -> np.ndarray:
-    """Power grasp of knobs: graspable radius and a free approach (orientation does not matter).
+def spherical_grasps(
+    spheres,
+    counts,
+    positions: np.ndarray,
+    quaternions: np.ndarray,
+    hand: Hand,
+    planes: list[Plane],
+    radius_width: float = 0.002,
+    approach_depth: float = 0.3,
+) -> np.ndarray:
+    """
+    Power grasp of knobs: graspable radius and a free approach (orientation does not matter).
 
-    Poses come sphere by sphere, ``counts[i]`` rows on ``spheres[i]``, as in :func:`prismatic_grasps`.
+    Poses come sphere by sphere, ``counts[i]`` rows on ``spheres[i]``, as in
+    :func:`prismatic_grasps`.
     """
     counts = np.asarray(counts, dtype=np.intp)
     if len(spheres) != len(counts) or counts.sum() != len(positions):
         raise ValueError("spherical_grasps: counts must give the number of poses of every sphere")
     radii = np.array([s.radius for s in spheres], dtype=np.float64)
-    radius = smooth_step(radii, hand.min_grasp_radius, radius_width) * \
-        smooth_step(-radii, -hand.max_grasp_radius * 1.2, radius_width)
+    radius = smooth_step(radii, hand.min_grasp_radius, radius_width) * smooth_step(
+        -radii, -hand.max_grasp_radius * 1.2, radius_width
+    )
     approach = quat.to_matrix(quaternions)[:, :, 2]
-    return np.repeat(radius, counts) * approach_free(positions, approach, planes, hand, depth=approach_depth)
+    return np.repeat(radius, counts) * approach_free(
+        positions, approach, planes, hand, depth=approach_depth
+    )
 
 
 # --- properties of primitives -----------------------------------------------------------
@@ -551,7 +674,11 @@ def large(p, area: float = 0.25, width: float = 0.05) -> float:
 
 
 def _gap_points(p) -> np.ndarray:
-    """The points :func:`primitive_gap` measures from: polygon vertices, a bar's ends and centre, a centre."""
+    """
+    Return the points :func:`primitive_gap` measures from.
+
+    Polygon vertices, a bar's ends and centre, a centre.
+    """
     if isinstance(p, Plane):
         return np.asarray(p.polygon, dtype=np.float64)
     if isinstance(p, Cylinder):
@@ -561,22 +688,38 @@ def _gap_points(p) -> np.ndarray:
 
 
 def primitive_gap(a, b) -> float:
-    """A cheap distance between two primitives: between plane polygons' vertices, or centres."""
+    """
+    Return a cheap distance between two primitives.
+
+    Between plane polygons' vertices, or centres.
+    """
     pa, pb = _gap_points(a), _gap_points(b)
     d = np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=-1).min()
-    if isinstance(b, Plane):   # point-to-polygon-plane distance for points projecting inside
+    if isinstance(b, Plane):  # point-to-polygon-plane distance for points projecting inside
         n = b.normal / np.linalg.norm(b.normal)
         s = np.abs(pa @ n + b.offset)
         anchor = -b.offset * n
-        inside = convex_signed_distance(to_plane_coords(pa, n, anchor), to_plane_coords(b.polygon, n, anchor)) >= 0
+        inside = (
+            convex_signed_distance(
+                to_plane_coords(pa, n, anchor), to_plane_coords(b.polygon, n, anchor)
+            )
+            >= 0
+        )
         if np.any(inside):
             d = min(d, float(s[inside].min()))
     return float(d)
 
 
-def immobile(p, others, area: float = 0.5, width: float = 0.1, attach_area: float = 1.0,
-             attach_gap: float = 0.03) -> float:
-    """Immobility from geometry: large primitives, or ones attached to a large structure.
+def immobile(
+    p,
+    others,
+    area: float = 0.5,
+    width: float = 0.1,
+    attach_area: float = 1.0,
+    attach_gap: float = 0.03,
+) -> float:
+    """
+    Immobility from geometry: large primitives, or ones attached to a large structure.
 
     size:   smooth step of the primitive's own area around ``area`` m^2;
     attach: touching (within ``attach_gap``) a plane of at least ``attach_area``.
@@ -593,8 +736,13 @@ def immobile(p, others, area: float = 0.5, width: float = 0.1, attach_area: floa
     return size + attach - size * attach
 
 
-def immobile_all(primitives, area: float = 0.5, width: float = 0.1, attach_area: float = 1.0,
-                 attach_gap: float = 0.03) -> np.ndarray:
+def immobile_all(
+    primitives,
+    area: float = 0.5,
+    width: float = 0.1,
+    attach_area: float = 1.0,
+    attach_gap: float = 0.03,
+) -> np.ndarray:
     """:func:`immobile` of every primitive of a scene (the others being the rest of the scene), at once.
 
     The same gaps as :func:`primitive_gap`, from the points of all primitives
@@ -609,18 +757,23 @@ def immobile_all(primitives, area: float = 0.5, width: float = 0.1, attach_area:
     pts = [_gap_points(p) for p in prims]
     counts = np.array([len(x) for x in pts], dtype=np.intp)
     if len(prims) == 0 or np.any(counts == 0):
-        return np.array([immobile(p, prims, area, width, attach_area, attach_gap) for p in prims], dtype=np.float64)
-    points = np.concatenate(pts)                                            # (T, 3)
+        return np.array(
+            [immobile(p, prims, area, width, attach_area, attach_gap) for p in prims],
+            dtype=np.float64,
+        )
+    points = np.concatenate(pts)  # (T, 3)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     for j, o in enumerate(prims):
         if not isinstance(o, Plane) or areas[j] < attach_area:
             continue
         fr = plane_frame(o)
         verts = np.asarray(o.polygon, dtype=np.float64)
-        d = np.linalg.norm(points[:, None, :] - verts[None, :, :], axis=-1).min(axis=1)   # (T,)
+        d = np.linalg.norm(points[:, None, :] - verts[None, :, :], axis=-1).min(axis=1)  # (T,)
         s = np.abs(points @ fr.n + o.offset)
         d = np.where(fr.inside(points) >= 0, np.minimum(d, s), d)
-        gap = np.minimum.reduceat(d, starts)                               # per primitive
+        gap = np.minimum.reduceat(d, starts)  # per primitive
         others = np.array([p is not o for p in prims])
-        attach = np.where(others, np.maximum(attach, smooth_step(-gap, -attach_gap, attach_gap / 4)), attach)
+        attach = np.where(
+            others, np.maximum(attach, smooth_step(-gap, -attach_gap, attach_gap / 4)), attach
+        )
     return size + attach - size * attach

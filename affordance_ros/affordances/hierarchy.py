@@ -1,4 +1,5 @@
-"""The affordance hierarchy: YAML-defined rules evaluated with subjective logic (step S4).
+"""
+The affordance hierarchy: YAML-defined rules evaluated with subjective logic (step S4).
 
 A hierarchy file (``config/affordances.yaml``) has four sections:
 
@@ -45,6 +46,7 @@ and a :class:`PropertyTable`, and :meth:`Hierarchy.derive_properties` gives
 the rule properties (movable = NOT immobile) for given masses of the
 function properties.
 """
+
 from __future__ import annotations
 
 from functools import reduce
@@ -61,11 +63,29 @@ from . import geometry
 from .index import IndexMap, Placed, PropertyTable, as_slice
 from .rules import And, Both, Name, Not, Or, RuleError, names, topological_order
 from .sampling import Scene, by_primitive, pose_rows, sample_pairs, sample_scene
-from .schema import (BATCHED, ELEMENTARY, PAIR_PROPERTIES, PERIODIC, PROPERTIES, SCENE_PROPERTIES, SECTIONS,
-                     load_affordances, load_properties, resolve_kinds)
+from .schema import (
+    BATCHED,
+    ELEMENTARY,
+    PAIR_PROPERTIES,
+    PERIODIC,
+    PROPERTIES,
+    SCENE_PROPERTIES,
+    SECTIONS,
+    load_affordances,
+    load_properties,
+    resolve_kinds,
+)
 from .target import Target, fit_masses
 
-__all__ = ["Hierarchy", "IndexMap", "Placed", "PropertyTable", "Scene", "pose_rows", "sample_pairs"]
+__all__ = [
+    "Hierarchy",
+    "IndexMap",
+    "Placed",
+    "PropertyTable",
+    "Scene",
+    "pose_rows",
+    "sample_pairs",
+]
 
 
 class Hierarchy:
@@ -82,10 +102,16 @@ class Hierarchy:
         self.pair_properties = dict(spec.get("pair_properties", {}))
         for name, p in self.pair_properties.items():
             if p.get("function") not in PAIR_PROPERTIES:
-                raise RuleError(f"{source}: pair property {name!r} needs function in {sorted(PAIR_PROPERTIES)}")
-        self.affordances = load_affordances(spec.get("affordances", {}), self.properties, self.pair_properties, source)
-        deps = {n: (names(a.rule) & set(self.affordances)) if a.rule is not None else set()
-                for n, a in self.affordances.items()}
+                raise RuleError(
+                    f"{source}: pair property {name!r} needs function in {sorted(PAIR_PROPERTIES)}"
+                )
+        self.affordances = load_affordances(
+            spec.get("affordances", {}), self.properties, self.pair_properties, source
+        )
+        deps = {
+            n: (names(a.rule) & set(self.affordances)) if a.rule is not None else set()
+            for n, a in self.affordances.items()
+        }
         self.order = topological_order(deps)
         resolve_kinds(self.affordances, self.order, source)
 
@@ -99,11 +125,17 @@ class Hierarchy:
         return list(self.order)
 
     # -- sampling ---------------------------------------------------------------------
-    def sample(self, primitives, spacing: float | None = None, orientations: int | None = None) -> Scene:
+    def sample(
+        self, primitives, spacing: float | None = None, orientations: int | None = None
+    ) -> Scene:
         """The scene pose grid of ``primitives`` (:func:`.sampling.sample_scene`) with this file's sampling."""
         spacing = float(spacing or self.sampling.get("spacing", DEFAULT_SPACING))
         k = int(orientations or self.sampling.get("orientations", DEFAULT_ORIENTATIONS))
-        bimanual = self.sampling.get("bimanual", {}) if any(a.bimanual for a in self.affordances.values()) else None
+        bimanual = (
+            self.sampling.get("bimanual", {})
+            if any(a.bimanual for a in self.affordances.values())
+            else None
+        )
         return sample_scene(primitives, spacing, k, bimanual)
 
     # -- evaluation -------------------------------------------------------------------
@@ -123,7 +155,8 @@ class Hierarchy:
         return self.derive_properties(out)
 
     def derive_properties(self, base: dict[str, Masses]) -> dict[str, Masses]:
-        """Every property's per-primitive masses from given masses of the function properties.
+        """
+        Every property's per-primitive masses from given masses of the function properties.
 
         ``base`` maps each property defined by a ``function`` to its masses
         (arrays aligned with some list of primitives); the properties defined
@@ -136,7 +169,9 @@ class Hierarchy:
         if missing:
             raise KeyError(f"derive_properties: no masses for {missing}")
         out = {k: base[k] for k, p in self.properties.items() if "rule" not in p}
-        order = topological_order({k: names(p["rule"]) if "rule" in p else set() for k, p in self.properties.items()})
+        order = topological_order(
+            {k: names(p["rule"]) if "rule" in p else set() for k, p in self.properties.items()}
+        )
         for name in order:
             p = self.properties[name]
             if "rule" in p:
@@ -152,16 +187,22 @@ class Hierarchy:
         return op(self._eval_static(node.left, values), self._eval_static(node.right, values))
 
     def layout(self, scene: Scene, names_: set | None = None) -> dict[str, Placed]:
-        """Where each affordance lives in ``scene``: its pose grid and scene indices (pose pairs for bimanual)."""
+        """
+        Where each affordance lives in ``scene``.
+
+        Its pose grid and scene indices (pose pairs for bimanual).
+        """
         out, pair_rows = {}, {}
         for name in self.order:
             if names_ is not None and name not in names_:
                 continue
             a = self.affordances[name]
             idx, grid = scene.domain(a.kinds, a.bimanual)
-            if a.bimanual:       # affordances sharing a domain share its arrays (see Target.memo)
+            if a.bimanual:  # affordances sharing a domain share its arrays (see Target.memo)
                 if id(idx) not in pair_rows:
-                    pair_rows[id(idx)] = scene.pairs if len(idx) == len(scene.pairs) else scene.pairs[idx]
+                    pair_rows[id(idx)] = (
+                        scene.pairs if len(idx) == len(scene.pairs) else scene.pairs[idx]
+                    )
                 idx = pair_rows[id(idx)]
             out[name] = Placed(grid, idx)
         return out
@@ -174,13 +215,20 @@ class Hierarchy:
         f = np.zeros(len(idx))
         segments = list(by_primitive(scene.prim_index[idx], idx))
         if a.elementary in BATCHED and segments:
-            # All primitives in one call, their poses primitive by primitive (as scenes hold them already).
+            # All primitives in one call, their poses primitive by primitive (as scenes hold them
+            # already).
             parts = [np.arange(len(idx))[sel] for _, sel, _ in segments]
             order = np.concatenate(parts)
             rows = as_slice(idx[order])
-            f[order] = BATCHED[a.elementary]([scene.primitives[i] for i, _, _ in segments], [len(x) for x in parts],
-                                             scene.poses.positions[rows, 0], scene.poses.quaternions[rows, 0],
-                                             self.hand, planes, **a.params)
+            f[order] = BATCHED[a.elementary](
+                [scene.primitives[i] for i, _, _ in segments],
+                [len(x) for x in parts],
+                scene.poses.positions[rows, 0],
+                scene.poses.quaternions[rows, 0],
+                self.hand,
+                planes,
+                **a.params,
+            )
         else:
             fn = ELEMENTARY[a.elementary]
             for i, sel, rows in segments:
@@ -188,7 +236,14 @@ class Hierarchy:
                 kw = dict(a.params)
                 if a.elementary in PERIODIC and self._whole_product(scene, i, rows):
                     kw["period"] = scene.orientations
-                f[sel] = fn(prim, scene.poses.positions[rows, 0], scene.poses.quaternions[rows, 0], self.hand, planes, **kw)
+                f[sel] = fn(
+                    prim,
+                    scene.poses.positions[rows, 0],
+                    scene.poses.quaternions[rows, 0],
+                    self.hand,
+                    planes,
+                    **kw,
+                )
         # discount(fit_masses(f, 1.0), eta) without the intermediate arrays: the same operations.
         if not 0.0 <= eta <= 1.0:
             raise ValueError("eta must lie in [0, 1]")
@@ -202,24 +257,41 @@ class Hierarchy:
     @staticmethod
     def _whole_product(scene: Scene, i: int, rows) -> bool:
         """True when ``rows`` are all of primitive i's poses and its sampler made positions x K orientations."""
-        return isinstance(rows, slice) and scene.primitives[i].kind in PRODUCT_KINDS \
-            and rows.start == scene.blocks[i] and rows.stop == scene.blocks[i + 1] and rows.step in (None, 1)
+        return (
+            isinstance(rows, slice)
+            and scene.primitives[i].kind in PRODUCT_KINDS
+            and rows.start == scene.blocks[i]
+            and rows.stop == scene.blocks[i + 1]
+            and rows.step in (None, 1)
+        )
 
-    def evaluate(self, scene: Scene, eta: float = 0.5, hook: Callable | None = None,
-                 only: set | None = None) -> dict[str, BeliefGrid]:
+    def evaluate(
+        self, scene: Scene, eta: float = 0.5, hook: Callable | None = None, only: set | None = None
+    ) -> dict[str, BeliefGrid]:
         """Visual belief grids of every affordance (or of ``only`` and what they need)."""
         if not 0.0 <= eta <= 1.0:
             raise ValueError("eta must lie in [0, 1]")
         wanted = self.closure(only) if only else set(self.order)
         layout = self.layout(scene, wanted)
-        elementary = {n: self.elementary_grid(n, scene, layout[n], eta)
-                      for n in layout if self.affordances[n].elementary is not None}
-        props = PropertyTable(self.property_masses(scene.primitives), [p.id for p in scene.primitives])
+        elementary = {
+            n: self.elementary_grid(n, scene, layout[n], eta)
+            for n in layout
+            if self.affordances[n].elementary is not None
+        }
+        props = PropertyTable(
+            self.property_masses(scene.primitives), [p.id for p in scene.primitives]
+        )
         return self.evaluate_rules(layout, elementary, props, hook)
 
-    def evaluate_rules(self, layout: dict[str, Placed], elementary: dict[str, BeliefGrid],
-                       props: PropertyTable, hook: Callable | None = None) -> dict[str, BeliefGrid]:
-        """Derived affordances from given elementary grids, in dependency order.
+    def evaluate_rules(
+        self,
+        layout: dict[str, Placed],
+        elementary: dict[str, BeliefGrid],
+        props: PropertyTable,
+        hook: Callable | None = None,
+    ) -> dict[str, BeliefGrid]:
+        """
+        Derived affordances from given elementary grids, in dependency order.
 
         ``layout`` places every affordance (pose grid + scene indices);
         ``elementary`` holds the grids of the elementary ones (visual evidence,
@@ -228,7 +300,7 @@ class Hierarchy:
         """
         results: dict[str, BeliefGrid] = {}
         maps: dict[str, IndexMap] = {}
-        memo: dict = {}      # operands and properties gathered at a domain, shared by the rules on it
+        memo: dict = {}  # operands and properties gathered at a domain, shared by the rules on it
         for name in self.order:
             if name not in layout:
                 continue
@@ -240,8 +312,12 @@ class Hierarchy:
                 missing = [n for n in names(a.rule) if n in self.affordances and n not in results]
                 if missing:
                     raise KeyError(f"{name}: operands {missing} were not evaluated")
-                m = self._eval(a.rule, Target(placed, props, None, memo=memo), results, layout, maps)
-                if _bare(a.rule):    # the masses of an operand itself (maybe memoized): the grid gets its own
+                m = self._eval(
+                    a.rule, Target(placed, props, None, memo=memo), results, layout, maps
+                )
+                if _bare(
+                    a.rule
+                ):  # the masses of an operand itself (maybe memoized): the grid gets its own
                     m = Masses(*(x.copy() for x in m))
                 g = BeliefGrid(placed.poses, *m, validate=False)
             if hook is not None:
@@ -249,13 +325,22 @@ class Hierarchy:
             results[name] = g
         return results
 
-    def rule_masses(self, name: str, placed: Placed, operands: dict, layout: dict, props: PropertyTable,
-                    maps: dict | None = None) -> Masses:
+    def rule_masses(
+        self,
+        name: str,
+        placed: Placed,
+        operands: dict,
+        layout: dict,
+        props: PropertyTable,
+        maps: dict | None = None,
+    ) -> Masses:
         """Evaluate one derived affordance's rule at the poses of ``placed`` (all of its grid or some rows)."""
         a = self.affordances[name]
         if a.rule is None:
             raise KeyError(f"{name} is elementary and has no rule")
-        return self._eval(a.rule, Target(placed, props, None), operands, layout, {} if maps is None else maps)
+        return self._eval(
+            a.rule, Target(placed, props, None), operands, layout, {} if maps is None else maps
+        )
 
     def dependents(self, name: str) -> list[str]:
         """Affordances whose rules use ``name`` directly or indirectly, in evaluation order."""
@@ -269,7 +354,7 @@ class Hierarchy:
         return out
 
     def closure(self, only) -> set:
-        """The named affordances and everything their rules need."""
+        """Return the named affordances and everything their rules need."""
         need, stack = set(), list(only)
         while stack:
             n = stack.pop()
@@ -305,19 +390,27 @@ class Hierarchy:
                 return m
         local = [self._per_primitive(o, t.props) for o in operands]
         if any(local) and not all(local):
-            # AND and OR are associative and commutative (Eq. 11): combine the per-primitive properties of
-            # the chain per primitive (a few values), then with the rest of the chain one primitive's block
-            # of poses at a time, instead of one pose-sized operation per property (support = g_platform
-            # AND horizontal AND immobile) and a pose-sized copy of each property.
+            # AND and OR are associative and commutative (Eq. 11): combine the per-primitive
+            # properties of the chain per primitive (a few values), then with the rest of the chain
+            # one primitive's block of poses at a time, instead of one pose-sized operation per
+            # property (support = g_platform AND horizontal AND immobile) and a pose-sized copy of
+            # each property.
             mine = tuple(o for o, is_local in zip(operands, local) if is_local)
             per = reduce(op, (self._eval_primitives(o, t.props) for o in mine))
-            rest = [self._eval(o, t, results, layout, maps) for o, is_local in zip(operands, local) if not is_local]
+            rest = [
+                self._eval(o, t, results, layout, maps)
+                for o, is_local in zip(operands, local)
+                if not is_local
+            ]
             return t.combine(op, reduce(op, rest), (type(node).__name__, mine), per)
-        return op(self._eval(node.left, t, results, layout, maps), self._eval(node.right, t, results, layout, maps))
+        return op(
+            self._eval(node.left, t, results, layout, maps),
+            self._eval(node.right, t, results, layout, maps),
+        )
 
     def _index_map(self, n: str, layout, maps) -> IndexMap:
         if n not in maps:
-            idx = layout[n].scene_index      # affordances on one domain share its map
+            idx = layout[n].scene_index  # affordances on one domain share its map
             maps[n] = next((m for m in maps.values() if m.source is idx), None) or IndexMap(idx)
         return maps[n]
 
@@ -331,20 +424,29 @@ class Hierarchy:
         operands without poses at the target drop out. The numbers are those
         of or_ applied left to right.
         """
-        if not all(isinstance(o, Name) and o.name in self.affordances and o.name in results for o in operands):
+        if not all(
+            isinstance(o, Name) and o.name in self.affordances and o.name in results
+            for o in operands
+        ):
             return None
         parts = [t.part(results[o.name], self._index_map(o.name, layout, maps)) for o in operands]
         whole = [o for o, p in zip(operands, parts) if p is None]
-        runs = sorted(((p, results[o.name]) for o, p in zip(operands, parts) if p is not None and p[0] < p[1]),
-                      key=lambda r: r[0])
+        runs = sorted(
+            (
+                (p, results[o.name])
+                for o, p in zip(operands, parts)
+                if p is not None and p[0] < p[1]
+            ),
+            key=lambda r: r[0],
+        )
         if whole and not runs and len(whole) < len(operands):
             m = reduce(or_, [self._eval(o, t, results, layout, maps) for o in whole])
-            if len(whole) == 1:       # or_ with a certainly false operand: new arrays, u recomputed
+            if len(whole) == 1:  # or_ with a certainly false operand: new arrays, u recomputed
                 m = Masses(m.belief.copy(), m.disbelief.copy(), np.empty(len(m.belief)))
                 remainder_into(*m)
             return m
         if whole or any(a[0][1] > b[0][0] for a, b in zip(runs, runs[1:])):
-            return None              # overlapping operands: the general path
+            return None  # overlapping operands: the general path
         n = len(t.scene_index)
         b, d = np.zeros(n), np.ones(n)
         for (lo, hi, src), grid in runs:
@@ -371,18 +473,28 @@ class Hierarchy:
         if isinstance(node, Not):
             return not_(self._eval_primitives(node.operand, props))
         op = and_ if isinstance(node, And) else or_
-        return op(self._eval_primitives(node.left, props), self._eval_primitives(node.right, props))
+        return op(
+            self._eval_primitives(node.left, props), self._eval_primitives(node.right, props)
+        )
 
 
 def _chain(node, kind) -> list:
-    """The operands of a chain of one binary operator, left to right: a AND b AND c -> [a, b, c]."""
+    """
+    Return the operands of a chain of one binary operator, left to right.
+
+    A AND b AND c -> [a, b, c].
+    """
     if isinstance(node, kind):
         return _chain(node.left, kind) + _chain(node.right, kind)
     return [node]
 
 
 def _bare(node) -> bool:
-    """True for a rule that is a name, or NOT of one: its masses are an operand's arrays, not new ones."""
+    """
+    Return True for a rule that is a name, or NOT of one.
+
+    Its masses are an operand's arrays, not new ones.
+    """
     while isinstance(node, Not):
         node = node.operand
     return isinstance(node, Name)

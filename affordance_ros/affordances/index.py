@@ -1,4 +1,5 @@
-"""Where an affordance's poses are in the scene, and how rows are found by scene index.
+"""
+Where an affordance's poses are in the scene, and how rows are found by scene index.
 
 :class:`Placed` (an affordance's pose grid and the scene indices of its
 poses), :class:`IndexMap` (rows by scene index) and :class:`PropertyTable`
@@ -8,6 +9,7 @@ primitive's (and each kind's) poses together, so index arrays are often one
 run of consecutive integers: :func:`as_slice` turns those into slices
 (views instead of copies).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -18,8 +20,13 @@ from ..core.belief import PoseGrid
 
 
 def consecutive_start(idx: np.ndarray) -> int | None:
-    """The first of a 1-D array of consecutive integers (i, i + 1, ...), else None."""
-    if idx.ndim != 1 or len(idx) == 0 or idx[-1] - idx[0] != len(idx) - 1 or not np.all(np.diff(idx) == 1):
+    """Return the first of a 1-D array of consecutive integers (i, i + 1, ...), else None."""
+    if (
+        idx.ndim != 1
+        or len(idx) == 0
+        or idx[-1] - idx[0] != len(idx) - 1
+        or not np.all(np.diff(idx) == 1)
+    ):
         return None
     return int(idx[0])
 
@@ -32,14 +39,21 @@ def as_slice(idx):
 
 def runs(values: np.ndarray):
     """(first index, length) of every run of equal consecutive values of a 1-D array."""
-    first = np.flatnonzero(np.concatenate([[True], values[1:] != values[:-1]])) if len(values) else \
-        np.zeros(0, dtype=np.intp)
+    first = (
+        np.flatnonzero(np.concatenate([[True], values[1:] != values[:-1]]))
+        if len(values)
+        else np.zeros(0, dtype=np.intp)
+    )
     return first, np.diff(np.append(first, len(values)))
 
 
 @dataclass
 class Placed:
-    """An affordance's pose grid and the scene indices of its poses: (N,) or, for pose pairs, (N, 2)."""
+    """
+    An affordance's pose grid and the scene indices of its poses.
+
+    (N,) or, for pose pairs, (N, 2).
+    """
 
     poses: PoseGrid
     scene_index: np.ndarray
@@ -49,7 +63,8 @@ class Placed:
 
 
 class IndexMap:
-    """Rows of a grid by scene index (or index pair): lookup returns -1 where absent.
+    """
+    Rows of a grid by scene index (or index pair): lookup returns -1 where absent.
 
     Single indices use a dense inverse table (O(1) per lookup), or just an
     offset when they are one run of consecutive indices (the poses of a
@@ -64,7 +79,7 @@ class IndexMap:
         self.single = idx.ndim == 1
         self.dense = None
         if idx.ndim == 1:
-            self.start = consecutive_start(idx)   # row = scene index - start
+            self.start = consecutive_start(idx)  # row = scene index - start
             if self.start is None:
                 self.dense = np.full(int(idx.max()) + 1 if len(idx) else 0, -1, dtype=np.intp)
                 self.dense[idx] = np.arange(len(idx))

@@ -1,4 +1,5 @@
-"""Reachability of grasp poses from the robot model, as a lookup table (a capability map).
+"""
+Reachability of grasp poses from the robot model, as a lookup table (a capability map).
 
 Poses the robot can never reach (the low drawer handles of the paper's
 Fig. 10 for ARMAR-III) are no grasp affordance for it. The robot decides for
@@ -25,6 +26,7 @@ Roll reference: in the placement frame the approach is a = (cos e, 0, sin e);
 r is the angle of the TCP's x axis from the placement frame's +y axis about
 a, towards a x (+y).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -39,14 +41,14 @@ def placement_coordinates(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
     a, x = R[:, :, 2], R[:, :, 0]
     horiz = np.hypot(a[:, 0], a[:, 1])
-    # The placement frame is world turned by -yaw, yaw the heading of the approach (0 when it is vertical):
-    # cos and sin of the yaw are the approach's horizontal direction.
+    # The placement frame is world turned by -yaw, yaw the heading of the approach (0 when it is
+    # vertical): cos and sin of the yaw are the approach's horizontal direction.
     level = horiz > 1e-6
     safe = np.where(level, horiz, 1.0)
     c, s = np.where(level, a[:, 0] / safe, 1.0), np.where(level, a[:, 1] / safe, 0.0)
-    elevation = np.arctan2(a[:, 2], horiz)          # (arcsin loses precision near vertical)
-    # The approach in that frame is ab = (c a_x + s a_y, 0, a_z); the roll is the angle of the TCP's x
-    # axis xb (also in that frame) from +y about ab, towards ab x (+y) = (-ab_z, 0, ab_x).
+    elevation = np.arctan2(a[:, 2], horiz)  # (arcsin loses precision near vertical)
+    # The approach in that frame is ab = (c a_x + s a_y, 0, a_z); the roll is the angle of the
+    # TCP's x axis xb (also in that frame) from +y about ab, towards ab x (+y) = (-ab_z, 0, ab_x).
     ab_x = c * a[:, 0] + s * a[:, 1]
     xb_x, xb_y = c * x[:, 0] + s * x[:, 1], c * x[:, 1] - s * x[:, 0]
     roll = np.arctan2(x[:, 2] * ab_x - xb_x * a[:, 2], xb_y)
@@ -67,10 +69,10 @@ def tcp_rotation(elevation: float, roll: float) -> np.ndarray:
 class ReachMap:
     """Fraction of reachable TCP poses on a grid over height, approach elevation and roll."""
 
-    heights: np.ndarray          # (H,) metres, ascending
-    elevations: np.ndarray       # (E,) radians, ascending, within [-pi/2, pi/2]
-    rolls: np.ndarray            # (R,) radians, evenly spaced over [-pi, pi)
-    values: np.ndarray           # (H, E, R) in [0, 1]
+    heights: np.ndarray  # (H,) metres, ascending
+    elevations: np.ndarray  # (E,) radians, ascending, within [-pi/2, pi/2]
+    rolls: np.ndarray  # (R,) radians, evenly spaced over [-pi, pi)
+    values: np.ndarray  # (H, E, R) in [0, 1]
     robot: str = ""
     arm: str = ""
 
@@ -80,13 +82,21 @@ class ReachMap:
         self.rolls = np.asarray(self.rolls, dtype=float)
         self.values = np.asarray(self.values, dtype=float)
         if self.values.shape != (len(self.heights), len(self.elevations), len(self.rolls)):
-            raise ValueError(f"reach map values {self.values.shape} do not match its axes "
-                             f"({len(self.heights)}, {len(self.elevations)}, {len(self.rolls)})")
-        if len(self.rolls) < 2 or not np.allclose(np.diff(self.rolls), 2 * np.pi / len(self.rolls)):
+            raise ValueError(
+                f"reach map values {self.values.shape} do not match its axes "
+                f"({len(self.heights)}, {len(self.elevations)}, {len(self.rolls)})"
+            )
+        if len(self.rolls) < 2 or not np.allclose(
+            np.diff(self.rolls), 2 * np.pi / len(self.rolls)
+        ):
             raise ValueError("reach map rolls must be evenly spaced over the full circle")
 
     def lookup(self, R: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """Interpolated reachability of TCP poses (rotations (N, 3, 3), heights (N,)); 0 outside the heights."""
+        """
+        Interpolated reachability of TCP poses (rotations (N, 3, 3), heights (N,)).
+
+        0 outside the heights.
+        """
         z = np.asarray(z, dtype=float).reshape(-1)
         e, r = placement_coordinates(R)
         ih, wh = _linear(self.heights, z)
@@ -95,8 +105,8 @@ class ReachMap:
         u = ((r - self.rolls[0]) * (n / (2 * np.pi))) % n
         ir = np.clip(np.floor(u).astype(np.intp), 0, n - 1)
         wr = u - ir
-        # Trilinear, as lerps along roll, then elevation, then height, on a table whose roll axis repeats
-        # its first entry at the end (periodic), read with flat indices.
+        # Trilinear, as lerps along roll, then elevation, then height, on a table whose roll axis
+        # repeats its first entry at the end (periodic), read with flat indices.
         table = np.concatenate([self.values, self.values[:, :, :1]], axis=2)
         se, sh = table.shape[2], table.shape[1] * table.shape[2]
         base = ih * sh + ie * se + ir
@@ -109,19 +119,36 @@ class ReachMap:
         def lerp(a, b, w):
             return a + w * (b - a)
 
-        out = lerp(lerp(along_roll(0), along_roll(se), we), lerp(along_roll(sh), along_roll(sh + se), we), wh)
+        out = lerp(
+            lerp(along_roll(0), along_roll(se), we),
+            lerp(along_roll(sh), along_roll(sh + se), we),
+            wh,
+        )
         inside = (z >= self.heights[0] - 1e-9) & (z <= self.heights[-1] + 1e-9)
         return np.where(inside, out, 0.0)
 
     def save(self, path) -> None:
-        np.savez_compressed(path, heights=self.heights, elevations=self.elevations, rolls=self.rolls,
-                            values=self.values.astype(np.float32), robot=self.robot, arm=self.arm)
+        np.savez_compressed(
+            path,
+            heights=self.heights,
+            elevations=self.elevations,
+            rolls=self.rolls,
+            values=self.values.astype(np.float32),
+            robot=self.robot,
+            arm=self.arm,
+        )
 
     @classmethod
     def load(cls, path) -> "ReachMap":
         with np.load(path) as d:
-            return cls(d["heights"], d["elevations"], d["rolls"], d["values"].astype(float),
-                       str(d["robot"]), str(d["arm"]))
+            return cls(
+                d["heights"],
+                d["elevations"],
+                d["rolls"],
+                d["values"].astype(float),
+                str(d["robot"]),
+                str(d["arm"]),
+            )
 
 
 def _linear(axis: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -146,6 +173,8 @@ def load_reach_map(name: str) -> ReachMap:
 
         p = config_path(name)
     if not p.is_file():
-        raise FileNotFoundError(f"reach map {name!r} not found (looked in config/); make it with "
-                                "python -m affordance_ros.robot.capability")
+        raise FileNotFoundError(
+            f"reach map {name!r} not found (looked in config/); make it with "
+            "python -m affordance_ros.robot.capability"
+        )
     return _load_cached(str(p.resolve()))

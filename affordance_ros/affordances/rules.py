@@ -1,4 +1,5 @@
-"""Affordance rules as text: parsing and dependency analysis.
+"""
+Affordance rules as text: parsing and dependency analysis.
 
 Grammar (case-insensitive keywords, left-associative, NOT binds tightest,
 then AND, then OR)::
@@ -11,6 +12,7 @@ A NAME is an affordance, a primitive property or a pair property (bimanual
 rules). ``both(e)`` evaluates the unimanual expression ``e`` at each of the
 two poses of a bimanual pose pair and ANDs the results (Eq. 2 with Eq. 11).
 """
+
 from __future__ import annotations
 
 import re
@@ -57,7 +59,9 @@ def tokenize(text: str) -> list[str]:
     while pos < len(text):
         m = _TOKEN.match(text, pos)
         if not m or m.end() == pos:
-            raise RuleError(f"cannot parse rule {text!r} at position {pos}: {text[pos:pos + 10]!r}")
+            raise RuleError(
+                f"cannot parse rule {text!r} at position {pos}: {text[pos:pos + 10]!r}"
+            )
         tokens.append(m.group("op") or m.group("name"))
         pos = m.end()
         while pos < len(text) and text[pos].isspace():
@@ -76,7 +80,9 @@ class _Parser:
 
     def take(self, expected=None):
         if self.i >= len(self.tokens):
-            raise RuleError(f"rule {self.text!r} ends early" + (f", expected {expected!r}" if expected else ""))
+            raise RuleError(
+                f"rule {self.text!r} ends early" + (f", expected {expected!r}" if expected else "")
+            )
         tok = self.tokens[self.i]
         if expected is not None and tok.lower() != expected:
             raise RuleError(f"rule {self.text!r}: expected {expected!r}, found {tok!r}")

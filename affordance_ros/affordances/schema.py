@@ -1,4 +1,7 @@
-"""The schema of a hierarchy file (``config/affordances.yaml``): its tables of functions and its checks.
+"""
+The schema of a hierarchy file (``config/affordances.yaml``).
+
+Its tables of functions and its checks.
 
 A hierarchy file has the sections ``hand`` (the embodiment,
 :class:`geometry.Hand`), ``sampling``, ``properties`` (per-primitive beliefs
@@ -10,6 +13,7 @@ properties), ``pair_properties`` (beliefs over pose pairs: ``span``) and
 The functions here read and check those sections; :class:`.hierarchy.Hierarchy`
 puts them together.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -23,16 +27,25 @@ KINDS = ("plane", "cylinder", "sphere")
 KIND_CODE = {k: i for i, k in enumerate(KINDS)}
 
 ELEMENTARY = {
-    "platform_grasp": lambda prim, pos, q, hand, planes, **kw: geometry.platform_grasp(prim, pos, q, hand, **kw),
+    "platform_grasp": lambda prim, pos, q, hand, planes, **kw: geometry.platform_grasp(
+        prim, pos, q, hand, **kw
+    ),
     "prismatic_grasp": geometry.prismatic_grasp,
     "spherical_grasp": geometry.spherical_grasp,
 }
-BATCHED = {"prismatic_grasp": geometry.prismatic_grasps, "spherical_grasp": geometry.spherical_grasps}
+BATCHED = {
+    "prismatic_grasp": geometry.prismatic_grasps,
+    "spherical_grasp": geometry.spherical_grasps,
+}
 """Elementary functions that take the poses of many primitives at once: ``fn(prims, counts, pos, q, ...)``."""
 PERIODIC = {"platform_grasp"}
 """Elementary functions that take ``period=K`` for a primitive's whole grid of positions x K orientations."""
-PROPERTIES = {"horizontal": geometry.horizontal, "vertical": geometry.vertical, "large": geometry.large,
-              "immobile": geometry.immobile}
+PROPERTIES = {
+    "horizontal": geometry.horizontal,
+    "vertical": geometry.vertical,
+    "large": geometry.large,
+    "immobile": geometry.immobile,
+}
 SCENE_PROPERTIES = {"immobile": geometry.immobile_all}
 """Properties that depend on the other primitives, evaluated for a whole scene at once (vectorized)."""
 NEEDS_SCENE = set(SCENE_PROPERTIES)
@@ -52,7 +65,11 @@ class AffordanceSpec:
 
 
 def load_properties(props: dict, source: str = "<dict>") -> dict:
-    """The ``properties`` section: function properties with certainty and params, or rules over them."""
+    """
+    Return the ``properties`` section.
+
+    Function properties with certainty and params, or rules over them.
+    """
     out = {}
     for name, p in props.items():
         if "rule" in p:
@@ -61,10 +78,16 @@ def load_properties(props: dict, source: str = "<dict>") -> dict:
             c = float(p.get("certainty", 1.0))
             if not 0.0 <= c <= 1.0:
                 raise RuleError(f"{source}: property {name!r}: certainty must lie in [0, 1]")
-            out[name] = {"function": p["function"], "certainty": c, "params": dict(p.get("params", {})),
-                         "description": p.get("description", "")}
+            out[name] = {
+                "function": p["function"],
+                "certainty": c,
+                "params": dict(p.get("params", {})),
+                "description": p.get("description", ""),
+            }
         else:
-            raise RuleError(f"{source}: property {name!r} needs a rule or a function in {sorted(PROPERTIES)}")
+            raise RuleError(
+                f"{source}: property {name!r} needs a rule or a function in {sorted(PROPERTIES)}"
+            )
     for name, p in out.items():
         if "rule" in p:
             unknown = names(p["rule"]) - set(out)
@@ -74,7 +97,9 @@ def load_properties(props: dict, source: str = "<dict>") -> dict:
     return out
 
 
-def load_affordances(affs: dict, properties: dict, pair_properties: dict, source: str = "<dict>") -> dict:
+def load_affordances(
+    affs: dict, properties: dict, pair_properties: dict, source: str = "<dict>"
+) -> dict:
     """The ``affordances`` section as :class:`AffordanceSpec` by name, every rule checked against the names it may use."""
     out = {}
     for name, a in affs.items():
@@ -90,10 +115,18 @@ def load_affordances(affs: dict, properties: dict, pair_properties: dict, source
                 raise RuleError(f"{source}: {name}: applies_to must list kinds from {KINDS}")
             if bimanual:
                 raise RuleError(f"{source}: {name}: elementary affordances are unimanual")
-            out[name] = AffordanceSpec(name, a.get("description", ""), kinds, False, fn, dict(a.get("params", {})))
+            out[name] = AffordanceSpec(
+                name, a.get("description", ""), kinds, False, fn, dict(a.get("params", {}))
+            )
         elif "rule" in a:
-            out[name] = AffordanceSpec(name, a.get("description", ""), frozenset(), bimanual,
-                                       rule_text=a["rule"], rule=parse(a["rule"]))
+            out[name] = AffordanceSpec(
+                name,
+                a.get("description", ""),
+                frozenset(),
+                bimanual,
+                rule_text=a["rule"],
+                rule=parse(a["rule"]),
+            )
         else:
             raise RuleError(f"{source}: affordance {name!r} needs 'elementary' or 'rule'")
     known = set(out) | set(properties) | set(pair_properties)
@@ -110,7 +143,9 @@ def load_affordances(affs: dict, properties: dict, pair_properties: dict, source
                 raise RuleError(f"{source}: {a.name}: both(...) needs bimanual: true")
             bad = names(a.rule) & set(pair_properties)
             if bad:
-                raise RuleError(f"{source}: {a.name}: pair properties {sorted(bad)} need bimanual: true")
+                raise RuleError(
+                    f"{source}: {a.name}: pair properties {sorted(bad)} need bimanual: true"
+                )
             bad = [n for n in names(a.rule) if n in out and out[n].bimanual]
             if bad:
                 raise RuleError(f"{source}: {a.name}: unimanual rule uses bimanual {bad}")
@@ -121,9 +156,15 @@ def check_bimanual(name, node, inside_both, affs, pair_properties, source: str =
     """A bimanual rule uses unimanual affordances only inside both(...) and nothing else there."""
     if isinstance(node, Name):
         if node.name in affs and not affs[node.name].bimanual and not inside_both:
-            raise RuleError(f"{source}: {name}: unimanual {node.name!r} must appear inside both(...)")
-        if inside_both and (node.name in pair_properties or (node.name in affs and affs[node.name].bimanual)):
-            raise RuleError(f"{source}: {name}: {node.name!r} is not unimanual, cannot be inside both(...)")
+            raise RuleError(
+                f"{source}: {name}: unimanual {node.name!r} must appear inside both(...)"
+            )
+        if inside_both and (
+            node.name in pair_properties or (node.name in affs and affs[node.name].bimanual)
+        ):
+            raise RuleError(
+                f"{source}: {name}: {node.name!r} is not unimanual, cannot be inside both(...)"
+            )
     elif isinstance(node, Both):
         check_bimanual(name, node.operand, True, affs, pair_properties, source)
     elif isinstance(node, Not):
@@ -134,7 +175,11 @@ def check_bimanual(name, node, inside_both, affs, pair_properties, source: str =
 
 
 def resolve_kinds(affordances: dict, order, source: str = "<dict>") -> None:
-    """Set each rule's primitive kinds (its domain): AND intersects operand kinds, OR unites them, NOT is any."""
+    """
+    Set each rule's primitive kinds (its domain).
+
+    AND intersects operand kinds, OR unites them, NOT is any.
+    """
     all_kinds = frozenset(KINDS)
 
     def kinds_of(node):
@@ -154,4 +199,6 @@ def resolve_kinds(affordances: dict, order, source: str = "<dict>") -> None:
         if a.rule is not None:
             a.kinds = kinds_of(a.rule)
             if not a.kinds:
-                raise RuleError(f"{source}: {n}: rule {a.rule_text!r} can hold on no primitive kind")
+                raise RuleError(
+                    f"{source}: {n}: rule {a.rule_text!r} can hold on no primitive kind"
+                )

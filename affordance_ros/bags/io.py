@@ -1,4 +1,5 @@
-"""Writing and reading rosbag2 bags (MCAP storage, metadata version 9) with rosbags; no rclpy.
+"""
+Writing and reading rosbag2 bags (MCAP storage, metadata version 9) with rosbags; no rclpy.
 
 Everything that can go wrong with a bag raises a :class:`BagError` subclass
 whose message names the bag and says what to do; the nodes print it and exit
@@ -8,6 +9,7 @@ Message types are resolved in rosbags' ROS 2 Jazzy typestore; a type missing
 from it is generated from the installed ``share/<package>/msg/<Type>.msg``
 definitions (every message package installed from the ROS wheels ships them).
 """
+
 from __future__ import annotations
 
 import importlib
@@ -25,9 +27,9 @@ from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.errors import WriterError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-BAG_VERSION = 9                     # what ROS 2 Jazzy's rosbag2 writes and reads
+BAG_VERSION = 9  # what ROS 2 Jazzy's rosbag2 writes and reads
 STORAGE = StoragePlugin.MCAP
-COMPRESSIONS = ("zstd", "none")     # zstd = MCAP chunk compression (rosbag2's zstd storage presets)
+COMPRESSIONS = ("zstd", "none")  # zstd = MCAP chunk compression (rosbag2's zstd storage presets)
 
 
 class BagError(Exception):
@@ -63,7 +65,9 @@ def normalize_type(msgtype: str) -> str:
     """``std_msgs/String`` or ``std_msgs/msg/String`` -> ``std_msgs/msg/String``."""
     m = _TYPE_RE.match(msgtype.strip())
     if not m:
-        raise UnknownMessageTypeError(f"{msgtype!r} is not a message type name (expected package/msg/Type)")
+        raise UnknownMessageTypeError(
+            f"{msgtype!r} is not a message type name (expected package/msg/Type)"
+        )
     return f"{m.group(1)}/msg/{m.group(3)}"
 
 
@@ -80,7 +84,12 @@ def _share_dirs(package: str) -> list[Path]:
 
         try:
             dirs.append(Path(get_package_share_directory(package)))
-        except (PackageNotFoundError, ValueError, LookupError, OSError):   # OSError: no AMENT_PREFIX_PATH
+        except (
+            PackageNotFoundError,
+            ValueError,
+            LookupError,
+            OSError,
+        ):  # OSError: no AMENT_PREFIX_PATH
             pass
     except ImportError:
         pass
@@ -99,20 +108,26 @@ def find_msg_file(msgtype: str) -> Path | None:
 
 
 def ensure_type(msgtype: str) -> str:
-    """Make ``msgtype`` (and what it references) known to :func:`typestore`; return its normalized name."""
+    """
+    Make ``msgtype`` (and what it references) known to :func:`typestore`.
+
+    return its normalized name.
+    """
     name = normalize_type(msgtype)
     store = typestore()
-    for _ in range(200):          # one round per missing referenced type
+    for _ in range(200):  # one round per missing referenced type
         if name not in store.fielddefs:
             _register_from_msg_file(name)
         try:
             store.generate_msgdef(name, ros_version=2)
             store.hash_rihs01(name)
             return name
-        except KeyError as exc:   # a referenced type is missing
+        except KeyError as exc:  # a referenced type is missing
             missing = str(exc.args[0]) if exc.args else ""
             if missing in store.fielddefs or not _TYPE_RE.match(missing):
-                raise UnknownMessageTypeError(f"message type {name}: cannot resolve its definition ({exc})") from None
+                raise UnknownMessageTypeError(
+                    f"message type {name}: cannot resolve its definition ({exc})"
+                ) from None
             _register_from_msg_file(normalize_type(missing), referenced_by=name)
     raise UnknownMessageTypeError(f"message type {name}: too many nested types")
 
@@ -123,34 +138,39 @@ def _register_from_msg_file(name: str, referenced_by: str | None = None) -> None
         via = f" (referenced by {referenced_by})" if referenced_by else ""
         pkg = name.split("/")[0]
         raise UnknownMessageTypeError(
-            f"unknown message type {name}{via}: not in rosbags' ROS 2 Jazzy typestore and no "
-            f"{pkg}/msg/{name.split('/')[-1]}.msg is installed; install the package that defines it")
+            f"unknown message type {name}{via}: not in rosbags' ROS 2 Jazzy typestore and no"
+            f" {pkg}/msg/{name.split('/')[-1]}.msg is installed; install the package that"
+            " defines it"
+        )
     try:
         typestore().register(get_types_from_msg(path.read_text(encoding="utf-8"), name))
-    except Exception as exc:      # rosbags raises its own parse errors
+    except Exception as exc:  # rosbags raises its own parse errors
         raise UnknownMessageTypeError(f"message type {name}: cannot parse {path}: {exc}") from None
 
 
 def type_hash(msgtype: str) -> str:
-    """The RIHS01 type description hash, as rosbag2 stores it."""
+    """Return the RIHS01 type description hash, as rosbag2 stores it."""
     return typestore().hash_rihs01(ensure_type(msgtype))
 
 
 def import_msg_class(msgtype: str):
-    """The generated Python class (``std_msgs/msg/String`` -> ``std_msgs.msg.String``)."""
+    """Return the generated Python class (``std_msgs/msg/String`` -> ``std_msgs.msg.String``)."""
     pkg, sub, name = normalize_type(msgtype).split("/")
     try:
         return getattr(importlib.import_module(f"{pkg}.{sub}"), name)
     except (ImportError, AttributeError):
         raise UnknownMessageTypeError(
-            f"unknown message type {pkg}/{sub}/{name}: the Python module {pkg}.{sub} has no {name} in this "
-            f"environment; install the package that defines it") from None
+            f"unknown message type {pkg}/{sub}/{name}: the Python module {pkg}.{sub} has no {name}"
+            " in this environment; install the package that defines it"
+        ) from None
 
 
 # --- writing ----------------------------------------------------------------------------------
 
+
 class BagWriter:
-    """A rosbag2 bag (MCAP storage, metadata version 9) being written.
+    """
+    A rosbag2 bag (MCAP storage, metadata version 9) being written.
 
     >>> with BagWriter("out") as bag:
     ...     conn = bag.add_topic("/chatter", "std_msgs/msg/String", qos=[...])
@@ -160,9 +180,13 @@ class BagWriter:
     def __init__(self, path, compression: str = "zstd", custom_data: dict | None = None):
         self.path = Path(path).expanduser()
         if compression not in COMPRESSIONS:
-            raise BagError(f"compression {compression!r}: expected one of {', '.join(COMPRESSIONS)}")
+            raise BagError(
+                f"compression {compression!r}: expected one of {', '.join(COMPRESSIONS)}"
+            )
         if self.path.exists():
-            raise BagExistsError(f"{self.path} exists already; choose another output (bags are never overwritten)")
+            raise BagExistsError(
+                f"{self.path} exists already; choose another output (bags are never overwritten)"
+            )
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=STORAGE)
         if compression == "zstd":
@@ -178,11 +202,17 @@ class BagWriter:
         self.closed = False
 
     def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = ()):
-        """Register a topic; ``qos`` = the publishers' offered profiles.  Returns the connection to write to."""
+        """
+        Register a topic.
+
+        ``qos`` = the publishers' offered profiles.  Returns the connection to write to.
+        """
         if topic in self.topics:
             raise BagError(f"{self.path}: topic {topic} added twice")
         name = ensure_type(msgtype)
-        conn = self._writer.add_connection(topic, name, typestore=typestore(), offered_qos_profiles=list(qos))
+        conn = self._writer.add_connection(
+            topic, name, typestore=typestore(), offered_qos_profiles=list(qos)
+        )
         self.topics[topic] = conn
         return conn
 
@@ -209,12 +239,13 @@ class BagWriter:
 
 # --- reading ----------------------------------------------------------------------------------
 
+
 @dataclass
 class TopicInfo:
     name: str
     msgtype: str
     message_count: int
-    qos: list = field(default_factory=list)     # offered_qos_profiles (rosbags Qos)
+    qos: list = field(default_factory=list)  # offered_qos_profiles (rosbags Qos)
     type_hash: str = ""
     connections: list = field(default_factory=list)
 
@@ -228,7 +259,7 @@ class BagInfo:
     start_ns: int
     end_ns: int
     message_count: int
-    topics: dict          # name -> TopicInfo
+    topics: dict  # name -> TopicInfo
     compression: str
     ros_distro: str | None
 
@@ -237,12 +268,16 @@ class BagInfo:
         return max(0, self.end_ns - self.start_ns)
 
     def summary(self) -> str:
-        lines = [f"{self.path}: rosbag2 v{self.version}, {self.storage}, {self.message_count} messages, "
-                 f"{self.duration_ns / 1e9:.3f} s"]
+        lines = [
+            f"{self.path}: rosbag2 v{self.version}, {self.storage}, {self.message_count} messages,"
+            f" {self.duration_ns / 1e9:.3f} s"
+        ]
         from .qos import describe
 
         for t in self.topics.values():
-            lines.append(f"  {t.name} ({t.msgtype}): {t.message_count} messages, {describe(t.qos)}")
+            lines.append(
+                f"  {t.name} ({t.msgtype}): {t.message_count} messages, {describe(t.qos)}"
+            )
         return "\n".join(lines)
 
 
@@ -254,11 +289,16 @@ def bag_dir(path) -> Path:
     if p.is_file():
         if (p.parent / "metadata.yaml").is_file():
             return p.parent
-        raise CorruptBagError(f"{p}: no metadata.yaml next to it: the recording was not closed cleanly "
-                              f"(recorder killed?) or this is not a rosbag2 bag")
+        raise CorruptBagError(
+            f"{p}: no metadata.yaml next to it: the recording was not closed cleanly "
+            "(recorder killed?) or this is not a rosbag2 bag"
+        )
     if not (p / "metadata.yaml").is_file():
-        hint = " (it holds storage files: the recorder was probably killed before closing the bag)" \
-            if any(p.glob("*.mcap")) or any(p.glob("*.db3")) else ""
+        hint = (
+            " (it holds storage files: the recorder was probably killed before closing the bag)"
+            if any(p.glob("*.mcap")) or any(p.glob("*.db3"))
+            else ""
+        )
         raise CorruptBagError(f"{p}: not a rosbag2 bag: no metadata.yaml{hint}")
     return p
 
@@ -272,30 +312,39 @@ def _load_metadata(path: Path) -> dict:
         meta["version"] = int(meta["version"])
         return meta
     except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
-        raise CorruptBagError(f"{path}/metadata.yaml: unreadable rosbag2 metadata ({type(exc).__name__}: {exc})") \
-            from None
+        raise CorruptBagError(
+            f"{path}/metadata.yaml: unreadable rosbag2 metadata ({type(exc).__name__}: {exc})"
+        ) from None
 
 
 def _reader_error(path: Path, exc: Exception) -> CorruptBagError:
-    return CorruptBagError(f"{path}: the bag is truncated or corrupt and cannot be read "
-                           f"({type(exc).__name__}: {exc})")
+    return CorruptBagError(
+        f"{path}: the bag is truncated or corrupt and cannot be read ({type(exc).__name__}: {exc})"
+    )
 
 
-# What the storage readers raise on damaged files: rosbags wraps most in ReaderError, but decompressors
-# (zstd, lz4), struct and the mcap library raise their own.  Any of them while reading = a damaged bag.
+# What the storage readers raise on damaged files: rosbags wraps most in ReaderError, but
+# decompressors (zstd, lz4), struct and the mcap library raise their own.  Any of them while
+# reading = a damaged bag.
 READ_ERRORS = (Exception,)
 
 
 class BagReader:
-    """An open bag: :attr:`info` and :meth:`messages`; damage surfaces as :class:`CorruptBagError`."""
+    """
+    An open bag: :attr:`info` and :meth:`messages`.
+
+    damage surfaces as :class:`CorruptBagError`.
+    """
 
     def __init__(self, path):
         self.path = bag_dir(path)
         meta = _load_metadata(self.path)
         version = meta["version"]
         if version > BAG_VERSION:
-            raise BagFormatError(f"{self.path}: rosbag2 metadata version {version} is newer than this reader "
-                                 f"supports ({BAG_VERSION}, ROS 2 Jazzy)")
+            raise BagFormatError(
+                f"{self.path}: rosbag2 metadata version {version} is newer than this reader "
+                f"supports ({BAG_VERSION}, ROS 2 Jazzy)"
+            )
         try:
             self._reader = Reader(self.path)
             self._reader.open()
@@ -306,20 +355,33 @@ class BagReader:
         for c in r.connections:
             t = topics.get(c.topic)
             if t is None:
-                t = topics[c.topic] = TopicInfo(c.topic, c.msgtype, 0, list(c.ext.offered_qos_profiles), c.digest)
+                t = topics[c.topic] = TopicInfo(
+                    c.topic, c.msgtype, 0, list(c.ext.offered_qos_profiles), c.digest
+                )
             elif t.msgtype != c.msgtype:
                 self.close()
-                raise BagFormatError(f"{self.path}: topic {c.topic} has two types ({t.msgtype}, {c.msgtype})")
+                raise BagFormatError(
+                    f"{self.path}: topic {c.topic} has two types ({t.msgtype}, {c.msgtype})"
+                )
             t.message_count += c.msgcount
             t.connections.append(c)
         count = r.message_count
-        self.info = BagInfo(self.path, version, str(meta.get("storage_identifier", "?")),
-                            list(meta.get("relative_file_paths") or []),
-                            r.start_time if count else 0, (r.end_time - 1) if count else 0, count, topics,
-                            str(meta.get("compression_mode") or ""), meta.get("ros_distro"))
+        self.info = BagInfo(
+            self.path,
+            version,
+            str(meta.get("storage_identifier", "?")),
+            list(meta.get("relative_file_paths") or []),
+            r.start_time if count else 0,
+            (r.end_time - 1) if count else 0,
+            count,
+            topics,
+            str(meta.get("compression_mode") or ""),
+            meta.get("ros_distro"),
+        )
 
-    def messages(self, topics: Sequence[str] | None = None, start_ns: int | None = None
-                 ) -> Iterator[tuple[TopicInfo, int, bytes]]:
+    def messages(
+        self, topics: Sequence[str] | None = None, start_ns: int | None = None
+    ) -> Iterator[tuple[TopicInfo, int, bytes]]:
         """``(topic, stamp_ns, serialized bytes)`` in stamp order, optionally only some topics / from a stamp."""
         infos = self.info.topics if topics is None else {n: self.info.topics[n] for n in topics}
         by_conn = {c.id: t for t in infos.values() for c in t.connections}
@@ -358,7 +420,11 @@ def read_messages(path, topics: Sequence[str] | None = None) -> list[tuple[str, 
 
 
 def check_types(info: BagInfo, topics: Sequence[str] | None = None) -> dict[str, object]:
-    """The Python message class of every (selected) topic; UnknownMessageTypeError lists every unknown one."""
+    """
+    Return the Python message class of every (selected) topic.
+
+    UnknownMessageTypeError lists every unknown one.
+    """
     classes, problems = {}, []
     for name in (info.topics if topics is None else topics):
         t = info.topics[name]

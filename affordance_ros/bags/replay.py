@@ -1,4 +1,5 @@
-"""Comparing a replay of a recorded session with the outputs recorded in it (used by CI).
+"""
+Comparing a replay of a recorded session with the outputs recorded in it (used by CI).
 
 Tolerances (documented in bags/README.md):
 
@@ -7,6 +8,7 @@ Tolerances (documented in bags/README.md):
 * belief grids: same poses (within 1e-6 m and 1e-6 in the quaternion
   components; they are float32 on the wire) and masses within 1e-9.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -32,12 +34,17 @@ def compare_primitives(recorded_msg, replayed_msg) -> list[str]:
     b = marker_array_to_primitives(replayed_msg)
     problems = []
     if [(p.kind, p.id) for p in a] != [(p.kind, p.id) for p in b]:
-        return [f"primitives differ: recorded {[(p.kind, p.id) for p in a]} vs replayed {[(p.kind, p.id) for p in b]}"]
+        return [
+            f"primitives differ: recorded {[(p.kind, p.id) for p in a]} vs replayed"
+            f" {[(p.kind, p.id) for p in b]}"
+        ]
     for p, q in zip(a, b):
         fa, fb = _flatten(p), _flatten(q)
         if fa.shape != fb.shape:
-            problems.append(f"primitive {p.id}: polygon has {len(p.polygon) if p.kind == 'plane' else '?'} vs "
-                            f"{len(q.polygon) if q.kind == 'plane' else '?'} vertices")
+            problems.append(
+                f"primitive {p.id}: polygon has {len(p.polygon) if p.kind == 'plane' else '?'} vs "
+                f"{len(q.polygon) if q.kind == 'plane' else '?'} vertices"
+            )
             continue
         err = float(np.max(np.abs(fa - fb))) if fa.size else 0.0
         if err > PRIMITIVE_TOLERANCE:

@@ -1,4 +1,5 @@
-"""The playback schedule of a bag: when each recorded message is due, and what the bag time is.
+"""
+The playback schedule of a bag: when each recorded message is due, and what the bag time is.
 
 Times are bag stamps in nanoseconds and wall offsets in seconds after
 playback started.  Playback begins at ``bag_start + start_offset``; a message
@@ -7,20 +8,21 @@ the same segment again, iteration ``k`` shifted by ``k * period`` where
 ``period = (bag_end - first) / rate`` (a segment of zero length, e.g. one
 message, loops once per second so a loop never busy-spins).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 NS = 1_000_000_000
-ZERO_SPAN_PERIOD = 1.0          # seconds between iterations of a zero-length looped segment
+ZERO_SPAN_PERIOD = 1.0  # seconds between iterations of a zero-length looped segment
 
 
 @dataclass(frozen=True)
 class Schedule:
-    bag_start: int              # ns, stamp of the bag's first message
-    bag_end: int                # ns, stamp of its last message
-    rate: float = 1.0           # playback speed factor (2 = twice as fast)
-    start_offset: float = 0.0   # seconds of bag time skipped at the start
+    bag_start: int  # ns, stamp of the bag's first message
+    bag_end: int  # ns, stamp of its last message
+    rate: float = 1.0  # playback speed factor (2 = twice as fast)
+    start_offset: float = 0.0  # seconds of bag time skipped at the start
     loop: bool = False
 
     def __post_init__(self):
@@ -72,10 +74,18 @@ class Schedule:
         elapsed = max(0.0, float(elapsed))
         if self.loop and self.period > 0:
             elapsed = elapsed % self.period
-        return min(self.bag_end, self.first + int(round(elapsed * self.rate * NS))) if not self.empty else self.first
+        return (
+            min(self.bag_end, self.first + int(round(elapsed * self.rate * NS)))
+            if not self.empty
+            else self.first
+        )
 
     def plan(self, stamps, iterations: int = 1) -> list[tuple[float, int]]:
-        """``(due, index)`` of every message played, for ``iterations`` loops (1 without loop): for tests/tools."""
+        """
+        ``(due, index)`` of every message played, for ``iterations`` loops (1 without loop).
+
+        For tests/tools.
+        """
         played = [(i, s) for i, s in enumerate(stamps) if self.plays(s)]
         played.sort(key=lambda x: x[1])
         out = []

@@ -25,6 +25,7 @@ f. 5 % random packet loss on the pilot's link (iptables statistic match).
 
 Timings are printed, never asserted (the test asserts the behaviour).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -46,8 +47,13 @@ from ..graph.runner import command
 from .hosts import UDP_PROFILE, Hosts, shared_memory_files
 
 REPO = Path(__file__).resolve().parents[2]
-PLACEMENT = {"pybullet_bridge": "robot", "primitive_extractor": "robot", "validation_executor": "robot",
-             "belief_evaluator": "workstation", "evidence_fusion": "workstation"}
+PLACEMENT = {
+    "pybullet_bridge": "robot",
+    "primitive_extractor": "robot",
+    "validation_executor": "robot",
+    "belief_evaluator": "workstation",
+    "evidence_fusion": "workstation",
+}
 ARM_PHASES = ("pre-grasp", "approach", "hand", "retreat", "home", "fingers")
 
 
@@ -87,7 +93,9 @@ class Probe:
             if ev is not None:
                 return ev
             if self.proc.poll() is not None:
-                raise RuntimeError(f"{self.name} exited ({self.proc.returncode}) while waiting for {what}")
+                raise RuntimeError(
+                    f"{self.name} exited ({self.proc.returncode}) while waiting for {what}"
+                )
             time.sleep(0.02)
         raise TimeoutError(f"{self.name}: timed out after {timeout:.0f} s waiting for {what}")
 
@@ -122,18 +130,29 @@ class Probe:
 class Deployment:
     """The kitchen graph placed on hosts (``placement``: node -> host), every node its own process."""
 
-    def __init__(self, hosts: Hosts, log_dir: Path, *, placement=None, graph="graph_kitchen.yaml",
-                 overrides: dict | None = None):
+    def __init__(
+        self,
+        hosts: Hosts,
+        log_dir: Path,
+        *,
+        placement=None,
+        graph="graph_kitchen.yaml",
+        overrides: dict | None = None,
+    ):
         self.hosts = hosts
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.journal = self.log_dir / "journal.jsonl"
         self.specs = {s.name: s for s in load_graph(graph)}
         # the graph file's own placement (its 'host' keys), as run_graph --host would start it
-        self.placement = dict(placement or {s.name: s.host or PLACEMENT[s.name] for s in self.specs.values()})
-        base = {"pybullet_bridge": {"camera_rate": 0.2},
-                "evidence_fusion": {"journal_path": str(self.journal), "status_period": 1.0},
-                "validation_executor": {"status_period": 0.5}}
+        self.placement = dict(
+            placement or {s.name: s.host or PLACEMENT[s.name] for s in self.specs.values()}
+        )
+        base = {
+            "pybullet_bridge": {"camera_rate": 0.2},
+            "evidence_fusion": {"journal_path": str(self.journal), "status_period": 1.0},
+            "validation_executor": {"status_period": 0.5},
+        }
         for name, params in {**base, **(overrides or {})}.items():
             self.specs[name].params.update(params)
         self.procs: dict[str, subprocess.Popen] = {}
@@ -146,8 +165,12 @@ class Deployment:
         path = self.log_dir / (f"{name}.log" if n == 0 else f"{name}.{n}.log")
         self.logs[name if n == 0 else f"{name}.{n}"] = path
         log = open(path, "w")
-        self.procs[name] = self.hosts.popen(self.placement[name], command(spec, prefer_install=False),
-                                            stdout=log, stderr=subprocess.STDOUT)
+        self.procs[name] = self.hosts.popen(
+            self.placement[name],
+            command(spec, prefer_install=False),
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
         log.close()
         return self.procs[name]
 
@@ -159,15 +182,24 @@ class Deployment:
 
     def log(self, name: str) -> str:
         """Every log of ``name`` (restarts included), oldest first."""
-        return "".join(p.read_text(errors="replace") for k, p in self.logs.items() if k.split(".")[0] == name)
+        return "".join(
+            p.read_text(errors="replace") for k, p in self.logs.items() if k.split(".")[0] == name
+        )
 
     def probe(self, host: str, name: str = "pilot_probe", names: str = "") -> Probe:
-        name = re.sub(r"\W", "_", name)           # a valid node name
+        name = re.sub(r"\W", "_", name)  # a valid node name
         argv = [sys.executable, "-m", "affordance_ros.bench.pilot_probe", "--node-name", name]
         if names:
             argv += ["--names", names]
-        p = self.hosts.popen(host, argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                             stderr=open(self.log_dir / f"{name}.err", "w"), text=True, bufsize=1)
+        p = self.hosts.popen(
+            host,
+            argv,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=open(self.log_dir / f"{name}.err", "w"),
+            text=True,
+            bufsize=1,
+        )
         probe = Probe(p, name)
         self.probes.append(probe)
         return probe
@@ -183,15 +215,23 @@ class Deployment:
                 return m
             p = self.procs.get(name)
             if p is not None and p.poll() is not None:
-                raise RuntimeError(f"{name} exited ({p.returncode}) while waiting for /{pattern}/:\n"
-                                   + self.log(name)[-2000:])
+                raise RuntimeError(
+                    f"{name} exited ({p.returncode}) while waiting for /{pattern}/:\n"
+                    + self.log(name)[-2000:]
+                )
             time.sleep(0.1)
-        raise TimeoutError(f"{name}: no /{pattern}/ in its log within {timeout:.0f} s:\n" + self.log(name)[-2000:])
+        raise TimeoutError(
+            f"{name}: no /{pattern}/ in its log within {timeout:.0f} s:\n" + self.log(name)[-2000:]
+        )
 
     def shared_memory(self) -> dict[str, list[str]]:
         """Fast DDS shared-memory files held by every running node and probe (empty lists: UDP only)."""
         out = {n: shared_memory_files(p.pid) for n, p in self.procs.items() if p.poll() is None}
-        out.update({pr.name: shared_memory_files(pr.proc.pid) for pr in self.probes if pr.proc.poll() is None})
+        out.update({
+            pr.name: shared_memory_files(pr.proc.pid)
+            for pr in self.probes
+            if pr.proc.poll() is None
+        })
         return out
 
     def stop(self) -> dict[str, int]:
@@ -212,6 +252,7 @@ class Deployment:
 
 # --- helpers ------------------------------------------------------------------------------------
 
+
 def journal_records(path: Path) -> list[dict]:
     if not Path(path).exists():
         return []
@@ -225,7 +266,12 @@ def same_beliefs(a: dict, b: dict, atol: float = 1e-6) -> list[str]:
     for n in sorted(names):
         for part in ("belief", "disbelief"):
             x, y = a.get(f"{n}/{part}"), b.get(f"{n}/{part}")
-            if x is None or y is None or x.shape != y.shape or not np.allclose(x, y, atol=atol, rtol=0):
+            if (
+                x is None
+                or y is None
+                or x.shape != y.shape
+                or not np.allclose(x, y, atol=atol, rtol=0)
+            ):
                 bad.append(n)
                 break
     return bad
@@ -243,7 +289,9 @@ def wait_same(p: Probe, q: Probe, tmp: Path, timeout: float, what: str) -> float
         if not bad and a:
             return time.monotonic() - t0
         if time.monotonic() > end:
-            raise TimeoutError(f"{what}: {p.name} and {q.name} still differ on {bad} after {timeout:.0f} s")
+            raise TimeoutError(
+                f"{what}: {p.name} and {q.name} still differ on {bad} after {timeout:.0f} s"
+            )
         time.sleep(0.5)
 
 
@@ -259,62 +307,130 @@ def observation_latency(pilot: Probe, poses: list, timeout: float = 60.0) -> lis
     """Observation from the pilot -> the updated g_prismatic belief at the pilot, seconds, for each pose."""
     out = []
     for i, (pos, q) in enumerate(poses):
-        obs = {"name": "g_prismatic", "position": [float(v) for v in pos], "quaternion": [float(v) for v in q],
-               "belief": 1.0 if i % 2 == 0 else 0.0, "disbelief": 0.0 if i % 2 == 0 else 1.0, "eta": 0.3,
-               "sigma_pos": 0.03, "sigma_rot": 0.2}
+        obs = {
+            "name": "g_prismatic",
+            "position": [float(v) for v in pos],
+            "quaternion": [float(v) for v in q],
+            "belief": 1.0 if i % 2 == 0 else 0.0,
+            "disbelief": 0.0 if i % 2 == 0 else 1.0,
+            "eta": 0.3,
+            "sigma_pos": 0.03,
+            "sigma_rot": 0.2,
+        }
         k = pilot.send("observe " + json.dumps(obs))
         sent = pilot.wait(lambda e: e["ev"] == "observed", timeout, "the observation sent", k)
-        got = pilot.wait(lambda e: e["ev"] == "change" and e["name"] == "g_prismatic" and e["t"] >= sent["sent"],
-                         timeout, "the updated g_prismatic belief", k)
+        got = pilot.wait(
+            lambda e: e["ev"] == "change"
+            and e["name"] == "g_prismatic"
+            and e["t"] >= sent["sent"],
+            timeout,
+            "the updated g_prismatic belief",
+            k,
+        )
         out.append(got["t"] - sent["sent"])
     return out
 
 
 def late_join(dep: Deployment, host: str, name: str, timeout: float) -> dict:
-    """A fresh pilot probe on ``host``: seconds from its start to every belief complete, bytes received.
+    """
+    Return a fresh pilot probe on ``host``.
 
-    ``complete`` is False (and ``seconds`` the time waited) when not every belief arrived within ``timeout``.
+    Seconds from its start to every belief complete, bytes received.
+
+    ``complete`` is False (and ``seconds`` the time waited) when not every belief arrived within
+    ``timeout``.
     """
     pr = dep.probe(host, name)
     start = pr.wait(lambda e: e["ev"] == "start", 120, "the probe's start")
     try:
         done = pr.wait(lambda e: e["ev"] == "all", timeout, "every belief")
     except TimeoutError:
-        return {"probe": pr, "complete": False, "seconds": time.monotonic() - start["t"], "bytes": None,
-                "grids": len({e["name"] for e in pr.snapshot() if e["ev"] == "change"})}
-    return {"probe": pr, "complete": True, "seconds": done["t"] - start["t"], "bytes": done["bytes"], "grids": 15}
+        return {
+            "probe": pr,
+            "complete": False,
+            "seconds": time.monotonic() - start["t"],
+            "bytes": None,
+            "grids": len({e["name"] for e in pr.snapshot() if e["ev"] == "change"}),
+        }
+    return {
+        "probe": pr,
+        "complete": True,
+        "seconds": done["t"] - start["t"],
+        "bytes": done["bytes"],
+        "grids": 15,
+    }
 
 
 def _stats(xs) -> dict:
     xs = list(xs)
-    return {"n": len(xs), "median": statistics.median(xs) if xs else None, "max": max(xs) if xs else None,
-            "values": xs}
+    return {
+        "n": len(xs),
+        "median": statistics.median(xs) if xs else None,
+        "max": max(xs) if xs else None,
+        "values": xs,
+    }
 
 
 # --- the scenarios --------------------------------------------------------------------------------
 
+
 def scenario_a(dep: Deployment, pilot: Probe, ws: Probe, timeout: float = 300.0) -> dict:
-    """The graph across the hosts: every belief at the pilot, UDP only, an experiment fused, render_beliefs."""
+    """
+    Return the graph across the hosts.
+
+    Every belief at the pilot, UDP only, an experiment fused, render_beliefs.
+    """
     t_all = pilot.wait(lambda e: e["ev"] == "all", timeout, "every belief at the pilot")
     ws.wait(lambda e: e["ev"] == "all", timeout, "every belief at the workstation")
     shm = dep.shared_memory()
-    st = pilot.wait(lambda e: e["ev"] == "status" and e["state"].startswith(("waiting: ", "reach check", "planning")),
-                    timeout, "the executor at work (its status at the pilot)")
+    st = pilot.wait(
+        lambda e: e["ev"] == "status"
+        and e["state"].startswith(("waiting: ", "reach check", "planning")),
+        timeout,
+        "the executor at work (its status at the pilot)",
+    )
     out = dep.log_dir / "render"
     log = open(dep.log_dir / "render_beliefs.log", "w")
-    r = dep.hosts.popen("pilot", [sys.executable, "-m", "affordance_ros.nodes.render_beliefs", "--ros-args",
-                                  "-p", "affordances:=['g_prismatic']", "-p", f"output_dir:={out}",
-                                  "-p", "timeout:=60.0"], stdout=log, stderr=subprocess.STDOUT)
+    r = dep.hosts.popen(
+        "pilot",
+        [
+            sys.executable,
+            "-m",
+            "affordance_ros.nodes.render_beliefs",
+            "--ros-args",
+            "-p",
+            "affordances:=['g_prismatic']",
+            "-p",
+            f"output_dir:={out}",
+            "-p",
+            "timeout:=60.0",
+        ],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
     code = r.wait(120)
     log.close()
-    return {"all_beliefs_s": t_all["t"] - dep.t0, "all_beliefs_bytes": t_all["bytes"],
-            "executor_working_s": st["t"] - dep.t0, "executor_state": st["state"], "shared_memory": shm,
-            "render_code": code, "rendered": sorted(str(p) for p in out.glob("*.png")),
-            "counters": {h: dep.hosts.counters(h) for h in dep.hosts.names}}
+    return {
+        "all_beliefs_s": t_all["t"] - dep.t0,
+        "all_beliefs_bytes": t_all["bytes"],
+        "executor_working_s": st["t"] - dep.t0,
+        "executor_state": st["state"],
+        "shared_memory": shm,
+        "render_code": code,
+        "rendered": sorted(str(p) for p in out.glob("*.png")),
+        "counters": {h: dep.hosts.counters(h) for h in dep.hosts.names},
+    }
 
 
-def scenario_d(dep: Deployment, pilot: Probe, ws: Probe, tmp: Path, phase: str = "home", hold: float = 7.0,
-               timeout: float = 300.0) -> dict:
+def scenario_d(
+    dep: Deployment,
+    pilot: Probe,
+    ws: Probe,
+    tmp: Path,
+    phase: str = "home",
+    hold: float = 7.0,
+    timeout: float = 300.0,
+) -> dict:
     """The workstation's link down from the arm's ``phase`` of an experiment until ``hold`` s after its outcome.
 
     Taken down late in the experiment (the participants' 20 s lease has not run out when the outcome
@@ -323,17 +439,23 @@ def scenario_d(dep: Deployment, pilot: Probe, ws: Probe, tmp: Path, phase: str =
     observation waits for it. Either way it must be fused once when the link is back.
     """
     k, kw = len(pilot.snapshot()), len(ws.snapshot())
-    pilot.wait(lambda e: e["ev"] == "status" and phase in e["state"], timeout,
-               f"the experiment's '{phase}' phase", k)
+    pilot.wait(
+        lambda e: e["ev"] == "status" and phase in e["state"],
+        timeout,
+        f"the experiment's '{phase}' phase",
+        k,
+    )
     pos = len(dep.log("validation_executor"))
     fpos = len(dep.log("evidence_fusion"))
     records_before = len(journal_records(dep.journal))
     dep.hosts.link("workstation", False)
     t_down = time.monotonic()
     try:
-        outcome = dep.wait_log("validation_executor", r"experiment (\d+) on primitive \d+: ([a-z_]+)", timeout, pos)
+        outcome = dep.wait_log(
+            "validation_executor", r"experiment (\d+) on primitive \d+: ([a-z_]+)", timeout, pos
+        )
         t_outcome = time.monotonic()
-        time.sleep(hold)                  # the scenario: the link stays down this long after the outcome
+        time.sleep(hold)  # the scenario: the link stays down this long after the outcome
     finally:
         dep.hosts.link("workstation", True)
     t_up = time.monotonic()
@@ -341,30 +463,57 @@ def scenario_d(dep: Deployment, pilot: Probe, ws: Probe, tmp: Path, phase: str =
     rid = m.group(1)
     t_confirmed = time.monotonic()
     end = time.monotonic() + 60
-    while not any(r.get("id") == rid for r in journal_records(dep.journal)) and time.monotonic() < end:
+    while (
+        not any(r.get("id") == rid for r in journal_records(dep.journal))
+        and time.monotonic() < end
+    ):
         time.sleep(0.1)
     records = journal_records(dep.journal)
     mine = [r for r in records if r.get("id") == rid]
     stamp = mine[0]["stamp"] if mine else None
-    # The echo is volatile: the workstation's own subscriber sees every one; the pilot only those published
-    # after its subscription matched again (a lease that ran out while the link was down is rediscovered).
-    ws.wait(lambda e: e["ev"] == "accepted" and e["stamp"] == stamp, 120, "the accepted echo at the workstation", kw)
+    # The echo is volatile: the workstation's own subscriber sees every one; the pilot only those
+    # published after its subscription matched again (a lease that ran out while the link was down
+    # is rediscovered).
+    ws.wait(
+        lambda e: e["ev"] == "accepted" and e["stamp"] == stamp,
+        120,
+        "the accepted echo at the workstation",
+        kw,
+    )
     consistent_s = wait_same(pilot, ws, tmp, 120, "after the workstation's link came back")
     ws_accepted = [e for e in ws.snapshot()[kw:] if e["ev"] == "accepted" and e["stamp"] == stamp]
-    pilot_accepted = [e for e in pilot.snapshot()[k:] if e["ev"] == "accepted" and e["stamp"] == stamp]
+    pilot_accepted = [
+        e for e in pilot.snapshot()[k:] if e["ev"] == "accepted" and e["stamp"] == stamp
+    ]
     exlog = dep.log("validation_executor")[pos:]
-    return {"experiment": int(outcome.group(1)), "outcome": outcome.group(2), "request_id": rid,
-            "link_down_s": t_up - t_down, "down_before_outcome_s": t_outcome - t_down,
-            "service_lost": "not available yet" in exlog, "confirmed_after_up_s": t_confirmed - t_up,
-            "consistent_after_confirm_s": consistent_s, "journal_records_with_id": len(mine),
-            "journal_records_added": len(records) - records_before, "ws_accepted_echoes": len(ws_accepted),
-            "pilot_accepted_echoes": len(pilot_accepted),
-            "executor_retries": len(re.findall(r"retrying \(attempt", exlog)),
-            "fusion_not_fused_again": len(re.findall(r"not fused again", dep.log("evidence_fusion")[fpos:]))}
+    return {
+        "experiment": int(outcome.group(1)),
+        "outcome": outcome.group(2),
+        "request_id": rid,
+        "link_down_s": t_up - t_down,
+        "down_before_outcome_s": t_outcome - t_down,
+        "service_lost": "not available yet" in exlog,
+        "confirmed_after_up_s": t_confirmed - t_up,
+        "consistent_after_confirm_s": consistent_s,
+        "journal_records_with_id": len(mine),
+        "journal_records_added": len(records) - records_before,
+        "ws_accepted_echoes": len(ws_accepted),
+        "pilot_accepted_echoes": len(pilot_accepted),
+        "executor_retries": len(re.findall(r"retrying \(attempt", exlog)),
+        "fusion_not_fused_again": len(
+            re.findall(r"not fused again", dep.log("evidence_fusion")[fpos:])
+        ),
+    }
 
 
-def scenario_e(dep: Deployment, pilot: Probe, ws: Probe, tmp: Path, timeout: float = 180.0) -> dict:
-    """evidence_fusion killed with SIGKILL and started again on the workstation: the journal restores it."""
+def scenario_e(
+    dep: Deployment, pilot: Probe, ws: Probe, tmp: Path, timeout: float = 180.0
+) -> dict:
+    """
+    evidence_fusion killed with SIGKILL and started again on the workstation.
+
+    The journal restores it.
+    """
     wait_same(pilot, ws, tmp, 120, "before the kill")
     before = pilot.dump(tmp / "before_kill.npz")
     n_records = len(journal_records(dep.journal))
@@ -377,50 +526,99 @@ def scenario_e(dep: Deployment, pilot: Probe, ws: Probe, tmp: Path, timeout: flo
     others = {n: a for n, a in dep.alive().items() if n != "evidence_fusion"}
     pos = len(dep.log("evidence_fusion"))
     dep.start("evidence_fusion")
-    m = dep.wait_log("evidence_fusion", r"restored (\d+) observation\(s\) from (\d+) record", 60, pos)
+    m = dep.wait_log(
+        "evidence_fusion", r"restored (\d+) observation\(s\) from (\d+) record", 60, pos
+    )
     restored = [int(m.group(1)), int(m.group(2))]
-    got = pilot.wait(lambda e: e["ev"] == "change" and e["name"] == "g_prismatic" and e["full"], timeout,
-                     "the restarted fusion's g_prismatic at the pilot", k)
+    got = pilot.wait(
+        lambda e: e["ev"] == "change" and e["name"] == "g_prismatic" and e["full"],
+        timeout,
+        "the restarted fusion's g_prismatic at the pilot",
+        k,
+    )
     consistent_s = wait_same(pilot, ws, tmp, 120, "after the restart")
     after = pilot.dump(tmp / "after_restart.npz")
-    return {"exit_code": dead, "others_alive_after_kill": others, "others_alive_now": {
-                n: a for n, a in dep.alive().items() if n != "evidence_fusion"},
-            "journal_records": n_records, "restored_observations": restored[0], "restored_records": restored[1],
-            "kill_to_pilot_s": got["t"] - t_kill, "consistent_after_s": consistent_s,
-            "differs_from_before": same_beliefs(before, after)}
+    return {
+        "exit_code": dead,
+        "others_alive_after_kill": others,
+        "others_alive_now": {n: a for n, a in dep.alive().items() if n != "evidence_fusion"},
+        "journal_records": n_records,
+        "restored_observations": restored[0],
+        "restored_records": restored[1],
+        "kill_to_pilot_s": got["t"] - t_kill,
+        "consistent_after_s": consistent_s,
+        "differs_from_before": same_beliefs(before, after),
+    }
 
 
-def scenario_c(dep: Deployment, pilot: Probe, ws: Probe, tmp: Path, poses: list, down: float = 10.0) -> dict:
-    """The pilot's link down for ``down`` s while the belief changes; then up: time until the pilot is current."""
+def scenario_c(
+    dep: Deployment, pilot: Probe, ws: Probe, tmp: Path, poses: list, down: float = 10.0
+) -> dict:
+    """
+    Return the pilot's link down for ``down`` s while the belief changes.
+
+    then up: time until the pilot is current.
+    """
     wait_same(pilot, ws, tmp, 120, "before the pilot's link went down")
     dep.hosts.link("pilot", False)
     t_down = time.monotonic()
     try:
         k_ws, k_p = len(ws.snapshot()), len(pilot.snapshot())
-        for i, (pos, q) in enumerate(poses):               # the workstation's probe states evidence meanwhile
-            ws.send("observe " + json.dumps({"name": "g_prismatic", "position": [float(v) for v in pos],
-                                             "quaternion": [float(v) for v in q], "belief": float(i % 2 == 0),
-                                             "disbelief": float(i % 2 == 1), "eta": 0.3}))
-        ws.wait(lambda e: e["ev"] == "change" and e["name"] == "g_prismatic", 60, "a change at the workstation",
-                k_ws)
+        for i, (pos, q) in enumerate(poses):  # the workstation's probe states evidence meanwhile
+            ws.send(
+                "observe " + json.dumps({
+                    "name": "g_prismatic",
+                    "position": [float(v) for v in pos],
+                    "quaternion": [float(v) for v in q],
+                    "belief": float(i % 2 == 0),
+                    "disbelief": float(i % 2 == 1),
+                    "eta": 0.3,
+                })
+            )
+        ws.wait(
+            lambda e: e["ev"] == "change" and e["name"] == "g_prismatic",
+            60,
+            "a change at the workstation",
+            k_ws,
+        )
         rest = down - (time.monotonic() - t_down)
         if rest > 0:
-            time.sleep(rest)                                 # the scenario: the link stays down this long
+            time.sleep(rest)  # the scenario: the link stays down this long
         changes_ws = sum(1 for e in ws.snapshot()[k_ws:] if e["ev"] == "change")
         changes_pilot_down = sum(1 for e in pilot.snapshot()[k_p:] if e["ev"] == "change")
     finally:
         dep.hosts.link("pilot", True)
     t_up = time.monotonic()
     caught = wait_same(pilot, ws, tmp, 120, "after the pilot's link came back")
-    return {"down_s": t_up - t_down, "changes_at_workstation": changes_ws, "changes_at_pilot_while_down":
-            changes_pilot_down, "current_after_up_s": caught,
-            "pilot_updates_after_up": sum(1 for e in pilot.snapshot()[k_p:] if e["ev"] == "change" and not e["full"]),
-            "pilot_full_after_up": sum(1 for e in pilot.snapshot()[k_p:] if e["ev"] == "change" and e["full"])}
+    return {
+        "down_s": t_up - t_down,
+        "changes_at_workstation": changes_ws,
+        "changes_at_pilot_while_down": changes_pilot_down,
+        "current_after_up_s": caught,
+        "pilot_updates_after_up": sum(
+            1 for e in pilot.snapshot()[k_p:] if e["ev"] == "change" and not e["full"]
+        ),
+        "pilot_full_after_up": sum(
+            1 for e in pilot.snapshot()[k_p:] if e["ev"] == "change" and e["full"]
+        ),
+    }
 
 
-def scenario_link(dep: Deployment, label: str, poses: list, *, mbit=None, loss=None, host="pilot",
-                  timeout: float = 300.0) -> dict:
-    """A late-joining pilot on a limited (``mbit``) or lossy (``loss``) link: time to every belief, latency."""
+def scenario_link(
+    dep: Deployment,
+    label: str,
+    poses: list,
+    *,
+    mbit=None,
+    loss=None,
+    host="pilot",
+    timeout: float = 300.0,
+) -> dict:
+    """
+    Return a late-joining pilot on a limited (``mbit``) or lossy (``loss``) link.
+
+    Time to every belief, latency.
+    """
     if mbit is not None:
         dep.hosts.limit(host, mbit)
     if loss is not None:
@@ -437,21 +635,47 @@ def scenario_link(dep: Deployment, label: str, poses: list, *, mbit=None, loss=N
         if loss is not None:
             dep.hosts.loss(host, None)
     c1 = dep.hosts.counters(host)
-    return {"label": label, "mbit": mbit, "loss": loss, "complete": lj["complete"], "grids": lj["grids"],
-            "all_beliefs_s": lj["seconds"], "bytes": lj["bytes"],
-            "latency": _stats(lat), "dropped_packets": dropped,
-            "rx_bytes": c1["rx_bytes"] - c0["rx_bytes"], "rx_packets": c1["rx_packets"] - c0["rx_packets"]}
+    return {
+        "label": label,
+        "mbit": mbit,
+        "loss": loss,
+        "complete": lj["complete"],
+        "grids": lj["grids"],
+        "all_beliefs_s": lj["seconds"],
+        "bytes": lj["bytes"],
+        "latency": _stats(lat),
+        "dropped_packets": dropped,
+        "rx_bytes": c1["rx_bytes"] - c0["rx_bytes"],
+        "rx_packets": c1["rx_packets"] - c0["rx_packets"],
+    }
 
 
 # --- the command line -----------------------------------------------------------------------------
 
-def across(tmp: Path, rates, repeat: int, n_obs: int, loss: float, log, *, profile=None,
-           only: str = "adecbf", join_timeout: float = 120.0) -> dict:
-    """The three-host runs; ``profile``: the workstation's Fast DDS profile (default: the paced one)."""
+
+def across(
+    tmp: Path,
+    rates,
+    repeat: int,
+    n_obs: int,
+    loss: float,
+    log,
+    *,
+    profile=None,
+    only: str = "adecbf",
+    join_timeout: float = 120.0,
+) -> dict:
+    """
+    Return the three-host runs.
+
+    ``profile``: the workstation's Fast DDS profile (default: the paced one).
+    """
     profiles = {"workstation": Path(profile).resolve()} if profile else None
     with Hosts(profiles=profiles) as hosts:
         res: dict = {"profile": {h: str(hosts.profiles.get(h, UDP_PROFILE)) for h in hosts.names}}
-        dep = Deployment(hosts, tmp / "three_hosts", overrides={"validation_executor": {"max_experiments": 1}})
+        dep = Deployment(
+            hosts, tmp / "three_hosts", overrides={"validation_executor": {"max_experiments": 1}}
+        )
         dep.start_all()
         pilot, ws = dep.probe("pilot", "pilot_probe"), dep.probe("workstation", "ws_probe")
         try:
@@ -470,7 +694,9 @@ def across(tmp: Path, rates, repeat: int, n_obs: int, loss: float, log, *, profi
             res["b"], res["f"] = [], []
             for _ in range(repeat if "b" in only else 0):
                 for mbit in [None, *rates]:
-                    r = scenario_link(dep, f"{mbit or 'free'}", poses, mbit=mbit, timeout=join_timeout)
+                    r = scenario_link(
+                        dep, f"{mbit or 'free'}", poses, mbit=mbit, timeout=join_timeout
+                    )
                     res["b"].append(r)
                     log(f"b: {json.dumps(r)}")
             for _ in range(repeat if "f" in only else 0):
@@ -486,14 +712,19 @@ def one_host(tmp: Path, repeat: int, n_obs: int, log) -> dict:
     """The same graph and pilot in one namespace with the default profile (shared memory + UDP)."""
     res: dict = {}
     with Hosts(("one",), udp_only=False) as hosts:
-        dep = Deployment(hosts, tmp / "one_host", placement={n: "one" for n in PLACEMENT},
-                         overrides={"validation_executor": {"max_experiments": 1}})
+        dep = Deployment(
+            hosts,
+            tmp / "one_host",
+            placement={n: "one" for n in PLACEMENT},
+            overrides={"validation_executor": {"max_experiments": 1}},
+        )
         dep.start_all()
         ws = dep.probe("one", "ws_probe")
         try:
             ws.wait(lambda e: e["ev"] == "all", 300, "every belief")
             res["shared_memory"] = dep.shared_memory()
-            # as on three hosts, where b runs after d's experiment: measure once the executor is done
+            # as on three hosts, where b runs after d's experiment: measure once the executor is
+            # done
             dep.wait_log("validation_executor", r"validation finished", 900)
             poses = observation_poses(ws, tmp, n_obs)
             res["b"] = [scenario_link(dep, "one_host", poses, host="one") for _ in range(repeat)]
@@ -506,18 +737,34 @@ def one_host(tmp: Path, repeat: int, n_obs: int, log) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="across_hosts", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--rates", default="100,20", help="pilot link rates in Mbit/s (comma-separated)")
+    ap.add_argument(
+        "--rates", default="100,20", help="pilot link rates in Mbit/s (comma-separated)"
+    )
     ap.add_argument("--repeat", type=int, default=2, help="late joins per link setting")
     ap.add_argument("--observations", type=int, default=6, help="pilot observations per late join")
     ap.add_argument("--loss", type=float, default=0.05, help="random loss on the pilot's link (f)")
     ap.add_argument("--no-one-host", action="store_true", help="skip the one-host reference")
     ap.add_argument("--only-one-host", action="store_true", help="only the one-host reference")
-    ap.add_argument("--profile", type=Path, default=None, help="Fast DDS profile of the workstation (default "
-                    "config/fastdds_udp_paced.xml; config/fastdds_udp.xml for the unpaced comparison)")
+    ap.add_argument(
+        "--profile",
+        type=Path,
+        default=None,
+        help=(
+            "Fast DDS profile of the workstation (default "
+            "config/fastdds_udp_paced.xml; config/fastdds_udp.xml for the unpaced comparison)"
+        ),
+    )
     ap.add_argument("--only", default="adecbf", help="scenarios to run (a always runs)")
-    ap.add_argument("--join-timeout", type=float, default=120.0, help="seconds a late pilot waits for every belief")
+    ap.add_argument(
+        "--join-timeout",
+        type=float,
+        default=120.0,
+        help="seconds a late pilot waits for every belief",
+    )
     ap.add_argument("--out", type=Path, default=None, help="write every figure as JSON here")
-    ap.add_argument("--tmp", type=Path, default=None, help="logs and dumps (default: a new temporary folder)")
+    ap.add_argument(
+        "--tmp", type=Path, default=None, help="logs and dumps (default: a new temporary folder)"
+    )
     args = ap.parse_args(argv)
     import tempfile
 
@@ -530,9 +777,23 @@ def main(argv=None) -> int:
 
     log(f"logs in {tmp}")
     rates = [float(r) for r in args.rates.split(",") if r]
-    res = {"three_hosts": {"b": [], "f": [], "profile": {}}} if args.only_one_host else {
-        "three_hosts": across(tmp, rates, args.repeat, args.observations, args.loss, log, profile=args.profile,
-                              only=args.only, join_timeout=args.join_timeout)}
+    res = (
+        {"three_hosts": {"b": [], "f": [], "profile": {}}}
+        if args.only_one_host
+        else {
+            "three_hosts": across(
+                tmp,
+                rates,
+                args.repeat,
+                args.observations,
+                args.loss,
+                log,
+                profile=args.profile,
+                only=args.only,
+                join_timeout=args.join_timeout,
+            )
+        }
+    )
     if not args.no_one_host:
         res["one_host"] = one_host(tmp, args.repeat, args.observations, log)
     if args.out:
@@ -543,14 +804,21 @@ def main(argv=None) -> int:
 
 def print_table(res: dict) -> None:
     rows = []
-    for r in res["three_hosts"]["b"] + res["three_hosts"]["f"] + res.get("one_host", {}).get("b", []):
-        name = {"one_host": "one host (shared memory)", "free": "3 hosts, pilot link unlimited",
-                "loss": f"3 hosts, pilot link {100 * (r['loss'] or 0):g} % packet loss"}.get(
-            r["label"], f"3 hosts, pilot link {r['label']} Mbit/s")
+    for r in (
+        res["three_hosts"]["b"] + res["three_hosts"]["f"] + res.get("one_host", {}).get("b", [])
+    ):
+        name = {
+            "one_host": "one host (shared memory)",
+            "free": "3 hosts, pilot link unlimited",
+            "loss": f"3 hosts, pilot link {100 * (r['loss'] or 0):g} % packet loss",
+        }.get(r["label"], f"3 hosts, pilot link {r['label']} Mbit/s")
         rows.append((name, r))
     print(f"\nFast DDS profiles of the 3 hosts: {res['three_hosts']['profile']}")
-    print("| setting | every belief at a late pilot (s) | MB of beliefs / MB on the pilot's eth0 | "
-          "observation -> belief at the pilot, median / max (ms) | packets dropped |\n|---|---:|---:|---:|---:|")
+    print(
+        "| setting | every belief at a late pilot (s) | MB of beliefs / MB on the pilot's eth0 |"
+        " observation -> belief at the pilot, median / max (ms) | packets dropped"
+        " |\n|---|---:|---:|---:|---:|"
+    )
     for name, r in rows:
         if r["complete"]:
             s = f"{r['all_beliefs_s']:.1f}"

@@ -1,4 +1,5 @@
-"""Benchmark of visual affordance detection (step S4) and of evidence fusion (a script, not a test).
+"""
+Benchmark of visual affordance detection (step S4) and of evidence fusion (a script, not a test).
 
 Part 1, the belief evaluator: every affordance of config/affordances.yaml
 over the primitives ARMAR-III perceives in the simulated kitchen (640x480
@@ -15,6 +16,7 @@ memory with 10^6-pose grids for 8 affordances.
 
     python -m affordance_ros.bench.affordances [--repeats 9] [--plot docs/img/affordance_times.png]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,7 +34,11 @@ def kitchen_primitives(width: int = 640, height: int = 480):
     w = SimWorld("armar3", "kitchen", camera={"width": width, "height": height})
     try:
         fr = w.render_camera(exclude_robot=True)
-        return PrimitiveExtractor(track=False).extract(fr.points, sensor_origin=fr.pose[:3, 3]).primitives
+        return (
+            PrimitiveExtractor(track=False)
+            .extract(fr.points, sensor_origin=fr.pose[:3, 3])
+            .primitives
+        )
     finally:
         w.close()
 
@@ -43,7 +49,8 @@ def time_evaluation(h, prims, repeats: int) -> dict:
 
     samples, totals, per = [], [], {n: [] for n in h.order}
     for _ in range(repeats):
-        # Every repeat as a new scene would be: nothing memoized from the previous one (plane edges).
+        # Every repeat as a new scene would be: nothing memoized from the previous one (plane
+        # edges).
         geometry.clear_caches()
         t0 = time.perf_counter()
         scene = h.sample(prims)
@@ -55,7 +62,9 @@ def time_evaluation(h, prims, repeats: int) -> dict:
                 ts = time.perf_counter()
                 elementary[n] = h.elementary_grid(n, scene, layout[n], 0.5)
                 per[n].append(time.perf_counter() - ts)
-        props = PropertyTable(h.property_masses(scene.primitives), [p.id for p in scene.primitives])
+        props = PropertyTable(
+            h.property_masses(scene.primitives), [p.id for p in scene.primitives]
+        )
         clock = {"t": time.perf_counter()}
 
         def hook(name, grid):
@@ -69,10 +78,15 @@ def time_evaluation(h, prims, repeats: int) -> dict:
         t2 = time.perf_counter()
         samples.append(t1 - t0)
         totals.append(t2 - t1)
-    return {"sample": float(np.median(samples)), "evaluate": float(np.median(totals)),
-            "both": float(np.median(np.add(samples, totals))),
-            "per": {n: float(np.median(v)) for n, v in per.items()}, "poses": len(scene.poses),
-            "pairs": len(scene.pairs), "grid_sizes": {n: len(layout[n].scene_index) for n in layout}}
+    return {
+        "sample": float(np.median(samples)),
+        "evaluate": float(np.median(totals)),
+        "both": float(np.median(np.add(samples, totals))),
+        "per": {n: float(np.median(v)) for n, v in per.items()},
+        "poses": len(scene.poses),
+        "pairs": len(scene.pairs),
+        "grid_sizes": {n: len(layout[n].scene_index) for n in layout},
+    }
 
 
 def time_fusion(h, prims, repeats: int) -> dict:
@@ -95,7 +109,9 @@ def time_fusion(h, prims, repeats: int) -> dict:
     fuse, publish, changed = [], [], []
     for i in range(repeats):
         t = best_pose(g, int(pids[i % len(pids)]))
-        obs = SelectiveObservation.create(t.position[0], t.quaternion[0], 1.0, 0.0, 0.8, 0.05, np.pi / 8)
+        obs = SelectiveObservation.create(
+            t.position[0], t.quaternion[0], 1.0, 0.0, 0.8, 0.05, np.pi / 8
+        )
         t0 = time.perf_counter()
         names = st.add_observations("g_prismatic", [obs])
         t1 = time.perf_counter()
@@ -105,9 +121,13 @@ def time_fusion(h, prims, repeats: int) -> dict:
         fuse.append(t1 - t0)
         publish.append(t2 - t1)
         changed.append(len(names))
-    return {"fuse": float(np.median(fuse)), "publish": float(np.median(publish)),
-            "total": float(np.median(np.add(fuse, publish))), "changed": int(np.median(changed)),
-            "poses": sum(len(s.joint) for s in st.states.values())}
+    return {
+        "fuse": float(np.median(fuse)),
+        "publish": float(np.median(publish)),
+        "total": float(np.median(np.add(fuse, publish))),
+        "changed": int(np.median(changed)),
+        "poses": sum(len(s.joint) for s in st.states.values()),
+    }
 
 
 EIGHT = """
@@ -149,8 +169,12 @@ def memory_with_million_poses() -> dict:
     before = rss_mb()
     h = Hierarchy(yaml.safe_load(EIGHT))
     side = 250 * 0.025
-    plane = Plane(0, np.array([0.0, 0.0, 1.0]), 0.0,
-                  np.array([[0, 0, 0], [side, 0, 0], [side, side, 0], [0, side, 0]], dtype=float) - 0.0125)
+    plane = Plane(
+        0,
+        np.array([0.0, 0.0, 1.0]),
+        0.0,
+        np.array([[0, 0, 0], [side, 0, 0], [side, side, 0], [0, side, 0]], dtype=float) - 0.0125,
+    )
     scene = h.sample([plane], 0.025, 16)
     visual = h.evaluate(scene)
     layout = h.layout(scene)
@@ -161,14 +185,26 @@ def memory_with_million_poses() -> dict:
     del visual
     from ..nodes.common import release_free_memory
 
-    release_free_memory()               # as evidence_fusion does after adopting a view
+    release_free_memory()  # as evidence_fusion does after adopting a view
     t0 = time.perf_counter()
-    st.add_observations("g_platform", [SelectiveObservation.create([3.0, 3.0, 0.0], [1.0, 0, 0, 0], 1.0, 0.0,
-                                                                   0.8, 0.05, np.pi / 8)])
+    st.add_observations(
+        "g_platform",
+        [
+            SelectiveObservation.create(
+                [3.0, 3.0, 0.0], [1.0, 0, 0, 0], 1.0, 0.0, 0.8, 0.05, np.pi / 8
+            )
+        ],
+    )
     fuse = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    return {"poses": len(scene.poses), "affordances": len(h.order), "rss_mb": rss_mb(), "before_mb": before,
-            "peak_mb": peak, "fuse_s": fuse}
+    return {
+        "poses": len(scene.poses),
+        "affordances": len(h.order),
+        "rss_mb": rss_mb(),
+        "before_mb": before,
+        "peak_mb": peak,
+        "fuse_s": fuse,
+    }
 
 
 def plot(path, per: dict, title: str) -> None:
@@ -199,24 +235,34 @@ def main(argv=None) -> int:
     h = Hierarchy.from_yaml()
     prims = kitchen_primitives()
     r = time_evaluation(h, prims, args.repeats)
-    print(f"kitchen: {len(prims)} perceived primitives -> {r['poses']:,} poses and {r['pairs']:,} pose pairs "
-          f"at 2.5 cm / 16 orientations (median of {args.repeats})")
-    print(f"\n| step | median time |\n|---|---:|\n| pose sampling | {1e3 * r['sample']:.1f} ms |\n"
-          f"| evaluating all {len(h.order)} affordances | {1e3 * r['evaluate']:.1f} ms |\n"
-          f"| both (a new scene from primitives to every grid) | {1e3 * r['both']:.1f} ms |")
+    print(
+        f"kitchen: {len(prims)} perceived primitives -> {r['poses']:,} poses and {r['pairs']:,}"
+        f" pose pairs at 2.5 cm / 16 orientations (median of {args.repeats})"
+    )
+    print(
+        f"\n| step | median time |\n|---|---:|\n| pose sampling | {1e3 * r['sample']:.1f} ms |\n"
+        f"| evaluating all {len(h.order)} affordances | {1e3 * r['evaluate']:.1f} ms |\n"
+        f"| both (a new scene from primitives to every grid) | {1e3 * r['both']:.1f} ms |"
+    )
     print("\n| affordance | poses | median time |\n|---|---:|---:|")
     for n in h.order:
         print(f"| {n} | {r['grid_sizes'][n]:,} | {1e3 * r['per'][n]:.1f} ms |")
     from pathlib import Path
 
     Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
-    plot(args.plot, r["per"], f"Time per affordance, ARMAR-III kitchen ({r['poses']:,} poses; "
-                              f"evaluation median {1e3 * r['evaluate']:.0f} ms)")
+    plot(
+        args.plot,
+        r["per"],
+        f"Time per affordance, ARMAR-III kitchen ({r['poses']:,} poses; "
+        f"evaluation median {1e3 * r['evaluate']:.0f} ms)",
+    )
     print(f"\nplot: {args.plot}")
     f = time_fusion(h, prims, args.repeats)
-    print(f"\nfusion: one observation on g_prismatic -> {f['changed']} affordances updated and serialized "
-          f"({f['poses']:,} poses in all grids): fuse {1e3 * f['fuse']:.1f} ms + messages "
-          f"{1e3 * f['publish']:.1f} ms = {1e3 * f['total']:.1f} ms (median)")
+    print(
+        f"\nfusion: one observation on g_prismatic -> {f['changed']} affordances updated and"
+        f" serialized ({f['poses']:,} poses in all grids): fuse {1e3 * f['fuse']:.1f} ms +"
+        f" messages {1e3 * f['publish']:.1f} ms = {1e3 * f['total']:.1f} ms (median)"
+    )
     if not args.skip_memory:
         # In a fresh process that imports only what the fusion node imports (not the simulator and
         # Open3D, which this benchmark needed for the kitchen primitives).
@@ -224,13 +270,22 @@ def main(argv=None) -> int:
         import subprocess
         import sys
 
-        code = ("import json; from affordance_ros.bench.affordances import memory_with_million_poses as m; "
-                "print(json.dumps(m()))")
-        m = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                                      check=True).stdout.strip().splitlines()[-1])
-        print(f"memory: {m['affordances']} affordances x {m['poses']:,} poses: resident {m['rss_mb']:.0f} MB "
-              f"(peak {m['peak_mb']:.0f} MB, {m['before_mb']:.0f} MB before building them); one observation "
-              f"fused in {1e3 * m['fuse_s']:.0f} ms")
+        code = (
+            "import json; from affordance_ros.bench.affordances import memory_with_million_poses"
+            " as m; print(json.dumps(m()))"
+        )
+        m = json.loads(
+            subprocess.run(
+                [sys.executable, "-c", code], capture_output=True, text=True, check=True
+            )
+            .stdout.strip()
+            .splitlines()[-1]
+        )
+        print(
+            f"memory: {m['affordances']} affordances x {m['poses']:,} poses: resident"
+            f" {m['rss_mb']:.0f} MB (peak {m['peak_mb']:.0f} MB, {m['before_mb']:.0f} MB before"
+            f" building them); one observation fused in {1e3 * m['fuse_s']:.0f} ms"
+        )
     return 0
 
 

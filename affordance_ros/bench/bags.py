@@ -1,4 +1,5 @@
-"""Benchmark: how closely bag_player keeps a bag's timing over DDS (a script, not a test).
+"""
+Benchmark: how closely bag_player keeps a bag's timing over DDS (a script, not a test).
 
 Writes a bag of ``--messages`` std_msgs/String messages with known gaps
 (cycling through ``--gaps`` seconds), plays it with ``bag_player`` as its own
@@ -11,6 +12,7 @@ machine's scheduler alone costs).
 
     python -m affordance_ros.bench.bags [--messages 40] [--rates 1 2 4]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -56,7 +58,9 @@ def deviations(received: list[float], stamps: list[int], rate: float) -> np.ndar
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="benchmark_bags", description=__doc__.split("\n\n")[0])
     p.add_argument("--messages", type=int, default=40)
-    p.add_argument("--gaps", type=float, nargs="+", default=[0.05, 0.15, 0.10, 0.20, 0.05, 0.10, 0.25, 0.10])
+    p.add_argument(
+        "--gaps", type=float, nargs="+", default=[0.05, 0.15, 0.10, 0.20, 0.05, 0.10, 0.25, 0.10]
+    )
     p.add_argument("--rates", type=float, nargs="+", default=[1.0, 2.0, 4.0])
     a = p.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -83,7 +87,9 @@ def main(argv=None) -> int:
             t_next = time.monotonic()
             for k, g in enumerate([0.0] + gaps):
                 t_next += g
-                time.sleep(max(0.0, t_next - time.monotonic()))      # the player's way: absolute deadlines
+                time.sleep(
+                    max(0.0, t_next - time.monotonic())
+                )  # the player's way: absolute deadlines
                 pub.publish(String(data="x"))
                 end = time.monotonic() + 1.0
                 while len(got) <= k and time.monotonic() < end:
@@ -92,15 +98,28 @@ def main(argv=None) -> int:
             node.destroy_publisher(pub)
             for rate in a.rates:
                 got.clear()
-                cmd = [sys.executable, "-m", "affordance_ros.nodes.bag_player", "--ros-args", "-p", f"bag:={bag}",
-                       "-p", f"rate:={rate}", "-p", "wait_for_subscribers:=1"]
+                cmd = [
+                    sys.executable,
+                    "-m",
+                    "affordance_ros.nodes.bag_player",
+                    "--ros-args",
+                    "-p",
+                    f"bag:={bag}",
+                    "-p",
+                    f"rate:={rate}",
+                    "-p",
+                    "wait_for_subscribers:=1",
+                ]
                 proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                 end = time.monotonic() + 60.0
                 while len(got) < len(stamps) and time.monotonic() < end:
                     rclpy.spin_once(node, timeout_sec=0.01)
                 proc.wait(30)
                 if len(got) < len(stamps):
-                    print(f"rate {rate:g}: only {len(got)} of {len(stamps)} messages arrived", file=sys.stderr)
+                    print(
+                        f"rate {rate:g}: only {len(got)} of {len(stamps)} messages arrived",
+                        file=sys.stderr,
+                    )
                     continue
                 d = deviations(got, stamps, rate)
                 rows.append((rate, np.median(d), d.max()))
@@ -110,7 +129,10 @@ def main(argv=None) -> int:
     print(f"{a.messages} messages, gaps {min(gaps):g}-{max(gaps):g} s")
     print("| replay | median gap error | largest gap error |")
     print("|---|---:|---:|")
-    print(f"| baseline: this process sleeping the gaps | {1e3 * np.median(base):.1f} ms | {1e3 * base.max():.1f} ms |")
+    print(
+        f"| baseline: this process sleeping the gaps | {1e3 * np.median(base):.1f} ms |"
+        f" {1e3 * base.max():.1f} ms |"
+    )
     for rate, med, mx in rows:
         print(f"| bag_player at rate {rate:g} | {1e3 * med:.1f} ms | {1e3 * mx:.1f} ms |")
     return 0

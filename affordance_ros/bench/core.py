@@ -1,4 +1,5 @@
-"""Benchmark of the belief core (a script, not a test).
+"""
+Benchmark of the belief core (a script, not a test).
 
 For pose grids of 10^4, 10^5 and 10^6 poses (a square plane sampled at
 2.5 cm with 16 orientations per position, random masses):
@@ -14,6 +15,7 @@ memory-bound baseline measured in the same run: one copy of exactly the
 arrays the operation reads (poses and masses for fusion, both grids' masses
 for combine / AND). Run: ``python -m affordance_ros.bench.core``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,8 +34,13 @@ from ..core.primitives import Plane
 
 def make_grid(n_poses: int, spacing: float = 0.025, k: int = 16, seed: int = 0) -> BeliefGrid:
     side = math.ceil(math.sqrt(n_poses / k)) * spacing
-    plane = Plane(0, np.array([0.0, 0.0, 1.0]), 0.0,
-                  np.array([[0, 0, 0], [side, 0, 0], [side, side, 0], [0, side, 0]], dtype=float) - spacing / 2)
+    plane = Plane(
+        0,
+        np.array([0.0, 0.0, 1.0]),
+        0.0,
+        np.array([[0, 0, 0], [side, 0, 0], [side, side, 0], [0, side, 0]], dtype=float)
+        - spacing / 2,
+    )
     pos, q, ids = sample_plane(plane, spacing, k)
     pos, q, ids = pos[:n_poses], q[:n_poses], ids[:n_poses]
     rng = np.random.default_rng(seed)
@@ -61,7 +68,9 @@ def pure_python_fuse(positions, quats, b, d, u, obs: SelectiveObservation) -> No
         ax, ay, az, aw = quats[i]
         dx, dy, dz = px - rx, py - ry, pz - rz
         dot = abs(ax * qx + ay * qy + az * qz + aw * qw)
-        delta = math.exp(-(dx * dx + dy * dy + dz * dz) * inv2s2) * math.exp(kappa * (min(dot, 1.0) - 1.0))
+        delta = math.exp(-(dx * dx + dy * dy + dz * dz) * inv2s2) * math.exp(
+            kappa * (min(dot, 1.0) - 1.0)
+        )
         ob = obs.eta * delta * obs.belief
         od = obs.eta * delta * obs.disbelief
         ou = 1.0 - ob - od
@@ -76,19 +85,35 @@ def pure_python_fuse(positions, quats, b, d, u, obs: SelectiveObservation) -> No
             b[i], d[i], u[i] = nb / norm, nd / norm, nu / norm
 
 
-def run(sizes, repeats: int, sigma_pos: float, sigma_rot: float, cutoff: float, python_max: int) -> list[dict]:
+def run(
+    sizes, repeats: int, sigma_pos: float, sigma_rot: float, cutoff: float, python_max: int
+) -> list[dict]:
     rows = []
     for n in sizes:
         grid = make_grid(n)
         other = make_grid(n, seed=1)
         centre = grid.poses.positions[len(grid) // 2, 0]
-        obs = SelectiveObservation.create(centre, grid.poses.quaternions[len(grid) // 2, 0], 1.0, 0.0, 0.6,
-                                          sigma_pos, sigma_rot)
+        obs = SelectiveObservation.create(
+            centre, grid.poses.quaternions[len(grid) // 2, 0], 1.0, 0.0, 0.6, sigma_pos, sigma_rot
+        )
         # Baselines: one copy of the arrays each operation reads.
-        src = [grid.poses.positions, grid.poses.quaternions, grid.belief, grid.disbelief, grid.uncertainty]
+        src = [
+            grid.poses.positions,
+            grid.poses.quaternions,
+            grid.belief,
+            grid.disbelief,
+            grid.uncertainty,
+        ]
         dst = [np.empty_like(a) for a in src]
         base_fuse = timed(lambda: [np.copyto(d_, s_) for d_, s_ in zip(dst, src)], repeats)
-        src2 = [grid.belief, grid.disbelief, grid.uncertainty, other.belief, other.disbelief, other.uncertainty]
+        src2 = [
+            grid.belief,
+            grid.disbelief,
+            grid.uncertainty,
+            other.belief,
+            other.disbelief,
+            other.uncertainty,
+        ]
         dst2 = [np.empty_like(a) for a in src2]
         base_pair = timed(lambda: [np.copyto(d_, s_) for d_, s_ in zip(dst2, src2)], repeats)
 
@@ -105,20 +130,41 @@ def run(sizes, repeats: int, sigma_pos: float, sigma_rot: float, cutoff: float, 
 
         t_python = None
         if n <= python_max:
-            lists = (grid.poses.positions[:, 0].tolist(), grid.poses.quaternions[:, 0].tolist(),
-                     grid.belief.tolist(), grid.disbelief.tolist(), grid.uncertainty.tolist())
+            lists = (
+                grid.poses.positions[:, 0].tolist(),
+                grid.poses.quaternions[:, 0].tolist(),
+                grid.belief.tolist(),
+                grid.disbelief.tolist(),
+                grid.uncertainty.tolist(),
+            )
             t_python = timed(lambda: pure_python_fuse(*lists, obs), 1)
             # Cross-check the loop against the vectorized rule.
             fresh = [grid.belief.tolist(), grid.disbelief.tolist(), grid.uncertainty.tolist()]
             pure_python_fuse(lists[0], lists[1], *fresh, obs)
-            py_diff = max(float(np.max(np.abs(np.array(f) - e))) for f, e in zip(fresh, exact.masses))
-            assert py_diff < 1e-9, f"pure-Python reference disagrees with the vectorized rule by {py_diff}"
+            py_diff = max(
+                float(np.max(np.abs(np.array(f) - e))) for f, e in zip(fresh, exact.masses)
+            )
+            assert (
+                py_diff < 1e-9
+            ), f"pure-Python reference disagrees with the vectorized rule by {py_diff}"
 
         m1, m2 = grid.masses, other.masses
         t_combine = timed(lambda: dempster(m1, m2), repeats)
         t_and = timed(lambda: and_(m1, m2), repeats)
-        rows.append(dict(n=len(grid), base_fuse=base_fuse, base_pair=base_pair, dense=t_dense, bounded=t_bounded,
-                         index=t_index, python=t_python, combine=t_combine, and_=t_and, max_diff=max_diff))
+        rows.append(
+            dict(
+                n=len(grid),
+                base_fuse=base_fuse,
+                base_pair=base_pair,
+                dense=t_dense,
+                bounded=t_bounded,
+                index=t_index,
+                python=t_python,
+                combine=t_combine,
+                and_=t_and,
+                max_diff=max_diff,
+            )
+        )
     return rows
 
 
@@ -131,21 +177,40 @@ def ratio(t, base):
 
 
 def markdown(rows, cutoff) -> str:
-    out = ["| poses | baseline copy (fuse) | fuse, unbounded | fuse, bounded | pure Python | "
-           "speed-up vs Python (unbounded / bounded) | max mass diff bounded vs unbounded | "
-           "KD-tree build (once per grid) |",
-           "|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    out = [
+        (
+            "| poses | baseline copy (fuse) | fuse, unbounded | fuse, bounded | pure Python | "
+            "speed-up vs Python (unbounded / bounded) | max mass diff bounded vs unbounded | "
+            "KD-tree build (once per grid) |"
+        ),
+        "|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for r in rows:
-        su = "-" if r["python"] is None else f"{r['python'] / r['dense']:.0f}x / {r['python'] / r['bounded']:.0f}x"
-        out.append(f"| {r['n']:,} | {ms(r['base_fuse'])} | {ms(r['dense'])} ({ratio(r['dense'], r['base_fuse'])}) | "
-                   f"{ms(r['bounded'])} ({ratio(r['bounded'], r['base_fuse'])}) | {ms(r['python'])} | {su} | "
-                   f"{r['max_diff']:.1e} | {ms(r['index'])} |")
-    out += ["", "| poses | baseline copy (two grids' masses) | Dempster, two grids | AND, two grids |",
-            "|---:|---:|---:|---:|"]
+        su = (
+            "-"
+            if r["python"] is None
+            else f"{r['python'] / r['dense']:.0f}x / {r['python'] / r['bounded']:.0f}x"
+        )
+        out.append(
+            f"| {r['n']:,} | {ms(r['base_fuse'])} | {ms(r['dense'])}"
+            f" ({ratio(r['dense'], r['base_fuse'])}) | {ms(r['bounded'])}"
+            f" ({ratio(r['bounded'], r['base_fuse'])}) | {ms(r['python'])} | {su} |"
+            f" {r['max_diff']:.1e} | {ms(r['index'])} |"
+        )
+    out += [
+        "",
+        "| poses | baseline copy (two grids' masses) | Dempster, two grids | AND, two grids |",
+        "|---:|---:|---:|---:|",
+    ]
     for r in rows:
-        out.append(f"| {r['n']:,} | {ms(r['base_pair'])} | {ms(r['combine'])} ({ratio(r['combine'], r['base_pair'])}) | "
-                   f"{ms(r['and_'])} ({ratio(r['and_'], r['base_pair'])}) |")
-    out.append(f"\nRatios are to the baseline of the same row; bounded support uses cutoff = {cutoff:g}.")
+        out.append(
+            f"| {r['n']:,} | {ms(r['base_pair'])} | {ms(r['combine'])}"
+            f" ({ratio(r['combine'], r['base_pair'])}) | {ms(r['and_'])}"
+            f" ({ratio(r['and_'], r['base_pair'])}) |"
+        )
+    out.append(
+        f"\nRatios are to the baseline of the same row; bounded support uses cutoff = {cutoff:g}."
+    )
     return "\n".join(out)
 
 
@@ -156,10 +221,16 @@ def main(argv=None) -> int:
     p.add_argument("--sigma-pos", type=float, default=0.05, help="metres (default 0.05)")
     p.add_argument("--sigma-rot", type=float, default=np.pi / 8, help="radians (default pi/8)")
     p.add_argument("--cutoff", type=float, default=1e-9)
-    p.add_argument("--python-max", type=int, default=1_000_000,
-                   help="run the pure-Python loop only up to this many poses")
+    p.add_argument(
+        "--python-max",
+        type=int,
+        default=1_000_000,
+        help="run the pure-Python loop only up to this many poses",
+    )
     args = p.parse_args(argv)
-    rows = run(args.sizes, args.repeats, args.sigma_pos, args.sigma_rot, args.cutoff, args.python_max)
+    rows = run(
+        args.sizes, args.repeats, args.sigma_pos, args.sigma_rot, args.cutoff, args.python_max
+    )
     print(markdown(rows, args.cutoff))
     return 0
 

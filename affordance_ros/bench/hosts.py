@@ -1,4 +1,7 @@
-"""Hosts on one machine: network namespaces joined by a bridge, for running the graph "across machines".
+"""
+Hosts on one machine.
+
+Network namespaces joined by a bridge, for running the graph "across machines".
 
 Issue 17. :class:`Hosts` creates one network namespace per host (default
 ``robot``, ``workstation``, ``pilot``) and one more, ``net``, holding a Linux
@@ -20,12 +23,15 @@ blocks, pytest finalizers and on SIGINT / SIGTERM of the command line.
 Leftovers of sessions that died (their creating process is gone) are removed
 by ``python -m affordance_ros.bench.hosts cleanup``.
 
-    python -m affordance_ros.bench.hosts up            # create, print the names, wait for Ctrl-C, remove
+    python -m affordance_ros.bench.hosts up            # create, print the names, wait for Ctrl-C,
+    remove
     python -m affordance_ros.bench.hosts cleanup [--all]
-    python -m affordance_ros.bench.hosts check         # can namespaces be made here? (exit 1 with the reason)
+    python -m affordance_ros.bench.hosts check         # can namespaces be made here? (exit 1 with
+    the reason)
 
 Root (CAP_NET_ADMIN) is needed; ``iptables`` only for :meth:`Hosts.loss`.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -43,7 +49,9 @@ HOSTS = ("robot", "workstation", "pilot")
 REPO = Path(__file__).resolve().parents[2]
 UDP_PROFILE = REPO / "config" / "fastdds_udp.xml"
 PACED_PROFILE = REPO / "config" / "fastdds_udp_paced.xml"
-PROFILES = {"workstation": PACED_PROFILE}     # the host that publishes the belief grids paces its writers
+PROFILES = {
+    "workstation": PACED_PROFILE
+}  # the host that publishes the belief grids paces its writers
 _counter = itertools.count()
 
 
@@ -57,7 +65,9 @@ def _run(argv, check=True, input=None) -> subprocess.CompletedProcess:
     except FileNotFoundError as exc:
         raise HostsError(f"{argv[0]} is not installed ({exc})") from None
     if check and p.returncode != 0:
-        raise HostsError(f"{' '.join(argv)}: exit {p.returncode}: {(p.stderr or p.stdout).strip()}")
+        raise HostsError(
+            f"{' '.join(argv)}: exit {p.returncode}: {(p.stderr or p.stdout).strip()}"
+        )
     return p
 
 
@@ -106,7 +116,9 @@ def cleanup(all_sessions: bool = False) -> list[str]:
 def check_namespaces() -> None:
     """Raise HostsError with the reason when network namespaces cannot be created here."""
     if os.geteuid() != 0:
-        raise HostsError(f"network namespaces need root (CAP_NET_ADMIN); running as uid {os.geteuid()}")
+        raise HostsError(
+            f"network namespaces need root (CAP_NET_ADMIN); running as uid {os.geteuid()}"
+        )
     probe = f"{PREFIX}-{os.getpid()}-probe{next(_counter)}-x"
     try:
         _run(["ip", "netns", "add", probe])
@@ -116,14 +128,27 @@ def check_namespaces() -> None:
 
 
 class Hosts:
-    """Namespaces ``robot``, ``workstation``, ``pilot`` (or ``names``) on a bridge; see the module text."""
+    """
+    Namespaces ``robot``, ``workstation``, ``pilot`` (or ``names``) on a bridge.
 
-    def __init__(self, names=HOSTS, *, subnet: str = "10.17.0", mtu: int = 1500, udp_only: bool = True,
-                 profiles: dict | None = None):
+    see the module text.
+    """
+
+    def __init__(
+        self,
+        names=HOSTS,
+        *,
+        subnet: str = "10.17.0",
+        mtu: int = 1500,
+        udp_only: bool = True,
+        profiles: dict | None = None,
+    ):
         self.names = tuple(names)
         self.udp_only = udp_only
         # Fast DDS profile per host (others: UDP_PROFILE)
-        self.profiles = {h: Path(p) for h, p in (PROFILES if profiles is None else profiles).items()}
+        self.profiles = {
+            h: Path(p) for h, p in (PROFILES if profiles is None else profiles).items()
+        }
         self.tag = f"{PREFIX}-{os.getpid()}-{next(_counter)}"
         self.subnet = subnet
         self.mtu = int(mtu)
@@ -152,16 +177,36 @@ class Hosts:
             _run(b + ["link", "set", "br0", "up"])
             for host in self.names:
                 ns = self._ns(self.ns(host))
-                # Both ends are created inside their namespaces: nothing appears in the machine's own.
-                _run(["ip", "link", "add", "eth0", "netns", ns, "mtu", str(self.mtu), "type", "veth",
-                      "peer", "name", self.port(host), "netns", self.bridge_ns, "mtu", str(self.mtu)])
+                # Both ends are created inside their namespaces: nothing appears in the machine's
+                # own.
+                _run([
+                    "ip",
+                    "link",
+                    "add",
+                    "eth0",
+                    "netns",
+                    ns,
+                    "mtu",
+                    str(self.mtu),
+                    "type",
+                    "veth",
+                    "peer",
+                    "name",
+                    self.port(host),
+                    "netns",
+                    self.bridge_ns,
+                    "mtu",
+                    str(self.mtu),
+                ])
                 _run(b + ["link", "set", self.port(host), "master", "br0"])
                 _run(b + ["link", "set", self.port(host), "up"])
                 h = ["ip", "-n", ns]
                 _run(h + ["addr", "add", f"{self.address(host)}/24", "dev", "eth0"])
                 _run(h + ["link", "set", "lo", "up"])
                 _run(h + ["link", "set", "eth0", "up"])
-                _run(h + ["route", "add", "224.0.0.0/4", "dev", "eth0"])    # DDS discovery: multicast on eth0
+                _run(
+                    h + ["route", "add", "224.0.0.0/4", "dev", "eth0"]
+                )  # DDS discovery: multicast on eth0
         except BaseException:
             self.destroy()
             raise
@@ -202,7 +247,10 @@ class Hosts:
 
     # --- processes -----------------------------------------------------------------------------
     def env(self, host: str, base: dict | None = None) -> dict:
-        """Environment of a DDS process on ``host``: UDP only, discovery on the subnet, the host's profile.
+        """
+        Environment of a DDS process on ``host``.
+
+        UDP only, discovery on the subnet, the host's profile.
 
         With ``udp_only=False`` (a one-host reference): the package's default profile
         (config/fastdds.xml: shared memory and UDP) and discovery on localhost.
@@ -211,20 +259,36 @@ class Hosts:
         env.pop("ROS_LOCALHOST_ONLY", None)
         env.pop("FASTDDS_BUILTIN_TRANSPORTS", None)
         env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
-        env.update(PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0",
-                   PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        env.update(
+            PYTHONUNBUFFERED="1",
+            RCUTILS_COLORIZED_OUTPUT="0",
+            PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+        )
         if self.udp_only:
-            # AUTO: the publish mode (asynchronous, paced by the profile's flow controller) comes from the XML
-            env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTRTPS_DEFAULT_PROFILES_FILE=str(self.profiles.get(host, UDP_PROFILE)),
-                       RMW_FASTRTPS_PUBLICATION_MODE="AUTO")
+            # AUTO: the publish mode (asynchronous, paced by the profile's flow controller) comes
+            # from the XML
+            env.update(
+                ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET",
+                FASTRTPS_DEFAULT_PROFILES_FILE=str(self.profiles.get(host, UDP_PROFILE)),
+                RMW_FASTRTPS_PUBLICATION_MODE="AUTO",
+            )
         else:
             env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         return env
 
     def popen(self, host: str, argv, *, env: dict | None = None, **kw) -> subprocess.Popen:
-        """Start ``argv`` inside ``host``'s namespace (its own process group); kept for :meth:`destroy`."""
-        p = subprocess.Popen(["ip", "netns", "exec", self.ns(host), *argv], env=self.env(host, env),
-                             start_new_session=True, cwd=kw.pop("cwd", REPO), **kw)
+        """
+        Start ``argv`` inside ``host``'s namespace (its own process group).
+
+        kept for :meth:`destroy`.
+        """
+        p = subprocess.Popen(
+            ["ip", "netns", "exec", self.ns(host), *argv],
+            env=self.env(host, env),
+            start_new_session=True,
+            cwd=kw.pop("cwd", REPO),
+            **kw,
+        )
         self.procs.append(p)
         return p
 
@@ -237,46 +301,98 @@ class Hosts:
         _run(["ip", "-n", self.bridge_ns, "link", "set", self.port(host), "up" if up else "down"])
 
     def limit(self, host: str, mbit: float | None, latency_ms: float = 200.0) -> None:
-        """Limit ``host``'s link to ``mbit`` Mbit/s in both directions (tc tbf); None removes the limit."""
+        """
+        Limit ``host``'s link to ``mbit`` Mbit/s in both directions (tc tbf).
+
+        None removes the limit.
+        """
         for ns, dev in ((self.ns(host), "eth0"), (self.bridge_ns, self.port(host))):
             if mbit is None:
-                _run(["ip", "netns", "exec", ns, "tc", "qdisc", "del", "dev", dev, "root"], check=False)
+                _run(
+                    ["ip", "netns", "exec", ns, "tc", "qdisc", "del", "dev", dev, "root"],
+                    check=False,
+                )
                 continue
-            rate = float(mbit) * 1e6 / 8                     # bytes/s
-            burst = max(int(rate / 250), 16 * self.mtu)     # at least one timer tick's worth (HZ 250)
-            _run(["ip", "netns", "exec", ns, "tc", "qdisc", "replace", "dev", dev, "root", "tbf",
-                  "rate", f"{mbit}mbit", "burst", str(burst), "latency", f"{latency_ms:g}ms"])
+            rate = float(mbit) * 1e6 / 8  # bytes/s
+            burst = max(int(rate / 250), 16 * self.mtu)  # at least one timer tick's worth (HZ 250)
+            _run([
+                "ip",
+                "netns",
+                "exec",
+                ns,
+                "tc",
+                "qdisc",
+                "replace",
+                "dev",
+                dev,
+                "root",
+                "tbf",
+                "rate",
+                f"{mbit}mbit",
+                "burst",
+                str(burst),
+                "latency",
+                f"{latency_ms:g}ms",
+            ])
 
     def loss(self, host: str, fraction: float | None) -> None:
-        """Drop each packet to and from ``host`` with probability ``fraction`` (None: no loss).
+        """
+        Drop each packet to and from ``host`` with probability ``fraction`` (None: no loss).
 
-        iptables' statistic match in the raw table's PREROUTING of the receiving namespace: that hook
-        sees every IP fragment (no conntrack, so no defragmentation before it), as a radio link loses
-        packets, not whole datagrams (INPUT and OUTPUT would only see whole datagrams). Packets from
-        ``host`` are dropped where the other hosts receive them.
+        iptables' statistic match in the raw table's PREROUTING of the receiving namespace: that
+        hook sees every IP fragment (no conntrack, so no defragmentation before it), as a radio
+        link loses packets, not whole datagrams (INPUT and OUTPUT would only see whole datagrams).
+        Packets from ``host`` are dropped where the other hosts receive them.
         """
         for other in self.names:
             self.exec(other, ["iptables", "-t", "raw", "-F", "PREROUTING"])
             if not fraction:
                 continue
             match = ["-i", "eth0"] if other == host else ["-i", "eth0", "-s", self.address(host)]
-            self.exec(other, ["iptables", "-t", "raw", "-A", "PREROUTING", *match, "-m", "statistic",
-                              "--mode", "random", "--probability", f"{float(fraction):.6f}", "-j", "DROP"])
+            self.exec(
+                other,
+                [
+                    "iptables",
+                    "-t",
+                    "raw",
+                    "-A",
+                    "PREROUTING",
+                    *match,
+                    "-m",
+                    "statistic",
+                    "--mode",
+                    "random",
+                    "--probability",
+                    f"{float(fraction):.6f}",
+                    "-j",
+                    "DROP",
+                ],
+            )
 
     def dropped(self, host: str | None = None) -> int:
         """Packets dropped so far by the :meth:`loss` rules (in every host's namespace)."""
         total = 0
         for other in self.names:
-            out = self.exec(other, ["iptables", "-t", "raw", "-L", "PREROUTING", "-v", "-n", "-x"]).stdout
-            total += sum(int(line.split()[0]) for line in out.splitlines() if "DROP" in line and "statistic" in line)
+            out = self.exec(
+                other, ["iptables", "-t", "raw", "-L", "PREROUTING", "-v", "-n", "-x"]
+            ).stdout
+            total += sum(
+                int(line.split()[0])
+                for line in out.splitlines()
+                if "DROP" in line and "statistic" in line
+            )
         return total
 
     def counters(self, host: str) -> dict:
         """Bytes and packets through ``host``'s eth0 so far (rx / tx, from the kernel)."""
         out = _run(["ip", "-n", self.ns(host), "-j", "-s", "link", "show", "dev", "eth0"]).stdout
         st = json.loads(out)[0]["stats64"]
-        return {"rx_bytes": st["rx"]["bytes"], "tx_bytes": st["tx"]["bytes"],
-                "rx_packets": st["rx"]["packets"], "tx_packets": st["tx"]["packets"]}
+        return {
+            "rx_bytes": st["rx"]["bytes"],
+            "tx_bytes": st["tx"]["bytes"],
+            "rx_packets": st["rx"]["packets"],
+            "tx_packets": st["tx"]["packets"],
+        }
 
 
 DDS_SHM_NAMES = ("/dev/shm/fastrtps_", "/dev/shm/fastdds_")
@@ -329,8 +445,11 @@ def main(argv=None) -> int:
         with Hosts() as hosts:
             for h in hosts.names:
                 print(f"{h}: ip netns exec {hosts.ns(h)} ...   ({hosts.address(h)})", flush=True)
-            print("environment inside: ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET "
-                  f"FASTRTPS_DEFAULT_PROFILES_FILE={UDP_PROFILE}; Ctrl-C removes everything", flush=True)
+            print(
+                "environment inside: ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET "
+                f"FASTRTPS_DEFAULT_PROFILES_FILE={UDP_PROFILE}; Ctrl-C removes everything",
+                flush=True,
+            )
             while not stop["flag"]:
                 time.sleep(0.2)
         return 0

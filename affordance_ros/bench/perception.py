@@ -1,4 +1,5 @@
-"""Benchmark: 640 x 480 organized clouds -> primitives, simulated and real.
+"""
+Benchmark: 640 x 480 organized clouds -> primitives, simulated and real.
 
 The simulated cloud is the synthetic kitchen of :mod:`affordance_ros.perception.synthetic`
 (ray-cast boxes, cylinders and spheres with depth noise) packed into a
@@ -20,6 +21,7 @@ node's warm-up against the later ones (and without the warm-up).
 The script checks that every repetition gives the same primitives (the
 pipeline is deterministic); it never asserts on timings.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,9 +37,19 @@ def _signature(result) -> list:
     return [(p.kind, p.id, p.inliers, round(float(p.residual), 9)) for p in result.primitives]
 
 
-def run(repeats: int = 20, warmup: int = 2, seed: int = 0, noise=(0.0005, 0.001), width: int = 640,
-        height: int = 480) -> dict:
-    """Time ``repeats`` extractions of one synthetic kitchen cloud; returns medians in milliseconds."""
+def run(
+    repeats: int = 20,
+    warmup: int = 2,
+    seed: int = 0,
+    noise=(0.0005, 0.001),
+    width: int = 640,
+    height: int = 480,
+) -> dict:
+    """
+    Time ``repeats`` extractions of one synthetic kitchen cloud.
+
+    returns medians in milliseconds.
+    """
     from ..perception.extraction import STAGES, PrimitiveExtractor
     from ..perception.params import load_params
     from ..perception.synthetic import kitchen_camera, kitchen_scene, render
@@ -47,8 +59,11 @@ def run(repeats: int = 20, warmup: int = 2, seed: int = 0, noise=(0.0005, 0.001)
     camera = kitchen_camera(width=width, height=height)
     frame = render(kitchen_scene(seed), camera, noise_a=noise[0], noise_b=noise[1], rng=seed)
     msg = create_xyz_cloud(frame.points, frame_id="world")
-    # every repetition extracts (a repeat of a bit-identical cloud is otherwise reused: timed separately below)
-    params = load_params(overrides={"sensor_origin": [float(v) for v in camera.position], "reuse_identical": False})
+    # every repetition extracts (a repeat of a bit-identical cloud is otherwise reused: timed
+    # separately below)
+    params = load_params(
+        overrides={"sensor_origin": [float(v) for v in camera.position], "reuse_identical": False}
+    )
     extractor = PrimitiveExtractor(params, track=True)
     for _ in range(warmup):
         extract_from_msg(extractor, msg)
@@ -66,8 +81,11 @@ def run(repeats: int = 20, warmup: int = 2, seed: int = 0, noise=(0.0005, 0.001)
         per_stage["to_markers"].append(t2 - t1)
         signatures.append(_signature(result))
     if any(sig != signatures[0] for sig in signatures):
-        raise AssertionError("repetitions gave different primitives (the pipeline should be deterministic)")
-    # the same message again with reuse_identical (a new stamp of an unchanged view): compared, not extracted
+        raise AssertionError(
+            "repetitions gave different primitives (the pipeline should be deterministic)"
+        )
+    # the same message again with reuse_identical (a new stamp of an unchanged view): compared, not
+    # extracted
     reuse = PrimitiveExtractor(params.replace(reuse_identical=True), track=True)
     extract_from_msg(reuse, msg)
     reused = []
@@ -80,16 +98,31 @@ def run(repeats: int = 20, warmup: int = 2, seed: int = 0, noise=(0.0005, 0.001)
             raise AssertionError("a reused result differs from the extracted one")
     med = {s: 1000 * statistics.median(v) for s, v in per_stage.items() if v}
     return {
-        "points": int(width * height), "repeats": repeats, "noise": list(noise), "seed": seed,
-        "median_ms": 1000 * statistics.median(totals), "min_ms": 1000 * min(totals),
-        "max_ms": 1000 * max(totals), "stages_median_ms": med, "reused_median_ms": 1000 * statistics.median(reused),
-        "planes": len(result.planes), "cylinders": len(result.cylinders), "spheres": len(result.spheres),
-        "stats": {k: (float(v) if isinstance(v, (float, np.floating)) else int(v)) for k, v in result.stats.items()},
+        "points": int(width * height),
+        "repeats": repeats,
+        "noise": list(noise),
+        "seed": seed,
+        "median_ms": 1000 * statistics.median(totals),
+        "min_ms": 1000 * min(totals),
+        "max_ms": 1000 * max(totals),
+        "stages_median_ms": med,
+        "reused_median_ms": 1000 * statistics.median(reused),
+        "planes": len(result.planes),
+        "cylinders": len(result.cylinders),
+        "spheres": len(result.spheres),
+        "stats": {
+            k: float(v) if isinstance(v, (float, np.floating)) else int(v)
+            for k, v in result.stats.items()
+        },
     }
 
 
 def run_real(names, repeats: int = 15, warmup: int = 2, sensor: str = "kinect_v1") -> list[dict]:
-    """Time each shipped real cloud like :func:`run` (message in, markers out); medians and maxima in ms."""
+    """
+    Time each shipped real cloud like :func:`run` (message in, markers out).
+
+    medians and maxima in ms.
+    """
     from ..perception.extraction import PrimitiveExtractor
     from ..perception.params import load_params
     from ..perception.pcd import read_pcd, xyz_array
@@ -115,10 +148,15 @@ def run_real(names, repeats: int = 15, warmup: int = 2, sensor: str = "kinect_v1
                 stages.setdefault(s, []).append(v)
         if any(sig != signatures[0] for sig in signatures):
             raise AssertionError(f"{name}: repetitions gave different primitives")
-        out.append({"cloud": name, "median_ms": 1000 * statistics.median(totals), "max_ms": 1000 * max(totals),
-                    "stages_median_ms": {s: 1000 * statistics.median(v) for s, v in stages.items()},
-                    "planes": len(result.planes), "cylinders": len(result.cylinders),
-                    "spheres": len(result.spheres)})
+        out.append({
+            "cloud": name,
+            "median_ms": 1000 * statistics.median(totals),
+            "max_ms": 1000 * max(totals),
+            "stages_median_ms": {s: 1000 * statistics.median(v) for s, v in stages.items()},
+            "planes": len(result.planes),
+            "cylinders": len(result.cylinders),
+            "spheres": len(result.spheres),
+        })
     return out
 
 
@@ -144,50 +182,93 @@ print(t2 - t1, *times)
 
 
 def first_call(names, warm: bool = True) -> list[dict]:
-    """Per cloud, in a fresh process: (warm-up time,) first extraction, median of the next three (ms)."""
+    """
+    Per cloud, in a fresh process.
+
+    (warm-up time,) first extraction, median of the next three (ms).
+    """
     import subprocess
 
     from ..perception.real_clouds import REAL
 
     out = []
     for name in names:
-        proc = subprocess.run([sys.executable, "-c", _FIRST_CALL, str(REAL / name), "1" if warm else "0"],
-                              capture_output=True, text=True, check=True)
+        proc = subprocess.run(
+            [sys.executable, "-c", _FIRST_CALL, str(REAL / name), "1" if warm else "0"],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         w, first, *later = (float(v) for v in proc.stdout.split())
-        out.append({"cloud": name, "warm_up": warm, "warm_up_ms": 1000 * w, "first_ms": 1000 * first,
-                    "later_median_ms": 1000 * statistics.median(later),
-                    "ratio": first / statistics.median(later)})
+        out.append({
+            "cloud": name,
+            "warm_up": warm,
+            "warm_up_ms": 1000 * w,
+            "first_ms": 1000 * first,
+            "later_median_ms": 1000 * statistics.median(later),
+            "ratio": first / statistics.median(later),
+        })
     return out
 
 
 def format_real(sim: dict, real: list[dict], first: list[dict]) -> str:
-    lines = ["", f"same run, baseline = the simulated cloud above ({sim['median_ms']:.1f} ms median):", "",
-             "| cloud | median (ms) | worst (ms) | median / simulated | planes | cylinders | spheres | slowest stages (ms) |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "",
+        f"same run, baseline = the simulated cloud above ({sim['median_ms']:.1f} ms median):",
+        "",
+        (
+            "| cloud | median (ms) | worst (ms) | median / simulated | planes | cylinders |"
+            " spheres | slowest stages (ms) |"
+        ),
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in real:
         top = sorted(r["stages_median_ms"].items(), key=lambda kv: -kv[1])[:3]
-        lines.append(f"| {r['cloud']} | {r['median_ms']:.0f} | {r['max_ms']:.0f} | "
-                     f"{r['median_ms'] / sim['median_ms']:.2f} | {r['planes']} | {r['cylinders']} | {r['spheres']} | "
-                     + ", ".join(f"{k} {v:.0f}" for k, v in top) + " |")
+        lines.append(
+            f"| {r['cloud']} | {r['median_ms']:.0f} | {r['max_ms']:.0f} |"
+            f" {r['median_ms'] / sim['median_ms']:.2f} | {r['planes']} | {r['cylinders']} |"
+            f" {r['spheres']} | "
+            + ", ".join(f"{k} {v:.0f}" for k, v in top)
+            + " |"
+        )
     if first:
-        lines += ["", "| cloud | warm-up at start | warm-up (ms) | first cloud (ms) | later clouds, median (ms) | "
-                      "first / later |", "|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            (
+                "| cloud | warm-up at start | warm-up (ms) | first cloud (ms) | later clouds,"
+                " median (ms) | first / later |"
+            ),
+            "|---|---|---|---|---|---|",
+        ]
         for r in first:
-            lines.append(f"| {r['cloud']} | {'yes' if r['warm_up'] else 'no'} | {r['warm_up_ms']:.0f} | "
-                         f"{r['first_ms']:.0f} | {r['later_median_ms']:.0f} | {r['ratio']:.2f} |")
+            lines.append(
+                f"| {r['cloud']} | {'yes' if r['warm_up'] else 'no'} | {r['warm_up_ms']:.0f} | "
+                f"{r['first_ms']:.0f} | {r['later_median_ms']:.0f} | {r['ratio']:.2f} |"
+            )
     return "\n".join(lines)
 
 
 def format_report(r: dict) -> str:
-    lines = [f"primitive extraction, {r['points']:,} points (synthetic kitchen, seed {r['seed']}, noise "
-             f"{r['noise'][0] * 1000:g} mm + {r['noise'][1] * 1000:g} mm/m^2 z^2), {r['repeats']} repetitions",
-             f"result: {r['planes']} planes, {r['cylinders']} cylinders, {r['spheres']} spheres", "",
-             "| stage | median (ms) |", "|---|---|"]
+    lines = [
+        (
+            f"primitive extraction, {r['points']:,} points (synthetic kitchen, seed {r['seed']},"
+            f" noise {r['noise'][0] * 1000:g} mm + {r['noise'][1] * 1000:g} mm/m^2 z^2),"
+            f" {r['repeats']} repetitions"
+        ),
+        f"result: {r['planes']} planes, {r['cylinders']} cylinders, {r['spheres']} spheres",
+        "",
+        "| stage | median (ms) |",
+        "|---|---|",
+    ]
     for s, v in r["stages_median_ms"].items():
         lines.append(f"| {s} | {v:.1f} |")
-    lines.append(f"| **total** (parse + extract + markers) | **{r['median_ms']:.1f}** "
-                 f"(min {r['min_ms']:.1f}, max {r['max_ms']:.1f}) |")
-    lines.append(f"| the same message again, reused (reuse_identical) | {r['reused_median_ms']:.1f} |")
+    lines.append(
+        f"| **total** (parse + extract + markers) | **{r['median_ms']:.1f}** "
+        f"(min {r['min_ms']:.1f}, max {r['max_ms']:.1f}) |"
+    )
+    lines.append(
+        f"| the same message again, reused (reuse_identical) | {r['reused_median_ms']:.1f} |"
+    )
     return "\n".join(lines)
 
 
@@ -196,13 +277,26 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--warmup", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--noise", type=float, nargs=2, default=(0.0005, 0.001), metavar=("A", "B"),
-                    help="depth noise sigma = A + B z^2 (metres)")
+    ap.add_argument(
+        "--noise",
+        type=float,
+        nargs=2,
+        default=(0.0005, 0.001),
+        metavar=("A", "B"),
+        help="depth noise sigma = A + B z^2 (metres)",
+    )
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=480)
-    ap.add_argument("--real", action="store_true", help="also time the shipped real clouds (test/data/real)")
-    ap.add_argument("--first-call", action="store_true",
-                    help="with --real: first extraction after start, with and without warm-up, fresh processes")
+    ap.add_argument(
+        "--real", action="store_true", help="also time the shipped real clouds (test/data/real)"
+    )
+    ap.add_argument(
+        "--first-call",
+        action="store_true",
+        help=(
+            "with --real: first extraction after start, with and without warm-up, fresh processes"
+        ),
+    )
     ap.add_argument("--json", help="also write the numbers to this file")
     args = ap.parse_args(argv)
     r = run(args.repeats, args.warmup, args.seed, tuple(args.noise), args.width, args.height)
@@ -211,8 +305,11 @@ def main(argv=None) -> int:
         from ..perception.real_clouds import CLOUDS
 
         r["real"] = run_real(CLOUDS, args.repeats, args.warmup)
-        r["first_call"] = (first_call(["office1.pcd"], True) + first_call(["office1.pcd"], False)
-                           if args.first_call else [])
+        r["first_call"] = (
+            first_call(["office1.pcd"], True) + first_call(["office1.pcd"], False)
+            if args.first_call
+            else []
+        )
         print(format_real(r, r["real"], r["first_call"]))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:

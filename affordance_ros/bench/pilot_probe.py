@@ -1,4 +1,7 @@
-"""The pilot's side of the across-machines runs: a subscriber to every belief that reports what it sees.
+"""
+The pilot's side of the across-machines runs.
+
+A subscriber to every belief that reports what it sees.
 
 Issue 17. Runs as its own process (on the ``pilot`` host, or any other) and
 keeps every joint belief current with :class:`nodes.belief_client.BeliefSubscriber`
@@ -26,6 +29,7 @@ Commands on stdin, one per line:
 
     python -m affordance_ros.bench.pilot_probe [--names a,b,...] [--accepted g_prismatic]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -43,8 +47,14 @@ def emit(ev: str, **kw) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="pilot_probe", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--names", default="", help="affordances (comma-separated); default: every one of the hierarchy")
-    ap.add_argument("--accepted", default="g_prismatic", help="affordances whose accepted echo is reported")
+    ap.add_argument(
+        "--names",
+        default="",
+        help="affordances (comma-separated); default: every one of the hierarchy",
+    )
+    ap.add_argument(
+        "--accepted", default="g_prismatic", help="affordances whose accepted echo is reported"
+    )
     ap.add_argument("--node-name", default="pilot_probe")
     args = ap.parse_args(argv)
 
@@ -76,11 +86,23 @@ def main(argv=None) -> int:
     beliefs = BeliefSubscriber(node, names, on_change=on_change)
 
     def on_accepted(name, msg):
-        emit("accepted", name=name, stamp=[msg.header.stamp.sec, msg.header.stamp.nanosec], width=int(msg.width))
+        emit(
+            "accepted",
+            name=name,
+            stamp=[msg.header.stamp.sec, msg.header.stamp.nanosec],
+            width=int(msg.width),
+        )
 
-    subs = [node.create_subscription(PointCloud2, f"/affordances/{a}/accepted",
-                                     lambda m, a=a: on_accepted(a, m), observations_qos())
-            for a in args.accepted.split(",") if a]
+    subs = [
+        node.create_subscription(
+            PointCloud2,
+            f"/affordances/{a}/accepted",
+            lambda m, a=a: on_accepted(a, m),
+            observations_qos(),
+        )
+        for a in args.accepted.split(",")
+        if a
+    ]
 
     def on_status(msg):
         if not msg.status:
@@ -121,14 +143,21 @@ def main(argv=None) -> int:
                     d = json.loads(rest)
                     name = d.get("name", "g_prismatic")
                     if name not in pubs:
-                        pubs[name] = node.create_publisher(PointCloud2, f"/affordances/{name}/observation",
-                                                           observations_qos())
+                        pubs[name] = node.create_publisher(
+                            PointCloud2, f"/affordances/{name}/observation", observations_qos()
+                        )
                         end = time.monotonic() + 30.0
                         while pubs[name].get_subscription_count() == 0 and time.monotonic() < end:
                             ex.spin_once(timeout_sec=0.05)
-                    obs = SelectiveObservation.create(d["position"], d["quaternion"], float(d["belief"]),
-                                                      float(d["disbelief"]), float(d.get("eta", 0.5)),
-                                                      float(d.get("sigma_pos", 0.03)), float(d.get("sigma_rot", 0.2)))
+                    obs = SelectiveObservation.create(
+                        d["position"],
+                        d["quaternion"],
+                        float(d["belief"]),
+                        float(d["disbelief"]),
+                        float(d.get("eta", 0.5)),
+                        float(d.get("sigma_pos", 0.03)),
+                        float(d.get("sigma_rot", 0.2)),
+                    )
                     t = time.monotonic()
                     pubs[name].publish(observations_to_msg([obs]))
                     emit("observed", name=name, sent=t)
@@ -140,9 +169,11 @@ def main(argv=None) -> int:
                             out[f"{n}/belief"] = g.belief.astype(np.float32)
                             out[f"{n}/disbelief"] = g.disbelief.astype(np.float32)
                             out[f"{n}/seq"] = np.array([beliefs.trackers[n].seq], dtype=np.int64)
-                            if n == "g_prismatic":      # poses for observations (first end effector)
+                            if n == "g_prismatic":  # poses for observations (first end effector)
                                 out[f"{n}/positions"] = g.poses.positions[:, 0].astype(np.float64)
-                                out[f"{n}/quaternions"] = g.poses.quaternions[:, 0].astype(np.float64)
+                                out[f"{n}/quaternions"] = g.poses.quaternions[:, 0].astype(
+                                    np.float64
+                                )
                     np.savez(rest, **out)
                     emit("dumped", path=rest, complete=sum(1 for n in names if beliefs.ready(n)))
                 else:

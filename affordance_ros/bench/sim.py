@@ -1,4 +1,5 @@
-"""Benchmark of the simulation core (a script, not a test).
+"""
+Benchmark of the simulation core (a script, not a test).
 
 For each robot (ARMAR-III, ARMAR-4) in each scene (kitchen, stepping):
 
@@ -14,6 +15,7 @@ For each robot (ARMAR-III, ARMAR-4) in each scene (kitchen, stepping):
 Run: ``python -m affordance_ros.bench.sim`` (``--help`` for options). The
 machine matters: report the table together with the CPU it ran on.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -52,7 +54,7 @@ def rtf(w: SimWorld, seconds: float, moving: bool) -> float:
 
 
 def fps(w: SimWorld, frames: int) -> float:
-    w.render_camera()            # warm-up
+    w.render_camera()  # warm-up
     times = []
     for _ in range(frames):
         t0 = time.perf_counter()
@@ -69,8 +71,13 @@ def run(robots, scenes, resolutions, frames: int, seconds: float, rate: float) -
             w = SimWorld(robot, scene, physics_rate=rate)
             build = time.perf_counter() - t0
             try:
-                row = {"robot": robot, "scene": scene, "build_s": build,
-                       "rtf_idle": rtf(w, seconds, False), "rtf_moving": rtf(w, seconds, True)}
+                row = {
+                    "robot": robot,
+                    "scene": scene,
+                    "build_s": build,
+                    "rtf_idle": rtf(w, seconds, False),
+                    "rtf_moving": rtf(w, seconds, True),
+                }
                 w.reset()
                 for wd, ht in resolutions:
                     w.camera_config.width, w.camera_config.height = wd, ht
@@ -83,32 +90,52 @@ def run(robots, scenes, resolutions, frames: int, seconds: float, rate: float) -
 
 def table(rows, resolutions, rate: float) -> str:
     res = [f"{w}x{h}" for w, h in resolutions]
-    head = ["robot", "scene"] + [f"camera fps {r}" for r in res] + \
-        [f"RTF idle @{rate:g} Hz", f"RTF arm moving @{rate:g} Hz", "build (s)"]
+    head = (
+        ["robot", "scene"]
+        + [f"camera fps {r}" for r in res]
+        + [f"RTF idle @{rate:g} Hz", f"RTF arm moving @{rate:g} Hz", "build (s)"]
+    )
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        cells = [r["robot"], r["scene"]] + [f"{r[f'fps_{x}']:.1f}" for x in res] + \
-            [f"{r['rtf_idle']:.1f}", f"{r['rtf_moving']:.1f}", f"{r['build_s']:.2f}"]
+        cells = (
+            [r["robot"], r["scene"]]
+            + [f"{r[f'fps_{x}']:.1f}" for x in res]
+            + [f"{r['rtf_idle']:.1f}", f"{r['rtf_moving']:.1f}", f"{r['build_s']:.2f}"]
+        )
         out.append("| " + " | ".join(cells) + " |")
     return "\n".join(out)
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description="Camera fps and physics real-time factor of the simulation core")
+    ap = argparse.ArgumentParser(
+        description="Camera fps and physics real-time factor of the simulation core"
+    )
     ap.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=ROBOTS)
     ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=SCENES)
-    ap.add_argument("--resolutions", nargs="+", default=["320x240", "640x480"],
-                    help="camera sizes WIDTHxHEIGHT")
+    ap.add_argument(
+        "--resolutions",
+        nargs="+",
+        default=["320x240", "640x480"],
+        help="camera sizes WIDTHxHEIGHT",
+    )
     ap.add_argument("--frames", type=int, default=10, help="frames per fps measurement (median)")
-    ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per RTF measurement")
+    ap.add_argument(
+        "--seconds", type=float, default=5.0, help="simulated seconds per RTF measurement"
+    )
     ap.add_argument("--rate", type=float, default=240.0, help="physics rate, Hz")
     args = ap.parse_args(argv)
     resolutions = [tuple(int(v) for v in r.lower().split("x")) for r in args.resolutions]
     rows = run(args.robots, args.scenes, resolutions, args.frames, args.seconds, args.rate)
-    print(f"# Simulation benchmark ({platform.processor() or platform.machine()}, python {platform.python_version()})\n")
+    print(
+        f"# Simulation benchmark ({platform.processor() or platform.machine()}, python"
+        f" {platform.python_version()})\n"
+    )
     print(table(rows, resolutions, args.rate))
-    print("\nfps: render_camera() end to end (TinyRenderer depth + world-frame organized cloud), median of "
-          f"{args.frames} frames. RTF: simulated / wall-clock time over {args.seconds:g} s of simulation.")
+    print(
+        "\nfps: render_camera() end to end (TinyRenderer depth + world-frame organized cloud),"
+        f" median of {args.frames} frames. RTF: simulated / wall-clock time over {args.seconds:g}"
+        " s of simulation."
+    )
     return 0
 
 

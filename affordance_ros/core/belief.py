@@ -1,4 +1,5 @@
-"""Affordance belief functions sampled on a pose grid (Sec. III of the paper).
+"""
+Affordance belief functions sampled on a pose grid (Sec. III of the paper).
 
 A belief function Theta_a maps end-effector poses to basic belief assignments
 over the binary frame X_a = {a+, a-}. Sampled on N poses it is three arrays:
@@ -11,6 +12,7 @@ All measures below (Eq. 5, 6, 9, 13) are closed forms on the binary frame and
 are written for plain arrays, so they work on any broadcastable shape; the
 :class:`PoseGrid` / :class:`BeliefGrid` classes add the poses and validation.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -36,21 +38,31 @@ class Masses(NamedTuple):
 
 
 def _first_index(mask: np.ndarray):
-    """Index of the first True element: an int for 1-D arrays, a tuple otherwise, () for scalars."""
+    """
+    Index of the first True element.
+
+    An int for 1-D arrays, a tuple otherwise, () for scalars.
+    """
     idx = tuple(int(i) for i in np.argwhere(mask)[0])
     return idx[0] if len(idx) == 1 else idx
 
 
-def validate_masses(belief, disbelief, uncertainty, *, sum_tol: float = SUM_TOLERANCE,
-                    name: str = "masses") -> Masses:
-    """Check and return masses as float64 arrays of one common shape.
+def validate_masses(
+    belief, disbelief, uncertainty, *, sum_tol: float = SUM_TOLERANCE, name: str = "masses"
+) -> Masses:
+    """
+    Check and return masses as float64 arrays of one common shape.
 
     Raises :class:`BeliefError` naming the problem: mismatched shapes,
     non-finite values, values outside [0, 1], or sums different from one.
     Values within :data:`RANGE_TOLERANCE` outside [0, 1] are clipped.
     """
     arrays = []
-    for label, value in (("belief", belief), ("disbelief", disbelief), ("uncertainty", uncertainty)):
+    for label, value in (
+        ("belief", belief),
+        ("disbelief", disbelief),
+        ("uncertainty", uncertainty),
+    ):
         try:
             arr = np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError) as exc:
@@ -62,15 +74,24 @@ def validate_masses(belief, disbelief, uncertainty, *, sum_tol: float = SUM_TOLE
     for label, arr in arrays:
         bad = ~np.isfinite(arr)
         if np.any(bad):
-            raise BeliefError(f"{name}.{label}: {int(bad.sum())} non-finite value(s) (first at index {_first_index(bad)})")
+            raise BeliefError(
+                f"{name}.{label}: {int(bad.sum())} non-finite value(s) (first at index"
+                f" {_first_index(bad)})"
+            )
         low = arr < -RANGE_TOLERANCE
         high = arr > 1.0 + RANGE_TOLERANCE
         if np.any(low):
             i = _first_index(low)
-            raise BeliefError(f"{name}.{label}: {int(low.sum())} value(s) below 0 (first at index {i}: {arr[i]:.6g})")
+            raise BeliefError(
+                f"{name}.{label}: {int(low.sum())} value(s) below 0 (first at index {i}:"
+                f" {arr[i]:.6g})"
+            )
         if np.any(high):
             i = _first_index(high)
-            raise BeliefError(f"{name}.{label}: {int(high.sum())} value(s) above 1 (first at index {i}: {arr[i]:.6g})")
+            raise BeliefError(
+                f"{name}.{label}: {int(high.sum())} value(s) above 1 (first at index {i}:"
+                f" {arr[i]:.6g})"
+            )
     b, d, u = (np.clip(arr, 0.0, 1.0) for _, arr in arrays)
     total = b + d + u
     off = np.abs(total - 1.0) > sum_tol
@@ -91,7 +112,9 @@ def as_masses(m) -> Masses:
         return m
     if isinstance(m, (tuple, list)) and len(m) == 3:
         return Masses(*(np.asarray(x, dtype=np.float64) for x in m))
-    raise BeliefError(f"expected a BeliefGrid or (belief, disbelief, uncertainty), got {type(m).__name__}")
+    raise BeliefError(
+        f"expected a BeliefGrid or (belief, disbelief, uncertainty), got {type(m).__name__}"
+    )
 
 
 def vacuous(shape) -> Masses:
@@ -100,6 +123,7 @@ def vacuous(shape) -> Masses:
 
 
 # --- Measures on the binary frame (Eq. 5, 6, 9, 13) ---------------------------------
+
 
 def bel(m: Masses, hypothesis: str = "+") -> np.ndarray:
     """bel(a+) = m(a+), bel(a-) = m(a-), bel(X) = 1 (Eq. 5)."""
@@ -135,7 +159,7 @@ def decision(m: Masses) -> np.ndarray:
 
 
 def conflict(m: Masses) -> np.ndarray:
-    """The paper's conflict measure m(a+) * m(a-) (Sec. VI-A, Eq. 13)."""
+    """Return the paper's conflict measure m(a+) * m(a-) (Sec. VI-A, Eq. 13)."""
     return m.belief * m.disbelief
 
 
@@ -146,9 +170,11 @@ def selection_measure(m: Masses) -> np.ndarray:
 
 # --- Pose grids ---------------------------------------------------------------------
 
+
 @dataclass(frozen=True, eq=False)
 class PoseGrid:
-    """N sampled end-effector poses, each a tuple of E poses (E = 1 unimanual, 2 bimanual; Eq. 2).
+    """
+    N sampled end-effector poses, each a tuple of E poses (E = 1 unimanual, 2 bimanual; Eq. 2).
 
     ``positions`` is (N, E, 3) in metres, ``quaternions`` (N, E, 4) unit (x, y, z, w),
     ``primitive_ids`` (N,) int32 naming the primitive each pose was sampled on (-1: none).
@@ -160,7 +186,9 @@ class PoseGrid:
     primitive_ids: np.ndarray
 
     @classmethod
-    def create(cls, positions, quaternions, primitive_ids=None, *, normalize: bool = False) -> "PoseGrid":
+    def create(
+        cls, positions, quaternions, primitive_ids=None, *, normalize: bool = False
+    ) -> "PoseGrid":
         pos = np.asarray(positions, dtype=np.float64)
         q = np.asarray(quaternions, dtype=np.float64)
         if pos.ndim == 2:
@@ -168,14 +196,23 @@ class PoseGrid:
         if q.ndim == 2:
             q = q[:, None, :]
         if pos.ndim != 3 or pos.shape[-1] != 3:
-            raise BeliefError(f"positions: expected shape (N, 3) or (N, E, 3), got {np.shape(positions)}")
+            raise BeliefError(
+                f"positions: expected shape (N, 3) or (N, E, 3), got {np.shape(positions)}"
+            )
         if q.ndim != 3 or q.shape[-1] != 4:
-            raise BeliefError(f"quaternions: expected shape (N, 4) or (N, E, 4), got {np.shape(quaternions)}")
+            raise BeliefError(
+                f"quaternions: expected shape (N, 4) or (N, E, 4), got {np.shape(quaternions)}"
+            )
         if pos.shape[:2] != q.shape[:2]:
-            raise BeliefError(f"positions {pos.shape} and quaternions {q.shape} disagree in N or E")
+            raise BeliefError(
+                f"positions {pos.shape} and quaternions {q.shape} disagree in N or E"
+            )
         if not np.isfinite(pos).all():
             bad = ~np.isfinite(pos).all(axis=-1)
-            raise BeliefError(f"positions: {int(bad.sum())} pose(s) are not finite (first at index {_first_index(bad)})")
+            raise BeliefError(
+                f"positions: {int(bad.sum())} pose(s) are not finite (first at index"
+                f" {_first_index(bad)})"
+            )
         q = quat.normalize(q) if normalize else q
         quat.check_unit(q)
         n = pos.shape[0]
@@ -201,7 +238,9 @@ class PoseGrid:
         return self.positions.shape[1]
 
     def subset(self, index) -> "PoseGrid":
-        return PoseGrid.create(self.positions[index], self.quaternions[index], self.primitive_ids[index])
+        return PoseGrid.create(
+            self.positions[index], self.quaternions[index], self.primitive_ids[index]
+        )
 
     def squared_norms(self) -> np.ndarray:
         """|t|^2 per pose and effector, (N, E), computed once per grid and cached."""
@@ -213,7 +252,7 @@ class PoseGrid:
         return norms
 
     def spatial_index(self):
-        """A KD-tree over the (N, 3E) stacked positions, built once per grid and cached."""
+        """Return a KD-tree over the (N, 3E) stacked positions, built once per grid and cached."""
         tree = self.__dict__.get("_tree")
         if tree is None:
             from scipy.spatial import cKDTree
@@ -224,7 +263,8 @@ class PoseGrid:
 
 
 class BeliefGrid:
-    """An affordance belief function sampled on a :class:`PoseGrid`.
+    """
+    An affordance belief function sampled on a :class:`PoseGrid`.
 
     The masses are validated on construction (see :func:`validate_masses`).
     Operations in :mod:`affordance_ros.core.fusion` and
@@ -239,7 +279,9 @@ class BeliefGrid:
         if validate:
             m = validate_masses(belief, disbelief, uncertainty)
             if m.belief.shape != (len(poses),):
-                raise BeliefError(f"masses have shape {m.belief.shape} but the pose grid has {len(poses)} poses")
+                raise BeliefError(
+                    f"masses have shape {m.belief.shape} but the pose grid has {len(poses)} poses"
+                )
             belief, disbelief, uncertainty = m
         self.poses = poses
         self.belief = belief
@@ -252,7 +294,9 @@ class BeliefGrid:
         return cls(poses, *m, validate=False)
 
     @classmethod
-    def from_masses(cls, poses: PoseGrid, masses: Masses, *, validate: bool = True) -> "BeliefGrid":
+    def from_masses(
+        cls, poses: PoseGrid, masses: Masses, *, validate: bool = True
+    ) -> "BeliefGrid":
         return cls(poses, *masses, validate=validate)
 
     def __len__(self) -> int:
@@ -263,7 +307,13 @@ class BeliefGrid:
         return Masses(self.belief, self.disbelief, self.uncertainty)
 
     def copy(self) -> "BeliefGrid":
-        return BeliefGrid(self.poses, self.belief.copy(), self.disbelief.copy(), self.uncertainty.copy(), validate=False)
+        return BeliefGrid(
+            self.poses,
+            self.belief.copy(),
+            self.disbelief.copy(),
+            self.uncertainty.copy(),
+            validate=False,
+        )
 
     # Measures, as properties of the grid.
     @property
@@ -287,9 +337,13 @@ class BeliefGrid:
         return selection_measure(self.masses)
 
     def __repr__(self) -> str:
-        return (f"BeliefGrid(n={len(self)}, effectors={self.poses.n_effectors}, "
-                f"mean b/d/u={self.belief.mean():.3f}/{self.disbelief.mean():.3f}/{self.uncertainty.mean():.3f})"
-                if len(self) else "BeliefGrid(n=0)")
+        return (
+            f"BeliefGrid(n={len(self)}, effectors={self.poses.n_effectors}, "
+            "mean"
+            f" b/d/u={self.belief.mean():.3f}/{self.disbelief.mean():.3f}/{self.uncertainty.mean():.3f})"
+            if len(self)
+            else "BeliefGrid(n=0)"
+        )
 
 
 def best_per_position(grid: BeliefGrid):
@@ -303,7 +357,7 @@ def best_per_position(grid: BeliefGrid):
     span = q.max(axis=0) + 1
     key = (q[:, 0] * span[1] + q[:, 1]) * span[2] + q[:, 2]
     v = grid.decision
-    order = np.lexsort((-v, key))           # by position, best v first
+    order = np.lexsort((-v, key))  # by position, best v first
     first = np.ones(len(order), dtype=bool)
     first[1:] = key[order][1:] != key[order][:-1]
     rows = order[first]

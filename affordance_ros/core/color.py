@@ -1,4 +1,5 @@
-"""The HSL projection of belief functions (Fig. 6).
+"""
+The HSL projection of belief functions (Fig. 6).
 
 Hue comes from the decision value v (Eq. 9): 0 deg (red) at v = 0, i.e.
 predominant belief in a-, through 60 deg (yellow) at v = 0.5, to 120 deg
@@ -6,6 +7,7 @@ predominant belief in a-, through 60 deg (yellow) at v = 0.5, to 120 deg
 are dark, uncertain ones light (``L = l_min + (l_max - l_min) * m(X)``).
 Saturation is constant.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,7 +36,9 @@ def hsl_to_rgb(h, s, l) -> np.ndarray:
     return np.clip(np.stack([r + m, g + m, b + m], axis=-1), 0.0, 1.0)
 
 
-def belief_colors(m, l_min: float = L_MIN, l_max: float = L_MAX, saturation: float = SATURATION) -> np.ndarray:
+def belief_colors(
+    m, l_min: float = L_MIN, l_max: float = L_MAX, saturation: float = SATURATION
+) -> np.ndarray:
     """RGB colours (..., 3) of belief masses by the Fig. 6 mapping."""
     masses: Masses = as_masses(m)
     v = decision(masses)

@@ -1,4 +1,5 @@
-"""Evidence fusion on the binary frame: Dempster's rule of combination (Eq. 7).
+"""
+Evidence fusion on the binary frame: Dempster's rule of combination (Eq. 7).
 
 For two basic belief assignments m1, m2 over X_a = {a+, a-} the rule reduces to
 
@@ -28,6 +29,7 @@ Alternatives for highly conflicting evidence: :func:`yager` (the conflict
 becomes uncertainty instead of being normalized away) and :func:`discount`
 (Shafer's reliability discounting of a source before combination).
 """
+
 from __future__ import annotations
 
 from typing import Iterable, Sequence
@@ -41,14 +43,20 @@ TOTAL_CONFLICT_TOLERANCE = 1e-15
 
 
 def _resolve_total_conflict(b, d, u, norm, out: Masses | None = None):
-    """Normalize by ``norm``; where it vanishes, return vacuous masses. May reuse ``norm``'s memory."""
+    """
+    Normalize by ``norm``.
+
+    where it vanishes, return vacuous masses. May reuse ``norm``'s memory.
+    """
     total = norm <= TOTAL_CONFLICT_TOLERANCE
     any_total = bool(np.any(total))
     if any_total:
         norm = np.where(total, 1.0, norm)
     inv = np.reciprocal(norm, out=norm if not any_total else None)
     if out is None:
-        out = Masses(np.multiply(b, inv, out=b), np.multiply(d, inv, out=d), np.multiply(u, inv, out=u))
+        out = Masses(
+            np.multiply(b, inv, out=b), np.multiply(d, inv, out=d), np.multiply(u, inv, out=u)
+        )
     else:
         np.multiply(b, inv, out=out.belief)
         np.multiply(d, inv, out=out.disbelief)
@@ -61,7 +69,8 @@ def _resolve_total_conflict(b, d, u, norm, out: Masses | None = None):
 
 
 def dempster(m1, m2, *, out: Masses | None = None) -> tuple[Masses, np.ndarray]:
-    """Combine two assignments (arrays broadcast) by Dempster's rule; returns (masses, K).
+    """
+    Combine two assignments (arrays broadcast) by Dempster's rule; returns (masses, K).
 
     ``out`` optionally receives the result (it may be ``m1``'s own arrays, for in-place fusion).
     """
@@ -89,7 +98,8 @@ def dempster(m1, m2, *, out: Masses | None = None) -> tuple[Masses, np.ndarray]:
 
 
 def dempster_many(assignments: Sequence) -> tuple[Masses, np.ndarray]:
-    """Combine N >= 1 assignments at once (batch Eq. 7); returns (masses, K).
+    """
+    Combine N >= 1 assignments at once (batch Eq. 7); returns (masses, K).
 
     K is the conflict factor of the N-ary rule: the total mass that the
     unnormalized conjunctive combination puts on the empty set.
@@ -122,7 +132,8 @@ def dempster_many(assignments: Sequence) -> tuple[Masses, np.ndarray]:
 
 
 def yager(m1, m2, *, out: Masses | None = None) -> tuple[Masses, np.ndarray]:
-    """Yager's rule: like Dempster's, but the conflict K is assigned to X (no normalization).
+    """
+    Yager's rule: like Dempster's, but the conflict K is assigned to X (no normalization).
 
     Pick it when sources may contradict each other strongly (e.g. a pilot and
     a failed experiment): conflict then shows up as uncertainty, which keeps
@@ -162,7 +173,9 @@ def combination_rule(name: str):
     try:
         return RULES[name]
     except KeyError:
-        raise BeliefError(f"unknown combination rule {name!r}; choose one of {sorted(RULES)}") from None
+        raise BeliefError(
+            f"unknown combination rule {name!r}; choose one of {sorted(RULES)}"
+        ) from None
 
 
 def _same_poses(grids: Iterable[BeliefGrid]) -> None:
@@ -175,10 +188,14 @@ def _same_poses(grids: Iterable[BeliefGrid]) -> None:
             np.array_equal(g.poses.positions, first.positions)
             and np.array_equal(g.poses.quaternions, first.quaternions)
         ):
-            raise BeliefError("belief grids are defined over different pose grids and cannot be combined")
+            raise BeliefError(
+                "belief grids are defined over different pose grids and cannot be combined"
+            )
 
 
-def combine(a: BeliefGrid, b: BeliefGrid, *, rule: str = "dempster") -> tuple[BeliefGrid, np.ndarray]:
+def combine(
+    a: BeliefGrid, b: BeliefGrid, *, rule: str = "dempster"
+) -> tuple[BeliefGrid, np.ndarray]:
     """Incremental fusion of two belief grids over the same poses; returns (grid, K)."""
     _same_poses([a, b])
     m, k = combination_rule(rule)(a.masses, b.masses)

@@ -1,4 +1,5 @@
-"""Spatial generalization of selective observations (Eq. 8).
+"""
+Spatial generalization of selective observations (Eq. 8).
 
 A selective observation (a validation experiment, a pilot's statement) is
 evidence at one reference pose x_ref. It is spread over the pose grid by
@@ -37,6 +38,7 @@ O(poses in the ball) instead of O(N). The mass an unbounded kernel would put
 on the skipped poses is at most ``eta * cutoff``. ``cutoff = 0`` computes
 the exact, unbounded kernel everywhere.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -85,9 +87,11 @@ def _squared_distances(ref_positions, positions, sq_norms=None) -> np.ndarray:
     return np.einsum("...ek,...ek->...", diff, diff)
 
 
-def position_kernel(ref_positions, positions, sigma_pos: float, cutoff: float = 0.0, *,
-                    sq_norms=None) -> np.ndarray:
-    """Gaussian kernel over positions (..., E, 3), product over E.
+def position_kernel(
+    ref_positions, positions, sigma_pos: float, cutoff: float = 0.0, *, sq_norms=None
+) -> np.ndarray:
+    """
+    Gaussian kernel over positions (..., E, 3), product over E.
 
     ``ref_positions`` is (E, 3) or broadcasts against ``positions``. ``sq_norms``
     optionally gives the cached |t|^2 per pose and effector, shape (N, E).
@@ -104,14 +108,15 @@ def position_kernel(ref_positions, positions, sigma_pos: float, cutoff: float = 
 
 
 def orientation_kernel(ref_quaternions, quaternions, sigma_rot: float) -> np.ndarray:
-    """Antipodally symmetric vMF kernel over quaternions (..., E, 4), product over E.
+    """
+    Antipodally symmetric vMF kernel over quaternions (..., E, 4), product over E.
 
     ``ref_quaternions`` is (E, 4) or broadcasts against ``quaternions``.
     """
     kappa = kappa_from_sigma(sigma_rot)
     q = np.asarray(quaternions, dtype=np.float64)
     ref = np.asarray(ref_quaternions, dtype=np.float64)
-    if ref.ndim == 2 and q.ndim == 3:   # one reference: matrix products per effector
+    if ref.ndim == 2 and q.ndim == 3:  # one reference: matrix products per effector
         total = np.zeros(q.shape[0])
         for e in range(q.shape[1]):
             dot = np.abs(q[:, e, :] @ ref[e])
@@ -131,22 +136,36 @@ def orientation_kernel(ref_quaternions, quaternions, sigma_rot: float) -> np.nda
 class SelectiveObservation:
     """Evidence at one reference pose (or E-tuple of poses), before spatial generalization."""
 
-    positions: np.ndarray      # (E, 3)
-    quaternions: np.ndarray    # (E, 4), unit
-    belief: float              # w(a+)
-    disbelief: float           # w(a-)
-    eta: float                 # observation certainty in [0, 1]
-    sigma_pos: float           # metres (or domain units)
-    sigma_rot: float           # radians
-    primitive_id: int = -1     # the primitive the observation was made on (-1: not known); see shape_kernel
+    positions: np.ndarray  # (E, 3)
+    quaternions: np.ndarray  # (E, 4), unit
+    belief: float  # w(a+)
+    disbelief: float  # w(a-)
+    eta: float  # observation certainty in [0, 1]
+    sigma_pos: float  # metres (or domain units)
+    sigma_rot: float  # radians
+    primitive_id: int = (
+        -1
+    )  # the primitive the observation was made on (-1: not known); see shape_kernel
 
     @classmethod
-    def create(cls, positions, quaternions, belief, disbelief, eta, sigma_pos, sigma_rot,
-               uncertainty=None, primitive_id: int = -1) -> "SelectiveObservation":
+    def create(
+        cls,
+        positions,
+        quaternions,
+        belief,
+        disbelief,
+        eta,
+        sigma_pos,
+        sigma_rot,
+        uncertainty=None,
+        primitive_id: int = -1,
+    ) -> "SelectiveObservation":
         pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4)
         if pos.shape[0] != q.shape[0]:
-            raise BeliefError(f"observation: {pos.shape[0]} positions but {q.shape[0]} orientations")
+            raise BeliefError(
+                f"observation: {pos.shape[0]} positions but {q.shape[0]} orientations"
+            )
         if not np.all(np.isfinite(pos)):
             raise BeliefError("observation: reference position is not finite")
         quat.check_unit(q, name="observation quaternion")
@@ -159,23 +178,41 @@ class SelectiveObservation:
         if not (np.isfinite(sigma_pos) and sigma_pos > 0):
             raise BeliefError(f"observation: sigma_pos must be positive, got {sigma_pos!r}")
         kappa_from_sigma(sigma_rot)
-        if isinstance(primitive_id, bool) or int(primitive_id) != primitive_id or primitive_id < -1:
-            raise BeliefError(f"observation: primitive_id must be an integer >= 0 (or -1: not known), "
-                              f"got {primitive_id!r}")
-        return cls(pos, q, float(m.belief), float(m.disbelief), float(eta), float(sigma_pos), float(sigma_rot),
-                   int(primitive_id))
+        if (
+            isinstance(primitive_id, bool)
+            or int(primitive_id) != primitive_id
+            or primitive_id < -1
+        ):
+            raise BeliefError(
+                "observation: primitive_id must be an integer >= 0 (or -1: not known), "
+                f"got {primitive_id!r}"
+            )
+        return cls(
+            pos,
+            q,
+            float(m.belief),
+            float(m.disbelief),
+            float(eta),
+            float(sigma_pos),
+            float(sigma_rot),
+            int(primitive_id),
+        )
 
     def kernel(self, positions, quaternions, cutoff: float = 0.0, *, sq_norms=None) -> np.ndarray:
         """delta(x_ref, x) for poses (..., E, 3) / (..., E, 4)."""
         if np.shape(positions)[-2] != self.positions.shape[0]:
             raise BeliefError(
-                f"observation has {self.positions.shape[0]} end effector(s), grid has {np.shape(positions)[-2]}")
-        delta = position_kernel(self.positions, positions, self.sigma_pos, cutoff, sq_norms=sq_norms)
+                f"observation has {self.positions.shape[0]} end effector(s), grid has"
+                f" {np.shape(positions)[-2]}"
+            )
+        delta = position_kernel(
+            self.positions, positions, self.sigma_pos, cutoff, sq_norms=sq_norms
+        )
         delta *= orientation_kernel(self.quaternions, quaternions, self.sigma_rot)
         return delta
 
     def generalize(self, positions, quaternions, cutoff: float = 0.0, *, sq_norms=None) -> Masses:
-        """The observation spread over the given poses (Eq. 8)."""
+        """Return the observation spread over the given poses (Eq. 8)."""
         scale = self.kernel(positions, quaternions, cutoff, sq_norms=sq_norms)
         scale *= self.eta
         b = scale * self.belief
@@ -185,8 +222,11 @@ class SelectiveObservation:
         return Masses(b, d, u)
 
 
-def support(grid: PoseGrid, observation: SelectiveObservation, cutoff: float) -> slice | np.ndarray:
-    """The poses where the (bounded) kernel of ``observation`` can be non-zero.
+def support(
+    grid: PoseGrid, observation: SelectiveObservation, cutoff: float
+) -> slice | np.ndarray:
+    """
+    Return the poses where the (bounded) kernel of ``observation`` can be non-zero.
 
     A slice over the whole grid when the kernel is unbounded, else an index array.
     """
@@ -198,9 +238,16 @@ def support(grid: PoseGrid, observation: SelectiveObservation, cutoff: float) ->
     return np.asarray(idx, dtype=np.intp)
 
 
-def fuse_selective(grid: BeliefGrid, observation: SelectiveObservation, *, cutoff: float = DEFAULT_CUTOFF,
-                   rule: str = "dempster", inplace: bool = False) -> tuple[BeliefGrid, np.ndarray]:
-    """Fuse one selective observation into a belief grid; returns (grid, K per pose).
+def fuse_selective(
+    grid: BeliefGrid,
+    observation: SelectiveObservation,
+    *,
+    cutoff: float = DEFAULT_CUTOFF,
+    rule: str = "dempster",
+    inplace: bool = False,
+) -> tuple[BeliefGrid, np.ndarray]:
+    """
+    Fuse one selective observation into a belief grid; returns (grid, K per pose).
 
     Only the poses in the observation's support change (outside it the
     generalized observation is vacuous, the identity of the rule).
@@ -220,12 +267,15 @@ def fuse_selective(grid: BeliefGrid, observation: SelectiveObservation, *, cutof
         k = np.empty(len(grid))
         for start in range(0, len(grid), DENSE_BLOCK):
             blk = slice(start, start + DENSE_BLOCK)
-            obs = observation.generalize(poses.positions[blk], poses.quaternions[blk], cutoff,
-                                         sq_norms=norms[blk])
+            obs = observation.generalize(
+                poses.positions[blk], poses.quaternions[blk], cutoff, sq_norms=norms[blk]
+            )
             view = Masses(out.belief[blk], out.disbelief[blk], out.uncertainty[blk])
             _, k[blk] = combine(view, obs, out=view)
         return out, k
-    obs = observation.generalize(poses.positions[idx], poses.quaternions[idx], cutoff, sq_norms=norms[idx])
+    obs = observation.generalize(
+        poses.positions[idx], poses.quaternions[idx], cutoff, sq_norms=norms[idx]
+    )
     fused, k_idx = combine(Masses(out.belief[idx], out.disbelief[idx], out.uncertainty[idx]), obs)
     out.belief[idx] = fused.belief
     out.disbelief[idx] = fused.disbelief
@@ -235,11 +285,12 @@ def fuse_selective(grid: BeliefGrid, observation: SelectiveObservation, *, cutof
     return out, k
 
 
-BATCH_PAIRS = 1 << 19        # (observation, pose) pairs per block of fuse_selective_batch
+BATCH_PAIRS = 1 << 19  # (observation, pose) pairs per block of fuse_selective_batch
 
 
 def position_groups(poses: PoseGrid):
-    """Poses grouped by identical (stacked) positions, cached on the grid.
+    """
+    Poses grouped by identical (stacked) positions, cached on the grid.
 
     Returns (unique positions (U, 3E), KD-tree over them, rows ordered by
     group, group starts (U + 1)). Sampled grids hold K orientations per
@@ -269,8 +320,11 @@ def _expand_groups(group_ids: np.ndarray, starts: np.ndarray) -> tuple[np.ndarra
     return owner, starts[group_ids][owner] + offsets
 
 
-def fuse_selective_batch(grid: BeliefGrid, observations, *, cutoff: float = DEFAULT_CUTOFF) -> np.ndarray:
-    """Fuse many selective observations into ``grid`` in place by Dempster's rule, all at once.
+def fuse_selective_batch(
+    grid: BeliefGrid, observations, *, cutoff: float = DEFAULT_CUTOFF
+) -> np.ndarray:
+    """
+    Fuse many selective observations into ``grid`` in place by Dempster's rule, all at once.
 
     The result equals :func:`fuse_selective` applied to the observations one
     by one (Dempster's rule is commutative and associative; tested within
@@ -302,7 +356,9 @@ def fuse_selective_batch(grid: BeliefGrid, observations, *, cutoff: float = DEFA
     e_count = poses.n_effectors
     for o in obs:
         if o.positions.shape[0] != e_count:
-            raise BeliefError(f"observation has {o.positions.shape[0]} end effector(s), grid has {e_count}")
+            raise BeliefError(
+                f"observation has {o.positions.shape[0]} end effector(s), grid has {e_count}"
+            )
     uniq, tree, order, starts = position_groups(poses)
     refs = np.stack([o.positions.reshape(-1) for o in obs])
     radii = np.array([support_radius(o.sigma_pos, cutoff) for o in obs])
@@ -328,7 +384,7 @@ def fuse_selective_batch(grid: BeliefGrid, observations, *, cutoff: float = DEFA
     pair_rows = order[member]
     pair_obs = pos_obs[owner]
     pair_pk = pos_kernel[owner]
-    ref_q = np.stack([o.quaternions for o in obs])                       # (M, E, 4)
+    ref_q = np.stack([o.quaternions for o in obs])  # (M, E, 4)
     kappa = np.array([kappa_from_sigma(o.sigma_rot) for o in obs])
     w_b = np.array([o.eta * o.belief for o in obs])
     w_d = np.array([o.eta * o.disbelief for o in obs])
@@ -357,8 +413,8 @@ def fuse_selective_batch(grid: BeliefGrid, observations, *, cutoff: float = DEFA
         if np.any(u <= 0.0):
             certain = True
             break
-        log_pos += np.bincount(r, weights=np.log1p(-d), minlength=n)     # log(b + u)
-        log_neg += np.bincount(r, weights=np.log1p(-b), minlength=n)     # log(d + u)
+        log_pos += np.bincount(r, weights=np.log1p(-d), minlength=n)  # log(b + u)
+        log_neg += np.bincount(r, weights=np.log1p(-b), minlength=n)  # log(d + u)
         log_unc += np.bincount(r, weights=np.log(u), minlength=n)
     rows = np.unique(pair_rows)
     b0, d0, u0 = grid.belief[rows], grid.disbelief[rows], grid.uncertainty[rows]

@@ -1,4 +1,5 @@
-"""Subjective-logic operators on binary frames (Eq. 11, after Josang [25]).
+"""
+Subjective-logic operators on binary frames (Eq. 11, after Josang [25]).
 
 For opinions (b1, d1, u1) and (b2, d2, u2) on two different affordances or
 properties, the composed opinion lives on a new binary frame:
@@ -13,6 +14,7 @@ operators broadcast, so a pose-grid belief (N,) combines with a scalar or
 with a per-primitive belief looked up per pose (Eq. 12, see
 :func:`per_primitive`).
 """
+
 from __future__ import annotations
 
 from functools import reduce
@@ -43,8 +45,9 @@ def or_(m1, m2) -> Masses:
     return _remainder(b1 + b2 - b1 * b2, d1 * d2)
 
 
-# In-place forms: the same operations as and_ / or_, written into given arrays (b, d, u), for callers
-# that fill one block of a larger result at a time (affordances/target.py).
+# In-place forms: the same operations as and_ / or_, written into given arrays (b, d, u), for
+# callers that fill one block of a larger result at a time (affordances/target.py).
+
 
 def remainder_into(b, d, u):
     """u = max(1 - b - d, 0) into u, as :func:`and_` and :func:`or_` compute it."""
@@ -100,7 +103,8 @@ def certain(value: bool, shape=()) -> Masses:
 
 
 def per_primitive(values: Masses, primitive_ids, id_order) -> Masses:
-    """Expand per-primitive opinions to per-pose opinions.
+    """
+    Expand per-primitive opinions to per-pose opinions.
 
     ``values`` holds one opinion per primitive in the order of ``id_order``
     (an array of primitive ids); ``primitive_ids`` are the pose grid's ids.

@@ -1,4 +1,5 @@
-"""Sampling end-effector pose grids on primitive surfaces.
+"""
+Sampling end-effector pose grids on primitive surfaces.
 
 Positions lie on the primitive's surface at a spacing (default 2.5 cm); each
 position carries K orientations (default 16). End-effector frame convention:
@@ -25,6 +26,7 @@ positions. Poses are ordered position-major: pose p * K + k. Normals of
 planes point to the free side (towards the sensor, as perception orients
 them).
 """
+
 from __future__ import annotations
 
 from typing import Iterable
@@ -56,7 +58,7 @@ def orientations_about(approach, tangent, k: int) -> np.ndarray:
     x = c * t0[:, None, :] + s * t1[:, None, :]
     zz = np.broadcast_to(z[:, None, :], x.shape)
     y = np.cross(zz, x)
-    R = np.stack([x, y, zz], axis=-1)      # columns x, y, z
+    R = np.stack([x, y, zz], axis=-1)  # columns x, y, z
     return quat.from_matrix(R)
 
 
@@ -69,7 +71,11 @@ def _grid(positions, q, k: int, primitive_id: int):
 
 
 def _plane_frames(plane: Plane, spacing: float):
-    """A plane's positions (P, 3), and (approach, tangent) of its frames: one pair for every position."""
+    """
+    Return a plane's positions (P, 3), and (approach, tangent) of its frames.
+
+    One pair for every position.
+    """
     n = _unit(plane.normal)
     anchor = -plane.offset * n
     u, v = plane_basis(n)
@@ -96,19 +102,22 @@ def _cylinder_frames(cyl: Cylinder, spacing: float):
     along = (np.arange(n_ax) - (n_ax - 1) / 2.0) * spacing
     n_around = max(MIN_AROUND, int(round(2.0 * np.pi * cyl.radius / spacing)))
     phi = 2.0 * np.pi * np.arange(n_around) / n_around
-    radial = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2          # (A, 3)
+    radial = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2  # (A, 3)
     positions = (cyl.center + along[:, None, None] * a + cyl.radius * radial[None]).reshape(-1, 3)
-    # The frames depend only on the position around the axis: computed once per ring, repeated along it.
+    # The frames depend only on the position around the axis: computed once per ring, repeated
+    # along it.
     return positions, -radial, np.broadcast_to(a, radial.shape), n_ax
 
 
 def _sphere_frames(sph: Sphere, spacing: float):
-    """A sphere's positions (P, 3) and (approach, tangent) of each position's frames."""
-    n = max(4, int(round(4.0 * np.pi * sph.radius ** 2 / spacing ** 2)))
+    """Return a sphere's positions (P, 3) and (approach, tangent) of each position's frames."""
+    n = max(4, int(round(4.0 * np.pi * sph.radius**2 / spacing**2)))
     i = np.arange(n) + 0.5
     polar = np.arccos(1.0 - 2.0 * i / n)
-    azimuth = np.pi * (1.0 + 5 ** 0.5) * i
-    radial = np.stack([np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar), np.cos(polar)], axis=-1)
+    azimuth = np.pi * (1.0 + 5**0.5) * i
+    radial = np.stack(
+        [np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar), np.cos(polar)], axis=-1
+    )
     positions = sph.center + sph.radius * radial
     ref = np.where(np.abs(radial[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
     return positions, -radial, ref, 1
@@ -125,7 +134,7 @@ def _frames_of(spec, q: np.ndarray) -> np.ndarray:
 
 
 def _compact(prim, spacing: float, k: int):
-    """A primitive's positions (P, 3) and their frames (P or 1, K, 4)."""
+    """Return a primitive's positions (P, 3) and their frames (P or 1, K, 4)."""
     spec = _FRAMES[prim.kind](prim, spacing)
     return spec[0], _frames_of(spec, orientations_about(spec[1], spec[2], k))
 
@@ -135,7 +144,9 @@ def sample_plane(plane: Plane, spacing: float = DEFAULT_SPACING, k: int = DEFAUL
     return _grid(*_compact(plane, spacing, k), k, plane.id)
 
 
-def sample_cylinder(cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS):
+def sample_cylinder(
+    cyl: Cylinder, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS
+):
     """(positions, quaternions, primitive ids) of a cylinder, position-major."""
     return _grid(*_compact(cyl, spacing, k), k, cyl.id)
 
@@ -151,14 +162,16 @@ PRODUCT_KINDS = frozenset({"plane"})
 quaternions at every position): evaluators may use that structure without checking it again."""
 
 
-def sample_primitives(primitives: Iterable, spacing: float = DEFAULT_SPACING,
-                      k: int = DEFAULT_ORIENTATIONS) -> PoseGrid:
+def sample_primitives(
+    primitives: Iterable, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS
+) -> PoseGrid:
     """One pose grid over all primitives (concatenated in the given order)."""
     return sample_blocks(primitives, spacing, k)[0]
 
 
-def sample_blocks(primitives: Iterable, spacing: float = DEFAULT_SPACING,
-                  k: int = DEFAULT_ORIENTATIONS) -> tuple[PoseGrid, np.ndarray]:
+def sample_blocks(
+    primitives: Iterable, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS
+) -> tuple[PoseGrid, np.ndarray]:
     """One pose grid over all primitives and the number of poses of each (the grids of
     :data:`SAMPLERS`, concatenated in the given order).
 
@@ -170,16 +183,26 @@ def sample_blocks(primitives: Iterable, spacing: float = DEFAULT_SPACING,
     specs = [_FRAMES[p.kind](p, spacing) for p in prims]
     # Every primitive's frames in one call (orientations_about works row by row: the same numbers).
     sets = np.cumsum([0] + [len(sp[1]) for sp in specs])
-    q_all = orientations_about(np.concatenate([sp[1] for sp in specs]), np.concatenate([sp[2] for sp in specs]),
-                               k) if specs else np.zeros((0, k, 4))
+    q_all = (
+        orientations_about(
+            np.concatenate([sp[1] for sp in specs]), np.concatenate([sp[2] for sp in specs]), k
+        )
+        if specs
+        else np.zeros((0, k, 4))
+    )
     parts = [(sp[0], _frames_of(sp, q_all[a:b])) for sp, a, b in zip(specs, sets[:-1], sets[1:])]
     counts = np.array([len(pos) * k for pos, _ in parts], dtype=np.intp)
     if not parts or counts.sum() == 0:
-        return PoseGrid.create(np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, dtype=np.int32)), counts
-    for p, (pos, q) in zip(prims, parts):          # what PoseGrid.create checks, on the compact values
+        return (
+            PoseGrid.create(np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, dtype=np.int32)),
+            counts,
+        )
+    for p, (pos, q) in zip(prims, parts):  # what PoseGrid.create checks, on the compact values
         if not np.isfinite(pos).all():
-            raise BeliefError(f"positions sampled on primitive {p.id}: "
-                              f"{int((~np.isfinite(pos).all(axis=-1)).sum())} are not finite")
+            raise BeliefError(
+                f"positions sampled on primitive {p.id}: "
+                f"{int((~np.isfinite(pos).all(axis=-1)).sum())} are not finite"
+            )
         quat.check_unit(q, name=f"orientations sampled on primitive {p.id}")
     n = int(counts.sum())
     positions, quaternions = np.empty((n, 1, 3)), np.empty((n, 1, 4))

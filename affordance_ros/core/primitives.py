@@ -1,10 +1,12 @@
-"""Geometric primitives: the simplified scene that affordances are evaluated on.
+"""
+Geometric primitives: the simplified scene that affordances are evaluated on.
 
 Plain data (numpy arrays, floats) shared by perception (which fits them), the
 affordance hierarchy (which evaluates rules on them) and the simulator's
 ground truth (which states them exactly). All coordinates are in the world
 frame, metres.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -17,11 +19,11 @@ class Plane:
     """A bounded planar patch: points x with ``normal . x + offset = 0`` inside ``polygon``."""
 
     id: int
-    normal: np.ndarray           # (3,) unit
+    normal: np.ndarray  # (3,) unit
     offset: float
-    polygon: np.ndarray          # (M, 3) vertices in order (convex hull of the inliers)
+    polygon: np.ndarray  # (M, 3) vertices in order (convex hull of the inliers)
     inliers: int = 0
-    residual: float = 0.0        # RMS point-to-plane distance of the inliers, metres
+    residual: float = 0.0  # RMS point-to-plane distance of the inliers, metres
     kind: str = field(default="plane", init=False)
 
     @property
@@ -43,8 +45,8 @@ class Cylinder:
     """A finite cylinder: ``center`` on the axis midway between the caps."""
 
     id: int
-    center: np.ndarray           # (3,)
-    axis: np.ndarray             # (3,) unit
+    center: np.ndarray  # (3,)
+    axis: np.ndarray  # (3,) unit
     radius: float
     height: float
     inliers: int = 0
@@ -59,7 +61,7 @@ class Cylinder:
 @dataclass
 class Sphere:
     id: int
-    center: np.ndarray           # (3,)
+    center: np.ndarray  # (3,)
     radius: float
     inliers: int = 0
     residual: float = 0.0
@@ -67,14 +69,17 @@ class Sphere:
 
     @property
     def area(self) -> float:
-        return float(4.0 * np.pi * self.radius ** 2)
+        return float(4.0 * np.pi * self.radius**2)
 
 
 Primitive = Plane | Cylinder | Sphere
 
 
 def fingerprint(primitives) -> bytes:
-    """A digest of every field of every primitive, in order: equal digests = the same primitives, bit for bit.
+    """
+    Return a digest of every field of every primitive, in order.
+
+    Equal digests = the same primitives, bit for bit.
 
     What evaluating a scene depends on, so a consumer can tell a repeated
     scene (a new stamp of the same primitives) from a changed one.
@@ -91,24 +96,28 @@ def fingerprint(primitives) -> bytes:
             elif isinstance(value, (int, np.integer)):
                 data = int(value).to_bytes(8, "little", signed=True)
             else:
-                data = np.asarray(value, dtype=np.float64).tobytes() + str(np.shape(value)).encode()
+                data = (
+                    np.asarray(value, dtype=np.float64).tobytes() + str(np.shape(value)).encode()
+                )
             h.update(f"{f.name}:{len(data)}:".encode())
             h.update(data)
     return h.digest()
 
 
 def plane_basis(normal) -> tuple[np.ndarray, np.ndarray]:
-    """An orthonormal tangent basis (u, v) of a plane, with u x v = normal.
+    """
+    Return an orthonormal tangent basis (u, v) of a plane, with u x v = normal.
 
     u is world z projected into the plane for non-horizontal planes (so u
     points "up" on walls and doors) and world x projected for horizontal ones.
     """
     n = np.asarray(normal, dtype=np.float64)
-    n = n / np.sqrt(n.dot(n))                      # = np.linalg.norm (its 1-D formula), without its overhead
+    n = n / np.sqrt(n.dot(n))  # = np.linalg.norm (its 1-D formula), without its overhead
     ref = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     u = ref - np.dot(ref, n) * n
     u /= np.sqrt(u.dot(u))
-    # n x u, the products and differences np.cross forms (same values, a tenth of its time on 3-vectors)
+    # n x u, the products and differences np.cross forms (same values, a tenth of its time on
+    # 3-vectors)
     v = np.array([n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2], n[0] * u[1] - n[1] * u[0]])
     return u, v
 

@@ -1,9 +1,11 @@
-"""Unit-quaternion helpers, vectorized over leading axes.
+"""
+Unit-quaternion helpers, vectorized over leading axes.
 
 Quaternions are stored as ``(x, y, z, w)`` (the ROS / geometry_msgs order)
 in float64 arrays whose last axis has length 4. Rotation matrices act on
 column vectors: ``v_world = R @ v_local``.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,7 +19,9 @@ def as_quaternions(q, *, name: str = "quaternions") -> np.ndarray:
     """Return ``q`` as a float64 array with last axis 4 (no normalization)."""
     arr = np.asarray(q, dtype=np.float64)
     if arr.ndim == 0 or arr.shape[-1] != 4:
-        raise BeliefError(f"{name}: expected last axis of length 4 (x, y, z, w), got shape {arr.shape}")
+        raise BeliefError(
+            f"{name}: expected last axis of length 4 (x, y, z, w), got shape {arr.shape}"
+        )
     return arr
 
 
@@ -25,9 +29,13 @@ def check_unit(q: np.ndarray, *, name: str = "quaternions", tol: float = UNIT_TO
     """Raise :class:`BeliefError` unless every quaternion is finite and of unit norm."""
     if not np.all(np.isfinite(q)):
         bad = np.argwhere(~np.isfinite(q).all(axis=-1))
-        raise BeliefError(f"{name}: {len(bad)} quaternion(s) are not finite (first at index {tuple(bad[0])})")
+        raise BeliefError(
+            f"{name}: {len(bad)} quaternion(s) are not finite (first at index {tuple(bad[0])})"
+        )
     q = np.asarray(q, dtype=np.float64)
-    norm = np.sqrt(np.einsum("...i,...i->...", q, q))     # (np.linalg.norm is slow over a short last axis)
+    norm = np.sqrt(
+        np.einsum("...i,...i->...", q, q)
+    )  # (np.linalg.norm is slow over a short last axis)
     off = np.abs(norm - 1.0) > tol
     if np.any(off):
         first = tuple(np.argwhere(off)[0])
@@ -99,7 +107,9 @@ def to_matrix(q) -> np.ndarray:
 
 def from_euler_xyz(roll, pitch, yaw) -> np.ndarray:
     """Quaternion of ``Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (fixed-axis roll, pitch, yaw)."""
-    roll, pitch, yaw = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (roll, pitch, yaw)))
+    roll, pitch, yaw = np.broadcast_arrays(
+        *(np.asarray(a, dtype=np.float64) for a in (roll, pitch, yaw))
+    )
     qx = from_axis_angle(np.array([1.0, 0.0, 0.0]), roll)
     qy = from_axis_angle(np.array([0.0, 1.0, 0.0]), pitch)
     qz = from_axis_angle(np.array([0.0, 0.0, 1.0]), yaw)

@@ -1,7 +1,9 @@
-"""Render 2D slices of belief functions to PNG in the style of Figs. 7 and 8.
+"""
+Render 2D slices of belief functions to PNG in the style of Figs. 7 and 8.
 
 Uses matplotlib's Agg backend only (no display needed).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -22,8 +24,11 @@ def _pyplot():
     return plt
 
 
-def draw_slice(ax, masses, extent, *, observations=None, title: str | None = None, labels=("x", "y")):
-    """Draw masses shaped (H, W) as an HSL image on ``ax``.
+def draw_slice(
+    ax, masses, extent, *, observations=None, title: str | None = None, labels=("x", "y")
+):
+    """
+    Draw masses shaped (H, W) as an HSL image on ``ax``.
 
     ``extent`` = (xmin, xmax, ymin, ymax); rows run along y, columns along x.
     ``observations``: optional (P, 2) reference points and (P,) outcomes
@@ -37,8 +42,17 @@ def draw_slice(ax, masses, extent, *, observations=None, title: str | None = Non
         pts = np.asarray(pts)
         outcome = np.asarray(outcome, dtype=bool)
         if len(pts):
-            ax.scatter(pts[outcome, 0], pts[outcome, 1], c="#00c000", edgecolors="k", s=28, linewidths=0.6)
-            ax.scatter(pts[~outcome, 0], pts[~outcome, 1], c="#e00000", edgecolors="k", s=28, linewidths=0.6)
+            ax.scatter(
+                pts[outcome, 0], pts[outcome, 1], c="#00c000", edgecolors="k", s=28, linewidths=0.6
+            )
+            ax.scatter(
+                pts[~outcome, 0],
+                pts[~outcome, 1],
+                c="#e00000",
+                edgecolors="k",
+                s=28,
+                linewidths=0.6,
+            )
     ax.set_xlim(extent[0], extent[1])
     ax.set_ylim(extent[2], extent[3])
     ax.set_xlabel(labels[0])
@@ -48,14 +62,22 @@ def draw_slice(ax, masses, extent, *, observations=None, title: str | None = Non
     return ax
 
 
-def render_slices(path, panels: Sequence[dict], *, ncols: int | None = None, suptitle: str | None = None,
-                  panel_size: float = 3.2) -> Path:
+def render_slices(
+    path,
+    panels: Sequence[dict],
+    *,
+    ncols: int | None = None,
+    suptitle: str | None = None,
+    panel_size: float = 3.2,
+) -> Path:
     """Write a PNG with one HSL panel per dict of :func:`draw_slice` keyword arguments."""
     plt = _pyplot()
     n = len(panels)
     ncols = ncols or n
     nrows = int(np.ceil(n / ncols))
-    fig, axes = plt.subplots(nrows, ncols, figsize=(panel_size * ncols, panel_size * nrows + 0.4), squeeze=False)
+    fig, axes = plt.subplots(
+        nrows, ncols, figsize=(panel_size * ncols, panel_size * nrows + 0.4), squeeze=False
+    )
     for ax, panel in zip(axes.ravel(), panels):
         draw_slice(ax, **panel)
     for ax in axes.ravel()[n:]:

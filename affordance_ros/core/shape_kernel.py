@@ -1,4 +1,5 @@
-"""Spreading a selective observation in the frame of the primitive it was made on.
+"""
+Spreading a selective observation in the frame of the primitive it was made on.
 
 Eq. 8 spreads an observation isotropically: a grasp that held at one point of
 a bar says as much about a pose 5 cm along the bar as about a pose 5 cm off
@@ -24,6 +25,7 @@ symmetry maps the reference onto, and Eq. 8's value for differences across
 the symmetry (distance from the bar's axis, height above a plane, the hand's
 orientation relative to the primitive).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -40,7 +42,11 @@ def _unit(v) -> np.ndarray:
 
 
 def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Shortest-arc quaternions (N, 4) turning unit vectors a (3,) into b (N, 3); identity where either is ~0."""
+    """
+    Shortest-arc quaternions (N, 4) turning unit vectors a (3,) into b (N, 3).
+
+    identity where either is ~0.
+    """
     dot = np.clip(b @ a, -1.0, 1.0)
     axis = np.cross(np.broadcast_to(a, b.shape), b)
     s = np.linalg.norm(axis, axis=1)
@@ -48,7 +54,7 @@ def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     turn = s > 1e-12
     q[turn] = quat.from_axis_angle(axis[turn] / s[turn, None], np.arctan2(s[turn], dot[turn]))
     opposite = ~turn & (dot < 0)
-    if np.any(opposite):        # half a turn about any axis perpendicular to a
+    if np.any(opposite):  # half a turn about any axis perpendicular to a
         perp = np.cross(a, [1.0, 0.0, 0.0])
         if np.linalg.norm(perp) < 1e-6:
             perp = np.cross(a, [0.0, 1.0, 0.0])
@@ -56,9 +62,19 @@ def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return q
 
 
-def moved_references(primitive, ref_position, ref_quaternion, positions, *, around_axis: bool = True,
-                     margin: float = 0.0):
-    """(moved positions (N, 3), moved quaternions (N, 4), inside (N,)): the reference carried to each pose.
+def moved_references(
+    primitive,
+    ref_position,
+    ref_quaternion,
+    positions,
+    *,
+    around_axis: bool = True,
+    margin: float = 0.0,
+):
+    """
+    (moved positions (N, 3), moved quaternions (N, 4), inside (N,)).
+
+    The reference carried to each pose.
 
     ``inside`` is False where the primitive's extent ends before the pose (a
     bar's ends, a plane's polygon, grown by ``margin``).
@@ -98,8 +114,10 @@ def moved_references(primitive, ref_position, ref_quaternion, positions, *, arou
     if isinstance(primitive, Sphere):
         c = np.asarray(primitive.center, dtype=np.float64)
         r0, r = p0 - c, p - c
-        qrot = _rotation_between(_unit(r0) if np.linalg.norm(r0) > 1e-12 else np.array([1.0, 0, 0]),
-                                 r / np.maximum(np.linalg.norm(r, axis=1, keepdims=True), 1e-12))
+        qrot = _rotation_between(
+            _unit(r0) if np.linalg.norm(r0) > 1e-12 else np.array([1.0, 0, 0]),
+            r / np.maximum(np.linalg.norm(r, axis=1, keepdims=True), 1e-12),
+        )
         moved_p = c + quat.rotate(qrot, np.broadcast_to(r0, (n, 3)))
         return moved_p, quat.multiply(qrot, np.broadcast_to(q0, (n, 4))), np.ones(n, dtype=bool)
     raise TypeError(f"no primitive frame for {type(primitive).__name__}")
@@ -109,15 +127,28 @@ def _within(xy: np.ndarray, poly: np.ndarray, margin: float) -> np.ndarray:
     """Points within ``margin`` of a polygon's boundary."""
     a, b = poly, np.roll(poly, -1, axis=0)
     ab = b - a
-    t = np.clip(((xy[:, None, :] - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-18), 0.0, 1.0)
+    t = np.clip(
+        ((xy[:, None, :] - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-18), 0.0, 1.0
+    )
     d = np.linalg.norm(xy[:, None, :] - (a + t[..., None] * ab), axis=-1).min(axis=1)
     return d <= margin
 
 
-def primitive_frame_kernel(primitive, ref_position, ref_quaternion, positions, quaternions, primitive_ids,
-                           sigma_pos: float, sigma_rot: float, *, around_axis: bool = True,
-                           margin: float = 0.0) -> np.ndarray:
-    """delta(x_ref, x) per unimanual pose (N,): Eq. 8 between each pose and the reference moved to it.
+def primitive_frame_kernel(
+    primitive,
+    ref_position,
+    ref_quaternion,
+    positions,
+    quaternions,
+    primitive_ids,
+    sigma_pos: float,
+    sigma_rot: float,
+    *,
+    around_axis: bool = True,
+    margin: float = 0.0,
+) -> np.ndarray:
+    """
+    delta(x_ref, x) per unimanual pose (N,): Eq. 8 between each pose and the reference moved to it.
 
     Poses whose ``primitive_ids`` differ from ``primitive.id``, or that lie
     beyond the primitive's extent, get 0.
@@ -129,10 +160,12 @@ def primitive_frame_kernel(primitive, ref_position, ref_quaternion, positions, q
     on = ids == primitive.id
     if not np.any(on):
         return out
-    mp, mq, inside = moved_references(primitive, ref_position, ref_quaternion, p[on], around_axis=around_axis,
-                                      margin=margin)
-    w = position_kernel(mp[:, None, :], p[on][:, None, :], sigma_pos) * \
-        orientation_kernel(mq[:, None, :], q[on][:, None, :], sigma_rot)
+    mp, mq, inside = moved_references(
+        primitive, ref_position, ref_quaternion, p[on], around_axis=around_axis, margin=margin
+    )
+    w = position_kernel(mp[:, None, :], p[on][:, None, :], sigma_pos) * orientation_kernel(
+        mq[:, None, :], q[on][:, None, :], sigma_rot
+    )
     out[np.flatnonzero(on)] = np.where(inside, w, 0.0)
     return out
 
@@ -155,9 +188,19 @@ EXTENT_MARGIN = 1e-3
 bar's very ends, and positions that crossed a float32 message layout lie up to ~1e-7 m outside."""
 
 
-def generalize_on_primitive(observation, primitive, poses, cutoff: float = 0.0, *, around_axis: bool = True,
-                            margin: float = EXTENT_MARGIN):
-    """(rows, Masses on those rows): a unimanual observation spread in ``primitive``'s frame over a grid.
+def generalize_on_primitive(
+    observation,
+    primitive,
+    poses,
+    cutoff: float = 0.0,
+    *,
+    around_axis: bool = True,
+    margin: float = EXTENT_MARGIN,
+):
+    """
+    (rows, Masses on those rows).
+
+    A unimanual observation spread in ``primitive``'s frame over a grid.
 
     Only poses sampled on the primitive can get mass; kernel values below
     ``cutoff`` are 0 (as for Eq. 8's bounded support). Every other row of the
@@ -168,10 +211,18 @@ def generalize_on_primitive(observation, primitive, poses, cutoff: float = 0.0, 
     rows = primitive_rows(poses, primitive.id)
     if rows.size == 0:
         return rows, Masses(np.zeros(0), np.zeros(0), np.ones(0))
-    w = primitive_frame_kernel(primitive, observation.positions[0], observation.quaternions[0],
-                               poses.positions[rows, 0], poses.quaternions[rows, 0], poses.primitive_ids[rows],
-                               observation.sigma_pos, observation.sigma_rot, around_axis=around_axis,
-                               margin=margin)
+    w = primitive_frame_kernel(
+        primitive,
+        observation.positions[0],
+        observation.quaternions[0],
+        poses.positions[rows, 0],
+        poses.quaternions[rows, 0],
+        poses.primitive_ids[rows],
+        observation.sigma_pos,
+        observation.sigma_rot,
+        around_axis=around_axis,
+        margin=margin,
+    )
     keep = w >= cutoff if cutoff > 0 else w > 0
     rows, w = rows[keep], w[keep]
     w *= observation.eta

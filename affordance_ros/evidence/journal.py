@@ -1,10 +1,12 @@
-"""An append-only journal of accepted selective observations (JSON lines, fsync'ed).
+"""
+An append-only journal of accepted selective observations (JSON lines, fsync'ed).
 
 Every accepted observation is written and flushed to disk *before* it is
 applied to the belief, so after a crash (even ``kill -9``) replaying the
 journal restores exactly the accepted evidence. A record is one line::
 
-    {"seq": 7, "affordance": "g_prismatic", "source": "validation", "stamp": [sec, nanosec], "map": "kitchen",
+    {"seq": 7, "affordance": "g_prismatic", "source": "validation", "stamp": [sec, nanosec], "map":
+    "kitchen",
      "observations": [{"positions": [[x, y, z]], "quaternions": [[qx, qy, qz, qw]],
                        "belief": 1.0, "disbelief": 0.0, "eta": 0.6,
                        "sigma_pos": 0.05, "sigma_rot": 0.39, "primitive_id": 20}]}
@@ -19,12 +21,14 @@ records stay in the file. Keeping, moving and clearing evidence::
 
     python -m affordance_ros.evidence.journal PATH                       # what is in it, per map
     python -m affordance_ros.evidence.journal PATH --clear kitchen       # drop one map's records
-    python -m affordance_ros.evidence.journal PATH --move kitchen kitchen_b   # relabel (the map was renamed)
+    python -m affordance_ros.evidence.journal PATH --move kitchen kitchen_b   # relabel (the map
+    was renamed)
 
 Floats are written with ``repr`` precision (exact round trip). A last line
 cut short by a crash during the write was never acknowledged; it is skipped
 with a warning on replay. Any other unreadable line is an error.
 """
+
 from __future__ import annotations
 
 import json
@@ -45,23 +49,38 @@ class Record:
     observations: list
     source: str = ""
     stamp: tuple = (0, 0)
-    id: str = ""              # the sender's request id (acknowledged path), "" for topic messages
-    map: str = ""             # the map (scene) the evidence belongs to
+    id: str = ""  # the sender's request id (acknowledged path), "" for topic messages
+    map: str = ""  # the map (scene) the evidence belongs to
 
 
 def _obs_to_json(o: SelectiveObservation) -> dict:
-    d = {"positions": o.positions.tolist(), "quaternions": o.quaternions.tolist(), "belief": o.belief,
-         "disbelief": o.disbelief, "eta": o.eta, "sigma_pos": o.sigma_pos, "sigma_rot": o.sigma_rot}
+    d = {
+        "positions": o.positions.tolist(),
+        "quaternions": o.quaternions.tolist(),
+        "belief": o.belief,
+        "disbelief": o.disbelief,
+        "eta": o.eta,
+        "sigma_pos": o.sigma_pos,
+        "sigma_rot": o.sigma_rot,
+    }
     if o.primitive_id >= 0:
         d["primitive_id"] = o.primitive_id
     return d
 
 
 def _obs_from_json(d: dict) -> SelectiveObservation:
-    # Stored values were validated when accepted; rebuilding without renormalizing keeps them exact.
-    return SelectiveObservation(np.asarray(d["positions"], dtype=np.float64), np.asarray(d["quaternions"], dtype=np.float64),
-                                float(d["belief"]), float(d["disbelief"]), float(d["eta"]), float(d["sigma_pos"]),
-                                float(d["sigma_rot"]), int(d.get("primitive_id", -1)))
+    # Stored values were validated when accepted; rebuilding without renormalizing keeps them
+    # exact.
+    return SelectiveObservation(
+        np.asarray(d["positions"], dtype=np.float64),
+        np.asarray(d["quaternions"], dtype=np.float64),
+        float(d["belief"]),
+        float(d["disbelief"]),
+        float(d["eta"]),
+        float(d["sigma_pos"]),
+        float(d["sigma_rot"]),
+        int(d.get("primitive_id", -1)),
+    )
 
 
 class Journal:
@@ -83,15 +102,26 @@ class Journal:
         for i, line in enumerate(lines):
             if not line.strip():
                 continue
-            last = i == len(lines) - 1    # no newline after it: the write was cut short
+            last = i == len(lines) - 1  # no newline after it: the write was cut short
             try:
                 d = json.loads(line)
-                out.append(Record(int(d["seq"]), str(d["affordance"]), [_obs_from_json(o) for o in d["observations"]],
-                                  str(d.get("source", "")), tuple(d.get("stamp", (0, 0))), str(d.get("id", "")),
-                                  str(d.get("map", ""))))
+                out.append(
+                    Record(
+                        int(d["seq"]),
+                        str(d["affordance"]),
+                        [_obs_from_json(o) for o in d["observations"]],
+                        str(d.get("source", "")),
+                        tuple(d.get("stamp", (0, 0))),
+                        str(d.get("id", "")),
+                        str(d.get("map", "")),
+                    )
+                )
             except (ValueError, KeyError, TypeError) as exc:
                 if last:
-                    self.warnings.append(f"{self.path}: skipped an incomplete last record ({len(line)} bytes): {exc}")
+                    self.warnings.append(
+                        f"{self.path}: skipped an incomplete last record ({len(line)} bytes):"
+                        f" {exc}"
+                    )
                     # Drop the partial bytes so the next record starts on a clean line.
                     with open(self.path, "r+b") as fh:
                         fh.truncate(len(raw) - len(line))
@@ -99,16 +129,35 @@ class Journal:
                 raise ValueError(f"{self.path}: line {i + 1} is corrupt: {exc}") from None
         return out
 
-    def append(self, affordance: str, observations, source: str = "", stamp=(0, 0), *, id: str = "",
-               sync: bool = True, map: str = "") -> Record:
-        """Write one record; with ``sync`` (the default) it is on disk (flushed, fsync'ed) when this returns.
+    def append(
+        self,
+        affordance: str,
+        observations,
+        source: str = "",
+        stamp=(0, 0),
+        *,
+        id: str = "",
+        sync: bool = True,
+        map: str = "",
+    ) -> Record:
+        """
+        Write one record.
+
+        with ``sync`` (the default) it is on disk (flushed, fsync'ed) when this returns.
 
         ``sync=False`` only buffers it: call :meth:`sync` before acting on the
         record (evidence_fusion writes a whole batch of topic messages, then
         syncs once, then fuses).
         """
-        rec = Record(self.next_seq, affordance, list(observations), source, tuple(int(x) for x in stamp), str(id),
-                     str(map))
+        rec = Record(
+            self.next_seq,
+            affordance,
+            list(observations),
+            source,
+            tuple(int(x) for x in stamp),
+            str(id),
+            str(map),
+        )
         self._fh.write(_record_line(rec))
         self.next_seq += 1
         self.records.append(rec)
@@ -127,11 +176,12 @@ class Journal:
             self._fh.close()
 
     def of_map(self, map_id: str) -> list[Record]:
-        """The records of one map, in order."""
+        """Return the records of one map, in order."""
         return [r for r in self.records if r.map == map_id]
 
     def rewrite(self, records) -> None:
-        """Replace the file's records (seq numbers kept) atomically: a temporary file renamed over it.
+        """
+        Replace the file's records (seq numbers kept) atomically: a temporary file renamed over it.
 
         Only while no evidence_fusion writes to the same file (the tool's
         commands below are for a stopped graph).
@@ -149,8 +199,13 @@ class Journal:
 
 
 def _record_line(rec: Record) -> str:
-    d = {"seq": rec.seq, "affordance": rec.affordance, "source": rec.source, "stamp": list(rec.stamp),
-         "map": rec.map}
+    d = {
+        "seq": rec.seq,
+        "affordance": rec.affordance,
+        "source": rec.source,
+        "stamp": list(rec.stamp),
+        "map": rec.map,
+    }
     if rec.id:
         d["id"] = rec.id
     d["observations"] = [_obs_to_json(o) for o in rec.observations]
@@ -172,21 +227,30 @@ def summary(records) -> list[str]:
         for r in recs:
             per[r.affordance] += len(r.observations)
             prims.update(o.primitive_id for o in r.observations if o.primitive_id >= 0)
-        lines.append(f"map {m!r}: {len(recs)} record(s); " + ", ".join(f"{a}: {n}" for a, n in sorted(per.items()))
-                     + (f"; primitives {sorted(prims)}" if prims else ""))
+        lines.append(
+            f"map {m!r}: {len(recs)} record(s); "
+            + ", ".join(f"{a}: {n}" for a, n in sorted(per.items()))
+            + (f"; primitives {sorted(prims)}" if prims else "")
+        )
     return lines or ["no records"]
 
 
 def main(argv=None) -> int:
     import argparse
 
-    p = argparse.ArgumentParser(prog="python -m affordance_ros.evidence.journal",
-                                description="Show, clear or move the evidence of one map in an evidence journal "
-                                            "(stop evidence_fusion first).")
+    p = argparse.ArgumentParser(
+        prog="python -m affordance_ros.evidence.journal",
+        description=(
+            "Show, clear or move the evidence of one map in an evidence journal "
+            "(stop evidence_fusion first)."
+        ),
+    )
     p.add_argument("path", type=Path)
     g = p.add_mutually_exclusive_group()
     g.add_argument("--clear", metavar="MAP", help="drop every record of MAP")
-    g.add_argument("--move", nargs=2, metavar=("MAP", "NEW_MAP"), help="relabel the records of MAP as NEW_MAP")
+    g.add_argument(
+        "--move", nargs=2, metavar=("MAP", "NEW_MAP"), help="relabel the records of MAP as NEW_MAP"
+    )
     a = p.parse_args(argv)
     path = a.path.expanduser()
     if not path.exists():

@@ -1,4 +1,5 @@
-"""The joint belief of every affordance, from visual and selective evidence (Sec. IV, Fig. 1).
+"""
+The joint belief of every affordance, from visual and selective evidence (Sec. IV, Fig. 1).
 
 Per affordance a, three grids over the poses of a's newest visual grid:
 
@@ -28,6 +29,7 @@ frames of the same view are not independent evidence. When the view changes
 the new poses from the stored observations, which are kept in world
 coordinates; nothing is lost.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -38,7 +40,13 @@ from ..affordances.hierarchy import Hierarchy
 from ..affordances.index import IndexMap, Placed, PropertyTable
 from ..core.belief import BeliefGrid, Masses, vacuous
 from ..core.fusion import combination_rule
-from ..core.generalization import DEFAULT_CUTOFF, SelectiveObservation, fuse_selective, fuse_selective_batch, support
+from ..core.generalization import (
+    DEFAULT_CUTOFF,
+    SelectiveObservation,
+    fuse_selective,
+    fuse_selective_batch,
+    support,
+)
 from ..core.shape_kernel import generalize_on_primitive
 
 
@@ -48,7 +56,7 @@ class AffordanceState:
     prior: BeliefGrid
     selective: BeliefGrid
     joint: BeliefGrid
-    conflict: np.ndarray            # K of J = R (+) S, per pose
+    conflict: np.ndarray  # K of J = R (+) S, per pose
     observations: list = field(default_factory=list)
 
 
@@ -72,12 +80,21 @@ if the primitive comes back)."""
 
 
 class EvidenceState:
-    def __init__(self, hierarchy: Hierarchy, names=None, *, cutoff: float = DEFAULT_CUTOFF, rule: str = "dempster",
-                 kernel: str = "isotropic"):
+    def __init__(
+        self,
+        hierarchy: Hierarchy,
+        names=None,
+        *,
+        cutoff: float = DEFAULT_CUTOFF,
+        rule: str = "dempster",
+        kernel: str = "isotropic",
+    ):
         if kernel not in KERNELS:
             raise EvidenceError(f"unknown kernel {kernel!r} (known: {', '.join(KERNELS)})")
         self.kernel = kernel
-        self.primitives: dict = {}          # primitive id -> primitive (geometry for the primitive-frame kernel)
+        self.primitives: dict = (
+            {}
+        )  # primitive id -> primitive (geometry for the primitive-frame kernel)
         self.hierarchy = hierarchy
         self.names = hierarchy.closure(names) if names else set(hierarchy.order)
         self.order = [n for n in hierarchy.order if n in self.names]
@@ -88,7 +105,7 @@ class EvidenceState:
         self.layout: dict[str, Placed] = {}
         self.visual: dict[str, BeliefGrid] = {}
         self.states: dict[str, AffordanceState] = {}
-        self.pending: dict = {}            # stamp -> {name: (grid, scene_index)}
+        self.pending: dict = {}  # stamp -> {name: (grid, scene_index)}
         self.observations: dict[str, list[SelectiveObservation]] = {n: [] for n in self.order}
         self.generation = None
         self._maps: dict[str, IndexMap] = {}
@@ -97,7 +114,8 @@ class EvidenceState:
 
     # -- inputs ---------------------------------------------------------------------------------
     def set_properties(self, props: PropertyTable, primitives=None) -> None:
-        """Per-primitive property masses (from /primitives); recomputes when visual grids are there.
+        """
+        Per-primitive property masses (from /primitives); recomputes when visual grids are there.
 
         ``primitives`` (the primitives themselves) give the frames of the
         primitive-frame kernel; without them the previous ones are kept.
@@ -117,9 +135,17 @@ class EvidenceState:
         """True once joint beliefs exist (a complete set of visual grids and the properties)."""
         return bool(self.states)
 
-    def offer_visual(self, name: str, grid: BeliefGrid, scene_index: np.ndarray, stamp,
-                     props: PropertyTable | None = None, primitives=None) -> bool:
-        """Store a visual grid; once every affordance has one with this stamp, switch to that set.
+    def offer_visual(
+        self,
+        name: str,
+        grid: BeliefGrid,
+        scene_index: np.ndarray,
+        stamp,
+        props: PropertyTable | None = None,
+        primitives=None,
+    ) -> bool:
+        """
+        Store a visual grid; once every affordance has one with this stamp, switch to that set.
 
         ``props`` are the properties of the primitives the grids were computed
         from, if known (else the last ones given to :meth:`set_properties`).
@@ -130,10 +156,16 @@ class EvidenceState:
             raise EvidenceError(f"unknown affordance {name!r} (known: {', '.join(self.order)})")
         bimanual = self.hierarchy.affordances[name].bimanual
         if (grid.poses.n_effectors == 2) != bimanual:
-            raise EvidenceError(f"{name}: expected a {'bimanual' if bimanual else 'unimanual'} grid")
+            raise EvidenceError(
+                f"{name}: expected a {'bimanual' if bimanual else 'unimanual'} grid"
+            )
         idx = np.asarray(scene_index)
-        if len(idx) != len(grid) or (idx.size and (not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0)):
-            raise EvidenceError(f"{name}: scene indices must be {len(grid)} non-negative integers, one per pose")
+        if len(idx) != len(grid) or (
+            idx.size and (not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0)
+        ):
+            raise EvidenceError(
+                f"{name}: scene indices must be {len(grid)} non-negative integers, one per pose"
+            )
         if self.generation is not None and stamp < self.generation:
             return False
         batch = self.pending.setdefault(stamp, {})
@@ -162,14 +194,19 @@ class EvidenceState:
         e = 2 if self.hierarchy.affordances[name].bimanual else 1
         for o in obs:
             if o.positions.shape[0] != e:
-                raise EvidenceError(f"{name}: observations need {e} reference pose(s), got {o.positions.shape[0]}")
+                raise EvidenceError(
+                    f"{name}: observations need {e} reference pose(s), got {o.positions.shape[0]}"
+                )
             if o.primitive_id >= 0 and self.primitives and o.primitive_id not in self.primitives:
-                raise EvidenceError(f"{name}: primitive {o.primitive_id} is not in the current scene (primitives: "
-                                    f"{', '.join(str(i) for i in sorted(self.primitives))})")
+                raise EvidenceError(
+                    f"{name}: primitive {o.primitive_id} is not in the current scene (primitives: "
+                    f"{', '.join(str(i) for i in sorted(self.primitives))})"
+                )
         return obs
 
     def add_observations(self, name: str, observations) -> list[str]:
-        """Fuse accepted observations (validate first; journal them before calling this).
+        """
+        Fuse accepted observations (validate first; journal them before calling this).
 
         Returns the affordances whose joint belief changed.
         """
@@ -197,7 +234,10 @@ class EvidenceState:
 
     # -- computation ----------------------------------------------------------------------------
     def _fuse_selective(self, grid: BeliefGrid, obs) -> np.ndarray:
-        """Fuse observations into a selective grid in place; the rows that may have changed, ascending.
+        """
+        Fuse observations into a selective grid in place.
+
+        the rows that may have changed, ascending.
 
         Dempster's rule: all at once (``fuse_selective_batch``, equal to one by
         one because the rule is associative). Yager's rule is not associative:
@@ -205,7 +245,9 @@ class EvidenceState:
         """
         if self.rule == "dempster":
             shaped = [o for o in obs if self._shaped(o, grid)]
-            rows = fuse_selective_batch(grid, [o for o in obs if not self._shaped(o, grid)], cutoff=self.cutoff)
+            rows = fuse_selective_batch(
+                grid, [o for o in obs if not self._shaped(o, grid)], cutoff=self.cutoff
+            )
             return np.union1d(self._fuse_shaped(grid, shaped), rows) if shaped else rows
         rows_all = []
         for o in obs:
@@ -219,19 +261,28 @@ class EvidenceState:
 
     def _shaped(self, o: SelectiveObservation, grid: BeliefGrid) -> bool:
         """Is ``o`` spread in its primitive's frame (else by Eq. 8)?"""
-        return self.kernel == "primitive_frame" and o.primitive_id >= 0 and bool(self.primitives) \
-            and o.positions.shape[0] == 1 and grid.poses.n_effectors == 1
+        return (
+            self.kernel == "primitive_frame"
+            and o.primitive_id >= 0
+            and bool(self.primitives)
+            and o.positions.shape[0] == 1
+            and grid.poses.n_effectors == 1
+        )
 
     def _fuse_shaped(self, grid: BeliefGrid, obs) -> np.ndarray:
-        """Fuse observations spread in their primitives' frames, one by one; the rows that changed, ascending."""
+        """
+        Fuse observations spread in their primitives' frames, one by one.
+
+        the rows that changed, ascending.
+        """
         rows_all = []
         for o in obs:
             prim = self.primitives.get(o.primitive_id)
-            if prim is None:            # its primitive is not in this scene: it reaches no pose
+            if prim is None:  # its primitive is not in this scene: it reaches no pose
                 continue
             try:
                 rows, m = generalize_on_primitive(o, prim, grid.poses, self.cutoff)
-            except TypeError:           # a primitive kind without a frame: Eq. 8
+            except TypeError:  # a primitive kind without a frame: Eq. 8
                 rows, m = self._generalize_isotropic(o, grid)
             if rows.size == 0:
                 continue
@@ -244,7 +295,9 @@ class EvidenceState:
     def _generalize_isotropic(self, o: SelectiveObservation, grid: BeliefGrid):
         r = support(grid.poses, o, self.cutoff)
         rows = np.arange(len(grid)) if isinstance(r, slice) else np.sort(r)
-        return rows, o.generalize(grid.poses.positions[rows], grid.poses.quaternions[rows], self.cutoff)
+        return rows, o.generalize(
+            grid.poses.positions[rows], grid.poses.quaternions[rows], self.cutoff
+        )
 
     def _index_map(self, name: str) -> IndexMap:
         if name not in self._maps:
@@ -253,9 +306,15 @@ class EvidenceState:
 
     def _touched_mask(self) -> np.ndarray:
         """A False mask over the scene pose indices of all current grids, for :meth:`_mark_touched`."""
-        if self._scene_size is None:          # largest scene index + 1, once per generation
-            self._scene_size = max((int(np.max(p.scene_index)) + 1 for p in self.layout.values()
-                                    if np.size(p.scene_index)), default=0)
+        if self._scene_size is None:  # largest scene index + 1, once per generation
+            self._scene_size = max(
+                (
+                    int(np.max(p.scene_index)) + 1
+                    for p in self.layout.values()
+                    if np.size(p.scene_index)
+                ),
+                default=0,
+            )
         return np.zeros(self._scene_size, dtype=bool)
 
     def _mark_touched(self, touched: np.ndarray, name: str, rows: np.ndarray) -> None:
@@ -264,7 +323,8 @@ class EvidenceState:
             touched[np.asarray(self.layout[name].scene_index)[rows].reshape(-1)] = True
 
     def _affected_rows(self, dep: str, touched: np.ndarray) -> np.ndarray:
-        """Rows of ``dep``'s grid with a changed scene pose (for a pair: either pose), ascending.
+        """
+        Rows of ``dep``'s grid with a changed scene pose (for a pair: either pose), ascending.
 
         One gather from the mask of changed scene poses, instead of a set
         membership test of the whole grid per changed operand: this runs for
@@ -275,7 +335,9 @@ class EvidenceState:
             return np.zeros(0, dtype=np.intp)
         hit = touched[idx].reshape(len(idx), -1)
         any_hit = hit[:, 0].copy()
-        for c in range(1, hit.shape[1]):    # columns one by one: any(axis=1) over 1 or 2 columns is slow
+        for c in range(
+            1, hit.shape[1]
+        ):  # columns one by one: any(axis=1) over 1 or 2 columns is slow
             any_hit |= hit[:, c]
         return np.flatnonzero(any_hit)
 
@@ -289,7 +351,9 @@ class EvidenceState:
     def _update_joint(self, name: str, rows: np.ndarray) -> None:
         st = self.states[name]
         pr = Masses(st.prior.belief[rows], st.prior.disbelief[rows], st.prior.uncertainty[rows])
-        se = Masses(st.selective.belief[rows], st.selective.disbelief[rows], st.selective.uncertainty[rows])
+        se = Masses(
+            st.selective.belief[rows], st.selective.disbelief[rows], st.selective.uncertainty[rows]
+        )
         m, k = self._combine(pr, se)
         st.joint.belief[rows], st.joint.disbelief[rows], st.joint.uncertainty[rows] = m
         st.conflict[rows] = k
@@ -306,14 +370,26 @@ class EvidenceState:
                 self._fuse_selective(sel, self.observations[name])
             if self.observations[name]:
                 m, k = self._combine(prior.masses, sel.masses)
-                joint = BeliefGrid(prior.poses, *(np.array(x, dtype=np.float64) for x in m), validate=False)
-            else:   # the vacuous belief is the identity: keep the prior bit for bit
+                joint = BeliefGrid(
+                    prior.poses, *(np.array(x, dtype=np.float64) for x in m), validate=False
+                )
+            else:  # the vacuous belief is the identity: keep the prior bit for bit
                 joint, k = prior.copy(), np.zeros(len(prior))
-            states[name] = AffordanceState(self.layout[name], prior.copy(), sel, joint, np.asarray(k, dtype=np.float64),
-                                           self.observations[name])
+            states[name] = AffordanceState(
+                self.layout[name],
+                prior.copy(),
+                sel,
+                joint,
+                np.asarray(k, dtype=np.float64),
+                self.observations[name],
+            )
             return joint
 
-        elementary = {n: self.visual[n] for n in self.order if self.hierarchy.affordances[n].elementary is not None}
+        elementary = {
+            n: self.visual[n]
+            for n in self.order
+            if self.hierarchy.affordances[n].elementary is not None
+        }
         self.hierarchy.evaluate_rules(self.layout, elementary, self.props, hook)
         self.states = states
 
@@ -330,16 +406,23 @@ class EvidenceState:
         out = []
         for pid in np.unique(ids):
             sel = ids == pid
-            out.append({"primitive_id": int(pid), "observations": int(np.sum(obs_prim == pid)),
-                        "poses": int(sel.sum()), "max_uncertainty": float(g.uncertainty[sel].max()),
-                        "mean_uncertainty": float(g.uncertainty[sel].mean()),
-                        "mean_conflict": float(np.mean(g.belief[sel] * g.disbelief[sel])),
-                        "mean_K": float(st.conflict[sel].mean())})
+            out.append({
+                "primitive_id": int(pid),
+                "observations": int(np.sum(obs_prim == pid)),
+                "poses": int(sel.sum()),
+                "max_uncertainty": float(g.uncertainty[sel].max()),
+                "mean_uncertainty": float(g.uncertainty[sel].mean()),
+                "mean_conflict": float(np.mean(g.belief[sel] * g.disbelief[sel])),
+                "mean_K": float(st.conflict[sel].mean()),
+            })
         return out
 
     def observation_primitives(self, name: str) -> np.ndarray:
-        """The primitive of each observation of ``name``: the one it names, else that of the nearest grid pose
-        (-1 if no grid)."""
+        """
+        Return the primitive of each observation of ``name``.
+
+        The one it names, else that of the nearest grid pose (-1 if no grid).
+        """
         obs = self.observations[name]
         if not obs or name not in self.states or len(self.states[name].joint) == 0:
             return np.full(len(obs), -1)

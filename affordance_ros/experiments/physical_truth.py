@@ -1,4 +1,7 @@
-"""Physics as the judge of G-Prismatic: grasps executed in the simulator on a stratified sample of grid poses.
+"""
+Physics as the judge of G-Prismatic.
+
+Grasps executed in the simulator on a stratified sample of grid poses.
 
 The geometric truth (:mod:`.scoring`: a fit on the true bar plus the
 planner's reach test) says "graspable" where the real hand may still close on
@@ -29,8 +32,10 @@ a stratified bootstrap. The sample is seeded and regenerable:
 
     python -m affordance_ros.experiments.physical_truth --samples 400 --workers 2 \\
         --output data/physical_truth/kitchen_seed0.csv          # about 25 min on 2 cores
-    python -m affordance_ros.experiments.physical_truth --score data/physical_truth/kitchen_seed0.csv
+    python -m affordance_ros.experiments.physical_truth --score
+    data/physical_truth/kitchen_seed0.csv
 """
+
 from __future__ import annotations
 
 import argparse
@@ -42,13 +47,41 @@ from pathlib import Path
 
 import numpy as np
 
-COLUMNS = ["row", "primitive_id", "kind", "radius", "stratum_size", "x", "y", "z", "qx", "qy", "qz", "qw",
-           "belief", "disbelief", "uncertainty", "decision", "predicted", "outcome", "closure", "hand_links_on_bar",
-           "health_events", "physical", "geometric"]
+COLUMNS = [
+    "row",
+    "primitive_id",
+    "kind",
+    "radius",
+    "stratum_size",
+    "x",
+    "y",
+    "z",
+    "qx",
+    "qy",
+    "qz",
+    "qw",
+    "belief",
+    "disbelief",
+    "uncertainty",
+    "decision",
+    "predicted",
+    "outcome",
+    "closure",
+    "hand_links_on_bar",
+    "health_events",
+    "physical",
+    "geometric",
+]
 
 
-def stratified_sample(grid, primitive_ids, n: int, min_per_stratum: int, rng) -> list[tuple[int, int]]:
-    """(row, stratum size) pairs: strata are (primitive, v > 0.5); each gets >= min_per_stratum, the rest by size."""
+def stratified_sample(
+    grid, primitive_ids, n: int, min_per_stratum: int, rng
+) -> list[tuple[int, int]]:
+    """
+    (row, stratum size) pairs: strata are (primitive, v > 0.5).
+
+    each gets >= min_per_stratum, the rest by size.
+    """
     pred = grid.decision > 0.5
     strata = []
     for pid in primitive_ids:
@@ -83,16 +116,26 @@ def hand_contacts(world, hand_joints, obj: str, part: str) -> int:
     """How many distinct hand links touch the scene part ``obj/part`` (the simulator's contact points)."""
     p, client = world.p, world.client
     links = {world.joints[j].index for j in hand_joints}
-    links |= {p.getJointInfo(world.body, k, physicsClientId=client)[16] for k in list(links)}   # their parents
-    body, link = world.scene.bodies[obj], world.scene.link_index[(obj, part)]
-    touching = {c[3] for c in p.getContactPoints(bodyA=world.body, bodyB=body, linkIndexB=link,
-                                                 physicsClientId=client)}
+    links |= {
+        p.getJointInfo(world.body, k, physicsClientId=client)[16] for k in list(links)
+    }  # their parents
+    body, link = world.scene.bodies[obj], world.scene.link_index[obj, part]
+    touching = {
+        c[3]
+        for c in p.getContactPoints(
+            bodyA=world.body, bodyB=body, linkIndexB=link, physicsClientId=client
+        )
+    }
     return len(touching & links)
 
 
 def _grasp(job) -> tuple[int, str, float, int, int]:
-    """One grasp in a fresh simulator instance: (row, outcome reason, hand closure, hand links on the true
-    handle when the fingers had settled (-1: no true handle matched), physics restores)."""
+    """
+    One grasp in a fresh simulator instance.
+
+    (row, outcome reason, hand closure, hand links on the true handle when the fingers had settled
+    (-1: no true handle matched), physics restores).
+    """
     row, scene, robot, seed, position, quaternion, primitive, primitives, true_part = job
     from ..sim import SimWorld
     from ..validation import experiments as ex
@@ -106,7 +149,9 @@ def _grasp(job) -> tuple[int, str, float, int, int]:
         if not plan.ok:
             return row, "unreachable", float("nan"), 0, 0
         world.reset_base(*plan.base)
-        target = Target(primitive.id, row, np.asarray(position)[None], np.asarray(quaternion)[None], 0.0, 0.0)
+        target = Target(
+            primitive.id, row, np.asarray(position)[None], np.asarray(quaternion)[None], 0.0, 0.0
+        )
         touch = {"links": -1 if true_part is None else 0}
 
         def on_wait(what):
@@ -114,9 +159,21 @@ def _grasp(job) -> tuple[int, str, float, int, int]:
                 touch["links"] = hand_contacts(world, planner.hand.joints, *true_part)
 
         try:
-            out = ex.drive(ex.prismatic_grasp(SimRobot(world), planner, target, primitive, primitives,
-                                              world.spec.home, world.spec.grasp_threshold, min_closure=0.1),
-                           lambda: world.step(4), lambda: world.time, on_wait=on_wait)
+            out = ex.drive(
+                ex.prismatic_grasp(
+                    SimRobot(world),
+                    planner,
+                    target,
+                    primitive,
+                    primitives,
+                    world.spec.home,
+                    world.spec.grasp_threshold,
+                    min_closure=0.1,
+                ),
+                lambda: world.step(4),
+                lambda: world.time,
+                on_wait=on_wait,
+            )
         except ex.Aborted as exc:
             return row, f"aborted: {exc}", float("nan"), touch["links"], world.health_events
         return row, out.reason, float(out.value), touch["links"], world.health_events
@@ -125,7 +182,11 @@ def _grasp(job) -> tuple[int, str, float, int, int]:
 
 
 class SimRobot:
-    """The experiments' Robot interface straight on a SimWorld (no ROS); ``camera``: render clouds on demand."""
+    """
+    The experiments' Robot interface straight on a SimWorld (no ROS).
+
+    ``camera``: render clouds on demand.
+    """
 
     def __init__(self, world, camera: bool = False):
         self.w, self.camera, self._cloud = world, camera, (None, -1.0)
@@ -155,8 +216,16 @@ class SimRobot:
         self.w.execute_trajectory(names, points)
 
 
-def label(grid, perceived, samples, scene: str, robot: str, seed: int | None, workers: int,
-          progress: bool = True) -> list[dict]:
+def label(
+    grid,
+    perceived,
+    samples,
+    scene: str,
+    robot: str,
+    seed: int | None,
+    workers: int,
+    progress: bool = True,
+) -> list[dict]:
     """Execute every sampled grasp; one dict per pose (the CSV row)."""
     from ..core.belief import BeliefGrid
     from ..sim import SimWorld
@@ -164,40 +233,80 @@ def label(grid, perceived, samples, scene: str, robot: str, seed: int | None, wo
 
     by_id = {p.id: p for p in perceived}
     rows = np.array([r for r, _ in samples], dtype=np.intp)
-    sub = BeliefGrid(grid.poses.subset(rows), grid.belief[rows], grid.disbelief[rows], grid.uncertainty[rows],
-                     validate=False)
+    sub = BeliefGrid(
+        grid.poses.subset(rows),
+        grid.belief[rows],
+        grid.disbelief[rows],
+        grid.uncertainty[rows],
+        validate=False,
+    )
     world = SimWorld(robot, scene, seed, camera={"width": 16, "height": 12})
     gt = world.ground_truth()
-    geometric = pose_truth("g_prismatic", sub, perceived, gt, reachable=reach_checker(world, robot))
+    geometric = pose_truth(
+        "g_prismatic", sub, perceived, gt, reachable=reach_checker(world, robot)
+    )
     world.close()
-    # the true part each perceived handle is (the scoring's match), whose contacts with the hand judge a grasp
+    # the true part each perceived handle is (the scoring's match), whose contacts with the hand
+    # judge a grasp
     truth_of = {t.id: t for t in gt.primitives}
     matched = match(perceived, [t.primitive for t in gt.primitives])
     part_of = {pid: (truth_of[tid].object, truth_of[tid].part) for pid, tid in matched.items()}
-    jobs = [(int(r), scene, robot, seed, grid.poses.positions[r, 0].copy(), grid.poses.quaternions[r, 0].copy(),
-             by_id[int(grid.poses.primitive_ids[r])], perceived, part_of.get(int(grid.poses.primitive_ids[r])))
-            for r in rows]
+    jobs = [
+        (
+            int(r),
+            scene,
+            robot,
+            seed,
+            grid.poses.positions[r, 0].copy(),
+            grid.poses.quaternions[r, 0].copy(),
+            by_id[int(grid.poses.primitive_ids[r])],
+            perceived,
+            part_of.get(int(grid.poses.primitive_ids[r])),
+        )
+        for r in rows
+    ]
     results = {}
     t0 = time.monotonic()
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        for i, (row, reason, closure, links, health) in enumerate(pool.map(_grasp, jobs, chunksize=1)):
+        for i, (row, reason, closure, links, health) in enumerate(
+            pool.map(_grasp, jobs, chunksize=1)
+        ):
             results[row] = (reason, closure, links, health)
             if progress and (i + 1) % 10 == 0:
-                print(f"  {i + 1}/{len(jobs)} grasps ({time.monotonic() - t0:.0f} s)", file=sys.stderr)
+                print(
+                    f"  {i + 1}/{len(jobs)} grasps ({time.monotonic() - t0:.0f} s)",
+                    file=sys.stderr,
+                )
     out = []
     for k, (r, size) in enumerate(samples):
         p = by_id[int(grid.poses.primitive_ids[r])]
         reason, closure, links, health = results[r]
         pos, q = grid.poses.positions[r, 0], grid.poses.quaternions[r, 0]
-        out.append({"row": r, "primitive_id": p.id, "kind": p.kind, "radius": f"{getattr(p, 'radius', 0.0):.4f}",
-                    "stratum_size": size, "x": f"{pos[0]:.5f}", "y": f"{pos[1]:.5f}", "z": f"{pos[2]:.5f}",
-                    "qx": f"{q[0]:.6f}", "qy": f"{q[1]:.6f}", "qz": f"{q[2]:.6f}", "qw": f"{q[3]:.6f}",
-                    "belief": f"{grid.belief[r]:.6f}", "disbelief": f"{grid.disbelief[r]:.6f}",
-                    "uncertainty": f"{grid.uncertainty[r]:.6f}", "decision": f"{grid.decision[r]:.6f}",
-                    "predicted": int(grid.decision[r] > 0.5), "outcome": reason,
-                    "closure": "" if not np.isfinite(closure) else f"{closure:.4f}", "hand_links_on_bar": links,
-                    "health_events": health,
-                    "physical": int(is_held(reason, links)), "geometric": int(geometric[k])})
+        out.append({
+            "row": r,
+            "primitive_id": p.id,
+            "kind": p.kind,
+            "radius": f"{getattr(p, 'radius', 0.0):.4f}",
+            "stratum_size": size,
+            "x": f"{pos[0]:.5f}",
+            "y": f"{pos[1]:.5f}",
+            "z": f"{pos[2]:.5f}",
+            "qx": f"{q[0]:.6f}",
+            "qy": f"{q[1]:.6f}",
+            "qz": f"{q[2]:.6f}",
+            "qw": f"{q[3]:.6f}",
+            "belief": f"{grid.belief[r]:.6f}",
+            "disbelief": f"{grid.disbelief[r]:.6f}",
+            "uncertainty": f"{grid.uncertainty[r]:.6f}",
+            "decision": f"{grid.decision[r]:.6f}",
+            "predicted": int(grid.decision[r] > 0.5),
+            "outcome": reason,
+            "closure": "" if not np.isfinite(closure) else f"{closure:.4f}",
+            "hand_links_on_bar": links,
+            "health_events": health,
+            "physical": int(is_held(reason, links)),
+            "geometric": int(geometric[k]),
+        })
     return out
 
 
@@ -248,19 +357,26 @@ def score(rows: list[dict], predicted=None) -> dict:
     pid = np.array([int(r["primitive_id"]) for r in rows])
     vis = np.array([int(r["predicted"]) for r in rows], dtype=bool)
     pred = vis if predicted is None else np.asarray(predicted, dtype=bool)
-    stratum = pid * 2 + vis                              # the strata the sample was drawn from
+    stratum = pid * 2 + vis  # the strata the sample was drawn from
     counts = {s: int(np.sum(stratum == s)) for s in np.unique(stratum)}
     weight = np.array([int(r["stratum_size"]) / counts[s] for r, s in zip(rows, stratum)])
     phys = np.array([int(r["physical"]) for r in rows], dtype=bool)
     geom = np.array([int(r["geometric"]) for r in rows], dtype=bool)
-    return {"poses": len(rows), "strata": len(counts), "holding": int(phys.sum()),
-            "physical": f1_with_interval(pred, phys, stratum, weight),
-            "geometric": f1_with_interval(pred, geom, stratum, weight),
-            "agreement": float(np.average(phys == geom, weights=weight))}
+    return {
+        "poses": len(rows),
+        "strata": len(counts),
+        "holding": int(phys.sum()),
+        "physical": f1_with_interval(pred, phys, stratum, weight),
+        "geometric": f1_with_interval(pred, geom, stratum, weight),
+        "agreement": float(np.average(phys == geom, weights=weight)),
+    }
 
 
-def sample_rows(grid, rows: list[dict], tolerance: float = 0.0125, max_angle: float = np.radians(11.25)) -> np.ndarray:
-    """The grid row nearest to every sampled pose, -1 where none lies within half a grid step.
+def sample_rows(
+    grid, rows: list[dict], tolerance: float = 0.0125, max_angle: float = np.radians(11.25)
+) -> np.ndarray:
+    """
+    Return the grid row nearest to every sampled pose, -1 where none lies within half a grid step.
 
     Half the 2.5 cm spacing in position and half the 22.5 deg orientation step
     by default: a grid from a slightly different perception of the same scene
@@ -291,7 +407,12 @@ def grid_score(grid, rows: list[dict]) -> dict:
     pred = np.where(at >= 0, grid.decision[np.maximum(at, 0)] > 0.5, False)
     s = score(rows, pred)
     f, lo, hi = s["physical"]
-    return {"f1_physical": f, "f1_physical_lo": lo, "f1_physical_hi": hi, "sample_unmatched": int(np.sum(at < 0))}
+    return {
+        "f1_physical": f,
+        "f1_physical_lo": lo,
+        "f1_physical_hi": hi,
+        "sample_unmatched": int(np.sum(at < 0)),
+    }
 
 
 def outcome_table(rows: list[dict]) -> str:
@@ -308,7 +429,11 @@ def reading_table(rows: list[dict]) -> str:
     """The robot's own reading (finger closure) against the judge (contacts on the true bar), experiments only."""
     from collections import Counter
 
-    c = Counter((r["outcome"].split(":")[0], int(r["physical"])) for r in rows if r["outcome"] != "unreachable")
+    c = Counter(
+        (r["outcome"].split(":")[0], int(r["physical"]))
+        for r in rows
+        if r["outcome"] != "unreachable"
+    )
     lines = ["| robot's reading | judge: held | judge: not held |", "|---|---:|---:|"]
     for o in sorted({k[0] for k in c}):
         lines.append(f"| {o} | {c[(o, 1)]} | {c[(o, 0)]} |")
@@ -321,24 +446,45 @@ def report(rows: list[dict]) -> str:
     g, glo, ghi = s["geometric"]
     return "\n".join([
         f"{s['poses']} poses in {s['strata']} strata, {s['holding']} grasps held",
-        "| g_prismatic, visual only | F1 (physical truth) | 95% CI | F1 (geometric truth) | 95% CI |",
+        (
+            "| g_prismatic, visual only | F1 (physical truth) | 95% CI | F1 (geometric truth) |"
+            " 95% CI |"
+        ),
         "|---|---:|---:|---:|---:|",
-        f"| stratified sample, weighted to the grid | {f:.3f} | {lo:.3f}-{hi:.3f} | {g:.3f} | {glo:.3f}-{ghi:.3f} |",
-        f"geometric and physical truth agree on {100 * s['agreement']:.1f}% of the grid (weighted)",
-        "", outcome_table(rows), "", reading_table(rows)])
+        (
+            f"| stratified sample, weighted to the grid | {f:.3f} | {lo:.3f}-{hi:.3f} | {g:.3f} |"
+            f" {glo:.3f}-{ghi:.3f} |"
+        ),
+        (
+            f"geometric and physical truth agree on {100 * s['agreement']:.1f}% of the grid"
+            " (weighted)"
+        ),
+        "",
+        outcome_table(rows),
+        "",
+        reading_table(rows),
+    ])
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="physical_truth", description=__doc__.split("\n\n")[0])
-    p.add_argument("--bag", default="bags/kitchen_armar3", help="recorded session whose last /primitives is scored")
+    p.add_argument(
+        "--bag",
+        default="bags/kitchen_armar3",
+        help="recorded session whose last /primitives is scored",
+    )
     p.add_argument("--scene", default="kitchen")
     p.add_argument("--robot", default="armar3")
-    p.add_argument("--seed", type=int, default=None, help="scene seed (default: the scene config's)")
+    p.add_argument(
+        "--seed", type=int, default=None, help="scene seed (default: the scene config's)"
+    )
     p.add_argument("--samples", type=int, default=400)
     p.add_argument("--min-per-stratum", type=int, default=4)
     p.add_argument("--sample-seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--eta", type=float, default=0.5, help="visual certainty, as the evaluator's default")
+    p.add_argument(
+        "--eta", type=float, default=0.5, help="visual certainty, as the evaluator's default"
+    )
     p.add_argument("--output", type=Path, default=Path("data/physical_truth/kitchen_seed0.csv"))
     p.add_argument("--score", type=Path, default=None, help="only score an existing sample CSV")
     a = p.parse_args(argv)
@@ -352,13 +498,21 @@ def main(argv=None) -> int:
     h = Hierarchy.from_yaml()
     grid = h.evaluate(h.sample(perceived), eta=a.eta, only={"g_prismatic"})["g_prismatic"]
     handles = sorted({int(i) for i in np.unique(grid.poses.primitive_ids)})
-    samples = stratified_sample(grid, handles, a.samples, a.min_per_stratum, np.random.default_rng(a.sample_seed))
-    print(f"{len(grid)} g_prismatic poses on {len(handles)} primitives; {len(samples)} sampled", file=sys.stderr)
+    samples = stratified_sample(
+        grid, handles, a.samples, a.min_per_stratum, np.random.default_rng(a.sample_seed)
+    )
+    print(
+        f"{len(grid)} g_prismatic poses on {len(handles)} primitives; {len(samples)} sampled",
+        file=sys.stderr,
+    )
     rows = label(grid, perceived, samples, a.scene, a.robot, a.seed, a.workers)
     a.output.parent.mkdir(parents=True, exist_ok=True)
     with open(a.output, "w", newline="") as f:
-        f.write(f"# physical_truth --bag {a.bag} --scene {a.scene} --robot {a.robot} --samples {a.samples} "
-                f"--min-per-stratum {a.min_per_stratum} --sample-seed {a.sample_seed} --eta {a.eta}\n")
+        f.write(
+            f"# physical_truth --bag {a.bag} --scene {a.scene} --robot {a.robot} --samples"
+            f" {a.samples} --min-per-stratum {a.min_per_stratum} --sample-seed {a.sample_seed}"
+            f" --eta {a.eta}\n"
+        )
         w = csv.DictWriter(f, fieldnames=COLUMNS)
         w.writeheader()
         w.writerows(rows)

@@ -10,6 +10,7 @@ margin over the standing foot.
 
     python -m affordance_ros.experiments.press_reach [--seed 0]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -39,9 +40,18 @@ def rows(seed: int | None = None) -> list[dict]:
         lo, hi, c = poly.min(axis=0), poly.max(axis=0), poly.mean(axis=0)
         for where, x in (("near", lo[0] + 0.02), ("middle", c[0]), ("far", hi[0] - 0.02)):
             plan = pp.plan(np.array([x, c[1], c[2]]), p, prims, spec.home)
-            out.append({"surface": f"{t.object} ({t.mobility})", "height": float(c[2]), "target": where,
-                        "planned": plan.ok, "reason": plan.reason, "point": plan.point, "offset": plan.offset,
-                        "heading": plan.heading, "depth": plan.depth, "com_margin": plan.com_margin})
+            out.append({
+                "surface": f"{t.object} ({t.mobility})",
+                "height": float(c[2]),
+                "target": where,
+                "planned": plan.ok,
+                "reason": plan.reason,
+                "point": plan.point,
+                "offset": plan.offset,
+                "heading": plan.heading,
+                "depth": plan.depth,
+                "com_margin": plan.com_margin,
+            })
     return out
 
 
@@ -50,15 +60,24 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=None)
     a = ap.parse_args(argv)
     r = rows(a.seed)
-    print("| surface | top (m) | target | planned | press point | sole offset | heading (deg) | depth (m) | CoM margin (m) |")
+    print(
+        "| surface | top (m) | target | planned | press point | sole offset | heading (deg) |"
+        " depth (m) | CoM margin (m) |"
+    )
     print("|---|---:|---|---|---|---|---:|---:|---:|")
     for x in r:
         if x["planned"]:
             pt = ", ".join(f"{v:.2f}" for v in x["point"])
-            print(f"| {x['surface']} | {x['height']:.2f} | {x['target']} | yes | ({pt}) | {x['offset']} | "
-                  f"{math.degrees(x['heading']):.0f} | {x['depth']:.2f} | {x['com_margin']:.3f} |")
+            print(
+                f"| {x['surface']} | {x['height']:.2f} | {x['target']} | yes | ({pt}) |"
+                f" {x['offset']} | {math.degrees(x['heading']):.0f} | {x['depth']:.2f} |"
+                f" {x['com_margin']:.3f} |"
+            )
         else:
-            print(f"| {x['surface']} | {x['height']:.2f} | {x['target']} | no: {x['reason']} | | | | | |")
+            print(
+                f"| {x['surface']} | {x['height']:.2f} | {x['target']} | no: {x['reason']} | | |"
+                " | | |"
+            )
     n = sum(x["planned"] for x in r)
     print(f"\n{n} of {len(r)} targets planned")
     return 0

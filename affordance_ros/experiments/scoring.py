@@ -1,4 +1,5 @@
-"""Scoring beliefs against the simulator's ground truth (evaluation only; no node uses this).
+"""
+Scoring beliefs against the simulator's ground truth (evaluation only; no node uses this).
 
 Perceived primitives are matched to true ones of the same kind (cylinders
 and spheres by centre and axis, planes by normal and by the perceived
@@ -15,11 +16,13 @@ instance of the affordance when
   on the true bar is reached by the arm (Pinocchio IK), with its pre-grasp
   and straight-in approach, from a holonomic base placement that keeps clear
   of the *true* furniture footprints (the executor's planner,
-  ``GraspPlanner.feasible``, given the truth instead of perception). The affordance is the robot's: a handle it cannot reach, or
+  ``GraspPlanner.feasible``, given the truth instead of perception). The affordance is the robot's:
+  a handle it cannot reach, or
   a grasp its wrist cannot take, is not one (the low handles of Fig. 10).
 
 The decision is v > 0.5 (Eq. 9). F1 is computed over all poses of the grid.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -38,7 +41,9 @@ def _angle(a, b) -> float:
     return float(np.degrees(np.arccos(np.clip(abs(a @ b), 0.0, 1.0))))
 
 
-def match(perceived, truth_prims, max_distance: float = 0.05, max_angle: float = 15.0) -> dict[int, int]:
+def match(
+    perceived, truth_prims, max_distance: float = 0.05, max_angle: float = 15.0
+) -> dict[int, int]:
     """perceived primitive id -> true primitive id (nearest acceptable of the same kind)."""
     out = {}
     for p in perceived:
@@ -47,9 +52,15 @@ def match(perceived, truth_prims, max_distance: float = 0.05, max_angle: float =
             if t.kind != p.kind:
                 continue
             if isinstance(p, Cylinder):
-                d = float(np.linalg.norm(np.cross(p.center - t.center, t.axis / np.linalg.norm(t.axis))))
+                d = float(
+                    np.linalg.norm(np.cross(p.center - t.center, t.axis / np.linalg.norm(t.axis)))
+                )
                 along = abs(float((p.center - t.center) @ (t.axis / np.linalg.norm(t.axis))))
-                if _angle(p.axis, t.axis) > max_angle or d > max_distance or along > t.height / 2 + max_distance:
+                if (
+                    _angle(p.axis, t.axis) > max_angle
+                    or d > max_distance
+                    or along > t.height / 2 + max_distance
+                ):
                     continue
             elif isinstance(p, Sphere):
                 d = float(np.linalg.norm(p.center - t.center))
@@ -62,7 +73,9 @@ def match(perceived, truth_prims, max_distance: float = 0.05, max_angle: float =
                 if _angle(p.normal, t.normal) > max_angle or d > max_distance or p.normal @ n < 0:
                     continue
                 anchor = -t.offset * n
-                if not points_in_polygon(to_plane_coords(c[None], n, anchor), to_plane_coords(t.polygon, n, anchor))[0]:
+                if not points_in_polygon(
+                    to_plane_coords(c[None], n, anchor), to_plane_coords(t.polygon, n, anchor)
+                )[0]:
                     continue
             if d < best_d:
                 best, best_d = t.id, d
@@ -71,7 +84,12 @@ def match(perceived, truth_prims, max_distance: float = 0.05, max_angle: float =
     return out
 
 
-GEOMETRY_FAILS = ("knob", "radius", "too_short", "no_clearance")   # reasons a bar is not graspable at all
+GEOMETRY_FAILS = (
+    "knob",
+    "radius",
+    "too_short",
+    "no_clearance",
+)  # reasons a bar is not graspable at all
 
 
 def reach_checker(world, robot: str = "armar3", arm: str = "right"):
@@ -90,14 +108,18 @@ def reach_checker(world, robot: str = "armar3", arm: str = "right"):
     obstacles = world.scene.obstacles(DEFAULTS["obstacle_height"], initial=True)
 
     def reachable(position, quaternion, cylinder) -> bool:
-        return planner.feasible(position, quaternion, cylinder, [], {}, spec.home, obstacles=obstacles).ok
+        return planner.feasible(
+            position, quaternion, cylinder, [], {}, spec.home, obstacles=obstacles
+        ).ok
 
     return reachable
 
 
-def pose_truth(name: str, grid: BeliefGrid, perceived, gt, hierarchy: Hierarchy | None = None,
-               reachable=None) -> np.ndarray:
-    """Boolean truth per pose of a belief grid of ``name`` (g_prismatic or support).
+def pose_truth(
+    name: str, grid: BeliefGrid, perceived, gt, hierarchy: Hierarchy | None = None, reachable=None
+) -> np.ndarray:
+    """
+    Boolean truth per pose of a belief grid of ``name`` (g_prismatic or support).
 
     ``reachable`` (from :func:`reach_checker`) decides each candidate grasp
     pose; without it (support, or a caller without a simulator) only geometry
@@ -124,7 +146,9 @@ def pose_truth(name: str, grid: BeliefGrid, perceived, gt, hierarchy: Hierarchy 
         pos, q = grid.poses.positions[rows, 0], grid.poses.quaternions[rows, 0]
         t = by_id[tid]
         if name == "g_prismatic":
-            params = {k: v for k, v in elem.params.items() if k != "reach_map"}   # IK decides, not the map
+            params = {
+                k: v for k, v in elem.params.items() if k != "reach_map"
+            }  # IK decides, not the map
             f = geometry.prismatic_grasp(t, pos, q, h.hand, planes, **params)
             ok = f > 0.5
             if reachable is not None:
@@ -144,7 +168,11 @@ def f1(pred: np.ndarray, truth: np.ndarray) -> float:
 
 
 def scored_rows(grid: BeliefGrid, perceived, max_area: float | None) -> np.ndarray:
-    """Rows of the grid that are scored: all, or those on primitives smaller than ``max_area`` m^2."""
+    """
+    Rows of the grid that are scored.
+
+    All, or those on primitives smaller than ``max_area`` m^2.
+    """
     if max_area is None:
         return np.arange(len(grid))
     small = [p.id for p in perceived if p.area < max_area]
@@ -153,10 +181,21 @@ def scored_rows(grid: BeliefGrid, perceived, max_area: float | None) -> np.ndarr
 
 def scores(grid: BeliefGrid, truth: np.ndarray, rows: np.ndarray | None = None) -> dict:
     if rows is not None:
-        grid = BeliefGrid(grid.poses.subset(rows), grid.belief[rows], grid.disbelief[rows],
-                          grid.uncertainty[rows], validate=False)
+        grid = BeliefGrid(
+            grid.poses.subset(rows),
+            grid.belief[rows],
+            grid.disbelief[rows],
+            grid.uncertainty[rows],
+            validate=False,
+        )
         truth = truth[rows]
     pred = grid.decision > 0.5
-    return {"f1": f1(pred, truth), "tp": int(np.sum(pred & truth)), "fp": int(np.sum(pred & ~truth)),
-            "fn": int(np.sum(~pred & truth)), "total_uncertainty": float(grid.uncertainty.sum()),
-            "mean_uncertainty": float(grid.uncertainty.mean()) if len(grid) else 0.0, "poses": len(grid)}
+    return {
+        "f1": f1(pred, truth),
+        "tp": int(np.sum(pred & truth)),
+        "fp": int(np.sum(pred & ~truth)),
+        "fn": int(np.sum(~pred & truth)),
+        "total_uncertainty": float(grid.uncertainty.sum()),
+        "mean_uncertainty": float(grid.uncertainty.mean()) if len(grid) else 0.0,
+        "poses": len(grid),
+    }

@@ -1,4 +1,5 @@
-"""Perception accuracy on the simulator's scenes.
+"""
+Perception accuracy on the simulator's scenes.
 
 For each scene (kitchen with ARMAR-III, stepping with ARMAR-4) the robot's
 camera renders the scene from several base poses; every noise-free point is
@@ -9,6 +10,7 @@ least 0.1 m^2 visible: normal within 3 deg; precision of everything found).
 
     python -m affordance_ros.experiments.sim_accuracy [--views 4] [--width 640 --height 480]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -21,17 +23,37 @@ from ..perception.extraction import PrimitiveExtractor
 
 # Base poses (x, y, yaw) per scene: the start pose and a few nearby views.
 VIEWS = {
-    "kitchen": [(0.3, 0.0, 0.0), (0.8, -0.8, 0.0), (0.8, 0.8, 0.0), (1.0, 0.0, 0.0), (0.5, 0.5, 0.2),
-                (0.5, -0.5, -0.2)],
-    "stepping": [(0.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 1.0, 0.0), (0.6, 0.0, 0.0), (0.0, 2.0, 0.0),
-                 (0.0, -2.0, 0.0)],
+    "kitchen": [
+        (0.3, 0.0, 0.0),
+        (0.8, -0.8, 0.0),
+        (0.8, 0.8, 0.0),
+        (1.0, 0.0, 0.0),
+        (0.5, 0.5, 0.2),
+        (0.5, -0.5, -0.2),
+    ],
+    "stepping": [
+        (0.0, 0.0, 0.0),
+        (0.0, -1.0, 0.0),
+        (0.0, 1.0, 0.0),
+        (0.6, 0.0, 0.0),
+        (0.0, 2.0, 0.0),
+        (0.0, -2.0, 0.0),
+    ],
 }
 ROBOT = {"kitchen": "armar3", "stepping": "armar4"}
-LEAN = {"stepping": {"torso_pitch_joint": 0.4}}   # ARMAR-4 leans to see the ground in front of its feet
+LEAN = {
+    "stepping": {"torso_pitch_joint": 0.4}
+}  # ARMAR-4 leans to see the ground in front of its feet
 
 
-def evaluate_scene(scene: str, views: int, width: int, height: int, label_distance: float = 0.003,
-                   criteria: Criteria | None = None) -> Evaluation:
+def evaluate_scene(
+    scene: str,
+    views: int,
+    width: int,
+    height: int,
+    label_distance: float = 0.003,
+    criteria: Criteria | None = None,
+) -> Evaluation:
     from ..sim import SimWorld
 
     c = criteria or Criteria()
@@ -56,8 +78,14 @@ def evaluate_scene(scene: str, views: int, width: int, height: int, label_distan
             valid = np.all(np.isfinite(pts), axis=1)
             d, pid = distance_to_primitives(pts[valid], prims, max_distance=label_distance)
             point_index = np.array([index.get(int(i), -1) for i in pid])
-            truth = truth_from_points(prims, labels, pts[valid], point_index, view_point=frame.pose[:3, 3],
-                                      max_incidence_deg=c.plane_max_incidence_deg)
+            truth = truth_from_points(
+                prims,
+                labels,
+                pts[valid],
+                point_index,
+                view_point=frame.pose[:3, 3],
+                max_incidence_deg=c.plane_max_incidence_deg,
+            )
             t0 = time.perf_counter()
             result = extractor.extract(frame.points, sensor_origin=frame.pose[:3, 3])
             elapsed = time.perf_counter() - t0
@@ -79,7 +107,10 @@ def main(argv=None) -> int:
     rows = []
     for scene in args.scenes:
         ev = evaluate_scene(scene, args.views, args.width, args.height)
-        rows.append((f"{scene} ({ROBOT[scene]}, {args.views} views, {args.width}x{args.height})", ev.summary()))
+        rows.append((
+            f"{scene} ({ROBOT[scene]}, {args.views} views, {args.width}x{args.height})",
+            ev.summary(),
+        ))
     print(format_table(rows))
     return 0
 

@@ -1,4 +1,7 @@
-"""Which pose to try next, compared on recorded physics: C_a (Eq. 13), expected information gain, random.
+"""
+Which pose to try next, compared on recorded physics.
+
+C_a (Eq. 13), expected information gain, random.
 
 Every strategy runs the executor's loop (:mod:`..validation.strategy`:
 primitives by ascending area, one not validated yet, at most
@@ -24,6 +27,7 @@ No ROS graph and no simulator run (the physics is the recorded one), so this
 is a comparison of the choice alone on real outcomes: poses outside the
 sample cannot be tried.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -48,11 +52,32 @@ def setup(bag, sample_path):
     return h, perceived, grid, rows, at
 
 
-def run(strategy: str, h, perceived, grid, rows, at, *, experiments: int, kernel: str, seed: int = 0,
-        max_attempts: int = 6, threshold: float = 0.3, eta: float = 0.8, sigma_pos: float = 0.03,
-        sigma_rot: float = 0.1, eta_unreachable: float = 0.8, sigma_pos_unreachable: float = 0.01,
-        sigma_rot_unreachable: float = 0.1, outcomes: str = "both") -> list[dict]:
-    """One strategy's curve: a dict per experiment (F1 against the judge, primitives meeting the stopping rule)."""
+def run(
+    strategy: str,
+    h,
+    perceived,
+    grid,
+    rows,
+    at,
+    *,
+    experiments: int,
+    kernel: str,
+    seed: int = 0,
+    max_attempts: int = 6,
+    threshold: float = 0.3,
+    eta: float = 0.8,
+    sigma_pos: float = 0.03,
+    sigma_rot: float = 0.1,
+    eta_unreachable: float = 0.8,
+    sigma_pos_unreachable: float = 0.01,
+    sigma_rot_unreachable: float = 0.1,
+    outcomes: str = "both",
+) -> list[dict]:
+    """
+    One strategy's curve.
+
+    A dict per experiment (F1 against the judge, primitives meeting the stopping rule).
+    """
     from ..affordances.index import PropertyTable
     from ..core.generalization import SelectiveObservation
     from ..core.shape_kernel import EXTENT_MARGIN, primitive_frame_kernel
@@ -62,7 +87,8 @@ def run(strategy: str, h, perceived, grid, rows, at, *, experiments: int, kernel
     from ..validation.selection import choose
     from .physical_truth import weighted_f1
 
-    # the sample's weights to the grid and its judge, once (the poses do not change; no bootstrap per step)
+    # the sample's weights to the grid and its judge, once (the poses do not change; no bootstrap
+    # per step)
     pid_s = np.array([int(r["primitive_id"]) for r in rows])
     vis = np.array([int(r["predicted"]) for r in rows], dtype=bool)
     stratum = pid_s * 2 + vis
@@ -75,11 +101,14 @@ def run(strategy: str, h, perceived, grid, rows, at, *, experiments: int, kernel
         return weighted_f1(pred, judge, weight)
 
     st = EvidenceState(h, ["g_prismatic"], kernel=kernel)
-    st.set_properties(PropertyTable(h.property_masses(perceived), [p.id for p in perceived]), primitives=perceived)
+    st.set_properties(
+        PropertyTable(h.property_masses(perceived), [p.id for p in perceived]),
+        primitives=perceived,
+    )
     st.offer_visual("g_prismatic", grid, np.arange(len(grid)), stamp=1)
     by_id = {p.id: p for p in perceived}
     areas = {p.id: p.area for p in perceived}
-    sample_at = {}                                   # grid row -> sample rows made there
+    sample_at = {}  # grid row -> sample rows made there
     for k, r in enumerate(at):
         if r >= 0:
             sample_at.setdefault(int(r), []).append(k)
@@ -114,39 +143,84 @@ def run(strategy: str, h, perceived, grid, rows, at, *, experiments: int, kernel
 
             def kern(p0, q0, pos, q, prim=prim):
                 if kernel == "primitive_frame":
-                    return primitive_frame_kernel(prim, p0, q0, pos, q, np.full(len(pos), pid), sigma_pos,
-                                                  sigma_rot, margin=EXTENT_MARGIN)
-                return position_kernel(p0[None], pos[:, None], sigma_pos) * \
-                    orientation_kernel(q0[None], q[:, None], sigma_rot)
-            weights = np.stack([kern(g.poses.positions[r, 0], g.poses.quaternions[r, 0], g.poses.positions[on, 0],
-                                     g.poses.quaternions[on, 0]) for r in cand])
+                    return primitive_frame_kernel(
+                        prim,
+                        p0,
+                        q0,
+                        pos,
+                        q,
+                        np.full(len(pos), pid),
+                        sigma_pos,
+                        sigma_rot,
+                        margin=EXTENT_MARGIN,
+                    )
+                return position_kernel(p0[None], pos[:, None], sigma_pos) * orientation_kernel(
+                    q0[None], q[:, None], sigma_rot
+                )
+
+            weights = np.stack([
+                kern(
+                    g.poses.positions[r, 0],
+                    g.poses.quaternions[r, 0],
+                    g.poses.positions[on, 0],
+                    g.poses.quaternions[on, 0],
+                )
+                for r in cand
+            ])
         local = np.searchsorted(on, cand)
-        i = choose(strategy, g.belief[on], g.disbelief[on], g.uncertainty[on], local, weights=weights, eta=eta,
-                   rng=rng)
+        i = choose(
+            strategy,
+            g.belief[on],
+            g.disbelief[on],
+            g.uncertainty[on],
+            local,
+            weights=weights,
+            eta=eta,
+            rng=rng,
+        )
         r = int(cand[i])
         tried.add(r)
         reading = rows[sample_at[r][0]]["outcome"].split(":")[0]
         unreachable = reading == "unreachable"
-        used = outcomes == "both" or (outcomes == "reach") == unreachable    # the ablation: which kind counts
+        used = (
+            outcomes == "both" or (outcomes == "reach") == unreachable
+        )  # the ablation: which kind counts
         if reading in READING and used:
             b = 1.0 if READING[reading] else 0.0
             o = SelectiveObservation.create(
-                g.poses.positions[r, 0], g.poses.quaternions[r, 0], b, 1.0 - b,
-                eta_unreachable if unreachable else eta, sigma_pos_unreachable if unreachable else sigma_pos,
-                sigma_rot_unreachable if unreachable else sigma_rot, primitive_id=-1 if unreachable else pid)
+                g.poses.positions[r, 0],
+                g.poses.quaternions[r, 0],
+                b,
+                1.0 - b,
+                eta_unreachable if unreachable else eta,
+                sigma_pos_unreachable if unreachable else sigma_pos,
+                sigma_rot_unreachable if unreachable else sigma_rot,
+                primitive_id=-1 if unreachable else pid,
+            )
             st.add_observations("g_prismatic", [o])
         g = st.joint("g_prismatic")
         stopped = [p for p in handles if strat.is_validated(g, p, threshold)]
-        out.append({"experiment": n, "primitive": pid, "reading": reading, "f1": f1(g),
-                    "validated": len(stopped), "handles": len(handles)})
+        out.append({
+            "experiment": n,
+            "primitive": pid,
+            "reading": reading,
+            "f1": f1(g),
+            "validated": len(stopped),
+            "handles": len(handles),
+        })
     return out
 
 
 def summary(curve: list[dict], target: float) -> dict:
     reach = next((c["experiment"] for c in curve if c["f1"] >= target), None)
-    return {"experiments": len(curve), "to_target": reach, "f1_end": curve[-1]["f1"] if curve else float("nan"),
-            "f1_best": max((c["f1"] for c in curve), default=float("nan")),
-            "validated": curve[-1]["validated"] if curve else 0, "handles": curve[-1]["handles"] if curve else 0}
+    return {
+        "experiments": len(curve),
+        "to_target": reach,
+        "f1_end": curve[-1]["f1"] if curve else float("nan"),
+        "f1_best": max((c["f1"] for c in curve), default=float("nan")),
+        "validated": curve[-1]["validated"] if curve else 0,
+        "handles": curve[-1]["handles"] if curve else 0,
+    }
 
 
 def main(argv=None) -> int:
@@ -155,45 +229,104 @@ def main(argv=None) -> int:
     p.add_argument("--sample", type=Path, default=Path("data/physical_truth/kitchen_seed0.csv"))
     p.add_argument("--experiments", type=int, default=60)
     p.add_argument("--seeds", type=int, default=5, help="runs of the random strategy")
-    p.add_argument("--kernel", choices=["primitive_frame", "isotropic"], nargs="+",
-                   default=["primitive_frame", "isotropic"])
+    p.add_argument(
+        "--kernel",
+        choices=["primitive_frame", "isotropic"],
+        nargs="+",
+        default=["primitive_frame", "isotropic"],
+    )
     p.add_argument("--target", type=float, default=0.95, help="F1 (physical truth) to reach")
     p.add_argument("--max-attempts", type=int, default=6)
-    p.add_argument("--ablation", action="store_true",
-                   help="instead: C_a with reach outcomes only / physical grasp outcomes only / both, per kernel")
+    p.add_argument(
+        "--ablation",
+        action="store_true",
+        help=(
+            "instead: C_a with reach outcomes only / physical grasp outcomes only / both, per"
+            " kernel"
+        ),
+    )
     a = p.parse_args(argv)
     h, perceived, grid, rows, at = setup(a.bag, a.sample)
     from .physical_truth import grid_score
 
     f0 = grid_score(grid, rows)["f1_physical"]
-    print(f"visual F1 (physical truth) {f0:.3f}; {int(np.sum(at >= 0))} of {len(rows)} sample poses on the grid",
-          file=sys.stderr)
+    print(
+        f"visual F1 (physical truth) {f0:.3f}; {int(np.sum(at >= 0))} of {len(rows)} sample poses"
+        " on the grid",
+        file=sys.stderr,
+    )
     if a.ablation:
-        print("| kernel | outcomes fused (C_a) | F1 after the last | best F1 | change from visual |")
+        print(
+            "| kernel | outcomes fused (C_a) | F1 after the last | best F1 | change from visual |"
+        )
         print("|---|---|---:|---:|---:|")
         for kernel in a.kernel:
             for outcomes in ("reach", "physical", "both"):
-                s = summary(run("ca", h, perceived, grid, rows, at, experiments=a.experiments, kernel=kernel,
-                                max_attempts=a.max_attempts, outcomes=outcomes), a.target)
-                print(f"| {kernel} | {outcomes} | {s['f1_end']:.3f} | {s['f1_best']:.3f} | {s['f1_end'] - f0:+.3f} |",
-                      flush=True)
+                s = summary(
+                    run(
+                        "ca",
+                        h,
+                        perceived,
+                        grid,
+                        rows,
+                        at,
+                        experiments=a.experiments,
+                        kernel=kernel,
+                        max_attempts=a.max_attempts,
+                        outcomes=outcomes,
+                    ),
+                    a.target,
+                )
+                print(
+                    f"| {kernel} | {outcomes} | {s['f1_end']:.3f} | {s['f1_best']:.3f} |"
+                    f" {s['f1_end'] - f0:+.3f} |",
+                    flush=True,
+                )
         return 0
-    print(f"| kernel | strategy | runs | experiments run | to F1 >= {a.target:g} | F1 after the last "
-          f"(mean, min-max) | best F1 | handles meeting max m(X) < 0.3 |")
+    print(
+        f"| kernel | strategy | runs | experiments run | to F1 >= {a.target:g} | F1 after the last"
+        " (mean, min-max) | best F1 | handles meeting max m(X) < 0.3 |"
+    )
     print("|---|---|---:|---:|---:|---:|---:|---:|")
     for kernel in a.kernel:
         for strategy in ("ca", "info_gain", "random"):
             seeds = range(a.seeds) if strategy == "random" else [0]
-            sums = [summary(run(strategy, h, perceived, grid, rows, at, experiments=a.experiments, kernel=kernel,
-                                seed=s, max_attempts=a.max_attempts), a.target) for s in seeds]
+            sums = [
+                summary(
+                    run(
+                        strategy,
+                        h,
+                        perceived,
+                        grid,
+                        rows,
+                        at,
+                        experiments=a.experiments,
+                        kernel=kernel,
+                        seed=s,
+                        max_attempts=a.max_attempts,
+                    ),
+                    a.target,
+                )
+                for s in seeds
+            ]
             ends = [s["f1_end"] for s in sums]
             reach = [s["to_target"] for s in sums]
             reached = [r for r in reach if r is not None]
-            to = "never" if not reached else (f"{np.mean(reached):.0f}" + ("" if len(reached) == len(reach)
-                                                                            else f" ({len(reached)}/{len(reach)})"))
-            print(f"| {kernel} | {strategy} | {len(sums)} | {np.mean([s['experiments'] for s in sums]):.0f} | {to} | "
-                  f"{np.mean(ends):.3f} ({min(ends):.3f}-{max(ends):.3f}) | {max(s['f1_best'] for s in sums):.3f} | "
-                  f"{np.mean([s['validated'] for s in sums]):.1f} of {sums[0]['handles']} |", flush=True)
+            to = (
+                "never"
+                if not reached
+                else (
+                    f"{np.mean(reached):.0f}"
+                    + ("" if len(reached) == len(reach) else f" ({len(reached)}/{len(reach)})")
+                )
+            )
+            print(
+                f"| {kernel} | {strategy} | {len(sums)} |"
+                f" {np.mean([s['experiments'] for s in sums]):.0f} | {to} | {np.mean(ends):.3f}"
+                f" ({min(ends):.3f}-{max(ends):.3f}) | {max(s['f1_best'] for s in sums):.3f} |"
+                f" {np.mean([s['validated'] for s in sums]):.1f} of {sums[0]['handles']} |",
+                flush=True,
+            )
     return 0
 
 

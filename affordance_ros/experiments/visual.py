@@ -1,4 +1,5 @@
-"""Visual-only F1 of g_prismatic on a recorded session, with and without the reach map.
+"""
+Visual-only F1 of g_prismatic on a recorded session, with and without the reach map.
 
 Reads the perceived primitives from a bag (the last ``/primitives``
 message), evaluates ``g_prismatic`` with the hierarchy of
@@ -8,6 +9,7 @@ hand alone), and scores both against the simulator's ground truth
 
     python -m affordance_ros.experiments.visual --bag bags/kitchen_armar3
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,7 +46,10 @@ def compare(bag, scene: str = "kitchen", eta: float = 0.5) -> list[dict]:
     hand_only = copy.deepcopy(with_map)
     hand_only.affordances["g_prismatic"].params.pop("reach_map", None)
     rows, truth = [], None
-    for label, h in (("hand and reach map (config/affordances.yaml)", with_map), ("hand only", hand_only)):
+    for label, h in (
+        ("hand and reach map (config/affordances.yaml)", with_map),
+        ("hand only", hand_only),
+    ):
         grid = h.evaluate(h.sample(prims), eta=eta)["g_prismatic"]
         if truth is None:
             truth = pose_truth("g_prismatic", grid, prims, gt, reachable=reachable)
@@ -61,7 +66,10 @@ def main(argv=None) -> int:
     print("| g_prismatic, visual only | F1 | TP | FP | FN | poses |")
     print("|---|---:|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {r['variant']} | {r['f1']:.3f} | {r['tp']} | {r['fp']} | {r['fn']} | {r['poses']} |")
+        print(
+            f"| {r['variant']} | {r['f1']:.3f} | {r['tp']} | {r['fp']} | {r['fn']} |"
+            f" {r['poses']} |"
+        )
     return 0
 
 

@@ -1,10 +1,12 @@
-"""run_graph: start the node graph of a YAML file, every node its own process, until Ctrl-C.
+"""
+run_graph: start the node graph of a YAML file, every node its own process, until Ctrl-C.
 
     python -m affordance_ros.graph.cli config/graph_kitchen.yaml [--log-dir DIR] [--namespace NS]
         [--set node.param=value ...] [--host robot]   # --host: only the nodes placed on this host
 
 Exit 0 after Ctrl-C / SIGTERM (every node stopped cleanly), 1 if a node died.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -18,7 +20,8 @@ from .runner import Graph, NodeSpec, normalize_namespace, run_until_interrupted
 
 
 def load_graph(path, namespace: str | None = None) -> list[NodeSpec]:
-    """NodeSpecs of a graph file (``config/graph_*.yaml``).
+    """
+    NodeSpecs of a graph file (``config/graph_*.yaml``).
 
     Every node goes into ``namespace`` (else the file's top-level ``namespace``, else "/"); the
     package's topic names are relative, so the whole graph moves with it.
@@ -30,13 +33,23 @@ def load_graph(path, namespace: str | None = None) -> list[NodeSpec]:
     nodes = data.get("nodes")
     if not isinstance(nodes, list) or not nodes:
         raise ValueError(f"{p}: expected a non-empty list under 'nodes'")
-    ns = normalize_namespace(str(namespace if namespace is not None else data.get("namespace") or ""))
+    ns = normalize_namespace(
+        str(namespace if namespace is not None else data.get("namespace") or "")
+    )
     out = []
     for i, n in enumerate(nodes):
         try:
-            out.append(NodeSpec(str(n["name"]), str(n["executable"]), dict(n.get("parameters") or {}),
-                                list(n.get("param_files") or []), dict(n.get("remap") or {}),
-                                namespace=ns, host=str(n.get("host") or "")))
+            out.append(
+                NodeSpec(
+                    str(n["name"]),
+                    str(n["executable"]),
+                    dict(n.get("parameters") or {}),
+                    list(n.get("param_files") or []),
+                    dict(n.get("remap") or {}),
+                    namespace=ns,
+                    host=str(n.get("host") or ""),
+                )
+            )
         except (KeyError, TypeError) as exc:
             raise ValueError(f"{p}: node {i}: needs name and executable ({exc})") from None
     return out
@@ -48,20 +61,37 @@ def apply_overrides(nodes: list[NodeSpec], sets: list[str]) -> None:
         key, _, value = s.partition("=")
         name, _, param = key.partition(".")
         if name not in by_name or not param or not _:
-            raise ValueError(f"--set {s!r}: expected node.parameter=value with a node of the graph")
+            raise ValueError(
+                f"--set {s!r}: expected node.parameter=value with a node of the graph"
+            )
         by_name[name].params[param] = yaml.safe_load(value)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="run_graph", description=__doc__.split("\n\n")[0])
-    ap.add_argument("graph", nargs="?", default="graph_kitchen.yaml", help="graph YAML (default: config/graph_kitchen.yaml)")
+    ap.add_argument(
+        "graph",
+        nargs="?",
+        default="graph_kitchen.yaml",
+        help="graph YAML (default: config/graph_kitchen.yaml)",
+    )
     ap.add_argument("--log-dir", default="results/graph_logs")
-    ap.add_argument("--namespace", default=None,
-                    help="put every node in this namespace (e.g. robot1: /robot1/primitives, ...)")
+    ap.add_argument(
+        "--namespace",
+        default=None,
+        help="put every node in this namespace (e.g. robot1: /robot1/primitives, ...)",
+    )
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE")
-    ap.add_argument("--source-tree", action="store_true", help="run python -m from the source even if installed")
-    ap.add_argument("--host", default="", help="run only the nodes whose 'host' is this (one graph file, "
-                    "one run_graph per machine)")
+    ap.add_argument(
+        "--source-tree",
+        action="store_true",
+        help="run python -m from the source even if installed",
+    )
+    ap.add_argument(
+        "--host",
+        default="",
+        help="run only the nodes whose 'host' is this (one graph file, one run_graph per machine)",
+    )
     args = ap.parse_args(argv)
     try:
         nodes = load_graph(args.graph, args.namespace)
@@ -70,7 +100,9 @@ def main(argv=None) -> int:
             hosts = sorted({n.host for n in nodes})
             nodes = [n for n in nodes if n.host == args.host]
             if not nodes:
-                raise ValueError(f"no node of the graph is placed on host {args.host!r} (hosts: {hosts})")
+                raise ValueError(
+                    f"no node of the graph is placed on host {args.host!r} (hosts: {hosts})"
+                )
     except (OSError, ValueError) as exc:
         print(f"run_graph: {exc}", file=sys.stderr)
         return 2

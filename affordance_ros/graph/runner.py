@@ -1,4 +1,5 @@
-"""Run a graph of nodes, each its own process (the stand-in for ros2 launch here).
+"""
+Run a graph of nodes, each its own process (the stand-in for ros2 launch here).
 
 * Executables are found as ``ros2 run`` finds them (ament index prefix +
   ``lib/affordance_ros/<exe>``) when a colcon install is on AMENT_PREFIX_PATH;
@@ -9,6 +10,7 @@
   after a grace period) and the runner exits 0; if any node exits on its own
   while the graph runs, the others are stopped and the runner exits non-zero.
 """
+
 from __future__ import annotations
 
 import os
@@ -26,22 +28,32 @@ PACKAGE = "affordance_ros"
 
 @dataclass
 class NodeSpec:
-    name: str                                   # process / node name (also the log file name)
-    executable: str                             # as for `ros2 run affordance_ros <executable>`
+    name: str  # process / node name (also the log file name)
+    executable: str  # as for `ros2 run affordance_ros <executable>`
     params: dict = field(default_factory=dict)  # -p name:=value
     param_files: list = field(default_factory=list)
     remaps: dict = field(default_factory=dict)  # -r from:=to
     env: dict = field(default_factory=dict)
-    namespace: str = ""                         # -r __ns:=<namespace>; "" = the default namespace "/"
-    host: str = ""                              # the machine it runs on (graph files; run_graph --host)
+    namespace: str = ""  # -r __ns:=<namespace>; "" = the default namespace "/"
+    host: str = ""  # the machine it runs on (graph files; run_graph --host)
 
 
 def _value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (list, tuple)):
-        return "[" + ",".join(f"'{x}'" if isinstance(x, str) else repr(float(x)) if isinstance(x, float) else str(x)
-                              for x in v) + "]"
+        return (
+            "["
+            + ",".join(
+                (
+                    f"'{x}'"
+                    if isinstance(x, str)
+                    else repr(float(x)) if isinstance(x, float) else str(x)
+                )
+                for x in v
+            )
+            + "]"
+        )
     if isinstance(v, str):
         return v if v else "''"
     return repr(v)
@@ -53,12 +65,14 @@ def normalize_namespace(ns: str) -> str:
 
     ns = "/" + ns.strip().strip("/")
     if ns != "/" and not re.fullmatch(r"(/[A-Za-z_][A-Za-z0-9_]*)+", ns):
-        raise ValueError(f"namespace {ns!r}: tokens of letters, digits and _, not starting with a digit")
+        raise ValueError(
+            f"namespace {ns!r}: tokens of letters, digits and _, not starting with a digit"
+        )
     return ns
 
 
 def command(spec: NodeSpec, prefer_install: bool = True) -> list[str]:
-    """The command line of one node, ``ros2 run`` style when the package is installed."""
+    """Return the command line of one node, ``ros2 run`` style when the package is installed."""
     exe = None
     if prefer_install and os.environ.get("AMENT_PREFIX_PATH"):
         try:
@@ -80,8 +94,15 @@ def command(spec: NodeSpec, prefer_install: bool = True) -> list[str]:
 
 
 class Graph:
-    def __init__(self, nodes: list[NodeSpec], log_dir, *, prefer_install: bool = True, grace: float = 10.0,
-                 echo=None):
+    def __init__(
+        self,
+        nodes: list[NodeSpec],
+        log_dir,
+        *,
+        prefer_install: bool = True,
+        grace: float = 10.0,
+        echo=None,
+    ):
         self.nodes = nodes
         self.log_dir = Path(log_dir)
         self.prefer_install = prefer_install
@@ -97,8 +118,9 @@ class Graph:
             cmd = command(spec, self.prefer_install)
             log = open(self.log_dir / f"{spec.name}.log", "w")
             env = dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0", **spec.env)
-            self.procs[spec.name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
-                                                     start_new_session=True)
+            self.procs[spec.name] = subprocess.Popen(
+                cmd, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True
+            )
             self._logs[spec.name] = log
             self.echo(f"[graph] started {spec.name}: {' '.join(cmd[:3])} ... (log {log.name})")
         return self

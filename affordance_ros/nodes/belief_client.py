@@ -1,4 +1,5 @@
-"""A subscriber that keeps joint beliefs current from the compact topics (msg_defs/compact_grid.yaml).
+"""
+A subscriber that keeps joint beliefs current from the compact topics (msg_defs/compact_grid.yaml).
 
 For pilots, tools and benchmarks: subscribes the scene's pose grid and pairs,
 each affordance's layout, its latched full masses and its update stream, and
@@ -17,6 +18,7 @@ is complete: after a full grid or an update was applied, or when the pose
 grid, pairs or layout it waited for arrived (``full`` True then), once per
 state.
 """
+
 from __future__ import annotations
 
 import time
@@ -32,7 +34,9 @@ class BeliefSubscriber:
         from .common import latched_qos, observations_qos
 
         if source not in ("belief", "visual"):
-            raise ValueError("source must be 'belief' (evidence_fusion) or 'visual' (belief_evaluator)")
+            raise ValueError(
+                "source must be 'belief' (evidence_fusion) or 'visual' (belief_evaluator)"
+            )
         self.node = node
         self.names = list(names)
         self.compact = compact
@@ -42,21 +46,43 @@ class BeliefSubscriber:
         self.errors: list[str] = []
         self.received = {"poses": 0, "pairs": 0, "layout": 0, "full": 0, "update": 0}
         self.bytes = 0
-        self.last_change: dict = {}        # name -> time.monotonic() of the last applied message
-        self._told: dict = {}               # name -> (scene, seq) last passed to on_change
+        self.last_change: dict = {}  # name -> time.monotonic() of the last applied message
+        self._told: dict = {}  # name -> (scene, seq) last passed to on_change
         latched = latched_qos()
         self._subs = [
-            node.create_subscription(PointCloud2, graph.topic("poses"), lambda m: self._part("poses", m), latched),
-            node.create_subscription(PointCloud2, graph.topic("pairs"), lambda m: self._part("pairs", m), latched)]
+            node.create_subscription(
+                PointCloud2, graph.topic("poses"), lambda m: self._part("poses", m), latched
+            ),
+            node.create_subscription(
+                PointCloud2, graph.topic("pairs"), lambda m: self._part("pairs", m), latched
+            ),
+        ]
         for n in self.names:
-            self._subs.append(node.create_subscription(PointCloud2, graph.topic("layout", n),
-                                                       lambda m, n=n: self._part("layout", m, n), latched))
-            self._subs.append(node.create_subscription(PointCloud2, graph.topic(f"{source}_masses", n),
-                                                       lambda m, n=n: self._masses(n, m, full=True), latched))
+            self._subs.append(
+                node.create_subscription(
+                    PointCloud2,
+                    graph.topic("layout", n),
+                    lambda m, n=n: self._part("layout", m, n),
+                    latched,
+                )
+            )
+            self._subs.append(
+                node.create_subscription(
+                    PointCloud2,
+                    graph.topic(f"{source}_masses", n),
+                    lambda m, n=n: self._masses(n, m, full=True),
+                    latched,
+                )
+            )
             if source == "belief":
-                self._subs.append(node.create_subscription(PointCloud2, graph.topic("belief_updates", n),
-                                                           lambda m, n=n: self._masses(n, m, full=False),
-                                                           observations_qos()))
+                self._subs.append(
+                    node.create_subscription(
+                        PointCloud2,
+                        graph.topic("belief_updates", n),
+                        lambda m, n=n: self._masses(n, m, full=False),
+                        observations_qos(),
+                    )
+                )
 
     def _error(self, what: str) -> None:
         self.errors.append(what)
@@ -80,8 +106,12 @@ class BeliefSubscriber:
 
     def _tell(self, name, full: bool) -> None:
         t = self.trackers[name]
-        if self.on_change is None or t.belief is None or self._told.get(name) == (t.scene, t.seq) \
-                or not self.ready(name):
+        if (
+            self.on_change is None
+            or t.belief is None
+            or self._told.get(name) == (t.scene, t.seq)
+            or not self.ready(name)
+        ):
             return
         self._told[name] = (t.scene, t.seq)
         self.on_change(name, full)
@@ -101,8 +131,11 @@ class BeliefSubscriber:
 
     def ready(self, name: str) -> bool:
         t = self.trackers[name]
-        return t.belief is not None and self.scene.ready(name, t.scene) and \
-            len(self.scene.scene_index(name, t.scene)) == len(t.belief)
+        return (
+            t.belief is not None
+            and self.scene.ready(name, t.scene)
+            and len(self.scene.scene_index(name, t.scene)) == len(t.belief)
+        )
 
     def grid(self, name: str):
         """The current BeliefGrid of ``name`` (poses from the pose grid), or None when incomplete."""
@@ -112,7 +145,9 @@ class BeliefSubscriber:
             return None
         t = self.trackers[name]
         poses, _ = self.scene.poses(name, t.scene)
-        return BeliefGrid(poses, t.belief.copy(), t.disbelief.copy(), t.uncertainty, validate=False)
+        return BeliefGrid(
+            poses, t.belief.copy(), t.disbelief.copy(), t.uncertainty, validate=False
+        )
 
     def stamp(self, name: str):
         return self.trackers[name].stamp

@@ -1,10 +1,12 @@
-"""What every affordance_ros node shares: parameter declaration, QoS profiles, the main loop.
+"""
+What every affordance_ros node shares: parameter declaration, QoS profiles, the main loop.
 
 Parameters are declared from a list of :class:`Param` (name, default,
 description, optional range) with ROS parameter descriptors, so ``ros2 param
 describe`` shows them, and each node has a ROS 2 parameter file
 ``config/<node>.yaml`` with the same defaults (a test keeps the two equal).
 """
+
 from __future__ import annotations
 
 import re
@@ -25,7 +27,7 @@ class Param:
     name: str
     default: object
     description: str
-    range: tuple | None = None        # (min, max) for numbers
+    range: tuple | None = None  # (min, max) for numbers
     read_only: bool = False
 
     @property
@@ -42,42 +44,61 @@ def declare(node, params: Sequence[Param]) -> dict:
         desc = ParameterDescriptor(description=p.description, read_only=p.read_only)
         if p.range is not None and isinstance(p.default, bool) is False:
             if isinstance(p.default, float):
-                desc.floating_point_range = [FloatingPointRange(from_value=float(p.range[0]),
-                                                                to_value=float(p.range[1]), step=0.0)]
+                desc.floating_point_range = [
+                    FloatingPointRange(
+                        from_value=float(p.range[0]), to_value=float(p.range[1]), step=0.0
+                    )
+                ]
             elif isinstance(p.default, int):
-                desc.integer_range = [IntegerRange(from_value=int(p.range[0]), to_value=int(p.range[1]), step=0)]
+                desc.integer_range = [
+                    IntegerRange(from_value=int(p.range[0]), to_value=int(p.range[1]), step=0)
+                ]
         values[p.name] = node.declare_parameter(p.name, p.default, desc).value
     return values
 
 
 def defaults_file(node_name: str) -> dict:
-    """The ``ros__parameters`` of ``config/<node_name>.yaml``."""
+    """Return the ``ros__parameters`` of ``config/<node_name>.yaml``."""
     data = load_yaml(config_path(f"{node_name}.yaml"))
     try:
         return dict(data[node_name]["ros__parameters"])
     except (KeyError, TypeError):
-        raise ValueError(f"config/{node_name}.yaml: expected {node_name}: {{ros__parameters: ...}}") from None
+        raise ValueError(
+            f"config/{node_name}.yaml: expected {node_name}: {{ros__parameters: ...}}"
+        ) from None
 
 
 # --- QoS -----------------------------------------------------------------------------------
 
+
 def stamp_seconds(stamp) -> float:
-    """A builtin_interfaces Time or Duration (``sec``, ``nanosec``) in seconds."""
+    """Return a builtin_interfaces Time or Duration (``sec``, ``nanosec``) in seconds."""
     return stamps.seconds(stamp)
 
 
 def latched_qos(depth: int = 1):
-    """Reliable + transient-local: late subscribers get the last state at once (belief grids, primitives)."""
+    """
+    Reliable + transient-local.
+
+    Late subscribers get the last state at once (belief grids, primitives).
+    """
     return graph.qos("latched", depth)
 
 
 def latest_qos():
-    """Reliable, volatile, depth 1: only the newest message matters (camera clouds); no queue builds up."""
+    """
+    Reliable, volatile, depth 1: only the newest message matters (camera clouds).
+
+    no queue builds up.
+    """
     return graph.qos("latest")
 
 
 def observations_qos():
-    """Reliable, volatile, KEEP_ALL: the no-loss contract of the observation topics (README, msg_defs).
+    """
+    Reliable, volatile, KEEP_ALL.
+
+    The no-loss contract of the observation topics (README, msg_defs).
 
     KEEP_ALL on both ends means neither the publisher's history nor the
     subscription's queue ever overwrites a sample: a reliable writer keeps
@@ -95,7 +116,8 @@ def events_qos(depth: int = 100):
 
 
 class OnDemandPublisher:
-    """A latched publisher of large display messages, published only while somebody subscribes.
+    """
+    A latched publisher of large display messages, published only while somebody subscribes.
 
     The version-1 belief grids (every pose, float64 masses) are what RViz and
     the pilot's tools display, but 10x the bytes of the compact layout: they
@@ -125,8 +147,10 @@ class OnDemandPublisher:
 
 # --- main ------------------------------------------------------------------------------------
 
+
 def use_dds_profile(environ=None) -> str | None:
-    """Point Fast DDS at ``config/fastdds.xml`` (large shared-memory segment, 50 ms heartbeats).
+    """
+    Point Fast DDS at ``config/fastdds.xml`` (large shared-memory segment, 50 ms heartbeats).
 
     Only when the RMW is Fast DDS (the default) and the user has not chosen a
     profile file (``FASTRTPS_DEFAULT_PROFILES_FILE``); must run before
@@ -135,8 +159,9 @@ def use_dds_profile(environ=None) -> str | None:
     import os
 
     env = os.environ if environ is None else environ
-    if env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") != "rmw_fastrtps_cpp" \
-            or env.get("FASTRTPS_DEFAULT_PROFILES_FILE"):
+    if env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") != "rmw_fastrtps_cpp" or env.get(
+        "FASTRTPS_DEFAULT_PROFILES_FILE"
+    ):
         return None
     path = config_path("fastdds.xml")
     if not path.is_file():
@@ -145,9 +170,18 @@ def use_dds_profile(environ=None) -> str | None:
     return str(path)
 
 
-def usage(executable: str, description: str, params: Sequence[Param], topics: Sequence[str] = ()) -> str:
-    lines = [f"usage: ros2 run affordance_ros {executable} [--ros-args [-p NAME:=VALUE]... "
-             f"[--params-file config/{executable}.yaml] [-r FROM:=TO]...]", "", description, ""]
+def usage(
+    executable: str, description: str, params: Sequence[Param], topics: Sequence[str] = ()
+) -> str:
+    lines = [
+        (
+            f"usage: ros2 run affordance_ros {executable} [--ros-args [-p NAME:=VALUE]... "
+            f"[--params-file config/{executable}.yaml] [-r FROM:=TO]...]"
+        ),
+        "",
+        description,
+        "",
+    ]
     if topics:
         lines += ["topics:"] + [f"  {t}" for t in topics] + [""]
     lines.append("parameters (defaults in config/%s.yaml):" % executable)
@@ -158,10 +192,11 @@ def usage(executable: str, description: str, params: Sequence[Param], topics: Se
     return "\n".join(lines)
 
 
-def print_help_if_asked(argv, executable: str, description: str, params: Sequence[Param],
-                        topics: Sequence[str] = ()) -> bool:
+def print_help_if_asked(
+    argv, executable: str, description: str, params: Sequence[Param], topics: Sequence[str] = ()
+) -> bool:
     """Print the usage and return True when ``-h`` / ``--help`` is among the non-ROS arguments."""
-    user_args = argv[1: argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    user_args = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
     if "-h" in user_args or "--help" in user_args:
         print(usage(executable, description, params, topics))
         return True
@@ -179,13 +214,23 @@ def load_hierarchy(node_name: str, hierarchy_file: str, affordances: Sequence[st
     wanted = {n for n in affordances if n}
     unknown = wanted - set(hierarchy.order)
     if unknown:
-        raise SystemExit(f"{node_name}: unknown affordances {sorted(unknown)} (known: {', '.join(hierarchy.order)})")
+        raise SystemExit(
+            f"{node_name}: unknown affordances {sorted(unknown)} (known:"
+            f" {', '.join(hierarchy.order)})"
+        )
     return hierarchy, wanted
 
 
-def run(make_node: Callable, executable: str, description: str, params: Sequence[Param],
-        topics: Sequence[str] = (), argv=None) -> int:
-    """Start a node: ``--help`` prints usage; SIGINT / SIGTERM shut it down cleanly (exit 0).
+def run(
+    make_node: Callable,
+    executable: str,
+    description: str,
+    params: Sequence[Param],
+    topics: Sequence[str] = (),
+    argv=None,
+) -> int:
+    """
+    Start a node: ``--help`` prints usage; SIGINT / SIGTERM shut it down cleanly (exit 0).
 
     The signals only set a flag; the node is spun one callback at a time until
     the flag is set, then destroyed before the context shuts down. (rclpy's own
@@ -227,9 +272,17 @@ def run(make_node: Callable, executable: str, description: str, params: Sequence
     return 0
 
 
-def run_until_stopped(work: Callable, executable: str, description: str, params: Sequence[Param],
-                      topics: Sequence[str] = (), argv=None, errors: tuple = ()) -> int:
-    """Start a node whose ``work(stopped)`` polls ``stopped()`` instead of being interrupted.
+def run_until_stopped(
+    work: Callable,
+    executable: str,
+    description: str,
+    params: Sequence[Param],
+    topics: Sequence[str] = (),
+    argv=None,
+    errors: tuple = (),
+) -> int:
+    """
+    Start a node whose ``work(stopped)`` polls ``stopped()`` instead of being interrupted.
 
     For nodes that must finish what they are doing (a bag write, a publish):
     SIGINT / SIGTERM only set a flag, rclpy's own handlers are off, and the old
@@ -262,7 +315,8 @@ def run_until_stopped(work: Callable, executable: str, description: str, params:
 
 
 def release_free_memory() -> bool:
-    """Return the C heap's freed memory to the OS (glibc ``malloc_trim``); False where unavailable.
+    """
+    Return the C heap's freed memory to the OS (glibc ``malloc_trim``); False where unavailable.
 
     Rebuilding the joint beliefs of a new view allocates and frees hundreds of
     MB of temporaries; glibc keeps much of that freed heap mapped, so the
@@ -289,7 +343,8 @@ _NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?![\w
 
 
 class RateLimiter:
-    """Log a message at most once per ``period`` per message kind; count the suppressed repeats.
+    """
+    Log a message at most once per ``period`` per message kind; count the suppressed repeats.
 
     The kind is the text with its numbers masked (``nan`` and ``inf`` are kept: a NaN target and an
     out-of-range target are different problems), so a controller streaming slightly different

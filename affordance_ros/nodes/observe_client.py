@@ -7,6 +7,7 @@ fusion node never fuses it twice) until the answer says accepted. A
 rejection is final (the reason is logged): the same data would be rejected
 again. Layout of the request: ``msg_defs/observe_service.yaml``.
 """
+
 from __future__ import annotations
 
 import time
@@ -15,8 +16,15 @@ from collections import deque
 
 
 class AcknowledgedSender:
-    def __init__(self, node, affordance: str, *, service: str | None = None, retry_period: float = 1.0,
-                 timeout: float = 5.0):
+    def __init__(
+        self,
+        node,
+        affordance: str,
+        *,
+        service: str | None = None,
+        retry_period: float = 1.0,
+        timeout: float = 5.0,
+    ):
         from rcl_interfaces.srv import SetParameters
         from rclpy.clock import Clock, ClockType
 
@@ -26,8 +34,8 @@ class AcknowledgedSender:
         self.affordance = affordance
         self.timeout = float(timeout)
         self.client = node.create_client(SetParameters, service or SERVICE)
-        self.queue: deque = deque()           # (request id, message, attempts)
-        self.inflight = None                  # (future, sent at)
+        self.queue: deque = deque()  # (request id, message, attempts)
+        self.inflight = None  # (future, sent at)
         self.confirmed = 0
         self.rejected: list[str] = []
         self._prefix = f"{node.get_name()}-{uuid.uuid4().hex[:12]}"
@@ -55,8 +63,10 @@ class AcknowledgedSender:
             return
         if not self.client.service_is_ready():
             if not self._warned:
-                self.node.get_logger().warning(f"{self.client.srv_name} not available yet; "
-                                               f"{len(self.queue)} observation message(s) wait for it")
+                self.node.get_logger().warning(
+                    f"{self.client.srv_name} not available yet; "
+                    f"{len(self.queue)} observation message(s) wait for it"
+                )
                 self._warned = True
             return
         item = self.queue[0]
@@ -71,8 +81,10 @@ class AcknowledgedSender:
         self.inflight = None
         try:
             result = future.result().results[0]
-        except Exception as exc:   # no answer or a malformed one: try again later
-            self.node.get_logger().warning(f"observation {rid}: no usable answer ({exc}); retrying")
+        except Exception as exc:  # no answer or a malformed one: try again later
+            self.node.get_logger().warning(
+                f"observation {rid}: no usable answer ({exc}); retrying"
+            )
             return
         self.queue.popleft()
         if result.successful:
@@ -80,7 +92,9 @@ class AcknowledgedSender:
             self.node.get_logger().info(f"observation {rid} confirmed: {result.reason}")
         else:
             self.rejected.append(result.reason)
-            self.node.get_logger().error(f"observation {rid} rejected, not sent again: {result.reason}")
+            self.node.get_logger().error(
+                f"observation {rid} rejected, not sent again: {result.reason}"
+            )
         self._try()
 
     def _tick(self) -> None:
@@ -89,8 +103,10 @@ class AcknowledgedSender:
             self.inflight = None
             self.client.remove_pending_request(future)
             future.cancel()
-            self.node.get_logger().warning(f"observation {self.queue[0][0]}: no answer within {self.timeout:g} s; "
-                                           f"retrying (attempt {self.queue[0][2] + 1})")
+            self.node.get_logger().warning(
+                f"observation {self.queue[0][0]}: no answer within {self.timeout:g} s; "
+                f"retrying (attempt {self.queue[0][2] + 1})"
+            )
         if self.inflight is None and self.queue:
             self._warned = self._warned and not self.client.service_is_ready()
             self._try()

@@ -1,4 +1,5 @@
-"""Input clouds: validation, NaN / infinity / range filtering, and voxel grids.
+"""
+Input clouds: validation, NaN / infinity / range filtering, and voxel grids.
 
 The extractor accepts
 
@@ -11,14 +12,23 @@ problem; an empty or all-invalid cloud is not an error (it yields no points).
 No ROS here: messages (sensor_msgs/PointCloud2) are turned into arrays by
 :mod:`affordance_ros.ros_msgs.pointcloud`, which raises the same error.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PointCloudError", "ValidPoints", "prepare_points", "voxelize", "quaternion_matrix", "matrix_quaternion",
-           "level_camera_pose", "rigid_transform"]
+__all__ = [
+    "PointCloudError",
+    "ValidPoints",
+    "prepare_points",
+    "voxelize",
+    "quaternion_matrix",
+    "matrix_quaternion",
+    "level_camera_pose",
+    "rigid_transform",
+]
 
 
 class PointCloudError(ValueError):
@@ -26,18 +36,26 @@ class PointCloudError(ValueError):
 
 
 def quaternion_matrix(q) -> np.ndarray:
-    """3 x 3 rotation matrix of a quaternion (x, y, z, w), normalized; PointCloudError if not usable."""
+    """
+    3 x 3 rotation matrix of a quaternion (x, y, z, w), normalized.
+
+    PointCloudError if not usable.
+    """
     q = np.asarray(q, dtype=np.float64)
     if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
-        raise PointCloudError(f"orientation must be a non-zero quaternion x y z w, got {q.tolist()}")
+        raise PointCloudError(
+            f"orientation must be a non-zero quaternion x y z w, got {q.tolist()}"
+        )
     x, y, z, w = q / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
 
 
 def matrix_quaternion(R) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) of a 3 x 3 rotation matrix (w >= 0)."""
+    """Return unit quaternion (x, y, z, w) of a 3 x 3 rotation matrix (w >= 0)."""
     R = np.asarray(R, dtype=np.float64)
     w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
     x = np.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2
@@ -60,7 +78,9 @@ def level_camera_pose(floor_normal, floor_offset) -> tuple[np.ndarray, np.ndarra
     """
     n = np.asarray(floor_normal, dtype=np.float64)
     n = n / np.linalg.norm(n)
-    R0 = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])     # optical -> level world (x ahead)
+    R0 = np.array(
+        [[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]
+    )  # optical -> level world (x ahead)
     a = R0 @ n
     up = np.array([0.0, 0.0, 1.0])
     axis = np.cross(a, up)
@@ -70,7 +90,7 @@ def level_camera_pose(floor_normal, floor_offset) -> tuple[np.ndarray, np.ndarra
     else:
         k = axis / s
         K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-        Rm = np.eye(3) + s * K + (1 - c) * K @ K                             # Rodrigues: a -> up
+        Rm = np.eye(3) + s * K + (1 - c) * K @ K  # Rodrigues: a -> up
     R = Rm @ R0
     # yaw: keep the optical axis's horizontal part along +x
     f = R @ np.array([0.0, 0.0, 1.0])
@@ -88,10 +108,14 @@ def rigid_transform(pose) -> tuple[np.ndarray, np.ndarray]:
         try:
             position, orientation = pose
         except (TypeError, ValueError):
-            raise PointCloudError("camera_pose must be (position, quaternion x y z w) or a 4 x 4 matrix") from None
+            raise PointCloudError(
+                "camera_pose must be (position, quaternion x y z w) or a 4 x 4 matrix"
+            ) from None
         R, t = quaternion_matrix(orientation), np.asarray(position, dtype=np.float64)
     if t.shape != (3,) or not np.all(np.isfinite(t)) or not np.all(np.isfinite(R)):
-        raise PointCloudError(f"camera position must be 3 finite numbers, got {np.asarray(t).tolist()}")
+        raise PointCloudError(
+            f"camera position must be 3 finite numbers, got {np.asarray(t).tolist()}"
+        )
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
         raise PointCloudError("camera rotation is not a rotation matrix")
     return R, t
@@ -102,15 +126,17 @@ class ValidPoints:
     """The usable points of a cloud (float64, (M, 3)) and bookkeeping about the rest."""
 
     points: np.ndarray
-    n_input: int            # points in the input (H * W for organized clouds)
-    n_nonfinite: int        # NaN or infinite
-    n_out_of_range: int     # finite but outside [min_range, max_range]
-    shape: tuple            # input shape without the xyz axis
+    n_input: int  # points in the input (H * W for organized clouds)
+    n_nonfinite: int  # NaN or infinite
+    n_out_of_range: int  # finite but outside [min_range, max_range]
+    shape: tuple  # input shape without the xyz axis
 
 
-def prepare_points(points, *, max_points: int, sensor_origin, min_range: float = 0.0,
-                   max_range: float = np.inf) -> ValidPoints:
-    """Validate an (N, 3) / (H, W, 3) array and keep its finite points within range.
+def prepare_points(
+    points, *, max_points: int, sensor_origin, min_range: float = 0.0, max_range: float = np.inf
+) -> ValidPoints:
+    """
+    Validate an (N, 3) / (H, W, 3) array and keep its finite points within range.
 
     Raises :class:`PointCloudError` for a non-numeric array, a wrong shape or
     more than ``max_points`` points (checked before any copy is made). The
@@ -129,7 +155,9 @@ def prepare_points(points, *, max_points: int, sensor_origin, min_range: float =
     flat = arr.reshape(-1, 3)
     cols = [flat[:, i].astype(np.float64) for i in range(3)]
     with np.errstate(invalid="ignore", over="ignore"):
-        finite = np.isfinite(cols[0] + cols[1] + cols[2])   # NaN and +-inf propagate through the sum
+        finite = np.isfinite(
+            cols[0] + cols[1] + cols[2]
+        )  # NaN and +-inf propagate through the sum
         o = np.asarray(sensor_origin, dtype=np.float64)
         r2 = (cols[0] - o[0]) ** 2 + (cols[1] - o[1]) ** 2 + (cols[2] - o[2]) ** 2
     keep = finite & (r2 >= min_range * min_range) & (r2 <= max_range * max_range)
@@ -138,8 +166,13 @@ def prepare_points(points, *, max_points: int, sensor_origin, min_range: float =
     out = np.empty((3, n_keep))
     for i in range(3):
         out[i] = cols[i] if n_keep == n else cols[i][keep]
-    return ValidPoints(points=out.T, n_input=n, n_nonfinite=n - n_finite, n_out_of_range=n_finite - n_keep,
-                       shape=tuple(shape))
+    return ValidPoints(
+        points=out.T,
+        n_input=n,
+        n_nonfinite=n - n_finite,
+        n_out_of_range=n_finite - n_keep,
+        shape=tuple(shape),
+    )
 
 
 #: voxelize() counts cells densely (linear time) when there are at most this many cells per point.
@@ -148,19 +181,20 @@ DENSE_CELLS_PER_POINT = 8
 
 @dataclass
 class VoxelGrid:
-    """Points binned into cubes of edge ``size``: one centroid per occupied voxel.
+    """
+    Points binned into cubes of edge ``size``: one centroid per occupied voxel.
 
     Voxels are sorted by their integer key ``(i * dims[1] + j) * dims[2] + k``
     where ``(i, j, k)`` are the cell coordinates relative to ``lower``.
     """
 
     size: float
-    lower: np.ndarray       # (3,) corner of cell (0, 0, 0)
-    dims: np.ndarray        # (3,) int64 cells per axis
-    keys: np.ndarray        # (V,) sorted int64 keys of the occupied voxels
-    centroids: np.ndarray   # (V, 3)
-    counts: np.ndarray      # (V,) points per voxel
-    inverse: np.ndarray     # (N,) voxel index of every input point
+    lower: np.ndarray  # (3,) corner of cell (0, 0, 0)
+    dims: np.ndarray  # (3,) int64 cells per axis
+    keys: np.ndarray  # (V,) sorted int64 keys of the occupied voxels
+    centroids: np.ndarray  # (V, 3)
+    counts: np.ndarray  # (V,) points per voxel
+    inverse: np.ndarray  # (N,) voxel index of every input point
 
     def cells(self) -> np.ndarray:
         """(V, 3) integer cell coordinates of the occupied voxels."""
@@ -170,7 +204,9 @@ class VoxelGrid:
     def neighbours(self, voxels: np.ndarray) -> np.ndarray:
         """(len(voxels), 27) indices of the 3x3x3 neighbourhood of the given voxels (-1 = empty)."""
         voxels = np.asarray(voxels, dtype=np.int64)
-        off = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 3)
+        off = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(
+            -1, 3
+        )
         cells = self.cells()[voxels][:, None, :] + off[None, :, :]
         inside = np.all((cells >= 0) & (cells < self.dims), axis=2)
         key = (cells[..., 0] * self.dims[1] + cells[..., 1]) * self.dims[2] + cells[..., 2]
@@ -180,7 +216,8 @@ class VoxelGrid:
 
 
 def voxelize(points: np.ndarray, size: float) -> VoxelGrid:
-    """Voxel-grid downsampling by integer keys (no Python loop over points).
+    """
+    Voxel-grid downsampling by integer keys (no Python loop over points).
 
     The occupied cells are found by counting over all cells of the bounding
     grid when it is small (at most ``DENSE_CELLS_PER_POINT`` cells per point),
@@ -197,7 +234,9 @@ def voxelize(points: np.ndarray, size: float) -> VoxelGrid:
     cols = [p[:, i] for i in range(3)]
     lower = np.array([c.min() for c in cols])
     inv_size = 1.0 / size
-    k = [((c - lo) * inv_size).astype(np.int64) for c, lo in zip(cols, lower)]   # >= 0: truncation = floor
+    k = [
+        ((c - lo) * inv_size).astype(np.int64) for c, lo in zip(cols, lower)
+    ]  # >= 0: truncation = floor
     dims = np.array([int(ki.max()) + 1 for ki in k], dtype=np.int64)
     key = (k[0] * dims[1] + k[1]) * dims[2] + k[2]
     n_cells = int(np.prod(dims))

@@ -1,4 +1,5 @@
-"""Accuracy of extracted primitives against ground truth.
+"""
+Accuracy of extracted primitives against ground truth.
 
 Ground truth is a list of surfaces (a primitive each, with a label such as
 'handle' or 'door') and, per surface, its visible noise-free points. The
@@ -33,6 +34,7 @@ Matching rules (every tolerance in :class:`Criteria`):
 Command: ``python -m affordance_ros.perception.evaluation --seeds 0 1 2 3 4``
 prints the table reported in docs/perception.md.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -79,17 +81,23 @@ class Evaluation:
     """Per-surface outcomes of one or more frames."""
 
     plane_found: list = field(default_factory=list)
-    plane_normal_err_deg: list = field(default_factory=list)     # nan where not found
+    plane_normal_err_deg: list = field(default_factory=list)  # nan where not found
     handle_found: list = field(default_factory=list)
-    handle_radius_err: list = field(default_factory=list)         # metres, nan where not found
+    handle_radius_err: list = field(default_factory=list)  # metres, nan where not found
     handle_axis_err_deg: list = field(default_factory=list)
     correct: dict = field(default_factory=lambda: {"plane": 0, "cylinder": 0, "sphere": 0})
     extracted: dict = field(default_factory=lambda: {"plane": 0, "cylinder": 0, "sphere": 0})
     times: list = field(default_factory=list)
 
     def extend(self, other: "Evaluation") -> None:
-        for name in ("plane_found", "plane_normal_err_deg", "handle_found", "handle_radius_err",
-                     "handle_axis_err_deg", "times"):
+        for name in (
+            "plane_found",
+            "plane_normal_err_deg",
+            "handle_found",
+            "handle_radius_err",
+            "handle_axis_err_deg",
+            "times",
+        ):
             getattr(self, name).extend(getattr(other, name))
         for k in self.correct:
             self.correct[k] += other.correct[k]
@@ -113,14 +121,24 @@ class Evaluation:
             return float(fn(x)) if len(x) else float("nan")
 
         return {
-            "planes": len(pf), "planes_found": frac(pf), "planes_ok": frac(plane_ok),
-            "plane_normal_err_median_deg": stat(pe, np.median), "plane_normal_err_max_deg": stat(pe, np.max),
-            "handles": len(hf), "handles_found": frac(hf), "handles_ok": frac(handle_ok),
+            "planes": len(pf),
+            "planes_found": frac(pf),
+            "planes_ok": frac(plane_ok),
+            "plane_normal_err_median_deg": stat(pe, np.median),
+            "plane_normal_err_max_deg": stat(pe, np.max),
+            "handles": len(hf),
+            "handles_found": frac(hf),
+            "handles_ok": frac(handle_ok),
             "handle_radius_err_median_mm": 1000 * stat(np.abs(hr), np.median),
             "handle_radius_err_max_mm": 1000 * stat(np.abs(hr), np.max),
-            "handle_axis_err_median_deg": stat(ha, np.median), "handle_axis_err_max_deg": stat(ha, np.max),
-            **{f"{k}_precision": (self.correct[k] / self.extracted[k] if self.extracted[k] else float("nan"))
-               for k in self.correct},
+            "handle_axis_err_median_deg": stat(ha, np.median),
+            "handle_axis_err_max_deg": stat(ha, np.max),
+            **{
+                f"{k}_precision": (
+                    self.correct[k] / self.extracted[k] if self.extracted[k] else float("nan")
+                )
+                for k in self.correct
+            },
             **{f"{k}_extracted": self.extracted[k] for k in self.extracted},
             "time_median_ms": 1000 * float(np.median(self.times)) if self.times else float("nan"),
         }
@@ -137,8 +155,10 @@ def _inside(points: np.ndarray, plane: Plane) -> np.ndarray:
     if len(plane.polygon) < 3 or len(points) == 0:
         return np.zeros(len(points), dtype=bool)
     origin = plane.polygon[0]
-    return points_in_polygon(to_plane_coords(points, plane.normal, origin),
-                             to_plane_coords(plane.polygon, plane.normal, origin))
+    return points_in_polygon(
+        to_plane_coords(points, plane.normal, origin),
+        to_plane_coords(plane.polygon, plane.normal, origin),
+    )
 
 
 def _explained(points: np.ndarray, plane: Plane, distance: float) -> float:
@@ -154,9 +174,11 @@ def _segment_offsets(center, gt: Cylinder) -> tuple[float, float]:
     return float(np.linalg.norm(d - along * gt.axis)), abs(along) - 0.5 * gt.height
 
 
-def evaluate(truth: list[GroundTruth], primitives: list, criteria: Criteria | None = None,
-             view_point=None) -> Evaluation:
-    """Match extracted ``primitives`` to ``truth`` (see the module docstring).
+def evaluate(
+    truth: list[GroundTruth], primitives: list, criteria: Criteria | None = None, view_point=None
+) -> Evaluation:
+    """
+    Match extracted ``primitives`` to ``truth`` (see the module docstring).
 
     ``view_point`` (the sensor position) enables the visible-width test of handle bars.
     """
@@ -172,48 +194,75 @@ def evaluate(truth: list[GroundTruth], primitives: list, criteria: Criteria | No
             best = int(np.argmax(scores)) if scores else -1
             found = best >= 0 and scores[best] >= c.plane_min_explained
             ev.plane_found.append(bool(found))
-            ev.plane_normal_err_deg.append(_angle_deg(planes[best].normal, prim.normal) if found else np.nan)
-        elif (prim.kind == "cylinder" and gt.label in c.handle_labels and len(gt.points) >= c.handle_min_pixels
-              and np.ptp((gt.points - prim.center) @ prim.axis) >= c.handle_min_visible_fraction * prim.height
-              and (view_point is None or silhouette_width(gt.points, prim.center, prim.axis, view_point)
-                   >= c.handle_min_visible_width * 2.0 * prim.radius)):
+            ev.plane_normal_err_deg.append(
+                _angle_deg(planes[best].normal, prim.normal) if found else np.nan
+            )
+        elif (
+            prim.kind == "cylinder"
+            and gt.label in c.handle_labels
+            and len(gt.points) >= c.handle_min_pixels
+            and np.ptp((gt.points - prim.center) @ prim.axis)
+            >= c.handle_min_visible_fraction * prim.height
+            and (
+                view_point is None
+                or silhouette_width(gt.points, prim.center, prim.axis, view_point)
+                >= c.handle_min_visible_width * 2.0 * prim.radius
+            )
+        ):
             best, best_d = None, np.inf
             for cyl in cylinders:
                 perp, beyond = _segment_offsets(cyl.center, prim)
-                if perp <= c.cylinder_match_distance and beyond <= c.cylinder_match_distance and perp < best_d:
+                if (
+                    perp <= c.cylinder_match_distance
+                    and beyond <= c.cylinder_match_distance
+                    and perp < best_d
+                ):
                     best, best_d = cyl, perp
             ev.handle_found.append(best is not None)
             ev.handle_radius_err.append(best.radius - prim.radius if best is not None else np.nan)
-            ev.handle_axis_err_deg.append(_angle_deg(best.axis, prim.axis, unsigned=True) if best is not None
-                                          else np.nan)
+            ev.handle_axis_err_deg.append(
+                _angle_deg(best.axis, prim.axis, unsigned=True) if best is not None else np.nan
+            )
     gt_planes = [g.primitive for g in truth if g.primitive.kind == "plane"]
     gt_cyl = [g.primitive for g in truth if g.primitive.kind == "cylinder"]
     gt_sph = [g.primitive for g in truth if g.primitive.kind == "sphere"]
     for p in planes:
         cen = p.centroid
-        ok = any(_angle_deg(p.normal, g.normal) <= c.precision_angle_deg
-                 and abs(cen @ g.normal + g.offset) <= c.plane_match_distance
-                 and bool(_inside(cen[None, :], g)[0]) for g in gt_planes)
+        ok = any(
+            _angle_deg(p.normal, g.normal) <= c.precision_angle_deg
+            and abs(cen @ g.normal + g.offset) <= c.plane_match_distance
+            and bool(_inside(cen[None, :], g)[0])
+            for g in gt_planes
+        )
         ev.correct["plane"] += int(ok)
     for cyl in cylinders:
         ok = False
         for g in gt_cyl:
             perp, beyond = _segment_offsets(cyl.center, g)
-            if (perp <= c.cylinder_match_distance + g.radius and beyond <= c.cylinder_match_distance
-                    and _angle_deg(cyl.axis, g.axis, unsigned=True) <= c.precision_angle_deg
-                    and abs(cyl.radius - g.radius) <= c.precision_radius):
+            if (
+                perp <= c.cylinder_match_distance + g.radius
+                and beyond <= c.cylinder_match_distance
+                and _angle_deg(cyl.axis, g.axis, unsigned=True) <= c.precision_angle_deg
+                and abs(cyl.radius - g.radius) <= c.precision_radius
+            ):
                 ok = True
                 break
         ev.correct["cylinder"] += int(ok)
     for s in spheres:
-        ev.correct["sphere"] += int(any(np.linalg.norm(s.center - g.center) <= c.cylinder_match_distance
-                                        and abs(s.radius - g.radius) <= c.precision_radius for g in gt_sph))
+        ev.correct["sphere"] += int(
+            any(
+                np.linalg.norm(s.center - g.center) <= c.cylinder_match_distance
+                and abs(s.radius - g.radius) <= c.precision_radius
+                for g in gt_sph
+            )
+        )
     ev.extracted = {"plane": len(planes), "cylinder": len(cylinders), "sphere": len(spheres)}
     return ev
 
 
 def frame_truth(frame, max_incidence_deg: float | None = None) -> list[GroundTruth]:
-    """Ground truth of a :class:`.synthetic.Frame`: every surface with its visible points and area.
+    """
+    Ground truth of a :class:`.synthetic.Frame`: every surface with its visible points and area.
 
     With ``max_incidence_deg`` the area counts only pixels that see their
     surface at most that obliquely.
@@ -223,14 +272,30 @@ def frame_truth(frame, max_incidence_deg: float | None = None) -> list[GroundTru
     pts = frame.true_points.reshape(-1, 3)
     order = np.argsort(surf, kind="stable")
     bounds = np.searchsorted(surf[order], np.arange(len(frame.scene.surfaces) + 1))
-    return [GroundTruth(primitive=s.primitive, label=s.label, points=pts[order[bounds[i]:bounds[i + 1]]],
-                        area=float(area[i])) for i, s in enumerate(frame.scene.surfaces)]
+    return [
+        GroundTruth(
+            primitive=s.primitive,
+            label=s.label,
+            points=pts[order[bounds[i]:bounds[i + 1]]],
+            area=float(area[i]),
+        )
+        for i, s in enumerate(frame.scene.surfaces)
+    ]
 
 
-def truth_from_points(primitives: list, labels: list[str], points: np.ndarray, point_index: np.ndarray,
-                      view_point=None, max_incidence_deg: float | None = 75.0,
-                      area_cell: float = 0.01) -> list[GroundTruth]:
-    """Ground truth from any source (e.g. the simulator): true primitives and which one each point shows.
+def truth_from_points(
+    primitives: list,
+    labels: list[str],
+    points: np.ndarray,
+    point_index: np.ndarray,
+    view_point=None,
+    max_incidence_deg: float | None = 75.0,
+    area_cell: float = 0.01,
+) -> list[GroundTruth]:
+    """
+    Ground truth from any source (e.g. the simulator).
+
+    True primitives and which one each point shows.
 
     ``points`` (N, 3) are noise-free visible points, ``point_index`` (N,) the
     index into ``primitives`` of the surface each shows (-1: none). The
@@ -252,14 +317,23 @@ def truth_from_points(primitives: list, labels: list[str], points: np.ndarray, p
                 cos = np.abs(rays @ prim.normal) / np.maximum(np.linalg.norm(rays, axis=1), 1e-12)
                 use = mine[cos >= np.cos(np.radians(max_incidence_deg))]
             if len(use):
-                cells = np.unique(np.floor(to_plane_coords(use, prim.normal, use[0]) / area_cell), axis=0)
-                area = len(cells) * area_cell ** 2
+                cells = np.unique(
+                    np.floor(to_plane_coords(use, prim.normal, use[0]) / area_cell), axis=0
+                )
+                area = len(cells) * area_cell**2
         out.append(GroundTruth(primitive=prim, label=label, points=mine, area=float(area)))
     return out
 
 
-def evaluate_synthetic(seeds, *, params=None, criteria: Criteria | None = None, noise_a: float = 0.0005,
-                       noise_b: float = 0.001, camera_jitter: bool = True) -> Evaluation:
+def evaluate_synthetic(
+    seeds,
+    *,
+    params=None,
+    criteria: Criteria | None = None,
+    noise_a: float = 0.0005,
+    noise_b: float = 0.001,
+    camera_jitter: bool = True,
+) -> Evaluation:
     """Extract and evaluate synthetic kitchen frames (scene and camera vary with the seed)."""
     from .extraction import PrimitiveExtractor
     from .synthetic import kitchen_frame
@@ -267,30 +341,42 @@ def evaluate_synthetic(seeds, *, params=None, criteria: Criteria | None = None, 
     total = Evaluation()
     extractor = PrimitiveExtractor(params, track=False)
     for seed in seeds:
-        frame = kitchen_frame(seed, camera_seed=seed if camera_jitter else None, noise_a=noise_a, noise_b=noise_b)
+        frame = kitchen_frame(
+            seed, camera_seed=seed if camera_jitter else None, noise_a=noise_a, noise_b=noise_b
+        )
         t = time.perf_counter()
         result = extractor.extract(frame.points, sensor_origin=frame.camera.position)
         elapsed = time.perf_counter() - t
         c = criteria or Criteria()
-        ev = evaluate(frame_truth(frame, c.plane_max_incidence_deg), result.primitives, c,
-                      view_point=frame.camera.position)
+        ev = evaluate(
+            frame_truth(frame, c.plane_max_incidence_deg),
+            result.primitives,
+            c,
+            view_point=frame.camera.position,
+        )
         ev.times.append(elapsed)
         total.extend(ev)
     return total
 
 
 def format_table(rows: list[tuple[str, dict]]) -> str:
-    """A markdown table of summaries (one row per configuration)."""
-    cols = [("planes", "visible planes >= 0.1 m^2", "{:d}"), ("planes_ok", "found, normal <= 3 deg", "{:.1%}"),
-            ("plane_normal_err_median_deg", "normal err median (deg)", "{:.2f}"),
-            ("plane_normal_err_max_deg", "normal err max (deg)", "{:.2f}"),
-            ("handles", "visible handle bars", "{:d}"), ("handles_ok", "found, r <= 5 mm, axis <= 5 deg", "{:.1%}"),
-            ("handle_radius_err_median_mm", "radius err median (mm)", "{:.2f}"),
-            ("handle_radius_err_max_mm", "radius err max (mm)", "{:.2f}"),
-            ("handle_axis_err_median_deg", "axis err median (deg)", "{:.2f}"),
-            ("handle_axis_err_max_deg", "axis err max (deg)", "{:.2f}"),
-            ("plane_precision", "plane precision", "{:.1%}"), ("cylinder_precision", "cylinder precision", "{:.1%}"),
-            ("sphere_precision", "sphere precision", "{:.1%}"), ("time_median_ms", "median time (ms)", "{:.0f}")]
+    """Return a markdown table of summaries (one row per configuration)."""
+    cols = [
+        ("planes", "visible planes >= 0.1 m^2", "{:d}"),
+        ("planes_ok", "found, normal <= 3 deg", "{:.1%}"),
+        ("plane_normal_err_median_deg", "normal err median (deg)", "{:.2f}"),
+        ("plane_normal_err_max_deg", "normal err max (deg)", "{:.2f}"),
+        ("handles", "visible handle bars", "{:d}"),
+        ("handles_ok", "found, r <= 5 mm, axis <= 5 deg", "{:.1%}"),
+        ("handle_radius_err_median_mm", "radius err median (mm)", "{:.2f}"),
+        ("handle_radius_err_max_mm", "radius err max (mm)", "{:.2f}"),
+        ("handle_axis_err_median_deg", "axis err median (deg)", "{:.2f}"),
+        ("handle_axis_err_max_deg", "axis err max (deg)", "{:.2f}"),
+        ("plane_precision", "plane precision", "{:.1%}"),
+        ("cylinder_precision", "cylinder precision", "{:.1%}"),
+        ("sphere_precision", "sphere precision", "{:.1%}"),
+        ("time_median_ms", "median time (ms)", "{:.0f}"),
+    ]
     head = "| configuration | " + " | ".join(c[1] for c in cols) + " |"
     sep = "|---" * (len(cols) + 1) + "|"
     lines = [head, sep]
@@ -304,10 +390,18 @@ def format_table(rows: list[tuple[str, dict]]) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description="Accuracy of the primitive extractor on synthetic kitchen frames")
+    ap = argparse.ArgumentParser(
+        description="Accuracy of the primitive extractor on synthetic kitchen frames"
+    )
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(10)))
-    ap.add_argument("--noise", type=float, nargs=2, action="append", metavar=("A", "B"),
-                    help="depth noise sigma = A + B z^2 (repeatable); default: 0 0, 0.0005 0.001, 0.001 0.002")
+    ap.add_argument(
+        "--noise",
+        type=float,
+        nargs=2,
+        action="append",
+        metavar=("A", "B"),
+        help="depth noise sigma = A + B z^2 (repeatable); default: 0 0, 0.0005 0.001, 0.001 0.002",
+    )
     args = ap.parse_args(argv)
     noises = args.noise or [(0.0, 0.0), (0.0005, 0.001), (0.001, 0.002)]
     rows = []

@@ -1,4 +1,5 @@
-"""Point cloud -> planes, cylinders and spheres (steps S2 and S3 of the paper).
+"""
+Point cloud -> planes, cylinders and spheres (steps S2 and S3 of the paper).
 
 Pipeline (every threshold is a field of :class:`~.params.ExtractorParams`):
 
@@ -43,6 +44,7 @@ of each stage is bounded (``plane_max_coarse_points``, ``plane_max_planes``,
 ``object_max_points``, ``cluster_max_count``), so clutter or noise cannot
 make a frame arbitrarily slow.
 """
+
 from __future__ import annotations
 
 import time
@@ -52,14 +54,33 @@ import numpy as np
 
 from ..core.primitives import Cylinder, Plane, Sphere, plane_basis, signed_area
 from .cloud import PointCloudError, ValidPoints, prepare_points, rigid_transform, voxelize
-from .fitting import (axial_run, cylinder_distances, fit_cylinder, fit_sphere, plane_from_moments,
-                      quadratic_curvature, refine_cylinder, refine_sphere, silhouette_ok, sphere_distances)
+from .fitting import (
+    axial_run,
+    cylinder_distances,
+    fit_cylinder,
+    fit_sphere,
+    plane_from_moments,
+    quadratic_curvature,
+    refine_cylinder,
+    refine_sphere,
+    silhouette_ok,
+    sphere_distances,
+)
 from .params import ExtractorParams, load_params
 from .sensor import depth_sigma
 from .tracking import PrimitiveTracker
 
-STAGES = ("input", "coarse_grid", "plane_ransac", "plane_refine", "object_grid", "clustering", "object_normals",
-          "fitting", "tracking")
+STAGES = (
+    "input",
+    "coarse_grid",
+    "plane_ransac",
+    "plane_refine",
+    "object_grid",
+    "clustering",
+    "object_normals",
+    "fitting",
+    "tracking",
+)
 
 
 @dataclass
@@ -99,7 +120,11 @@ def _o3d_cloud(points: np.ndarray):
 
 
 def _normals(points: np.ndarray, radius: float, max_nn: int, origin: np.ndarray):
-    """Open3D normals (hybrid radius / k-NN search), flipped to face ``origin``; returns (o3d cloud, normals)."""
+    """
+    Open3D normals (hybrid radius / k-NN search), flipped to face ``origin``.
+
+    returns (o3d cloud, normals).
+    """
     import open3d as o3d
 
     pc = _o3d_cloud(points)
@@ -138,12 +163,16 @@ class _PlaneSupport:
         grid[ij[:, 0], ij[:, 1]] = True
         self._grow = grow
         if grow > 0:
-            grid = ndimage.binary_dilation(grid, structure=np.ones((3, 3), dtype=bool), iterations=grow)
+            grid = ndimage.binary_dilation(
+                grid, structure=np.ones((3, 3), dtype=bool), iterations=grow
+            )
         self.grid = grid
         self._inner = None
 
     def _lookup(self, grid: np.ndarray, points: np.ndarray) -> np.ndarray:
-        ij = np.floor((np.stack([points @ self.u, points @ self.v], axis=1) - self.lower) / self.cell)
+        ij = np.floor(
+            (np.stack([points @ self.u, points @ self.v], axis=1) - self.lower) / self.cell
+        )
         inside = np.all((ij >= 0) & (ij < grid.shape), axis=1)
         out = np.zeros(len(points), dtype=bool)
         ij = ij[inside].astype(np.int64)
@@ -159,8 +188,12 @@ class _PlaneSupport:
         if self._inner is None:
             from scipy import ndimage
 
-            self._inner = ndimage.binary_erosion(self.grid, structure=np.ones((3, 3), dtype=bool),
-                                                 iterations=self._grow + 1, border_value=0)
+            self._inner = ndimage.binary_erosion(
+                self.grid,
+                structure=np.ones((3, 3), dtype=bool),
+                iterations=self._grow + 1,
+                border_value=0,
+            )
         return self._lookup(self._inner, points)
 
 
@@ -176,7 +209,7 @@ def _min_rect(hull: np.ndarray) -> tuple[float, float, np.ndarray]:
     if not np.any(keep):
         return 0.0, 0.0, np.array([1.0, 0.0])
     d = edges[keep] / length[keep, None]
-    pu = hull @ d.T                                   # (M, E) projections on each edge direction
+    pu = hull @ d.T  # (M, E) projections on each edge direction
     pv = hull @ np.stack([-d[:, 1], d[:, 0]], axis=1).T
     w, h = np.ptp(pu, axis=0), np.ptp(pv, axis=0)
     k = int(np.argmin(w * h))
@@ -198,21 +231,23 @@ def _hull_2d(uv: np.ndarray) -> np.ndarray | None:
 
 # ---------------------------------------------------------------- splitting non-convex planes
 #
-# One RANSAC plane can cover a non-convex region (the L- or T-shaped top of a row of counters, one of
-# them deeper than the others); its convex hull then claims empty space. The plane's solid coarse
-# voxels are rasterized on a grid aligned with the hull's minimum-area rectangle. Where the occupied
-# cells fill less than ``plane_min_fill`` of their convex hull, the empty cells are told apart: a cell
-# is *hidden* if something in front of the plane casts its shadow there as seen from the sensor (an
-# object on the table, a counter in front of a wall), and then counts as possibly part of the plane;
-# otherwise it is *free*: the sensor would have seen the plane there (free space in front of a row of
-# counters, where the rays pass the plane's height and go on to the floor). The grid of occupied or
-# hidden cells is cut by a straight line along a grid axis (the cut that minimizes the summed hull
-# areas of the two sides) while that saves enough area, and both sides are treated the same way. The
-# cuts are guillotine cuts, so the parts are boxes of the grid that tile it.
+# One RANSAC plane can cover a non-convex region (the L- or T-shaped top of a row of counters, one
+# of them deeper than the others); its convex hull then claims empty space. The plane's solid
+# coarse voxels are rasterized on a grid aligned with the hull's minimum-area rectangle. Where the
+# occupied cells fill less than ``plane_min_fill`` of their convex hull, the empty cells are told
+# apart: a cell is *hidden* if something in front of the plane casts its shadow there as seen from
+# the sensor (an object on the table, a counter in front of a wall), and then counts as possibly
+# part of the plane; otherwise it is *free*: the sensor would have seen the plane there (free space
+# in front of a row of counters, where the rays pass the plane's height and go on to the floor).
+# The grid of occupied or hidden cells is cut by a straight line along a grid axis (the cut that
+# minimizes the summed hull areas of the two sides) while that saves enough area, and both sides
+# are treated the same way. The cuts are guillotine cuts, so the parts are boxes of the grid that
+# tile it.
 
 
 def _prefix_hull_areas(x: list, lo: list, hi: list) -> list:
-    """Areas (in cells) of the convex hulls of the first k occupied rows of a grid, for k = 1..len(x).
+    """
+    Areas (in cells) of the convex hulls of the first k occupied rows of a grid, for k = 1..len(x).
 
     Row ``x[i]`` (strictly increasing) has its first occupied cell in column
     ``lo[i]`` and its last in ``hi[i]``; the hull of the union of the cells is
@@ -223,15 +258,21 @@ def _prefix_hull_areas(x: list, lo: list, hi: list) -> list:
     under it), so all prefixes cost O(len(x)) together.
     """
     out = []
-    lx, ly, la = [], [], []          # lower chain: x, y, area under the chain up to each vertex
+    lx, ly, la = [], [], []  # lower chain: x, y, area under the chain up to each vertex
     ux, uy, ua = [], [], []
     x0, bmin, bmax = x[0], lo[0], hi[0]
     for xi, li, hi_ in zip(x, lo, hi):
-        while len(lx) >= 2 and (lx[-1] - lx[-2]) * (li - ly[-2]) - (ly[-1] - ly[-2]) * (xi - lx[-2]) <= 0:
+        while (
+            len(lx) >= 2
+            and (lx[-1] - lx[-2]) * (li - ly[-2]) - (ly[-1] - ly[-2]) * (xi - lx[-2]) <= 0
+        ):
             lx.pop(), ly.pop(), la.pop()
         la.append(la[-1] + 0.5 * (xi - lx[-1]) * (ly[-1] + li) if lx else 0.0)
         lx.append(xi), ly.append(li)
-        while len(ux) >= 2 and (ux[-1] - ux[-2]) * (hi_ - uy[-2]) - (uy[-1] - uy[-2]) * (xi - ux[-2]) >= 0:
+        while (
+            len(ux) >= 2
+            and (ux[-1] - ux[-2]) * (hi_ - uy[-2]) - (uy[-1] - uy[-2]) * (xi - ux[-2]) >= 0
+        ):
             ux.pop(), uy.pop(), ua.pop()
         ua.append(ua[-1] + 0.5 * (xi - ux[-1]) * (uy[-1] + hi_) if ux else 0.0)
         ux.append(xi), uy.append(hi_)
@@ -257,7 +298,8 @@ def _cells_hull_area(occ: np.ndarray) -> float:
 
 
 def _row_cuts(occ: np.ndarray, min_cells: float, min_rows: int):
-    """Hull area of ``occ`` and the best cut between its rows (cells).
+    """
+    Hull area of ``occ`` and the best cut between its rows (cells).
 
     Returns (hull area, cost, row index t of the cut: rows < t | rows >= t);
     cost is the summed hull areas of the two sides, inf when no cut leaves
@@ -271,14 +313,19 @@ def _row_cuts(occ: np.ndarray, min_cells: float, min_rows: int):
     if len(x) < 2:
         return prefix[-1], np.inf, 0
     suffix = _prefix_hull_areas([-r for r in x[::-1]], lo[::-1], hi[::-1])[::-1]
-    cost = np.asarray(prefix[:-1]) + np.asarray(suffix[1:])        # cut k: rows x[:k+1] | x[k+1:]
+    cost = np.asarray(prefix[:-1]) + np.asarray(suffix[1:])  # cut k: rows x[:k+1] | x[k+1:]
     cum = np.cumsum(counts)
     r, lo, hi = np.asarray(x), np.asarray(lo), np.asarray(hi)
     across_first = np.maximum.accumulate(hi) - np.minimum.accumulate(lo) + 1
     across_second = (np.maximum.accumulate(hi[::-1]) - np.minimum.accumulate(lo[::-1]) + 1)[::-1]
-    ok = ((cum[:-1] >= min_cells) & (cum[-1] - cum[:-1] >= min_cells)
-          & (r[:-1] - r[0] + 1 >= min_rows) & (r[-1] - r[1:] + 1 >= min_rows)
-          & (across_first[:-1] >= min_rows) & (across_second[1:] >= min_rows))
+    ok = (
+        (cum[:-1] >= min_cells)
+        & (cum[-1] - cum[:-1] >= min_cells)
+        & (r[:-1] - r[0] + 1 >= min_rows)
+        & (r[-1] - r[1:] + 1 >= min_rows)
+        & (across_first[:-1] >= min_rows)
+        & (across_second[1:] >= min_rows)
+    )
     if not np.any(ok):
         return prefix[-1], np.inf, 0
     cost[~ok] = np.inf
@@ -287,7 +334,10 @@ def _row_cuts(occ: np.ndarray, min_cells: float, min_rows: int):
 
 
 def _ray_crossings(points, origin, normal, offset, margin, centre, u, v):
-    """Where the sensor's rays through ``points`` meet the plane, in plane coordinates: (behind, in front).
+    """
+    Where the sensor's rays through ``points`` meet the plane, in plane coordinates.
+
+    (behind, in front).
 
     ``behind``: crossings of the rays to points more than ``margin`` behind
     the plane: the sensor saw through the plane there. ``in front``: the
@@ -296,7 +346,7 @@ def _ray_crossings(points, origin, normal, offset, margin, centre, u, v):
     having been seen.
     """
     dist = points @ normal + offset
-    d0 = float(origin @ normal + offset)           # > 0: normals face the sensor
+    d0 = float(origin @ normal + offset)  # > 0: normals face the sensor
     out = []
     for sel in (dist < -margin, (dist > margin) & (dist < 0.999 * d0)):
         q = points[sel]
@@ -306,8 +356,11 @@ def _ray_crossings(points, origin, normal, offset, margin, centre, u, v):
     return out
 
 
-def _split_boxes(occ: np.ndarray, min_fill: float, min_cells: float, min_width: int, max_depth: int) -> list:
-    """Guillotine partition of an occupancy grid into boxes whose occupied cells fill their hulls.
+def _split_boxes(
+    occ: np.ndarray, min_fill: float, min_cells: float, min_width: int, max_depth: int
+) -> list:
+    """
+    Guillotine partition of an occupancy grid into boxes whose occupied cells fill their hulls.
 
     A box is cut (along rows or columns, by :func:`_row_cuts`) while it is
     less than ``max_depth`` cuts deep, both sides keep ``min_cells`` occupied
@@ -325,7 +378,7 @@ def _split_boxes(occ: np.ndarray, min_fill: float, min_cells: float, min_width: 
     [(r0, r1, c0, c1), ...], boxes tiling the grid, in a deterministic
     (depth-first) order.
     """
-    across_rows = occ.shape[0] >= occ.shape[1]          # cuts between rows run across the long axis
+    across_rows = occ.shape[0] >= occ.shape[1]  # cuts between rows run across the long axis
     out = []
     stack = [(0, occ.shape[0], 0, occ.shape[1], 0)]
     while stack:
@@ -341,7 +394,9 @@ def _split_boxes(occ: np.ndarray, min_fill: float, min_cells: float, min_width: 
             continue
         _, cost_c, t_c = _row_cuts(box.T, min_cells, min_width)
         need = 0.5 * (1.0 - min_fill) * area
-        gain_across, gain_along = (area - cost_r, area - cost_c) if across_rows else (area - cost_c, area - cost_r)
+        gain_across, gain_along = (
+            (area - cost_r, area - cost_c) if across_rows else (area - cost_c, area - cost_r)
+        )
         if gain_across >= need and gain_across >= 0.5 * gain_along:
             rows = across_rows
         elif gain_along >= need:
@@ -376,7 +431,7 @@ def _coarse_scale_normals(cpts, cnrm, pool, origin, need, radius, voxel, max_sca
     q = cpts[pool]
     for lv in np.unique(level[todo]):
         sel = np.flatnonzero(todo & (level == lv))
-        grid = voxelize(q, voxel * 2.0 ** lv)          # all pool voxels: the neighbourhoods need them
+        grid = voxelize(q, voxel * 2.0**lv)  # all pool voxels: the neighbourhoods need them
         inv = grid.inverse
         c = len(grid.counts)
         cols = [q[:, i] for i in range(3)]
@@ -391,7 +446,7 @@ def _coarse_scale_normals(cpts, cnrm, pool, origin, need, radius, voxel, max_sca
                 mom[:, k] = np.bincount(inv, weights=cols[i] * cols[j], minlength=c)
                 k += 1
         cells = np.unique(inv[sel])
-        nb = grid.neighbours(cells)                     # (M, 27), -1 = empty
+        nb = grid.neighbours(cells)  # (M, 27), -1 = empty
         acc = np.where(nb[..., None] >= 0, mom[np.maximum(nb, 0)], 0.0).sum(axis=1)
         n = acc[:, 0]
         mean = acc[:, 1:4] / n[:, None]
@@ -421,9 +476,12 @@ def _ransac_plane(points: np.ndarray, thr: np.ndarray, n_points: int, iterations
     m = len(points)
     if m < n_points:
         return None
-    idx = np.stack([rng.choice(m, n_points, replace=False) for _ in range(iterations)]) if n_points > 3 else \
-        rng.integers(0, m, size=(iterations, 3))
-    q = points[idx]                                          # (I, n, 3)
+    idx = (
+        np.stack([rng.choice(m, n_points, replace=False) for _ in range(iterations)])
+        if n_points > 3
+        else rng.integers(0, m, size=(iterations, 3))
+    )
+    q = points[idx]  # (I, n, 3)
     if n_points == 3:
         nrm = np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0])
         c = q[:, 0]
@@ -443,7 +501,8 @@ def _ransac_plane(points: np.ndarray, thr: np.ndarray, n_points: int, iterations
 
 
 class PrimitiveExtractor:
-    """The extraction pipeline (module docstring) with optional id tracking across frames.
+    """
+    The extraction pipeline (module docstring) with optional id tracking across frames.
 
     Thread-unsafe: use one instance per input stream.
     """
@@ -451,7 +510,7 @@ class PrimitiveExtractor:
     def __init__(self, params: ExtractorParams | None = None, *, track: bool = True):
         self.params = params if params is not None else load_params()
         self.tracker = PrimitiveTracker.from_params(self.params) if track else None
-        self._last = None       # (input key, input bytes, primitives before tracking, stats) of the previous cloud
+        self._last = None  # (input key, input bytes, primitives before tracking, stats) of the previous cloud
 
     def reset(self) -> None:
         """Forget the tracks (next frame starts a new scene) and the previous cloud."""
@@ -461,12 +520,22 @@ class PrimitiveExtractor:
 
     @staticmethod
     def _input_bytes(points, origin, camera_pose):
-        """(key, bytes as a uint8 array) of one call's input: what must be equal for the result to be equal."""
+        """
+        (key, bytes as a uint8 array) of one call's input.
+
+        What must be equal for the result to be equal.
+        """
         arr = np.ascontiguousarray(points)
         if arr.dtype.kind not in "fiu":
-            return None, None                       # not a cloud: prepare_points says why
-        pose = b"" if camera_pose is None else b"".join(np.ascontiguousarray(v, dtype=np.float64).tobytes()
-                                                         for v in rigid_transform(camera_pose))
+            return None, None  # not a cloud: prepare_points says why
+        pose = (
+            b""
+            if camera_pose is None
+            else b"".join(
+                np.ascontiguousarray(v, dtype=np.float64).tobytes()
+                for v in rigid_transform(camera_pose)
+            )
+        )
         key = (arr.shape, arr.dtype.str, np.asarray(origin, dtype=np.float64).tobytes(), pose)
         return key, arr.reshape(-1).view(np.uint8)
 
@@ -486,14 +555,17 @@ class PrimitiveExtractor:
         prims = copy.deepcopy(last[2])
         result = ExtractionResult(stats={**last[3], "reused_identical": 1})
         for prim in prims:
-            {"plane": result.planes, "cylinder": result.cylinders, "sphere": result.spheres}[prim.kind].append(prim)
+            {"plane": result.planes, "cylinder": result.cylinders, "sphere": result.spheres}[
+                prim.kind
+            ].append(prim)
         timer.lap("input")
         return result
 
     # ---------------------------------------------------------------- entry points
 
     def extract(self, points, sensor_origin=None, camera_pose=None) -> ExtractionResult:
-        """Primitives of an (N, 3) or (H, W, 3) array (NaN / inf allowed).
+        """
+        Primitives of an (N, 3) or (H, W, 3) array (NaN / inf allowed).
 
         ``sensor_origin`` overrides the ``sensor_origin`` parameter (the
         sensor position in the cloud's frame). ``camera_pose`` is for clouds
@@ -508,10 +580,12 @@ class PrimitiveExtractor:
         """
         p = self.params
         if camera_pose is not None:
-            rigid_transform(camera_pose)            # PointCloudError for a bad pose, before anything else
+            rigid_transform(camera_pose)  # PointCloudError for a bad pose, before anything else
             sensor_origin = np.zeros(3)
         try:
-            origin = np.asarray(p.sensor_origin if sensor_origin is None else sensor_origin, dtype=np.float64)
+            origin = np.asarray(
+                p.sensor_origin if sensor_origin is None else sensor_origin, dtype=np.float64
+            )
         except (TypeError, ValueError):
             origin = np.full(1, np.nan)
         if origin.shape != (3,) or not np.all(np.isfinite(origin)):
@@ -526,7 +600,12 @@ class PrimitiveExtractor:
             if key is not None:
                 import copy
 
-                self._last = (key, data.copy(), copy.deepcopy(result.primitives), dict(result.stats))
+                self._last = (
+                    key,
+                    data.copy(),
+                    copy.deepcopy(result.primitives),
+                    dict(result.stats),
+                )
         prims = result.primitives
         if self.tracker is not None:
             self.tracker.update(prims)
@@ -540,23 +619,33 @@ class PrimitiveExtractor:
         return result
 
     def _extract(self, points, origin, camera_pose, timer: _Timer) -> ExtractionResult:
-        """The pipeline up to the ids (primitives with id -1)."""
+        """Return the pipeline up to the ids (primitives with id -1)."""
         p = self.params
         if camera_pose is not None:
             R, t = rigid_transform(camera_pose)
-        valid = prepare_points(points, max_points=p.max_points, sensor_origin=origin, min_range=p.min_range,
-                               max_range=p.max_range)
+        valid = prepare_points(
+            points,
+            max_points=p.max_points,
+            sensor_origin=origin,
+            min_range=p.min_range,
+            max_range=p.max_range,
+        )
         if camera_pose is not None:
-            q = valid.points                       # column-major (3, M).T: keep it so for the later passes
+            q = valid.points  # column-major (3, M).T: keep it so for the later passes
             moved = np.empty((3, len(q)))
             for i in range(3):
                 moved[i] = R[i, 0] * q[:, 0] + R[i, 1] * q[:, 1] + R[i, 2] * q[:, 2] + t[i]
             valid.points = moved.T
             origin = t
         timer.lap("input")
-        result = ExtractionResult(stats={"input_points": valid.n_input, "nonfinite_points": valid.n_nonfinite,
-                                         "out_of_range_points": valid.n_out_of_range,
-                                         "valid_points": len(valid.points)})
+        result = ExtractionResult(
+            stats={
+                "input_points": valid.n_input,
+                "nonfinite_points": valid.n_nonfinite,
+                "out_of_range_points": valid.n_out_of_range,
+                "valid_points": len(valid.points),
+            }
+        )
         rng = np.random.default_rng(p.random_seed)
         planes, residual, noise_scale = self._planes(valid, origin, rng, timer, result.stats)
         result.planes = planes
@@ -567,7 +656,11 @@ class PrimitiveExtractor:
     # ---------------------------------------------------------------- planes
 
     def _planes(self, valid: ValidPoints, origin, rng, timer: _Timer, stats: dict):
-        """Plane stage; returns (planes, full-resolution residual points, noise scale s of sigma = s r^2)."""
+        """
+        Plane stage.
+
+        returns (planes, full-resolution residual points, noise scale s of sigma = s r^2).
+        """
         p = self.params
         pts = valid.points
         if len(pts) < max(p.plane_min_inliers, 3) or p.plane_max_planes == 0:
@@ -579,39 +672,58 @@ class PrimitiveExtractor:
         stats["coarse_points"] = len(cpts)
         pool = np.arange(len(cpts))
         if len(cpts) > p.plane_max_coarse_points:
-            # not surface-like at this scale (clutter, noise): RANSAC on a random subset, bounding the time
+            # not surface-like at this scale (clutter, noise): RANSAC on a random subset, bounding
+            # the time
             pool = np.sort(rng.choice(len(cpts), p.plane_max_coarse_points, replace=False))
             stats["coarse_points_used"] = len(pool)
         cnrm = np.zeros_like(cpts)
         cnrm[pool] = _normals(cpts[pool], p.plane_normal_radius, p.plane_normal_max_nn, origin)[1]
         crange = np.linalg.norm(cpts - origin, axis=1)
         if p.sensor_quantization_quadratic > 0 and p.plane_normal_steps > 0:
-            # where the sensor quantizes depth coarsely, local normals see the flat facets of its depth steps
-            # (facing the sensor), not the surface: those voxels take normals over several steps
-            _coarse_scale_normals(cpts, cnrm, pool, origin, p.plane_normal_steps
-                                  * p.sensor_quantization_quadratic * crange ** 2,
-                                  p.plane_normal_radius, p.plane_voxel_size, p.plane_normal_max_scale)
-        # per-voxel RANSAC distance: the configured minimum, or more where the sensor model expects more error
-        cthr = np.maximum(p.plane_distance_threshold,
-                          p.plane_noise_sigmas * depth_sigma(p, crange))
+            # where the sensor quantizes depth coarsely, local normals see the flat facets of its
+            # depth steps (facing the sensor), not the surface: those voxels take normals over
+            # several steps
+            _coarse_scale_normals(
+                cpts,
+                cnrm,
+                pool,
+                origin,
+                p.plane_normal_steps * p.sensor_quantization_quadratic * crange**2,
+                p.plane_normal_radius,
+                p.plane_voxel_size,
+                p.plane_normal_max_scale,
+            )
+        # per-voxel RANSAC distance: the configured minimum, or more where the sensor model expects
+        # more error
+        cthr = np.maximum(
+            p.plane_distance_threshold, p.plane_noise_sigmas * depth_sigma(p, crange)
+        )
         timer.lap("coarse_grid")
 
         cos_thr = np.cos(np.radians(p.plane_normal_threshold_deg))
-        label = np.full(len(cpts), -1, dtype=np.int64)       # coarse voxel -> plane candidate
+        label = np.full(len(cpts), -1, dtype=np.int64)  # coarse voxel -> plane candidate
         candidates: list[tuple[np.ndarray, float]] = []
         failures = 0
-        while (len(pool) >= p.plane_min_inliers and len(candidates) < p.plane_max_planes
-               and failures < p.plane_max_failures):
-            sample = pool if len(pool) <= p.plane_ransac_sample else np.sort(
-                rng.choice(pool, p.plane_ransac_sample, replace=False))
-            model = _ransac_plane(cpts[sample], cthr[sample], p.plane_ransac_n, p.plane_ransac_iterations, rng)
+        while (
+            len(pool) >= p.plane_min_inliers
+            and len(candidates) < p.plane_max_planes
+            and failures < p.plane_max_failures
+        ):
+            sample = (
+                pool
+                if len(pool) <= p.plane_ransac_sample
+                else np.sort(rng.choice(pool, p.plane_ransac_sample, replace=False))
+            )
+            model = _ransac_plane(
+                cpts[sample], cthr[sample], p.plane_ransac_n, p.plane_ransac_iterations, rng
+            )
             if model is None:
                 break
             n, d = model
             pp, pn, pt = cpts[pool], cnrm[pool], cthr[pool]
             near = np.abs(pp @ n + d) < pt
             mask = near
-            for _ in range(2):    # re-select with the normal test, refit, re-select
+            for _ in range(2):  # re-select with the normal test, refit, re-select
                 mask = (np.abs(pp @ n + d) < pt) & (np.abs(pn @ n) > cos_thr)
                 if np.count_nonzero(mask) < max(p.plane_min_inliers, 3):
                     break
@@ -621,20 +733,24 @@ class PrimitiveExtractor:
                 n, d = v[:, 0], float(-v[:, 0] @ c)
             if np.count_nonzero(mask) < p.plane_min_inliers:
                 failures += 1
-                pool = pool[~near]      # this plane's points are left to the object stage
+                pool = pool[~near]  # this plane's points are left to the object stage
                 continue
             if n @ origin + d < 0:
                 n, d = -n, -d
             members = np.flatnonzero(mask)
             cell = self._component_cell(crange[pool[members]])
-            comp = _grid_components(np.stack([pp[members] @ b for b in plane_basis(n)], axis=1), cell)
+            comp = _grid_components(
+                np.stack([pp[members] @ b for b in plane_basis(n)], axis=1), cell
+            )
             sizes = np.bincount(comp)
             taken = np.zeros(len(pool), dtype=bool)
             accepted = 0
             for k in np.argsort(-sizes):
                 if sizes[k] < p.plane_min_inliers or len(candidates) >= p.plane_max_planes:
                     break
-                own = self._component_plane(pp, pn, pt, members[comp == k], taken, origin, cos_thr, cell)
+                own = self._component_plane(
+                    pp, pn, pt, members[comp == k], taken, origin, cos_thr, cell
+                )
                 if own is None:
                     continue
                 sel, n_k, d_k = own
@@ -665,10 +781,14 @@ class PrimitiveExtractor:
         if p.sensor_quantization_quadratic <= 0 or len(ranges) == 0:
             return p.plane_component_cell
         far = float(np.percentile(ranges, 90))
-        return max(p.plane_component_cell, p.plane_component_steps * p.sensor_quantization_quadratic * far * far)
+        return max(
+            p.plane_component_cell,
+            p.plane_component_steps * p.sensor_quantization_quadratic * far * far,
+        )
 
     def _component_plane(self, pp, pn, pt, comp_idx, taken, origin, cos_thr, cell):
-        """Refit one connected component of a RANSAC plane on its own and re-select its inliers.
+        """
+        Refit one connected component of a RANSAC plane on its own and re-select its inliers.
 
         A RANSAC plane can run through several surfaces at slightly different
         angles (a counter edge and the handle bars below it); each component
@@ -688,7 +808,9 @@ class PrimitiveExtractor:
             members = np.flatnonzero(mask)
             if len(members) < p.plane_min_inliers:
                 return None
-            comp = _grid_components(np.stack([pp[members] @ b for b in plane_basis(n)], axis=1), cell)
+            comp = _grid_components(
+                np.stack([pp[members] @ b for b in plane_basis(n)], axis=1), cell
+            )
             overlap = np.bincount(comp[np.isin(members, comp_idx)], minlength=comp.max() + 1)
             if overlap.max() == 0:
                 return None
@@ -700,7 +822,10 @@ class PrimitiveExtractor:
         return comp_idx, n, d
 
     def _plane_noise(self, pts, pv, label, cn, cd) -> np.ndarray:
-        """Depth noise (m) of each plane candidate: 1.4826 x median |distance| of a sample of its points.
+        """
+        Depth noise (m) of each plane candidate.
+
+        1.4826 x median |distance| of a sample of its points.
 
         The sample is every ``plane_noise_stride``-th point whose coarse voxel
         belongs to the candidate; the median makes the estimate robust to the
@@ -725,7 +850,8 @@ class PrimitiveExtractor:
         return sigma
 
     def _refine_planes(self, pts, grid, label, candidates, origin):
-        """Full-resolution plane membership, batched least-squares refit, hulls and size checks.
+        """
+        Full-resolution plane membership, batched least-squares refit, hulls and size checks.
 
         Membership is decided per point among the planes that may reach its
         coarse voxel: the voxel's own RANSAC plane and every plane whose
@@ -744,20 +870,29 @@ class PrimitiveExtractor:
         k = len(candidates)
         if k == 0:
             return [], pts, 0.0
-        cn = np.array([c[0] for c in candidates])          # (K, 3)
-        cd = np.array([c[1] for c in candidates])          # (K,)
+        cn = np.array([c[0] for c in candidates])  # (K, 3)
+        cd = np.array([c[1] for c in candidates])  # (K,)
         cpts = grid.centroids
         x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
         pv = grid.inverse
         sigma = self._plane_noise(pts, pv, label, cn, cd)
-        thr = np.clip(p.plane_noise_sigmas * sigma, p.plane_point_threshold, p.plane_point_threshold_max)
-        # the sensor model's threshold per coarse voxel (at its centroid's range): a point's distance limit is the
-        # larger of its plane's measured one and this (far, quantized surfaces)
+        thr = np.clip(
+            p.plane_noise_sigmas * sigma, p.plane_point_threshold, p.plane_point_threshold_max
+        )
+        # the sensor model's threshold per coarse voxel (at its centroid's range): a point's
+        # distance limit is the larger of its plane's measured one and this (far, quantized
+        # surfaces)
         model = None
-        if p.sensor_noise_base > 0 or p.sensor_noise_quadratic > 0 or p.sensor_quantization_quadratic > 0:
-            model = (p.plane_noise_sigmas * depth_sigma(p, np.linalg.norm(cpts - origin, axis=1))).astype(np.float32)
+        if (
+            p.sensor_noise_base > 0
+            or p.sensor_noise_quadratic > 0
+            or p.sensor_quantization_quadratic > 0
+        ):
+            model = (
+                p.plane_noise_sigmas * depth_sigma(p, np.linalg.norm(cpts - origin, axis=1))
+            ).astype(np.float32)
         half_diag = 0.5 * np.sqrt(3.0) * p.plane_voxel_size
-        may = np.zeros((len(cpts), k), dtype=bool)          # voxel v may hold points of plane j
+        may = np.zeros((len(cpts), k), dtype=bool)  # voxel v may hold points of plane j
         supports = []
         for j in range(k):
             own = label == j
@@ -768,8 +903,9 @@ class PrimitiveExtractor:
             may[near[support.contains(cpts[near])], j] = True
             may[own, j] = True
         n_may = may.sum(axis=1)
-        # signed distances of every point to every candidate (float32 is ample for the threshold tests)
-        dist = cn.astype(np.float32) @ np.ascontiguousarray(pts.T, dtype=np.float32)     # (K, N)
+        # signed distances of every point to every candidate (float32 is ample for the threshold
+        # tests)
+        dist = cn.astype(np.float32) @ np.ascontiguousarray(pts.T, dtype=np.float32)  # (K, N)
         dist += cd.astype(np.float32)[:, None]
         np.abs(dist, out=dist)
         lab = np.full(len(pts), -1, dtype=np.int64)
@@ -791,13 +927,16 @@ class PrimitiveExtractor:
             lab[multi[ok]] = best[ok]
         member = lab >= 0
         idx = np.flatnonzero(member)
-        # members (nearly) alone in their voxel are stray points: they stay members but do not shape the
-        # polygon or the curvature test (one stray point would widen a narrow strip into a "plane")
+        # members (nearly) alone in their voxel are stray points: they stay members but do not
+        # shape the polygon or the curvature test (one stray point would widen a narrow strip into
+        # a "plane")
         key = lab[idx] * len(cpts) + pv[idx]
         voxel_members = np.bincount(key, minlength=k * len(cpts))
         solid = voxel_members[key] >= p.plane_min_voxel_members
         split = p.plane_min_fill > 0 and p.plane_split_max_depth > 0
-        if split:   # each plane's solid voxels (plane, voxel) pairs, grouped by plane: its occupancy for splitting
+        if (
+            split
+        ):  # each plane's solid voxels (plane, voxel) pairs, grouped by plane: its occupancy for splitting
             pairs = np.flatnonzero(voxel_members >= p.plane_min_voxel_members)
             pair_bounds = np.searchsorted(pairs, np.arange(k + 1) * len(cpts))
             pair_voxel = pairs % len(cpts)
@@ -812,24 +951,33 @@ class PrimitiveExtractor:
         outer = np.empty((k, 3, 3))
         for i in range(3):
             for j in range(i, 3):
-                outer[:, i, j] = outer[:, j, i] = np.bincount(sl, weights=cols[i] * cols[j], minlength=k)
+                outer[:, i, j] = outer[:, j, i] = np.bincount(
+                    sl, weights=cols[i] * cols[j], minlength=k
+                )
         n_ref, d_ref, rms, centroid = plane_from_moments(count, sums, outer)
         if model is not None:
-            # weighted least squares (weights 1 / sigma(r)^2 of the sensor model): far, coarsely quantized points
-            # (the foot of a far wall next to the floor) must not tilt a plane the near points define well
+            # weighted least squares (weights 1 / sigma(r)^2 of the sensor model): far, coarsely
+            # quantized points (the foot of a far wall next to the floor) must not tilt a plane the
+            # near points define well
             w = 1.0 / np.square(model[pv[idx[::st]]].astype(np.float64))
             wsum = np.bincount(sl, weights=w, minlength=k)
             wsums = np.stack([np.bincount(sl, weights=w * c, minlength=k) for c in cols], axis=1)
             wouter = np.empty((k, 3, 3))
             for i in range(3):
                 for j in range(i, 3):
-                    wouter[:, i, j] = wouter[:, j, i] = np.bincount(sl, weights=w * cols[i] * cols[j], minlength=k)
+                    wouter[:, i, j] = wouter[:, j, i] = np.bincount(
+                        sl, weights=w * cols[i] * cols[j], minlength=k
+                    )
             n_ref, d_ref, _, _ = plane_from_moments(wsum, wsums, wouter)
-            # residual: the plain RMS distance of the members to that plane (from the unweighted moments)
+            # residual: the plain RMS distance of the members to that plane (from the unweighted
+            # moments)
             cnt = np.maximum(count, 1)
             mean = sums / cnt[:, None]
             cov = outer / cnt[:, None, None] - mean[:, :, None] * mean[:, None, :]
-            ms = np.einsum("ki,kij,kj->k", n_ref, cov, n_ref) + (np.einsum("ki,ki->k", n_ref, mean) + d_ref) ** 2
+            ms = (
+                np.einsum("ki,kij,kj->k", n_ref, cov, n_ref)
+                + (np.einsum("ki,ki->k", n_ref, mean) + d_ref) ** 2
+            )
             rms = np.sqrt(np.maximum(ms, 0.0))
         flip = n_ref @ origin + d_ref < 0
         n_ref[flip] *= -1.0
@@ -855,27 +1003,38 @@ class PrimitiveExtractor:
             q = np.stack([mx[core], my[core], mz[core]], axis=1) - c
             kappa, sag = quadratic_curvature(q @ u, q @ v, q @ n)
             if kappa > p.plane_max_curvature and sag > p.plane_max_sag:
-                rejected[j] = True      # a patch of a curved surface: left to the object stage
+                rejected[j] = True  # a patch of a curved surface: left to the object stage
                 continue
             hsel = sel[on_border[sel]]
             q = np.stack([mx[hsel], my[hsel], mz[hsel]], axis=1) - c
             hull = _hull_2d(np.stack([q @ u, q @ v], axis=1))
             if hull is None or not self._plane_size_ok(hull):
-                rejected[j] = True      # (no part of a plane can be larger or wider than the whole)
+                rejected[j] = True  # (no part of a plane can be larger or wider than the whole)
                 continue
             boxes = None
             if split:
                 q = cpts[pair_voxel[pair_bounds[j]:pair_bounds[j + 1]]] - c
-                boxes = self._split_plane(np.stack([q @ u, q @ v], axis=1), hull,
-                                          lambda: _ray_crossings(cpts, origin, n, float(d_ref[j]), thr[j], c, u, v))
+                boxes = self._split_plane(
+                    np.stack([q @ u, q @ v], axis=1),
+                    hull,
+                    lambda: _ray_crossings(cpts, origin, n, float(d_ref[j]), thr[j], c, u, v),
+                )
             if boxes is None:
-                planes.append(Plane(id=-1, normal=n.copy(), offset=float(d_ref[j]),
-                                    polygon=c + hull[:, :1] * u + hull[:, 1:] * v, inliers=int(inliers[j]),
-                                    residual=float(rms[j])))
+                planes.append(
+                    Plane(
+                        id=-1,
+                        normal=n.copy(),
+                        offset=float(d_ref[j]),
+                        polygon=c + hull[:, :1] * u + hull[:, 1:] * v,
+                        inliers=int(inliers[j]),
+                        residual=float(rms[j]),
+                    )
+                )
                 continue
-            # the plane is split: every member goes to the part whose box holds its voxel's centroid (the
-            # cuts were chosen on the voxels: a voxel straddling a cut goes to one side, as a whole); if a part
-            # fails the size tests (its points alone are too few or too narrow), the plane stays whole
+            # the plane is split: every member goes to the part whose box holds its voxel's
+            # centroid (the cuts were chosen on the voxels: a voxel straddling a cut goes to one
+            # side, as a whole); if a part fails the size tests (its points alone are too few or
+            # too narrow), the plane stays whole
             q = np.stack([mx[sel], my[sel], mz[sel]], axis=1) - c
             uv = np.stack([q @ u, q @ v], axis=1)
             q = cpts[pv[idx[sel]]] - c
@@ -890,23 +1049,38 @@ class PrimitiveExtractor:
                     break
                 parts.append((part_hull, int(np.count_nonzero(mine))))
             for part_hull, count_i in parts:
-                planes.append(Plane(id=-1, normal=n.copy(), offset=float(d_ref[j]),
-                                    polygon=c + part_hull[:, :1] * u + part_hull[:, 1:] * v, inliers=count_i,
-                                    residual=float(rms[j])))
+                planes.append(
+                    Plane(
+                        id=-1,
+                        normal=n.copy(),
+                        offset=float(d_ref[j]),
+                        polygon=c + part_hull[:, :1] * u + part_hull[:, 1:] * v,
+                        inliers=count_i,
+                        residual=float(rms[j]),
+                    )
+                )
         member[idx[rejected[ml]]] = False
-        # depth-noise model sigma(r) = scale * r^2 from the accepted planes (r = range of the centroid)
+        # depth-noise model sigma(r) = scale * r^2 from the accepted planes (r = range of the
+        # centroid)
         good = np.flatnonzero(~rejected & (sigma > 0))
         ranges = np.linalg.norm(centroid[good] - origin, axis=1)
         scale = float(np.median(sigma[good] / np.maximum(ranges, 1e-3) ** 2)) if len(good) else 0.0
         return planes, pts[~member], scale
 
     def _plane_size_ok(self, hull: np.ndarray) -> bool:
-        """The size tests of a plane (or of a part of one) on its hull: ``plane_min_area``, ``plane_min_width``."""
+        """
+        Return the size tests of a plane (or of a part of one) on its hull.
+
+        ``plane_min_area``, ``plane_min_width``.
+        """
         p = self.params
-        return abs(signed_area(hull)) >= p.plane_min_area and _min_rect(hull)[1] >= p.plane_min_width
+        return (
+            abs(signed_area(hull)) >= p.plane_min_area and _min_rect(hull)[1] >= p.plane_min_width
+        )
 
     def _split_plane(self, voxel_uv: np.ndarray, hull: np.ndarray, crossings):
-        """Parts of a plane whose members do not fill their convex hull; None if it stays whole.
+        """
+        Parts of a plane whose members do not fill their convex hull; None if it stays whole.
 
         ``voxel_uv`` are the plane coordinates of its solid coarse voxels
         (centroids: density-independent and far fewer than the points),
@@ -930,10 +1104,13 @@ class PrimitiveExtractor:
 
         p = self.params
         long_side, _, d = _min_rect(hull)
-        if (len(voxel_uv) < 3 or long_side < 2.0 * (p.plane_min_width + p.plane_split_cell)
-                or abs(signed_area(hull)) < 2.0 * p.plane_min_area):
-            return None         # too small for two parts that pass the size tests
-        rot = np.array([d, [-d[1], d[0]]])                  # plane coordinates -> rectangle axes
+        if (
+            len(voxel_uv) < 3
+            or long_side < 2.0 * (p.plane_min_width + p.plane_split_cell)
+            or abs(signed_area(hull)) < 2.0 * p.plane_min_area
+        ):
+            return None  # too small for two parts that pass the size tests
+        rot = np.array([d, [-d[1], d[0]]])  # plane coordinates -> rectangle axes
         ab = voxel_uv @ rot.T
         lower = ab.min(axis=0)
         cell = max(p.plane_split_cell, float(np.max(ab.max(axis=0) - lower)) / 512.0)
@@ -943,7 +1120,8 @@ class PrimitiveExtractor:
         occ[ij[:, 0], ij[:, 1]] = True
         if np.count_nonzero(occ) >= p.plane_min_fill * _cells_hull_area(occ):
             return None
-        # empty cells whose centre lies inside the polygon (every edge of the counter-clockwise hull on the left)
+        # empty cells whose centre lies inside the polygon (every edge of the counter-clockwise
+        # hull on the left)
         poly = (hull @ rot.T - lower) / cell
         empty = np.flatnonzero(~occ)
         ci, cj = np.divmod(empty, shape[1])
@@ -962,9 +1140,15 @@ class PrimitiveExtractor:
         possible = occ | (inside & hidden & ~seen)
         if np.all(possible[inside]):
             return None
-        # a side must be a plane by the size tests with a cell to spare (the polygon comes from the points)
-        boxes = _split_boxes(possible, p.plane_min_fill, p.plane_min_area / cell ** 2,
-                             int(np.ceil(p.plane_min_width / cell - 1e-9)) + 1, p.plane_split_max_depth)
+        # a side must be a plane by the size tests with a cell to spare (the polygon comes from the
+        # points)
+        boxes = _split_boxes(
+            possible,
+            p.plane_min_fill,
+            p.plane_min_area / cell**2,
+            int(np.ceil(p.plane_min_width / cell - 1e-9)) + 1,
+            p.plane_split_max_depth,
+        )
         if len(boxes) == 1:
             return None
         label = np.empty(shape, dtype=np.int64)
@@ -980,7 +1164,9 @@ class PrimitiveExtractor:
 
     # ---------------------------------------------------------------- cylinders and spheres
 
-    def _objects(self, residual: np.ndarray, origin, noise_scale: float, rng, timer: _Timer, stats: dict):
+    def _objects(
+        self, residual: np.ndarray, origin, noise_scale: float, rng, timer: _Timer, stats: dict
+    ):
         p = self.params
         stats.update(object_points=0, clusters=0, fitted_clusters=0)
         if len(residual) < p.cluster_min_size or not (p.cylinder_enabled or p.sphere_enabled):
@@ -990,16 +1176,25 @@ class PrimitiveExtractor:
         fpts = grid.centroids
         stats["object_points"] = len(fpts)
         timer.lap("object_grid")
-        # DBSCAN on a grid of cluster_voxel_size (fewer points, same connectivity); fine voxels inherit labels
-        cgrid = voxelize(fpts, p.cluster_voxel_size) if p.cluster_voxel_size > p.object_voxel_size else None
+        # DBSCAN on a grid of cluster_voxel_size (fewer points, same connectivity); fine voxels
+        # inherit labels
+        cgrid = (
+            voxelize(fpts, p.cluster_voxel_size)
+            if p.cluster_voxel_size > p.object_voxel_size
+            else None
+        )
         cpts = cgrid.centroids if cgrid is not None else fpts
         clabels = np.full(len(cpts), -1, dtype=np.int64)
         used = np.arange(len(cpts))
-        if len(cpts) > p.object_max_points:          # bound the time: cluster a random subset
+        if len(cpts) > p.object_max_points:  # bound the time: cluster a random subset
             used = np.sort(rng.choice(len(cpts), p.object_max_points, replace=False))
             stats["object_points_used"] = len(used)
-        clabels[used] = np.asarray(_o3d_cloud(cpts[used]).cluster_dbscan(
-            eps=p.cluster_eps, min_points=p.cluster_min_points, print_progress=False), dtype=np.int64)
+        clabels[used] = np.asarray(
+            _o3d_cloud(cpts[used]).cluster_dbscan(
+                eps=p.cluster_eps, min_points=p.cluster_min_points, print_progress=False
+            ),
+            dtype=np.int64,
+        )
         labels = clabels[cgrid.inverse] if cgrid is not None else clabels
         n_clusters = int(labels.max()) + 1 if len(labels) else 0
         stats["clusters"] = n_clusters
@@ -1008,8 +1203,10 @@ class PrimitiveExtractor:
             return [], []
         sizes = np.bincount(labels[labels >= 0], minlength=n_clusters)
         fit_ids = np.flatnonzero((sizes >= p.cluster_min_size) & (sizes <= p.cluster_max_size))
-        if len(fit_ids) > p.cluster_max_count:      # bound the time: the largest clusters first
-            fit_ids = np.sort(fit_ids[np.argsort(-sizes[fit_ids], kind="stable")[:p.cluster_max_count]])
+        if len(fit_ids) > p.cluster_max_count:  # bound the time: the largest clusters first
+            fit_ids = np.sort(
+                fit_ids[np.argsort(-sizes[fit_ids], kind="stable")[: p.cluster_max_count]]
+            )
         stats["fitted_clusters"] = len(fit_ids)
         # keep only the clusters worth fitting, renumbered 0..F-1 (-1 = not fitted)
         remap = np.full(n_clusters + 1, -1, dtype=np.int64)
@@ -1021,7 +1218,9 @@ class PrimitiveExtractor:
             return [], []
         # Open3D normals for the points of those clusters only
         fnrm = np.zeros_like(fpts)
-        fnrm[keep] = _normals(fpts[keep], p.object_normal_radius, p.object_normal_max_nn, origin)[1]
+        fnrm[keep] = _normals(fpts[keep], p.object_normal_radius, p.object_normal_max_nn, origin)[
+            1
+        ]
         timer.lap("object_normals")
         nf = len(fit_ids)
         f_order = np.argsort(labels, kind="stable")
@@ -1034,9 +1233,13 @@ class PrimitiveExtractor:
             f_idx = f_order[f_bounds[cid + 1]:f_bounds[cid + 2]]
             r_idx = r_order[r_bounds[cid + 1]:r_bounds[cid + 2]]
             r2 = float(np.sum((fpts[f_idx].mean(axis=0) - origin) ** 2))
-            model = float(depth_sigma(p, np.sqrt(r2)))          # the sensor model's depth error at the cluster
-            sigma = max(noise_scale * r2, model)                # ... or what the planes measured, if more
-            c, s = self._fit_cluster(fpts[f_idx], fnrm[f_idx], residual[r_idx], origin, sigma, rng, model)
+            model = float(
+                depth_sigma(p, np.sqrt(r2))
+            )  # the sensor model's depth error at the cluster
+            sigma = max(noise_scale * r2, model)  # ... or what the planes measured, if more
+            c, s = self._fit_cluster(
+                fpts[f_idx], fnrm[f_idx], residual[r_idx], origin, sigma, rng, model
+            )
             cylinders += c
             spheres += s
         timer.lap("fitting")
@@ -1057,10 +1260,20 @@ class PrimitiveExtractor:
         p = self.params
         min_cyl_r = p.cylinder_min_radius_sigmas * model_sigma
         min_sph_r = p.sphere_min_radius_sigmas * model_sigma
-        cyl_thr = float(np.clip(p.fit_noise_sigmas * sigma, p.cylinder_distance_threshold,
-                                max(p.fit_distance_threshold_max, p.cylinder_distance_threshold)))
-        sph_thr = float(np.clip(p.fit_noise_sigmas * sigma, p.sphere_distance_threshold,
-                                max(p.fit_distance_threshold_max, p.sphere_distance_threshold)))
+        cyl_thr = float(
+            np.clip(
+                p.fit_noise_sigmas * sigma,
+                p.cylinder_distance_threshold,
+                max(p.fit_distance_threshold_max, p.cylinder_distance_threshold),
+            )
+        )
+        sph_thr = float(
+            np.clip(
+                p.fit_noise_sigmas * sigma,
+                p.sphere_distance_threshold,
+                max(p.fit_distance_threshold_max, p.sphere_distance_threshold),
+            )
+        )
         cylinders, spheres = [], []
         remaining = np.ones(len(pts), dtype=bool)
         full_left = np.ones(len(full), dtype=bool)
@@ -1072,47 +1285,83 @@ class PrimitiveExtractor:
             cp, cn = pts[idx], nrm[idx]
             cyl = sph = None
             if p.cylinder_enabled:
-                cyl = fit_cylinder(cp, cn, distance_threshold=cyl_thr,
-                                   normal_threshold_deg=p.cylinder_normal_threshold_deg,
-                                   radius_range=(p.cylinder_radius_min, p.cylinder_radius_max),
-                                   min_inliers=p.cylinder_min_inliers, iterations=p.cylinder_ransac_iterations,
-                                   score_points=p.fit_score_points, min_pair_angle_deg=p.fit_min_pair_angle_deg,
-                                   min_arc_deg=p.cylinder_min_arc_deg, min_height=p.cylinder_min_height,
-                                   refine_iterations=p.fit_refine_iterations, view_point=origin,
-                                   min_silhouette=p.cylinder_min_silhouette, convex_only=p.fit_convex_only,
-                                   max_gap=p.cylinder_max_gap, rounds=p.fit_refine_rounds,
-                                   candidates=p.fit_candidates, min_score=p.fit_min_score,
-                                   silhouette_spacing=p.cylinder_silhouette_spacing, rng=rng)
+                cyl = fit_cylinder(
+                    cp,
+                    cn,
+                    distance_threshold=cyl_thr,
+                    normal_threshold_deg=p.cylinder_normal_threshold_deg,
+                    radius_range=(p.cylinder_radius_min, p.cylinder_radius_max),
+                    min_inliers=p.cylinder_min_inliers,
+                    iterations=p.cylinder_ransac_iterations,
+                    score_points=p.fit_score_points,
+                    min_pair_angle_deg=p.fit_min_pair_angle_deg,
+                    min_arc_deg=p.cylinder_min_arc_deg,
+                    min_height=p.cylinder_min_height,
+                    refine_iterations=p.fit_refine_iterations,
+                    view_point=origin,
+                    min_silhouette=p.cylinder_min_silhouette,
+                    convex_only=p.fit_convex_only,
+                    max_gap=p.cylinder_max_gap,
+                    rounds=p.fit_refine_rounds,
+                    candidates=p.fit_candidates,
+                    min_score=p.fit_min_score,
+                    silhouette_spacing=p.cylinder_silhouette_spacing,
+                    rng=rng,
+                )
             if p.sphere_enabled and (cyl is None or cyl.count < p.sphere_skip_ratio * len(idx)):
-                sph = fit_sphere(cp, cn, distance_threshold=sph_thr,
-                                 normal_threshold_deg=p.sphere_normal_threshold_deg,
-                                 radius_range=(p.sphere_radius_min, p.sphere_radius_max),
-                                 min_inliers=p.sphere_min_inliers, iterations=p.sphere_ransac_iterations,
-                                 score_points=p.fit_score_points, min_cone_deg=p.sphere_min_cone_deg,
-                                 refine_iterations=p.fit_refine_iterations, convex_only=p.fit_convex_only,
-                                 min_isotropy=p.sphere_min_isotropy, rounds=p.fit_refine_rounds, rng=rng)
+                sph = fit_sphere(
+                    cp,
+                    cn,
+                    distance_threshold=sph_thr,
+                    normal_threshold_deg=p.sphere_normal_threshold_deg,
+                    radius_range=(p.sphere_radius_min, p.sphere_radius_max),
+                    min_inliers=p.sphere_min_inliers,
+                    iterations=p.sphere_ransac_iterations,
+                    score_points=p.fit_score_points,
+                    min_cone_deg=p.sphere_min_cone_deg,
+                    refine_iterations=p.fit_refine_iterations,
+                    convex_only=p.fit_convex_only,
+                    min_isotropy=p.sphere_min_isotropy,
+                    rounds=p.fit_refine_rounds,
+                    rng=rng,
+                )
             if cyl is None and sph is None:
                 break
-            use_sphere = sph is not None and (cyl is None or sph.count >= p.sphere_preference * cyl.count)
+            use_sphere = sph is not None and (
+                cyl is None or sph.count >= p.sphere_preference * cyl.count
+            )
             if use_sphere and cyl is None and p.cylinder_enabled:
-                # a short stub of a bar (cut off by the view) is no cylinder by the size rules, yet a sphere of
-                # its radius fits it too: keep the sphere only if no cylinder of any height explains it as well
-                stub = fit_cylinder(cp, cn, distance_threshold=cyl_thr,
-                                    normal_threshold_deg=p.cylinder_normal_threshold_deg,
-                                    radius_range=(p.cylinder_radius_min, p.cylinder_radius_max),
-                                    min_inliers=p.cylinder_min_inliers, iterations=p.cylinder_ransac_iterations,
-                                    score_points=p.fit_score_points, min_pair_angle_deg=p.fit_min_pair_angle_deg,
-                                    refine_iterations=p.fit_refine_iterations, convex_only=p.fit_convex_only,
-                                    max_gap=p.cylinder_max_gap, rng=rng)
+                # a short stub of a bar (cut off by the view) is no cylinder by the size rules, yet
+                # a sphere of its radius fits it too: keep the sphere only if no cylinder of any
+                # height explains it as well
+                stub = fit_cylinder(
+                    cp,
+                    cn,
+                    distance_threshold=cyl_thr,
+                    normal_threshold_deg=p.cylinder_normal_threshold_deg,
+                    radius_range=(p.cylinder_radius_min, p.cylinder_radius_max),
+                    min_inliers=p.cylinder_min_inliers,
+                    iterations=p.cylinder_ransac_iterations,
+                    score_points=p.fit_score_points,
+                    min_pair_angle_deg=p.fit_min_pair_angle_deg,
+                    refine_iterations=p.fit_refine_iterations,
+                    convex_only=p.fit_convex_only,
+                    max_gap=p.cylinder_max_gap,
+                    rng=rng,
+                )
                 if stub is not None and stub.count >= sph.count * p.sphere_stub_ratio:
                     break
             best = sph if use_sphere else cyl
             if k == 0:
-                # share of the cluster on the model's surface (distance only: noisy normals do not count)
+                # share of the cluster on the model's surface (distance only: noisy normals do not
+                # count)
                 if use_sphere:
                     near = sphere_distances(cp, None, best.center, best.radius)[0] < sph_thr
                 else:
-                    near = cylinder_distances(cp, None, best.center, best.axis, best.radius)[0] < cyl_thr
+                    near = (
+                        cylinder_distances(cp, None, best.center, best.axis, best.radius)[0]
+                        < cyl_thr
+                    )
                 if np.count_nonzero(near) < p.fit_min_inlier_ratio * cluster_size:
                     break
             fl = np.flatnonzero(full_left)
@@ -1132,7 +1381,9 @@ class PrimitiveExtractor:
                     cylinders.append(prim)
                     gone, _ = cylinder_distances(cp, None, prim.center, prim.axis, prim.radius)
                     thr = p.fit_removal_factor * cyl_thr
-                    gone = (gone < thr) & (np.abs((cp - prim.center) @ prim.axis) <= 0.5 * prim.height + thr)
+                    gone = (gone < thr) & (
+                        np.abs((cp - prim.center) @ prim.axis) <= 0.5 * prim.height + thr
+                    )
             if used is not None:
                 full_left[fl[used]] = False
             remaining[idx[best.inliers]] = False
@@ -1148,8 +1399,12 @@ class PrimitiveExtractor:
         along = (full - center) @ axis
         near = (dist < thr) & (np.abs(along) <= 0.5 * fit.height + thr)
         if np.count_nonzero(near) >= p.cylinder_min_inliers:
-            axis, center, radius = refine_cylinder(full[near], axis, center, radius, p.fit_refine_iterations)
-            if not (p.cylinder_radius_min <= radius <= p.cylinder_radius_max) or not np.all(np.isfinite(center)):
+            axis, center, radius = refine_cylinder(
+                full[near], axis, center, radius, p.fit_refine_iterations
+            )
+            if not (p.cylinder_radius_min <= radius <= p.cylinder_radius_max) or not np.all(
+                np.isfinite(center)
+            ):
                 return None, None
             dist, _ = cylinder_distances(full, None, center, axis, radius)
             along = (full - center) @ axis
@@ -1168,14 +1423,31 @@ class PrimitiveExtractor:
             height, count, residual = fit.height, fit.count, fit.residual
         if height < p.cylinder_min_height:
             return None, near
-        if near is not None and not silhouette_ok(full[near], center, axis, radius, origin,
-                                                  p.cylinder_min_silhouette, p.cylinder_silhouette_spacing):
+        if near is not None and not silhouette_ok(
+            full[near],
+            center,
+            axis,
+            radius,
+            origin,
+            p.cylinder_min_silhouette,
+            p.cylinder_silhouette_spacing,
+        ):
             return None, near
         axis = axis / np.linalg.norm(axis)
-        if axis[np.argmax(np.abs(axis))] < 0:   # canonical sign: largest component positive
+        if axis[np.argmax(np.abs(axis))] < 0:  # canonical sign: largest component positive
             axis = -axis
-        return Cylinder(id=-1, center=np.asarray(center, dtype=np.float64), axis=axis, radius=float(radius),
-                        height=float(height), inliers=count, residual=residual), near
+        return (
+            Cylinder(
+                id=-1,
+                center=np.asarray(center, dtype=np.float64),
+                axis=axis,
+                radius=float(radius),
+                height=float(height),
+                inliers=count,
+                residual=residual,
+            ),
+            near,
+        )
 
     def _finish_sphere(self, fit, full, thr):
         """Least-squares refit of a sphere on the full-resolution points within ``thr`` of it."""
@@ -1186,7 +1458,9 @@ class PrimitiveExtractor:
         count, residual = fit.count, fit.residual
         if np.count_nonzero(near) >= p.sphere_min_inliers:
             center, radius = refine_sphere(full[near], center, radius, p.fit_refine_iterations)
-            if not (p.sphere_radius_min <= radius <= p.sphere_radius_max) or not np.all(np.isfinite(center)):
+            if not (p.sphere_radius_min <= radius <= p.sphere_radius_max) or not np.all(
+                np.isfinite(center)
+            ):
                 return None, None
             dist, _ = sphere_distances(full, None, center, radius)
             near = dist < thr
@@ -1194,10 +1468,20 @@ class PrimitiveExtractor:
             residual = float(np.sqrt(np.mean(dist[near] ** 2))) if count else fit.residual
         else:
             near = None
-        return Sphere(id=-1, center=np.asarray(center, dtype=np.float64), radius=float(radius), inliers=count,
-                      residual=residual), near
+        return (
+            Sphere(
+                id=-1,
+                center=np.asarray(center, dtype=np.float64),
+                radius=float(radius),
+                inliers=count,
+                residual=residual,
+            ),
+            near,
+        )
 
 
-def extract_primitives(points, params: ExtractorParams | None = None, sensor_origin=None) -> ExtractionResult:
+def extract_primitives(
+    points, params: ExtractorParams | None = None, sensor_origin=None
+) -> ExtractionResult:
     """One-shot extraction without tracking (ids 0, 1, 2, ... in the order planes, cylinders, spheres)."""
     return PrimitiveExtractor(params, track=False).extract(points, sensor_origin=sensor_origin)

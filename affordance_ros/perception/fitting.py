@@ -1,4 +1,5 @@
-"""Model fits on points with normals: planes, cylinders and spheres.
+"""
+Model fits on points with normals: planes, cylinders and spheres.
 
 Every fit is vectorized over the points and, for RANSAC, over the
 hypotheses: a batch of minimal samples is drawn at once, turned into
@@ -24,6 +25,7 @@ surface enough (``min_arc_deg`` around a cylinder axis, ``min_cone_deg``
 of normal spread on a sphere), which keeps slightly curved noise on flat
 patches from being reported as huge cylinders or spheres.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -34,6 +36,7 @@ _EPS = 1e-12
 
 
 # ----------------------------------------------------------------------------- planes
+
 
 def fit_plane(points: np.ndarray) -> tuple[np.ndarray, float, float]:
     """Least-squares plane ``n . x + d = 0`` of (N >= 3) points: (unit normal, d, RMS distance)."""
@@ -46,7 +49,8 @@ def fit_plane(points: np.ndarray) -> tuple[np.ndarray, float, float]:
 
 
 def quadratic_curvature(u: np.ndarray, v: np.ndarray, w: np.ndarray) -> tuple[float, float]:
-    """Bending of the surface ``w = f(u, v)`` fit as a quadratic: (curvature 1/m, sag m).
+    """
+    Bending of the surface ``w = f(u, v)`` fit as a quadratic: (curvature 1/m, sag m).
 
     ``u, v`` are in-plane coordinates and ``w`` the signed distances from a
     plane. The curvature is the largest absolute eigenvalue of the Hessian
@@ -59,7 +63,7 @@ def quadratic_curvature(u: np.ndarray, v: np.ndarray, w: np.ndarray) -> tuple[fl
     """
     if len(u) < 6:
         return 0.0, 0.0
-    if len(u) >= 50:        # the fit ignores the outermost 1 % on each side of both axes (stray points)
+    if len(u) >= 50:  # the fit ignores the outermost 1 % on each side of both axes (stray points)
         lu, hu = np.percentile(u, [1.0, 99.0])
         lv, hv = np.percentile(v, [1.0, 99.0])
         core = (u >= lu) & (u <= hu) & (v >= lv) & (v <= hv)
@@ -76,7 +80,8 @@ def quadratic_curvature(u: np.ndarray, v: np.ndarray, w: np.ndarray) -> tuple[fl
 
 
 def plane_from_moments(count: np.ndarray, sums: np.ndarray, outer: np.ndarray):
-    """Batched least-squares planes from per-plane sums.
+    """
+    Batched least-squares planes from per-plane sums.
 
     ``count`` (K,), ``sums`` (K, 3) = sum of points, ``outer`` (K, 3, 3) = sum
     of ``p p^T``. Returns (normals (K, 3), offsets (K,), rms (K,), centroids (K, 3)).
@@ -91,16 +96,19 @@ def plane_from_moments(count: np.ndarray, sums: np.ndarray, outer: np.ndarray):
 
 # ----------------------------------------------------------------------------- helpers
 
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of two 3-vectors (np.cross is slow on single vectors)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def _orthonormal(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors (u, v) perpendicular to unit ``a`` and to each other, u x v = a."""
-    if abs(a[0]) < 0.9:      # u = a x e_x
+    if abs(a[0]) < 0.9:  # u = a x e_x
         u = np.array([0.0, a[2], -a[1]])
-    else:                    # u = a x e_y
+    else:  # u = a x e_y
         u = np.array([-a[2], 0.0, a[0]])
     u /= np.sqrt(u @ u)
     return u, _cross(a, u)
@@ -118,6 +126,7 @@ def _subsample(n: int, m: int, rng: np.random.Generator) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- cylinders
 
+
 @dataclass
 class CylinderFit:
     """A fitted cylinder; ``inliers`` is a boolean mask over the input points."""
@@ -127,7 +136,7 @@ class CylinderFit:
     radius: float
     height: float
     inliers: np.ndarray
-    residual: float          # RMS of |distance to axis - radius| over the inliers
+    residual: float  # RMS of |distance to axis - radius| over the inliers
 
     @property
     def count(self) -> int:
@@ -147,7 +156,8 @@ def cylinder_distances(points, normals, center, axis, radius):
 
 
 def _cylinder_hypotheses(p, n, i, j, min_pair_sin, convex_only=False):
-    """Vectorized two-point cylinder hypotheses: (axis, point on axis, radius, valid).
+    """
+    Vectorized two-point cylinder hypotheses: (axis, point on axis, radius, valid).
 
     With ``convex_only`` the axis must lie behind both points (against their
     normals): the surface bulges towards the side the normals point to.
@@ -160,20 +170,27 @@ def _cylinder_hypotheses(p, n, i, j, min_pair_sin, convex_only=False):
     w = p[j] - p[i]
     w = w - np.einsum("ki,ki->k", w, a)[:, None] * a
     c12 = np.einsum("ki,ki->k", n1, n2)
-    denom = np.maximum(1.0 - c12 ** 2, _EPS)
+    denom = np.maximum(1.0 - c12**2, _EPS)
     wn1 = np.einsum("ki,ki->k", w, n1)
     wn2 = np.einsum("ki,ki->k", w, n2)
-    s1 = (wn1 - wn2 * c12) / denom          # p_i + s1 n1 = axis point
-    s2 = (wn1 * c12 - wn2) / denom          # p_j + s2 n2 = same point (in the plane _|_ a)
+    s1 = (wn1 - wn2 * c12) / denom  # p_i + s1 n1 = axis point
+    s2 = (wn1 * c12 - wn2) / denom  # p_j + s2 n2 = same point (in the plane _|_ a)
     valid &= ((s1 < 0) & (s2 < 0)) if convex_only else (np.sign(s1) == np.sign(s2))
     center = p[i] + s1[:, None] * n1
     radius = 0.5 * (np.abs(s1) + np.abs(s2))
     return a, center, radius, valid
 
 
-def refine_cylinder(points: np.ndarray, axis: np.ndarray, center: np.ndarray, radius: float,
-                    iterations: int = 10, tolerance: float = 1e-5):
-    """Gauss-Newton on the geometric distance: returns (axis, center, radius).
+def refine_cylinder(
+    points: np.ndarray,
+    axis: np.ndarray,
+    center: np.ndarray,
+    radius: float,
+    iterations: int = 10,
+    tolerance: float = 1e-5,
+):
+    """
+    Gauss-Newton on the geometric distance: returns (axis, center, radius).
 
     Parameters: two rotations of the axis, two shifts of the axis point
     perpendicular to it, and the radius; the axis point is re-centred on the
@@ -230,9 +247,11 @@ def _arc_coverage_deg(points, center, axis) -> float:
 
 def silhouette_width(points, center, axis, view_point) -> float:
     """Width (5th-95th percentile) of points across a cylinder's axis as seen from ``view_point``."""
-    side = _cross(np.asarray(axis, dtype=np.float64), center - np.asarray(view_point, dtype=np.float64))
+    side = _cross(
+        np.asarray(axis, dtype=np.float64), center - np.asarray(view_point, dtype=np.float64)
+    )
     norm = np.linalg.norm(side)
-    if norm < _EPS:          # looking along the axis: every direction across it is a silhouette
+    if norm < _EPS:  # looking along the axis: every direction across it is a silhouette
         side, _ = _orthonormal(axis)
     else:
         side = side / norm
@@ -241,7 +260,10 @@ def silhouette_width(points, center, axis, view_point) -> float:
 
 
 def sample_spacing(points, max_queries: int = 200) -> float:
-    """Typical distance between neighbouring samples: median nearest-neighbour distance (0 if < 2 points).
+    """
+    Typical distance between neighbouring samples.
+
+    Median nearest-neighbour distance (0 if < 2 points).
 
     At most ``max_queries`` points (every k-th) are looked up, against all points.
     """
@@ -250,13 +272,20 @@ def sample_spacing(points, max_queries: int = 200) -> float:
         return 0.0
     from scipy.spatial import cKDTree
 
-    q = p[::max(1, len(p) // max_queries)]
+    q = p[:: max(1, len(p) // max_queries)]
     d = cKDTree(p).query(q, k=2)[0][:, 1]
     return float(np.median(d))
 
 
-def silhouette_ok(points, center, axis, radius: float, view_point, min_silhouette: float,
-                  spacing_factor: float = 0.0) -> bool:
+def silhouette_ok(
+    points,
+    center,
+    axis,
+    radius: float,
+    view_point,
+    min_silhouette: float,
+    spacing_factor: float = 0.0,
+) -> bool:
     """Do ``points`` span ``min_silhouette`` of the diameter across the axis, as seen from ``view_point``?
 
     The width is :func:`silhouette_width` plus ``spacing_factor`` times the
@@ -277,14 +306,32 @@ def silhouette_ok(points, center, axis, radius: float, view_point, min_silhouett
     return spacing_factor > 0 and width + spacing_factor * sample_spacing(points) >= need
 
 
-def fit_cylinder(points: np.ndarray, normals: np.ndarray, *, distance_threshold: float,
-                 normal_threshold_deg: float, radius_range: tuple[float, float], min_inliers: int,
-                 iterations: int = 200, score_points: int = 400, min_pair_angle_deg: float = 5.0,
-                 min_arc_deg: float = 60.0, min_height: float = 0.0, refine_iterations: int = 10,
-                 view_point=None, min_silhouette: float = 0.0, convex_only: bool = False,
-                 rounds: int = 2, max_gap: float = 0.0, candidates: int = 1, min_score: float = 0.0,
-                 silhouette_spacing: float = 0.0, rng: np.random.Generator | None = None) -> CylinderFit | None:
-    """RANSAC cylinder on oriented points, refined by least squares; None if no acceptable model.
+def fit_cylinder(
+    points: np.ndarray,
+    normals: np.ndarray,
+    *,
+    distance_threshold: float,
+    normal_threshold_deg: float,
+    radius_range: tuple[float, float],
+    min_inliers: int,
+    iterations: int = 200,
+    score_points: int = 400,
+    min_pair_angle_deg: float = 5.0,
+    min_arc_deg: float = 60.0,
+    min_height: float = 0.0,
+    refine_iterations: int = 10,
+    view_point=None,
+    min_silhouette: float = 0.0,
+    convex_only: bool = False,
+    rounds: int = 2,
+    max_gap: float = 0.0,
+    candidates: int = 1,
+    min_score: float = 0.0,
+    silhouette_spacing: float = 0.0,
+    rng: np.random.Generator | None = None,
+) -> CylinderFit | None:
+    """
+    RANSAC cylinder on oriented points, refined by least squares; None if no acceptable model.
 
     Hypotheses are scored on at most ``score_points`` random points; the best
     one's inliers over all points seed :func:`refine_cylinder`, after which
@@ -313,13 +360,15 @@ def fit_cylinder(points: np.ndarray, normals: np.ndarray, *, distance_threshold:
         return None
     cos_thr = np.cos(np.radians(normal_threshold_deg))
     i, j = _random_pairs(npts, iterations, rng)
-    a, c, r, valid = _cylinder_hypotheses(p, nrm, i, j, np.sin(np.radians(min_pair_angle_deg)), convex_only)
+    a, c, r, valid = _cylinder_hypotheses(
+        p, nrm, i, j, np.sin(np.radians(min_pair_angle_deg)), convex_only
+    )
     valid &= (r >= radius_range[0]) & (r <= radius_range[1])
     if not np.any(valid):
         return None
     a, c, r = a[valid], c[valid], r[valid]
     sub = _subsample(npts, score_points, rng)
-    ps, ns = p[sub].T, nrm[sub].T                            # (3, S)
+    ps, ns = p[sub].T, nrm[sub].T  # (3, S)
     # all hypotheses against all sample points, one (K, S) array per coordinate
     qx, qy, qz = (ps[i][None, :] - c[:, i, None] for i in range(3))
     ax, ay, az = (a[:, i, None] for i in range(3))
@@ -329,20 +378,52 @@ def fit_cylinder(points: np.ndarray, normals: np.ndarray, *, distance_threshold:
     dot = np.abs(rx * ns[0] + ry * ns[1] + rz * ns[2])
     ok = (np.abs(rho - r[:, None]) < distance_threshold) & (dot > cos_thr * rho)
     score = np.count_nonzero(ok, axis=1)
-    for best in np.argsort(-score, kind="stable")[:max(1, candidates)]:
+    for best in np.argsort(-score, kind="stable")[: max(1, candidates)]:
         if score[best] < min_score * len(sub):
             break
-        fit = _finish_cylinder_fit(p, nrm, a[best], c[best], float(r[best]), cos_thr, distance_threshold,
-                                   radius_range, min_inliers, min_arc_deg, min_height, refine_iterations,
-                                   view_point, min_silhouette, rounds, max_gap, silhouette_spacing)
+        fit = _finish_cylinder_fit(
+            p,
+            nrm,
+            a[best],
+            c[best],
+            float(r[best]),
+            cos_thr,
+            distance_threshold,
+            radius_range,
+            min_inliers,
+            min_arc_deg,
+            min_height,
+            refine_iterations,
+            view_point,
+            min_silhouette,
+            rounds,
+            max_gap,
+            silhouette_spacing,
+        )
         if fit is not None:
             return fit
     return None
 
 
-def _finish_cylinder_fit(p, nrm, axis, center, radius, cos_thr, distance_threshold, radius_range, min_inliers,
-                         min_arc_deg, min_height, refine_iterations, view_point, min_silhouette, rounds, max_gap,
-                         silhouette_spacing=0.0):
+def _finish_cylinder_fit(
+    p,
+    nrm,
+    axis,
+    center,
+    radius,
+    cos_thr,
+    distance_threshold,
+    radius_range,
+    min_inliers,
+    min_arc_deg,
+    min_height,
+    refine_iterations,
+    view_point,
+    min_silhouette,
+    rounds,
+    max_gap,
+    silhouette_spacing=0.0,
+):
     """Refine one cylinder hypothesis and apply the acceptance tests of :func:`fit_cylinder`."""
     mask = None
     for _ in range(rounds):
@@ -363,7 +444,9 @@ def _finish_cylinder_fit(p, nrm, axis, center, radius, cos_thr, distance_thresho
     inl = p[mask]
     if _arc_coverage_deg(inl, center, axis) < min_arc_deg:
         return None
-    if not silhouette_ok(inl, center, axis, radius, view_point, min_silhouette, silhouette_spacing):
+    if not silhouette_ok(
+        inl, center, axis, radius, view_point, min_silhouette, silhouette_spacing
+    ):
         return None
     t = (p - center) @ axis
     run = axial_run(t, mask, max_gap)
@@ -375,12 +458,19 @@ def _finish_cylinder_fit(p, nrm, axis, center, radius, cos_thr, distance_thresho
     if height < min_height or np.count_nonzero(mask) < min_inliers:
         return None
     center = center + 0.5 * (lo + hi) * axis
-    return CylinderFit(center=center, axis=axis, radius=float(radius), height=height, inliers=mask,
-                       residual=float(np.sqrt(np.mean(dist[mask] ** 2))))
+    return CylinderFit(
+        center=center,
+        axis=axis,
+        radius=float(radius),
+        height=height,
+        inliers=mask,
+        residual=float(np.sqrt(np.mean(dist[mask] ** 2))),
+    )
 
 
 def axial_run(t: np.ndarray, mask: np.ndarray, max_gap: float):
-    """(lo, hi) of the longest stretch of ``t[mask]`` without a gap wider than ``max_gap``, or None.
+    """
+    (lo, hi) of the longest stretch of ``t[mask]`` without a gap wider than ``max_gap``, or None.
 
     A bar is continuous along its axis; inliers beyond a gap are stray points
     that happen to lie on the infinite cylinder (``max_gap <= 0``: no split).
@@ -393,18 +483,19 @@ def axial_run(t: np.ndarray, mask: np.ndarray, max_gap: float):
     breaks = np.flatnonzero(np.diff(ts) > max_gap)
     starts = np.concatenate([[0], breaks + 1])
     ends = np.concatenate([breaks, [len(ts) - 1]])
-    k = int(np.argmax(ends - starts))          # the run with the most points
+    k = int(np.argmax(ends - starts))  # the run with the most points
     return float(ts[starts[k]]), float(ts[ends[k]])
 
 
 # ----------------------------------------------------------------------------- spheres
+
 
 @dataclass
 class SphereFit:
     center: np.ndarray
     radius: float
     inliers: np.ndarray
-    residual: float          # RMS of |distance to centre - radius| over the inliers
+    residual: float  # RMS of |distance to centre - radius| over the inliers
 
     @property
     def count(self) -> int:
@@ -423,8 +514,13 @@ def sphere_algebraic(points: np.ndarray) -> tuple[np.ndarray, float]:
     return c + m, float(np.sqrt(max(sol[3] + c @ c, 0.0)))
 
 
-def refine_sphere(points: np.ndarray, center: np.ndarray, radius: float, iterations: int = 10,
-                  tolerance: float = 1e-5) -> tuple[np.ndarray, float]:
+def refine_sphere(
+    points: np.ndarray,
+    center: np.ndarray,
+    radius: float,
+    iterations: int = 10,
+    tolerance: float = 1e-5,
+) -> tuple[np.ndarray, float]:
     """Gauss-Newton on ``|p - c| - r``: (center, radius)."""
     p = np.asarray(points, dtype=np.float64)
     c = np.asarray(center, dtype=np.float64).copy()
@@ -460,12 +556,25 @@ def spread_isotropy(directions: np.ndarray) -> float:
     return float(w[1] / w[2]) if w[2] > _EPS else 0.0
 
 
-def fit_sphere(points: np.ndarray, normals: np.ndarray, *, distance_threshold: float,
-               normal_threshold_deg: float, radius_range: tuple[float, float], min_inliers: int,
-               iterations: int = 200, score_points: int = 400, min_cone_deg: float = 30.0,
-               refine_iterations: int = 10, convex_only: bool = False, rounds: int = 2,
-               min_isotropy: float = 0.0, rng: np.random.Generator | None = None) -> SphereFit | None:
-    """RANSAC sphere on oriented points, refined by least squares; None if no acceptable model.
+def fit_sphere(
+    points: np.ndarray,
+    normals: np.ndarray,
+    *,
+    distance_threshold: float,
+    normal_threshold_deg: float,
+    radius_range: tuple[float, float],
+    min_inliers: int,
+    iterations: int = 200,
+    score_points: int = 400,
+    min_cone_deg: float = 30.0,
+    refine_iterations: int = 10,
+    convex_only: bool = False,
+    rounds: int = 2,
+    min_isotropy: float = 0.0,
+    rng: np.random.Generator | None = None,
+) -> SphereFit | None:
+    """
+    RANSAC sphere on oriented points, refined by least squares; None if no acceptable model.
 
     ``convex_only``: the centre must lie behind the sample points (against
     their normals), i.e. the outside of a ball rather than the inside of a bowl.
@@ -489,7 +598,7 @@ def fit_sphere(points: np.ndarray, normals: np.ndarray, *, distance_threshold: f
     w = p[j] - p[i]
     wn = np.einsum("ki,ki->k", w, n1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        rs = -np.einsum("ki,ki->k", w, w) / (2.0 * wn)       # signed radius along -n1
+        rs = -np.einsum("ki,ki->k", w, w) / (2.0 * wn)  # signed radius along -n1
     valid = np.isfinite(rs) & (np.abs(rs) >= radius_range[0]) & (np.abs(rs) <= radius_range[1])
     if convex_only:
         valid &= rs > 0
@@ -531,5 +640,9 @@ def fit_sphere(points: np.ndarray, normals: np.ndarray, *, distance_threshold: f
         return None
     if min_isotropy > 0 and spread_isotropy(radial) < min_isotropy:
         return None
-    return SphereFit(center=center, radius=float(radius), inliers=mask,
-                     residual=float(np.sqrt(np.mean(dist[mask] ** 2))))
+    return SphereFit(
+        center=center,
+        radius=float(radius),
+        inliers=mask,
+        residual=float(np.sqrt(np.mean(dist[mask] ** 2))),
+    )

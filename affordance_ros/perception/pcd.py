@@ -1,4 +1,5 @@
-"""A small reader of Point Cloud Library PCD files (v0.5-0.7): ascii, binary and binary_compressed.
+"""
+A small reader of Point Cloud Library PCD files (v0.5-0.7): ascii, binary and binary_compressed.
 
 Written from the format's public description (header keywords, the three DATA
 kinds, LZF for binary_compressed); no code of PCL or Open3D. Every field is
@@ -25,6 +26,7 @@ Format facts used here:
 Anything unreadable raises :class:`PCDError` (a ``ValueError``) with a
 one-line message naming the file and the problem.
 """
+
 from __future__ import annotations
 
 import os
@@ -32,11 +34,41 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PCDError", "PCDCloud", "read_pcd", "write_pcd", "lzf_decompress", "lzf_store", "xyz_array", "pcd_files"]
+__all__ = [
+    "PCDError",
+    "PCDCloud",
+    "read_pcd",
+    "write_pcd",
+    "lzf_decompress",
+    "lzf_store",
+    "xyz_array",
+    "pcd_files",
+]
 
-_TYPES = {("F", 4): "<f4", ("F", 8): "<f8", ("I", 1): "i1", ("I", 2): "<i2", ("I", 4): "<i4", ("I", 8): "<i8",
-          ("U", 1): "u1", ("U", 2): "<u2", ("U", 4): "<u4", ("U", 8): "<u8"}
-_KEYS = ("VERSION", "FIELDS", "SIZE", "TYPE", "COUNT", "WIDTH", "HEIGHT", "VIEWPOINT", "POINTS", "DATA")
+_TYPES = {
+    ("F", 4): "<f4",
+    ("F", 8): "<f8",
+    ("I", 1): "i1",
+    ("I", 2): "<i2",
+    ("I", 4): "<i4",
+    ("I", 8): "<i8",
+    ("U", 1): "u1",
+    ("U", 2): "<u2",
+    ("U", 4): "<u4",
+    ("U", 8): "<u8",
+}
+_KEYS = (
+    "VERSION",
+    "FIELDS",
+    "SIZE",
+    "TYPE",
+    "COUNT",
+    "WIDTH",
+    "HEIGHT",
+    "VIEWPOINT",
+    "POINTS",
+    "DATA",
+)
 MAX_HEADER = 64 * 1024
 
 
@@ -48,9 +80,9 @@ class PCDError(ValueError):
 class PCDCloud:
     """The contents of a PCD file."""
 
-    points: np.ndarray          # structured array, (HEIGHT, WIDTH) if organized else (POINTS,)
-    viewpoint: np.ndarray       # (7,) tx ty tz qw qx qy qz (the sensor pose in the cloud's frame)
-    data_kind: str              # ascii / binary / binary_compressed
+    points: np.ndarray  # structured array, (HEIGHT, WIDTH) if organized else (POINTS,)
+    viewpoint: np.ndarray  # (7,) tx ty tz qw qx qy qz (the sensor pose in the cloud's frame)
+    data_kind: str  # ascii / binary / binary_compressed
     version: str
 
     @property
@@ -59,7 +91,10 @@ class PCDCloud:
 
 
 def lzf_decompress(src: bytes, size: int) -> bytes:
-    """Decompress LZF data (liblzf's format) to exactly ``size`` bytes; raises PCDError if they are corrupt.
+    """
+    Decompress LZF data (liblzf's format) to exactly ``size`` bytes.
+
+    raises PCDError if they are corrupt.
 
     A control byte below 32 starts a literal run of control + 1 bytes; above,
     its top 3 bits are a length (7 = one more length byte follows, added) and
@@ -91,7 +126,7 @@ def lzf_decompress(src: bytes, size: int) -> bytes:
                 raise PCDError("LZF back reference before the start of the output")
             if back >= length:
                 out += out[start:start + length]
-            else:                                   # overlapping copy: the pattern repeats
+            else:  # overlapping copy: the pattern repeats
                 chunk = out[start:]
                 reps = -(-length // back)
                 out += (chunk * reps)[:length]
@@ -110,7 +145,9 @@ def _header(raw: bytes, name: str):
     while True:
         end = raw.find(b"\n", pos)
         if end < 0 or end > MAX_HEADER:
-            raise PCDError(f"{name}: no DATA line in the first {MAX_HEADER} bytes (not a PCD file?)")
+            raise PCDError(
+                f"{name}: no DATA line in the first {MAX_HEADER} bytes (not a PCD file?)"
+            )
         try:
             line = raw[pos:end].decode("ascii").strip()
         except UnicodeDecodeError:
@@ -137,7 +174,11 @@ def _ints(fields, key, name, n=None):
 
 
 def read_pcd(path, *, max_points: int = 50_000_000) -> PCDCloud:
-    """Read a PCD file; see the module docstring. Raises :class:`PCDError` (one line) for anything else."""
+    """
+    Read a PCD file.
+
+    see the module docstring. Raises :class:`PCDError` (one line) for anything else.
+    """
     name = os.fspath(path)
     try:
         with open(path, "rb") as fh:
@@ -175,11 +216,13 @@ def read_pcd(path, *, max_points: int = 50_000_000) -> PCDCloud:
             raise PCDError(f"{name}: field {f!r} has unsupported TYPE {t} with SIZE {s}")
         if c < 1:
             raise PCDError(f"{name}: field {f!r} has COUNT {c}")
-        dtypes.append(np.dtype(_TYPES[(t, s)]))
+        dtypes.append(np.dtype(_TYPES[t, s]))
     if len(set(n for n in names if n != "_")) != len([n for n in names if n != "_"]):
         raise PCDError(f"{name}: repeated field names in FIELDS")
-    packed = np.dtype([(f"__pad{i}" if f == "_" else f, dt, (c,) if c > 1 else ())
-                       for i, (f, dt, c) in enumerate(zip(names, dtypes, counts))])
+    packed = np.dtype([
+        (f"__pad{i}" if f == "_" else f, dt, (c,) if c > 1 else ())
+        for i, (f, dt, c) in enumerate(zip(names, dtypes, counts))
+    ])
     kind = h["DATA"][0].lower() if h["DATA"] else ""
     body = raw[start:]
     if kind == "ascii":
@@ -187,7 +230,9 @@ def read_pcd(path, *, max_points: int = 50_000_000) -> PCDCloud:
     elif kind == "binary":
         need = npts * packed.itemsize
         if len(body) < need:
-            raise PCDError(f"{name}: truncated: binary data has {len(body)} bytes, {need} expected")
+            raise PCDError(
+                f"{name}: truncated: binary data has {len(body)} bytes, {need} expected"
+            )
         arr = np.frombuffer(body, dtype=packed, count=npts).copy()
     elif kind == "binary_compressed":
         if len(body) < 8:
@@ -197,22 +242,27 @@ def read_pcd(path, *, max_points: int = 50_000_000) -> PCDCloud:
         if usize != need:
             raise PCDError(f"{name}: compressed data expand to {usize} bytes, {need} expected")
         if len(body) - 8 < csize:
-            raise PCDError(f"{name}: truncated: compressed data has {len(body) - 8} of {csize} bytes")
+            raise PCDError(
+                f"{name}: truncated: compressed data has {len(body) - 8} of {csize} bytes"
+            )
         try:
             flat = lzf_decompress(body[8:8 + csize], usize) if npts else b""
         except PCDError as exc:
             raise PCDError(f"{name}: corrupt compressed data: {exc}") from None
         arr = np.empty(npts, dtype=packed)
         off = 0
-        for fname in packed.names:        # structure of arrays: one field after another
+        for fname in packed.names:  # structure of arrays: one field after another
             sub = packed.fields[fname][0]
             nbytes = sub.itemsize * npts
-            arr[fname] = np.frombuffer(flat, dtype=sub.base, count=npts * max(1, int(np.prod(sub.shape))),
-                                       offset=off).reshape((npts, *sub.shape))
+            arr[fname] = np.frombuffer(
+                flat, dtype=sub.base, count=npts * max(1, int(np.prod(sub.shape))), offset=off
+            ).reshape((npts, *sub.shape))
             off += nbytes
     else:
-        raise PCDError(f"{name}: unsupported DATA kind {' '.join(h['DATA'])!r} "
-                       "(ascii, binary and binary_compressed are read)")
+        raise PCDError(
+            f"{name}: unsupported DATA kind {' '.join(h['DATA'])!r} "
+            "(ascii, binary and binary_compressed are read)"
+        )
     keep = [f for f in packed.names if not f.startswith("__pad")]
     if len(keep) != len(packed.names):
         arr = np.ascontiguousarray(arr[keep])
@@ -231,9 +281,12 @@ def _read_ascii(body: bytes, packed: np.dtype, npts: int, name: str) -> np.ndarr
     except UnicodeDecodeError:
         raise PCDError(f"{name}: ascii data contain non-ASCII bytes") from None
     if len(tokens) < npts * per_point:
-        raise PCDError(f"{name}: truncated: ascii data have {len(tokens) // max(per_point, 1)} of {npts} points")
+        raise PCDError(
+            f"{name}: truncated: ascii data have {len(tokens) // max(per_point, 1)} of {npts}"
+            " points"
+        )
     try:
-        vals = np.array(tokens[:npts * per_point], dtype=np.float64).reshape(npts, per_point)
+        vals = np.array(tokens[: npts * per_point], dtype=np.float64).reshape(npts, per_point)
     except ValueError:
         raise PCDError(f"{name}: ascii data contain a value that is not a number") from None
     arr = np.empty(npts, dtype=packed)
@@ -251,7 +304,11 @@ def _read_ascii(body: bytes, packed: np.dtype, npts: int, name: str) -> np.ndarr
 
 
 def xyz_array(cloud: PCDCloud) -> np.ndarray:
-    """The (..., 3) float32 x, y, z of a PCD cloud; PCDError if it has no float x, y and z fields."""
+    """
+    Return the (..., 3) float32 x, y, z of a PCD cloud.
+
+    PCDError if it has no float x, y and z fields.
+    """
     names = cloud.points.dtype.names or ()
     missing = [a for a in "xyz" if a not in names]
     if missing:
@@ -265,10 +322,16 @@ def xyz_array(cloud: PCDCloud) -> np.ndarray:
 
 
 def pcd_files(path) -> list[str]:
-    """A .pcd file, or the .pcd files of a folder in name order; PCDError if there are none."""
+    """
+    Return a .pcd file, or the .pcd files of a folder in name order.
+
+    PCDError if there are none.
+    """
     path = os.fspath(path)
     if os.path.isdir(path):
-        files = sorted(os.path.join(path, f) for f in os.listdir(path) if f.lower().endswith(".pcd"))
+        files = sorted(
+            os.path.join(path, f) for f in os.listdir(path) if f.lower().endswith(".pcd")
+        )
         if not files:
             raise PCDError(f"{path}: folder holds no .pcd file")
         return files
@@ -281,7 +344,11 @@ _CODES = {"f": "F", "i": "I", "u": "U"}
 
 
 def lzf_store(data: bytes) -> bytes:
-    """Valid LZF data for ``data`` made of literal runs only (no compression; what :func:`write_pcd` uses)."""
+    """
+    Valid LZF data for ``data`` made of literal runs only (no compression.
+
+    what :func:`write_pcd` uses).
+    """
     out = bytearray()
     for i in range(0, len(data), 32):
         chunk = data[i:i + 32]
@@ -290,7 +357,9 @@ def lzf_store(data: bytes) -> bytes:
     return bytes(out)
 
 
-def write_pcd(path, points: np.ndarray, data: str = "binary", viewpoint=(0, 0, 0, 1, 0, 0, 0)) -> None:
+def write_pcd(
+    path, points: np.ndarray, data: str = "binary", viewpoint=(0, 0, 0, 1, 0, 0, 0)
+) -> None:
     """Write a structured array ((N,) or (H, W)) as a PCD v0.7 file (ascii, binary or binary_compressed).
 
     binary_compressed is written with literal LZF runs only (readable by any
@@ -299,7 +368,7 @@ def write_pcd(path, points: np.ndarray, data: str = "binary", viewpoint=(0, 0, 0
     arr = np.asarray(points)
     if arr.dtype.names is None or arr.ndim not in (1, 2):
         raise ValueError("write_pcd expects a structured array of shape (N,) or (H, W)")
-    height, width = (arr.shape if arr.ndim == 2 else (1, arr.shape[0]))
+    height, width = arr.shape if arr.ndim == 2 else (1, arr.shape[0])
     flat = arr.reshape(-1)
     names, sizes, types, counts = [], [], [], []
     for f in arr.dtype.names:
@@ -309,10 +378,12 @@ def write_pcd(path, points: np.ndarray, data: str = "binary", viewpoint=(0, 0, 0
             raise ValueError(f"field {f!r} has unsupported dtype {base}")
         names.append(f), sizes.append(str(base.itemsize)), types.append(_CODES[base.kind])
         counts.append(str(int(np.prod(sub.shape)) if sub.shape else 1))
-    head = ("# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\n"
-            f"FIELDS {' '.join(names)}\nSIZE {' '.join(sizes)}\nTYPE {' '.join(types)}\nCOUNT {' '.join(counts)}\n"
-            f"WIDTH {width}\nHEIGHT {height}\nVIEWPOINT {' '.join(str(v) for v in viewpoint)}\n"
-            f"POINTS {width * height}\nDATA {data}\n").encode("ascii")
+    head = (
+        f"# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS {' '.join(names)}\nSIZE"
+        f" {' '.join(sizes)}\nTYPE {' '.join(types)}\nCOUNT {' '.join(counts)}\nWIDTH"
+        f" {width}\nHEIGHT {height}\nVIEWPOINT {' '.join(str(v) for v in viewpoint)}\nPOINTS"
+        f" {width * height}\nDATA {data}\n"
+    ).encode("ascii")
     le = flat.astype(flat.dtype.newbyteorder("<"))
     if data == "binary":
         body = np.ascontiguousarray(le).tobytes()
@@ -321,10 +392,14 @@ def write_pcd(path, points: np.ndarray, data: str = "binary", viewpoint=(0, 0, 0
         comp = lzf_store(raw)
         body = np.array([len(comp), len(raw)], dtype="<u4").tobytes() + comp
     elif data == "ascii":
-        cols = [np.asarray(flat[f], dtype=np.float64).reshape(len(flat), -1) for f in arr.dtype.names]
+        cols = [
+            np.asarray(flat[f], dtype=np.float64).reshape(len(flat), -1) for f in arr.dtype.names
+        ]
         vals = np.concatenate(cols, axis=1) if cols else np.zeros((len(flat), 0))
-        body = "".join(" ".join(repr(float(v)) if np.isfinite(v) else "nan" for v in row) + "\n"
-                       for row in vals).encode("ascii")
+        body = "".join(
+            " ".join(repr(float(v)) if np.isfinite(v) else "nan" for v in row) + "\n"
+            for row in vals
+        ).encode("ascii")
     else:
         raise ValueError(f"unknown DATA kind {data!r}")
     with open(path, "wb") as fh:

@@ -1,6 +1,8 @@
-"""The shipped real clouds (test/data/real/): what the extractor finds, as tables and pictures.
+"""
+The shipped real clouds (test/data/real/): what the extractor finds, as tables and pictures.
 
-    python -m affordance_ros.perception.real_clouds --plot docs/img      # table + one PNG per cloud
+    python -m affordance_ros.perception.real_clouds --plot docs/img      # table + one PNG per
+    cloud
 
 For every cloud it prints one line per primitive (kind, normal or axis,
 centroid, size, inliers) and, with ``--plot``, writes ``real_<name>.png``: the
@@ -9,6 +11,7 @@ lie on (a pixel belongs to a primitive if it is within the extractor's
 distance threshold of its surface, inside its polygon or height), so the
 result can be checked by eye. No ROS; numpy, the extractor and matplotlib.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -24,17 +27,28 @@ from .pcd import read_pcd, xyz_array
 from .sensor import depth_sigma
 
 REAL = Path(__file__).resolve().parents[2] / "test" / "data" / "real"
-CLOUDS = ("office1.pcd", "milk_cartoon_all_small_clorox.pcd", "frame_20121214T142255.814212.pcd", "five_people.pcd")
+CLOUDS = (
+    "office1.pcd",
+    "milk_cartoon_all_small_clorox.pcd",
+    "frame_20121214T142255.814212.pcd",
+    "five_people.pcd",
+)
 
 
 def label_pixels(xyz: np.ndarray, primitives: list, params, origin=(0.0, 0.0, 0.0)) -> np.ndarray:
-    """(H, W) index into ``primitives`` of the surface each pixel lies on (-1: none; the nearest wins)."""
+    """
+    (H, W) index into ``primitives`` of the surface each pixel lies on (-1: none.
+
+    the nearest wins).
+    """
     shape = xyz.shape[:-1]
     pts = xyz.reshape(-1, 3).astype(np.float64)
     ok = np.all(np.isfinite(pts), axis=1)
     p = pts[ok]
     r = np.linalg.norm(p - np.asarray(origin), axis=1)
-    thr = np.maximum(params.plane_point_threshold, params.plane_noise_sigmas * depth_sigma(params, r))
+    thr = np.maximum(
+        params.plane_point_threshold, params.plane_noise_sigmas * depth_sigma(params, r)
+    )
     best = np.full(len(p), np.inf)
     lab = np.full(len(p), -1, dtype=np.int64)
     for i, prim in enumerate(primitives):
@@ -81,14 +95,23 @@ def colour_image(points: np.ndarray) -> np.ndarray:
 def describe(prim) -> str:
     if prim.kind == "plane":
         n, c = prim.normal, prim.centroid
-        return (f"plane {prim.id}: normal ({n[0]:+.2f}, {n[1]:+.2f}, {n[2]:+.2f}), centroid ({c[0]:+.2f}, "
-                f"{c[1]:+.2f}, {c[2]:+.2f}) m, area {prim.area:.2f} m^2, {prim.inliers} points")
+        return (
+            f"plane {prim.id}: normal ({n[0]:+.2f}, {n[1]:+.2f}, {n[2]:+.2f}), centroid"
+            f" ({c[0]:+.2f}, {c[1]:+.2f}, {c[2]:+.2f}) m, area {prim.area:.2f} m^2, {prim.inliers}"
+            " points"
+        )
     if prim.kind == "cylinder":
         a, c = prim.axis, prim.center
-        return (f"cylinder {prim.id}: radius {100 * prim.radius:.1f} cm, height {100 * prim.height:.0f} cm, axis "
-                f"({a[0]:+.2f}, {a[1]:+.2f}, {a[2]:+.2f}), centre ({c[0]:+.2f}, {c[1]:+.2f}, {c[2]:+.2f}) m")
+        return (
+            f"cylinder {prim.id}: radius {100 * prim.radius:.1f} cm, height"
+            f" {100 * prim.height:.0f} cm, axis ({a[0]:+.2f}, {a[1]:+.2f}, {a[2]:+.2f}), centre"
+            f" ({c[0]:+.2f}, {c[1]:+.2f}, {c[2]:+.2f}) m"
+        )
     c = prim.center
-    return f"sphere {prim.id}: radius {100 * prim.radius:.1f} cm, centre ({c[0]:+.2f}, {c[1]:+.2f}, {c[2]:+.2f}) m"
+    return (
+        f"sphere {prim.id}: radius {100 * prim.radius:.1f} cm, centre ({c[0]:+.2f}, {c[1]:+.2f},"
+        f" {c[2]:+.2f}) m"
+    )
 
 
 def plot(path: Path, points: np.ndarray, xyz: np.ndarray, result, params, title: str) -> None:
@@ -105,20 +128,37 @@ def plot(path: Path, points: np.ndarray, xyz: np.ndarray, result, params, title:
     for i, prim in enumerate(prims):
         m = labels == i
         if np.any(m):
-            col = palette[i % 20] if prim.kind == "plane" else (np.array([1.0, 0.1, 0.1]) if prim.kind == "cylinder"
-                                                                else np.array([1.0, 0.9, 0.0]))
+            col = (
+                palette[i % 20]
+                if prim.kind == "plane"
+                else (
+                    np.array([1.0, 0.1, 0.1])
+                    if prim.kind == "cylinder"
+                    else np.array([1.0, 0.9, 0.0])
+                )
+            )
             over[m] = 0.3 * over[m] + 0.7 * col
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.8))
     ax[0].imshow(rgb)
     ax[0].set_title("colour image")
     ax[1].imshow(over)
-    ax[1].set_title(f"{len(result.planes)} planes, {len(result.cylinders)} cylinders (red), "
-                    f"{len(result.spheres)} spheres (yellow)")
+    ax[1].set_title(
+        f"{len(result.planes)} planes, {len(result.cylinders)} cylinders (red), "
+        f"{len(result.spheres)} spheres (yellow)"
+    )
     for i, prim in enumerate(prims):
         ys, xs = np.nonzero(labels == i)
         if len(xs) > 400:
-            ax[1].text(np.median(xs), np.median(ys), str(prim.id), color="white", fontsize=8, ha="center",
-                       va="center", weight="bold")
+            ax[1].text(
+                np.median(xs),
+                np.median(ys),
+                str(prim.id),
+                color="white",
+                fontsize=8,
+                ha="center",
+                va="center",
+                weight="bold",
+            )
     for a in ax:
         a.set_xticks([]), a.set_yticks([])
     fig.suptitle(title, fontsize=10)
@@ -127,15 +167,19 @@ def plot(path: Path, points: np.ndarray, xyz: np.ndarray, result, params, title:
     plt.close(fig)
 
 
-def run(clouds=CLOUDS, plot_dir=None, overrides=None, folder: Path = REAL, sensor: str = "kinect_v1") -> list[str]:
+def run(
+    clouds=CLOUDS, plot_dir=None, overrides=None, folder: Path = REAL, sensor: str = "kinect_v1"
+) -> list[str]:
     params = load_params(overrides=overrides, sensor=sensor)
     lines = []
     for name in clouds:
         cloud = read_pcd(folder / name)
         xyz = xyz_array(cloud)
         result = PrimitiveExtractor(params, track=False).extract(xyz)
-        lines.append(f"### {name}: {len(result.planes)} planes, {len(result.cylinders)} cylinders, "
-                     f"{len(result.spheres)} spheres")
+        lines.append(
+            f"### {name}: {len(result.planes)} planes, {len(result.cylinders)} cylinders, "
+            f"{len(result.spheres)} spheres"
+        )
         for prim in sorted(result.primitives, key=lambda q: (q.kind, -q.area)):
             lines.append(f"- {describe(prim)}")
         if plot_dir is not None:
@@ -150,9 +194,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("clouds", nargs="*", default=list(CLOUDS), help="file names in test/data/real")
     ap.add_argument("--plot", metavar="DIR", help="write real_<name>.png pictures into DIR")
-    ap.add_argument("--level-pose", action="store_true",
-                    help="print the camera pose that makes each cloud's floor (its largest plane facing up, -y, "
-                         "within 20 deg) the world's z = 0, as pcd_publisher parameters")
+    ap.add_argument(
+        "--level-pose",
+        action="store_true",
+        help=(
+            "print the camera pose that makes each cloud's floor (its largest plane facing up, -y,"
+            " within 20 deg) the world's z = 0, as pcd_publisher parameters"
+        ),
+    )
     args = ap.parse_args(argv)
     if args.level_pose:
         params = load_params(sensor="kinect_v1")
@@ -165,9 +214,12 @@ def main(argv=None) -> int:
             floor = max(up, key=lambda p: p.area)
             t, q = level_camera_pose(floor.normal, floor.offset)
             n = floor.normal
-            print(f"{name}: floor normal ({n[0]:+.3f}, {n[1]:+.3f}, {n[2]:+.3f}), {floor.offset:.3f} m below the "
-                  f"camera, {floor.area:.2f} m^2 -> camera_position:=[{t[0]:.3f}, {t[1]:.3f}, {t[2]:.3f}] "
-                  f"camera_orientation:=[{q[0]:.4f}, {q[1]:.4f}, {q[2]:.4f}, {q[3]:.4f}]")
+            print(
+                f"{name}: floor normal ({n[0]:+.3f}, {n[1]:+.3f}, {n[2]:+.3f}), {floor.offset:.3f}"
+                f" m below the camera, {floor.area:.2f} m^2 -> camera_position:=[{t[0]:.3f},"
+                f" {t[1]:.3f}, {t[2]:.3f}] camera_orientation:=[{q[0]:.4f}, {q[1]:.4f},"
+                f" {q[2]:.4f}, {q[3]:.4f}]"
+            )
         return 0
     print("\n".join(run(args.clouds, args.plot)))
     return 0

@@ -1,4 +1,5 @@
-"""Depth-sensor model: the expected depth error of a point as a function of its range.
+"""
+Depth-sensor model: the expected depth error of a point as a function of its range.
 
 Structured-light (Kinect v1-class) and stereo cameras measure disparity, and
 depth is inversely proportional to it: a fixed disparity error or disparity
@@ -16,6 +17,7 @@ The range is measured from the sensor origin (frame-independent; it is at
 least the depth along the optical axis). Parameters per sensor kind and the
 evidence for them: docs/perception.md, config/sensor_*.yaml.
 """
+
 from __future__ import annotations
 
 import numpy as np

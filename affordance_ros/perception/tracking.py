@@ -1,4 +1,5 @@
-"""Stable primitive ids across frames of the same scene.
+"""
+Stable primitive ids across frames of the same scene.
 
 Each frame's primitives are matched to the tracks of earlier frames, per
 type, by an optimal one-to-one assignment (Hungarian method) over the pairs
@@ -16,6 +17,7 @@ A matched primitive takes the track's id; an unmatched one opens a new track
 with the next unused id (ids are never reused). A track without a match is
 kept for ``max_missed`` frames, so a briefly occluded primitive gets its id back.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -37,8 +39,16 @@ class _Track:
 class PrimitiveTracker:
     """Assigns ids to the primitives of successive frames; see the module docstring."""
 
-    def __init__(self, *, position_tol: float, angle_tol_deg: float, offset_tol: float, radius_tol: float,
-                 max_missed: int, first_id: int = 0):
+    def __init__(
+        self,
+        *,
+        position_tol: float,
+        angle_tol_deg: float,
+        offset_tol: float,
+        radius_tol: float,
+        max_missed: int,
+        first_id: int = 0,
+    ):
         self.position_tol = float(position_tol)
         self.cos_tol = float(np.cos(np.radians(angle_tol_deg)))
         self.angle_tol = float(np.radians(angle_tol_deg))
@@ -50,14 +60,20 @@ class PrimitiveTracker:
 
     @classmethod
     def from_params(cls, params) -> "PrimitiveTracker":
-        return cls(position_tol=params.track_position_tolerance, angle_tol_deg=params.track_angle_tolerance_deg,
-                   offset_tol=params.track_offset_tolerance, radius_tol=params.track_radius_tolerance,
-                   max_missed=params.track_max_missed_frames)
+        return cls(
+            position_tol=params.track_position_tolerance,
+            angle_tol_deg=params.track_angle_tolerance_deg,
+            offset_tol=params.track_offset_tolerance,
+            radius_tol=params.track_radius_tolerance,
+            max_missed=params.track_max_missed_frames,
+        )
 
     def reset(self) -> None:
         self._tracks: list[_Track] = []
         self._next_id = self._first_id
-        self._centroids: dict = {}     # ("centroid" | "frame", id(plane)) -> (plane, value), for the tracks' planes
+        self._centroids: dict = (
+            {}
+        )  # ("centroid" | "frame", id(plane)) -> (plane, value), for the tracks' planes
 
     @property
     def track_count(self) -> int:
@@ -83,7 +99,11 @@ class PrimitiveTracker:
             if not inside:
                 return None
         angle = float(np.arccos(np.clip(cos, -1.0, 1.0)))
-        return angle / self.angle_tol + abs(old.offset - new.offset) / self.offset_tol + dist / self.position_tol
+        return (
+            angle / self.angle_tol
+            + abs(old.offset - new.offset) / self.offset_tol
+            + dist / self.position_tol
+        )
 
     def _cylinder_cost(self, old: Cylinder, new: Cylinder):
         cos = abs(float(np.dot(old.axis, new.axis)))
@@ -92,11 +112,18 @@ class PrimitiveTracker:
         d = new.center - old.center
         along = float(d @ old.axis)
         perp = float(np.linalg.norm(d - along * old.axis))
-        if perp > self.position_tol or abs(along) > 0.5 * max(old.height, new.height) + self.position_tol:
+        if (
+            perp > self.position_tol
+            or abs(along) > 0.5 * max(old.height, new.height) + self.position_tol
+        ):
             return None
         angle = float(np.arccos(np.clip(cos, -1.0, 1.0)))
-        return (angle / self.angle_tol + abs(old.radius - new.radius) / self.radius_tol
-                + perp / self.position_tol + abs(along) / (self.position_tol + 0.5 * max(old.height, new.height)))
+        return (
+            angle / self.angle_tol
+            + abs(old.radius - new.radius) / self.radius_tol
+            + perp / self.position_tol
+            + abs(along) / (self.position_tol + 0.5 * max(old.height, new.height))
+        )
 
     def _sphere_cost(self, old: Sphere, new: Sphere):
         dist = float(np.linalg.norm(old.center - new.center))
@@ -112,12 +139,19 @@ class PrimitiveTracker:
             origin = plane.polygon[0]
             u, v = plane_basis(plane.normal)
             rel = plane.polygon - origin
-            f = self._centroids[key] = (plane, (origin, u, v, np.stack([rel @ u, rel @ v], axis=1)))
+            f = self._centroids[key] = (
+                plane,
+                (origin, u, v, np.stack([rel @ u, rel @ v], axis=1)),
+            )
         return f[1]
 
     def _centroid(self, plane: Plane) -> np.ndarray:
-        """A plane's polygon centroid, computed once per plane: in the update that brings it, and kept while the
-        plane is a track's (the cost of every pair needs it; a track's plane is not recomputed every frame)."""
+        """
+        Return a plane's polygon centroid, computed once per plane.
+
+        In the update that brings it, and kept while the plane is a track's (the cost of every pair
+        needs it; a track's plane is not recomputed every frame).
+        """
         key = ("centroid", id(plane))
         c = self._centroids.get(key)
         if c is None or c[0] is not plane:
@@ -142,14 +176,17 @@ class PrimitiveTracker:
             if cur and olds:
                 cost = np.full((len(olds), len(cur)), _BIG)
                 maybe = np.ones(cost.shape, dtype=bool)
-                if kind == "plane":     # the cheap tests for all pairs at once: normal angle and offset
+                if (
+                    kind == "plane"
+                ):  # the cheap tests for all pairs at once: normal angle and offset
                     n_old = np.array([self._tracks[k].primitive.normal for k in olds])
                     n_new = np.array([p.normal for p in cur])
                     d_old = np.array([self._tracks[k].primitive.offset for k in olds])
                     d_new = np.array([p.offset for p in cur])
-                    maybe = ((n_old @ n_new.T >= self.cos_tol - 1e-12)
-                             & (np.abs(d_old[:, None] - d_new[None, :]) <= self.offset_tol + 1e-12))
-                for a, b in zip(*np.nonzero(maybe)):     # the exact tests (the same ones) on the rest
+                    maybe = (n_old @ n_new.T >= self.cos_tol - 1e-12) & (
+                        np.abs(d_old[:, None] - d_new[None, :]) <= self.offset_tol + 1e-12
+                    )
+                for a, b in zip(*np.nonzero(maybe)):  # the exact tests (the same ones) on the rest
                     c = cost_fn(self._tracks[olds[a]].primitive, cur[b])
                     if c is not None:
                         cost[a, b] = c

@@ -1,4 +1,5 @@
-"""The pilot's console without ROS: what the ``pilot_console`` node translates and checks.
+"""
+The pilot's console without ROS: what the ``pilot_console`` node translates and checks.
 
 * Graph -> Foxglove schemas: a belief grid becomes a ``foxglove.PointCloud``
   coloured by the Fig. 6 mapping (:func:`belief_points`, :func:`belief_cloud`),
@@ -14,6 +15,7 @@
 Imports numpy, the belief core and ``foxglove.messages`` (the foxglove-sdk
 wheel); never rclpy.
 """
+
 from __future__ import annotations
 
 import hmac
@@ -39,8 +41,8 @@ OBSERVATION_SUFFIX = "/observation"
 EXECUTOR_TOPIC = "/pilot/executor"
 EXECUTOR_COMMANDS = ("trigger", "pause", "resume", "stop")
 EVIDENCE = {"a+": (1.0, 0.0), "a-": (0.0, 1.0)}
-QUATERNION_TOLERANCE = 1e-3        # as msg_defs/belief_grid.yaml: closer to unit length is renormalized
-FRAMES = ("", "world")             # poses are in the world frame (there is no tf here)
+QUATERNION_TOLERANCE = 1e-3  # as msg_defs/belief_grid.yaml: closer to unit length is renormalized
+FRAMES = ("", "world")  # poses are in the world frame (there is no tf here)
 MAX_MESSAGE_BYTES = 65536
 
 # JSON schemas advertised to clients (Foxglove's Publish panel and the page use them).
@@ -57,8 +59,8 @@ class ValidateRequest:
     """Ask the executor to validate this pose (-> geometry_msgs/PoseStamped on /affordances/<a>/validate)."""
 
     affordance: str
-    position: tuple          # (x, y, z) metres, world frame
-    quaternion: tuple        # (x, y, z, w), unit
+    position: tuple  # (x, y, z) metres, world frame
+    quaternion: tuple  # (x, y, z, w), unit
 
     @property
     def topic(self) -> str:
@@ -86,9 +88,17 @@ class ExecutorCommand:
 
     @property
     def service(self) -> tuple[str, object]:
-        """(service suffix, request argument): pause and resume are ~/pause with data true / false."""
-        return {"trigger": ("trigger", None), "stop": ("stop", None),
-                "pause": ("pause", True), "resume": ("pause", False)}[self.command]
+        """
+        (service suffix, request argument).
+
+        Pause and resume are ~/pause with data true / false.
+        """
+        return {
+            "trigger": ("trigger", None),
+            "stop": ("stop", None),
+            "pause": ("pause", True),
+            "resume": ("pause", False),
+        }[self.command]
 
 
 @dataclass(frozen=True)
@@ -102,14 +112,15 @@ class Rejection:
 class EvidenceLimits:
     """What a pilot's statement may say, and the spread it gets when it does not say."""
 
-    sigma_pos: float = 0.05            # metres
-    sigma_rot: float = math.pi / 4     # radians
+    sigma_pos: float = 0.05  # metres
+    sigma_rot: float = math.pi / 4  # radians
     max_sigma_pos: float = 2.0
-    min_eta: float = 0.0               # eta must be > min_eta ...
-    max_eta: float = 1.0               # ... and <= max_eta
+    min_eta: float = 0.0  # eta must be > min_eta ...
+    max_eta: float = 1.0  # ... and <= max_eta
 
 
 # --- client messages ---------------------------------------------------------------------------------
+
 
 class _Bad(Exception):
     pass
@@ -148,16 +159,24 @@ def _frame(msg: dict) -> None:
 
 
 def _affordance(topic: str, suffix: str, known) -> str:
-    name = topic[len("/affordances/"): -len(suffix)]
+    name = topic[len("/affordances/"):-len(suffix)]
     if name not in known:
         raise _Bad(f"unknown affordance {name[:60]!r} (known: {', '.join(sorted(known))})")
     return name
 
 
-def parse_client_message(topic: str, data: bytes, affordances, *, encoding: str = "json",
-                         limits: EvidenceLimits = EvidenceLimits(), primitives: dict | None = None,
-                         max_bytes: int = MAX_MESSAGE_BYTES):
-    """A client's message on ``topic`` -> a command, or a :class:`Rejection` (never raises).
+def parse_client_message(
+    topic: str,
+    data: bytes,
+    affordances,
+    *,
+    encoding: str = "json",
+    limits: EvidenceLimits = EvidenceLimits(),
+    primitives: dict | None = None,
+    max_bytes: int = MAX_MESSAGE_BYTES,
+):
+    """
+    Return a client's message on ``topic`` -> a command, or a :class:`Rejection` (never raises).
 
     ``affordances`` are the names a pilot may address (the unimanual ones of the
     hierarchy); ``primitives`` maps primitive ids to primitives, for evidence
@@ -215,21 +234,28 @@ def _evidence(name: str, msg: dict, limits: EvidenceLimits, primitives: dict) ->
         if isinstance(raw, bool) or not isinstance(raw, int) or raw not in primitives:
             raise _Bad("primitive_id is not one of the current primitives")
         pid = int(raw)
-    if "pose" in msg:            # a pose, on the primitive it names if it names one
+    if "pose" in msg:  # a pose, on the primitive it names if it names one
         _frame(msg)
         pos, q = _pose(msg["pose"], "pose")
     elif pid is not None:
         pos, radius = primitive_centre(primitives[pid])
         q = (0.0, 0.0, 0.0, 1.0)
-        if sigma_pos is None:        # the statement covers the primitive
+        if sigma_pos is None:  # the statement covers the primitive
             sigma_pos = float(min(max(radius, limits.sigma_pos), limits.max_sigma_pos))
     else:
         raise _Bad("evidence needs a pose or a primitive_id")
     b, d = EVIDENCE[kind]
     try:
-        obs = SelectiveObservation.create(positions=list(pos), quaternions=list(q), belief=b, disbelief=d, eta=eta,
-                                          sigma_pos=sigma_pos if sigma_pos is not None else limits.sigma_pos,
-                                          sigma_rot=sigma_rot, primitive_id=-1 if pid is None else pid)
+        obs = SelectiveObservation.create(
+            positions=list(pos),
+            quaternions=list(q),
+            belief=b,
+            disbelief=d,
+            eta=eta,
+            sigma_pos=sigma_pos if sigma_pos is not None else limits.sigma_pos,
+            sigma_rot=sigma_rot,
+            primitive_id=-1 if pid is None else pid,
+        )
     except BeliefError as exc:
         raise _Bad(str(exc)) from None
     return Evidence(name, obs, pid)
@@ -242,20 +268,34 @@ def primitive_centre(prim) -> tuple[tuple, float]:
         c = poly.mean(axis=0)
         return tuple(float(v) for v in c), float(np.max(np.linalg.norm(poly - c, axis=1)))
     c = np.asarray(prim.center, dtype=np.float64)
-    r = float(prim.radius) if prim.kind == "sphere" else math.hypot(float(prim.radius), 0.5 * float(prim.height))
+    r = (
+        float(prim.radius)
+        if prim.kind == "sphere"
+        else math.hypot(float(prim.radius), 0.5 * float(prim.height))
+    )
     return tuple(float(v) for v in c), r
 
 
 def request_json(req: ValidateRequest) -> dict:
-    """The JSON form of a validate request (what a client sends; the inverse of parsing)."""
-    return {"header": {"frame_id": "world"},
-            "pose": {"position": dict(zip("xyz", req.position)), "orientation": dict(zip("xyzw", req.quaternion))}}
+    """Return the JSON form of a validate request (what a client sends; the inverse of parsing)."""
+    return {
+        "header": {"frame_id": "world"},
+        "pose": {
+            "position": dict(zip("xyz", req.position)),
+            "orientation": dict(zip("xyzw", req.quaternion)),
+        },
+    }
 
 
 # --- who may connect -------------------------------------------------------------------------------
 
+
 def is_loopback(host: str) -> bool:
-    """True for localhost and loopback addresses; every other host (0.0.0.0 included) needs a token."""
+    """
+    Return True for localhost and loopback addresses.
+
+    every other host (0.0.0.0 included) needs a token.
+    """
     if host in ("localhost", "ip6-localhost"):
         return True
     try:
@@ -269,7 +309,8 @@ class TokenError(ValueError):
 
 
 def load_token(token: str, token_file: str, host: str) -> str:
-    """The token required from clients ('' = none). A file wins over the parameter.
+    """
+    Return the token required from clients ('' = none). A file wins over the parameter.
 
     Bound to a non-loopback host, a token of at least 16 characters is required.
     """
@@ -282,7 +323,10 @@ def load_token(token: str, token_file: str, host: str) -> str:
     if token and (len(token) < 16 or any(c.isspace() for c in token)):
         raise TokenError("the token must be at least 16 characters without white space")
     if not token and not is_loopback(host):
-        raise TokenError(f"bound to {host}, which is not a loopback address: a token (token or token_file) is required")
+        raise TokenError(
+            f"bound to {host}, which is not a loopback address: a token (token or token_file) is"
+            " required"
+        )
     return token
 
 
@@ -309,10 +353,23 @@ def token_ok(expected: str, presented: str | None) -> bool:
 
 # --- graph -> Foxglove -----------------------------------------------------------------------------
 
-BELIEF_DTYPE = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"),
-                         ("blue", "u1"), ("alpha", "u1"), ("belief", "<f4"), ("disbelief", "<f4"),
-                         ("uncertainty", "<f4"), ("primitive_id", "<i4"), ("qx", "<f4"), ("qy", "<f4"),
-                         ("qz", "<f4"), ("qw", "<f4")])
+BELIEF_DTYPE = np.dtype([
+    ("x", "<f4"),
+    ("y", "<f4"),
+    ("z", "<f4"),
+    ("red", "u1"),
+    ("green", "u1"),
+    ("blue", "u1"),
+    ("alpha", "u1"),
+    ("belief", "<f4"),
+    ("disbelief", "<f4"),
+    ("uncertainty", "<f4"),
+    ("primitive_id", "<i4"),
+    ("qx", "<f4"),
+    ("qy", "<f4"),
+    ("qz", "<f4"),
+    ("qw", "<f4"),
+])
 XYZ_DTYPE = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4")])
 
 
@@ -326,7 +383,11 @@ def belief_points(grid: BeliefGrid) -> np.ndarray:
         rgb = np.rint(belief_colors(grid.masses) * 255.0).astype(np.uint8)
         out["red"], out["green"], out["blue"] = rgb[:, 0], rgb[:, 1], rgb[:, 2]
     out["alpha"] = 255
-    out["belief"], out["disbelief"], out["uncertainty"] = grid.belief, grid.disbelief, grid.uncertainty
+    out["belief"], out["disbelief"], out["uncertainty"] = (
+        grid.belief,
+        grid.disbelief,
+        grid.uncertainty,
+    )
     out["primitive_id"] = grid.poses.primitive_ids
     q = grid.poses.quaternions[:, 0, :]
     out["qx"], out["qy"], out["qz"], out["qw"] = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
@@ -337,8 +398,12 @@ def _fields(dtype: np.dtype):
     from foxglove.messages import PackedElementField, PackedElementFieldNumericType as T
 
     kinds = {"f4": T.Float32, "f8": T.Float64, "u1": T.Uint8, "i4": T.Int32, "u4": T.Uint32}
-    return [PackedElementField(name=name, offset=dtype.fields[name][1], type=kinds[dtype.fields[name][0].str[1:]])
-            for name in dtype.names]
+    return [
+        PackedElementField(
+            name=name, offset=dtype.fields[name][1], type=kinds[dtype.fields[name][0].str[1:]]
+        )
+        for name in dtype.names
+    ]
 
 
 def _timestamp(stamp_ns: int):
@@ -351,10 +416,17 @@ def packed_cloud(points: np.ndarray, frame_id: str, stamp_ns: int):
     """A ``foxglove.PointCloud`` of a structured array (fields from its dtype, stride its itemsize)."""
     from foxglove.messages import Pose, PointCloud, Quaternion, Vector3
 
-    return PointCloud(timestamp=_timestamp(stamp_ns), frame_id=frame_id,
-                      pose=Pose(position=Vector3(x=0.0, y=0.0, z=0.0), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
-                      point_stride=points.dtype.itemsize, fields=_fields(points.dtype),
-                      data=np.ascontiguousarray(points).tobytes())
+    return PointCloud(
+        timestamp=_timestamp(stamp_ns),
+        frame_id=frame_id,
+        pose=Pose(
+            position=Vector3(x=0.0, y=0.0, z=0.0),
+            orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
+        ),
+        point_stride=points.dtype.itemsize,
+        fields=_fields(points.dtype),
+        data=np.ascontiguousarray(points).tobytes(),
+    )
 
 
 def belief_cloud(grid: BeliefGrid, frame_id: str = "world", stamp_ns: int = 0):
@@ -400,10 +472,26 @@ def entity_id(prim) -> str:
 
 
 def scene_update(primitives, frame_id: str = "world", stamp_ns: int = 0):
-    """A ``foxglove.SceneUpdate``: delete all, then one entity per primitive (id ``<kind>/<id>``)."""
-    from foxglove.messages import (Color, CylinderPrimitive, KeyValuePair, Point3, Pose, Quaternion, SceneEntity,
-                                   SceneEntityDeletion, SceneEntityDeletionType, SceneUpdate, SpherePrimitive,
-                                   TriangleListPrimitive, Vector3)
+    """
+    Return a ``foxglove.SceneUpdate``.
+
+    Delete all, then one entity per primitive (id ``<kind>/<id>``).
+    """
+    from foxglove.messages import (
+        Color,
+        CylinderPrimitive,
+        KeyValuePair,
+        Point3,
+        Pose,
+        Quaternion,
+        SceneEntity,
+        SceneEntityDeletion,
+        SceneEntityDeletionType,
+        SceneUpdate,
+        SpherePrimitive,
+        TriangleListPrimitive,
+        Vector3,
+    )
 
     colors = _kind_colors()
     ts = _timestamp(stamp_ns)
@@ -416,32 +504,60 @@ def scene_update(primitives, frame_id: str = "world", stamp_ns: int = 0):
             poly = np.asarray(p.polygon, dtype=np.float64)
             pts = [Point3(x=float(v[0]), y=float(v[1]), z=float(v[2])) for v in poly]
             idx = [i for k in range(1, len(pts) - 1) for i in (0, k, k + 1)]
-            kw["triangles"] = [TriangleListPrimitive(pose=_identity_pose(), points=pts, color=color, indices=idx)]
+            kw["triangles"] = [
+                TriangleListPrimitive(pose=_identity_pose(), points=pts, color=color, indices=idx)
+            ]
         elif p.kind == "cylinder":
             qx, qy, qz, qw = _quaternion_z_to(p.axis)
             c = np.asarray(p.center, dtype=np.float64)
-            pose = Pose(position=Vector3(x=float(c[0]), y=float(c[1]), z=float(c[2])),
-                        orientation=Quaternion(x=qx, y=qy, z=qz, w=qw))
+            pose = Pose(
+                position=Vector3(x=float(c[0]), y=float(c[1]), z=float(c[2])),
+                orientation=Quaternion(x=qx, y=qy, z=qz, w=qw),
+            )
             d = 2.0 * float(p.radius)
-            kw["cylinders"] = [CylinderPrimitive(pose=pose, size=Vector3(x=d, y=d, z=float(p.height)),
-                                                 bottom_scale=1.0, top_scale=1.0, color=color)]
+            kw["cylinders"] = [
+                CylinderPrimitive(
+                    pose=pose,
+                    size=Vector3(x=d, y=d, z=float(p.height)),
+                    bottom_scale=1.0,
+                    top_scale=1.0,
+                    color=color,
+                )
+            ]
         elif p.kind == "sphere":
             c = np.asarray(p.center, dtype=np.float64)
-            pose = Pose(position=Vector3(x=float(c[0]), y=float(c[1]), z=float(c[2])),
-                        orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
+            pose = Pose(
+                position=Vector3(x=float(c[0]), y=float(c[1]), z=float(c[2])),
+                orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
+            )
             d = 2.0 * float(p.radius)
             kw["spheres"] = [SpherePrimitive(pose=pose, size=Vector3(x=d, y=d, z=d), color=color)]
         else:
             continue
-        entities.append(SceneEntity(timestamp=ts, frame_id=frame_id, id=entity_id(p),
-                                    metadata=[KeyValuePair(key="kind", value=p.kind),
-                                              KeyValuePair(key="primitive_id", value=str(p.id))], **kw))
-    return SceneUpdate(deletions=[SceneEntityDeletion(timestamp=ts, type=SceneEntityDeletionType.All, id="")],
-                       entities=entities)
+        entities.append(
+            SceneEntity(
+                timestamp=ts,
+                frame_id=frame_id,
+                id=entity_id(p),
+                metadata=[
+                    KeyValuePair(key="kind", value=p.kind),
+                    KeyValuePair(key="primitive_id", value=str(p.id)),
+                ],
+                **kw,
+            )
+        )
+    return SceneUpdate(
+        deletions=[SceneEntityDeletion(timestamp=ts, type=SceneEntityDeletionType.All, id="")],
+        entities=entities,
+    )
 
 
 def primitives_json(primitives) -> dict:
-    """The primitives as plain JSON for the pilot page (/pilot/primitives): what it draws and picks."""
+    """
+    Return the primitives as plain JSON for the pilot page (/pilot/primitives).
+
+    What it draws and picks.
+    """
     out = []
     for p in primitives:
         e = {"kind": p.kind, "id": int(p.id)}
@@ -461,18 +577,39 @@ def primitives_json(primitives) -> dict:
 def _identity_pose():
     from foxglove.messages import Pose, Quaternion, Vector3
 
-    return Pose(position=Vector3(x=0.0, y=0.0, z=0.0), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
+    return Pose(
+        position=Vector3(x=0.0, y=0.0, z=0.0), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+    )
 
 
 # --- status ----------------------------------------------------------------------------------------
 
+
 def diagnostics_json(stamp_ns: int, statuses) -> dict:
-    """A DiagnosticArray as JSON; ``statuses`` are (level, name, message, hardware_id, {key: value})."""
-    return {"header": {"stamp": {"sec": int(stamp_ns // 1_000_000_000), "nanosec": int(stamp_ns % 1_000_000_000)},
-                       "frame_id": ""},
-            "status": [{"level": int(level), "name": name, "message": message, "hardware_id": hw,
-                        "values": [{"key": str(k), "value": str(v)} for k, v in values.items()]}
-                       for level, name, message, hw, values in statuses]}
+    """
+    Return a DiagnosticArray as JSON.
+
+    ``statuses`` are (level, name, message, hardware_id, {key: value}).
+    """
+    return {
+        "header": {
+            "stamp": {
+                "sec": int(stamp_ns // 1_000_000_000),
+                "nanosec": int(stamp_ns % 1_000_000_000),
+            },
+            "frame_id": "",
+        },
+        "status": [
+            {
+                "level": int(level),
+                "name": name,
+                "message": message,
+                "hardware_id": hw,
+                "values": [{"key": str(k), "value": str(v)} for k, v in values.items()],
+            }
+            for level, name, message, hw, values in statuses
+        ],
+    }
 
 
 def primitive_uncertainty(grid: BeliefGrid) -> dict[int, float]:
@@ -488,34 +625,67 @@ def primitive_uncertainty(grid: BeliefGrid) -> dict[int, float]:
 
 @dataclass
 class Summary:
-    """The page's status line: what the robot does, its last outcome, observations so far, uncertainty."""
+    """
+    The page's status line.
 
-    executor: dict = field(default_factory=dict)       # the executor's status key-values
-    observations: dict = field(default_factory=dict)   # affordance -> observation messages seen
+    What the robot does, its last outcome, observations so far, uncertainty.
+    """
+
+    executor: dict = field(default_factory=dict)  # the executor's status key-values
+    observations: dict = field(default_factory=dict)  # affordance -> observation messages seen
     pilot_observations: int = 0
-    uncertainty: dict = field(default_factory=dict)    # affordance -> {primitive id: max m(X)}
+    uncertainty: dict = field(default_factory=dict)  # affordance -> {primitive id: max m(X)}
     last_rejection: str = ""
 
     def to_json(self) -> dict:
-        return {"state": self.executor.get("state", "unknown"), "last_outcome": self.executor.get("last_outcome", ""),
-                "executor": dict(self.executor), "observations": dict(self.observations),
-                "pilot_observations": self.pilot_observations,
-                "uncertainty": {a: {str(k): round(v, 4) for k, v in u.items()} for a, u in self.uncertainty.items()},
-                "last_rejection": self.last_rejection}
+        return {
+            "state": self.executor.get("state", "unknown"),
+            "last_outcome": self.executor.get("last_outcome", ""),
+            "executor": dict(self.executor),
+            "observations": dict(self.observations),
+            "pilot_observations": self.pilot_observations,
+            "uncertainty": {
+                a: {str(k): round(v, 4) for k, v in u.items()} for a, u in self.uncertainty.items()
+            },
+            "last_rejection": self.last_rejection,
+        }
 
 
 CLIENT_SCHEMAS = {
     POSE_STAMPED_SCHEMA: {
-        "type": "object", "properties": {
+        "type": "object",
+        "properties": {
             "header": {"type": "object", "properties": {"frame_id": {"type": "string"}}},
-            "pose": {"type": "object", "properties": {
-                "position": {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}},
-                "orientation": {"type": "object", "properties": {k: {"type": "number"} for k in "xyzw"}}}}}},
+            "pose": {
+                "type": "object",
+                "properties": {
+                    "position": {
+                        "type": "object",
+                        "properties": {k: {"type": "number"} for k in "xyz"},
+                    },
+                    "orientation": {
+                        "type": "object",
+                        "properties": {k: {"type": "number"} for k in "xyzw"},
+                    },
+                },
+            },
+        },
+    },
     EVIDENCE_SCHEMA: {
-        "type": "object", "properties": {
-            "evidence": {"type": "string", "enum": list(EVIDENCE)}, "eta": {"type": "number"},
-            "pose": {"type": "object"}, "primitive_id": {"type": "integer"},
-            "sigma_pos": {"type": "number"}, "sigma_rot": {"type": "number"}}, "required": ["evidence", "eta"]},
-    EXECUTOR_SCHEMA: {"type": "object", "properties": {"command": {"type": "string", "enum": list(EXECUTOR_COMMANDS)}},
-                      "required": ["command"]},
+        "type": "object",
+        "properties": {
+            "evidence": {"type": "string", "enum": list(EVIDENCE)},
+            "eta": {"type": "number"},
+            "pose": {"type": "object"},
+            "primitive_id": {"type": "integer"},
+            "sigma_pos": {"type": "number"},
+            "sigma_rot": {"type": "number"},
+        },
+        "required": ["evidence", "eta"],
+    },
+    EXECUTOR_SCHEMA: {
+        "type": "object",
+        "properties": {"command": {"type": "string", "enum": list(EXECUTOR_COMMANDS)}},
+        "required": ["command"],
+    },
 }

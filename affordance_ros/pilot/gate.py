@@ -1,4 +1,5 @@
-"""The console's front door: one port for the pilot, a token check, a relay to the Foxglove server.
+"""
+The console's front door: one port for the pilot, a token check, a relay to the Foxglove server.
 
 foxglove-sdk's server has no hook to refuse a connection, so it listens on
 127.0.0.1 at a free port only, and this gate (``websockets``, asyncio, in its
@@ -16,6 +17,7 @@ own thread) listens where the pilot connects:
 
 ROS-free.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -35,7 +37,11 @@ COOKIE = "pilot_token"
 
 
 def default_page_dir() -> Path | None:
-    """The built pilot page (web/dist, made by scripts/setup_env.sh; share/affordance_ros/web/dist when installed)."""
+    """
+    Return the built pilot page (web/dist, made by scripts/setup_env.sh.
+
+    share/affordance_ros/web/dist when installed).
+    """
     from ..paths import share_dir
 
     d = share_dir() / "web" / "dist"
@@ -52,14 +58,28 @@ def _cookie_token(headers) -> str | None:
 
 
 def offered_subprotocols(headers) -> list[str]:
-    return [p.strip() for raw in headers.get_all("Sec-WebSocket-Protocol") for p in raw.split(",") if p.strip()]
+    return [
+        p.strip()
+        for raw in headers.get_all("Sec-WebSocket-Protocol")
+        for p in raw.split(",")
+        if p.strip()
+    ]
 
 
 class Gate:
     """Token check + HTTP for the page + WebSocket relay to ``ws://127.0.0.1:<upstream_port>``."""
 
-    def __init__(self, host: str, port: int, upstream_port: int, token: str = "", *, static_dir: str | None = None,
-                 on_event: Callable[[str, str], None] | None = None, max_client_message: int = 1 << 20):
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        upstream_port: int,
+        token: str = "",
+        *,
+        static_dir: str | None = None,
+        on_event: Callable[[str, str], None] | None = None,
+        max_client_message: int = 1 << 20,
+    ):
         self.host, self.requested_port, self.upstream_port = host, int(port), int(upstream_port)
         self._token = token
         self.static_dir = Path(static_dir).resolve() if static_dir else None
@@ -73,7 +93,8 @@ class Gate:
         self._thread: threading.Thread | None = None
         self._ready = threading.Event()
         self._error: BaseException | None = None
-        # websockets logs failed handshakes with the request line (which may carry the token): keep it quiet.
+        # websockets logs failed handshakes with the request line (which may carry the token): keep
+        # it quiet.
         for name in ("websockets", "websockets.server", "websockets.client"):
             logging.getLogger(name).setLevel(logging.CRITICAL)
 
@@ -97,7 +118,7 @@ class Gate:
         self._loop = asyncio.new_event_loop()
         try:
             self._loop.run_until_complete(self._main())
-        except BaseException as exc:   # bind errors end up here before ready is set
+        except BaseException as exc:  # bind errors end up here before ready is set
             self._error = exc
             self._ready.set()
         finally:
@@ -106,9 +127,16 @@ class Gate:
     async def _main(self) -> None:
         from websockets.asyncio.server import serve
 
-        async with serve(self._relay, self.host, self.requested_port, process_request=self._process_request,
-                         select_subprotocol=self._select_subprotocol, compression=None,
-                         max_size=self.max_client_message, ping_interval=None) as server:
+        async with serve(
+            self._relay,
+            self.host,
+            self.requested_port,
+            process_request=self._process_request,
+            select_subprotocol=self._select_subprotocol,
+            compression=None,
+            max_size=self.max_client_message,
+            ping_interval=None,
+        ) as server:
             self._server = server
             self.port = next(iter(server.sockets)).getsockname()[1]
             self._ready.set()
@@ -124,11 +152,15 @@ class Gate:
             self.refused += 1
             peer = connection.remote_address[0] if connection.remote_address else "?"
             self.on_event("warning", f"refused a connection from {peer}: missing or wrong token")
-            return connection.respond(http.HTTPStatus.UNAUTHORIZED, "401: this console needs its token\n")
+            return connection.respond(
+                http.HTTPStatus.UNAUTHORIZED, "401: this console needs its token\n"
+            )
         if request.headers.get("Upgrade", "").lower() == "websocket":
             if not any(p in SUBPROTOCOLS for p in offered_subprotocols(request.headers)):
-                return connection.respond(http.HTTPStatus.BAD_REQUEST,
-                                          f"400: offer one of the subprotocols {', '.join(SUBPROTOCOLS)}\n")
+                return connection.respond(
+                    http.HTTPStatus.BAD_REQUEST,
+                    f"400: offer one of the subprotocols {', '.join(SUBPROTOCOLS)}\n",
+                )
             return None
         return self._static(connection, request)
 
@@ -138,7 +170,9 @@ class Gate:
 
         path = urllib.parse.urlsplit(request.path).path
         if self.static_dir is None:
-            return connection.respond(http.HTTPStatus.NOT_FOUND, "404: no page is served (static_dir is empty)\n")
+            return connection.respond(
+                http.HTTPStatus.NOT_FOUND, "404: no page is served (static_dir is empty)\n"
+            )
         rel = "index.html" if path in ("", "/") else urllib.parse.unquote(path).lstrip("/")
         target = (self.static_dir / rel).resolve()
         if self.static_dir not in target.parents or not target.is_file():
@@ -147,9 +181,15 @@ class Gate:
         ctype = mimetypes.guess_type(target.name)[0] or "application/octet-stream"
         if target.suffix in (".js", ".mjs"):
             ctype = "text/javascript"
-        headers = Headers([("Content-Type", ctype), ("Content-Length", str(len(body))), ("Cache-Control", "no-store")])
+        headers = Headers([
+            ("Content-Type", ctype),
+            ("Content-Length", str(len(body))),
+            ("Cache-Control", "no-store"),
+        ])
         if self._token:
-            headers["Set-Cookie"] = f"{COOKIE}={urllib.parse.quote(self._token)}; HttpOnly; SameSite=Strict; Path=/"
+            headers["Set-Cookie"] = (
+                f"{COOKIE}={urllib.parse.quote(self._token)}; HttpOnly; SameSite=Strict; Path=/"
+            )
         return Response(200, "OK", headers, body)
 
     @staticmethod
@@ -166,8 +206,15 @@ class Gate:
 
         self.relayed += 1
         try:
-            async with connect(f"ws://127.0.0.1:{self.upstream_port}", subprotocols=[UPSTREAM_SUBPROTOCOL],
-                               max_size=None, compression=None, ping_interval=None, open_timeout=5) as server:
+            async with connect(
+                f"ws://127.0.0.1:{self.upstream_port}",
+                subprotocols=[UPSTREAM_SUBPROTOCOL],
+                max_size=None,
+                compression=None,
+                ping_interval=None,
+                open_timeout=5,
+            ) as server:
+
                 async def pump(src, dst):
                     try:
                         async for frame in src:
@@ -175,9 +222,14 @@ class Gate:
                     except ConnectionClosed:
                         pass
 
-                tasks = [asyncio.create_task(pump(client, server)), asyncio.create_task(pump(server, client))]
+                tasks = [
+                    asyncio.create_task(pump(client, server)),
+                    asyncio.create_task(pump(server, client)),
+                ]
                 await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
                 for t in tasks:
                     t.cancel()
         except (OSError, asyncio.TimeoutError) as exc:
-            self.on_event("error", f"the Foxglove server cannot be reached: {exc.__class__.__name__}")
+            self.on_event(
+                "error", f"the Foxglove server cannot be reached: {exc.__class__.__name__}"
+            )

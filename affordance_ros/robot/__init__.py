@@ -1,4 +1,7 @@
-"""The robot apart from any simulator: what a real ARMAR-III / ARMAR-4 driver shares with the simulation.
+"""
+The robot apart from any simulator.
+
+What a real ARMAR-III / ARMAR-4 driver shares with the simulation.
 
 Modules (each imported on its own; this package loads nothing at import)
 -------
@@ -8,7 +11,8 @@ Modules (each imported on its own; this package loads nothing at import)
 * :mod:`.reach` -- ARMAR-III base placement in front of a target + arm IK.
 * :mod:`.capability` -- builds the reach (capability) map of an arm with that planner.
 * :mod:`.skills` -- joint trajectories from poses (Cartesian lines, grasp approach, foot press).
-* :mod:`.trajectory` -- :class:`~.trajectory.TrajectoryPoint` and :class:`~.trajectory.JointStates`,
+* :mod:`.trajectory` -- :class:`~.trajectory.TrajectoryPoint` and
+  :class:`~.trajectory.JointStates`,
   what the executor sends to a driver and reads back.
 
 ``affordance_ros.sim`` depends on this package, never the reverse (test/test_package_layers.py).

@@ -1,4 +1,5 @@
-"""Kinematics of the simulated robots, on Pinocchio (``import pinocchio``).
+"""
+Kinematics of the simulated robots, on Pinocchio (``import pinocchio``).
 
 Used by the simulation (camera and TCP frames, ground-truth reachability)
 and, later, by the validation node (grasp and foot poses). Pure numpy +
@@ -12,6 +13,7 @@ Pinocchio, no PyBullet and no ROS.
 * Extra frames (camera and sole frames of ARMAR-4, which its URDF lacks) are
   added as Pinocchio operational frames from ``parent link + xyz + rpy``.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,16 +25,24 @@ import pinocchio as pin
 
 from ..core import quaternion as quat
 
-
 # ---------------------------------------------------------------- pose helpers
+
 
 def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """URDF convention: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(roll),
+        math.sin(roll),
+        math.cos(pitch),
+        math.sin(pitch),
+        math.cos(yaw),
+        math.sin(yaw),
+    )
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
 
 
 def make_pose(xyz=(0.0, 0.0, 0.0), rotation=None) -> np.ndarray:
@@ -71,16 +81,17 @@ def pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
 
 # ---------------------------------------------------------------- results
 
+
 @dataclass
 class IKResult:
     """Outcome of :meth:`Kinematics.solve_ik`. ``q`` holds every joint of the model."""
 
     q: dict
     success: bool
-    position_error: float           # m
-    rotation_error: float           # rad
+    position_error: float  # m
+    rotation_error: float  # rad
     iterations: int
-    joints: list = field(default_factory=list)   # the joints the solver moved
+    joints: list = field(default_factory=list)  # the joints the solver moved
 
 
 @dataclass
@@ -91,7 +102,7 @@ class BasePlacement:
     y: float
     yaw: float
     ik: IKResult | None
-    standoff: float                 # horizontal distance base centre -> target along the approach, m
+    standoff: float  # horizontal distance base centre -> target along the approach, m
 
     @property
     def success(self) -> bool:
@@ -100,8 +111,10 @@ class BasePlacement:
 
 # ---------------------------------------------------------------- the model
 
+
 class Kinematics:
-    """Forward and inverse kinematics of one robot model.
+    """
+    Forward and inverse kinematics of one robot model.
 
     Parameters
     ----------
@@ -114,18 +127,29 @@ class Kinematics:
         planar base joints are part of the model).
     """
 
-    def __init__(self, urdf_path, extra_frames: Mapping[str, Mapping] | None = None,
-                 base_pose: np.ndarray | None = None):
+    def __init__(
+        self,
+        urdf_path,
+        extra_frames: Mapping[str, Mapping] | None = None,
+        base_pose: np.ndarray | None = None,
+    ):
         self.urdf_path = str(urdf_path)
         self.model = pin.buildModelFromUrdf(self.urdf_path)
         if self.model.nq != self.model.nv:
-            raise ValueError(f"{urdf_path}: only 1-DOF joints are supported (nq={self.model.nq}, nv={self.model.nv})")
+            raise ValueError(
+                f"{urdf_path}: only 1-DOF joints are supported (nq={self.model.nq},"
+                f" nv={self.model.nv})"
+            )
         for name, spec in (extra_frames or {}).items():
-            self.add_frame(name, spec["parent"], spec.get("xyz", (0, 0, 0)), spec.get("rpy", (0, 0, 0)))
+            self.add_frame(
+                name, spec["parent"], spec.get("xyz", (0, 0, 0)), spec.get("rpy", (0, 0, 0))
+            )
         self.data = self.model.createData()
         self.base_pose = np.eye(4) if base_pose is None else np.asarray(base_pose, dtype=float)
         self.joint_names: list[str] = [self.model.names[i] for i in range(1, self.model.njoints)]
-        self._index = {n: self.model.joints[self.model.getJointId(n)].idx_q for n in self.joint_names}
+        self._index = {
+            n: self.model.joints[self.model.getJointId(n)].idx_q for n in self.joint_names
+        }
         lo = np.array(self.model.lowerPositionLimit, dtype=float)
         hi = np.array(self.model.upperPositionLimit, dtype=float)
         self.lower, self.upper = lo, hi
@@ -148,7 +172,10 @@ class Kinematics:
 
     def joint_limits(self, names: Iterable[str] | None = None) -> dict[str, tuple[float, float]]:
         names = self.joint_names if names is None else list(names)
-        return {n: (float(self.lower[self._index[n]]), float(self.upper[self._index[n]])) for n in names}
+        return {
+            n: (float(self.lower[self._index[n]]), float(self.upper[self._index[n]]))
+            for n in names
+        }
 
     def q_vector(self, q: Mapping[str, float] | np.ndarray | None = None) -> np.ndarray:
         """Full configuration vector from a name -> value mapping (missing joints: neutral)."""
@@ -184,11 +211,25 @@ class Kinematics:
 
     # -- inverse kinematics
 
-    def solve_ik(self, frame: str, target: np.ndarray, joints: Sequence[str], q0=None, *,
-                 position_only: bool = False, rotation_weight: float = 0.5, damping: float = 0.05,
-                 max_iterations: int = 200, max_step: float = 0.2, position_tolerance: float = 0.005,
-                 rotation_tolerance: float = 0.05, limit_margin: float = 1e-3, free_yaw: bool = False) -> IKResult:
-        """Damped-least-squares IK of ``frame`` to the world pose ``target``, moving only ``joints``.
+    def solve_ik(
+        self,
+        frame: str,
+        target: np.ndarray,
+        joints: Sequence[str],
+        q0=None,
+        *,
+        position_only: bool = False,
+        rotation_weight: float = 0.5,
+        damping: float = 0.05,
+        max_iterations: int = 200,
+        max_step: float = 0.2,
+        position_tolerance: float = 0.005,
+        rotation_tolerance: float = 0.05,
+        limit_margin: float = 1e-3,
+        free_yaw: bool = False,
+    ) -> IKResult:
+        """
+        Damped-least-squares IK of ``frame`` to the world pose ``target``, moving only ``joints``.
 
         Each iteration solves ``dq = J^T (J J^T + damping^2 I)^-1 e`` for the
         6-D error ``e`` (frame-local log map; rotation rows scaled by
@@ -216,8 +257,13 @@ class Kinematics:
         rows = slice(0, 3) if position_only else slice(0, 6)
         z_des = oMdes.rotation[:, 2]
 
-        def tilt(oMf) -> float:      # angle between the frame's z axis and the target's
-            return float(np.arctan2(np.linalg.norm(np.cross(oMf.rotation[:, 2], z_des)), oMf.rotation[:, 2] @ z_des))
+        def tilt(oMf) -> float:  # angle between the frame's z axis and the target's
+            return float(
+                np.arctan2(
+                    np.linalg.norm(np.cross(oMf.rotation[:, 2], z_des)), oMf.rotation[:, 2] @ z_des
+                )
+            )
+
         it = 0
         pos_err = rot_err = float("inf")
         for it in range(1, max_iterations + 1):
@@ -227,23 +273,28 @@ class Kinematics:
             err6 = pin.log6(oMf.actInv(oMdes)).vector
             pos_err = float(np.linalg.norm(oMdes.translation - oMf.translation))
             if free_yaw:
-                # only the tilt counts: the rotation taking the frame's z onto the target's, in the frame
+                # only the tilt counts: the rotation taking the frame's z onto the target's, in the
+                # frame
                 zf = oMf.rotation[:, 2]
                 axis = np.cross(zf, z_des)
                 s_ = float(np.linalg.norm(axis))
                 ang = tilt(oMf)
                 err6 = err6.copy()
-                err6[:3] = oMf.rotation.T @ (oMdes.translation - oMf.translation)   # no yaw coupling
+                err6[:3] = oMf.rotation.T @ (
+                    oMdes.translation - oMf.translation
+                )  # no yaw coupling
                 err6[3:] = oMf.rotation.T @ (axis / s_ * ang) if s_ > 1e-12 else 0.0
                 rot_err = ang
             else:
                 rot_err = float(np.linalg.norm(err6[3:]))
             if pos_err < position_tolerance and (position_only or rot_err < rotation_tolerance):
                 break
-            J = pin.computeFrameJacobian(self.model, self.data, v, fid, pin.ReferenceFrame.LOCAL)[:, cols]
+            J = pin.computeFrameJacobian(self.model, self.data, v, fid, pin.ReferenceFrame.LOCAL)[
+                :, cols
+            ]
             e = (w * err6)[rows]
             Jw = (w[:, None] * J)[rows]
-            dq = Jw.T @ np.linalg.solve(Jw @ Jw.T + damping ** 2 * np.eye(Jw.shape[0]), e)
+            dq = Jw.T @ np.linalg.solve(Jw @ Jw.T + damping**2 * np.eye(Jw.shape[0]), e)
             n = float(np.max(np.abs(dq))) if dq.size else 0.0
             if n > max_step:
                 dq *= max_step / n
@@ -252,13 +303,31 @@ class Kinematics:
             pin.framesForwardKinematics(self.model, self.data, v)
             oMf = self.data.oMf[fid]
             pos_err = float(np.linalg.norm(oMdes.translation - oMf.translation))
-            rot_err = tilt(oMf) if free_yaw else float(np.linalg.norm(pin.log3(oMf.rotation.T @ oMdes.rotation)))
+            rot_err = (
+                tilt(oMf)
+                if free_yaw
+                else float(np.linalg.norm(pin.log3(oMf.rotation.T @ oMdes.rotation)))
+            )
         ok = pos_err < position_tolerance and (position_only or rot_err < rotation_tolerance)
-        return IKResult(q=self.q_dict(v), success=bool(ok), position_error=pos_err,
-                        rotation_error=rot_err, iterations=it, joints=list(joints))
+        return IKResult(
+            q=self.q_dict(v),
+            success=bool(ok),
+            position_error=pos_err,
+            rotation_error=rot_err,
+            iterations=it,
+            joints=list(joints),
+        )
 
-    def solve_ik_multistart(self, frame: str, target: np.ndarray, joints: Sequence[str], q0=None,
-                            restarts: int = 3, seed: int = 0, **kw) -> IKResult:
+    def solve_ik_multistart(
+        self,
+        frame: str,
+        target: np.ndarray,
+        joints: Sequence[str],
+        q0=None,
+        restarts: int = 3,
+        seed: int = 0,
+        **kw,
+    ) -> IKResult:
         """:meth:`solve_ik` from ``q0`` and then from random in-limit starts; the best result."""
         rng = np.random.default_rng(seed)
         best = self.solve_ik(frame, target, joints, q0, **kw)
@@ -271,12 +340,16 @@ class Kinematics:
             lo, hi = self.lower[idx], self.upper[idx]
             v[idx] = rng.uniform(lo, hi) * 0.8 + 0.1 * (lo + hi)
             r = self.solve_ik(frame, target, joints, v, **kw)
-            if (r.success, -r.position_error - 0.1 * r.rotation_error) > (best.success, -best.position_error - 0.1 * best.rotation_error):
+            if (
+                (r.success, -r.position_error - 0.1 * r.rotation_error)
+                > (best.success, -best.position_error - 0.1 * best.rotation_error)
+            ):
                 best = r
         return best
 
-    def random_configuration(self, rng: np.random.Generator, joints: Sequence[str] | None = None,
-                             margin: float = 0.0) -> dict[str, float]:
+    def random_configuration(
+        self, rng: np.random.Generator, joints: Sequence[str] | None = None, margin: float = 0.0
+    ) -> dict[str, float]:
         joints = self.joint_names if joints is None else joints
         out = {}
         for j in joints:

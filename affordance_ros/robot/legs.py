@@ -1,4 +1,5 @@
-"""Legs of a fixed-pelvis legged robot (ARMAR-4): flat-foot IK, foot outlines, centre-of-mass margin.
+"""
+Legs of a fixed-pelvis legged robot (ARMAR-4): flat-foot IK, foot outlines, centre-of-mass margin.
 
 Pure numpy + Pinocchio (no PyBullet, no ROS). A foot press lifts one sole
 and sets it down flat on a surface while the other foot stands on the floor.
@@ -15,6 +16,7 @@ and sets it down flat on a surface while the other foot stands on the floor.
   robot standing on one foot needs this margin positive (plus the dynamics a
   static check ignores).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -39,15 +41,25 @@ class Foot:
     @classmethod
     def from_config(cls, cfg: Mapping | None) -> "Foot":
         cfg = cfg or {}
-        return cls(float(cfg.get("length", 0.23)), float(cfg.get("width", 0.126)),
-                   tuple(float(v) for v in cfg.get("offset", (0.0, 0.0))))
+        return cls(
+            float(cfg.get("length", 0.23)),
+            float(cfg.get("width", 0.126)),
+            tuple(float(v) for v in cfg.get("offset", (0.0, 0.0))),
+        )
 
     def corners(self, T_sole: np.ndarray) -> np.ndarray:
         """(4, 2) floor projection of the outline, counter-clockwise, for a sole at world pose ``T_sole``."""
         hx, hy = self.length / 2, self.width / 2
         ox, oy = self.offset
-        local = np.array([[ox - hx, oy - hy, 0, 1], [ox + hx, oy - hy, 0, 1], [ox + hx, oy + hy, 0, 1],
-                          [ox - hx, oy + hy, 0, 1]], dtype=float)
+        local = np.array(
+            [
+                [ox - hx, oy - hy, 0, 1],
+                [ox + hx, oy - hy, 0, 1],
+                [ox + hx, oy + hy, 0, 1],
+                [ox - hx, oy + hy, 0, 1],
+            ],
+            dtype=float,
+        )
         return (local @ np.asarray(T_sole, dtype=float).T)[:, :2]
 
 
@@ -62,12 +74,15 @@ def convex_margin(points_xy, polygon_xy) -> np.ndarray:
     a, e, L = a[keep], e[keep], L[keep]
     area2 = float(np.sum(a[:, 0] * np.roll(a[:, 1], -1) - np.roll(a[:, 0], -1) * a[:, 1]))
     sign = 1.0 if area2 >= 0 else -1.0
-    # inward distance to each edge's line; inside = min over edges (exact inside, a lower bound outside)
-    cross = (e[None, :, 0] * (P[:, None, 1] - a[None, :, 1]) - e[None, :, 1] * (P[:, None, 0] - a[None, :, 0]))
+    # inward distance to each edge's line; inside = min over edges (exact inside, a lower bound
+    # outside)
+    cross = e[None, :, 0] * (P[:, None, 1] - a[None, :, 1]) - e[None, :, 1] * (
+        P[:, None, 0] - a[None, :, 0]
+    )
     d = sign * cross / L[None, :]
     inside = d.min(axis=1)
     # outside: the true distance to the boundary
-    t = np.clip(((P[:, None, :] - a[None]) * e[None]).sum(-1) / (L ** 2)[None], 0.0, 1.0)
+    t = np.clip(((P[:, None, :] - a[None]) * e[None]).sum(-1) / (L**2)[None], 0.0, 1.0)
     near = a[None] + t[..., None] * e[None]
     dist = np.linalg.norm(P[:, None, :] - near, axis=-1).min(axis=1)
     return np.where(inside >= 0, inside, -dist)
@@ -107,9 +122,20 @@ def flat_target(xyz) -> np.ndarray:
     return T
 
 
-def flat_press(kin: Kinematics, sole: str, joints: Sequence[str], q_start: Mapping[str, float], press_point,
-               clearance: float = 0.04, depth: float = 0.05, lift_duration: float = 1.0,
-               move_duration: float = 1.0, press_duration: float = 2.0, lift_fraction: float = 0.5, **ik):
+def flat_press(
+    kin: Kinematics,
+    sole: str,
+    joints: Sequence[str],
+    q_start: Mapping[str, float],
+    press_point,
+    clearance: float = 0.04,
+    depth: float = 0.05,
+    lift_duration: float = 1.0,
+    move_duration: float = 1.0,
+    press_duration: float = 2.0,
+    lift_fraction: float = 0.5,
+    **ik,
+):
     """Lift the sole forwards and up, over ``press_point``, flat, then ``depth`` straight down past it.
 
     The lift covers ``lift_fraction`` of the horizontal way while rising to
@@ -123,31 +149,58 @@ def flat_press(kin: Kinematics, sole: str, joints: Sequence[str], q_start: Mappi
     p = np.asarray(press_point, dtype=float)
     above = p + [0.0, 0.0, clearance]
     f = float(np.clip(lift_fraction, 0.0, 1.0))
-    mid = [(1 - f) * T0[0, 3] + f * above[0], (1 - f) * T0[1, 3] + f * above[1], max(T0[2, 3], above[2])]
+    mid = [
+        (1 - f) * T0[0, 3] + f * above[0],
+        (1 - f) * T0[1, 3] + f * above[1],
+        max(T0[2, 3], above[2]),
+    ]
     opts = dict(free_yaw=True, **ik)
     segs = []
-    for goal, duration, steps in ((mid, lift_duration, 6), (above, move_duration, 6),
-                                  (p - [0.0, 0.0, depth], press_duration, 10)):
-        seg = skills.cartesian_path(kin, sole, joints, q, flat_target(goal), duration, steps=steps, **opts)
+    for goal, duration, steps in (
+        (mid, lift_duration, 6),
+        (above, move_duration, 6),
+        (p - [0.0, 0.0, depth], press_duration, 10),
+    ):
+        seg = skills.cartesian_path(
+            kin, sole, joints, q, flat_target(goal), duration, steps=steps, **opts
+        )
         q = {**q, **skills.final_positions(seg[0], seg[1])}
         segs.append(seg)
     return skills.concat(segs)
 
 
-def reaches(kin: Kinematics, sole: str, joints: Sequence[str], q_seed, points, max_iterations: int = 150,
-            position_tolerance: float = 0.005, rotation_tolerance: float = 0.05) -> bool:
+def reaches(
+    kin: Kinematics,
+    sole: str,
+    joints: Sequence[str],
+    q_seed,
+    points,
+    max_iterations: int = 150,
+    position_tolerance: float = 0.005,
+    rotation_tolerance: float = 0.05,
+) -> bool:
     """Quick test: a flat sole reaches every point from ``q_seed`` (the press's key poses, before the path)."""
     q = dict(q_seed)
     for p in points:
-        r = kin.solve_ik(sole, flat_target(p), joints, q, free_yaw=True, max_iterations=max_iterations,
-                         position_tolerance=position_tolerance, rotation_tolerance=rotation_tolerance)
+        r = kin.solve_ik(
+            sole,
+            flat_target(p),
+            joints,
+            q,
+            free_yaw=True,
+            max_iterations=max_iterations,
+            position_tolerance=position_tolerance,
+            rotation_tolerance=rotation_tolerance,
+        )
         if not r.success:
             return False
         q = r.q
     return True
 
 
-def within_limits(kin: Kinematics, names: Sequence[str], points: Sequence[TrajectoryPoint], tol: float = 1e-6) -> bool:
+def within_limits(
+    kin: Kinematics, names: Sequence[str], points: Sequence[TrajectoryPoint], tol: float = 1e-6
+) -> bool:
     """Every point of a trajectory inside the model's joint limits."""
     lim = kin.joint_limits(names)
     lo = np.array([lim[n][0] for n in names]) - tol

@@ -1,4 +1,5 @@
-"""Reaching with ARMAR-III: base placement in front of a target and IK for the arm.
+"""
+Reaching with ARMAR-III: base placement in front of a target and IK for the arm.
 
 Used for the kitchen's ground truth ("is this handle reachable?") and by the
 validation node (where to drive, which arm configuration grasps a pose).
@@ -11,6 +12,7 @@ not overlap any obstacle footprint (the 2-D outlines of furniture parts
 below platform height). The arm IK (hip + arm joints, base fixed) then
 decides. Arm and torso collisions with furniture are not checked.
 """
+
 from __future__ import annotations
 
 import math
@@ -57,7 +59,8 @@ def footprints_overlap(a: Footprint, b: Footprint) -> bool:
 
 
 def bar_grasp_poses(center, axis, normal) -> list[np.ndarray]:
-    """Power-grasp TCP poses for a bar: z = approach (into the surface, -normal), y = +-axis.
+    """
+    Power-grasp TCP poses for a bar: z = approach (into the surface, -normal), y = +-axis.
 
     ``normal`` is the outward normal of the surface the bar is mounted on
     (pointing to the free side, i.e. towards the robot).
@@ -75,7 +78,11 @@ def bar_grasp_poses(center, axis, normal) -> list[np.ndarray]:
 
 
 def offset_along_approach(pose: np.ndarray, distance: float) -> np.ndarray:
-    """The pose moved ``distance`` back along its approach axis (-z): a pre-grasp or retreat pose."""
+    """
+    Return the pose moved ``distance`` back along its approach axis (-z).
+
+    A pre-grasp or retreat pose.
+    """
     T = pose.copy()
     T[:3, 3] = pose[:3, 3] - distance * pose[:3, 2]
     return T
@@ -84,7 +91,7 @@ def offset_along_approach(pose: np.ndarray, distance: float) -> np.ndarray:
 @dataclass
 class ReachResult:
     reachable: bool
-    reason: str                             # "reachable", "too_deep", "too_low", "too_high"
+    reason: str  # "reachable", "too_deep", "too_low", "too_high"
     placement: BasePlacement | None = None
     grasp_pose: np.ndarray | None = None
     attempts: int = 0
@@ -94,8 +101,13 @@ class ReachResult:
 class ReachPlanner:
     """Base placement + arm IK for a holonomic robot (ARMAR-III)."""
 
-    def __init__(self, spec: RobotSpec, kinematics: Kinematics | None = None,
-                 obstacles: Sequence[Footprint] = (), params: dict | None = None):
+    def __init__(
+        self,
+        spec: RobotSpec,
+        kinematics: Kinematics | None = None,
+        obstacles: Sequence[Footprint] = (),
+        params: dict | None = None,
+    ):
         if not spec.holonomic:
             raise ValueError(f"{spec.name}: base placement needs a holonomic base")
         self.spec = spec
@@ -113,9 +125,19 @@ class ReachPlanner:
         self.ik_iterations = int(p.get("ik_iterations", 150))
         self.ik_restarts = int(p.get("ik_restarts", 1))
         self.hip_height = float(p.get("hip_height", 0.89))
-        self.seed_posture = {k: float(v) for k, v in p.get("seed_posture", {
-            "hip_pitch_joint": 0.2, "arm_r_shoulder1_joint": -0.6, "arm_r_elbow_joint": -1.2,
-            "arm_l_shoulder1_joint": -0.6, "arm_l_elbow_joint": -1.2}).items()}
+        self.seed_posture = {
+            k: float(v)
+            for k, v in p.get(
+                "seed_posture",
+                {
+                    "hip_pitch_joint": 0.2,
+                    "arm_r_shoulder1_joint": -0.6,
+                    "arm_r_elbow_joint": -1.2,
+                    "arm_l_shoulder1_joint": -0.6,
+                    "arm_l_elbow_joint": -1.2,
+                },
+            ).items()
+        }
 
     # -- placement geometry
 
@@ -127,10 +149,12 @@ class ReachPlanner:
         fp = self.footprint_at(x, y, yaw)
         return not any(footprints_overlap(fp, o) for o in self.obstacles)
 
-    def candidates(self, target: np.ndarray, arm: str, check_obstacles: bool = True) -> list[tuple]:
+    def candidates(
+        self, target: np.ndarray, arm: str, check_obstacles: bool = True
+    ) -> list[tuple]:
         """(x, y, yaw, standoff) base poses to try for a TCP target, nearest first."""
         a = np.array(target[:3, 2][:2], dtype=float)
-        if np.linalg.norm(a) < 1e-6:          # vertical approach: keep facing +x
+        if np.linalg.norm(a) < 1e-6:  # vertical approach: keep facing +x
             a = np.array([1.0, 0.0])
         a /= np.linalg.norm(a)
         yaw = math.atan2(a[1], a[0])
@@ -162,19 +186,33 @@ class ReachPlanner:
         a = self.spec.arms[arm]
         return list(a.torso_joints) + list(a.joints)
 
-    def solve_at(self, target: np.ndarray, arm: str, x: float, y: float, yaw: float, q0=None) -> IKResult:
+    def solve_at(
+        self, target: np.ndarray, arm: str, x: float, y: float, yaw: float, q0=None
+    ) -> IKResult:
         bj = self.spec.base_joints
         q = dict(self.seed_posture)
         if q0:
             q.update(q0)
         q.update({bj[0]: x, bj[1]: y, bj[2]: yaw})
         return self.kin.solve_ik_multistart(
-            self.spec.arms[arm].tcp, target, self.arm_joints(arm), q, restarts=self.ik_restarts,
-            max_iterations=self.ik_iterations, position_tolerance=self.position_tolerance,
-            rotation_tolerance=self.rotation_tolerance)
+            self.spec.arms[arm].tcp,
+            target,
+            self.arm_joints(arm),
+            q,
+            restarts=self.ik_restarts,
+            max_iterations=self.ik_iterations,
+            position_tolerance=self.position_tolerance,
+            rotation_tolerance=self.rotation_tolerance,
+        )
 
-    def place_base(self, target: np.ndarray, arm: str = "right", check_obstacles: bool = True,
-                   q0=None, max_candidates: int | None = None) -> BasePlacement | None:
+    def place_base(
+        self,
+        target: np.ndarray,
+        arm: str = "right",
+        check_obstacles: bool = True,
+        q0=None,
+        max_candidates: int | None = None,
+    ) -> BasePlacement | None:
         """First candidate base pose from which the arm reaches ``target`` (or the best failure)."""
         best: BasePlacement | None = None
         cands = self.candidates(target, arm, check_obstacles)
@@ -187,8 +225,11 @@ class ReachPlanner:
                 best = bp
         return best
 
-    def reach_bar(self, center, axis, normal, arm: str = "right", low_height: float | None = None) -> ReachResult:
-        """Can the arm power-grasp a bar (either hand orientation) from a collision-free base pose?
+    def reach_bar(
+        self, center, axis, normal, arm: str = "right", low_height: float | None = None
+    ) -> ReachResult:
+        """
+        Can the arm power-grasp a bar (either hand orientation) from a collision-free base pose?
 
         Failure reasons: ``too_deep`` when the bar would be reachable if the
         furniture did not keep the base away, else ``too_low`` / ``too_high``
@@ -202,18 +243,28 @@ class ReachPlanner:
             attempts += 1
             if bp is not None and bp.success:
                 return ReachResult(True, "reachable", bp, T, attempts)
-            if bp is not None and (best is None or bp.ik.position_error < best[0].ik.position_error):
+            if bp is not None and (
+                best is None or bp.ik.position_error < best[0].ik.position_error
+            ):
                 best = (bp, T)
         for T in poses:
             bp = self.place_base(T, arm, check_obstacles=False, max_candidates=2)
             attempts += 1
             if bp is not None and bp.success:
-                return ReachResult(False, "too_deep", best[0] if best else None, T, attempts,
-                                   {"unobstructed_standoff": bp.standoff})
+                return ReachResult(
+                    False,
+                    "too_deep",
+                    best[0] if best else None,
+                    T,
+                    attempts,
+                    {"unobstructed_standoff": bp.standoff},
+                )
         z = float(np.asarray(center)[2])
         hip = self.hip_height if low_height is None else low_height
         reason = "too_low" if z < hip else "too_high"
-        return ReachResult(False, reason, best[0] if best else None, best[1] if best else None, attempts)
+        return ReachResult(
+            False, reason, best[0] if best else None, best[1] if best else None, attempts
+        )
 
 
 def tcp_error(kin: Kinematics, frame: str, q, target: np.ndarray) -> tuple[float, float]:

@@ -1,4 +1,5 @@
-"""Joint-trajectory building blocks on top of the kinematics (no PyBullet, no ROS).
+"""
+Joint-trajectory building blocks on top of the kinematics (no PyBullet, no ROS).
 
 They turn poses into lists of :class:`~affordance_ros.robot.trajectory.TrajectoryPoint`
 for a set of joints -- what a JointTrajectory message carries -- so the
@@ -6,6 +7,7 @@ validation node can use them as they are. Each function returns
 ``(joint_names, points, ok)``; ``ok`` is False if some waypoint could not be
 solved within tolerance (the points are still the best effort).
 """
+
 from __future__ import annotations
 
 from typing import Mapping, Sequence
@@ -29,35 +31,68 @@ def interpolate_poses(T0: np.ndarray, T1: np.ndarray, s: float) -> np.ndarray:
     return T
 
 
-def joint_path(q_from: Mapping[str, float], q_to: Mapping[str, float], joints: Sequence[str], duration: float,
-               steps: int = 10) -> tuple[list[str], list[TrajectoryPoint], bool]:
+def joint_path(
+    q_from: Mapping[str, float],
+    q_to: Mapping[str, float],
+    joints: Sequence[str],
+    duration: float,
+    steps: int = 10,
+) -> tuple[list[str], list[TrajectoryPoint], bool]:
     """Linear joint-space path (``steps`` points, the last at ``duration``)."""
     a = np.array([q_from.get(j, 0.0) for j in joints])
     b = np.array([q_to.get(j, 0.0) for j in joints])
-    pts = [TrajectoryPoint(duration * k / steps, list(a + (b - a) * k / steps)) for k in range(1, steps + 1)]
+    pts = [
+        TrajectoryPoint(duration * k / steps, list(a + (b - a) * k / steps))
+        for k in range(1, steps + 1)
+    ]
     return list(joints), pts, True
 
 
-def cartesian_path(kin: Kinematics, frame: str, joints: Sequence[str], q_start: Mapping[str, float],
-                   goal: np.ndarray, duration: float, steps: int = 10, position_tolerance: float = 0.005,
-                   rotation_tolerance: float = 0.05, **ik) -> tuple[list[str], list[TrajectoryPoint], bool]:
+def cartesian_path(
+    kin: Kinematics,
+    frame: str,
+    joints: Sequence[str],
+    q_start: Mapping[str, float],
+    goal: np.ndarray,
+    duration: float,
+    steps: int = 10,
+    position_tolerance: float = 0.005,
+    rotation_tolerance: float = 0.05,
+    **ik,
+) -> tuple[list[str], list[TrajectoryPoint], bool]:
     """A straight line of ``frame`` from its pose at ``q_start`` to ``goal``, solved by IK waypoint by waypoint."""
     q = dict(q_start)
     T0 = kin.fk(frame, q)
     pts, ok = [], True
     for k in range(1, steps + 1):
         Tk = interpolate_poses(T0, goal, k / steps)
-        r = kin.solve_ik(frame, Tk, joints, q, position_tolerance=position_tolerance,
-                         rotation_tolerance=rotation_tolerance, **ik)
+        r = kin.solve_ik(
+            frame,
+            Tk,
+            joints,
+            q,
+            position_tolerance=position_tolerance,
+            rotation_tolerance=rotation_tolerance,
+            **ik,
+        )
         ok &= r.success
         q = r.q
         pts.append(TrajectoryPoint(duration * k / steps, [q[j] for j in joints]))
     return list(joints), pts, ok
 
 
-def reach_pose(kin: Kinematics, frame: str, joints: Sequence[str], q_start: Mapping[str, float], goal: np.ndarray,
-               duration: float, steps: int = 10, seed: Mapping[str, float] | None = None, restarts: int = 3,
-               **ik) -> tuple[list[str], list[TrajectoryPoint], bool]:
+def reach_pose(
+    kin: Kinematics,
+    frame: str,
+    joints: Sequence[str],
+    q_start: Mapping[str, float],
+    goal: np.ndarray,
+    duration: float,
+    steps: int = 10,
+    seed: Mapping[str, float] | None = None,
+    restarts: int = 3,
+    **ik,
+) -> tuple[list[str], list[TrajectoryPoint], bool]:
     """Joint-space motion to an IK solution of ``goal`` (seeded with ``seed`` or ``q_start``)."""
     q0 = dict(q_start)
     if seed:
@@ -71,11 +106,15 @@ def final_positions(names: Sequence[str], points: Sequence[TrajectoryPoint]) -> 
     return dict(zip(names, points[-1].positions)) if points else {}
 
 
-def tcp_error(kin: Kinematics, frame: str, q: Mapping[str, float], goal: np.ndarray) -> tuple[float, float]:
+def tcp_error(
+    kin: Kinematics, frame: str, q: Mapping[str, float], goal: np.ndarray
+) -> tuple[float, float]:
     return pose_error(kin.fk(frame, q), goal)
 
 
-def concat(segments: Sequence[tuple[list[str], list[TrajectoryPoint], bool]]) -> tuple[list[str], list[TrajectoryPoint], bool]:
+def concat(
+    segments: Sequence[tuple[list[str], list[TrajectoryPoint], bool]],
+) -> tuple[list[str], list[TrajectoryPoint], bool]:
     """Join segments over the same joints into one trajectory (times shifted to follow each other)."""
     names = list(segments[0][0])
     pts: list[TrajectoryPoint] = []
@@ -91,10 +130,19 @@ def concat(segments: Sequence[tuple[list[str], list[TrajectoryPoint], bool]]) ->
     return names, pts, ok
 
 
-def foot_press(kin: Kinematics, sole: str, joints: Sequence[str], q_start: Mapping[str, float],
-               press_point: Sequence[float], clearance: float = 0.04, depth: float = 0.05,
-               lift_duration: float = 1.0, move_duration: float = 1.0, press_duration: float = 2.0,
-               direction: Sequence[float] = (0.0, 0.0, -1.0)) -> tuple[list[str], list[TrajectoryPoint], bool]:
+def foot_press(
+    kin: Kinematics,
+    sole: str,
+    joints: Sequence[str],
+    q_start: Mapping[str, float],
+    press_point: Sequence[float],
+    clearance: float = 0.04,
+    depth: float = 0.05,
+    lift_duration: float = 1.0,
+    move_duration: float = 1.0,
+    press_duration: float = 2.0,
+    direction: Sequence[float] = (0.0, 0.0, -1.0),
+) -> tuple[list[str], list[TrajectoryPoint], bool]:
     """Lift the sole (forwards and up), bring it flat above ``press_point`` and push it along ``direction``.
 
     The sole first rises to ``clearance`` above the press point while

@@ -1,9 +1,11 @@
-"""Robot descriptions: which URDF, which joints form arms, hands and legs, where the camera is.
+"""
+Robot descriptions: which URDF, which joints form arms, hands and legs, where the camera is.
 
 Read from ``config/robot_<name>.yaml`` (see the comments there). A
 :class:`RobotSpec` is plain data; :meth:`RobotSpec.kinematics` gives the
 Pinocchio model with the extra frames added.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -46,7 +48,7 @@ class LegSpec:
 class RobotSpec:
     name: str
     urdf_path: Path
-    base_type: str                          # "planar_joints" (ARMAR-III) or "fixed" (ARMAR-4)
+    base_type: str  # "planar_joints" (ARMAR-III) or "fixed" (ARMAR-4)
     base_link: str
     base_joints: list[str]
     camera_frame: str
@@ -64,7 +66,7 @@ class RobotSpec:
     max_angular_speed: float = 0.8
     goal_tolerance: tuple = (0.01, 0.02)
     grasp_threshold: float = 0.25
-    inertia_from_urdf: bool = True          # False: PyBullet derives inertias from the collision shapes
+    inertia_from_urdf: bool = True  # False: PyBullet derives inertias from the collision shapes
     config: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -72,7 +74,8 @@ class RobotSpec:
         return self.base_type == "planar_joints"
 
     def urdf_root_pose(self, x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> np.ndarray:
-        """world_T_(URDF root) for a robot heading ``yaw`` at (x, y).
+        """
+        world_T_(URDF root) for a robot heading ``yaw`` at (x, y).
 
         For ARMAR-III the root is the fixed ``world`` link (identity: the base
         joints carry x, y, yaw); for ARMAR-4 it is the URDF's ``world`` link,
@@ -83,7 +86,11 @@ class RobotSpec:
         return yaw_pose(x, y, yaw + self.yaw_offset, self.z_offset)
 
     def kinematics(self, base_pose: np.ndarray | None = None) -> Kinematics:
-        return Kinematics(self.urdf_path, self.frames, base_pose if base_pose is not None else self.urdf_root_pose())
+        return Kinematics(
+            self.urdf_path,
+            self.frames,
+            base_pose if base_pose is not None else self.urdf_root_pose(),
+        )
 
     def hand_for_arm(self, arm: str) -> HandSpec | None:
         h = self.arms[arm].hand
@@ -91,7 +98,11 @@ class RobotSpec:
 
 
 def resolve_urdf(ref: str) -> Path:
-    """``armar:<robot>`` -> the armar package's URDF; relative paths -> under affordance_ros/robot/."""
+    """
+    ``armar:<robot>`` -> the armar package's URDF.
+
+    relative paths -> under affordance_ros/robot/.
+    """
     if ref.startswith("armar:"):
         import armar
 
@@ -113,8 +124,12 @@ def load_robot_spec(name_or_path: str = "armar3", overrides: Mapping | None = No
         base_link=base.get("link", ""),
         base_joints=list(base.get("joints", [])),
         camera_frame=cfg["camera"]["frame"],
-        arms={k: ArmSpec(k, list(v["joints"]), list(v.get("torso_joints", [])), v["tcp"], v.get("hand"))
-              for k, v in cfg.get("arms", {}).items()},
+        arms={
+            k: ArmSpec(
+                k, list(v["joints"]), list(v.get("torso_joints", [])), v["tcp"], v.get("hand")
+            )
+            for k, v in cfg.get("arms", {}).items()
+        },
         hands={k: HandSpec(k, list(v["joints"])) for k, v in hands_cfg.items()},
         legs={k: LegSpec(k, list(v["joints"]), v["sole"]) for k, v in cfg.get("legs", {}).items()},
         frames=dict(cfg.get("frames", {})),

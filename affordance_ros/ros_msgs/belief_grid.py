@@ -1,10 +1,12 @@
-"""Belief grids and selective observations <-> sensor_msgs/PointCloud2.
+"""
+Belief grids and selective observations <-> sensor_msgs/PointCloud2.
 
 The layouts are defined in ``msg_defs/belief_grid.yaml`` and
 ``msg_defs/observation.yaml``; this module reads them and builds its field
 lists from them, so the YAML files are the single description of the wire
 format. No rclpy import.
 """
+
 from __future__ import annotations
 
 from functools import lru_cache
@@ -16,8 +18,15 @@ from ..core.belief import BeliefGrid, PoseGrid
 from ..core.errors import BeliefError
 from ..core.generalization import SelectiveObservation
 from ..paths import load_yaml, msg_def_path
-from .pointcloud import (DEFAULT_MAX_POINTS, PointCloudError, cloud_from_columns, create_cloud, packed_fields,
-                         read_cloud, structured_dtype)
+from .pointcloud import (
+    DEFAULT_MAX_POINTS,
+    PointCloudError,
+    cloud_from_columns,
+    create_cloud,
+    packed_fields,
+    read_cloud,
+    structured_dtype,
+)
 
 
 class GridMessageError(ValueError):
@@ -38,7 +47,9 @@ def grid_fields(bimanual: bool) -> list[tuple[str, str, int]]:
     return _fields(spec["unimanual"]) + (_fields(spec["second_hand"]) if bimanual else [])
 
 
-def observation_fields(bimanual: bool = False, optional: bool = False) -> list[tuple[str, str, int]]:
+def observation_fields(
+    bimanual: bool = False, optional: bool = False
+) -> list[tuple[str, str, int]]:
     spec = _layout("observation.yaml")["fields"]
     out = _fields(spec["required"])
     if optional:
@@ -54,11 +65,12 @@ def _pose_names(suffix: str = ""):
 
 class GridMessage(NamedTuple):
     grid: BeliefGrid
-    pose_index: np.ndarray     # (N,) or (N, 2) scene pose indices
+    pose_index: np.ndarray  # (N,) or (N, 2) scene pose indices
 
 
 def grid_to_msg(grid: BeliefGrid, pose_index=None, *, frame_id: str = "world", stamp=None):
-    """A PointCloud2 of a belief grid in the layout of msg_defs/belief_grid.yaml.
+    """
+    Return a PointCloud2 of a belief grid in the layout of msg_defs/belief_grid.yaml.
 
     The grid's arrays are packed straight into the message data
     (:func:`~.pointcloud.cloud_from_columns`), without a structured array in
@@ -68,12 +80,20 @@ def grid_to_msg(grid: BeliefGrid, pose_index=None, *, frame_id: str = "world", s
     """
     e_count = grid.poses.n_effectors
     if e_count not in (1, 2):
-        raise GridMessageError(f"only uni- and bimanual grids have a message layout, not {e_count}")
+        raise GridMessageError(
+            f"only uni- and bimanual grids have a message layout, not {e_count}"
+        )
     n = len(grid)
     idx = np.arange(n) if pose_index is None else np.asarray(pose_index)
-    idx = idx.reshape(n, -1) if n else idx.reshape(0, idx.shape[1] if idx.ndim == 2 else 1)   # (0, -1) is ambiguous
-    columns = {"belief": grid.belief, "disbelief": grid.disbelief, "uncertainty": grid.uncertainty,
-               "primitive_id": grid.poses.primitive_ids}
+    idx = (
+        idx.reshape(n, -1) if n else idx.reshape(0, idx.shape[1] if idx.ndim == 2 else 1)
+    )  # (0, -1) is ambiguous
+    columns = {
+        "belief": grid.belief,
+        "disbelief": grid.disbelief,
+        "uncertainty": grid.uncertainty,
+        "primitive_id": grid.poses.primitive_ids,
+    }
     for e, suffix in enumerate(["", "2"][:e_count]):
         pos_names, q_names = _pose_names(suffix)
         for i, name in enumerate(pos_names):
@@ -81,22 +101,31 @@ def grid_to_msg(grid: BeliefGrid, pose_index=None, *, frame_id: str = "world", s
         for i, name in enumerate(q_names):
             columns[name] = grid.poses.quaternions[:, e, i]
         columns["pose_index" + suffix] = idx[:, min(e, idx.shape[1] - 1)]
-    return cloud_from_columns(columns, grid_fields(e_count == 2), (n,), frame_id=frame_id, stamp=stamp,
-                              is_dense=True)
+    return cloud_from_columns(
+        columns, grid_fields(e_count == 2), (n,), frame_id=frame_id, stamp=stamp, is_dense=True
+    )
 
 
 def msg_to_grid(msg, *, max_points: int = DEFAULT_MAX_POINTS) -> GridMessage:
-    """Parse and validate a belief-grid PointCloud2; raise :class:`GridMessageError` on any problem."""
+    """
+    Parse and validate a belief-grid PointCloud2.
+
+    raise :class:`GridMessageError` on any problem.
+    """
     layout = _layout("belief_grid.yaml")
     try:
         names = {f.name for f in msg.fields}
         if "x" not in names and {"belief", "disbelief"} <= names:
-            raise GridMessageError("belief grid: a compact layout-2 message (masses without poses, "
-                                   "msg_defs/compact_grid.yaml): read it with ros_msgs.compact or "
-                                   "nodes.belief_client.BeliefSubscriber")
+            raise GridMessageError(
+                "belief grid: a compact layout-2 message (masses without poses, "
+                "msg_defs/compact_grid.yaml): read it with ros_msgs.compact or "
+                "nodes.belief_client.BeliefSubscriber"
+            )
         bimanual = "x2" in names
         fields = grid_fields(bimanual)
-        arr = read_cloud(msg, required={n: dt for n, dt, _ in fields}, max_points=max_points).reshape(-1)
+        arr = read_cloud(
+            msg, required={n: dt for n, dt, _ in fields}, max_points=max_points
+        ).reshape(-1)
     except (PointCloudError, AttributeError, TypeError) as exc:
         raise GridMessageError(f"belief grid: {exc}") from None
     n = len(arr)
@@ -115,11 +144,17 @@ def msg_to_grid(msg, *, max_points: int = DEFAULT_MAX_POINTS) -> GridMessage:
     norm = np.linalg.norm(q, axis=-1)
     bad = ~np.isfinite(norm) | (np.abs(norm - 1.0) > tol)
     if np.any(bad):
-        raise GridMessageError(f"belief grid: {int(bad.sum())} quaternion(s) are not unit length within {tol:g}")
+        raise GridMessageError(
+            f"belief grid: {int(bad.sum())} quaternion(s) are not unit length within {tol:g}"
+        )
     try:
         poses = PoseGrid.create(pos, q / norm[..., None], arr["primitive_id"].astype(np.int32))
-        grid = BeliefGrid(poses, arr["belief"].astype(np.float64), arr["disbelief"].astype(np.float64),
-                          arr["uncertainty"].astype(np.float64))
+        grid = BeliefGrid(
+            poses,
+            arr["belief"].astype(np.float64),
+            arr["disbelief"].astype(np.float64),
+            arr["uncertainty"].astype(np.float64),
+        )
     except BeliefError as exc:
         raise GridMessageError(f"belief grid: {exc}") from None
     return GridMessage(grid, idx if bimanual else idx[:, 0])
@@ -132,7 +167,9 @@ def observations_to_msg(observations, *, frame_id: str = "world", stamp=None):
         raise GridMessageError("no observations to send")
     e_count = obs[0].positions.shape[0]
     if any(o.positions.shape[0] != e_count for o in obs):
-        raise GridMessageError("observations in one message must have the same number of end effectors")
+        raise GridMessageError(
+            "observations in one message must have the same number of end effectors"
+        )
     fields = observation_fields(bimanual=e_count == 2, optional=True)
     arr = np.zeros(len(obs), dtype=structured_dtype(packed_fields(fields)))
     for j, o in enumerate(obs):
@@ -152,9 +189,16 @@ def observations_to_msg(observations, *, frame_id: str = "world", stamp=None):
     return create_cloud(arr, fields, frame_id=frame_id, stamp=stamp, is_dense=True)
 
 
-def msg_to_observations(msg, *, sigma_pos: float, sigma_rot: float, max_points: int = 10_000,
-                        effectors: int | None = None) -> list[SelectiveObservation]:
-    """Parse selective observations; ``sigma_*`` are the defaults for messages without those fields.
+def msg_to_observations(
+    msg,
+    *,
+    sigma_pos: float,
+    sigma_rot: float,
+    max_points: int = 10_000,
+    effectors: int | None = None,
+) -> list[SelectiveObservation]:
+    """
+    Parse selective observations; ``sigma_*`` are the defaults for messages without those fields.
 
     All observations of a message are validated before any is returned, so a
     message is accepted or rejected as a whole.
@@ -163,35 +207,56 @@ def msg_to_observations(msg, *, sigma_pos: float, sigma_rot: float, max_points: 
         names = {f.name for f in msg.fields}
         bimanual = "x2" in names
         arr = _canonical_observations(msg, bimanual, max_points)
-        if arr is None:   # any other field layout: the general reader with every check
+        if arr is None:  # any other field layout: the general reader with every check
             required = observation_fields(bimanual=bimanual)
-            arr = read_cloud(msg, required={n: dt for n, dt, _ in required}, max_points=max_points).reshape(-1)
+            arr = read_cloud(
+                msg, required={n: dt for n, dt, _ in required}, max_points=max_points
+            ).reshape(-1)
     except (PointCloudError, AttributeError, TypeError) as exc:
         raise GridMessageError(f"observation: {exc}") from None
     if len(arr) == 0:
         raise GridMessageError("observation: the message holds no observation")
     e_count = 2 if bimanual else 1
     if effectors is not None and e_count != effectors:
-        raise GridMessageError(f"observation: has {e_count} reference pose(s) per point, the affordance needs {effectors}")
-    optional = {n: dt for n, dt, _ in observation_fields(optional=True)[len(observation_fields()):]}
+        raise GridMessageError(
+            f"observation: has {e_count} reference pose(s) per point, the affordance needs"
+            f" {effectors}"
+        )
+    optional = {
+        n: dt for n, dt, _ in observation_fields(optional=True)[len(observation_fields()):]
+    }
     for n, dt in optional.items():
         if n in names and arr.dtype[n] != np.dtype(dt).newbyteorder("<"):
             raise GridMessageError(f"observation: optional field {n!r} must be {dt}")
     fast = _observations_at_once(arr, names, e_count, sigma_pos, sigma_rot)
     if fast is not None:
         return fast
-    out = []        # some row is invalid: row by row, so the error names the row and the problem
+    out = []  # some row is invalid: row by row, so the error names the row and the problem
     for j in range(len(arr)):
         row = arr[j]
-        pos = np.array([[row[n] for n in _pose_names(s)[0]] for s in ["", "2"][:e_count]], dtype=np.float64)
-        q = np.array([[row[n] for n in _pose_names(s)[1]] for s in ["", "2"][:e_count]], dtype=np.float64)
+        pos = np.array(
+            [[row[n] for n in _pose_names(s)[0]] for s in ["", "2"][:e_count]], dtype=np.float64
+        )
+        q = np.array(
+            [[row[n] for n in _pose_names(s)[1]] for s in ["", "2"][:e_count]], dtype=np.float64
+        )
         sp = float(row["sigma_pos"]) if "sigma_pos" in names else sigma_pos
         sr = float(row["sigma_rot"]) if "sigma_rot" in names else sigma_rot
         pid = int(row["primitive_id"]) if "primitive_id" in names else -1
         try:
-            out.append(SelectiveObservation.create(pos, q, float(row["belief"]), float(row["disbelief"]),
-                                                   float(row["eta"]), sp, sr, uncertainty=float(row["uncertainty"]),
-                                                   primitive_id=pid))
+            out.append(
+                SelectiveObservation.create(
+                    pos,
+                    q,
+                    float(row["belief"]),
+                    float(row["disbelief"]),
+                    float(row["eta"]),
+                    sp,
+                    sr,
+                    uncertainty=float(row["uncertainty"]),
+                    primitive_id=pid,
+                )
+            )
         except BeliefError as exc:
             raise GridMessageError(f"observation {j}: {exc}") from None
     return out
@@ -199,10 +264,16 @@ def msg_to_observations(msg, *, sigma_pos: float, sigma_rot: float, max_points: 
 
 @lru_cache(maxsize=None)
 def _canonical_layout(bimanual: bool, with_primitive: bool = True):
-    """(field signature, dtype) of the layout observations_to_msg writes (all fields, packed); without
-    ``with_primitive`` the layout it wrote before observations carried their primitive."""
-    fields = [f for f in observation_fields(bimanual=bimanual, optional=True)
-              if with_primitive or f[0] != "primitive_id"]
+    """
+    (field signature, dtype) of the layout observations_to_msg writes (all fields, packed).
+
+    without ``with_primitive`` the layout it wrote before observations carried their primitive.
+    """
+    fields = [
+        f
+        for f in observation_fields(bimanual=bimanual, optional=True)
+        if with_primitive or f[0] != "primitive_id"
+    ]
     specs = packed_fields(fields)
     return tuple((f.name, f.offset, f.datatype, f.count) for f in specs), structured_dtype(specs)
 
@@ -219,14 +290,23 @@ def _canonical_observations(msg, bimanual: bool, max_points: int):
     else:
         return None
     n = int(msg.height) * int(msg.width)
-    if msg.is_bigendian or int(msg.height) != 1 or int(msg.point_step) != dtype.itemsize \
-            or int(msg.row_step) != n * dtype.itemsize or n > max_points or len(msg.data) != n * dtype.itemsize:
-        return None       # let the general reader name the problem
+    if (
+        msg.is_bigendian
+        or int(msg.height) != 1
+        or int(msg.point_step) != dtype.itemsize
+        or int(msg.row_step) != n * dtype.itemsize
+        or n > max_points
+        or len(msg.data) != n * dtype.itemsize
+    ):
+        return None  # let the general reader name the problem
     return np.frombuffer(msg.data, dtype=dtype, count=n)
 
 
 def _observations_at_once(arr, names, e_count: int, sigma_pos: float, sigma_rot: float):
-    """All rows validated with array operations and built without per-row checks; None if any row fails.
+    """
+    All rows validated with array operations and built without per-row checks.
+
+    None if any row fails.
 
     The same checks as :meth:`SelectiveObservation.create` (finite positions,
     unit quaternions, masses in [0, 1] summing to one, eta in [0, 1], positive
@@ -239,14 +319,36 @@ def _observations_at_once(arr, names, e_count: int, sigma_pos: float, sigma_rot:
 
     n = len(arr)
     suffixes = ["", "2"][:e_count]
-    pos = np.stack([np.stack([arr[c].astype(np.float64) for c in _pose_names(s)[0]], axis=-1) for s in suffixes],
-                   axis=1)
-    q = np.stack([np.stack([arr[c].astype(np.float64) for c in _pose_names(s)[1]], axis=-1) for s in suffixes],
-                 axis=1)
-    sp = arr["sigma_pos"].astype(np.float64) if "sigma_pos" in names else np.full(n, float(sigma_pos))
-    sr = arr["sigma_rot"].astype(np.float64) if "sigma_rot" in names else np.full(n, float(sigma_rot))
+    pos = np.stack(
+        [
+            np.stack([arr[c].astype(np.float64) for c in _pose_names(s)[0]], axis=-1)
+            for s in suffixes
+        ],
+        axis=1,
+    )
+    q = np.stack(
+        [
+            np.stack([arr[c].astype(np.float64) for c in _pose_names(s)[1]], axis=-1)
+            for s in suffixes
+        ],
+        axis=1,
+    )
+    sp = (
+        arr["sigma_pos"].astype(np.float64)
+        if "sigma_pos" in names
+        else np.full(n, float(sigma_pos))
+    )
+    sr = (
+        arr["sigma_rot"].astype(np.float64)
+        if "sigma_rot" in names
+        else np.full(n, float(sigma_rot))
+    )
     eta = arr["eta"].astype(np.float64)
-    pid = arr["primitive_id"].astype(np.int64) if "primitive_id" in names else np.full(n, -1, dtype=np.int64)
+    pid = (
+        arr["primitive_id"].astype(np.int64)
+        if "primitive_id" in names
+        else np.full(n, -1, dtype=np.int64)
+    )
     try:
         if not np.all(np.isfinite(pos)):
             return None
@@ -254,10 +356,22 @@ def _observations_at_once(arr, names, e_count: int, sigma_pos: float, sigma_rot:
         m = validate_masses(arr["belief"], arr["disbelief"], arr["uncertainty"])
     except BeliefError:
         return None
-    ok = np.isfinite(eta) & (eta >= 0.0) & (eta <= 1.0) & np.isfinite(sp) & (sp > 0) & np.isfinite(sr) \
-        & (sr > 0) & (sr < 2 * np.pi) & (pid >= -1)
+    ok = (
+        np.isfinite(eta)
+        & (eta >= 0.0)
+        & (eta <= 1.0)
+        & np.isfinite(sp)
+        & (sp > 0)
+        & np.isfinite(sr)
+        & (sr > 0)
+        & (sr < 2 * np.pi)
+        & (pid >= -1)
+    )
     if not np.all(ok):
         return None
     b, d = m.belief.tolist(), m.disbelief.tolist()
     eta_l, sp_l, sr_l, pid_l = eta.tolist(), sp.tolist(), sr.tolist(), pid.tolist()
-    return [SelectiveObservation(pos[j], q[j], b[j], d[j], eta_l[j], sp_l[j], sr_l[j], pid_l[j]) for j in range(n)]
+    return [
+        SelectiveObservation(pos[j], q[j], b[j], d[j], eta_l[j], sp_l[j], sr_l[j], pid_l[j])
+        for j in range(n)
+    ]

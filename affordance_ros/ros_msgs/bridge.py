@@ -3,6 +3,7 @@
 Read by the ``pybullet_bridge`` node and by tests; a real robot's driver
 offers the same interface.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -37,8 +38,10 @@ def topics_help() -> list[str]:
         for e in spec[key].values():
             q = graph.profile(e["qos"])
             depth = "keep all" if q.get("history") == "keep_all" else f"depth {q['depth']}"
-            lines.append(f"{kind} {e['topic']} ({e['type'].replace('/msg/', '/')}, {q['reliability']}, "
-                         f"{q['durability'].replace('_', ' ')}, {depth})")
+            lines.append(
+                f"{kind} {e['topic']} ({e['type'].replace('/msg/', '/')}, {q['reliability']}, "
+                f"{q['durability'].replace('_', ' ')}, {depth})"
+            )
     for e in spec["services"].values():
         lines.append(f"srv {e['name']} ({e['type'].replace('/srv/', '/')})")
     return lines
@@ -52,11 +55,19 @@ def qos_profile(name: str):
 
 
 def cloud_fields() -> list[tuple[str, str, int]]:
-    """The /camera/points fields of msg_defs/bridge.yaml: (name, datatype, count), one per point coordinate."""
-    fields = [(f["name"], f["datatype"], int(f.get("count", 1)))
-              for f in interface()["publishers"]["camera_points"]["fields"]]
+    """
+    Return the /camera/points fields of msg_defs/bridge.yaml.
+
+    (name, datatype, count), one per point coordinate.
+    """
+    fields = [
+        (f["name"], f["datatype"], int(f.get("count", 1)))
+        for f in interface()["publishers"]["camera_points"]["fields"]
+    ]
     if len(fields) != 3 or any(c != 1 for _, _, c in fields):
-        raise ValueError("msg_defs/bridge.yaml: /camera/points needs exactly 3 scalar fields (world x, y, z)")
+        raise ValueError(
+            "msg_defs/bridge.yaml: /camera/points needs exactly 3 scalar fields (world x, y, z)"
+        )
     return fields
 
 
@@ -82,7 +93,9 @@ def pose_msg(T, frame_id: str, ns: int):
     m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in T[:3, 3])
     q = quat.from_matrix(T[:3, :3])
     q = q / (q @ q) ** 0.5
-    m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = (float(v) for v in q)
+    m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = (
+        float(v) for v in q
+    )
     return m
 
 

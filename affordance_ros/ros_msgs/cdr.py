@@ -25,6 +25,7 @@ its elements. Anything that does not fit (a short buffer, an unknown
 encapsulation, a length beyond the buffer) raises :class:`CdrError`.
 No rclpy import.
 """
+
 from __future__ import annotations
 
 import struct
@@ -133,7 +134,9 @@ def read_pointcloud2(raw) -> RawCloud:
     else:
         height, width = r.u32(), r.u32()
         n_fields = r.u32()
-        if n_fields > (r.end - r.pos) // 13:        # each field takes at least 13 bytes: a guard against a bad count
+        if (
+            n_fields > (r.end - r.pos) // 13
+        ):  # each field takes at least 13 bytes: a guard against a bad count
             raise CdrError(f"{n_fields} fields cannot fit in {r.end - r.pos} bytes")
         fields = []
         for _ in range(n_fields):
@@ -144,10 +147,18 @@ def read_pointcloud2(raw) -> RawCloud:
         fields = tuple(fields)
         big = bool(r.u8())
         point_step, row_step = r.u32(), r.u32()
-        r._take(0, 4)                               # the data's length is 4-aligned: the block ends before it
-        _BLOCKS.insert(0, ((start - 4) % 4 + 4 * (r.order == ">"), raw[start:r.pos],
-                           (height, width, fields, big, point_step, row_step)))
+        r._take(0, 4)  # the data's length is 4-aligned: the block ends before it
+        _BLOCKS.insert(
+            0,
+            (
+                (start - 4) % 4 + 4 * (r.order == ">"),
+                raw[start:r.pos],
+                (height, width, fields, big, point_step, row_step),
+            ),
+        )
         del _BLOCKS[_MAX_BLOCKS:]
     data = r.octets()
     dense = bool(r.u8())
-    return RawCloud(Header(stamp, frame), height, width, fields, big, point_step, row_step, data, dense, raw)
+    return RawCloud(
+        Header(stamp, frame), height, width, fields, big, point_step, row_step, data, dense, raw
+    )

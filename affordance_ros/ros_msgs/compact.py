@@ -6,6 +6,7 @@ changed rows. :class:`SceneGrids` assembles belief grids from these pieces;
 :class:`BeliefTracker` keeps one affordance's grid current from the latched
 full masses and the update stream. No rclpy import at module level.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -23,7 +24,13 @@ from .belief_grid import GridMessageError
 from .pointcloud import _point_field_msgs, packed_fields, structured_dtype
 
 POSE_GRID, PAIRS, LAYOUT, MASSES, UPDATE = 1, 2, 3, 4, 5
-KIND_NAMES = {POSE_GRID: "pose_grid", PAIRS: "pairs", LAYOUT: "layout", MASSES: "masses", UPDATE: "update"}
+KIND_NAMES = {
+    POSE_GRID: "pose_grid",
+    PAIRS: "pairs",
+    LAYOUT: "layout",
+    MASSES: "masses",
+    UPDATE: "update",
+}
 
 
 @lru_cache(maxsize=None)
@@ -45,7 +52,9 @@ VERSION = 2
 @lru_cache(maxsize=None)
 def fields(kind: int, bimanual: bool = False) -> tuple:
     k = spec()["kinds"][KIND_NAMES[kind]]
-    entries = k["fields_bimanual" if bimanual else "fields_unimanual"] if kind == LAYOUT else k["fields"]
+    entries = (
+        k["fields_bimanual" if bimanual else "fields_unimanual"] if kind == LAYOUT else k["fields"]
+    )
     return tuple((e["name"], e["datatype"], 1) for e in entries)
 
 
@@ -54,15 +63,25 @@ class Meta(NamedTuple):
     scene: int
     seq: int
     base: int
-    stamp: tuple          # (sec, nanosec)
+    stamp: tuple  # (sec, nanosec)
     frame_id: str
 
 
 _stamp_tuple = stamps.key
 
 
-def _build(kind: int, columns: dict, n: int, *, bimanual=False, scene=0, seq=0, base=0, frame_id="world",
-           stamp=None):
+def _build(
+    kind: int,
+    columns: dict,
+    n: int,
+    *,
+    bimanual=False,
+    scene=0,
+    seq=0,
+    base=0,
+    frame_id="world",
+    stamp=None,
+):
     from sensor_msgs.msg import PointCloud2
 
     specs = packed_fields(fields(kind, bimanual))
@@ -81,12 +100,17 @@ def _build(kind: int, columns: dict, n: int, *, bimanual=False, scene=0, seq=0, 
     msg.point_step = dtype.itemsize
     msg.row_step = dtype.itemsize * int(n) + size
     msg.is_dense = True
-    msg.data = arr.tobytes() + struct.pack(fmt, magic, VERSION, kind, 0, int(scene), int(seq), int(base))
+    msg.data = arr.tobytes() + struct.pack(
+        fmt, magic, VERSION, kind, 0, int(scene), int(seq), int(base)
+    )
     return msg
 
 
 def read(msg, kind: int | None = None, *, max_points: int = 50_000_000):
-    """(structured array of the rows, :class:`Meta`) of a version-2 message; GridMessageError otherwise.
+    """
+    (structured array of the rows, :class:`Meta`) of a version-2 message.
+
+    GridMessageError otherwise.
 
     ``kind`` is the expected kind (any when None). The field list must be
     exactly the documented one.
@@ -100,18 +124,27 @@ def read(msg, kind: int | None = None, *, max_points: int = 50_000_000):
         names = [f.name for f in msg.fields]
     except (AttributeError, TypeError) as exc:
         raise GridMessageError(f"compact grid: not a PointCloud2 ({exc})") from None
-    if nbytes < size or bytes(buf[nbytes - size: nbytes - size + 4]) != magic:
-        hint = " (x, y, z per point: a version-1 grid, read it with belief_grid.msg_to_grid)" if "x" in names \
-            and "belief" in names else ""
-        raise GridMessageError(f"compact grid: no {magic.decode()} trailer: not a layout-2 message{hint}")
+    if nbytes < size or bytes(buf[nbytes - size:nbytes - size + 4]) != magic:
+        hint = (
+            " (x, y, z per point: a version-1 grid, read it with belief_grid.msg_to_grid)"
+            if "x" in names and "belief" in names
+            else ""
+        )
+        raise GridMessageError(
+            f"compact grid: no {magic.decode()} trailer: not a layout-2 message{hint}"
+        )
     _, version, got_kind, _, scene, seq, base = struct.unpack(fmt, bytes(buf[nbytes - size:]))
     if version != VERSION:
-        raise GridMessageError(f"compact grid: layout version {version} is unknown (this reader knows {VERSION})")
+        raise GridMessageError(
+            f"compact grid: layout version {version} is unknown (this reader knows {VERSION})"
+        )
     if got_kind not in KIND_NAMES:
         raise GridMessageError(f"compact grid: unknown message kind {got_kind}")
     if kind is not None and got_kind != kind:
-        raise GridMessageError(f"compact grid: a {KIND_NAMES[got_kind]} message where a {KIND_NAMES[kind]} "
-                               f"was expected")
+        raise GridMessageError(
+            f"compact grid: a {KIND_NAMES[got_kind]} message where a {KIND_NAMES[kind]} "
+            "was expected"
+        )
     choices = [fields(got_kind, False)] + ([fields(got_kind, True)] if got_kind == LAYOUT else [])
     got = [(f.name, int(f.datatype), int(f.count), int(f.offset)) for f in msg.fields]
     layout = None
@@ -120,22 +153,34 @@ def read(msg, kind: int | None = None, *, max_points: int = 50_000_000):
         if got == [(s.name, s.datatype, s.count, s.offset) for s in specs]:
             layout = specs
     if layout is None:
-        raise GridMessageError(f"compact grid: {KIND_NAMES[got_kind]} fields {names} are not the layout-2 fields "
-                               f"{[c[0] for c in choices[0]]}")
+        raise GridMessageError(
+            f"compact grid: {KIND_NAMES[got_kind]} fields {names} are not the layout-2 fields "
+            f"{[c[0] for c in choices[0]]}"
+        )
     dtype = structured_dtype(layout)
     if height != 1 or width > max_points or bool(msg.is_bigendian):
-        raise GridMessageError(f"compact grid: must be unorganized, little endian, at most {max_points} rows "
-                               f"(height {height}, width {width})")
-    if int(msg.point_step) != dtype.itemsize or int(msg.row_step) != dtype.itemsize * width + size \
-            or nbytes != int(msg.row_step):
-        raise GridMessageError(f"compact grid: point_step / row_step / data size do not match {width} rows of "
-                               f"{dtype.itemsize} bytes plus the {size}-byte trailer")
+        raise GridMessageError(
+            f"compact grid: must be unorganized, little endian, at most {max_points} rows "
+            f"(height {height}, width {width})"
+        )
+    if (
+        int(msg.point_step) != dtype.itemsize
+        or int(msg.row_step) != dtype.itemsize * width + size
+        or nbytes != int(msg.row_step)
+    ):
+        raise GridMessageError(
+            f"compact grid: point_step / row_step / data size do not match {width} rows of "
+            f"{dtype.itemsize} bytes plus the {size}-byte trailer"
+        )
     arr = np.frombuffer(buf, dtype=dtype, count=width)
-    meta = Meta(got_kind, scene, seq, base, _stamp_tuple(msg.header.stamp), str(msg.header.frame_id))
+    meta = Meta(
+        got_kind, scene, seq, base, _stamp_tuple(msg.header.stamp), str(msg.header.frame_id)
+    )
     return arr, meta
 
 
 # --- builders --------------------------------------------------------------------------------
+
 
 def scene_id(pose_msg_data: bytes, pairs_data: bytes) -> int:
     h = hashlib.blake2b(digest_size=8)
@@ -155,12 +200,19 @@ def scene_messages(poses: PoseGrid, pairs, *, frame_id="world", stamp=None):
     for i, c in enumerate(("qx", "qy", "qz", "qw")):
         cols[c] = poses.quaternions[:, 0, i]
     pose_msg = _build(POSE_GRID, cols, len(poses), frame_id=frame_id, stamp=stamp)
-    pair_msg = _build(PAIRS, {"pose_index": pairs[:, 0], "pose_index2": pairs[:, 1]}, len(pairs),
-                      frame_id=frame_id, stamp=stamp)
+    pair_msg = _build(
+        PAIRS,
+        {"pose_index": pairs[:, 0], "pose_index2": pairs[:, 1]},
+        len(pairs),
+        frame_id=frame_id,
+        stamp=stamp,
+    )
     fmt, size, _ = _trailer()
     sid = scene_id(bytes(pose_msg.data[:-size]), bytes(pair_msg.data[:-size]))
     for m, kind in ((pose_msg, POSE_GRID), (pair_msg, PAIRS)):
-        m.data = bytes(m.data[:-size]) + struct.pack(fmt, _trailer()[2], VERSION, kind, 0, sid, 0, 0)
+        m.data = bytes(m.data[:-size]) + struct.pack(
+            fmt, _trailer()[2], VERSION, kind, 0, sid, 0, 0
+        )
     return pose_msg, pair_msg, sid
 
 
@@ -199,31 +251,67 @@ def pair_rows(scene_index: np.ndarray, pairs: np.ndarray) -> np.ndarray:
     pos = np.minimum(pos, len(order) - 1)
     found = keys[order][pos] == want if len(order) else np.zeros(len(want), dtype=bool)
     if not np.all(found):
-        raise GridMessageError(f"{int((~found).sum())} pose pair(s) of the grid are not among the scene's pairs")
+        raise GridMessageError(
+            f"{int((~found).sum())} pose pair(s) of the grid are not among the scene's pairs"
+        )
     return order[pos]
 
 
-def layout_msg(scene_index, *, bimanual: bool, pairs=None, scene: int, frame_id="world", stamp=None):
+def layout_msg(
+    scene_index, *, bimanual: bool, pairs=None, scene: int, frame_id="world", stamp=None
+):
     """The runs of one affordance's grid over the pose grid (unimanual) or the pairs (bimanual)."""
-    rows = pair_rows(scene_index, pairs) if bimanual else np.asarray(scene_index, dtype=np.int64).reshape(-1)
+    rows = (
+        pair_rows(scene_index, pairs)
+        if bimanual
+        else np.asarray(scene_index, dtype=np.int64).reshape(-1)
+    )
     s, c = runs(rows)
     names = [f[0] for f in fields(LAYOUT, bimanual)]
-    return _build(LAYOUT, {names[0]: s, names[1]: c}, len(s), bimanual=bimanual, scene=scene,
-                  frame_id=frame_id, stamp=stamp)
+    return _build(
+        LAYOUT,
+        {names[0]: s, names[1]: c},
+        len(s),
+        bimanual=bimanual,
+        scene=scene,
+        frame_id=frame_id,
+        stamp=stamp,
+    )
 
 
 def masses_msg(belief, disbelief, *, scene: int, seq: int = 0, frame_id="world", stamp=None):
-    return _build(MASSES, {"belief": belief, "disbelief": disbelief}, len(belief), scene=scene, seq=seq,
-                  frame_id=frame_id, stamp=stamp)
+    return _build(
+        MASSES,
+        {"belief": belief, "disbelief": disbelief},
+        len(belief),
+        scene=scene,
+        seq=seq,
+        frame_id=frame_id,
+        stamp=stamp,
+    )
 
 
-def update_msg(rows, belief, disbelief, *, scene: int, seq: int, base: int, frame_id="world", stamp=None):
-    return _build(UPDATE, {"row": rows, "belief": belief, "disbelief": disbelief}, len(rows), scene=scene,
-                  seq=seq, base=base, frame_id=frame_id, stamp=stamp)
+def update_msg(
+    rows, belief, disbelief, *, scene: int, seq: int, base: int, frame_id="world", stamp=None
+):
+    return _build(
+        UPDATE,
+        {"row": rows, "belief": belief, "disbelief": disbelief},
+        len(rows),
+        scene=scene,
+        seq=seq,
+        base=base,
+        frame_id=frame_id,
+        stamp=stamp,
+    )
 
 
 def masses_from(arr) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """float64 (belief, disbelief, uncertainty) of float32 rows; GridMessageError on invalid masses."""
+    """
+    float64 (belief, disbelief, uncertainty) of float32 rows.
+
+    GridMessageError on invalid masses.
+    """
     tol = float(spec()["reading"]["sum_tolerance"])
     b = arr["belief"].astype(np.float64)
     d = arr["disbelief"].astype(np.float64)
@@ -232,8 +320,10 @@ def masses_from(arr) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     bad |= s > 1.0 + tol
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
-        raise GridMessageError(f"compact grid: {int(bad.sum())} row(s) with invalid masses (row {i}: "
-                               f"belief {b[i]!r}, disbelief {d[i]!r}; each in [0, 1], sum <= 1 + {tol:g})")
+        raise GridMessageError(
+            f"compact grid: {int(bad.sum())} row(s) with invalid masses (row {i}: "
+            f"belief {b[i]!r}, disbelief {d[i]!r}; each in [0, 1], sum <= 1 + {tol:g})"
+        )
     over = s > 1.0
     if np.any(over):
         b[over] /= s[over]
@@ -245,12 +335,13 @@ def masses_from(arr) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 # --- assembling grids ------------------------------------------------------------------------
 
+
 class Scene(NamedTuple):
     scene: int
-    positions: np.ndarray       # (N, 3) float64
-    quaternions: np.ndarray     # (N, 4) float64, unit
-    primitive_ids: np.ndarray   # (N,)
-    pairs: np.ndarray | None    # (P, 2) or None until the pairs message arrived
+    positions: np.ndarray  # (N, 3) float64
+    quaternions: np.ndarray  # (N, 4) float64, unit
+    primitive_ids: np.ndarray  # (N,)
+    pairs: np.ndarray | None  # (P, 2) or None until the pairs message arrived
 
 
 def scene_from_msg(msg) -> Scene:
@@ -261,14 +352,18 @@ def scene_from_msg(msg) -> Scene:
     norm = np.linalg.norm(q, axis=1)
     bad = ~np.isfinite(norm) | (np.abs(norm - 1.0) > tol) | ~np.all(np.isfinite(pos), axis=1)
     if np.any(bad):
-        raise GridMessageError(f"pose grid: {int(bad.sum())} pose(s) with a non-finite position or a quaternion "
-                               f"not of unit length within {tol:g}")
+        raise GridMessageError(
+            f"pose grid: {int(bad.sum())} pose(s) with a non-finite position or a quaternion "
+            f"not of unit length within {tol:g}"
+        )
     return Scene(meta.scene, pos, q / norm[:, None], arr["primitive_id"].astype(np.int32), None)
 
 
 def pairs_from_msg(msg) -> tuple[int, np.ndarray]:
     arr, meta = read(msg, PAIRS)
-    return meta.scene, np.stack([arr["pose_index"].astype(np.int64), arr["pose_index2"].astype(np.int64)], axis=1)
+    return meta.scene, np.stack(
+        [arr["pose_index"].astype(np.int64), arr["pose_index2"].astype(np.int64)], axis=1
+    )
 
 
 def layout_from_msg(msg) -> tuple[Meta, bool, np.ndarray]:
@@ -279,21 +374,27 @@ def layout_from_msg(msg) -> tuple[Meta, bool, np.ndarray]:
 
 
 class SceneGrids:
-    """Pose grids, pairs and layouts by scene id; builds belief grids from masses that refer to them."""
+    """
+    Pose grids, pairs and layouts by scene id.
+
+    builds belief grids from masses that refer to them.
+    """
 
     def __init__(self, keep: int = 3):
         self.keep = keep
         self.scenes: dict[int, Scene] = {}
         self.pairs: dict[int, np.ndarray] = {}
-        self.layouts: dict[tuple, tuple] = {}     # (name, scene) -> (bimanual, rows)
-        self._poses: dict[tuple, tuple] = {}      # (name, scene) -> (PoseGrid, scene index), built once
+        self.layouts: dict[tuple, tuple] = {}  # (name, scene) -> (bimanual, rows)
+        self._poses: dict[tuple, tuple] = (
+            {}
+        )  # (name, scene) -> (PoseGrid, scene index), built once
         self._order: list[int] = []
 
     def _touch(self, sid: int) -> None:
         if sid in self._order:
             self._order.remove(sid)
         self._order.append(sid)
-        for old in self._order[:-self.keep]:
+        for old in self._order[: -self.keep]:
             self.scenes.pop(old, None)
             self.pairs.pop(old, None)
             for key in [k for k in self.layouts if k[1] == old]:
@@ -325,45 +426,61 @@ class SceneGrids:
     def ready(self, name: str, sid: int) -> bool:
         if sid not in self.scenes or (name, sid) not in self.layouts:
             return False
-        return not self.layouts[(name, sid)][0] or sid in self.pairs
+        return not self.layouts[name, sid][0] or sid in self.pairs
 
     def scene_index(self, name: str, sid: int) -> np.ndarray:
         """Scene pose indices of the grid's rows: (N,) or (N, 2)."""
-        bimanual, rows = self.layouts[(name, sid)]
+        bimanual, rows = self.layouts[name, sid]
         n_poses = len(self.scenes[sid].positions)
         if bimanual:
             pairs = self.pairs[sid]
             if rows.size and (rows.max() >= len(pairs)):
-                raise GridMessageError(f"{name}: layout refers to pair {int(rows.max())}, the scene has {len(pairs)}")
+                raise GridMessageError(
+                    f"{name}: layout refers to pair {int(rows.max())}, the scene has {len(pairs)}"
+                )
             idx = pairs[rows].reshape(len(rows), 2)
         else:
             idx = rows
         if idx.size and (idx.min() < 0 or idx.max() >= n_poses):
-            raise GridMessageError(f"{name}: layout refers to pose {int(idx.max())}, the pose grid has {n_poses}")
+            raise GridMessageError(
+                f"{name}: layout refers to pose {int(idx.max())}, the pose grid has {n_poses}"
+            )
         return idx
 
     def poses(self, name: str, sid: int) -> tuple[PoseGrid, np.ndarray]:
-        """(PoseGrid, scene index) of an affordance's grid; built once per scene and layout (then shared,
-        with the KD-trees and position groups cached on it: a new stamp of the same view costs nothing)."""
+        """
+        (PoseGrid, scene index) of an affordance's grid.
+
+        built once per scene and layout (then shared, with the KD-trees and position groups cached
+        on it: a new stamp of the same view costs nothing).
+        """
         cached = self._poses.get((name, sid))
         if cached is not None:
             return cached
         sc = self.scenes[sid]
         idx = self.scene_index(name, sid)
-        bimanual = self.layouts[(name, sid)][0]
+        bimanual = self.layouts[name, sid][0]
         take = idx.reshape(len(idx), 2 if bimanual else 1)
         try:
-            pg = PoseGrid.create(sc.positions[take], sc.quaternions[take], sc.primitive_ids[take[:, 0]])
+            pg = PoseGrid.create(
+                sc.positions[take], sc.quaternions[take], sc.primitive_ids[take[:, 0]]
+            )
         except BeliefError as exc:
             raise GridMessageError(f"{name}: {exc}") from None
-        self._poses[(name, sid)] = (pg, idx)
+        self._poses[name, sid] = (pg, idx)
         return pg, idx
 
     def grid(self, name: str, masses_msg_) -> tuple[BeliefGrid, np.ndarray, Meta]:
-        """(BeliefGrid, scene index, meta) of a masses message; GridMessageError if it does not fit."""
+        """
+        (BeliefGrid, scene index, meta) of a masses message.
+
+        GridMessageError if it does not fit.
+        """
         arr, meta = read(masses_msg_, MASSES)
         if not self.ready(name, meta.scene):
-            raise GridMessageError(f"{name}: pose grid, pairs or layout of scene {meta.scene:016x} not received")
+            raise GridMessageError(
+                f"{name}: pose grid, pairs or layout of scene {meta.scene:016x} not received"
+            )
         pg, idx = self.poses(name, meta.scene)
         if len(arr) != len(pg):
             raise GridMessageError(f"{name}: {len(arr)} masses for a layout of {len(pg)} rows")
@@ -389,7 +506,7 @@ class BeliefTracker:
         self.stamp = None
         self.belief = None
         self.disbelief = None
-        self.pending: dict[int, tuple] = {}       # base -> (seq, rows, b, d, scene)
+        self.pending: dict[int, tuple] = {}  # base -> (seq, rows, b, d, scene)
         self.applied_updates = 0
 
     def on_full(self, msg) -> bool:
@@ -418,7 +535,7 @@ class BeliefTracker:
         while self.seq in self.pending and self.belief is not None:
             seq, rows, b, d, scene = self.pending.pop(self.seq)
             if scene != self.scene or (rows.size and rows.max() >= len(self.belief)):
-                continue            # cannot belong to this grid (a publisher bug); the next full grid repairs it
+                continue  # cannot belong to this grid (a publisher bug); the next full grid repairs it
             self.belief[rows] = b
             self.disbelief[rows] = d
             self.seq = seq

@@ -1,9 +1,13 @@
-"""The graph's topic and QoS contract, msg_defs/graph.yaml: names, types and QoS profiles, read from there.
+"""
+The graph's topic and QoS contract, msg_defs/graph.yaml.
+
+Names, types and QoS profiles, read from there.
 
 Names are relative (they resolve in the node's namespace), except ``/clock``.
 The QoS profiles are the only ones of the package: ``nodes.common`` and
 ``ros_msgs.bridge`` hand them out, and msg_defs/bridge.yaml names them.
 """
+
 from __future__ import annotations
 
 from functools import lru_cache
@@ -24,22 +28,31 @@ def spec() -> dict:
     profiles = data["qos_profiles"]
     for key, e in data.get("topics", {}).items():
         if e.get("qos") not in profiles:
-            raise ValueError(f"msg_defs/graph.yaml: topic {key}: unknown qos profile {e.get('qos')!r}")
+            raise ValueError(
+                f"msg_defs/graph.yaml: topic {key}: unknown qos profile {e.get('qos')!r}"
+            )
         if str(e.get("name", "")).startswith("/"):
-            raise ValueError(f"msg_defs/graph.yaml: topic {key}: names are relative, got {e['name']!r}")
+            raise ValueError(
+                f"msg_defs/graph.yaml: topic {key}: names are relative, got {e['name']!r}"
+            )
     return data
 
 
 def _check_profile(name: str, q: dict) -> None:
-    if q.get("reliability") not in _RELIABILITY or q.get("durability") not in _DURABILITY \
-            or q.get("history", "keep_last") not in _HISTORY:
+    if (
+        q.get("reliability") not in _RELIABILITY
+        or q.get("durability") not in _DURABILITY
+        or q.get("history", "keep_last") not in _HISTORY
+    ):
         raise ValueError(f"msg_defs/graph.yaml: qos profile {name}: bad policy in {q}")
-    if q.get("history", "keep_last") == "keep_last" and not (isinstance(q.get("depth"), int) and q["depth"] > 0):
+    if q.get("history", "keep_last") == "keep_last" and not (
+        isinstance(q.get("depth"), int) and q["depth"] > 0
+    ):
         raise ValueError(f"msg_defs/graph.yaml: qos profile {name}: keep_last needs a depth > 0")
 
 
 def profile(name: str) -> dict:
-    """The policies of a profile as written in the file."""
+    """Return the policies of a profile as written in the file."""
     try:
         return dict(spec()["qos_profiles"][name])
     except KeyError:
@@ -47,21 +60,29 @@ def profile(name: str) -> dict:
 
 
 def qos(name: str, depth: int | None = None):
-    """The rclpy QoSProfile ``name``; ``depth`` overrides a keep_last profile's depth."""
+    """Return the rclpy QoSProfile ``name``; ``depth`` overrides a keep_last profile's depth."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     q = profile(name)
-    rel = {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT}[q["reliability"]]
-    dur = {"volatile": DurabilityPolicy.VOLATILE,
-           "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}[q["durability"]]
+    rel = {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT}[
+        q["reliability"]
+    ]
+    dur = {
+        "volatile": DurabilityPolicy.VOLATILE,
+        "transient_local": DurabilityPolicy.TRANSIENT_LOCAL,
+    }[q["durability"]]
     if q.get("history", "keep_last") == "keep_all":
         return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=rel, durability=dur)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(depth or q["depth"]), reliability=rel,
-                      durability=dur)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=int(depth or q["depth"]),
+        reliability=rel,
+        durability=dur,
+    )
 
 
 def topic(key: str, affordance: str | None = None) -> str:
-    """The (relative) name of topic ``key``; ``affordance`` fills ``{affordance}``."""
+    """Return the (relative) name of topic ``key``; ``affordance`` fills ``{affordance}``."""
     try:
         name = spec()["topics"][key]["name"]
     except KeyError:
@@ -74,10 +95,10 @@ def topic(key: str, affordance: str | None = None) -> str:
 
 
 def topic_qos(key: str, depth: int | None = None):
-    """The QoSProfile of topic ``key``."""
+    """Return the QoSProfile of topic ``key``."""
     return qos(spec()["topics"][key]["qos"], depth)
 
 
 def service(key: str) -> str:
-    """The (relative) name of service ``key``."""
+    """Return the (relative) name of service ``key``."""
     return spec()["services"][key]["name"]

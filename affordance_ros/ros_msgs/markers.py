@@ -1,4 +1,5 @@
-"""Belief grids as visualization_msgs/MarkerArray for RViz, coloured by Fig. 6.
+"""
+Belief grids as visualization_msgs/MarkerArray for RViz, coloured by Fig. 6.
 
 One POINTS marker per affordance (namespace = affordance name, id 0). A
 position carries K orientations; the marker shows, per position, the
@@ -6,6 +7,7 @@ orientation with the highest decision value v, coloured by the HSL
 projection (hue from v, lightness from uncertainty). At most ``max_points``
 positions per affordance (evenly subsampled). No rclpy import.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -14,8 +16,15 @@ from ..core.belief import BeliefGrid, best_per_position
 from ..core.color import belief_colors
 
 
-def belief_marker(name: str, grid: BeliefGrid, *, frame_id: str = "world", stamp=None, max_points: int = 20000,
-                  scale: float = 0.02):
+def belief_marker(
+    name: str,
+    grid: BeliefGrid,
+    *,
+    frame_id: str = "world",
+    stamp=None,
+    max_points: int = 20000,
+    scale: float = 0.02,
+):
     """One POINTS marker (namespace ``name``) of a unimanual belief grid."""
     from geometry_msgs.msg import Point
     from std_msgs.msg import ColorRGBA

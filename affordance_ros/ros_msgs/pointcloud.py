@@ -1,4 +1,5 @@
-"""sensor_msgs/PointCloud2 <-> numpy structured arrays, with strict validation.
+"""
+sensor_msgs/PointCloud2 <-> numpy structured arrays, with strict validation.
 
 General purpose: any node that publishes or reads a point cloud (primitive
 extraction, belief grids rendered as clouds, ...) uses this module.
@@ -49,6 +50,7 @@ when rows are padded) with shape ``(height, width)``.
 Nothing here imports rclpy; sensor_msgs is imported only when a message is
 built, so parsing also works on duck-typed message objects in tests.
 """
+
 from __future__ import annotations
 
 import array as _array
@@ -70,8 +72,14 @@ DATATYPES: dict[int, np.dtype] = {
 }
 #: Names accepted for datatypes, e.g. ``"float32"`` -> 7.
 DATATYPE_NAMES: dict[str, int] = {
-    "int8": 1, "uint8": 2, "int16": 3, "uint16": 4,
-    "int32": 5, "uint32": 6, "float32": 7, "float64": 8,
+    "int8": 1,
+    "uint8": 2,
+    "int16": 3,
+    "uint16": 4,
+    "int32": 5,
+    "uint32": 6,
+    "float32": 7,
+    "float64": 8,
 }
 _NUMPY_TO_DATATYPE = {dt.newbyteorder("=").str[1:]: code for code, dt in DATATYPES.items()}
 
@@ -134,7 +142,9 @@ def packed_fields(fields: Iterable) -> list[FieldSpec]:
         else:
             item = tuple(item)
             if len(item) not in (2, 3):
-                raise PointCloudError(f"field description {item!r}: expected (name, datatype, count)")
+                raise PointCloudError(
+                    f"field description {item!r}: expected (name, datatype, count)"
+                )
             name, datatype = item[0], item[1]
             count = item[2] if len(item) == 3 else 1
         if not isinstance(name, str) or not name:
@@ -150,23 +160,34 @@ def packed_fields(fields: Iterable) -> list[FieldSpec]:
     return specs
 
 
-def structured_dtype(specs: Sequence[FieldSpec], point_step: int | None = None,
-                     big_endian: bool = False) -> np.dtype:
+def structured_dtype(
+    specs: Sequence[FieldSpec], point_step: int | None = None, big_endian: bool = False
+) -> np.dtype:
     """Numpy structured dtype of fields at their offsets; ``itemsize = point_step``."""
     order = ">" if big_endian else "<"
     formats = []
     for s in specs:
         base = DATATYPES[s.datatype].newbyteorder(order)
         formats.append(base if s.count == 1 else (base, (s.count,)))
-    step = point_step if point_step is not None else max((s.offset + s.itemsize for s in specs), default=0)
-    return np.dtype({"names": [s.name for s in specs], "formats": formats,
-                     "offsets": [s.offset for s in specs], "itemsize": step})
+    step = (
+        point_step
+        if point_step is not None
+        else max((s.offset + s.itemsize for s in specs), default=0)
+    )
+    return np.dtype({
+        "names": [s.name for s in specs],
+        "formats": formats,
+        "offsets": [s.offset for s in specs],
+        "itemsize": step,
+    })
 
 
 def _point_field_msgs(specs: Sequence[FieldSpec]):
     from sensor_msgs.msg import PointField
 
-    return [PointField(name=s.name, offset=s.offset, datatype=s.datatype, count=s.count) for s in specs]
+    return [
+        PointField(name=s.name, offset=s.offset, datatype=s.datatype, count=s.count) for s in specs
+    ]
 
 
 def _fill_header(msg, header, frame_id, stamp) -> None:
@@ -178,8 +199,9 @@ def _fill_header(msg, header, frame_id, stamp) -> None:
         msg.header.stamp = stamp
 
 
-def pack_points(columns: Mapping[str, object], specs: Sequence[FieldSpec], n: int, *,
-                chunk: int | None = None) -> _array.array:
+def pack_points(
+    columns: Mapping[str, object], specs: Sequence[FieldSpec], n: int, *, chunk: int | None = None
+) -> _array.array:
     """The ``n`` packed point records of ``specs`` as an ``array.array('B')`` (``PointCloud2.data``).
 
     ``columns`` maps every field name of ``specs`` to its values: anything
@@ -207,8 +229,12 @@ def pack_points(columns: Mapping[str, object], specs: Sequence[FieldSpec], n: in
         try:
             values = np.asarray(columns[s.name]).reshape(n, s.count)
         except ValueError as exc:
-            raise PointCloudError(f"field {s.name!r}: values do not fit {n} points x {s.count} ({exc})") from None
-        view = buf[:, s.offset: s.offset + s.itemsize].view(DATATYPES[s.datatype])   # (n, count), strided
+            raise PointCloudError(
+                f"field {s.name!r}: values do not fit {n} points x {s.count} ({exc})"
+            ) from None
+        view = buf[:, s.offset:s.offset + s.itemsize].view(
+            DATATYPES[s.datatype]
+        )  # (n, count), strided
         pairs.append((view, values))
     for start in range(0, n, chunk):
         stop = min(n, start + chunk)
@@ -217,9 +243,18 @@ def pack_points(columns: Mapping[str, object], specs: Sequence[FieldSpec], n: in
     return data
 
 
-def cloud_from_columns(columns: Mapping[str, object], fields: Iterable, shape, *, header=None,
-                       frame_id: str | None = None, stamp=None, is_dense: bool | None = None):
-    """A sensor_msgs/PointCloud2 of per-field value arrays, in the packed layout of ``fields``.
+def cloud_from_columns(
+    columns: Mapping[str, object],
+    fields: Iterable,
+    shape,
+    *,
+    header=None,
+    frame_id: str | None = None,
+    stamp=None,
+    is_dense: bool | None = None,
+):
+    """
+    Return a sensor_msgs/PointCloud2 of per-field value arrays, in the packed layout of ``fields``.
 
     ``shape`` is ``(N,)`` (unorganized) or ``(H, W)`` (organized); ``columns``
     maps each field name to values that reshape to ``(H * W, count)`` (see
@@ -249,8 +284,12 @@ def cloud_from_columns(columns: Mapping[str, object], fields: Iterable, shape, *
         if len(data):
             buf = np.frombuffer(data, dtype=np.uint8).reshape(-1, step)
             for s in specs:
-                if s.datatype in (7, 8) and np.isnan(buf[:, s.offset: s.offset + s.itemsize]
-                                                     .view(DATATYPES[s.datatype])).any():
+                if (
+                    s.datatype in (7, 8)
+                    and np.isnan(
+                        buf[:, s.offset:s.offset + s.itemsize].view(DATATYPES[s.datatype])
+                    ).any()
+                ):
                     is_dense = False
                     break
     msg.data = data
@@ -258,9 +297,17 @@ def cloud_from_columns(columns: Mapping[str, object], fields: Iterable, shape, *
     return msg
 
 
-def create_cloud(array: np.ndarray, fields: Iterable | None = None, *, header=None,
-                 frame_id: str | None = None, stamp=None, is_dense: bool | None = None):
-    """A sensor_msgs/PointCloud2 holding a structured array of shape (N,) or (H, W).
+def create_cloud(
+    array: np.ndarray,
+    fields: Iterable | None = None,
+    *,
+    header=None,
+    frame_id: str | None = None,
+    stamp=None,
+    is_dense: bool | None = None,
+):
+    """
+    Return a sensor_msgs/PointCloud2 holding a structured array of shape (N,) or (H, W).
 
     ``fields`` ((name, datatype, count) tuples) selects, orders and converts the
     fields of ``array``; by default all fields of ``array`` are used with their
@@ -269,7 +316,9 @@ def create_cloud(array: np.ndarray, fields: Iterable | None = None, *, header=No
     """
     arr = np.asarray(array)
     if arr.dtype.names is None:
-        raise PointCloudError("create_cloud expects a structured array; use create_xyz_cloud for (N, 3) points")
+        raise PointCloudError(
+            "create_cloud expects a structured array; use create_xyz_cloud for (N, 3) points"
+        )
     if arr.ndim not in (1, 2):
         raise PointCloudError(f"structured array must have shape (N,) or (H, W), got {arr.shape}")
     if fields is None:
@@ -283,13 +332,27 @@ def create_cloud(array: np.ndarray, fields: Iterable | None = None, *, header=No
     for s in specs:
         if s.name not in arr.dtype.names:
             raise PointCloudError(f"field {s.name!r} is not in the array (has {arr.dtype.names})")
-    return cloud_from_columns({s.name: arr[s.name] for s in specs}, specs, arr.shape, header=header,
-                              frame_id=frame_id, stamp=stamp, is_dense=is_dense)
+    return cloud_from_columns(
+        {s.name: arr[s.name] for s in specs},
+        specs,
+        arr.shape,
+        header=header,
+        frame_id=frame_id,
+        stamp=stamp,
+        is_dense=is_dense,
+    )
 
 
-def create_xyz_cloud(points: np.ndarray, *, extra: Mapping[str, np.ndarray] | None = None,
-                     extra_fields: Iterable | None = None, header=None, frame_id: str | None = None,
-                     stamp=None, datatype="float32"):
+def create_xyz_cloud(
+    points: np.ndarray,
+    *,
+    extra: Mapping[str, np.ndarray] | None = None,
+    extra_fields: Iterable | None = None,
+    header=None,
+    frame_id: str | None = None,
+    stamp=None,
+    datatype="float32",
+):
     """A PointCloud2 with fields x, y, z (float32 by default) then any ``extra`` per-point fields.
 
     ``points`` is (N, 3) or organized (H, W, 3); NaN marks an invalid point.
@@ -308,7 +371,9 @@ def create_xyz_cloud(points: np.ndarray, *, extra: Mapping[str, np.ndarray] | No
             v = np.asarray(values)
             count = int(np.prod(v.shape[len(shape):])) if v.ndim > len(shape) else 1
             extra_fields.append((name, v.dtype, count))
-    specs = packed_fields([("x", datatype, 1), ("y", datatype, 1), ("z", datatype, 1), *extra_fields])
+    specs = packed_fields(
+        [("x", datatype, 1), ("y", datatype, 1), ("z", datatype, 1), *extra_fields]
+    )
     arr = np.empty(shape, dtype=structured_dtype(specs))
     for i, axis in enumerate("xyz"):
         arr[axis] = pts[..., i]
@@ -328,7 +393,7 @@ def _as_uint(value, what: str) -> int:
 
 
 def message_fields(msg) -> list[FieldSpec]:
-    """The FieldSpecs declared by a PointCloud2 (validated: names, datatypes, counts)."""
+    """Return the FieldSpecs declared by a PointCloud2 (validated: names, datatypes, counts)."""
     specs = []
     seen = set()
     for f in msg.fields:
@@ -340,11 +405,15 @@ def message_fields(msg) -> list[FieldSpec]:
         seen.add(name)
         datatype = _as_uint(f.datatype, f"field {name!r} datatype")
         if datatype not in DATATYPES:
-            raise PointCloudError(f"field {name!r} has unknown datatype {datatype} (expected 1..8)")
+            raise PointCloudError(
+                f"field {name!r} has unknown datatype {datatype} (expected 1..8)"
+            )
         count = _as_uint(f.count, f"field {name!r} count")
         if count < 1:
             raise PointCloudError(f"field {name!r} has count {count} (must be >= 1)")
-        specs.append(FieldSpec(name, datatype, count, _as_uint(f.offset, f"field {name!r} offset")))
+        specs.append(
+            FieldSpec(name, datatype, count, _as_uint(f.offset, f"field {name!r} offset"))
+        )
     return specs
 
 
@@ -358,9 +427,15 @@ def _data_buffer(data) -> np.ndarray:
             raise PointCloudError(f"data is not a byte sequence ({type(data).__name__})") from exc
 
 
-def read_cloud(msg, *, required: Mapping[str, object] | Iterable[str] | None = None,
-               max_points: int = DEFAULT_MAX_POINTS, allow_big_endian: bool = False) -> np.ndarray:
-    """Validate a PointCloud2 and return its points as a structured array of shape (height, width).
+def read_cloud(
+    msg,
+    *,
+    required: Mapping[str, object] | Iterable[str] | None = None,
+    max_points: int = DEFAULT_MAX_POINTS,
+    allow_big_endian: bool = False,
+) -> np.ndarray:
+    """
+    Validate a PointCloud2 and return its points as a structured array of shape (height, width).
 
     ``required`` lists field names that must exist, or maps names to the
     datatype they must have (a PointField constant or name, e.g.
@@ -373,10 +448,14 @@ def read_cloud(msg, *, required: Mapping[str, object] | Iterable[str] | None = N
     width = _as_uint(msg.width, "width")
     n_points = height * width
     if n_points > max_points:
-        raise PointCloudError(f"cloud has {n_points} points ({height} x {width}), more than max_points={max_points}")
+        raise PointCloudError(
+            f"cloud has {n_points} points ({height} x {width}), more than max_points={max_points}"
+        )
     big_endian = bool(msg.is_bigendian)
     if big_endian and not allow_big_endian:
-        raise PointCloudError("cloud is big-endian (is_bigendian = true); only little-endian data are accepted")
+        raise PointCloudError(
+            "cloud is big-endian (is_bigendian = true); only little-endian data are accepted"
+        )
     specs = message_fields(msg)
     names = {s.name: s for s in specs}
     if required is not None:
@@ -392,7 +471,8 @@ def read_cloud(msg, *, required: Mapping[str, object] | Iterable[str] | None = N
             if s.datatype != code or s.count != 1:
                 raise PointCloudError(
                     f"field {n!r} is {s.datatype_name} x {s.count}, expected "
-                    f"{FieldSpec(n, code).datatype_name} x 1")
+                    f"{FieldSpec(n, code).datatype_name} x 1"
+                )
     point_step = _as_uint(msg.point_step, "point_step")
     row_step = _as_uint(msg.row_step, "row_step")
     if point_step == 0 and specs:
@@ -401,18 +481,26 @@ def read_cloud(msg, *, required: Mapping[str, object] | Iterable[str] | None = N
     for s in ordered:
         if s.offset + s.itemsize > point_step:
             raise PointCloudError(
-                f"field {s.name!r} (offset {s.offset}, {s.itemsize} bytes) reaches beyond point_step={point_step}")
+                f"field {s.name!r} (offset {s.offset}, {s.itemsize} bytes) reaches beyond"
+                f" point_step={point_step}"
+            )
     for a, b in zip(ordered, ordered[1:]):
         if a.offset + a.itemsize > b.offset:
             raise PointCloudError(f"fields {a.name!r} and {b.name!r} overlap")
     if row_step < width * point_step:
-        raise PointCloudError(f"row_step={row_step} is smaller than width * point_step = {width * point_step}")
+        raise PointCloudError(
+            f"row_step={row_step} is smaller than width * point_step = {width * point_step}"
+        )
     buf = _data_buffer(msg.data)
     expected = row_step * height
     if buf.size < expected:
-        raise PointCloudError(f"data has {buf.size} bytes, shorter than declared row_step * height = {expected}")
+        raise PointCloudError(
+            f"data has {buf.size} bytes, shorter than declared row_step * height = {expected}"
+        )
     if buf.size > expected:
-        raise PointCloudError(f"data has {buf.size} bytes, longer than declared row_step * height = {expected}")
+        raise PointCloudError(
+            f"data has {buf.size} bytes, longer than declared row_step * height = {expected}"
+        )
     dtype = structured_dtype(specs, point_step, big_endian=big_endian)
     if n_points == 0:
         return np.empty((height, width), dtype=dtype)
@@ -427,16 +515,26 @@ def read_cloud(msg, *, required: Mapping[str, object] | Iterable[str] | None = N
 XYZ_FLOAT32 = {"x": "float32", "y": "float32", "z": "float32"}
 
 
-def read_xyz(msg, *, max_points: int = DEFAULT_MAX_POINTS, datatype="float32",
-             allow_big_endian: bool = False) -> np.ndarray:
-    """The x, y, z fields of a PointCloud2 as a float array of shape (height, width, 3).
+def read_xyz(
+    msg,
+    *,
+    max_points: int = DEFAULT_MAX_POINTS,
+    datatype="float32",
+    allow_big_endian: bool = False,
+) -> np.ndarray:
+    """
+    Return the x, y, z fields of a PointCloud2 as a float array of shape (height, width, 3).
 
     The three fields must exist with ``datatype`` (float32 by default) and
     count 1, in any layout. The result is a native-endian copy; NaN and
     infinite values are passed through (filtering is the caller's job).
     """
-    arr = read_cloud(msg, required={"x": datatype, "y": datatype, "z": datatype},
-                     max_points=max_points, allow_big_endian=allow_big_endian)
+    arr = read_cloud(
+        msg,
+        required={"x": datatype, "y": datatype, "z": datatype},
+        max_points=max_points,
+        allow_big_endian=allow_big_endian,
+    )
     native = DATATYPES[datatype_code(datatype)].newbyteorder("=")
     out = np.empty(arr.shape + (3,), dtype=native)
     for i, axis in enumerate("xyz"):
@@ -445,7 +543,8 @@ def read_xyz(msg, *, max_points: int = DEFAULT_MAX_POINTS, datatype="float32",
 
 
 def extract_from_msg(extractor, msg, sensor_origin=None, camera_pose=None):
-    """Primitives of a sensor_msgs/PointCloud2 by a ``perception.PrimitiveExtractor``.
+    """
+    Primitives of a sensor_msgs/PointCloud2 by a ``perception.PrimitiveExtractor``.
 
     The x, y, z fields are read and validated (:func:`read_xyz`, raising
     :class:`PointCloudError`), then ``extractor.extract`` runs on the array;

@@ -1,4 +1,5 @@
-"""Primitives <-> visualization_msgs/MarkerArray, laid out as msg_defs/primitives.yaml says.
+"""
+Primitives <-> visualization_msgs/MarkerArray, laid out as msg_defs/primitives.yaml says.
 
 The layout file decides the namespace and marker type of each primitive
 kind, its display colour, and for every parameter of the dataclasses in
@@ -17,6 +18,7 @@ kind, its display colour, and for every parameter of the dataclasses in
 round-trip every parameter exactly (see the exactness notes in the YAML
 file). No rclpy import: messages are plain objects.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -32,8 +34,10 @@ from ..core.primitives import Cylinder, Plane, Sphere
 from ..paths import load_yaml, msg_def_path
 
 LAYOUT_FILE = "primitives.yaml"
-PRIMITIVE_CLASSES = {cls.__dataclass_fields__["kind"].default: cls for cls in (Plane, Cylinder, Sphere)}
-_INT32_MAX = 2 ** 31 - 1
+PRIMITIVE_CLASSES = {
+    cls.__dataclass_fields__["kind"].default: cls for cls in (Plane, Cylinder, Sphere)
+}
+_INT32_MAX = 2**31 - 1
 _SCALAR_FIELDS = ("scale.x", "scale.y", "scale.z")
 _FIELDS = ("id", "points", "text", "pose.position") + _SCALAR_FIELDS
 _POSE_MODES = ("identity", "axis_to_z", "identity_orientation")
@@ -78,8 +82,8 @@ class PrimitiveLayout:
     clear_ns: str
     clear_id: int
     clear_action: int
-    kinds: dict            # kind -> KindLayout
-    by_ns: dict            # ns -> KindLayout
+    kinds: dict  # kind -> KindLayout
+    by_ns: dict  # ns -> KindLayout
 
 
 def _dataclass_params(cls) -> list[dataclasses.Field]:
@@ -87,7 +91,8 @@ def _dataclass_params(cls) -> list[dataclasses.Field]:
 
 
 def load_layout(path: str | Path | None = None) -> PrimitiveLayout:
-    """Parse and validate the layout file (default: msg_defs/primitives.yaml).
+    """
+    Parse and validate the layout file (default: msg_defs/primitives.yaml).
 
     Every init parameter of Plane, Cylinder and Sphere must be mapped to a
     field, no two parameters of a kind may share a field (or text key), and
@@ -104,7 +109,9 @@ def load_layout(path: str | Path | None = None) -> PrimitiveLayout:
     try:
         clear_action = int(getattr(Marker, str(clear.get("action", "DELETEALL"))))
     except AttributeError as exc:
-        raise PrimitiveMessageError(f"{where}: unknown clear_marker action {clear.get('action')!r}") from exc
+        raise PrimitiveMessageError(
+            f"{where}: unknown clear_marker action {clear.get('action')!r}"
+        ) from exc
     kinds = {}
     for kind, spec in (data.get("kinds") or {}).items():
         if kind not in PRIMITIVE_CLASSES:
@@ -113,7 +120,9 @@ def load_layout(path: str | Path | None = None) -> PrimitiveLayout:
             type_name = str(spec["marker_type"])
             marker_type = int(getattr(Marker, type_name))
         except (KeyError, AttributeError) as exc:
-            raise PrimitiveMessageError(f"{where}: {kind}: missing or unknown marker_type") from exc
+            raise PrimitiveMessageError(
+                f"{where}: {kind}: missing or unknown marker_type"
+            ) from exc
         pose = spec.get("pose", "identity")
         if pose not in _POSE_MODES:
             raise PrimitiveMessageError(f"{where}: {kind}: pose must be one of {_POSE_MODES}")
@@ -122,50 +131,80 @@ def load_layout(path: str | Path | None = None) -> PrimitiveLayout:
         for param, r in (spec.get("fields") or {}).items():
             fld = r.get("field")
             if fld not in _FIELDS:
-                raise PrimitiveMessageError(f"{where}: {kind}.{param}: field must be one of {_FIELDS}")
-            rule = FieldRule(param=param, field=fld, key=r.get("key"), factor=float(r.get("factor", 1.0)),
-                             also=tuple(r.get("also", ())), encoding=r.get("encoding"))
+                raise PrimitiveMessageError(
+                    f"{where}: {kind}.{param}: field must be one of {_FIELDS}"
+                )
+            rule = FieldRule(
+                param=param,
+                field=fld,
+                key=r.get("key"),
+                factor=float(r.get("factor", 1.0)),
+                also=tuple(r.get("also", ())),
+                encoding=r.get("encoding"),
+            )
             if fld == "text" and not rule.key:
                 raise PrimitiveMessageError(f"{where}: {kind}.{param}: text fields need a key")
             if fld == "points" and rule.encoding not in ("triangle_fan", "list"):
-                raise PrimitiveMessageError(f"{where}: {kind}.{param}: points encoding must be triangle_fan or list")
+                raise PrimitiveMessageError(
+                    f"{where}: {kind}.{param}: points encoding must be triangle_fan or list"
+                )
             if rule.factor == 0 or not math.isfinite(rule.factor):
-                raise PrimitiveMessageError(f"{where}: {kind}.{param}: factor must be finite and non-zero")
+                raise PrimitiveMessageError(
+                    f"{where}: {kind}.{param}: factor must be finite and non-zero"
+                )
             if any(a not in _SCALAR_FIELDS for a in rule.also):
-                raise PrimitiveMessageError(f"{where}: {kind}.{param}: 'also' may only name {_SCALAR_FIELDS}")
+                raise PrimitiveMessageError(
+                    f"{where}: {kind}.{param}: 'also' may only name {_SCALAR_FIELDS}"
+                )
             slot = (fld, rule.key) if fld == "text" else fld
             if slot in used:
-                raise PrimitiveMessageError(f"{where}: {kind}: two parameters are stored in {slot}")
+                raise PrimitiveMessageError(
+                    f"{where}: {kind}: two parameters are stored in {slot}"
+                )
             used.add(slot)
             rules.append(rule)
         params = [f.name for f in _dataclass_params(PRIMITIVE_CLASSES[kind])]
         missing = [n for n in params if n not in {r.param for r in rules}]
         extra = [r.param for r in rules if r.param not in params]
         if missing or extra:
-            raise PrimitiveMessageError(f"{where}: {kind}: unmapped parameters {missing}, unknown parameters {extra}")
+            raise PrimitiveMessageError(
+                f"{where}: {kind}: unmapped parameters {missing}, unknown parameters {extra}"
+            )
         color = tuple(float(c) for c in spec.get("color", (1.0, 1.0, 1.0, 1.0)))
         if len(color) != 4:
             raise PrimitiveMessageError(f"{where}: {kind}: color must be [r, g, b, a]")
         scale = spec.get("scale")
-        kinds[kind] = KindLayout(kind=kind, ns=str(spec.get("ns", kind)), marker_type=marker_type,
-                                 marker_type_name=type_name, color=color, pose=pose,
-                                 scale=tuple(float(s) for s in scale) if scale is not None else None,
-                                 rules=tuple(rules))
+        kinds[kind] = KindLayout(
+            kind=kind,
+            ns=str(spec.get("ns", kind)),
+            marker_type=marker_type,
+            marker_type_name=type_name,
+            color=color,
+            pose=pose,
+            scale=tuple(float(s) for s in scale) if scale is not None else None,
+            rules=tuple(rules),
+        )
     missing_kinds = sorted(set(PRIMITIVE_CLASSES) - set(kinds))
     if missing_kinds:
         raise PrimitiveMessageError(f"{where}: no layout for kind(s) {missing_kinds}")
     by_ns = {k.ns: k for k in kinds.values()}
     if len(by_ns) != len(kinds) or str(clear.get("ns", "")) in by_ns:
         raise PrimitiveMessageError(f"{where}: namespaces must be distinct")
-    return PrimitiveLayout(version=int(data.get("version", 1)), clear_ns=str(clear.get("ns", "")),
-                           clear_id=int(clear.get("id", 0)), clear_action=clear_action, kinds=kinds, by_ns=by_ns)
+    return PrimitiveLayout(
+        version=int(data.get("version", 1)),
+        clear_ns=str(clear.get("ns", "")),
+        clear_id=int(clear.get("id", 0)),
+        clear_action=clear_action,
+        kinds=kinds,
+        by_ns=by_ns,
+    )
 
 
 _DEFAULT_LAYOUT: PrimitiveLayout | None = None
 
 
 def default_layout() -> PrimitiveLayout:
-    """The layout of msg_defs/primitives.yaml, parsed once."""
+    """Return the layout of msg_defs/primitives.yaml, parsed once."""
     global _DEFAULT_LAYOUT
     if _DEFAULT_LAYOUT is None:
         _DEFAULT_LAYOUT = load_layout()
@@ -173,6 +212,7 @@ def default_layout() -> PrimitiveLayout:
 
 
 # ----------------------------------------------------------------------------- helpers
+
 
 def _finite_float(value, what: str) -> float:
     v = float(value)
@@ -211,12 +251,16 @@ def _fan(polygon: np.ndarray) -> np.ndarray:
 
 
 def _unfan(points: np.ndarray, what: str) -> np.ndarray:
-    """The polygon of a triangle-fan vertex list; raises if the list is not a fan."""
+    """Return the polygon of a triangle-fan vertex list; raises if the list is not a fan."""
     if len(points) < 3 or len(points) % 3:
-        raise PrimitiveMessageError(f"{what}: triangle fan needs 3 (M - 2) >= 3 points, got {len(points)}")
+        raise PrimitiveMessageError(
+            f"{what}: triangle fan needs 3 (M - 2) >= 3 points, got {len(points)}"
+        )
     tri = points.reshape(-1, 3, 3)
-    if not (np.array_equal(tri[:, 0], np.broadcast_to(tri[0, 0], tri[:, 0].shape))
-            and np.array_equal(tri[1:, 1], tri[:-1, 2])):
+    if not (
+        np.array_equal(tri[:, 0], np.broadcast_to(tri[0, 0], tri[:, 0].shape))
+        and np.array_equal(tri[1:, 1], tri[:-1, 2])
+    ):
         raise PrimitiveMessageError(f"{what}: points are not a triangle fan")
     return np.concatenate([tri[0], tri[1:, 2]], axis=0)
 
@@ -228,6 +272,7 @@ def _points_array(points) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- encoding
+
 
 def _color(rgba):
     from std_msgs.msg import ColorRGBA
@@ -261,8 +306,14 @@ def primitive_to_marker(prim, header=None, layout: PrimitiveLayout | None = None
         value = getattr(prim, rule.param)
         what = f"{kind} {getattr(prim, 'id', '?')}: {rule.param}"
         if rule.field == "id":
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value <= _INT32_MAX:
-                raise PrimitiveMessageError(f"{what} must be an integer in [0, 2**31 - 1], got {value!r}")
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, np.integer))
+                or not 0 <= value <= _INT32_MAX
+            ):
+                raise PrimitiveMessageError(
+                    f"{what} must be an integer in [0, 2**31 - 1], got {value!r}"
+                )
             m.id = int(value)
         elif rule.field == "pose.position":
             m.pose.position.x, m.pose.position.y, m.pose.position.z = _vector(value, what)
@@ -276,7 +327,9 @@ def primitive_to_marker(prim, header=None, layout: PrimitiveLayout | None = None
                 raise PrimitiveMessageError(f"{what} must be an (M, 3) array of finite numbers")
             if rule.encoding == "triangle_fan":
                 if len(poly) < 3:
-                    raise PrimitiveMessageError(f"{what} needs at least 3 vertices for a triangle fan, has {len(poly)}")
+                    raise PrimitiveMessageError(
+                        f"{what} needs at least 3 vertices for a triangle fan, has {len(poly)}"
+                    )
                 poly = _fan(poly)
             m.points = [Point(x=float(a), y=float(b), z=float(c)) for a, b, c in poly]
         elif rule.field == "text":
@@ -294,14 +347,20 @@ def primitive_to_marker(prim, header=None, layout: PrimitiveLayout | None = None
         axis_rule = next((r for r in kl.rules if r.param == "axis"), None)
         if axis_rule is not None:
             q = _quaternion_z_to(getattr(prim, "axis"))
-            m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = q
+            (
+                m.pose.orientation.x,
+                m.pose.orientation.y,
+                m.pose.orientation.z,
+                m.pose.orientation.w,
+            ) = q
     if text:
         m.text = json.dumps(text, allow_nan=False, separators=(",", ":"))
     return m
 
 
 def primitives_to_marker_array(primitives, header=None, layout: PrimitiveLayout | None = None):
-    """A MarkerArray: the clear marker of the layout, then one marker per primitive.
+    """
+    Return a MarkerArray: the clear marker of the layout, then one marker per primitive.
 
     ``header`` (std_msgs/Header: the cloud's frame_id and stamp) is copied
     into every marker. Raises :class:`PrimitiveMessageError` if a primitive
@@ -330,6 +389,7 @@ def primitives_to_marker_array(primitives, header=None, layout: PrimitiveLayout 
 
 # ----------------------------------------------------------------------------- decoding
 
+
 def marker_to_primitive(marker, layout: PrimitiveLayout | None = None):
     """The primitive of one marker (raises PrimitiveMessageError if it does not follow the layout)."""
     layout = layout or default_layout()
@@ -338,7 +398,9 @@ def marker_to_primitive(marker, layout: PrimitiveLayout | None = None):
         raise PrimitiveMessageError(f"marker namespace {marker.ns!r} is not in the layout")
     what = f"marker {marker.ns}/{marker.id}"
     if marker.type != kl.marker_type:
-        raise PrimitiveMessageError(f"{what}: type {marker.type}, expected {kl.marker_type_name} ({kl.marker_type})")
+        raise PrimitiveMessageError(
+            f"{what}: type {marker.type}, expected {kl.marker_type_name} ({kl.marker_type})"
+        )
     if kl.scale is not None and (marker.scale.x, marker.scale.y, marker.scale.z) != kl.scale:
         raise PrimitiveMessageError(f"{what}: scale must be {kl.scale}")
     if kl.pose == "identity":
@@ -413,10 +475,12 @@ def marker_array_to_primitives(msg, layout: PrimitiveLayout | None = None) -> li
 
 
 def primitives_from_msg(msg) -> tuple[list, list[str]]:
-    """Usable primitives of a visualization_msgs/MarkerArray, and a line per skipped marker.
+    """
+    Usable primitives of a visualization_msgs/MarkerArray, and a line per skipped marker.
 
-    Lenient: markers of unknown kinds, degenerate shapes (:func:`~affordance_ros.affordances.checks.degenerate`)
-    and duplicate ids are skipped with a reason, the rest are returned.
+    Lenient: markers of unknown kinds, degenerate shapes
+    (:func:`~affordance_ros.affordances.checks.degenerate`) and duplicate ids are skipped with a
+    reason, the rest are returned.
     """
     from visualization_msgs.msg import Marker
 

@@ -1,16 +1,21 @@
-"""Conversions between builtin_interfaces/Time (``sec``, ``nanosec``) and numbers: one place for all of them."""
+"""
+Conversions between builtin_interfaces/Time (``sec``, ``nanosec``) and numbers.
+
+One place for all of them.
+"""
+
 from __future__ import annotations
 
 NS = 1_000_000_000
 
 
 def seconds(stamp) -> float:
-    """A Time or Duration in seconds."""
+    """Return a Time or Duration in seconds."""
     return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
 
 
 def nanoseconds(stamp) -> int:
-    """A Time or Duration in integer nanoseconds."""
+    """Return a Time or Duration in integer nanoseconds."""
     return int(stamp.sec) * NS + int(stamp.nanosec)
 
 

@@ -10,12 +10,31 @@ Modules
 
 Conventions: docs/simulation.md.
 """
+
 from .camera import CameraConfig, CameraFrame, CameraIntrinsics
-from .ground_truth import G_PRISMATIC, SUPPORT, AffordanceTruth, GroundTruth, PrimitiveTruth, distance_to_primitives
+from .ground_truth import (
+    G_PRISMATIC,
+    SUPPORT,
+    AffordanceTruth,
+    GroundTruth,
+    PrimitiveTruth,
+    distance_to_primitives,
+)
 from .scenes import BuiltScene, SceneSpec, generate_scene
 from .world import SimWorld
 
 __all__ = [
-    "AffordanceTruth", "BuiltScene", "CameraConfig", "CameraFrame", "CameraIntrinsics", "G_PRISMATIC",
-    "GroundTruth", "PrimitiveTruth", "SUPPORT", "SceneSpec", "SimWorld", "distance_to_primitives", "generate_scene",
+    "AffordanceTruth",
+    "BuiltScene",
+    "CameraConfig",
+    "CameraFrame",
+    "CameraIntrinsics",
+    "G_PRISMATIC",
+    "GroundTruth",
+    "PrimitiveTruth",
+    "SUPPORT",
+    "SceneSpec",
+    "SimWorld",
+    "distance_to_primitives",
+    "generate_scene",
 ]

@@ -1,4 +1,5 @@
-"""Per-affordance ground truth of a built scene (evaluated on the scene as built).
+"""
+Per-affordance ground truth of a built scene (evaluated on the scene as built).
 
 * ``G-Prismatic`` for every handle bar (Cylinder, role "handle"): true iff
   the bar is power-graspable (radius, length and the clearance behind it fit
@@ -12,6 +13,7 @@
 
 Parameters come from the scene config's ``truth`` section (defaults below).
 """
+
 from __future__ import annotations
 
 import math
@@ -23,14 +25,20 @@ from affordance_ros.core.primitives import Cylinder, Plane, Sphere
 from .ground_truth import G_PRISMATIC, SUPPORT, AffordanceTruth
 
 DEFAULTS = {
-    "grasp": {"radius": [0.005, 0.025], "min_length": 0.08, "min_clearance": 0.02, "robot": "armar3", "arm": "right"},
+    "grasp": {
+        "radius": [0.005, 0.025],
+        "min_length": 0.08,
+        "min_clearance": 0.02,
+        "robot": "armar3",
+        "arm": "right",
+    },
     "support": {"max_tilt_deg": 10.0, "min_size": [0.25, 0.12]},
-    "obstacle_height": 0.8,     # parts starting below this block the ARMAR-III platform
+    "obstacle_height": 0.8,  # parts starting below this block the ARMAR-III platform
 }
 
 
 def _params(scene) -> dict:
-    p = {k: (dict(v) if isinstance(v, dict) else v) for k, v in DEFAULTS.items()}
+    p = {k: dict(v) if isinstance(v, dict) else v for k, v in DEFAULTS.items()}
     for k, v in (scene.spec.params.get("truth") or {}).items():
         if isinstance(v, dict) and isinstance(p.get(k), dict):
             p[k].update(v)
@@ -50,7 +58,9 @@ def compute_affordance_truth(scene, planner=None) -> list:
         from ..robot.spec import load_robot_spec
 
         spec = load_robot_spec(params["grasp"]["robot"])
-        planner = ReachPlanner(spec, obstacles=scene.obstacles(params["obstacle_height"], initial=True))
+        planner = ReachPlanner(
+            spec, obstacles=scene.obstacles(params["obstacle_height"], initial=True)
+        )
     g = params["grasp"]
     for pt in prims:
         prim = pt.primitive
@@ -90,7 +100,11 @@ def compute_affordance_truth(scene, planner=None) -> list:
 def _handle_clearance(scene, template) -> float | None:
     """Bar axis to mounting surface distance: the stem length of the handle (None if unknown)."""
     obj = scene.spec.object(template.object)
-    part = obj.base if obj.base.name == template.part else next(p for p in obj.links if p.name == template.part)
+    part = (
+        obj.base
+        if obj.base.name == template.part
+        else next(p for p in obj.links if p.name == template.part)
+    )
     stems = [s for s in part.shapes if s.role == "standoff"]
     return float(stems[0].size[1]) if stems else None
 
@@ -102,13 +116,19 @@ def _support(scene, pt, sp) -> AffordanceTruth:
     det = {"tilt_deg": tilt}
     obj = scene.spec.object(pt.object)
     if "station" in obj.meta and pt.role == "board" and prim.normal[2] > 0.5:
-        det["station"] = list(obj.meta["station"])        # robot (x, y, yaw) for pressing it with the left foot
-        det["press_point"] = list(obj.meta["press_point"])  # middle of the overhang, on the board top, as built
+        det["station"] = list(
+            obj.meta["station"]
+        )  # robot (x, y, yaw) for pressing it with the left foot
+        det["press_point"] = list(
+            obj.meta["press_point"]
+        )  # middle of the overhang, on the board top, as built
         det["loose_kind"] = obj.meta.get("loose")
     if tilt > sp["max_tilt_deg"]:
         return AffordanceTruth(SUPPORT, pid, False, "not_horizontal", det)
     if pt.mobility != "static":
-        return AffordanceTruth(SUPPORT, pid, False, "loose" if pt.mobility == "loose" else "movable", det)
+        return AffordanceTruth(
+            SUPPORT, pid, False, "loose" if pt.mobility == "loose" else "movable", det
+        )
     ext = prim.extent
     lo = sorted(sp["min_size"], reverse=True)
     if ext[0] < lo[0] or ext[1] < lo[1]:

@@ -1,4 +1,5 @@
-"""Depth camera: PyBullet rendering (ER_TINY_RENDERER) to an organized point cloud.
+"""
+Depth camera: PyBullet rendering (ER_TINY_RENDERER) to an organized point cloud.
 
 Conventions
 -----------
@@ -17,6 +18,7 @@ Conventions
   depth ``z = far near / (far - (far - near) d)``. Pixels where nothing is
   hit (d at the far plane) are NaN.
 """
+
 from __future__ import annotations
 
 import math
@@ -50,14 +52,16 @@ class CameraConfig:
     fov_deg: float = 58.0
     near: float = 0.1
     far: float = 8.0
-    max_depth: float | None = None      # optional cut: points deeper than this become NaN
+    max_depth: float | None = None  # optional cut: points deeper than this become NaN
 
     def __post_init__(self):
         self.validate()
 
     def validate(self) -> None:
         if int(self.width) < 2 or int(self.height) < 2:
-            raise ValueError(f"camera resolution must be at least 2x2, got {self.width}x{self.height}")
+            raise ValueError(
+                f"camera resolution must be at least 2x2, got {self.width}x{self.height}"
+            )
         if not (0.0 < float(self.fov_deg) < 179.0):
             raise ValueError(f"fov_deg must be in (0, 179), got {self.fov_deg}")
         if not (0.0 < float(self.near) < float(self.far)):
@@ -74,12 +78,15 @@ class CameraConfig:
 
     def intrinsics(self) -> CameraIntrinsics:
         fy = 0.5 * self.height / math.tan(math.radians(self.fov_deg) / 2.0)
-        return CameraIntrinsics(self.width, self.height, fy, fy, (self.width - 1) / 2.0, (self.height - 1) / 2.0)
+        return CameraIntrinsics(
+            self.width, self.height, fy, fy, (self.width - 1) / 2.0, (self.height - 1) / 2.0
+        )
 
 
 @dataclass
 class CameraFrame:
-    """One rendered frame.
+    """
+    One rendered frame.
 
     ``points``: (H, W, 3) float32 in the WORLD frame, NaN where nothing was
     hit; ``depth``: (H, W) float32 metric depth (NaN likewise); ``pose``:
@@ -129,9 +136,14 @@ def view_matrix(world_T_optical: np.ndarray) -> list[float]:
 TINY_RENDERER_SAMPLE_OFFSET = 0.0
 
 
-def projection_matrix(intr: CameraIntrinsics, near: float, far: float,
-                      sample_offset: float = TINY_RENDERER_SAMPLE_OFFSET) -> list[float]:
-    """OpenGL projection (column-major) whose samples reproduce the pinhole model of ``intr``.
+def projection_matrix(
+    intr: CameraIntrinsics,
+    near: float,
+    far: float,
+    sample_offset: float = TINY_RENDERER_SAMPLE_OFFSET,
+) -> list[float]:
+    """
+    OpenGL projection (column-major) whose samples reproduce the pinhole model of ``intr``.
 
     Image column i / row j (row 0 at the top) is sampled by the renderer at
     NDC ``x = 2 (i + s) / W - 1`` and ``y = 1 - 2 (j + 1 - s) / H`` for the
@@ -151,7 +163,9 @@ def projection_matrix(intr: CameraIntrinsics, near: float, far: float,
     return P.T.reshape(-1).tolist()
 
 
-def depth_buffer_to_metric(buffer: np.ndarray, near: float, far: float, no_hit: float = 1.0 - 1e-6) -> np.ndarray:
+def depth_buffer_to_metric(
+    buffer: np.ndarray, near: float, far: float, no_hit: float = 1.0 - 1e-6
+) -> np.ndarray:
     """OpenGL depth buffer values in [0, 1] to metric depth (float32); no hit -> NaN."""
     d = np.asarray(buffer, dtype=np.float64)
     z = far * near / (far - (far - near) * d)
@@ -170,17 +184,27 @@ def depth_to_points(depth: np.ndarray, intr: CameraIntrinsics) -> np.ndarray:
     return np.stack([x, y, z], axis=-1)
 
 
-def render(client, world_T_optical: np.ndarray, config: CameraConfig, stamp: float = 0.0,
-           with_segmentation: bool = True) -> CameraFrame:
+def render(
+    client,
+    world_T_optical: np.ndarray,
+    config: CameraConfig,
+    stamp: float = 0.0,
+    with_segmentation: bool = True,
+) -> CameraFrame:
     """Render a depth image from the optical-frame pose and build the world-frame cloud."""
     import pybullet as p
 
     intr = config.intrinsics()
     flags = 0 if with_segmentation else p.ER_NO_SEGMENTATION_MASK
     _, _, _, depth_buf, seg = p.getCameraImage(
-        intr.width, intr.height, viewMatrix=view_matrix(world_T_optical),
+        intr.width,
+        intr.height,
+        viewMatrix=view_matrix(world_T_optical),
         projectionMatrix=projection_matrix(intr, config.near, config.far),
-        renderer=p.ER_TINY_RENDERER, flags=flags, physicsClientId=client)
+        renderer=p.ER_TINY_RENDERER,
+        flags=flags,
+        physicsClientId=client,
+    )
     depth_buf = np.asarray(depth_buf, dtype=np.float32).reshape(intr.height, intr.width)
     depth = depth_buffer_to_metric(depth_buf, config.near, config.far)
     if config.max_depth is not None:
@@ -188,6 +212,16 @@ def render(client, world_T_optical: np.ndarray, config: CameraConfig, stamp: flo
     pc = depth_to_points(depth, intr)
     T = np.asarray(world_T_optical, dtype=float)
     pw = pc @ T[:3, :3].T + T[:3, 3]
-    segm = np.asarray(seg, dtype=np.int32).reshape(intr.height, intr.width) if with_segmentation else None
-    return CameraFrame(points=pw.astype(np.float32), depth=depth, pose=T.copy(), intrinsics=intr,
-                       stamp=float(stamp), segmentation=segm)
+    segm = (
+        np.asarray(seg, dtype=np.int32).reshape(intr.height, intr.width)
+        if with_segmentation
+        else None
+    )
+    return CameraFrame(
+        points=pw.astype(np.float32),
+        depth=depth,
+        pose=T.copy(),
+        intrinsics=intr,
+        stamp=float(stamp),
+        segmentation=segm,
+    )

@@ -1,4 +1,5 @@
-"""Ground truth of a simulated scene: true primitives and per-affordance truth.
+"""
+Ground truth of a simulated scene: true primitives and per-affordance truth.
 
 Plain dataclasses, serializable to dicts / JSON / YAML. Evaluation and tests
 use them; perception, affordance and fusion nodes never see them.
@@ -13,6 +14,7 @@ use them; perception, affordance and fusion nodes never see them.
   (prismatic power graspability of a bar handle, AND reachable by
   ARMAR-III) and ``"Support"`` (the surface holds a step).
 """
+
 from __future__ import annotations
 
 import json
@@ -21,7 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
-from affordance_ros.core.primitives import Cylinder, Plane, Primitive, Sphere, plane_basis, to_plane_coords
+from affordance_ros.core.primitives import (
+    Cylinder,
+    Plane,
+    Primitive,
+    Sphere,
+    plane_basis,
+    to_plane_coords,
+)
 
 G_PRISMATIC = "G-Prismatic"
 SUPPORT = "Support"
@@ -32,10 +41,10 @@ class PrimitiveTruth:
     """One true primitive with its provenance."""
 
     primitive: Primitive
-    object: str                  # scene object name, e.g. "base_unit_2"
-    part: str                    # part (PyBullet link) name, e.g. "drawer_1"
-    role: str                    # "front", "top", "handle", "knob", "board_top", "floor", ...
-    mobility: str                # "static", "prismatic", "revolute" (articulated part) or "loose" (free body)
+    object: str  # scene object name, e.g. "base_unit_2"
+    part: str  # part (PyBullet link) name, e.g. "drawer_1"
+    role: str  # "front", "top", "handle", "knob", "board_top", "floor", ...
+    mobility: str  # "static", "prismatic", "revolute" (articulated part) or "loose" (free body)
 
     @property
     def id(self) -> int:
@@ -44,11 +53,13 @@ class PrimitiveTruth:
 
 @dataclass
 class AffordanceTruth:
-    affordance: str              # G_PRISMATIC or SUPPORT
+    affordance: str  # G_PRISMATIC or SUPPORT
     primitive_id: int
     value: bool
-    reason: str                  # why (e.g. "reachable", "too_low", "too_high", "too_deep", "knob", "loose")
-    details: dict = field(default_factory=dict)   # plain floats / lists (grasp pose, base placement, ...)
+    reason: str  # why (e.g. "reachable", "too_low", "too_high", "too_deep", "knob", "loose")
+    details: dict = field(
+        default_factory=dict
+    )  # plain floats / lists (grasp pose, base placement, ...)
 
 
 @dataclass
@@ -72,21 +83,40 @@ class GroundTruth:
         return None
 
     def select(self, *, kind: str | None = None, role: str | None = None) -> list[PrimitiveTruth]:
-        return [p for p in self.primitives
-                if (kind is None or p.primitive.kind == kind) and (role is None or p.role == role)]
+        return [
+            p
+            for p in self.primitives
+            if (kind is None or p.primitive.kind == kind) and (role is None or p.role == role)
+        ]
 
     # -- serialization
 
     def to_dict(self) -> dict:
-        return {"scene": self.scene, "seed": int(self.seed), "time": float(self.time),
-                "primitives": [dict(primitive_to_dict(p.primitive), object=p.object, part=p.part, role=p.role,
-                                    mobility=p.mobility) for p in self.primitives],
-                "affordances": [_plain(asdict(a)) for a in self.affordances]}
+        return {
+            "scene": self.scene,
+            "seed": int(self.seed),
+            "time": float(self.time),
+            "primitives": [
+                dict(
+                    primitive_to_dict(p.primitive),
+                    object=p.object,
+                    part=p.part,
+                    role=p.role,
+                    mobility=p.mobility,
+                )
+                for p in self.primitives
+            ],
+            "affordances": [_plain(asdict(a)) for a in self.affordances],
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> "GroundTruth":
-        prims = [PrimitiveTruth(primitive_from_dict(p), p["object"], p["part"], p["role"], p["mobility"])
-                 for p in d["primitives"]]
+        prims = [
+            PrimitiveTruth(
+                primitive_from_dict(p), p["object"], p["part"], p["role"], p["mobility"]
+            )
+            for p in d["primitives"]
+        ]
         affs = [AffordanceTruth(**a) for a in d["affordances"]]
         return cls(d["scene"], int(d["seed"]), float(d["time"]), prims, affs)
 
@@ -134,29 +164,56 @@ def _plain(x):
 
 def primitive_to_dict(p: Primitive) -> dict:
     if isinstance(p, Plane):
-        return {"id": int(p.id), "kind": "plane", "normal": _plain(p.normal), "offset": float(p.offset),
-                "polygon": _plain(p.polygon)}
+        return {
+            "id": int(p.id),
+            "kind": "plane",
+            "normal": _plain(p.normal),
+            "offset": float(p.offset),
+            "polygon": _plain(p.polygon),
+        }
     if isinstance(p, Cylinder):
-        return {"id": int(p.id), "kind": "cylinder", "center": _plain(p.center), "axis": _plain(p.axis),
-                "radius": float(p.radius), "height": float(p.height)}
+        return {
+            "id": int(p.id),
+            "kind": "cylinder",
+            "center": _plain(p.center),
+            "axis": _plain(p.axis),
+            "radius": float(p.radius),
+            "height": float(p.height),
+        }
     if isinstance(p, Sphere):
-        return {"id": int(p.id), "kind": "sphere", "center": _plain(p.center), "radius": float(p.radius)}
+        return {
+            "id": int(p.id),
+            "kind": "sphere",
+            "center": _plain(p.center),
+            "radius": float(p.radius),
+        }
     raise TypeError(type(p))
 
 
 def primitive_from_dict(d: dict) -> Primitive:
     k = d["kind"]
     if k == "plane":
-        return Plane(int(d["id"]), np.array(d["normal"], float), float(d["offset"]), np.array(d["polygon"], float))
+        return Plane(
+            int(d["id"]),
+            np.array(d["normal"], float),
+            float(d["offset"]),
+            np.array(d["polygon"], float),
+        )
     if k == "cylinder":
-        return Cylinder(int(d["id"]), np.array(d["center"], float), np.array(d["axis"], float),
-                        float(d["radius"]), float(d["height"]))
+        return Cylinder(
+            int(d["id"]),
+            np.array(d["center"], float),
+            np.array(d["axis"], float),
+            float(d["radius"]),
+            float(d["height"]),
+        )
     if k == "sphere":
         return Sphere(int(d["id"]), np.array(d["center"], float), float(d["radius"]))
     raise ValueError(f"unknown primitive kind {k!r}")
 
 
 # ---------------------------------------------------------------- distances
+
 
 def distance_to_plane_patch(points: np.ndarray, plane: Plane) -> np.ndarray:
     """Euclidean distance from points (N, 3) to a bounded convex planar polygon."""
@@ -175,12 +232,12 @@ def distance_to_plane_patch(points: np.ndarray, plane: Plane) -> np.ndarray:
     cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
     inside = np.all(sign * cross >= -1e-12, axis=1)
     # in-plane distance to the polygon boundary for outside points
-    L2 = np.maximum(np.sum(edges ** 2, axis=1), 1e-18)
+    L2 = np.maximum(np.sum(edges**2, axis=1), 1e-18)
     t = np.clip(np.sum(rel * edges[None], axis=2) / L2[None], 0.0, 1.0)
     closest = pxy[None] + t[..., None] * edges[None]
     dseg = np.min(np.linalg.norm(xy[:, None, :] - closest, axis=2), axis=1)
     d_in = np.where(inside, 0.0, dseg)
-    return np.sqrt(h ** 2 + d_in ** 2)
+    return np.sqrt(h**2 + d_in**2)
 
 
 def distance_to_cylinder(points: np.ndarray, c: Cylinder) -> np.ndarray:
@@ -190,8 +247,8 @@ def distance_to_cylinder(points: np.ndarray, c: Cylinder) -> np.ndarray:
     rel = pts - c.center
     t = rel @ a
     radial = np.linalg.norm(rel - t[:, None] * a, axis=1)
-    dr = radial - c.radius          # > 0 outside the mantle
-    dt = np.abs(t) - c.height / 2   # > 0 beyond the caps
+    dr = radial - c.radius  # > 0 outside the mantle
+    dt = np.abs(t) - c.height / 2  # > 0 beyond the caps
     outside = np.sqrt(np.maximum(dr, 0) ** 2 + np.maximum(dt, 0) ** 2)
     inside = np.minimum(np.maximum(dr, dt), 0.0)
     return np.abs(outside + inside)
@@ -219,14 +276,17 @@ def _bounds(p: Primitive) -> tuple[np.ndarray, np.ndarray]:
     if isinstance(p, Cylinder):
         a = np.asarray(p.axis, float)
         ends = np.array([p.center + a * p.height / 2, p.center - a * p.height / 2])
-        ext = p.radius * np.sqrt(np.maximum(0.0, 1.0 - a ** 2))
+        ext = p.radius * np.sqrt(np.maximum(0.0, 1.0 - a**2))
         return ends.min(axis=0) - ext, ends.max(axis=0) + ext
     r = np.full(3, p.radius)
     return p.center - r, p.center + r
 
 
-def distance_to_primitives(points: np.ndarray, primitives, max_distance: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(distance, id of the nearest primitive) for every point (N, 3).
+def distance_to_primitives(
+    points: np.ndarray, primitives, max_distance: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """
+    (distance, id of the nearest primitive) for every point (N, 3).
 
     With ``max_distance`` only points inside a primitive's bounding box grown
     by that margin are measured against it (much faster); points farther
@@ -239,7 +299,9 @@ def distance_to_primitives(points: np.ndarray, primitives, max_distance: float |
     for p in prims:
         if max_distance is not None:
             lo, hi = _bounds(p)
-            sel = np.nonzero(np.all((pts >= lo - max_distance) & (pts <= hi + max_distance), axis=1))[0]
+            sel = np.nonzero(
+                np.all((pts >= lo - max_distance) & (pts <= hi + max_distance), axis=1)
+            )[0]
             if len(sel) == 0:
                 continue
             d = distance_to_primitive(pts[sel], p)

@@ -1,4 +1,7 @@
-"""When the simulation steps, publishes and renders: the bridge's timing model without ROS or PyBullet.
+"""
+When the simulation steps, publishes and renders.
+
+The bridge's timing model without ROS or PyBullet.
 
 * :class:`ControlSchedule` splits simulated time into control ticks
   (``publish_rate`` per simulated second), each advancing the physics by whole
@@ -11,6 +14,7 @@
 
 The timing model is described in docs/bridge.md.
 """
+
 from __future__ import annotations
 
 import time
@@ -25,7 +29,9 @@ class ControlSchedule:
 
     def __init__(self, physics_rate: float, publish_rate: float, camera_rate: float = 0.0):
         if publish_rate > physics_rate:
-            raise ValueError(f"publish_rate ({publish_rate:g}) must not exceed physics_rate ({physics_rate:g})")
+            raise ValueError(
+                f"publish_rate ({publish_rate:g}) must not exceed physics_rate ({physics_rate:g})"
+            )
         self.physics_rate = float(physics_rate)
         self.ratio = float(physics_rate) / float(publish_rate)
         self.camera_period = 1.0 / camera_rate if camera_rate > 0 else None
@@ -49,16 +55,21 @@ class ControlSchedule:
 class Pacer:
     """Wall-clock deadlines of simulated times at a real-time factor (0: as fast as possible)."""
 
-    def __init__(self, real_time_factor: float, catch_up: float = CATCH_UP,
-                 clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        real_time_factor: float,
+        catch_up: float = CATCH_UP,
+        clock: Callable[[], float] = time.monotonic,
+    ):
         self.rtf = float(real_time_factor)
         self.catch_up = float(catch_up)
         self.clock = clock
-        self.anchor = (clock(), 0.0)       # (wall time, simulated time) of the pacing reference
-        self.lag_events = 0                # times the pacer re-anchored
+        self.anchor = (clock(), 0.0)  # (wall time, simulated time) of the pacing reference
+        self.lag_events = 0  # times the pacer re-anchored
 
     def deadline(self, t_next: float) -> float | None:
-        """The wall time at which simulated time ``t_next`` is due, or None to go on at once.
+        """
+        Return the wall time at which simulated time ``t_next`` is due, or None to go on at once.
 
         None when running as fast as possible, and when the simulation is more
         than ``catch_up`` behind: then the reference moves to now (counted in

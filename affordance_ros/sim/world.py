@@ -1,4 +1,5 @@
-"""The simulation world: a robot and a scene in one PyBullet client. No ROS.
+"""
+The simulation world: a robot and a scene in one PyBullet client. No ROS.
 
 :class:`SimWorld` is what the ``pybullet_bridge`` node wraps: it steps the
 physics at a fixed rate, executes joint targets and trajectories with
@@ -13,6 +14,7 @@ clamped, non-unit quaternions normalized. Setpoints move at most at the
 joints' velocity limits, so no command can make the simulation explode; a
 health check restores the last good state if it ever does.
 """
+
 from __future__ import annotations
 
 import logging
@@ -37,8 +39,8 @@ LOG = logging.getLogger("affordance_ros.sim")
 @dataclass
 class JointInfo:
     name: str
-    index: int                  # PyBullet joint index
-    type: str                   # "revolute" | "prismatic"
+    index: int  # PyBullet joint index
+    type: str  # "revolute" | "prismatic"
     lower: float
     upper: float
     max_force: float
@@ -48,7 +50,9 @@ class JointInfo:
 class _Trajectory:
     """Piecewise-linear interpolation through points, starting at the setpoints of the moment it begins."""
 
-    def __init__(self, idx: np.ndarray, start: np.ndarray, times: np.ndarray, values: np.ndarray, t0: float):
+    def __init__(
+        self, idx: np.ndarray, start: np.ndarray, times: np.ndarray, values: np.ndarray, t0: float
+    ):
         self.idx = idx
         self.times = np.concatenate([[0.0], times]) if times[0] > 0 else times
         self.values = np.vstack([start[None], values]) if times[0] > 0 else values
@@ -73,11 +77,16 @@ class _Trajectory:
 
 
 def empty_scene() -> SceneSpec:
-    """A floor and nothing else."""
+    """Return a floor and nothing else."""
     from .scenes import Part, SceneObject, box
 
-    floor = SceneObject("floor", "floor", (0, 0, 0), 0.0,
-                        Part("floor", [box((20, 20, 0.05), (0, 0, -0.025), "floor", faces=("+z",))]))
+    floor = SceneObject(
+        "floor",
+        "floor",
+        (0, 0, 0),
+        0.0,
+        Part("floor", [box((20, 20, 0.05), (0, 0, -0.025), "floor", faces=("+z",))]),
+    )
     return SceneSpec("empty", 0, [floor], {}, {})
 
 
@@ -86,7 +95,8 @@ def _finite_number(v) -> bool:
 
 
 class SimWorld:
-    """A robot in a scene, stepped in a PyBullet client (DIRECT unless ``gui``).
+    """
+    A robot in a scene, stepped in a PyBullet client (DIRECT unless ``gui``).
 
     Parameters
     ----------
@@ -98,24 +108,50 @@ class SimWorld:
     robot_start: (x, y, yaw) overriding the scene's start pose for this robot.
     """
 
-    def __init__(self, robot: str | RobotSpec = "armar3", scene: str | SceneSpec | None = "kitchen",
-                 seed: int | None = None, *, physics_rate: float = 240.0, camera: CameraConfig | dict | None = None,
-                 gui: bool = False, robot_start: Sequence[float] | None = None, scene_overrides: Mapping | None = None,
-                 robot_overrides: Mapping | None = None, solver_iterations: int = 50, gravity: float = -9.81,
-                 health_check_interval: int = 24, max_joint_speed: float = 50.0):
+    def __init__(
+        self,
+        robot: str | RobotSpec = "armar3",
+        scene: str | SceneSpec | None = "kitchen",
+        seed: int | None = None,
+        *,
+        physics_rate: float = 240.0,
+        camera: CameraConfig | dict | None = None,
+        gui: bool = False,
+        robot_start: Sequence[float] | None = None,
+        scene_overrides: Mapping | None = None,
+        robot_overrides: Mapping | None = None,
+        solver_iterations: int = 50,
+        gravity: float = -9.81,
+        health_check_interval: int = 24,
+        max_joint_speed: float = 50.0,
+    ):
         import pybullet as p
 
         self.p = p
-        if not (isinstance(physics_rate, Real) and math.isfinite(physics_rate) and 10.0 <= physics_rate <= 10000.0):
+        if not (
+            isinstance(physics_rate, Real)
+            and math.isfinite(physics_rate)
+            and 10.0 <= physics_rate <= 10000.0
+        ):
             raise ValueError(f"physics_rate must be within [10, 10000] Hz, got {physics_rate!r}")
-        self.spec: RobotSpec = robot if isinstance(robot, RobotSpec) else load_robot_spec(robot, robot_overrides)
-        self.camera_config = camera if isinstance(camera, CameraConfig) else CameraConfig.from_dict(camera)
+        self.spec: RobotSpec = (
+            robot if isinstance(robot, RobotSpec) else load_robot_spec(robot, robot_overrides)
+        )
+        self.camera_config = (
+            camera if isinstance(camera, CameraConfig) else CameraConfig.from_dict(camera)
+        )
         self.physics_rate = float(physics_rate)
         self.dt = 1.0 / self.physics_rate
         if scene is None:
             scene = empty_scene()
-        self.scene_spec: SceneSpec = scene if isinstance(scene, SceneSpec) else generate_scene(scene, seed, scene_overrides)
-        start = robot_start if robot_start is not None else self.scene_spec.robot_start.get(self.spec.name, (0, 0, 0))
+        self.scene_spec: SceneSpec = (
+            scene if isinstance(scene, SceneSpec) else generate_scene(scene, seed, scene_overrides)
+        )
+        start = (
+            robot_start
+            if robot_start is not None
+            else self.scene_spec.robot_start.get(self.spec.name, (0, 0, 0))
+        )
         if len(start) != 3 or not all(_finite_number(v) for v in start):
             raise ValueError(f"robot_start must be (x, y, yaw), got {start!r}")
         self.start_pose = tuple(float(v) for v in start)
@@ -124,7 +160,9 @@ class SimWorld:
         try:
             p.setTimeStep(self.dt, physicsClientId=self.client)
             p.setGravity(0, 0, gravity, physicsClientId=self.client)
-            p.setPhysicsEngineParameter(numSolverIterations=int(solver_iterations), physicsClientId=self.client)
+            p.setPhysicsEngineParameter(
+                numSolverIterations=int(solver_iterations), physicsClientId=self.client
+            )
             self.scene = BuiltScene(self.scene_spec, self.client)
             self._load_robot()
         except Exception:
@@ -148,10 +186,18 @@ class SimWorld:
         x, y, yaw = self.start_pose
         root = self.spec.urdf_root_pose(x, y, yaw)
         flags = p.URDF_USE_INERTIA_FROM_FILE if self.spec.inertia_from_urdf else 0
-        self.body = p.loadURDF(str(self.spec.urdf_path), list(root[:3, 3]), list(matrix_to_quat(root[:3, :3])),
-                               useFixedBase=True, flags=flags, physicsClientId=self.client)
+        self.body = p.loadURDF(
+            str(self.spec.urdf_path),
+            list(root[:3, 3]),
+            list(matrix_to_quat(root[:3, :3])),
+            useFixedBase=True,
+            flags=flags,
+            physicsClientId=self.client,
+        )
         self.joints: dict[str, JointInfo] = {}
-        self.link_index: dict[str, int] = {p.getBodyInfo(self.body, physicsClientId=self.client)[0].decode(): -1}
+        self.link_index: dict[str, int] = {
+            p.getBodyInfo(self.body, physicsClientId=self.client)[0].decode(): -1
+        }
         for i in range(p.getNumJoints(self.body, physicsClientId=self.client)):
             info = p.getJointInfo(self.body, i, physicsClientId=self.client)
             self.link_index[info[12].decode()] = i
@@ -161,8 +207,14 @@ class SimWorld:
             if lo > hi:
                 lo, hi = -math.inf, math.inf
             self.joints[info[1].decode()] = JointInfo(
-                info[1].decode(), i, "revolute" if info[2] == p.JOINT_REVOLUTE else "prismatic", lo, hi,
-                float(info[10]) if info[10] > 0 else 100.0, float(info[11]) if info[11] > 0 else 1.0)
+                info[1].decode(),
+                i,
+                "revolute" if info[2] == p.JOINT_REVOLUTE else "prismatic",
+                lo,
+                hi,
+                float(info[10]) if info[10] > 0 else 100.0,
+                float(info[11]) if info[11] > 0 else 1.0,
+            )
         self.joint_names = list(self.joints)
         self.base_joints = [j for j in self.spec.base_joints if j in self.joints]
         self.controlled = [j for j in self.joint_names if j not in self.base_joints]
@@ -170,8 +222,12 @@ class SimWorld:
         self._clo = np.array([self.joints[j].lower for j in self.controlled])
         self._chi = np.array([self.joints[j].upper for j in self.controlled])
         ctrl = self.spec.control
-        self._cvel = np.array([self.joints[j].max_velocity for j in self.controlled]) * float(ctrl.get("velocity_scale", 1.0))
-        self._cforce = np.array([self.joints[j].max_force for j in self.controlled]) * float(ctrl.get("max_force_scale", 1.0))
+        self._cvel = np.array([self.joints[j].max_velocity for j in self.controlled]) * float(
+            ctrl.get("velocity_scale", 1.0)
+        )
+        self._cforce = np.array([self.joints[j].max_force for j in self.controlled]) * float(
+            ctrl.get("max_force_scale", 1.0)
+        )
         self._kp = float(ctrl.get("position_gain", 0.3))
         self._kd = float(ctrl.get("velocity_gain", 1.0))
         self._pos = {j: k for k, j in enumerate(self.controlled)}
@@ -183,7 +239,9 @@ class SimWorld:
                 home[self._pos[j]] = v
         home = np.clip(home, self._clo, self._chi)
         for k, j in enumerate(self.controlled):
-            p.resetJointState(self.body, self.joints[j].index, float(home[k]), physicsClientId=self.client)
+            p.resetJointState(
+                self.body, self.joints[j].index, float(home[k]), physicsClientId=self.client
+            )
         self._home = home.copy()
         self._target = home.copy()
         self._setpoint = home.copy()
@@ -193,7 +251,9 @@ class SimWorld:
         self._base_set = np.array(self.start_pose, dtype=float)
         if self.spec.holonomic:
             for j, v in zip(self.base_joints, self.start_pose):
-                p.resetJointState(self.body, self.joints[j].index, float(v), physicsClientId=self.client)
+                p.resetJointState(
+                    self.body, self.joints[j].index, float(v), physicsClientId=self.client
+                )
             self._bidx = [self.joints[j].index for j in self.base_joints]
             self._bforce = [self.joints[j].max_force for j in self.base_joints]
 
@@ -219,11 +279,24 @@ class SimWorld:
     # ------------------------------------------------------------ state snapshot
 
     def _py_state(self):
-        return (self._target.copy(), self._setpoint.copy(), self._base_set.copy(), self._base_goal, self.time, self._steps)
+        return (
+            self._target.copy(),
+            self._setpoint.copy(),
+            self._base_set.copy(),
+            self._base_goal,
+            self.time,
+            self._steps,
+        )
 
     def _restore_py(self, st):
         self._target, self._setpoint, self._base_set, self._base_goal, self.time, self._steps = (
-            st[0].copy(), st[1].copy(), st[2].copy(), st[3], st[4], st[5])
+            st[0].copy(),
+            st[1].copy(),
+            st[2].copy(),
+            st[3],
+            st[4],
+            st[5],
+        )
         self._trajs = []
 
     def _save_good(self):
@@ -278,7 +351,11 @@ class SimWorld:
             v = float(v)
             c = min(max(v, self._clo[k]), self._chi[k])
             if c != v:
-                self._warn(warnings, f"{name}: target {v:.4g} outside [{self._clo[k]:.4g}, {self._chi[k]:.4g}]: clamped to {c:.4g}")
+                self._warn(
+                    warnings,
+                    f"{name}: target {v:.4g} outside [{self._clo[k]:.4g}, {self._chi[k]:.4g}]:"
+                    f" clamped to {c:.4g}",
+                )
             idx.append(k)
             vals.append(c)
         return idx, vals
@@ -293,13 +370,18 @@ class SimWorld:
         self._trajs = keep
 
     def set_joint_targets(self, targets: Mapping[str, float]) -> list[str]:
-        """Position targets for named joints, approached at the joints' velocity limits.
+        """
+        Position targets for named joints, approached at the joints' velocity limits.
 
         A running trajectory stops controlling these joints (and only these).
         """
         warnings: list[str] = []
         if not isinstance(targets, Mapping):
-            self._warn(warnings, f"joint targets must be a mapping name -> position, got {type(targets).__name__}: ignored")
+            self._warn(
+                warnings,
+                f"joint targets must be a mapping name -> position, got {type(targets).__name__}:"
+                " ignored",
+            )
             return warnings
         idx, vals = self._validate_targets(list(targets.keys()), list(targets.values()), warnings)
         if idx:
@@ -307,8 +389,11 @@ class SimWorld:
             self._target[idx] = vals
         return warnings
 
-    def execute_trajectory(self, joint_names: Sequence[str], points: Sequence[TrajectoryPoint]) -> list[str]:
-        """Start a joint trajectory (JointTrajectory semantics: times from the moment it is received).
+    def execute_trajectory(
+        self, joint_names: Sequence[str], points: Sequence[TrajectoryPoint]
+    ) -> list[str]:
+        """
+        Start a joint trajectory (JointTrajectory semantics: times from the moment it is received).
 
         Positions are interpolated linearly between points, starting from the
         current setpoints. Unknown or base joints are dropped; points with a
@@ -355,10 +440,16 @@ class SimWorld:
                 self._warn(warnings, f"trajectory point {i}: positions missing: dropped")
                 continue
             if len(pos) != len(names):
-                self._warn(warnings, f"trajectory point {i}: {len(pos)} positions for {len(names)} joints: dropped")
+                self._warn(
+                    warnings,
+                    f"trajectory point {i}: {len(pos)} positions for {len(names)} joints: dropped",
+                )
                 continue
             if t <= last_t:
-                self._warn(warnings, f"trajectory point {i}: time {t} not after the previous point: dropped")
+                self._warn(
+                    warnings,
+                    f"trajectory point {i}: time {t} not after the previous point: dropped",
+                )
                 continue
             vals = [pos[c] for c in keep_cols]
             if not all(_finite_number(v) for v in vals):
@@ -368,7 +459,9 @@ class SimWorld:
             clamped = np.clip(row, self._clo[keep_idx], self._chi[keep_idx])
             if np.any(clamped != row):
                 bad = [names[keep_cols[k]] for k in np.nonzero(clamped != row)[0]]
-                self._warn(warnings, f"trajectory point {i}: clamped to joint limits: {', '.join(bad)}")
+                self._warn(
+                    warnings, f"trajectory point {i}: clamped to joint limits: {', '.join(bad)}"
+                )
             times.append(float(t))
             rows.append(clamped)
             last_t = float(t)
@@ -377,7 +470,11 @@ class SimWorld:
             return warnings
         idx = np.array(keep_idx, dtype=int)
         self._preempt(idx)
-        self._trajs.append(_Trajectory(idx, self._setpoint[idx].copy(), np.array(times), np.vstack(rows), self.time))
+        self._trajs.append(
+            _Trajectory(
+                idx, self._setpoint[idx].copy(), np.array(times), np.vstack(rows), self.time
+            )
+        )
         return warnings
 
     @property
@@ -389,8 +486,11 @@ class SimWorld:
 
     # ------------------------------------------------------------ base
 
-    def set_base_goal(self, x, y, orientation: Sequence[float] | None = None, yaw=None) -> list[str]:
-        """Drive (ARMAR-III) or relocate (ARMAR-4) the base to (x, y) with a heading.
+    def set_base_goal(
+        self, x, y, orientation: Sequence[float] | None = None, yaw=None
+    ) -> list[str]:
+        """
+        Drive (ARMAR-III) or relocate (ARMAR-4) the base to (x, y) with a heading.
 
         ``orientation`` is a quaternion (x, y, z, w): normalized if not unit,
         rejected if zero or non-finite; roll and pitch are dropped (the base
@@ -405,10 +505,16 @@ class SimWorld:
             try:
                 q = np.array([float(v) for v in orientation], dtype=float)
             except (TypeError, ValueError):
-                self._warn(warnings, f"base goal orientation {orientation!r} is not a quaternion: ignored")
+                self._warn(
+                    warnings, f"base goal orientation {orientation!r} is not a quaternion: ignored"
+                )
                 return warnings
             if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
-                self._warn(warnings, f"base goal quaternion {orientation!r} invalid (need 4 finite, non-zero values): ignored")
+                self._warn(
+                    warnings,
+                    f"base goal quaternion {orientation!r} invalid (need 4 finite, non-zero"
+                    " values): ignored",
+                )
                 return warnings
             n = float(np.linalg.norm(q))
             if abs(n - 1.0) > 1e-6:
@@ -417,8 +523,10 @@ class SimWorld:
             R = quat_to_matrix(q)
             if R[2, 2] < math.cos(math.radians(1.0)):
                 self._warn(warnings, "base goal orientation has roll/pitch: only its yaw is used")
-            if math.hypot(R[0, 0], R[1, 0]) < 1e-6:   # x axis vertical: heading undefined, keep it
-                self._warn(warnings, "base goal orientation points x straight up or down: heading kept")
+            if math.hypot(R[0, 0], R[1, 0]) < 1e-6:  # x axis vertical: heading undefined, keep it
+                self._warn(
+                    warnings, "base goal orientation points x straight up or down: heading kept"
+                )
                 goal_yaw = self._base_set[2]
             else:
                 goal_yaw = math.atan2(R[1, 0], R[0, 0])
@@ -436,13 +544,19 @@ class SimWorld:
                 v = (gx, gy)[k]
                 c = min(max(v, lo), hi)
                 if c != v:
-                    self._warn(warnings, f"base goal {'xy'[k]}={v:.4g} outside [{lo:.4g}, {hi:.4g}]: clamped")
+                    self._warn(
+                        warnings,
+                        f"base goal {'xy'[k]}={v:.4g} outside [{lo:.4g}, {hi:.4g}]: clamped",
+                    )
                 gx, gy = (c, gy) if k == 0 else (gx, c)
         # continuous heading: go the short way round from the current setpoint
         cur = self._base_set[2]
         goal_yaw = cur + math.remainder(goal_yaw - cur, 2 * math.pi)
         if self.spec.holonomic:
-            ylo, yhi = self.joints[self.base_joints[2]].lower, self.joints[self.base_joints[2]].upper
+            ylo, yhi = (
+                self.joints[self.base_joints[2]].lower,
+                self.joints[self.base_joints[2]].upper,
+            )
             if not (ylo <= goal_yaw <= yhi):
                 goal_yaw -= math.copysign(2 * math.pi, goal_yaw)
         self._base_goal = np.array([gx, gy, goal_yaw])
@@ -456,10 +570,20 @@ class SimWorld:
             return float(st[0][0]), float(st[1][0]), float(math.remainder(st[2][0], 2 * math.pi))
         pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
         R = quat_to_matrix(orn)
-        return float(pos[0]), float(pos[1]), float(math.remainder(math.atan2(R[1, 0], R[0, 0]) - self.spec.yaw_offset, 2 * math.pi))
+        return (
+            float(pos[0]),
+            float(pos[1]),
+            float(
+                math.remainder(math.atan2(R[1, 0], R[0, 0]) - self.spec.yaw_offset, 2 * math.pi)
+            ),
+        )
 
     def base_pose(self) -> np.ndarray:
-        """World pose (4x4) of the robot base frame: floor level, x = heading (ARMAR-III base_link / ARMAR-4 pelvis projected)."""
+        """
+        World pose (4x4) of the robot base frame.
+
+        Floor level, x = heading (ARMAR-III base_link / ARMAR-4 pelvis projected).
+        """
         x, y, yaw = self.base_pose2d()
         if self.spec.holonomic:
             return self.frame_pose(self.spec.base_link)
@@ -471,8 +595,10 @@ class SimWorld:
             return True
         x, y, yaw = self.base_pose2d()
         tl, ta = self.spec.goal_tolerance
-        return (math.hypot(x - self._base_goal[0], y - self._base_goal[1]) <= tl
-                and abs(math.remainder(yaw - self._base_goal[2], 2 * math.pi)) <= ta)
+        return (
+            math.hypot(x - self._base_goal[0], y - self._base_goal[1]) <= tl
+            and abs(math.remainder(yaw - self._base_goal[2], 2 * math.pi)) <= ta
+        )
 
     def reset_base(self, x: float, y: float, yaw: float) -> list[str]:
         """Teleport the base (for tests and scenario setup); clears any base goal."""
@@ -494,11 +620,16 @@ class SimWorld:
                     p.resetJointState(self.body, j, float(v), physicsClientId=self.client)
             return
         T = self.spec.urdf_root_pose(*s)
-        p.resetBasePositionAndOrientation(self.body, list(T[:3, 3]), list(matrix_to_quat(T[:3, :3])),
-                                          physicsClientId=self.client)
+        p.resetBasePositionAndOrientation(
+            self.body, list(T[:3, 3]), list(matrix_to_quat(T[:3, :3])), physicsClientId=self.client
+        )
 
     def _advance_base(self):
-        """Move the base setpoint towards the goal: straight line at max_linear_speed, yaw at max_angular_speed."""
+        """
+        Move the base setpoint towards the goal.
+
+        Straight line at max_linear_speed, yaw at max_angular_speed.
+        """
         if self._base_goal is not None:
             d = self._base_goal - self._base_set
             dist = math.hypot(d[0], d[1])
@@ -517,10 +648,16 @@ class SimWorld:
             self._base_vel = np.zeros(3)
         if self.spec.holonomic:
             self.p.setJointMotorControlArray(
-                self.body, self._bidx, self.p.POSITION_CONTROL, targetPositions=list(self._base_set),
-                targetVelocities=list(self._base_vel), forces=self._bforce,
+                self.body,
+                self._bidx,
+                self.p.POSITION_CONTROL,
+                targetPositions=list(self._base_set),
+                targetVelocities=list(self._base_vel),
+                forces=self._bforce,
                 positionGains=[float(self.spec.control.get("base_position_gain", 0.5))] * 3,
-                velocityGains=[1.0] * 3, physicsClientId=self.client)
+                velocityGains=[1.0] * 3,
+                physicsClientId=self.client,
+            )
 
     # ------------------------------------------------------------ stepping
 
@@ -533,12 +670,21 @@ class SimWorld:
                 for tr in self._trajs:
                     self._target[tr.idx] = tr.sample(t1)
                 self._trajs = [tr for tr in self._trajs if not tr.done(t1)]
-            delta = np.clip(self._target - self._setpoint, -self._cvel * self.dt, self._cvel * self.dt)
+            delta = np.clip(
+                self._target - self._setpoint, -self._cvel * self.dt, self._cvel * self.dt
+            )
             self._setpoint = self._setpoint + delta
             p.setJointMotorControlArray(
-                self.body, self._cidx, p.POSITION_CONTROL, targetPositions=self._setpoint,
-                targetVelocities=delta / self.dt, forces=self._cforce, positionGains=[self._kp] * len(self._cidx),
-                velocityGains=[self._kd] * len(self._cidx), physicsClientId=self.client)
+                self.body,
+                self._cidx,
+                p.POSITION_CONTROL,
+                targetPositions=self._setpoint,
+                targetVelocities=delta / self.dt,
+                forces=self._cforce,
+                positionGains=[self._kp] * len(self._cidx),
+                velocityGains=[self._kd] * len(self._cidx),
+                physicsClientId=self.client,
+            )
             self._advance_base()
             p.stepSimulation(physicsClientId=self.client)
             self.time += self.dt
@@ -553,24 +699,36 @@ class SimWorld:
         """Step until the trajectory is done, setpoints reached their targets and the base goal is reached."""
         end = self.time + timeout
         while self.time < end:
-            if (not self._trajs and np.allclose(self._setpoint, self._target, atol=1e-9)
-                    and self.base_goal_reached):
+            if (
+                not self._trajs
+                and np.allclose(self._setpoint, self._target, atol=1e-9)
+                and self.base_goal_reached
+            ):
                 self.step_for(settle)
                 return True
             self.step(max(1, int(self.physics_rate * 0.05)))
         return False
 
     def _health_check(self):
-        st = self.p.getJointStates(self.body, [j.index for j in self.joints.values()], physicsClientId=self.client)
+        st = self.p.getJointStates(
+            self.body, [j.index for j in self.joints.values()], physicsClientId=self.client
+        )
         q = np.array([s[0] for s in st])
         v = np.array([s[1] for s in st])
-        ok = np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and np.max(np.abs(v)) < self._max_joint_speed
+        ok = (
+            np.all(np.isfinite(q))
+            and np.all(np.isfinite(v))
+            and np.max(np.abs(v)) < self._max_joint_speed
+        )
         if ok:
             if self._steps % (self._health_interval * 40) == 0:
                 self._save_good()
             return
         self.health_events += 1
-        LOG.error("simulation unstable (max joint speed %.3g): restoring the last good state", float(np.nanmax(np.abs(v))))
+        LOG.error(
+            "simulation unstable (max joint speed %.3g): restoring the last good state",
+            float(np.nanmax(np.abs(v))),
+        )
         sid, py = self._good_state
         self.p.restoreState(sid, physicsClientId=self.client)
         t, steps = self.time, self._steps
@@ -580,9 +738,18 @@ class SimWorld:
     # ------------------------------------------------------------ sensing
 
     def joint_states(self) -> JointStates:
-        st = self.p.getJointStates(self.body, [self.joints[j].index for j in self.joint_names], physicsClientId=self.client)
-        return JointStates(list(self.joint_names), np.array([s[0] for s in st]), np.array([s[1] for s in st]),
-                           np.array([s[3] for s in st]), self.time)
+        st = self.p.getJointStates(
+            self.body,
+            [self.joints[j].index for j in self.joint_names],
+            physicsClientId=self.client,
+        )
+        return JointStates(
+            list(self.joint_names),
+            np.array([s[0] for s in st]),
+            np.array([s[1] for s in st]),
+            np.array([s[3] for s in st]),
+            self.time,
+        )
 
     def frame_pose(self, name: str) -> np.ndarray:
         """World pose of a URDF link or an extra frame (from the PyBullet state)."""
@@ -596,7 +763,9 @@ class SimWorld:
         if li < 0:
             pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
         else:
-            s = p.getLinkState(self.body, li, computeForwardKinematics=True, physicsClientId=self.client)
+            s = p.getLinkState(
+                self.body, li, computeForwardKinematics=True, physicsClientId=self.client
+            )
             pos, orn = s[4], s[5]
         return make_pose(pos, quat_to_matrix(orn)) @ T
 
@@ -604,14 +773,22 @@ class SimWorld:
         """world_T_optical of the head camera."""
         return self.frame_pose(self.spec.camera_frame)
 
-    def render_camera(self, with_segmentation: bool = False, exclude_robot: bool = False) -> CameraFrame:
-        """Render the head depth camera now.
+    def render_camera(
+        self, with_segmentation: bool = False, exclude_robot: bool = False
+    ) -> CameraFrame:
+        """
+        Render the head depth camera now.
 
         The cloud shows everything in view, the robot's own body included;
         ``exclude_robot`` sets the robot's pixels to NaN (an ideal self filter).
         """
-        f = render(self.client, self.camera_pose(), self.camera_config, self.time,
-                   with_segmentation or exclude_robot)
+        f = render(
+            self.client,
+            self.camera_pose(),
+            self.camera_config,
+            self.time,
+            with_segmentation or exclude_robot,
+        )
         if exclude_robot:
             own = (f.segmentation >= 0) & ((f.segmentation & ((1 << 24) - 1)) == self.body)
             f.points[own] = np.nan
@@ -625,7 +802,7 @@ class SimWorld:
         return self.camera_config.intrinsics()
 
     def kinematics(self):
-        """A Pinocchio model placed like the robot now (ARMAR-4: current pelvis pose)."""
+        """Return a Pinocchio model placed like the robot now (ARMAR-4: current pelvis pose)."""
         if self.spec.holonomic:
             return self.spec.kinematics()
         return self.spec.kinematics(self.spec.urdf_root_pose(*self.base_pose2d()))
@@ -643,7 +820,9 @@ class SimWorld:
             return w
         f = min(max(float(fraction), 0.0), 1.0) if _finite_number(fraction) else 1.0
         js = self.hand_joints(hand)
-        return self.set_joint_targets({j: self.joints[j].lower + f * (self.joints[j].upper - self.joints[j].lower) for j in js})
+        return self.set_joint_targets({
+            j: self.joints[j].lower + f * (self.joints[j].upper - self.joints[j].lower) for j in js
+        })
 
     def open_hand(self, hand: str) -> list[str]:
         return self.close_hand(hand, 0.0)
@@ -652,17 +831,27 @@ class SimWorld:
         """Mean measured joint position of the hand as a fraction of its range (0 open, 1 closed)."""
         js = self.hand_joints(hand)
         q = self.joint_states().as_dict()
-        return float(np.mean([(q[j] - self.joints[j].lower) / (self.joints[j].upper - self.joints[j].lower) for j in js]))
+        return float(
+            np.mean([
+                (q[j] - self.joints[j].lower) / (self.joints[j].upper - self.joints[j].lower)
+                for j in js
+            ])
+        )
 
     def hand_deficit(self, hand: str) -> float:
         """Mean shortfall of the hand joints behind their commanded targets, as a fraction of their range."""
         js = self.hand_joints(hand)
         q = self.joint_states().as_dict()
         tg = self.joint_targets()
-        return float(np.mean([(tg[j] - q[j]) / (self.joints[j].upper - self.joints[j].lower) for j in js]))
+        return float(
+            np.mean([(tg[j] - q[j]) / (self.joints[j].upper - self.joints[j].lower) for j in js])
+        )
 
     def grasp_detected(self, hand: str) -> bool:
-        """Fingers stopped short of their (closing) targets by more than ``grasp_threshold``: holding something.
+        """
+        Fingers stopped short of their (closing) targets by more than ``grasp_threshold``.
+
+        Holding something.
 
         Read it once the close command has had time to finish (fingers
         closing on air reach their targets, fingers on an object do not).
@@ -675,5 +864,10 @@ class SimWorld:
         """Primitives in the current state + affordance truth (computed once, for the initial scene)."""
         if self._affordances is None:
             self._affordances = compute_affordance_truth(self.scene)
-        return GroundTruth(self.scene_spec.name, self.scene_spec.seed, self.time, self.scene.primitives(),
-                           list(self._affordances))
+        return GroundTruth(
+            self.scene_spec.name,
+            self.scene_spec.seed,
+            self.time,
+            self.scene.primitives(),
+            list(self._affordances),
+        )

@@ -1,4 +1,5 @@
-"""The synthetic evaluation of Sec. VI-A (Fig. 9).
+"""
+The synthetic evaluation of Sec. VI-A (Fig. 9).
 
 Ground-truth affordances G: domain -> {0, 1} are intersections of random
 half-planes. Observations are drawn at uniformly random reference points,
@@ -22,6 +23,7 @@ Two separate two-dimensional domains, as in the paper:
 
 All ground truths are processed at once as (truths x grid) arrays.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -124,9 +126,9 @@ def f1_scores(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
 def run_domain(domain: Domain, cfg: Config, rng: np.random.Generator, progress=None) -> dict:
     """Fuse cfg.n_observations observations into cfg.n_truths beliefs; returns per-step metrics."""
     grid_xy = evaluation_grid(domain.extent, cfg.grid_size)
-    grid_pos, grid_q = domain.poses(grid_xy)                       # (M, 1, 3), (M, 1, 4)
+    grid_pos, grid_q = domain.poses(grid_xy)  # (M, 1, 3), (M, 1, 4)
     truths = [sample_halfspaces(rng, cfg, domain.extent, grid_xy) for _ in range(cfg.n_truths)]
-    gt = np.stack([truth(p, n, grid_xy) for p, n in truths])       # (T, M)
+    gt = np.stack([truth(p, n, grid_xy) for p, n in truths])  # (T, M)
     t, m = gt.shape
     joint: Masses = vacuous((t, m))
     steps = cfg.n_observations
@@ -135,12 +137,14 @@ def run_domain(domain: Domain, cfg: Config, rng: np.random.Generator, progress=N
     for step in range(steps):
         ref_xy = rng.uniform(-domain.extent, domain.extent, size=(t, 2))
         label = np.array([truth(p, n, ref_xy[i]) for i, (p, n) in enumerate(truths)])
-        ref_pos, ref_q = domain.poses(ref_xy)                       # (T, 1, 3), (T, 1, 4)
+        ref_pos, ref_q = domain.poses(ref_xy)  # (T, 1, 3), (T, 1, 4)
         if domain.name == "positions":
-            delta = position_kernel(ref_pos[:, None], grid_pos[None], cfg.sigma_pos, cfg.kernel_cutoff)
+            delta = position_kernel(
+                ref_pos[:, None], grid_pos[None], cfg.sigma_pos, cfg.kernel_cutoff
+            )
         else:
             delta = orientation_kernel(ref_q[:, None], grid_q[None], cfg.sigma_rot)
-        scale = cfg.eta * delta                                     # (T, M)
+        scale = cfg.eta * delta  # (T, M)
         ob = np.where(label[:, None], scale, 0.0)
         od = np.where(label[:, None], 0.0, scale)
         joint, k = dempster(joint, Masses(ob, od, 1.0 - ob - od))
@@ -166,13 +170,29 @@ def summarize(metrics: dict) -> dict:
 def write_csv(path: Path, results: dict) -> None:
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["domain", "observations", "f1_mean", "f1_std", "uncertainty_mean", "uncertainty_std",
-                    "conflict_mean", "conflict_std", "conflict_factor_K_mean"])
+        w.writerow([
+            "domain",
+            "observations",
+            "f1_mean",
+            "f1_std",
+            "uncertainty_mean",
+            "uncertainty_std",
+            "conflict_mean",
+            "conflict_std",
+            "conflict_factor_K_mean",
+        ])
         for name, res in results.items():
             s = summarize(res["metrics"])
             for i in range(len(s["f1"][0])):
-                w.writerow([name, i + 1] + [f"{s[k][j][i]:.6f}" for k in ("f1", "uncertainty", "conflict")
-                                             for j in (0, 1)] + [f"{s['K'][0][i]:.6f}"])
+                w.writerow(
+                    [name, i + 1]
+                    + [
+                        f"{s[k][j][i]:.6f}"
+                        for k in ("f1", "uncertainty", "conflict")
+                        for j in (0, 1)
+                    ]
+                    + [f"{s['K'][0][i]:.6f}"]
+                )
 
 
 def plot_fig9(path: Path, results: dict, cfg: Config) -> None:
@@ -180,7 +200,11 @@ def plot_fig9(path: Path, results: dict, cfg: Config) -> None:
 
     plt = _pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
-    titles = {"f1": "F1 of v > 0.5", "uncertainty": "mean uncertainty m(X)", "conflict": "mean conflict m(a+) m(a-)"}
+    titles = {
+        "f1": "F1 of v > 0.5",
+        "uncertainty": "mean uncertainty m(X)",
+        "conflict": "mean conflict m(a+) m(a-)",
+    }
     for ax, key in zip(axes, ("f1", "uncertainty", "conflict")):
         for name, res in results.items():
             mean, std = summarize(res["metrics"])[key]
@@ -191,8 +215,12 @@ def plot_fig9(path: Path, results: dict, cfg: Config) -> None:
         ax.set_xlabel("fused observations")
         ax.grid(alpha=0.3)
     axes[0].legend()
-    fig.suptitle(f"Synthetic evaluation (Sec. VI-A): {cfg.n_truths} ground truths, sigma_pos={cfg.sigma_pos:g}, "
-                 f"sigma_rot={cfg.sigma_rot:.4g}, eta={cfg.eta:g}, cutoff={cfg.kernel_cutoff:g}", fontsize=10)
+    fig.suptitle(
+        f"Synthetic evaluation (Sec. VI-A): {cfg.n_truths} ground truths,"
+        f" sigma_pos={cfg.sigma_pos:g}, sigma_rot={cfg.sigma_rot:.4g}, eta={cfg.eta:g},"
+        f" cutoff={cfg.kernel_cutoff:g}",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -208,14 +236,21 @@ def plot_example(path: Path, results: dict, cfg: Config) -> None:
         ext = cfg.position_extent if name == "positions" else cfg.orientation_extent
         n = cfg.grid_size
         gt = ex["truth"].astype(float)
-        panels.append({"masses": Masses(gt.reshape(n, n), (1 - gt).reshape(n, n), np.zeros((n, n))),
-                       "extent": (-ext, ext, -ext, ext), "title": f"{name}: ground truth"})
+        panels.append({
+            "masses": Masses(gt.reshape(n, n), (1 - gt).reshape(n, n), np.zeros((n, n))),
+            "extent": (-ext, ext, -ext, ext),
+            "title": f"{name}: ground truth",
+        })
         for count, snap in ex["snapshots"].items():
             if count > 8:
                 continue
             panels.append({
-                "masses": Masses(*(x.reshape(n, n) for x in snap)), "extent": (-ext, ext, -ext, ext),
-                "observations": (np.array(ex["observations"][:count]), np.array(ex["outcomes"][:count])),
+                "masses": Masses(*(x.reshape(n, n) for x in snap)),
+                "extent": (-ext, ext, -ext, ext),
+                "observations": (
+                    np.array(ex["observations"][:count]),
+                    np.array(ex["outcomes"][:count]),
+                ),
                 "title": f"{name}: {count} observation(s)",
                 "labels": ("x", "y") if name == "positions" else ("roll [rad]", "pitch [rad]"),
             })
@@ -223,13 +258,22 @@ def plot_example(path: Path, results: dict, cfg: Config) -> None:
 
 
 def markdown_table(results: dict, report_at) -> str:
-    lines = ["| observations | F1 positions | F1 orientations | uncertainty pos. | uncertainty orient. "
-             "| conflict pos. | conflict orient. |", "|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        (
+            "| observations | F1 positions | F1 orientations | uncertainty pos. | uncertainty"
+            " orient. | conflict pos. | conflict orient. |"
+        ),
+        "|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     s = {name: summarize(res["metrics"]) for name, res in results.items()}
     n = len(next(iter(s.values()))["f1"][0])
     for step in [r for r in report_at if 1 <= r <= n]:
         i = step - 1
-        cells = [f"{s[d][k][0][i]:.3f}" for k in ("f1", "uncertainty", "conflict") for d in ("positions", "orientations")]
+        cells = [
+            f"{s[d][k][0][i]:.3f}"
+            for k in ("f1", "uncertainty", "conflict")
+            for d in ("positions", "orientations")
+        ]
         lines.append(f"| {step} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -238,10 +282,18 @@ def run(cfg: Config, quiet: bool = False) -> dict:
     from tqdm import tqdm
 
     rng = np.random.default_rng(cfg.seed)
-    domains = [Domain("positions", cfg.position_extent), Domain("orientations", cfg.orientation_extent)]
+    domains = [
+        Domain("positions", cfg.position_extent),
+        Domain("orientations", cfg.orientation_extent),
+    ]
     results = {}
-    with tqdm(total=len(domains) * cfg.n_observations, desc="fusing observations", unit="step",
-              disable=quiet, file=sys.stderr) as bar:
+    with tqdm(
+        total=len(domains) * cfg.n_observations,
+        desc="fusing observations",
+        unit="step",
+        disable=quiet,
+        file=sys.stderr,
+    ) as bar:
         for d in domains:
             bar.set_postfix_str(d.name)
             results[d.name] = run_domain(d, cfg, rng, bar)
@@ -251,9 +303,17 @@ def run(cfg: Config, quiet: bool = False) -> dict:
 def parse_args(argv=None):
     p = argparse.ArgumentParser(
         prog="synthetic_evaluation",
-        description="Sec. VI-A of Kaiser & Asfour: fuse selective observations drawn from random half-plane "
-                    "ground truths; write F1 / uncertainty / conflict (CSV, Fig. 9-style PNG, Fig. 7-style PNG).")
-    p.add_argument("--config", default=None, help="YAML file with defaults (default: config/synthetic_evaluation.yaml)")
+        description=(
+            "Sec. VI-A of Kaiser & Asfour: fuse selective observations drawn from random"
+            " half-plane ground truths; write F1 / uncertainty / conflict (CSV, Fig. 9-style PNG,"
+            " Fig. 7-style PNG)."
+        ),
+    )
+    p.add_argument(
+        "--config",
+        default=None,
+        help="YAML file with defaults (default: config/synthetic_evaluation.yaml)",
+    )
     for f in fields(Config):
         if f.name == "report_at":
             p.add_argument("--report-at", type=int, nargs="+", default=None)
@@ -281,7 +341,10 @@ def main(argv=None) -> int:
     plot_example(out / "fig7_examples.png", results, cfg)
     print(markdown_table(results, cfg.report_at))
     print(f"\nconfig: {asdict(cfg)}")
-    print(f"{cfg.n_truths} ground truths x {cfg.n_observations} observations x 2 domains in {elapsed:.1f} s")
+    print(
+        f"{cfg.n_truths} ground truths x {cfg.n_observations} observations x 2 domains in"
+        f" {elapsed:.1f} s"
+    )
     print(f"wrote {out / 'fig9.csv'}, {out / 'fig9.png'}, {out / 'fig7_examples.png'}")
     return 0
 

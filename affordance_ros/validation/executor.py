@@ -1,4 +1,5 @@
-"""The validation loop as a state machine, independent of ROS (Sec. VI-B).
+"""
+The validation loop as a state machine, independent of ROS (Sec. VI-B).
 
 Loop: choose the smallest primitive that is not validated yet; for grasps,
 first plan its candidate poses not planned yet and report those the robot
@@ -12,6 +13,7 @@ node feeds it what the robot senses (``on_*`` methods) and calls
 :meth:`Executor.tick` from a wall-clock timer; a test does the same with a
 fake driver. Every decision is made here; the node only translates messages.
 """
+
 from __future__ import annotations
 
 import time
@@ -34,7 +36,7 @@ MODES = ("autonomous", "on_request")
 class Driver(Protocol):
     """What the executor commands: the robot's driver interface and the evidence sink."""
 
-    def now(self) -> float: ...                                      # the driver's clock (sim time), seconds
+    def now(self) -> float: ...  # the driver's clock (sim time), seconds
     def send_base(self, x: float, y: float, yaw: float) -> None: ...
     def send_trajectory(self, names, points) -> None: ...
     def send_observations(self, observations: Sequence[SelectiveObservation]) -> None: ...
@@ -83,11 +85,17 @@ class ExecutorConfig:
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, not {self.mode!r}")
         if self.candidates not in strategy.CANDIDATES:
-            raise ValueError(f"candidates must be one of {strategy.CANDIDATES}, not {self.candidates!r}")
+            raise ValueError(
+                f"candidates must be one of {strategy.CANDIDATES}, not {self.candidates!r}"
+            )
 
     @classmethod
     def from_params(cls, params: Mapping) -> "ExecutorConfig":
-        """The fields of ``params`` (a node's parameter dict) that the executor uses; others are ignored."""
+        """
+        Return the fields of ``params`` (a node's parameter dict) that the executor uses.
+
+        others are ignored.
+        """
         return cls(**{f.name: params[f.name] for f in fields(cls) if f.name in params})
 
 
@@ -97,11 +105,11 @@ class ReachCheck:
 
     primitive_id: int
     primitive: object
-    rows: list[int]                  # grid rows being planned
-    positions: np.ndarray            # (n, 1, 3) their poses, copied (the grid may be replaced meanwhile)
-    quaternions: np.ndarray          # (n, 1, 4)
-    done: int = 0                    # rows planned so far
-    unreachable: list[int] = field(default_factory=list)   # indices into rows
+    rows: list[int]  # grid rows being planned
+    positions: np.ndarray  # (n, 1, 3) their poses, copied (the grid may be replaced meanwhile)
+    quaternions: np.ndarray  # (n, 1, 4)
+    done: int = 0  # rows planned so far
+    unreachable: list[int] = field(default_factory=list)  # indices into rows
 
 
 @dataclass
@@ -109,8 +117,10 @@ class ReachMemory:
     """What reach checks found on one pose grid (a new grid, i.e. a new view, starts afresh)."""
 
     grid_size: int | None = None
-    checked: dict[int, set] = field(default_factory=dict)       # primitive -> rows already planned
-    unreachable: dict[int, set] = field(default_factory=dict)   # primitive -> rows found unreachable
+    checked: dict[int, set] = field(default_factory=dict)  # primitive -> rows already planned
+    unreachable: dict[int, set] = field(
+        default_factory=dict
+    )  # primitive -> rows found unreachable
 
     def for_grid(self, grid: BeliefGrid) -> "ReachMemory":
         if self.grid_size != len(grid):
@@ -128,7 +138,8 @@ class Request:
 
 @dataclass
 class Backoff:
-    """Poses whose experiment aborted, and primitives resting after an abort.
+    """
+    Poses whose experiment aborted, and primitives resting after an abort.
 
     After an abort the primitive is left alone for ``seconds`` (doubling with
     each further abort on it) while other primitives are tried; once it is
@@ -136,9 +147,9 @@ class Backoff:
     """
 
     seconds: float
-    until: dict[int, float] = field(default_factory=dict)      # primitive -> wall time it rests until
-    streak: dict[int, int] = field(default_factory=dict)       # primitive -> aborts in a row
-    rows: dict[int, set] = field(default_factory=dict)         # primitive -> grid rows that aborted
+    until: dict[int, float] = field(default_factory=dict)  # primitive -> wall time it rests until
+    streak: dict[int, int] = field(default_factory=dict)  # primitive -> aborts in a row
+    rows: dict[int, set] = field(default_factory=dict)  # primitive -> grid rows that aborted
 
     def record(self, pid: int, row: int, now: float) -> float:
         n = self.streak[pid] = self.streak.get(pid, 0) + 1
@@ -154,22 +165,33 @@ class Backoff:
     def resting(self, now: float) -> set[int]:
         return {pid for pid, t in self.until.items() if t > now}
 
-    def forget_rows(self) -> None:                # a new pose grid: its rows mean other poses
+    def forget_rows(self) -> None:  # a new pose grid: its rows mean other poses
         self.rows.clear()
 
 
 @dataclass
 class AwaitedUpdate:
-    grid_count: int                  # beliefs received when the observation went out
-    since: float                     # wall time it went out
+    grid_count: int  # beliefs received when the observation went out
+    since: float  # wall time it went out
 
 
 class Executor:
     """The validation state machine; see the module docstring."""
 
-    def __init__(self, config: ExecutorConfig, spec, log: Log, driver: Driver, *, arm: str = "right",
-                 leg: str = "left", press_depth: float = 0.05,
-                 tolerances: Tolerances | None = None, planner=None, wall: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        config: ExecutorConfig,
+        spec,
+        log: Log,
+        driver: Driver,
+        *,
+        arm: str = "right",
+        leg: str = "left",
+        press_depth: float = 0.05,
+        tolerances: Tolerances | None = None,
+        planner=None,
+        wall: Callable[[], float] = time.monotonic,
+    ):
         self.cfg = config
         self.spec = spec
         self.log = log
@@ -180,14 +202,19 @@ class Executor:
         elif config.affordance == "g_prismatic":
             self.planner = GraspPlanner(spec, arm)
         else:
-            self.planner = PressPlanner(spec, leg, depth=press_depth, stance_clearance=config.stance_clearance,
-                                        edge_margin=config.edge_margin)
+            self.planner = PressPlanner(
+                spec,
+                leg,
+                depth=press_depth,
+                stance_clearance=config.stance_clearance,
+                edge_margin=config.edge_margin,
+            )
         self.tol = tolerances or Tolerances()
         # what the robot senses and knows
         self.grid: BeliefGrid | None = None
         self.grid_count = 0
         self.primitives: list = []
-        self.obstacles: list = []                  # floor footprints of the perceived furniture
+        self.obstacles: list = []  # floor footprints of the perceived furniture
         self.q: dict = {}
         self.effort: dict = {}
         self.q_wall: float | None = None
@@ -198,7 +225,7 @@ class Executor:
         self.state = "waiting for belief"
         self.paused = False
         self.finished = False
-        self.experiment = None                     # the running experiment generator
+        self.experiment = None  # the running experiment generator
         self.wait: Wait | None = None
         self.wait_t0 = 0.0
         self.current: strategy.Target | None = None
@@ -210,7 +237,7 @@ class Executor:
         self.awaiting: AwaitedUpdate | None = None
         self.check: ReachCheck | None = None
         self.reach = ReachMemory()
-        self.aborted = 0                           # experiments aborted so far
+        self.aborted = 0  # experiments aborted so far
         self.backoff = Backoff(config.abort_backoff)
 
     # -- the Robot interface of the experiments (validation/experiments.py) ----------------
@@ -244,11 +271,15 @@ class Executor:
 
     def on_primitives(self, primitives: list) -> None:
         self.primitives = list(primitives)
-        if isinstance(self.planner, GraspPlanner):     # what reach checks plan around, once per scene
+        if isinstance(self.planner, GraspPlanner):  # what reach checks plan around, once per scene
             self.obstacles = obstacles_from_primitives(self.primitives)
 
-    def on_joints(self, names: Sequence[str], positions: Sequence[float],
-                  efforts: Sequence[float] | None = None) -> None:
+    def on_joints(
+        self,
+        names: Sequence[str],
+        positions: Sequence[float],
+        efforts: Sequence[float] | None = None,
+    ) -> None:
         self.q.update(zip(names, positions))
         if efforts is not None:
             self.effort.update(zip(names, efforts))
@@ -258,7 +289,9 @@ class Executor:
         if self.base_xyyaw is not None:
             # Faster than the base can drive between two stamps (messages may be skipped): a reset.
             moved = float(np.hypot(x - self.base_xyyaw[0], y - self.base_xyyaw[1]))
-            if moved > self.cfg.reset_jump + self.cfg.max_base_speed * max(0.0, stamp - self.base_t):
+            if moved > self.cfg.reset_jump + self.cfg.max_base_speed * max(
+                0.0, stamp - self.base_t
+            ):
                 self.abort("the base jumped (driver reset?)")
         self.base_xyyaw, self.base_t = (x, y, yaw), stamp
 
@@ -288,7 +321,9 @@ class Executor:
     def stop(self) -> str:
         self.abort("stopped by request")
         if self.check is not None:
-            self.reach.checked.get(self.check.primitive_id, set()).difference_update(self.check.rows)
+            self.reach.checked.get(self.check.primitive_id, set()).difference_update(
+                self.check.rows
+            )
             self.check, self.state = None, "idle"
         self.paused = True
         return "stopped; ~/pause false resumes"
@@ -304,8 +339,10 @@ class Executor:
         cur = self.current
         self.aborted += 1
         wait = self.backoff.record(cur.primitive_id, cur.row, self.wall())
-        self.log.warning(f"experiment on primitive {cur.primitive_id} aborted: {why}; no observation published; "
-                         f"trying other primitives for {wait:.0f} s")
+        self.log.warning(
+            f"experiment on primitive {cur.primitive_id} aborted: {why}; no observation published;"
+            f" trying other primitives for {wait:.0f} s"
+        )
         self.experiment, self.wait, self.current = None, None, None
         self.last_outcome = f"aborted: {why}"
         self.state = "idle"
@@ -319,8 +356,10 @@ class Executor:
                 self.step_check()
             return
         if self.awaiting is not None:
-            if self.grid_count > self.awaiting.grid_count or \
-                    self.wall() - self.awaiting.since > self.cfg.belief_timeout:
+            if (
+                self.grid_count > self.awaiting.grid_count
+                or self.wall() - self.awaiting.since > self.cfg.belief_timeout
+            ):
                 if self.grid_count <= self.awaiting.grid_count:
                     self.log.warning("no updated belief arrived; continuing with the last one")
                 self.awaiting = None
@@ -340,12 +379,31 @@ class Executor:
                 return
             areas = {p.id: p.area for p in self.primitives}
             resting = self.backoff.resting(self.wall())
-            target = strategy.next_target(self.grid, areas, self.cfg.max_uncertainty, self.attempts,
-                                          self.cfg.max_attempts, skip=resting, candidates=self.cfg.candidates)
-            if target is None and resting and strategy.next_target(
-                    self.grid, areas, self.cfg.max_uncertainty, self.attempts, self.cfg.max_attempts,
-                    candidates=self.cfg.candidates) is not None:
-                self.state = f"backing off after aborted experiments (primitives {sorted(resting)})"
+            target = strategy.next_target(
+                self.grid,
+                areas,
+                self.cfg.max_uncertainty,
+                self.attempts,
+                self.cfg.max_attempts,
+                skip=resting,
+                candidates=self.cfg.candidates,
+            )
+            if (
+                target is None
+                and resting
+                and strategy.next_target(
+                    self.grid,
+                    areas,
+                    self.cfg.max_uncertainty,
+                    self.attempts,
+                    self.cfg.max_attempts,
+                    candidates=self.cfg.candidates,
+                )
+                is not None
+            ):
+                self.state = (
+                    f"backing off after aborted experiments (primitives {sorted(resting)})"
+                )
                 return
             if target is None:
                 self.finish("every primitive is validated or out of attempts")
@@ -366,8 +424,14 @@ class Executor:
         for r in strategy.ranked_candidates(g, target.primitive_id, self.cfg.candidates):
             if int(r) not in bad:
                 r = int(r)
-                return strategy.Target(target.primitive_id, r, g.poses.positions[r].copy(),
-                                       g.poses.quaternions[r].copy(), float(g.selection[r]), target.max_uncertainty)
+                return strategy.Target(
+                    target.primitive_id,
+                    r,
+                    g.poses.positions[r].copy(),
+                    g.poses.quaternions[r].copy(),
+                    float(g.selection[r]),
+                    target.max_uncertainty,
+                )
         return target
 
     def requested_target(self, req: Request) -> strategy.Target | None:
@@ -379,17 +443,32 @@ class Executor:
         pid = int(g.poses.primitive_ids[row])
         away = float(np.linalg.norm(g.poses.positions[row, 0] - req.position))
         if away <= self.cfg.request_snap:
-            return strategy.Target(pid, row, g.poses.positions[row].copy(), g.poses.quaternions[row].copy(),
-                                   float(g.selection[row]), strategy.max_uncertainty(g, pid))
+            return strategy.Target(
+                pid,
+                row,
+                g.poses.positions[row].copy(),
+                g.poses.quaternions[row].copy(),
+                float(g.selection[row]),
+                strategy.max_uncertainty(g, pid),
+            )
         # the pilot's own pose, tried as asked; its outcome spreads to the grid nearby
-        self.log.info(f"validating the requested pose itself ({100 * away:.1f} cm from the nearest grid pose, "
-                      f"on primitive {pid})")
-        return strategy.Target(pid, -1, req.position[None].copy(), req.quaternion[None].copy(), float("nan"),
-                               strategy.max_uncertainty(g, pid))
+        self.log.info(
+            f"validating the requested pose itself ({100 * away:.1f} cm from the nearest grid"
+            f" pose, on primitive {pid})"
+        )
+        return strategy.Target(
+            pid,
+            -1,
+            req.position[None].copy(),
+            req.quaternion[None].copy(),
+            float("nan"),
+            strategy.max_uncertainty(g, pid),
+        )
 
     # -- reach checks: the robot's model says which believed grasps it can take at all ------------
     def begin_check(self, pid: int) -> bool:
-        """Start a reach check of the candidate poses of ``pid`` not planned yet (g_prismatic only).
+        """
+        Start a reach check of the candidate poses of ``pid`` not planned yet (g_prismatic only).
 
         The candidates are those an experiment may try (the plausible poses, or
         the best guesses: strategy.candidate_rows). The first visit checks the
@@ -401,14 +480,20 @@ class Executor:
             return False
         memory = self.reach.for_grid(self.grid)
         done = memory.checked.setdefault(pid, set())
-        rows = [int(r) for r in strategy.ranked_candidates(self.grid, pid, self.cfg.candidates) if int(r) not in done]
+        rows = [
+            int(r)
+            for r in strategy.ranked_candidates(self.grid, pid, self.cfg.candidates)
+            if int(r) not in done
+        ]
         rows = rows[: max(0, self.cfg.reach_check_max - len(done))]
         prim = next((p for p in self.primitives if p.id == pid), None)
         if not rows or prim is None:
             return False
         done.update(rows)
         g = self.grid
-        self.check = ReachCheck(pid, prim, rows, g.poses.positions[rows].copy(), g.poses.quaternions[rows].copy())
+        self.check = ReachCheck(
+            pid, prim, rows, g.poses.positions[rows].copy(), g.poses.quaternions[rows].copy()
+        )
         self.state = f"reach check of primitive {pid} ({len(rows)} candidate poses)"
         return True
 
@@ -419,14 +504,23 @@ class Executor:
         try:
             while c.done < n and self.wall() - t0 < self.cfg.reach_check_budget:
                 i = c.done
-                plan = self.planner.feasible(c.positions[i, 0], c.quaternions[i, 0], c.primitive, self.primitives,
-                                             self.q, self.spec.home, obstacles=self.obstacles)
+                plan = self.planner.feasible(
+                    c.positions[i, 0],
+                    c.quaternions[i, 0],
+                    c.primitive,
+                    self.primitives,
+                    self.q,
+                    self.spec.home,
+                    obstacles=self.obstacles,
+                )
                 if not plan.ok:
                     c.unreachable.append(i)
                 c.done += 1
         except Exception as exc:  # a planning failure must not kill the node
-            self.log.error(f"reach check of primitive {c.primitive_id} failed, no observation: "
-                           f"{type(exc).__name__}: {exc}")
+            self.log.error(
+                f"reach check of primitive {c.primitive_id} failed, no observation: "
+                f"{type(exc).__name__}: {exc}"
+            )
             self.check, self.state = None, "idle"
             return
         if c.done < n:
@@ -434,21 +528,37 @@ class Executor:
         self.check = None
         bad, pid = c.unreachable, c.primitive_id
         self.last_outcome = f"reach check: {len(bad)} of {n} candidate poses unreachable"
-        self.log.info(f"reach check of primitive {pid}: {len(bad)} of {n} candidate poses unreachable")
+        self.log.info(
+            f"reach check of primitive {pid}: {len(bad)} of {n} candidate poses unreachable"
+        )
         unreachable = self.reach.unreachable.setdefault(pid, set())
         unreachable.update(c.rows[i] for i in bad)
         capped = len(self.reach.checked.get(pid, ())) >= self.cfg.reach_check_max
-        if len(bad) == n and (capped or unreachable.issuperset(
-                int(r) for r in strategy.candidate_rows(self.grid, pid, self.cfg.candidates))):
+        if len(bad) == n and (
+            capped
+            or unreachable.issuperset(
+                int(r) for r in strategy.candidate_rows(self.grid, pid, self.cfg.candidates)
+            )
+        ):
             self.attempts[pid] = max(self.attempts.get(pid, 0), self.cfg.max_attempts)
-            self.log.info(f"no candidate pose on primitive {pid} is reachable: nothing to try there")
+            self.log.info(
+                f"no candidate pose on primitive {pid} is reachable: nothing to try there"
+            )
         if not bad:
             self.state = "idle"
             return
         out = Outcome(False, "unreachable", float("nan"))
-        obs = [observation_for(out, c.positions[i], c.quaternions[i], eta=self.cfg.eta_unreachable,
-                               sigma_pos=self.cfg.sigma_pos_unreachable, sigma_rot=self.cfg.sigma_rot_unreachable)
-               for i in bad]
+        obs = [
+            observation_for(
+                out,
+                c.positions[i],
+                c.quaternions[i],
+                eta=self.cfg.eta_unreachable,
+                sigma_pos=self.cfg.sigma_pos_unreachable,
+                sigma_rot=self.cfg.sigma_rot_unreachable,
+            )
+            for i in bad
+        ]
         self.send(obs)
 
     def finish(self, why: str) -> None:
@@ -462,19 +572,39 @@ class Executor:
         self.current = target
         self.attempts[target.primitive_id] = self.attempts.get(target.primitive_id, 0) + 1
         if self.cfg.affordance == "g_prismatic":
-            self.experiment = prismatic_grasp(self, self.planner, target, prim, self.primitives, self.spec.home,
-                                              self.spec.grasp_threshold, self.tol, self.cfg.min_closure)
+            self.experiment = prismatic_grasp(
+                self,
+                self.planner,
+                target,
+                prim,
+                self.primitives,
+                self.spec.home,
+                self.spec.grasp_threshold,
+                self.tol,
+                self.cfg.min_closure,
+            )
         else:
             if prim is None or prim.kind != "plane":
                 self.log.warning(f"primitive {target.primitive_id} is not a known plane; skipped")
                 self.current = None
                 return
-            self.experiment = support_press(self, self.planner, target, prim, self.spec.home, self.cfg.heading,
-                                            self.tol, primitives=self.primitives, min_load=self.cfg.min_load)
+            self.experiment = support_press(
+                self,
+                self.planner,
+                target,
+                prim,
+                self.spec.home,
+                self.cfg.heading,
+                self.tol,
+                primitives=self.primitives,
+                min_load=self.cfg.min_load,
+            )
         p = target.position[0]
-        self.log.info(f"experiment {self.count + 1}: primitive {target.primitive_id} "
-                      f"(attempt {self.attempts[target.primitive_id]}), pose ({p[0]:.2f}, {p[1]:.2f}, "
-                      f"{p[2]:.2f}), C = {target.selection:.3f}")
+        self.log.info(
+            f"experiment {self.count + 1}: primitive {target.primitive_id} "
+            f"(attempt {self.attempts[target.primitive_id]}), pose ({p[0]:.2f}, {p[1]:.2f}, "
+            f"{p[2]:.2f}), C = {target.selection:.3f}"
+        )
         self.state = "planning"
         self.step_experiment(first=True)
 
@@ -507,32 +637,54 @@ class Executor:
         self.experiment, self.wait, self.current = None, None, None
         self.count += 1
         self.backoff.succeeded(t.primitive_id)
-        measured = "".join(f", {k} {v:.3f}" if isinstance(v, float) else f", {k}: {v}"
-                           for k, v in (outcome.details or {}).items() if isinstance(v, (float, str)))
-        if outcome.exists is None:        # no experiment happened (no contact, the ground it stands on)
+        measured = "".join(
+            f", {k} {v:.3f}" if isinstance(v, float) else f", {k}: {v}"
+            for k, v in (outcome.details or {}).items()
+            if isinstance(v, (float, str))
+        )
+        if outcome.exists is None:  # no experiment happened (no contact, the ground it stands on)
             if outcome.reason == "stands_on_it":
-                self.attempts[t.primitive_id] = max(self.attempts.get(t.primitive_id, 0), self.cfg.max_attempts)
+                self.attempts[t.primitive_id] = max(
+                    self.attempts.get(t.primitive_id, 0), self.cfg.max_attempts
+                )
             self.last_outcome = outcome.reason
-            self.log.info(f"experiment {self.count} (primitive {t.primitive_id}) ended without evidence: "
-                          f"{outcome.reason}{measured}")
+            self.log.info(
+                f"experiment {self.count} (primitive {t.primitive_id}) ended without evidence: "
+                f"{outcome.reason}{measured}"
+            )
             self.state = "idle"
             return
-        # An outcome of the hand on the primitive (held, closed on air, gave way) names the primitive, so fusion
-        # may spread it along it; reachability is a matter of the arm, not of the primitive's shape: Eq. 8.
-        if (outcome.details or {}).get("why") == NO_FIT:    # the same for every target on it: no more attempts
-            self.attempts[t.primitive_id] = max(self.attempts.get(t.primitive_id, 0), self.cfg.max_attempts)
+        # An outcome of the hand on the primitive (held, closed on air, gave way) names the
+        # primitive, so fusion may spread it along it; reachability is a matter of the arm, not of
+        # the primitive's shape: Eq. 8.
+        if (outcome.details or {}).get(
+            "why"
+        ) == NO_FIT:  # the same for every target on it: no more attempts
+            self.attempts[t.primitive_id] = max(
+                self.attempts.get(t.primitive_id, 0), self.cfg.max_attempts
+            )
         if outcome.reason == "unreachable":
-            eta, sp, sr = self.cfg.eta_unreachable, self.cfg.sigma_pos_unreachable, self.cfg.sigma_rot_unreachable
+            eta, sp, sr = (
+                self.cfg.eta_unreachable,
+                self.cfg.sigma_pos_unreachable,
+                self.cfg.sigma_rot_unreachable,
+            )
             pid = -1
         else:
             eta, sp, sr = self.cfg.eta, self.cfg.sigma_pos, self.cfg.sigma_rot
             pid = int(t.primitive_id)
-        where = t.position if outcome.position is None else np.asarray([outcome.position], dtype=float)
-        obs = observation_for(outcome, where, t.quaternion, eta=eta, sigma_pos=sp, sigma_rot=sr, primitive_id=pid)
+        where = (
+            t.position if outcome.position is None else np.asarray([outcome.position], dtype=float)
+        )
+        obs = observation_for(
+            outcome, where, t.quaternion, eta=eta, sigma_pos=sp, sigma_rot=sr, primitive_id=pid
+        )
         self.last_outcome = f"{outcome.reason} ({outcome.value:.3f})"
-        self.log.info(f"experiment {self.count} on primitive {t.primitive_id}: {outcome.reason} "
-                      f"(value {outcome.value:.3f}) -> observation b={obs.belief:g} d={obs.disbelief:g} eta={eta:g}"
-                      f"{measured}")
+        self.log.info(
+            f"experiment {self.count} on primitive {t.primitive_id}: {outcome.reason} (value"
+            f" {outcome.value:.3f}) -> observation b={obs.belief:g} d={obs.disbelief:g}"
+            f" eta={eta:g}{measured}"
+        )
         self.send([obs])
 
     def send(self, observations: list[SelectiveObservation]) -> None:
@@ -544,7 +696,13 @@ class Executor:
     def status(self) -> dict[str, str]:
         """Key-value status (what /validation/status carries)."""
         cur = self.current
-        return {"state": self.state, "mode": self.cfg.mode, "paused": str(self.paused),
-                "experiments": str(self.count), "aborted": str(self.aborted), "last_outcome": self.last_outcome,
-                "primitive": str(cur.primitive_id) if cur else "",
-                "pose": " ".join(f"{v:.3f}" for v in cur.position[0]) if cur else ""}
+        return {
+            "state": self.state,
+            "mode": self.cfg.mode,
+            "paused": str(self.paused),
+            "experiments": str(self.count),
+            "aborted": str(self.aborted),
+            "last_outcome": self.last_outcome,
+            "primitive": str(cur.primitive_id) if cur else "",
+            "pose": " ".join(f"{v:.3f}" for v in cur.position[0]) if cur else "",
+        }

@@ -1,4 +1,5 @@
-"""Validation experiments as generators: motions, waits and the outcome, independent of ROS.
+"""
+Validation experiments as generators: motions, waits and the outcome, independent of ROS.
 
 An experiment is a Python generator that sends commands through a
 :class:`Robot` interface and yields :class:`Wait` objects (a condition on
@@ -12,6 +13,7 @@ Nothing here knows the ground truth: commands go out through the driver
 interface and every decision comes from joint states, the base pose and the
 camera cloud.
 """
+
 from __future__ import annotations
 
 import math
@@ -32,7 +34,7 @@ class Aborted(RuntimeError):
 class Wait:
     what: str
     done: Callable[[], bool]
-    timeout: float               # simulated seconds
+    timeout: float  # simulated seconds
 
 
 class Robot(Protocol):
@@ -40,20 +42,20 @@ class Robot(Protocol):
 
     def now(self) -> float: ...
     def joints(self) -> dict: ...
-    def efforts(self) -> dict: ...                  # joint efforts as the driver reports them (N m / N)
+    def efforts(self) -> dict: ...  # joint efforts as the driver reports them (N m / N)
     def base(self) -> tuple: ...
-    def cloud(self) -> tuple: ...                   # (points (H, W, 3) or None, stamp float)
+    def cloud(self) -> tuple: ...  # (points (H, W, 3) or None, stamp float)
     def send_base(self, x: float, y: float, yaw: float) -> None: ...
     def send_trajectory(self, names, points) -> None: ...
 
 
 @dataclass
 class Tolerances:
-    joint: float = 0.03          # rad: a trajectory counts as done within this of its last point
+    joint: float = 0.03  # rad: a trajectory counts as done within this of its last point
     base_position: float = 0.02  # m
-    base_yaw: float = 0.05       # rad
-    settle: float = 0.3          # s after a trajectory's duration before its end is checked
-    slack: float = 8.0           # s beyond the expected duration before a motion times out
+    base_yaw: float = 0.05  # rad
+    settle: float = 0.3  # s after a trajectory's duration before its end is checked
+    slack: float = 8.0  # s beyond the expected duration before a motion times out
 
 
 def _angle(a: float) -> float:
@@ -65,7 +67,10 @@ def move_base(robot: Robot, goal: tuple, tol: Tolerances, timeout: float = 30.0)
 
     def arrived():
         x, y, yaw = robot.base()
-        return math.hypot(x - goal[0], y - goal[1]) < tol.base_position and abs(_angle(yaw - goal[2])) < tol.base_yaw
+        return (
+            math.hypot(x - goal[0], y - goal[1]) < tol.base_position
+            and abs(_angle(yaw - goal[2])) < tol.base_yaw
+        )
 
     yield Wait(f"base at ({goal[0]:.2f}, {goal[1]:.2f}, {goal[2]:.2f})", arrived, timeout)
 
@@ -100,8 +105,17 @@ def fresh_cloud(robot: Robot, after: float, what: str = "a fresh camera cloud"):
     yield Wait(what, lambda: robot.cloud()[1] > after and robot.cloud()[0] is not None, 10.0)
 
 
-def prismatic_grasp(robot: Robot, planner: GraspPlanner, target, cylinder, primitives, home: dict,
-                    grasp_threshold: float, tol: Tolerances | None = None, min_closure: float = 0.0) -> Generator:
+def prismatic_grasp(
+    robot: Robot,
+    planner: GraspPlanner,
+    target,
+    cylinder,
+    primitives,
+    home: dict,
+    grasp_threshold: float,
+    tol: Tolerances | None = None,
+    min_closure: float = 0.0,
+) -> Generator:
     """Drive to a base pose, reach the bar, close the hand, read the fingers, let go (Fig. 5)."""
     tol = tol or Tolerances()
     plan = planner.place(target.position[0], target.quaternion[0], cylinder, primitives)
@@ -115,15 +129,28 @@ def prismatic_grasp(robot: Robot, planner: GraspPlanner, target, cylinder, primi
         yield from run_motion(robot, m, tol)
     yield from run_motion(robot, planner.hand_motion(1.0, "close hand"), tol)
     yield from settle(robot, 0.5, "fingers settle")
-    outcome = grasp_outcome(robot.joints(), planner.hand.joints, planner.limits, grasp_threshold, min_closure)
+    outcome = grasp_outcome(
+        robot.joints(), planner.hand.joints, planner.limits, grasp_threshold, min_closure
+    )
     for m in planner.leave(robot.joints(), home):
         yield from run_motion(robot, m, tol)
     return outcome
 
 
-def support_press(robot: Robot, planner: PressPlanner, target, plane, home: dict, heading: float = 0.0,
-                  tol: Tolerances | None = None, primitives=(), sink_threshold: float = 0.015,
-                  move_threshold: float = 0.01, contact_gap: float = 0.01, min_load: float = 20.0) -> Generator:
+def support_press(
+    robot: Robot,
+    planner: PressPlanner,
+    target,
+    plane,
+    home: dict,
+    heading: float = 0.0,
+    tol: Tolerances | None = None,
+    primitives=(),
+    sink_threshold: float = 0.015,
+    move_threshold: float = 0.01,
+    contact_gap: float = 0.01,
+    min_load: float = 20.0,
+) -> Generator:
     """Stand beside the surface, press a foot onto it, tell from joints, efforts and camera whether it gave way.
 
     The planner chooses the station, the press point (near edge of the
@@ -135,22 +162,31 @@ def support_press(robot: Robot, planner: PressPlanner, target, plane, home: dict
     the surface (away from the foot) before and after the press.
     """
     tol = tol or Tolerances()
-    plan = planner.plan(np.asarray(target.position[0], dtype=float), plane, primitives, home, heading)
+    plan = planner.plan(
+        np.asarray(target.position[0], dtype=float), plane, primitives, home, heading
+    )
     if plan.reason.startswith("ground"):
-        return Outcome(None, "stands_on_it")          # both feet are on it already: nothing to press
+        return Outcome(None, "stands_on_it")  # both feet are on it already: nothing to press
     if not plan.ok:
         return Outcome(False, "unreachable", float("nan"), details={"why": plan.reason})
     p = plan.point
     yield from move_base(robot, plan.station, tol)
     planner.set_base(*robot.base())
-    yield from run_motion(robot, planner.lean(robot.joints(), home), tol)     # legs home too (after a press)
+    yield from run_motion(
+        robot, planner.lean(robot.joints(), home), tol
+    )  # legs home too (after a press)
     t = robot.now()
     yield from fresh_cloud(robot, t, "the surface before pressing")
     before = region_height(robot.cloud()[0], plane.polygon, p[:2])
     legs_home = {j: float(home.get(j, 0.0)) for j in planner.leg.joints}
     press, ok = planner.press({**robot.joints(), **legs_home}, p, plan.depth)
     if not ok:
-        return Outcome(False, "unreachable", float("nan"), details={"why": "no press path from the reached station"})
+        return Outcome(
+            False,
+            "unreachable",
+            float("nan"),
+            details={"why": "no press path from the reached station"},
+        )
     yield from run_motion(robot, press, tol)
     yield from settle(robot, 0.5, "foot settles")
     q = robot.joints()
@@ -159,26 +195,52 @@ def support_press(robot: Robot, planner: PressPlanner, target, plane, home: dict
     t = robot.now()
     yield from fresh_cloud(robot, t, "the surface after pressing")
     after = region_height(robot.cloud()[0], plane.polygon, p[:2])
-    outcome = support_outcome(float(p[2]), sole, before, after, sink_threshold, move_threshold, load=load,
-                              contact_gap=contact_gap, min_load=min_load)
+    outcome = support_outcome(
+        float(p[2]),
+        sole,
+        before,
+        after,
+        sink_threshold,
+        move_threshold,
+        load=load,
+        contact_gap=contact_gap,
+        min_load=min_load,
+    )
     yield from run_motion(robot, planner.release(q, home), tol)
-    details = {"com_margin": plan.com_margin, "load": load, "sole": sole, "surface": float(p[2]),
-               "seen_before": before, "seen_after": after, "heading": plan.heading, "station": plan.station}
+    details = {
+        "com_margin": plan.com_margin,
+        "load": load,
+        "sole": sole,
+        "surface": float(p[2]),
+        "seen_before": before,
+        "seen_after": after,
+        "heading": plan.heading,
+        "station": plan.station,
+    }
     return replace(outcome, position=tuple(float(v) for v in p), details=details)
 
 
 def leg_load(efforts: dict, joints) -> float:
-    """Force proxy of a pressing leg: the largest |effort| (N m) over its joints (nan without efforts)."""
+    """
+    Force proxy of a pressing leg.
+
+    The largest |effort| (N m) over its joints (nan without efforts).
+    """
     vals = [abs(float(efforts[j])) for j in joints if j in efforts and np.isfinite(efforts[j])]
     return max(vals) if vals else float("nan")
 
 
-def drive(experiment: Generator, step: Callable[[], None], now: Callable[[], float],
-          on_wait: Callable[[str], None] | None = None) -> Outcome:
-    """Run an experiment to its end by calling ``step()`` (advance the world) until each wait holds.
+def drive(
+    experiment: Generator,
+    step: Callable[[], None],
+    now: Callable[[], float],
+    on_wait: Callable[[str], None] | None = None,
+) -> Outcome:
+    """
+    Run an experiment to its end by calling ``step()`` (advance the world) until each wait holds.
 
-    ``on_wait(what)`` is called as each wait holds, before the experiment goes on (a judge reading the
-    simulator at that moment). For tests and offline use with a SimWorld; the ROS node drives
+    ``on_wait(what)`` is called as each wait holds, before the experiment goes on (a judge reading
+    the simulator at that moment). For tests and offline use with a SimWorld; the ROS node drives
     experiments from a timer instead.
     """
     try:

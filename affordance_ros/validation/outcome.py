@@ -1,4 +1,5 @@
-"""Experiment outcomes from the robot's own sensors, and the observations they become.
+"""
+Experiment outcomes from the robot's own sensors, and the observations they become.
 
 * Prismatic grasp (ARMAR-III): the hand is commanded fully closed; fingers that
   close on air reach their limits, fingers stopped by a bar do not. The
@@ -12,6 +13,7 @@
   point before and after the press tells whether the surface itself moved.
   Either sign counts as "gave way".
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -23,11 +25,15 @@ from ..core.generalization import SelectiveObservation
 
 @dataclass(frozen=True)
 class Outcome:
-    exists: bool | None          # True: affordance confirmed; False: refuted; None: no experiment happened
-    reason: str                  # "holding", "closed_on_air", "unreachable", "held", "gave_way", ...
+    exists: bool | None  # True: affordance confirmed; False: refuted; None: no experiment happened
+    reason: str  # "holding", "closed_on_air", "unreachable", "held", "gave_way", ...
     value: float = float("nan")  # the measured quantity (closure, sink depth, ...)
-    position: tuple | None = None  # where the experiment acted, when not at the target pose (a moved press point)
-    details: dict | None = None    # what else the experiment measured (CoM margin, leg load, ...), for the log
+    position: tuple | None = (
+        None  # where the experiment acted, when not at the target pose (a moved press point)
+    )
+    details: dict | None = (
+        None  # what else the experiment measured (CoM margin, leg load, ...), for the log
+    )
 
 
 def hand_closure(positions: dict, joints, limits: dict) -> float:
@@ -36,9 +42,13 @@ def hand_closure(positions: dict, joints, limits: dict) -> float:
     return float(np.mean(fr))
 
 
-def grasp_outcome(positions: dict, joints, limits: dict, grasp_threshold: float = 0.25,
-                  min_closure: float = 0.0) -> Outcome:
-    """What the fingers say after closing: stopped part-way on something (holding), closed fully (air).
+def grasp_outcome(
+    positions: dict, joints, limits: dict, grasp_threshold: float = 0.25, min_closure: float = 0.0
+) -> Outcome:
+    """
+    Return what the fingers say after closing.
+
+    Stopped part-way on something (holding), closed fully (air).
 
     Fingers that stopped short of ``1 - grasp_threshold`` hold something. With
     ``min_closure`` > 0, fingers that barely moved at all (closure below it)
@@ -53,8 +63,9 @@ def grasp_outcome(positions: dict, joints, limits: dict, grasp_threshold: float 
     return Outcome(False, "closed_on_air", closure)
 
 
-def region_height(cloud_xyz: np.ndarray, polygon, exclude_xy, exclude_radius: float = 0.12,
-                  window: float = 0.1) -> float | None:
+def region_height(
+    cloud_xyz: np.ndarray, polygon, exclude_xy, exclude_radius: float = 0.12, window: float = 0.1
+) -> float | None:
     """Median height of camera points over a plane polygon's floor projection, away from ``exclude_xy``.
 
     Used before and after a foot press on the part of the surface the foot does
@@ -76,10 +87,22 @@ def region_height(cloud_xyz: np.ndarray, polygon, exclude_xy, exclude_radius: fl
     return float(np.median(pts[inside, 2]))
 
 
-def support_outcome(surface_z: float, sole_z: float, before_z: float | None, after_z: float | None,
-                    sink_threshold: float = 0.015, move_threshold: float = 0.01, *, load: float = float("nan"),
-                    contact_gap: float = 0.01, min_load: float = 20.0) -> Outcome:
-    """Did the pressed surface give way? From the sensed sole height, the leg's load and the seen surface.
+def support_outcome(
+    surface_z: float,
+    sole_z: float,
+    before_z: float | None,
+    after_z: float | None,
+    sink_threshold: float = 0.015,
+    move_threshold: float = 0.01,
+    *,
+    load: float = float("nan"),
+    contact_gap: float = 0.01,
+    min_load: float = 20.0,
+) -> Outcome:
+    """
+    Did the pressed surface give way?
+
+    From the sensed sole height, the leg's load and the seen surface.
 
     * sole more than ``sink_threshold`` below the seen surface, or the seen
       surface moved more than ``move_threshold``: ``gave_way``;
@@ -97,9 +120,20 @@ def support_outcome(surface_z: float, sole_z: float, before_z: float | None, aft
     return Outcome(True, "held", sink)
 
 
-def observation_for(outcome: Outcome, position, quaternion, *, eta: float, sigma_pos: float,
-                    sigma_rot: float, primitive_id: int = -1) -> SelectiveObservation:
-    """The selective observation an experiment produces: certain a+ or a- at the tried pose, scaled by eta.
+def observation_for(
+    outcome: Outcome,
+    position,
+    quaternion,
+    *,
+    eta: float,
+    sigma_pos: float,
+    sigma_rot: float,
+    primitive_id: int = -1,
+) -> SelectiveObservation:
+    """
+    Return the selective observation an experiment produces.
+
+    Certain a+ or a- at the tried pose, scaled by eta.
 
     ``primitive_id`` names the primitive the experiment was made on (fusion
     may then spread it in that primitive's frame); -1: not said.
@@ -107,5 +141,6 @@ def observation_for(outcome: Outcome, position, quaternion, *, eta: float, sigma
     if outcome.exists is None:
         raise ValueError("no experiment happened: there is no observation to make")
     b, d = (1.0, 0.0) if outcome.exists else (0.0, 1.0)
-    return SelectiveObservation.create(position, quaternion, b, d, eta, sigma_pos, sigma_rot,
-                                       primitive_id=primitive_id)
+    return SelectiveObservation.create(
+        position, quaternion, b, d, eta, sigma_pos, sigma_rot, primitive_id=primitive_id
+    )

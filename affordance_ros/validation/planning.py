@@ -1,4 +1,7 @@
-"""From a pose to validate to robot motions: base placement, arm and hand trajectories (robot model only).
+"""
+From a pose to validate to robot motions.
+
+Base placement, arm and hand trajectories (robot model only).
 
 The planner knows the robot (URDF kinematics through Pinocchio, hand and
 arm joint names from ``config/robot_<name>.yaml``) and what perception saw
@@ -12,6 +15,7 @@ x across the palm (along a bar); ARMAR-III's power-grasp TCP (see
 docs/simulation.md) has z = approach, y = bar axis, origin on the bar axis.
 So the TCP target of a bar pose is R = [-y, x, z] at ``position + radius * z``.
 """
+
 from __future__ import annotations
 
 import math
@@ -31,13 +35,13 @@ from ..robot.trajectory import TrajectoryPoint
 class Motion:
     """One command: a base goal or a joint trajectory, with how long to wait for it (simulated seconds)."""
 
-    kind: str                                  # "base" | "trajectory"
+    kind: str  # "base" | "trajectory"
     names: list = field(default_factory=list)
     points: list = field(default_factory=list)  # TrajectoryPoint
-    base: tuple | None = None                  # (x, y, yaw)
+    base: tuple | None = None  # (x, y, yaw)
     label: str = ""
-    check_end: bool = True                     # wait until the joints are at the last point (not for
-                                               # hands, which contact stops, or moves into contact)
+    check_end: bool = True  # wait until the joints are at the last point (not for
+    # hands, which contact stops, or moves into contact)
 
     @property
     def duration(self) -> float:
@@ -71,16 +75,26 @@ def plane_footprint(plane: Plane, thickness: float = 0.02) -> Footprint:
             best = (area, a, lo, hi, R)
     if best is None:
         c = xy.mean(axis=0)
-        return Footprint(float(c[0]), float(c[1]), thickness / 2, thickness / 2, 0.0, f"plane_{plane.id}")
+        return Footprint(
+            float(c[0]), float(c[1]), thickness / 2, thickness / 2, 0.0, f"plane_{plane.id}"
+        )
     _, a, lo, hi, R = best
     c = R.T @ ((lo + hi) / 2)
     half = np.maximum((hi - lo) / 2, thickness / 2)
-    return Footprint(float(c[0]), float(c[1]), float(half[0]), float(half[1]), float(a), f"plane_{plane.id}")
+    return Footprint(
+        float(c[0]), float(c[1]), float(half[0]), float(half[1]), float(a), f"plane_{plane.id}"
+    )
 
 
-def obstacles_from_primitives(primitives, floor_height: float = 0.05, max_height: float = 2.0,
-                              wall_area: float = 1.0, behind_wall: float = 2.0) -> list[Footprint]:
-    """Floor footprints of the perceived planes that rise above the floor (furniture the robot saw).
+def obstacles_from_primitives(
+    primitives,
+    floor_height: float = 0.05,
+    max_height: float = 2.0,
+    wall_area: float = 1.0,
+    behind_wall: float = 2.0,
+) -> list[Footprint]:
+    """
+    Floor footprints of the perceived planes that rise above the floor (furniture the robot saw).
 
     Large vertical planes (walls, at least ``wall_area``) also block the unseen
     space behind them, ``behind_wall`` metres deep: the robot cannot drive there.
@@ -102,8 +116,16 @@ def obstacles_from_primitives(primitives, floor_height: float = 0.05, max_height
             half_along = fp.half_x if abs(axis_x @ back) < 0.5 else fp.half_y
             yaw = math.atan2(back[1], back[0])
             centre = np.array([fp.x, fp.y]) + back * behind_wall / 2
-            out.append(Footprint(float(centre[0]), float(centre[1]), behind_wall / 2, float(half_along), yaw,
-                                 f"behind_plane_{p.id}"))
+            out.append(
+                Footprint(
+                    float(centre[0]),
+                    float(centre[1]),
+                    behind_wall / 2,
+                    float(half_along),
+                    yaw,
+                    f"behind_plane_{p.id}",
+                )
+            )
     return out
 
 
@@ -111,7 +133,7 @@ def obstacles_from_primitives(primitives, floor_height: float = 0.05, max_height
 class GraspPlan:
     ok: bool
     reason: str
-    base: tuple | None = None        # (x, y, yaw)
+    base: tuple | None = None  # (x, y, yaw)
     target: np.ndarray | None = None  # TCP target 4x4
     q_grasp: dict | None = None
 
@@ -119,8 +141,14 @@ class GraspPlan:
 class GraspPlanner:
     """Prismatic-grasp experiments for a holonomic robot with an arm and a hand (ARMAR-III)."""
 
-    def __init__(self, spec, arm: str = "right", pregrasp: float = 0.12, retreat: float = 0.12,
-                 reach_params: dict | None = None):
+    def __init__(
+        self,
+        spec,
+        arm: str = "right",
+        pregrasp: float = 0.12,
+        retreat: float = 0.12,
+        reach_params: dict | None = None,
+    ):
         self.spec = spec
         self.arm = arm
         self.arm_spec = spec.arms[arm]
@@ -132,21 +160,42 @@ class GraspPlanner:
         self.joints = list(self.arm_spec.torso_joints) + list(self.arm_spec.joints)
         self.limits = self.kin.joint_limits(self.hand.joints)
 
-    def place(self, position, quaternion, cylinder: Cylinder | None, primitives, obstacles=None) -> GraspPlan:
-        """A base placement and arm IK for the grasp pose; obstacles: the perceived planes' footprints, or given."""
+    def place(
+        self, position, quaternion, cylinder: Cylinder | None, primitives, obstacles=None
+    ) -> GraspPlan:
+        """
+        Return a base placement and arm IK for the grasp pose.
+
+        obstacles: the perceived planes' footprints, or given.
+        """
         radius = float(cylinder.radius) if cylinder is not None else 0.0
         target = bar_tcp_target(position, quaternion, radius)
         obstacles = obstacles_from_primitives(primitives) if obstacles is None else obstacles
         planner = ReachPlanner(self.spec, self.kin, obstacles, self.reach_params)
         bp = planner.place_base(target, self.arm, check_obstacles=True)
         if bp is None or not bp.success:
-            err = "no candidate base pose" if bp is None else f"IK error {bp.ik.position_error * 1e3:.0f} mm"
+            err = (
+                "no candidate base pose"
+                if bp is None
+                else f"IK error {bp.ik.position_error * 1e3:.0f} mm"
+            )
             return GraspPlan(False, f"unreachable ({err})", target=target)
         return GraspPlan(True, "reachable", (bp.x, bp.y, bp.yaw), target, dict(bp.ik.q))
 
-    def feasible(self, position, quaternion, cylinder: Cylinder | None, primitives, q_now: dict,
-                 home: dict, obstacles=None) -> GraspPlan:
-        """What an experiment at this pose would plan: a base placement, then the arm's approach motions.
+    def feasible(
+        self,
+        position,
+        quaternion,
+        cylinder: Cylinder | None,
+        primitives,
+        q_now: dict,
+        home: dict,
+        obstacles=None,
+    ) -> GraspPlan:
+        """
+        Return what an experiment at this pose would plan.
+
+        A base placement, then the arm's approach motions.
 
         The approach is planned from the arm's home posture at the placement
         (where an experiment starts its arm motion), so a pose whose pre-grasp
@@ -159,34 +208,62 @@ class GraspPlanner:
         q.update({j: float(home.get(j, q_now.get(j, 0.0))) for j in self.joints})
         q.update(zip(self.spec.base_joints, plan.base))
         _, ok = self.approach(q, plan)
-        return plan if ok else GraspPlan(False, "unreachable (no approach path)", plan.base, plan.target, plan.q_grasp)
+        return (
+            plan
+            if ok
+            else GraspPlan(
+                False, "unreachable (no approach path)", plan.base, plan.target, plan.q_grasp
+            )
+        )
 
-    def approach(self, q_now: dict, plan: GraspPlan, move_time: float = 3.0, approach_time: float = 1.5):
-        """Arm to the pre-grasp pose (joint space), then straight in to the grasp pose; open hand on the way."""
+    def approach(
+        self, q_now: dict, plan: GraspPlan, move_time: float = 3.0, approach_time: float = 1.5
+    ):
+        """
+        Arm to the pre-grasp pose (joint space), then straight in to the grasp pose.
+
+        open hand on the way.
+        """
         pre = offset_along_approach(plan.target, self.pregrasp)
-        names, pts, ok1 = skills.reach_pose(self.kin, self.arm_spec.tcp, self.joints, q_now, pre, move_time,
-                                            seed=plan.q_grasp)
+        names, pts, ok1 = skills.reach_pose(
+            self.kin, self.arm_spec.tcp, self.joints, q_now, pre, move_time, seed=plan.q_grasp
+        )
         q_pre = {**q_now, **skills.final_positions(names, pts)}
-        names2, pts2, ok2 = skills.cartesian_path(self.kin, self.arm_spec.tcp, self.joints, q_pre, plan.target,
-                                                  approach_time)
-        return [self.hand_motion(0.0, "open hand"), Motion("trajectory", names, pts, label="pre-grasp"),
-                Motion("trajectory", names2, pts2, label="approach", check_end=False)], ok1 and ok2
+        names2, pts2, ok2 = skills.cartesian_path(
+            self.kin, self.arm_spec.tcp, self.joints, q_pre, plan.target, approach_time
+        )
+        return [
+            self.hand_motion(0.0, "open hand"),
+            Motion("trajectory", names, pts, label="pre-grasp"),
+            Motion("trajectory", names2, pts2, label="approach", check_end=False),
+        ], ok1 and ok2
 
     def hand_motion(self, fraction: float, label: str, duration: float = 1.5) -> Motion:
         js = list(self.hand.joints)
         pos = [self.limits[j][0] + fraction * (self.limits[j][1] - self.limits[j][0]) for j in js]
-        return Motion("trajectory", js, [TrajectoryPoint(duration, pos)], label=label, check_end=False)
+        return Motion(
+            "trajectory", js, [TrajectoryPoint(duration, pos)], label=label, check_end=False
+        )
 
     def leave(self, q_now: dict, home: dict, move_time: float = 3.0):
         """Open the hand, back out along the approach, return the arm to its home posture."""
         T = self.kin.fk(self.arm_spec.tcp, q_now)
-        names, pts, _ = skills.cartesian_path(self.kin, self.arm_spec.tcp, self.joints, q_now,
-                                              offset_along_approach(T, self.retreat), 1.5)
+        names, pts, _ = skills.cartesian_path(
+            self.kin,
+            self.arm_spec.tcp,
+            self.joints,
+            q_now,
+            offset_along_approach(T, self.retreat),
+            1.5,
+        )
         q_back = {**q_now, **skills.final_positions(names, pts)}
         home_q = {j: float(home.get(j, 0.0)) for j in self.joints}
         n3, p3, _ = skills.joint_path(q_back, {**q_back, **home_q}, self.joints, move_time)
-        return [self.hand_motion(0.0, "open hand"), Motion("trajectory", names, pts, label="retreat"),
-                Motion("trajectory", n3, p3, label="home")]
+        return [
+            self.hand_motion(0.0, "open hand"),
+            Motion("trajectory", names, pts, label="retreat"),
+            Motion("trajectory", n3, p3, label="home"),
+        ]
 
 
 @dataclass
@@ -195,19 +272,31 @@ class PressPlan:
 
     ok: bool
     reason: str
-    point: np.ndarray | None = None      # where the sole presses (the target, moved to the surface's near edge)
-    heading: float = 0.0                 # yaw the robot faces
-    station: tuple | None = None         # (x, y, yaw) of the pelvis
-    offset: tuple | None = None          # the sole relative to the pelvis, heading frame
-    motion: Motion | None = None         # the press planned from the home legs at the station
-    com_margin: float = float("nan")     # m: CoM floor projection inside (+) / outside (-) the standing foot
-    stance: np.ndarray | None = None     # (4, 2) the standing foot's outline
-    foot: np.ndarray | None = None       # (4, 2) the pressing foot's outline at the press
-    depth: float = float("nan")          # m past the seen surface the sole is commanded
+    point: np.ndarray | None = (
+        None  # where the sole presses (the target, moved to the surface's near edge)
+    )
+    heading: float = 0.0  # yaw the robot faces
+    station: tuple | None = None  # (x, y, yaw) of the pelvis
+    offset: tuple | None = None  # the sole relative to the pelvis, heading frame
+    motion: Motion | None = None  # the press planned from the home legs at the station
+    com_margin: float = float(
+        "nan"
+    )  # m: CoM floor projection inside (+) / outside (-) the standing foot
+    stance: np.ndarray | None = None  # (4, 2) the standing foot's outline
+    foot: np.ndarray | None = None  # (4, 2) the pressing foot's outline at the press
+    depth: float = float("nan")  # m past the seen surface the sole is commanded
 
 
-DEFAULT_OFFSETS = ((0.34, 0.096), (0.36, 0.096), (0.38, 0.096), (0.42, 0.096), (0.46, 0.096), (0.50, 0.096),
-                   (0.40, 0.196), (0.50, 0.196))
+DEFAULT_OFFSETS = (
+    (0.34, 0.096),
+    (0.36, 0.096),
+    (0.38, 0.096),
+    (0.42, 0.096),
+    (0.46, 0.096),
+    (0.50, 0.096),
+    (0.40, 0.196),
+    (0.50, 0.196),
+)
 """Sole positions relative to the pelvis (forward, left; heading frame) tried for the pressing left foot,
 in this order. The standing foot's toe is 0.16 m ahead of the pelvis, so a press with the heel at a near
 edge needs at least 0.34 m to keep the standing foot 2 cm off that edge; the swinging foot's toe must stay
@@ -219,7 +308,10 @@ NO_FIT = "the foot fits nowhere on the surface"
 
 
 class PressPlanner:
-    """Support experiments for a legged robot with a fixed pelvis (ARMAR-4): press a foot onto the surface.
+    """
+    Support experiments for a legged robot with a fixed pelvis (ARMAR-4).
+
+    Press a foot onto the surface.
 
     :meth:`plan` chooses, from the robot model and the perceived primitives
     only: the heading (the configured one, then from either side), where the
@@ -234,9 +326,20 @@ class PressPlanner:
     centre-of-mass margin over the standing foot at the deepest press pose.
     """
 
-    def __init__(self, spec, leg: str = "left", offsets=DEFAULT_OFFSETS, torso_pitch: float = 0.4,
-                 depth: float = 0.05, min_depth: float = 0.03, clearance: float = 0.04, stance_clearance: float = 0.02,
-                 edge_margin: float = -0.04, headings=(0.0, math.pi / 2, -math.pi / 2), ground_height: float = 0.03):
+    def __init__(
+        self,
+        spec,
+        leg: str = "left",
+        offsets=DEFAULT_OFFSETS,
+        torso_pitch: float = 0.4,
+        depth: float = 0.05,
+        min_depth: float = 0.03,
+        clearance: float = 0.04,
+        stance_clearance: float = 0.02,
+        edge_margin: float = -0.04,
+        headings=(0.0, math.pi / 2, -math.pi / 2),
+        ground_height: float = 0.03,
+    ):
         from ..robot.legs import Foot
 
         self.spec = spec
@@ -266,11 +369,18 @@ class PressPlanner:
         """The pelvis pose (x, y, yaw) that puts the sole ``offset`` (forward, left) from it on ``press_point``."""
         c, s = math.cos(heading), math.sin(heading)
         dx, dy = offset
-        return (float(press_point[0] - c * dx + s * dy), float(press_point[1] - s * dx - c * dy), float(heading))
+        return (
+            float(press_point[0] - c * dx + s * dy),
+            float(press_point[1] - s * dx - c * dy),
+            float(heading),
+        )
 
-    def foot_point(self, target, plane: Plane, heading: float, step: float = 0.005, reach: float = 1.0):
+    def foot_point(
+        self, target, plane: Plane, heading: float, step: float = 0.005, reach: float = 1.0
+    ):
         """The press point on the line through ``target`` along ``heading`` nearest the robot with the whole
-        foot outline (at that heading) ``edge_margin`` inside the plane's polygon; None if the foot fits nowhere."""
+        foot outline (at that heading) ``edge_margin`` inside the plane's polygon; None if the foot fits nowhere.
+        """
         from ..robot.kinematics import yaw_pose
         from ..robot.legs import convex_margin
 
@@ -280,13 +390,20 @@ class PressPlanner:
         s = np.arange(-reach, reach + step / 2, step)
         pts = t[None, :2] + s[:, None] * h
         R = yaw_pose(0.0, 0.0, heading)[:2, :2]
-        corners = pts[:, None, :] + (self.foot.corners(np.eye(4)) @ R.T)[None]                 # (S, 4, 2)
-        ok = convex_margin(corners.reshape(-1, 2), poly).reshape(len(s), 4).min(axis=1) >= self.edge_margin
+        corners = pts[:, None, :] + (self.foot.corners(np.eye(4)) @ R.T)[None]  # (S, 4, 2)
+        ok = (
+            convex_margin(corners.reshape(-1, 2), poly).reshape(len(s), 4).min(axis=1)
+            >= self.edge_margin
+        )
         if not ok.any():
             return None
         k = int(np.flatnonzero(ok)[0])
         n = np.asarray(plane.normal, dtype=float)
-        z = -(float(plane.offset) + n[0] * pts[k, 0] + n[1] * pts[k, 1]) / n[2] if abs(n[2]) > 0.5 else float(t[2])
+        z = (
+            -(float(plane.offset) + n[0] * pts[k, 0] + n[1] * pts[k, 1]) / n[2]
+            if abs(n[2]) > 0.5
+            else float(t[2])
+        )
         return np.array([pts[k, 0], pts[k, 1], z])
 
     def _obstacles(self, primitives) -> list[np.ndarray]:
@@ -295,12 +412,18 @@ class PressPlanner:
         for fp in obstacles_from_primitives(primitives, floor_height=self.ground_height):
             c, s = math.cos(fp.yaw), math.sin(fp.yaw)
             R = np.array([[c, -s], [s, c]])
-            local = np.array([[-fp.half_x, -fp.half_y], [fp.half_x, -fp.half_y], [fp.half_x, fp.half_y],
-                              [-fp.half_x, fp.half_y]])
+            local = np.array([
+                [-fp.half_x, -fp.half_y],
+                [fp.half_x, -fp.half_y],
+                [fp.half_x, fp.half_y],
+                [-fp.half_x, fp.half_y],
+            ])
             out.append(local @ R.T + [fp.x, fp.y])
         return out
 
-    def plan(self, target, plane: Plane, primitives, q_home: dict, heading: float = 0.0) -> PressPlan:
+    def plan(
+        self, target, plane: Plane, primitives, q_home: dict, heading: float = 0.0
+    ) -> PressPlan:
         """The first heading, press point and station from which the press is feasible (see the class)."""
         from ..robot.legs import com_margin, polygons_overlap, reaches
 
@@ -313,7 +436,7 @@ class PressPlanner:
         for dh in self.headings:
             hd = heading + dh
             p = self.foot_point(target, plane, hd)
-            if p is None:       # not on the line through the target: through the middle of the surface
+            if p is None:  # not on the line through the target: through the middle of the surface
                 p = self.foot_point(np.asarray(plane.centroid, dtype=float), plane, hd)
             if p is None:
                 continue
@@ -323,12 +446,27 @@ class PressPlanner:
                 self.set_base(*st)
                 stance = self.stance_foot.corners(self.kin.fk(self.stance_leg.sole, q0))
                 swing0 = self.foot.corners(self.kin.fk(self.leg.sole, q0))
-                if any(polygons_overlap(f, ob, self.stance_clearance) for ob in obstacles for f in (stance, swing0)):
+                if any(
+                    polygons_overlap(f, ob, self.stance_clearance)
+                    for ob in obstacles
+                    for f in (stance, swing0)
+                ):
                     why = "no station keeps both feet on the floor"
                     continue
-                depth = next((d for d in (self.depth, self.min_depth) if reaches(
-                    self.kin, self.leg.sole, self.leg.joints, q0, [p + [0.0, 0.0, self.clearance], p - [0.0, 0.0, d]])),
-                    None)
+                depth = next(
+                    (
+                        d
+                        for d in (self.depth, self.min_depth)
+                        if reaches(
+                            self.kin,
+                            self.leg.sole,
+                            self.leg.joints,
+                            q0,
+                            [p + [0.0, 0.0, self.clearance], p - [0.0, 0.0, d]],
+                        )
+                    ),
+                    None,
+                )
                 if depth is None:
                     why = "the leg reaches the surface from no station"
                     continue
@@ -351,22 +489,33 @@ class PressPlanner:
         return yaw_pose(float(p[0]), float(p[1]), yaw, float(p[2]))
 
     def lean(self, q_now: dict, home: dict | None = None) -> Motion:
-        """Pitch the torso to look at the surface; with ``home``, bring the pressing leg to its home posture too
-        (the press is planned from there)."""
+        """
+        Pitch the torso to look at the surface.
+
+        with ``home``, bring the pressing leg to its home posture too (the press is planned from
+        there).
+        """
         joints = ["torso_pitch_joint"] + (list(self.leg.joints) if home is not None else [])
-        goal = {"torso_pitch_joint": self.torso_pitch, **{j: float((home or {}).get(j, 0.0)) for j in joints[1:]}}
+        goal = {
+            "torso_pitch_joint": self.torso_pitch,
+            **{j: float((home or {}).get(j, 0.0)) for j in joints[1:]},
+        }
         names, pts, _ = skills.joint_path(q_now, {**q_now, **goal}, joints, 1.5)
         return Motion("trajectory", names, pts, label="lean to look")
 
     def lift_fraction(self, q_now: dict, press_point) -> float:
-        """How far (fraction of the way) the sole may move while rising: its toe stays 1 cm behind the pressed
-        surface's near edge (``edge_margin`` behind the heel of the foot placed at the press point) until it is up."""
+        """
+        How far (fraction of the way) the sole may move while rising.
+
+        Its toe stays 1 cm behind the pressed surface's near edge (``edge_margin`` behind the heel
+        of the foot placed at the press point) until it is up.
+        """
         T0 = self.kin.fk(self.leg.sole, q_now)
         d = np.asarray(press_point, dtype=float)[:2] - T0[:2, 3]
         dist = float(np.linalg.norm(d))
         ox = self.foot.offset[0]
         heel, toe = self.foot.length / 2 - ox, self.foot.length / 2 + ox
-        room = dist - heel - toe - self.edge_margin - 0.01          # the real edge, and 1 cm to spare
+        room = dist - heel - toe - self.edge_margin - 0.01  # the real edge, and 1 cm to spare
         return float(np.clip(room / dist, 0.0, 0.5)) if dist > 1e-9 else 0.5
 
     def _swing_clear(self, m: Motion, p, heading: float) -> bool:
@@ -378,17 +527,32 @@ class PressPlanner:
         for pt in m.points:
             T = self.kin.fk(self.leg.sole, dict(zip(m.names, pt.positions)))
             along = float(T[:2, 3] @ h)
-            if along + toe > edge + 1e-3 and T[2, 3] < p[2] - 1e-3 and along < float(p[:2] @ h) - 0.01:
+            if (
+                along + toe > edge + 1e-3
+                and T[2, 3] < p[2] - 1e-3
+                and along < float(p[:2] @ h) - 0.01
+            ):
                 return False
         return True
 
     def press(self, q_now: dict, press_point, depth: float | None = None):
-        """The press trajectory from ``q_now`` (``depth`` past the surface; default the planner's)."""
+        """
+        Return the press trajectory from ``q_now`` (``depth`` past the surface.
+
+        default the planner's).
+        """
         from ..robot.legs import flat_press, within_limits
 
-        names, pts, ok = flat_press(self.kin, self.leg.sole, self.leg.joints, q_now, press_point,
-                                    clearance=self.clearance, depth=self.depth if depth is None else depth,
-                                    lift_fraction=self.lift_fraction(q_now, press_point))
+        names, pts, ok = flat_press(
+            self.kin,
+            self.leg.sole,
+            self.leg.joints,
+            q_now,
+            press_point,
+            clearance=self.clearance,
+            depth=self.depth if depth is None else depth,
+            lift_fraction=self.lift_fraction(q_now, press_point),
+        )
         ok = ok and within_limits(self.kin, names, pts)
         return Motion("trajectory", names, pts, label="press", check_end=False), ok
 

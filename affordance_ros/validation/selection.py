@@ -1,4 +1,5 @@
-"""Which pose to try on a primitive: the paper's C_a (Eq. 13), expected information gain, or chance.
+"""
+Which pose to try on a primitive: the paper's C_a (Eq. 13), expected information gain, or chance.
 
 Pure numpy on one primitive's poses. Every strategy picks one of the
 candidate rows (the executor's :func:`.strategy.candidate_rows`) and returns
@@ -20,6 +21,7 @@ outcome will teach about the other poses that the kernel reaches (along a
 bar, in the primitive frame), and it prefers outcomes that are uncertain
 under the current belief.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -28,13 +30,19 @@ STRATEGIES = ("ca", "info_gain", "random")
 
 
 def kernel_matrix(kernel, ref_positions, ref_quaternions, positions, quaternions) -> np.ndarray:
-    """(C, N) kernel values from each candidate reference (C, 3)/(C, 4) to each pose (N, 3)/(N, 4).
+    """
+    (C, N) kernel values from each candidate reference (C, 3)/(C, 4) to each pose (N, 3)/(N, 4).
 
     ``kernel(p0, q0, positions, quaternions) -> (N,)`` is the spread fusion
     applies (Eq. 8 or the primitive frame), without eta.
     """
-    return np.stack([kernel(p, q, positions, quaternions) for p, q in zip(ref_positions, ref_quaternions)]) \
-        if len(ref_positions) else np.zeros((0, len(positions)))
+    return (
+        np.stack(
+            [kernel(p, q, positions, quaternions) for p, q in zip(ref_positions, ref_quaternions)]
+        )
+        if len(ref_positions)
+        else np.zeros((0, len(positions)))
+    )
 
 
 def expected_gain(belief, disbelief, uncertainty, weights, eta: float, own) -> np.ndarray:
@@ -48,15 +56,25 @@ def expected_gain(belief, disbelief, uncertainty, weights, eta: float, own) -> n
     w = np.clip(np.asarray(weights, dtype=np.float64), 0.0, 1.0) * float(eta)
     at = np.asarray(own, dtype=np.intp)
     p = np.clip(b[at] + 0.5 * u[at], 0.0, 1.0)
-    u_pos = u * (1.0 - w) / np.maximum(1.0 - d * w, 1e-12)       # a+ observed
-    u_neg = u * (1.0 - w) / np.maximum(1.0 - b * w, 1e-12)       # a- observed
+    u_pos = u * (1.0 - w) / np.maximum(1.0 - d * w, 1e-12)  # a+ observed
+    u_neg = u * (1.0 - w) / np.maximum(1.0 - b * w, 1e-12)  # a- observed
     now = u.sum()
     return now - (p * u_pos.sum(axis=1) + (1.0 - p) * u_neg.sum(axis=1))
 
 
-def choose(strategy: str, belief, disbelief, uncertainty, candidates, *, weights=None, eta: float = 0.8,
-           rng=None) -> int:
-    """Index into ``candidates`` (rows of the primitive's N poses) of the pose to try.
+def choose(
+    strategy: str,
+    belief,
+    disbelief,
+    uncertainty,
+    candidates,
+    *,
+    weights=None,
+    eta: float = 0.8,
+    rng=None,
+) -> int:
+    """
+    Index into ``candidates`` (rows of the primitive's N poses) of the pose to try.
 
     ``weights`` (len(candidates), N): the kernel from each candidate, needed
     by ``info_gain``; ``rng`` (numpy Generator) by ``random``.

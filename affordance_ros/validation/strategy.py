@@ -1,4 +1,5 @@
-"""What to validate next (Sec. VI-B): primitive order, the validated test, the pose x = argmax C_a(x).
+"""
+What to validate next (Sec. VI-B): primitive order, the validated test, the pose x = argmax C_a(x).
 
 Pure functions on belief grids and primitive areas, no ROS.
 
@@ -19,6 +20,7 @@ Pure functions on belief grids and primitive areas, no ROS.
    the detected affordance. Validating the poses the robot would use removes
    the false positives of visual detection, the effect of Fig. 10.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -31,11 +33,11 @@ from ..core.belief import BeliefGrid
 @dataclass(frozen=True)
 class Target:
     primitive_id: int
-    row: int                     # row of the pose in the belief grid (-1: a requested pose off the grid)
-    position: np.ndarray         # (E, 3)
-    quaternion: np.ndarray       # (E, 4)
-    selection: float             # C_a at the pose
-    max_uncertainty: float       # over the primitive, before the experiment
+    row: int  # row of the pose in the belief grid (-1: a requested pose off the grid)
+    position: np.ndarray  # (E, 3)
+    quaternion: np.ndarray  # (E, 4)
+    selection: float  # C_a at the pose
+    max_uncertainty: float  # over the primitive, before the experiment
 
 
 def primitive_order(grid: BeliefGrid, areas: dict[int, float]) -> list[int]:
@@ -61,9 +63,11 @@ def _check_candidates(candidates) -> None:
         raise ValueError(f"candidates must be one of {CANDIDATES}, not {candidates!r}")
 
 
-def candidate_rows(grid: BeliefGrid, primitive_id: int, candidates: str = "all",
-                   best_margin: float = 0.05) -> np.ndarray:
-    """Rows (grid order) of the poses of one primitive an experiment may try.
+def candidate_rows(
+    grid: BeliefGrid, primitive_id: int, candidates: str = "all", best_margin: float = 0.05
+) -> np.ndarray:
+    """
+    Rows (grid order) of the poses of one primitive an experiment may try.
 
     ``all``: every pose. ``plausible``: the poses the robot believes in
     (v >= 0.5); with none on the primitive, its best guesses: the poses whose v
@@ -81,30 +85,57 @@ def candidate_rows(grid: BeliefGrid, primitive_id: int, candidates: str = "all",
     return rows
 
 
-def ranked_candidates(grid: BeliefGrid, primitive_id: int, candidates: str = "all", limit: int | None = None,
-                      best_margin: float = 0.05) -> np.ndarray:
+def ranked_candidates(
+    grid: BeliefGrid,
+    primitive_id: int,
+    candidates: str = "all",
+    limit: int | None = None,
+    best_margin: float = 0.05,
+) -> np.ndarray:
     """:func:`candidate_rows` by descending C_a (ties in grid order), at most ``limit``: what a reach check plans."""
     rows = candidate_rows(grid, primitive_id, candidates, best_margin)
     rows = rows[np.argsort(-grid.selection[rows], kind="stable")]
     return rows if limit is None else rows[:limit]
 
 
-def best_pose(grid: BeliefGrid, primitive_id: int, candidates: str = "all", best_margin: float = 0.05) -> Target | None:
-    """x = argmax C_a(x) over the candidate poses of one primitive (:func:`candidate_rows`); ties: first pose."""
+def best_pose(
+    grid: BeliefGrid, primitive_id: int, candidates: str = "all", best_margin: float = 0.05
+) -> Target | None:
+    """
+    x = argmax C_a(x) over the candidate poses of one primitive (:func:`candidate_rows`).
+
+    ties: first pose.
+    """
     rows = candidate_rows(grid, primitive_id, candidates, best_margin)
     if rows.size == 0:
         return None
     c = grid.selection[rows]
     r = int(rows[int(np.argmax(c))])
-    return Target(primitive_id, r, grid.poses.positions[r].copy(), grid.poses.quaternions[r].copy(),
-                  float(c.max()), float(grid.uncertainty[rows].max()))
+    return Target(
+        primitive_id,
+        r,
+        grid.poses.positions[r].copy(),
+        grid.poses.quaternions[r].copy(),
+        float(c.max()),
+        float(grid.uncertainty[rows].max()),
+    )
 
 
-def next_target(grid: BeliefGrid, areas: dict[int, float], threshold: float = 0.3,
-                attempts: dict[int, int] | None = None, max_attempts: int = 3,
-                skip: set | None = None, candidates: str = "all") -> Target | None:
-    """The next experiment: the smallest primitive not yet validated (and not out of attempts)."""
-    _check_candidates(candidates)      # up front: a bad value is not "nothing left to validate" (None)
+def next_target(
+    grid: BeliefGrid,
+    areas: dict[int, float],
+    threshold: float = 0.3,
+    attempts: dict[int, int] | None = None,
+    max_attempts: int = 3,
+    skip: set | None = None,
+    candidates: str = "all",
+) -> Target | None:
+    """
+    Return the next experiment.
+
+    The smallest primitive not yet validated (and not out of attempts).
+    """
+    _check_candidates(candidates)  # up front: a bad value is not "nothing left to validate" (None)
     attempts = attempts or {}
     skip = skip or set()
     for pid in primitive_order(grid, areas):

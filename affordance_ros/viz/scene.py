@@ -1,10 +1,12 @@
-"""Belief grids rendered to PNG in 3D, like the paper's Figs. 5 and 10 (no RViz needed).
+"""
+Belief grids rendered to PNG in 3D, like the paper's Figs. 5 and 10 (no RViz needed).
 
 Each affordance becomes one image: a perspective view and a top view of
 the grid's positions, each position coloured by the Fig. 6 mapping of its
 best orientation (highest decision value), optionally over grey context
 points (e.g. a camera cloud or other primitives' grids). Matplotlib Agg only.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -22,8 +24,17 @@ def _subsample(n: int, max_points: int, rng) -> np.ndarray:
     return np.sort(rng.choice(n, size=max_points, replace=False))
 
 
-def render_grid(path, grid: BeliefGrid, *, title: str = "", context: np.ndarray | None = None,
-                max_points: int = 30000, elev: float = 25.0, azim: float = -150.0, seed: int = 0) -> Path:
+def render_grid(
+    path,
+    grid: BeliefGrid,
+    *,
+    title: str = "",
+    context: np.ndarray | None = None,
+    max_points: int = 30000,
+    elev: float = 25.0,
+    azim: float = -150.0,
+    seed: int = 0,
+) -> Path:
     """Write one PNG of a unimanual belief grid (perspective + top view)."""
     plt = _pyplot()
     rng = np.random.default_rng(seed)
@@ -42,7 +53,7 @@ def render_grid(path, grid: BeliefGrid, *, title: str = "", context: np.ndarray 
         ax2.scatter(ctx[:, 0], ctx[:, 1], s=0.3, c="0.8")
     if len(pos):
         ax3.scatter(pos[:, 0], pos[:, 1], pos[:, 2], s=2.0, c=rgb, depthshade=False)
-        order = np.argsort(pos[:, 2])      # top view: higher points drawn last
+        order = np.argsort(pos[:, 2])  # top view: higher points drawn last
         ax2.scatter(pos[order, 0], pos[order, 1], s=2.0, c=rgb[order])
         lo, hi = pos.min(axis=0), pos.max(axis=0)
         mid, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 0.1)
@@ -58,8 +69,12 @@ def render_grid(path, grid: BeliefGrid, *, title: str = "", context: np.ndarray 
     ax2.set_ylabel("y [m]")
     ax2.set_title("top view")
     u = grid.uncertainty
-    fig.suptitle(f"{title}  ({len(grid)} poses; mean uncertainty {u.mean():.3f}, max {u.max() if len(u) else 0:.3f})"
-                 "\nhue: decision value (red a-, yellow undecided, green a+), lightness: uncertainty", fontsize=10)
+    fig.suptitle(
+        f"{title}  ({len(grid)} poses; mean uncertainty {u.mean():.3f}, max"
+        f" {u.max() if len(u) else 0:.3f})\nhue: decision value (red a-, yellow undecided, green"
+        " a+), lightness: uncertainty",
+        fontsize=10,
+    )
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
