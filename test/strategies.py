@@ -21,7 +21,7 @@ ROW_KINDS = ["any"] * 5 + ["true", "false", "dogmatic", "vacuous"]
 @st.composite
 def masses(draw, n: int = 5, min_uncertainty: float = 0.0) -> Masses:
     """
-    n basic belief assignments (b, d, u), normalized, with u >= min_uncertainty.
+    Draw n basic belief assignments (b, d, u), normalized, with u >= min_uncertainty.
 
     With ``min_uncertainty`` 0 some rows are fully certain (u = 0: (1, 0, 0), (0, 1, 0), (b, 1 - b,
     0)) or vacuous, so that tests meet the edge cases of the operators (total conflict, the

@@ -64,7 +64,11 @@ for i in range(int(sys.argv[2])):
 
 
 def udp_count(h: hostlib.Hosts, src: str, dst: str, count: int, quiet: float = 1.0) -> int:
-    """Datagrams from ``src`` that ``dst`` received (the receiver stops after ``quiet`` s without one)."""
+    """
+    Count the datagrams from ``src`` that ``dst`` received.
+
+    The receiver stops after ``quiet`` s without one.
+    """
     rx = h.popen(
         dst, [sys.executable, "-c", RECEIVER, str(quiet)], stdout=subprocess.PIPE, text=True
     )
@@ -129,7 +133,9 @@ def test_interrupted_and_killed_sessions_leave_nothing():
                 p.kill()
         if how == signal.SIGINT:
             assert p.returncode == 0
-        else:  # killed: its namespaces stay until a cleanup, which leaves those of live sessions alone
+        else:
+            # killed: its namespaces stay until a cleanup, which leaves those of live sessions
+            # alone
             assert set(made) <= set(hostlib.namespaces())
             mine = hostlib.Hosts(("alive",)).create()
             try:
@@ -143,7 +149,7 @@ def test_interrupted_and_killed_sessions_leave_nothing():
         assert not set(made) & set(hostlib.namespaces())
 
 
-# --- the kitchen graph on three hosts -------------------------------------------------------------
+# --- the kitchen graph on three hosts -----------------------------------------------------------
 
 
 @pytest.fixture(scope="module")

@@ -1,9 +1,10 @@
-"""Vectorized and memoized evaluation paths against straightforward references (values, never timings).
+"""
+Vectorized and memoized evaluation paths against straightforward references.
 
-The evaluator's fast paths (plane frames and edges memoized, grids factored
-into positions x orientations, properties for a whole scene at once, rules
-sharing operands on one domain) must give what the plain per-pose,
-per-primitive, per-plane computations give.
+Values are compared, never timings. The evaluator's fast paths (plane frames and edges memoized,
+grids factored into positions x orientations, properties for a whole scene at once, rules sharing
+operands on one domain) must give what the plain per-pose, per-primitive, per-plane computations
+give.
 """
 
 import numpy as np
@@ -41,7 +42,11 @@ def rect(center, normal, u, w, h, pid):
 
 
 def hull_plane(rng, pid, n_vertices=24):
-    """A plane whose polygon is a densely sampled ellipse (many nearly collinear vertices, as hulls have)."""
+    """
+    Return a plane whose polygon is a densely sampled ellipse.
+
+    The polygon has many nearly collinear vertices, as hulls have.
+    """
     n = rng.normal(size=3)
     n /= np.linalg.norm(n)
     c = rng.uniform(-1, 1, size=3)
@@ -248,7 +253,11 @@ def test_approach_free_matches_a_plane_by_plane_reference():
 
 
 def spread_scene(seed, first_id=100):
-    """Planes and bars scattered over a few metres (a room), so that pruning by distance has work to do."""
+    """
+    Return planes and bars scattered over a few metres (a room).
+
+    This is so that pruning by distance has work to do.
+    """
     rng = np.random.default_rng(seed)
     prims = []
     for i in range(12):
@@ -397,7 +406,11 @@ def test_immobile_for_a_scene_matches_per_primitive_calls():
 
 
 def test_samplers_give_each_position_its_own_frames():
-    """Frames computed once per plane / ring equal orientations_about at every position (the original samplers)."""
+    """
+    Frames computed once per plane / ring equal orientations_about at every position.
+
+    orientations_about is what the original samplers used.
+    """
     prims = scene_primitives()
     for p in (prims[0], prims[3]):
         pos, q, _ = sample_plane(p, 0.025, 16)
@@ -467,8 +480,11 @@ def test_sample_pairs_matches_one_orientation_at_a_time():
 
 
 def test_plane_pairs_by_lattice_coordinates_equal_the_kd_tree():
-    """Partners on planes are found by integer lattice coordinates (sample_plane's layout), not a k-d tree:
-    the same pairs for separations on and off the lattice, and the tree again for off-lattice positions.
+    """
+    Partners on planes are found by integer lattice coordinates, not a k-d tree.
+
+    The lattice is sample_plane's layout. The lookup gives the same pairs for separations on and
+    off the lattice, and the tree again for off-lattice positions.
     """
     from affordance_ros.affordances.sampling import plane_lattice
     from affordance_ros.core.belief import PoseGrid
@@ -549,7 +565,11 @@ def test_index_map_runs_and_tables_agree():
 
 
 def test_rules_sharing_operands_equal_each_rule_on_its_own():
-    """evaluate_rules (operands and properties shared on a domain) vs every rule alone, from scratch."""
+    """
+    Compare evaluate_rules with every rule alone, from scratch.
+
+    evaluate_rules shares operands and properties on a domain.
+    """
     h = Hierarchy.from_yaml()
     scene = h.sample(scene_primitives())
     layout = h.layout(scene)
@@ -635,8 +655,11 @@ affordances:
 
 
 def test_or_of_operands_on_separate_poses_equals_or_left_to_right():
-    """OR chains over affordances on disjoint runs (or without poses at the target) are assembled from the
-    operands' masses: bit for bit what or_ gives on the gathered, certainly-false-padded operands.
+    """
+    OR chains over affordances on disjoint runs are assembled from the operands' masses.
+
+    This also holds for affordances without poses at the target. The result is bit for bit what
+    or_ gives on the gathered, certainly-false-padded operands.
     """
     import yaml
 
@@ -662,7 +685,7 @@ def test_or_of_operands_on_separate_poses_equals_or_left_to_right():
 
 def test_properties_combined_block_by_block_equal_the_expanded_properties(monkeypatch):
     """
-    support = g_platform AND (horizontal AND immobile).
+    The rule support = g_platform AND (horizontal AND immobile).
 
     The per-primitive side is applied one primitive's block of poses at a time; bit for bit what
     and_ / or_ give with the property expanded to every pose.

@@ -90,7 +90,11 @@ def test_eta_is_reflected_in_uncertainty(hierarchy):
 
 
 def test_rules_against_hand_computed_values(hierarchy, beliefs):
-    """support = g_platform AND horizontal AND immobile, recomputed by hand from the parts."""
+    """
+    The rule support = g_platform AND horizontal AND immobile, recomputed by hand.
+
+    Recomputed from the parts.
+    """
     props = hierarchy.property_masses(ALL)
     gp = beliefs["g_platform"]
     sel = gp.poses.primitive_ids == TABLE.id
@@ -238,7 +242,11 @@ def test_hook_sees_each_affordance_before_its_dependents(hierarchy):
 
 
 def test_platform_grasp_matches_a_corner_by_corner_reference():
-    """The vectorized fit (unique orientations, interior shortcut) against explicit footprint corners."""
+    """
+    The vectorized fit against explicit footprint corners.
+
+    The vectorized fit: unique orientations, interior shortcut.
+    """
     from affordance_ros.core.posegrid import sample_plane
     from test_affordances_fast_paths import platform_reference
 
@@ -270,8 +278,12 @@ def test_docs_table_matches_the_yaml_once():
 
 
 def test_degenerate_and_unknown_primitives_are_skipped_with_a_reason():
-    """A message with an unknown kind, an unreadable (NaN) marker, degenerate shapes and a duplicate id:
-    each is skipped with its own reason, in message order, and the usable primitives are evaluated.
+    """
+    Each unusable primitive of a message is skipped with its own reason, in message order.
+
+    A message with an unknown kind, an unreadable (NaN) marker, degenerate shapes and a duplicate
+    id: each is skipped with its own reason, in message order, and the usable primitives are
+    evaluated.
     """
     import math
 
@@ -325,7 +337,7 @@ def test_degenerate_and_unknown_primitives_are_skipped_with_a_reason():
 
 def test_property_chains_combined_per_primitive_equal_the_rule_left_to_right(hierarchy, beliefs):
     """
-    lift = (g_prismatic OR g_platform) AND movable AND NOT large.
+    The rule lift = (g_prismatic OR g_platform) AND movable AND NOT large.
 
     The evaluator combines movable and NOT large per primitive first (AND is associative and
     commutative); the same as pose by pose.

@@ -1,5 +1,9 @@
-"""CI replay: the recorded sessions in bags/ through primitive_extractor, belief_evaluator and
-evidence_fusion, each its own process over DDS; outputs compared with the recorded outputs."""
+"""
+CI replay: the recorded sessions in bags/, outputs compared with the recorded outputs.
+
+The sessions go through primitive_extractor, belief_evaluator and evidence_fusion, each its own
+process over DDS.
+"""
 
 from pathlib import Path
 
@@ -17,7 +21,11 @@ SESSIONS = yaml.safe_load((REPO / "bags" / "sessions.yaml").read_text())
 
 
 def recorded(bag: Path, topics):
-    """The bag's messages on ``topics`` (a topic the bag does not hold gives an empty list)."""
+    """
+    Return the bag's messages on ``topics``.
+
+    A topic the bag does not hold gives an empty list.
+    """
     from affordance_ros.bags.io import bag_info
 
     out = {t: [] for t in topics}

@@ -1,4 +1,8 @@
-"""Bags without DDS: write/read round trip, QoS, the playback schedule, bad bags, the mcap library's view."""
+"""
+Bags without DDS.
+
+Write/read round trip, QoS, the playback schedule, bad bags, the mcap library's view.
+"""
 
 import json
 import os
@@ -157,7 +161,7 @@ def test_write_read_round_trip(tmp_path, compression):
 
 def test_rosbags_cdr_is_read_by_rclpy():
     """
-    rosbags' CDR (what a bag written without DDS holds) deserializes with rclpy.
+    The CDR of rosbags (what a bag written without DDS holds) deserializes with rclpy.
 
     The other direction is not exact: rclpy's serialize_message can append
     bytes after the message and leave padding uninitialized (rosbags then
@@ -420,7 +424,11 @@ def test_parse_remaps():
 
 
 def write_unknown_type_bag(path):
-    """A bag with a topic of a type nobody has installed (as another machine's recording would be)."""
+    """
+    Write a bag with a topic of a type nobody has installed.
+
+    It is as another machine's recording would be.
+    """
     from rosbags.rosbag2 import StoragePlugin, Writer
     from std_msgs.msg import String
     from rclpy.serialization import serialize_message

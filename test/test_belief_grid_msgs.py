@@ -176,7 +176,11 @@ def straightforward_grid_bytes(grid, idx):
     st.integers(0, 2**31 - 1),
 )
 def test_packed_message_equals_straightforward_packing(n, e, chunk, index_kind, seed):
-    """grid_to_msg's blockwise packing gives the bytes of a plain structured array, for any block size."""
+    """
+    The blockwise packing of grid_to_msg gives the bytes of a plain structured array.
+
+    This holds for any block size.
+    """
     import affordance_ros.ros_msgs.pointcloud as pc
 
     rng = np.random.default_rng(seed + 1)
@@ -208,7 +212,11 @@ def test_packed_message_equals_straightforward_packing(n, e, chunk, index_kind, 
 
 @pytest.mark.parametrize("e", [1, 2])
 def test_empty_grid_round_trip(e):
-    """A grid without poses (e.g. a bimanual affordance with no pose pairs in view) is a valid empty cloud."""
+    """
+    A grid without poses is a valid empty cloud.
+
+    For example a bimanual affordance with no pose pairs in view.
+    """
     g = random_grid(0, e)
     msg = grid_to_msg(g, np.zeros((0, e), dtype=np.int64) if e == 2 else None)
     assert msg.width == 0 and len(msg.data) == 0 and len(msg.fields) == len(grid_fields(e == 2))
@@ -218,7 +226,11 @@ def test_empty_grid_round_trip(e):
 
 @pytest.mark.parametrize("e", [1, 2])
 def test_observations_read_at_once_equal_row_by_row(e):
-    """The array fast path of msg_to_observations gives exactly what SelectiveObservation.create gives."""
+    """
+    The array fast path of msg_to_observations equals reading row by row.
+
+    It gives exactly what SelectiveObservation.create gives.
+    """
     from affordance_ros.core.generalization import SelectiveObservation
     from affordance_ros.ros_msgs import belief_grid
 

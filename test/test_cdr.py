@@ -1,4 +1,8 @@
-"""ros_msgs.cdr: the raw PointCloud2 reader agrees with rclpy's deserialization, and rejects what is not one."""
+"""
+ros_msgs.cdr: the raw PointCloud2 reader agrees with rclpy's deserialization.
+
+It also rejects what is not one.
+"""
 
 import numpy as np
 import pytest

@@ -119,7 +119,11 @@ def _states(rng, n_rows, n_states):
 def test_tracker_equals_the_full_grid_after_any_sequence_of_updates(
     seed, n_states, late, order_seed
 ):
-    """Full grids (latched: a late joiner gets only the newest at subscription) and updates, any order."""
+    """
+    Full grids (latched) and updates, in any order.
+
+    Full grids are latched: a late joiner gets only the newest at subscription.
+    """
     rng = np.random.default_rng(seed)
     states = _states(rng, 20, n_states)
     seqs = [1000 + 3 * i for i in range(n_states)]

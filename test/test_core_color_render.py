@@ -9,7 +9,7 @@ from affordance_ros.core.render import render_slices
 
 
 @pytest.mark.parametrize(
-    "h,s,l,rgb",
+    "h,s,lightness,rgb",
     [
         (0, 1, 0.5, (1, 0, 0)),
         (120, 1, 0.5, (0, 1, 0)),
@@ -23,8 +23,8 @@ from affordance_ros.core.render import render_slices
         (0, 0, 0.4, (0.4, 0.4, 0.4)),
     ],
 )
-def test_hsl_to_rgb_known_values(h, s, l, rgb):
-    np.testing.assert_allclose(hsl_to_rgb(h, s, l), rgb, atol=1e-12)
+def test_hsl_to_rgb_known_values(h, s, lightness, rgb):
+    np.testing.assert_allclose(hsl_to_rgb(h, s, lightness), rgb, atol=1e-12)
 
 
 def test_belief_colors_follow_fig6():

@@ -139,8 +139,11 @@ def test_total_conflict_gives_vacuous_not_nan():
 
 
 def test_total_conflict_order_dependence():
-    """The documented convention (total conflict -> vacuous) makes Dempster's rule order dependent
-    there: the batch form stays vacuous, the pairwise form forgets the conflict at the next source.
+    """
+    The documented convention (total conflict -> vacuous) makes Dempster's rule order dependent.
+
+    It is order dependent there, at total conflict: the batch form stays vacuous, the pairwise form
+    forgets the conflict at the next source.
     """
     yes = Masses(np.array([1.0]), np.array([0.0]), np.array([0.0]))
     no = Masses(np.array([0.0]), np.array([1.0]), np.array([0.0]))

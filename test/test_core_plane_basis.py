@@ -1,4 +1,8 @@
-"""core.primitives helpers rewritten for speed give bit-identical values to numpy's generic formulas."""
+"""
+core.primitives helpers rewritten for speed match numpy's generic formulas.
+
+They give bit-identical values.
+"""
 
 import numpy as np
 from hypothesis import given, strategies as st

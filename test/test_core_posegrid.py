@@ -23,7 +23,7 @@ def axes(q):
 
 
 def check_orientations(q, approach, k=K):
-    """z = approach for all K; x turns by 2 pi / K between consecutive orientations."""
+    """Check that z = approach for all K; x turns by 2 pi / K between consecutive orientations."""
     x, y, z = axes(q.reshape(-1, k, 4))
     np.testing.assert_allclose(z, np.broadcast_to(approach[:, None, :], z.shape), atol=1e-9)
     cosines = np.sum(x[:, 1:] * x[:, :-1], axis=-1)
@@ -98,8 +98,12 @@ def test_sample_primitives_concatenates():
 
 
 def test_sample_blocks_equal_the_samplers_concatenated():
-    """The grid written from each primitive's positions and frames is, bit for bit, the samplers' grids one
-    after another (the public samplers expand the same compact values)."""
+    """
+    The grid written from each primitive's positions and frames is the samplers' grids, in order.
+
+    It is, bit for bit, the samplers' grids one after another (the public samplers expand the same
+    compact values).
+    """
     from affordance_ros.core.belief import BeliefError, PoseGrid
     from affordance_ros.core.posegrid import sample_blocks
 

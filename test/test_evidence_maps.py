@@ -25,7 +25,8 @@ def test_records_carry_the_map_and_old_records_are_the_unnamed_map(tmp_path):
     path = tmp_path / "j.jsonl"
     path.write_text(
         '{"seq":0,"affordance":"support","source":"","stamp":[0,0],"observations":[{"positions":'
-        '[[0,0,1]],"quaternions":[[0,0,0,1]],"belief":1.0,"disbelief":0.0,"eta":0.5,"sigma_pos":0.5,'
+        '[[0,0,1]],"quaternions":[[0,0,0,1]],"belief":1.0,"disbelief":0.0,"eta":0.5,'
+        '"sigma_pos":0.5,'
         '"sigma_rot":0.4}]}\n'
     )  # written before records named their map
     j = Journal(path)

@@ -215,7 +215,11 @@ def test_journal_round_trip_and_truncated_tail(tmp_path, setup):
 
 
 def test_affected_rows_are_the_rows_sharing_a_changed_scene_pose(setup):
-    """The mask lookup of dependent rows agrees with the set-membership definition, for single poses and pairs."""
+    """
+    The mask lookup of dependent rows agrees with the set-membership definition.
+
+    For single poses and pairs.
+    """
     st = make_state(setup)
     rng = np.random.default_rng(0)
     for name in st.order:
@@ -237,7 +241,11 @@ def test_affected_rows_are_the_rows_sharing_a_changed_scene_pose(setup):
 
 
 def test_a_batch_of_observations_equals_fusing_them_one_by_one():
-    """What evidence_fusion does with the observations of one batch timer tick (Dempster: associative)."""
+    """
+    What evidence_fusion does with the observations of one batch timer tick.
+
+    Dempster: associative.
+    """
     from affordance_ros.core.generalization import fuse_selective, fuse_selective_batch
 
     H = Hierarchy.from_yaml()

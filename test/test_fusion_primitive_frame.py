@@ -322,7 +322,7 @@ def test_the_pilot_names_the_primitive():
     assert isinstance(bad, pc.Rejection) and "primitive_id" in bad.reason
 
 
-# -- through the node, over DDS -------------------------------------------------------------------------
+# -- through the node, over DDS -------------------------------------------------------------------
 
 
 @pytest.mark.ros
@@ -420,7 +420,11 @@ def test_the_node_spreads_along_the_bar_and_the_parameter_switches(tmp_path, sce
 
 
 def _joint_without_evidence(visual):
-    """The visual grid as evidence_fusion received it (float32 masses of the compact layout)."""
+    """
+    Return the visual grid as evidence_fusion received it.
+
+    That is, with the float32 masses of the compact layout.
+    """
     from affordance_ros.core.belief import BeliefGrid
     from affordance_ros.ros_msgs import compact
 

@@ -65,14 +65,17 @@ def start_runner(tmp_path, graph_text):
     )
 
 
-SMALL = """nodes:
-  - {name: belief_evaluator, executable: belief_evaluator, parameters: {affordances: [g_prismatic]}}
-  - {name: evidence_fusion, executable: evidence_fusion, parameters: {affordances: [g_prismatic], journal_path: ''}}
-"""
+SMALL = (
+    "nodes:\n"
+    "  - {name: belief_evaluator, executable: belief_evaluator,"
+    " parameters: {affordances: [g_prismatic]}}\n"
+    "  - {name: evidence_fusion, executable: evidence_fusion,"
+    " parameters: {affordances: [g_prismatic], journal_path: ''}}\n"
+)
 
 
 def child_pids(tmp_path, runner):
-    """Processes whose parent is the runner (from /proc)."""
+    """Find the processes whose parent is the runner, from /proc."""
     pids = []
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:

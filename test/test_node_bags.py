@@ -25,7 +25,11 @@ GAPS = [0.05, 0.15, 0.10, 0.20, 0.05, 0.10, 0.25, 0.10]  # seconds between chatt
 
 
 def paced(received, recorded_stamps_ns, rate: float = 1.0) -> bool:
-    """True when the replay took at least half the recorded span (divided by the rate), first to last."""
+    """
+    Return True when the replay took at least half the recorded span, first to last.
+
+    The recorded span is divided by the rate.
+    """
     return (
         received[-1] - received[0]
         >= 0.5 * (recorded_stamps_ns[-1] - recorded_stamps_ns[0]) / NS / rate

@@ -1,4 +1,8 @@
-"""pilot_console as a process over real DDS, seen from a plain Foxglove WebSocket protocol client."""
+"""
+pilot_console as a process over real DDS.
+
+Seen from a plain Foxglove WebSocket protocol client.
+"""
 
 import json
 import math
@@ -484,7 +488,11 @@ def test_the_token_parameter_is_not_readable_on_the_graph(tmp_path):
 
 
 def test_a_recorded_kitchen_session_through_the_console(tmp_path):
-    """The real graph's messages (bags/kitchen_armar3), replayed as recorded bytes, seen by a protocol client."""
+    """
+    The real graph's messages, replayed as recorded bytes, seen by a protocol client.
+
+    The messages are those of bags/kitchen_armar3.
+    """
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import PointCloud2

@@ -1,7 +1,7 @@
 """
 primitive_extractor as its own process over DDS: a cloud in, primitives out.
 
-bad clouds dropped.
+Bad clouds are dropped.
 """
 
 import time
@@ -59,11 +59,12 @@ def extractor(tmp_path, frame):
 
     def publish(msg, position=None, orientation=(0.0, 0.0, 0.0, 1.0)):
         """
-        The cloud, and with it a /camera/pose of the cloud's stamp (the node pairs them by stamp).
+        Publish the cloud, and with it a /camera/pose of the cloud's stamp.
 
-        A sample can be lost while the node's reader is still matching the writer, so until the
-        test's condition holds (client.spin_hook) the pose is sent again on every spin and the
-        cloud every second (the node keeps only the newest cloud; the conditions tolerate repeats).
+        The node pairs them by stamp.  A sample can be lost while the node's reader is still
+        matching the writer, so until the test's condition holds (client.spin_hook) the pose is
+        sent again on every spin and the cloud every second (the node keeps only the newest cloud;
+        the conditions tolerate repeats).
         """
         client.spin_hook = None
         m = None
@@ -185,7 +186,11 @@ def test_bad_clouds_are_dropped_and_the_node_keeps_running(extractor, frame):
 
 
 def camera_frame_cloud(frame, stamp_sec):
-    """The frame's world points in the camera's optical frame (z forward, x right, y down), and that pose."""
+    """
+    Return the frame's world points in the camera's optical frame, and that pose.
+
+    The optical frame: z forward, x right, y down.
+    """
     from affordance_ros.perception.cloud import matrix_quaternion
 
     R = np.asarray(frame.camera.rotation, dtype=np.float64)  # optical-frame vectors -> world

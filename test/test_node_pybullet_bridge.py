@@ -103,7 +103,7 @@ def wait_sim_time(client, t, topic="/joint_states", timeout=30.0):
 
 
 def trajectory(names, points):
-    """JointTrajectory from [(time_from_start, positions), ...]."""
+    """Build a JointTrajectory from [(time_from_start, positions), ...]."""
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
     m = JointTrajectory()
@@ -194,7 +194,7 @@ class Bridge:
 @pytest.fixture(scope="module")
 def world():
     """
-    A local SimWorld of the same robot and scene.
+    Provide a local SimWorld of the same robot and scene.
 
     Joint names, home posture, limits, true primitives.
     """
@@ -297,7 +297,7 @@ def test_rate_limiter_masks_numbers_not_names():
     assert r.suppressed_total == 1
 
 
-# ------------------------------------------------------------------ ARMAR-4, remapped names (own process, first)
+# --------------------------------------------------- ARMAR-4, remapped names (own process, first)
 
 
 def test_remapped_names_armar4_stepping(tmp_path):

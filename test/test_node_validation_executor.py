@@ -1,4 +1,8 @@
-"""validation_executor in the whole graph, every node its own process over DDS (ARMAR-III, kitchen)."""
+"""
+validation_executor in the whole graph, every node its own process over DDS.
+
+The robot is ARMAR-III, the scene the kitchen.
+"""
 
 import re
 
@@ -92,7 +96,11 @@ def status(client):
 
 
 def pick(client, truth_value):
-    """A plausible grasp pose on a perceived handle that the planner can (or, False: cannot) place the robot for."""
+    """
+    Pick a plausible grasp pose on a perceived handle.
+
+    One the planner can place the robot for (or, with ``truth_value`` False: cannot).
+    """
     from affordance_ros.ros_msgs.primitives import primitives_from_msg
     from affordance_ros.robot.spec import load_robot_spec
     from affordance_ros.validation.planning import GraspPlanner

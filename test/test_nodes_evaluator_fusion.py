@@ -319,16 +319,22 @@ pub_id, count = int(sys.argv[1]), int(sys.argv[2])
 data = np.load(sys.argv[3])
 rclpy.init()
 node = rclpy.create_node(f"burst_{pub_id}")
-pub = node.create_publisher(PointCloud2, "/affordances/g_prismatic/observation", observations_qos())
+pub = node.create_publisher(
+    PointCloud2, "/affordances/g_prismatic/observation", observations_qos()
+)
 while pub.get_subscription_count() == 0:
     rclpy.spin_once(node, timeout_sec=0.05)
 for i in range(count):
-    o = SelectiveObservation.create(data["pos"][i], data["q"][i], float(data["b"][i]), 1.0 - float(data["b"][i]),
-                                    0.05, 0.05, np.pi / 8)
+    o = SelectiveObservation.create(
+        data["pos"][i], data["q"][i], float(data["b"][i]), 1.0 - float(data["b"][i]),
+        0.05, 0.05, np.pi / 8,
+    )
     header = Header(frame_id="world")
-    header.stamp.sec, header.stamp.nanosec = pub_id, i       # identifies the message in the journal
+    header.stamp.sec, header.stamp.nanosec = pub_id, i  # identifies the message in the journal
     pub.publish(observations_to_msg([o], stamp=header.stamp))
-assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=120)), "not every sample was acknowledged"
+assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=120)), (
+    "not every sample was acknowledged"
+)
 node.destroy_node()
 rclpy.shutdown()
 """
@@ -496,7 +502,11 @@ def test_acknowledged_path_accepts_after_the_journal_write_and_rejects_with_a_re
 
 
 def test_the_executor_sender_retries_until_confirmed(tmp_path):
-    """AcknowledgedSender (the executor's) keeps an observation until a fusion node exists and accepts it."""
+    """
+    The executor's AcknowledgedSender keeps an observation until a fusion node accepts it.
+
+    It keeps the observation until a fusion node exists and accepts it.
+    """
     from affordance_ros.nodes.observe_client import AcknowledgedSender
 
     journal = tmp_path / "journal.jsonl"

@@ -1,7 +1,9 @@
-"""The scoring of extracted primitives (perception/evaluation.py: evaluate, Criteria, Evaluation.summary).
+"""
+The scoring of extracted primitives.
 
-It decides what counts as a found / correct plane or handle in the accuracy checks, so every rule of
-its docstring is pinned here on hand-built ground truth, on both sides of each tolerance.
+The scoring is perception/evaluation.py: evaluate, Criteria, Evaluation.summary. It decides what
+counts as a found / correct plane or handle in the accuracy checks, so every rule of its docstring
+is pinned here on hand-built ground truth, on both sides of each tolerance.
 """
 
 import math
@@ -21,7 +23,11 @@ def rot_x(deg):
 
 
 def plane(pid, center, normal, u, w, h):
-    """A w x h rectangle centred at ``center``, normal ``normal``, first side along ``u``."""
+    """
+    Return a w x h rectangle centred at ``center``.
+
+    Its normal is ``normal``, its first side along ``u``.
+    """
     n = np.asarray(normal, float) / np.linalg.norm(normal)
     u = np.asarray(u, float) - (np.asarray(u, float) @ n) * n
     u /= np.linalg.norm(u)
@@ -126,7 +132,11 @@ def test_found_needs_the_points_within_the_match_distance():
 
 
 def test_the_plane_explaining_most_points_decides_the_error():
-    """Of two candidates the one explaining more of the visible points is scored, not the better one."""
+    """
+    Of two candidates the one explaining more of the visible points is scored.
+
+    The better one is not.
+    """
     good_small = plane(
         10, [-0.45 + 0.3, 0, 0], [0, 0, 1], [1, 0, 0], 0.62, 0.1
     )  # ~67 % of the points, 0 deg
@@ -161,7 +171,11 @@ SENSOR = np.array([0.0, -1.5, 1.0])
 
 
 def bar_points(bar=BAR, n=200, along=(-0.5, 0.5), arc_deg=80.0, seed=0):
-    """Points on the half of the bar that faces SENSOR (-y), ``along`` in fractions of its height."""
+    """
+    Return points on the half of the bar that faces SENSOR (-y).
+
+    ``along`` is in fractions of its height.
+    """
     rng = np.random.default_rng(seed)
     t = rng.uniform(along[0], along[1], n) * bar.height
     phi = np.radians(rng.uniform(-arc_deg, arc_deg, n))

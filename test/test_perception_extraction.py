@@ -44,7 +44,11 @@ def result(params, frame):
 
 @pytest.mark.slow
 def test_issue_targets_on_synthetic_kitchen(params):
-    """>= 95 % of visible planes >= 0.1 m^2 within 3 deg, >= 90 % of handle bars within 5 mm / 5 deg."""
+    """
+    The extraction on the synthetic kitchen meets the targets.
+
+    >= 95 % of visible planes >= 0.1 m^2 within 3 deg, >= 90 % of handle bars within 5 mm / 5 deg.
+    """
     summary = evaluate_synthetic(SEEDS, params=params).summary()
     assert summary["planes"] >= 8 * len(SEEDS) and summary["handles"] >= 4 * len(SEEDS)
     assert summary["planes_ok"] >= 0.95, summary
@@ -74,7 +78,11 @@ def test_planes_are_consistent(result, frame):
 
 
 def test_found_the_big_surfaces(result, frame):
-    """Floor, back wall, counter top and the base cabinet doors are there, each with the right normal."""
+    """
+    Floor, back wall, counter top and the base cabinet doors are there.
+
+    Each with the right normal.
+    """
     expected = {
         "floor": [0, 0, 1],
         "back_wall": [0, -1, 0],
@@ -249,7 +257,11 @@ def test_tracker_rules():
 
 
 def test_truth_from_points_matches_the_renderer(frame, result):
-    """The generic ground-truth adapter (for the simulator) agrees with the renderer's own bookkeeping."""
+    """
+    The generic ground-truth adapter agrees with the renderer's own bookkeeping.
+
+    The generic adapter is the one for the simulator.
+    """
     from affordance_ros.perception.evaluation import truth_from_points
 
     surfaces = frame.scene.surfaces
@@ -311,7 +323,11 @@ def _fields(prim) -> list:
 
 
 def test_identical_cloud_reuses_the_primitives_exactly(params, frame):
-    """A bit-identical repeat (same points, same origin) is not extracted again, and gives what extracting would."""
+    """
+    A bit-identical repeat (same points, same origin) is not extracted again.
+
+    It gives what extracting would.
+    """
     reuse = PrimitiveExtractor(params, track=True)
     fresh = PrimitiveExtractor(params.replace(reuse_identical=False), track=True)
     runs = []

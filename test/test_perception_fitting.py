@@ -44,7 +44,11 @@ def _perturb_normals(n, rng, deg=5.0):
 
 
 def visible_cylinder(center, axis, radius, height, n, rng, sigma=0.001, outliers=0.2, view=VIEW):
-    """Points of the half of a cylinder that faces ``view``, noise along the viewing rays, plus outliers."""
+    """
+    Return points of the half of a cylinder that faces ``view``.
+
+    The points have noise along the viewing rays, plus outliers.
+    """
     a, u, v = _frame(axis)
     to_view = view - center
     to_view -= (to_view @ a) * a

@@ -105,7 +105,11 @@ def test_round_trip_is_exact(prims):
 
 
 def test_awkward_floats_survive():
-    """Values that have no short decimal form, subnormals and large magnitudes round-trip bit for bit."""
+    """
+    Awkward floats round-trip bit for bit.
+
+    Values that have no short decimal form, subnormals and large magnitudes.
+    """
     n = np.array([1.0, 1.0, 1.0]) / math.sqrt(3.0)
     poly = np.array(
         [[0.1, 0.2, 0.30000000000000004], [1e-310, -0.0, 5e-324], [1e300, -1e-300, 1 / 3]]

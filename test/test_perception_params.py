@@ -1,4 +1,8 @@
-"""config/primitive_extractor.yaml is the single, complete, valid source of the extractor's parameters."""
+"""
+config/primitive_extractor.yaml is the single source of the extractor's parameters.
+
+That source is complete and valid.
+"""
 
 import dataclasses
 

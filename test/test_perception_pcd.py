@@ -1,4 +1,8 @@
-"""The PCD reader: the three DATA kinds, every field and the organization kept, and one-line errors."""
+"""
+The PCD reader.
+
+The three DATA kinds, every field and the organization kept, and one-line errors.
+"""
 
 from pathlib import Path
 

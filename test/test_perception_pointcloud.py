@@ -244,7 +244,10 @@ def test_datatype_table_is_little_endian_and_complete():
 
 
 def test_data_is_assigned_as_bytes():
-    """create_cloud hands the message a byte buffer, never a numpy array (the PLATFORM note: 100 x slower).
+    """
+    create_cloud hands the message a byte buffer, never a numpy array.
+
+    The PLATFORM note: a numpy array is 100 x slower.
 
     How long it takes is the benchmark's business (bench/perception.py), not a test's.
     """

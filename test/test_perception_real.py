@@ -35,7 +35,11 @@ def extracted(name, params):
 
 
 def region_fit(xyz, rows, cols, tol=0.03, rounds=15):
-    """Trimmed least-squares plane (normal towards the camera, offset) of the pixels of a box of the image."""
+    """
+    Fit a trimmed least-squares plane to the pixels of a box of the image.
+
+    Returns (normal towards the camera, offset).
+    """
     q = xyz[rows[0]:rows[1], cols[0]:cols[1]].reshape(-1, 3).astype(np.float64)
     q = q[np.all(np.isfinite(q), axis=1)]
     keep = np.ones(len(q), dtype=bool)

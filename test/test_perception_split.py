@@ -1,4 +1,8 @@
-"""Splitting planes whose members do not fill their convex hull (an L-shaped counter top -> two planes)."""
+"""
+Splitting planes whose members do not fill their convex hull.
+
+An L-shaped counter top -> two planes.
+"""
 
 import numpy as np
 import pytest
@@ -11,7 +15,11 @@ ORIGIN = np.array([0.5, 0.3, 1.5])  # the sensor, above the plates
 
 
 def _plate(rects, spacing=0.005, noise=0.001, seed=0, angle_deg=0.0):
-    """Points on the z = 0 plane inside the union of axis-aligned rectangles (x0, x1, y0, y1), rotated about z."""
+    """
+    Return points on the z = 0 plane inside the union of axis-aligned rectangles, rotated about z.
+
+    The rectangles are given as (x0, x1, y0, y1).
+    """
     rng = np.random.default_rng(seed)
     xs = np.arange(-1.0, 2.0, spacing)
     gx, gy = np.meshgrid(xs, xs, indexing="ij")
@@ -44,7 +52,11 @@ def _planes(params, points):
 
 
 def _inside(polygon_xy, point, margin=0.0):
-    """Is a 2-D point inside a convex polygon (counter-clockwise or not), at least ``margin`` from its edges?"""
+    """
+    Tell whether a 2-D point is inside a convex polygon, at least ``margin`` from its edges.
+
+    The polygon may be counter-clockwise or not.
+    """
     e = np.roll(polygon_xy, -1, axis=0) - polygon_xy
     cross = e[:, 0] * (point[1] - polygon_xy[:, 1]) - e[:, 1] * (point[0] - polygon_xy[:, 0])
     dist = cross / np.hypot(e[:, 0], e[:, 1])

@@ -1,8 +1,11 @@
-"""The pilot page in headless Chromium (the system's, driven by playwright-core) against pilot_console over DDS.
+"""
+The pilot page in headless Chromium against pilot_console over DDS.
 
-The test plays the executor: it takes the page's request on /affordances/support/validate and answers with a
-changed belief, which must show on the page. The page must be built (scripts/setup_env.sh: web/dist).
-``PILOT_SCREENSHOT_DIR=docs/img`` keeps the screenshots (pilot_console.png, pilot_console_kitchen.png) there.
+The Chromium is the system's, driven by playwright-core. The test plays the executor: it takes the
+page's request on /affordances/support/validate and answers with a changed belief, which must show
+on the page. The page must be built (scripts/setup_env.sh: web/dist).
+``PILOT_SCREENSHOT_DIR=docs/img`` keeps the screenshots (pilot_console.png,
+pilot_console_kitchen.png) there.
 """
 
 import json
@@ -124,7 +127,10 @@ def test_click_a_pose_ask_for_validation_and_see_the_belief_change(tmp_path):
             lambda: requests.get_publisher_count() >= 1, 30, "the console's request publisher"
         )
         browser = Browser("validate", f"http://127.0.0.1:{port}/", shot)
-        spin = lambda: ros.executor.spin_once(timeout_sec=0.01)
+
+        def spin():
+            return ros.executor.spin_once(timeout_sec=0.01)
+
         ev = browser.next(spin=spin)
         assert ev["event"] == "belief" and ev["n"] == len(grid)
         ev = browser.next(spin=spin)
@@ -219,7 +225,10 @@ def test_evidence_from_the_page_moves_the_fused_belief(tmp_path):
     try:
         port = console_port(procs[2])
         browser = Browser("evidence", f"http://127.0.0.1:{port}/", "", 0)
-        spin = lambda: ros.executor.spin_once(timeout_sec=0.01)
+
+        def spin():
+            return ros.executor.spin_once(timeout_sec=0.01)
+
         ev = browser.next(timeout=120, spin=spin)
         assert ev["event"] == "selected"
         ev = browser.next(timeout=90, spin=spin)
@@ -235,7 +244,11 @@ def test_evidence_from_the_page_moves_the_fused_belief(tmp_path):
 
 
 def test_the_executor_takes_the_page_request_and_is_paused_and_resumed(tmp_path):
-    """The real validation_executor (no driver: it queues the request, its services answer, its status shows)."""
+    """
+    The real validation_executor takes the page's request and is paused and resumed.
+
+    With no driver: it queues the request, its services answer, its status shows.
+    """
     from sensor_msgs.msg import PointCloud2
 
     from affordance_ros.nodes.common import latched_qos
@@ -264,7 +277,10 @@ def test_the_executor_takes_the_page_request_and_is_paused_and_resumed(tmp_path)
             "the executor's request subscription",
         )
         browser = Browser("request", f"http://127.0.0.1:{port}/?affordance=g_prismatic")
-        spin = lambda: ros.executor.spin_once(timeout_sec=0.01)
+
+        def spin():
+            return ros.executor.spin_once(timeout_sec=0.01)
+
         ev = browser.next(timeout=90, spin=spin)
         assert ev["event"] == "selected"
         p = ev["pose"]["position"]

@@ -132,7 +132,11 @@ def test_bad_maps_are_rejected(tmp_path):
 
 
 def test_the_armar3_map_agrees_with_the_planner_it_summarizes():
-    """Random TCP poses: the map's verdict (value > 0.5) and place_base on open floor mostly agree."""
+    """
+    Random TCP poses: the map's verdict and place_base on open floor mostly agree.
+
+    The map's verdict is value > 0.5.
+    """
     from affordance_ros.robot.kinematics import make_pose
     from affordance_ros.robot.reach import ReachPlanner
     from affordance_ros.robot.spec import load_robot_spec

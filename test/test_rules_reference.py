@@ -55,7 +55,11 @@ ATOL = 1e-12
 
 
 class Spec:
-    """A hierarchy definition as the reference reads it (the YAML's dict), and the package's Hierarchy of it."""
+    """
+    A hierarchy definition as the reference reads it, and the package's Hierarchy of it.
+
+    The reference reads it as the YAML's dict.
+    """
 
     def __init__(self, spec: dict):
         self.spec = spec
@@ -386,7 +390,7 @@ def opinion(draw):
 
 @st.composite
 def grid_opinions(draw, n: int):
-    """n opinions: a small palette of drawn opinions spread over the poses by a drawn seed."""
+    """Draw n opinions: a small palette of drawn opinions spread over the poses by a drawn seed."""
     palette = np.array(draw(st.lists(opinion(), min_size=1, max_size=4)))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     pick = palette[rng.integers(0, len(palette), n)]
@@ -404,7 +408,11 @@ def assert_same(got: BeliefGrid, ref: Op, name: str):
 
 
 def check_layout(scene, layout, ref: Reference):
-    """The package places each affordance on the reference's domain, poses aligned with the scene's."""
+    """
+    Check that the package places each affordance on the reference's domain.
+
+    Poses aligned with the scene's.
+    """
     pos = scene.poses.positions[:, 0]
     for name, placed in layout.items():
         dom = ref.domain(name)
@@ -428,7 +436,11 @@ def draw_properties(data, spec: Spec, n_prims: int) -> dict:
 
 
 def reference_rule_properties(spec: Spec, base: dict) -> dict:
-    """The properties defined by rules (movable = NOT immobile, ...), from the reference operators."""
+    """
+    Compute the properties defined by rules, from the reference operators.
+
+    Rules such as movable = NOT immobile, ...
+    """
     out = {k: Op(*v) for k, v in base.items()}
     todo = {n: p["rule"] for n, p in spec.spec["properties"].items() if "rule" in p}
     while todo:
@@ -451,11 +463,15 @@ def reference_rule_properties(spec: Spec, base: dict) -> dict:
 )
 @given(data=st.data(), case=st.sampled_from(sorted(CASES)))
 def test_every_rule_matches_the_reference(data, case):
-    """Belief, disbelief and uncertainty of every derived affordance, unimanual and bimanual, for drawn
-    elementary grids, drawn per-primitive properties (one primitive sometimes missing from the table),
-    and drawn grids put in place of some intermediate affordances by the hook.
+    """
+    Belief, disbelief and uncertainty of every derived affordance match the reference.
 
-    (No shrinking: a shrink of these many draws takes minutes; a failure lists the drawn values as drawn.)
+    Of every derived affordance, unimanual and bimanual, for drawn elementary grids, drawn
+    per-primitive properties (one primitive sometimes missing from the table), and drawn grids put
+    in place of some intermediate affordances by the hook.
+
+    (No shrinking: a shrink of these many draws takes minutes; a failure lists the drawn values as
+    drawn.)
     """
     spec, scene = CASES[case]
     h = spec.hierarchy
@@ -594,8 +610,12 @@ def test_visual_evaluation_matches_the_reference(case):
 )
 @given(data=st.data(), case=st.sampled_from(sorted(CASES)))
 def test_rules_at_some_rows_match_the_reference(data, case):
-    """Hierarchy.rule_masses at a drawn subset of an affordance's poses (what the evidence state re-derives
-    after an observation touched them), with drawn grids of the operands, equals the reference there.
+    """
+    The rules at a drawn subset of an affordance's poses equal the reference there.
+
+    Hierarchy.rule_masses at a drawn subset of an affordance's poses (what the evidence state
+    re-derives after an observation touched them), with drawn grids of the operands, equals the
+    reference there.
     """
     spec, scene = CASES[case]
     h = spec.hierarchy

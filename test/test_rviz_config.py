@@ -1,4 +1,8 @@
-"""config/pilot.rviz parses and names only topics the graph publishes (RViz itself is not installable here)."""
+"""
+The pilot's RViz config parses and names only topics the graph publishes.
+
+The config is config/pilot.rviz (RViz itself is not installable here).
+"""
 
 import importlib
 import pkgutil

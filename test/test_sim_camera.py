@@ -1,5 +1,9 @@
-"""Depth camera: depth-buffer conversion, intrinsics, organized float32 world-frame cloud that lies on the
-ground-truth surfaces (>= 95 % of valid points within 1 cm), NaN where nothing is hit."""
+"""
+Depth camera: depth-buffer conversion, intrinsics, organized float32 world-frame cloud.
+
+The cloud lies on the ground-truth surfaces (>= 95 % of valid points within 1 cm) and is NaN where
+nothing is hit.
+"""
 
 import math
 

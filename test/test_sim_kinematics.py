@@ -1,4 +1,8 @@
-"""Kinematics helper: pose utilities, damped-least-squares IK within joint limits, ARMAR-III base placement."""
+"""
+Kinematics helper: pose utilities, damped-least-squares IK, ARMAR-III base placement.
+
+The IK stays within joint limits.
+"""
 
 import math
 

@@ -1,5 +1,9 @@
-"""Robot models: the ARMAR-III URDF is generated and up to date, both robots load in PyBullet
-and Pinocchio, and forward kinematics agree between the two engines within 1 mm."""
+"""
+Robot models: the ARMAR-III URDF, loading in PyBullet and Pinocchio, forward kinematics.
+
+The ARMAR-III URDF is generated and up to date, both robots load in PyBullet and Pinocchio, and
+forward kinematics agree between the two engines within 1 mm.
+"""
 
 import math
 
@@ -54,9 +58,9 @@ def test_armar3_structure_follows_armar3_md():
     kin = spec.kinematics()
     assert kin.fk("torso_link")[2, 3] == pytest.approx(0.89)
     r = kin.fk("arm_r_shoulder1_link")[:3, 3]
-    l = kin.fk("arm_l_shoulder1_link")[:3, 3]
+    left = kin.fk("arm_l_shoulder1_link")[:3, 3]
     assert r == pytest.approx([-0.035, -0.232, 1.375])
-    assert l == pytest.approx([-0.035, 0.232, 1.375])
+    assert left == pytest.approx([-0.035, 0.232, 1.375])
 
 
 def test_armar3_left_arm_mirrors_right_arm():

@@ -1,6 +1,10 @@
-"""Physics that validation depends on, judged only from what the robot senses (joint states, point cloud):
-a power grasp on a handle bar vs on air, pulling a drawer, pressing a foot on a loose vs a fixed board.
-Ground truth is used to pick the targets and to check the verdicts, never to make them."""
+"""
+Physics that validation depends on, judged only from what the robot senses.
+
+What the robot senses: joint states, point cloud. The physics: a power grasp on a handle bar vs on
+air, pulling a drawer, pressing a foot on a loose vs a fixed board. Ground truth is used to pick
+the targets and to check the verdicts, never to make them.
+"""
 
 import numpy as np
 import pytest
@@ -150,7 +154,11 @@ def stepping():
 
 
 def _surface_height(w, xy, radius=0.05):
-    """Median height of the point cloud around ``xy`` (the robot leans forward to see its feet' front)."""
+    """
+    Return the median height of the point cloud around ``xy``.
+
+    The robot leans forward to see its feet' front.
+    """
     f = w.render_camera()
     pts = f.points[f.valid]
     near = np.hypot(pts[:, 0] - xy[0], pts[:, 1] - xy[1]) < radius

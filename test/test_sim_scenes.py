@@ -78,7 +78,11 @@ def test_ground_truth_round_trips_through_json_and_yaml(kitchen, tmp_path):
 
 
 def test_plane_normals_point_to_the_free_side(kitchen, stepping):
-    """A ray cast back along -normal from just outside each plane hits the plane's own body at the plane."""
+    """
+    A ray cast back along -normal from just outside each plane hits the plane's own body.
+
+    The hit is at the plane.
+    """
     import pybullet as p
 
     for w, gt in (kitchen, stepping):

@@ -1,6 +1,10 @@
-"""SimWorld: trajectory execution within tolerance, holonomic base motion, joint states, reset, and bad
-input (unknown joints, NaN, out-of-limit targets, malformed trajectories, bad base goals) that never
-crashes and never explodes the simulation."""
+"""
+SimWorld: trajectories, base motion, joint states, reset, and bad input that never crashes it.
+
+Trajectory execution within tolerance, holonomic base motion, joint states, reset, and bad input
+(unknown joints, NaN, out-of-limit targets, malformed trajectories, bad base goals) that never
+crashes and never explodes the simulation.
+"""
 
 import math
 

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from affordance_ros.robot.kinematics import pose_error, rpy_matrix
+from affordance_ros.robot.kinematics import rpy_matrix
 from affordance_ros.robot.legs import Foot, com_margin, convex_margin, polygons_overlap
 from affordance_ros.robot.spec import load_robot_spec
 

@@ -1,4 +1,8 @@
-"""Validation core: selection, outcomes, planning, and whole experiments driven against the simulator."""
+"""
+Validation core: selection, outcomes, planning, and whole experiments.
+
+The experiments are driven against the simulator.
+"""
 
 import math
 
@@ -287,11 +291,15 @@ def test_press_points_go_to_the_near_edge_with_the_whole_foot_on_the_surface():
     assert not plan.ok and plan.reason.startswith("ground")  # it stands on it
 
 
-# --- whole experiments against the simulator (no ROS) ----------------------------------------------
+# --- whole experiments against the simulator (no ROS) --------------------------------------------
 
 
 def SimRobot(w):
-    """The experiments' Robot interface on a SimWorld, with the camera (the package's, as physical_truth uses)."""
+    """
+    Return the experiments' Robot interface on a SimWorld, with the camera.
+
+    The camera is the package's, as physical_truth uses it.
+    """
     from affordance_ros.experiments.physical_truth import SimRobot as Robot
 
     return Robot(w, camera=True)

@@ -95,8 +95,12 @@ class Spec:
 
 
 class FakeDriver:
-    """Commands take effect on the next ``step`` (the base drives at 0.8 m/s, joints jump to their targets);
-    every step lets ``dt`` of driver time and of wall time pass and reports the state back."""
+    """
+    A fake driver: commands take effect on the next ``step``.
+
+    The base drives at 0.8 m/s, joints jump to their targets; every step lets ``dt`` of driver time
+    and of wall time pass and reports the state back.
+    """
 
     def __init__(self, bar_closure=None):
         self.t = 0.0
@@ -145,7 +149,7 @@ class FakeDriver:
 
 
 def bar_grid(pid=3, n=4, b=0.5, d=0.0, z=1.0):
-    """n poses along a bar at height z, all with the same masses."""
+    """Return a belief grid of n poses along a bar at height z, all with the same masses."""
     pos = np.column_stack([np.full(n, 1.0), 0.05 * np.arange(n), np.full(n, z)])
     poses = PoseGrid.create(pos, np.tile([0, 0, 0, 1.0], (n, 1)), np.full(n, pid))
     b = np.full(n, b)

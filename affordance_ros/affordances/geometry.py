@@ -108,14 +108,19 @@ def _chord_distances(pts: np.ndarray) -> np.ndarray:
 
 
 def _chord_distance(prev, q, nxt) -> float:
-    """:func:`_chord_distances` of one vertex, in the same floating-point operations (plain floats)."""
+    """
+    Return the chord distance of one vertex, in plain floats.
+
+    As :func:`_chord_distances`, in the same floating-point operations.
+    """
     cx, cy = nxt[0] - prev[0], nxt[1] - prev[1]
     length = math.sqrt(cx * cx + cy * cy)
     return abs(cx * (q[1] - prev[1]) - cy * (q[0] - prev[0])) / max(length, 1e-12)
 
 
 def simplify_convex(poly: np.ndarray, tol: float = 0.002) -> np.ndarray:
-    """Drop vertices of a convex polygon (M, 2) that lie within ``tol`` of the chord of their neighbours.
+    """
+    Drop vertices of a convex polygon (M, 2) within ``tol`` of the chord of their neighbours.
 
     Convex hulls of measured points have many nearly collinear vertices along
     each true edge; the edge tests below cost O(vertices) per point, and
@@ -149,7 +154,11 @@ _EDGE_CACHE_SIZE = 1024
 
 
 def clear_caches() -> None:
-    """Forget memoized polygon edges and plane frames (benchmarks time a new scene from scratch)."""
+    """
+    Forget memoized polygon edges and plane frames.
+
+    Benchmarks use it to time a new scene from scratch.
+    """
     _EDGE_CACHE.clear()
     _FRAME_CACHE.clear()
 
@@ -193,7 +202,7 @@ def _compute_inward_edges(poly: np.ndarray):
 
 
 class PlaneFrame(NamedTuple):
-    """A plane's unit normal, offset, in-plane frame (anchor, u, v) and its polygon's inward edges."""
+    """A plane's unit normal, offset, in-plane frame (anchor, u, v) and polygon's inward edges."""
 
     n: np.ndarray
     offset: float
@@ -209,7 +218,8 @@ class PlaneFrame(NamedTuple):
         return np.stack([rel @ self.u, rel @ self.v], axis=-1)
 
     def inside(self, points: np.ndarray) -> np.ndarray:
-        """:func:`convex_signed_distance` of points (..., 3) projected into the plane.
+        """
+        Return the :func:`convex_signed_distance` of points (..., 3) projected into the plane.
 
         Computed edges x points, so that the minimum runs over the short
         leading axis (numpy reduces a short trailing axis slowly).
@@ -222,7 +232,11 @@ class PlaneFrame(NamedTuple):
 
 
 def plane_frame(plane: Plane) -> PlaneFrame:
-    """The :class:`PlaneFrame` of a plane, memoized by the plane's exact values (as :func:`_inward_edges`)."""
+    """
+    Return the :class:`PlaneFrame` of a plane, memoized by the plane's exact values.
+
+    Memoized as :func:`_inward_edges` is.
+    """
     normal = np.ascontiguousarray(plane.normal, dtype=np.float64)
     polygon = np.ascontiguousarray(plane.polygon, dtype=np.float64)
     key = (normal.tobytes(), float(plane.offset), polygon.shape, polygon.tobytes())
@@ -258,10 +272,11 @@ def convex_signed_distance(points_uv: np.ndarray, polygon_uv: np.ndarray) -> np.
 
 
 def grid_period(positions: np.ndarray, quaternions: np.ndarray) -> int | None:
-    """``k`` if the poses are P positions x the same k orientations (position-major, as sampled grids), else None.
+    """
+    Return ``k`` if the poses are P positions x the same k orientations, else None.
 
-    That is: rows ``p k .. p k + k - 1`` share one position, and every block
-    carries the quaternions of the first block in the same order.
+    Position-major, as sampled grids are. That is: rows ``p k .. p k + k - 1`` share one
+    position, and every block carries the quaternions of the first block in the same order.
     """
     n = len(positions)
     if n == 0:
@@ -289,7 +304,11 @@ def position_runs(positions: np.ndarray):
 
 
 def _min_of_sums(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``(a + b).min(axis=-1)`` for broadcastable a, b, one last-axis entry at a time (no big temporary)."""
+    """
+    Return ``(a + b).min(axis=-1)`` for broadcastable a, b, without a big temporary.
+
+    Computed one last-axis entry at a time.
+    """
     out = a[..., 0] + b[..., 0]
     for e in range(1, a.shape[-1]):
         np.minimum(out, a[..., e] + b[..., e], out=out)
@@ -347,7 +366,7 @@ def platform_grasp(
 
     def corner_term(q):
         """
-        min over the palm's and over the fingertips' corners of off . n_e: (Q, 2, M).
+        Return the minima of off . n_e over the palm's and over the fingertips' corners: (Q, 2, M).
 
         The palm (tips) distance is min over its corners and the edges of
         pos_term + off_term; floating-point addition is monotonic, so taking
@@ -743,12 +762,13 @@ def immobile_all(
     attach_area: float = 1.0,
     attach_gap: float = 0.03,
 ) -> np.ndarray:
-    """:func:`immobile` of every primitive of a scene (the others being the rest of the scene), at once.
+    """
+    Compute :func:`immobile` of every primitive of a scene at once.
 
-    The same gaps as :func:`primitive_gap`, from the points of all primitives
-    to each large plane in one array operation instead of a Python loop over
-    pairs: the property costs O(primitives x large planes) array work, not
-    O(primitives^2) calls.
+    For each primitive, the others are the rest of the scene. The same gaps as
+    :func:`primitive_gap`, from the points of all primitives to each large plane in one array
+    operation instead of a Python loop over pairs: the property costs O(primitives x large
+    planes) array work, not O(primitives^2) calls.
     """
     prims = list(primitives)
     areas = np.array([p.area for p in prims], dtype=np.float64)

@@ -128,7 +128,11 @@ class Hierarchy:
     def sample(
         self, primitives, spacing: float | None = None, orientations: int | None = None
     ) -> Scene:
-        """The scene pose grid of ``primitives`` (:func:`.sampling.sample_scene`) with this file's sampling."""
+        """
+        Return the scene pose grid of ``primitives`` with this file's sampling.
+
+        Sampled by :func:`.sampling.sample_scene`.
+        """
         spacing = float(spacing or self.sampling.get("spacing", DEFAULT_SPACING))
         k = int(orientations or self.sampling.get("orientations", DEFAULT_ORIENTATIONS))
         bimanual = (
@@ -256,7 +260,11 @@ class Hierarchy:
 
     @staticmethod
     def _whole_product(scene: Scene, i: int, rows) -> bool:
-        """True when ``rows`` are all of primitive i's poses and its sampler made positions x K orientations."""
+        """
+        Return True when ``rows`` are all of primitive i's poses, sampled as a product.
+
+        That is, the primitive's sampler made positions x K orientations.
+        """
         return (
             isinstance(rows, slice)
             and scene.primitives[i].kind in PRODUCT_KINDS
@@ -291,7 +299,7 @@ class Hierarchy:
         hook: Callable | None = None,
     ) -> dict[str, BeliefGrid]:
         """
-        Derived affordances from given elementary grids, in dependency order.
+        Compute the derived affordances from given elementary grids, in dependency order.
 
         ``layout`` places every affordance (pose grid + scene indices);
         ``elementary`` holds the grids of the elementary ones (visual evidence,
@@ -334,7 +342,11 @@ class Hierarchy:
         props: PropertyTable,
         maps: dict | None = None,
     ) -> Masses:
-        """Evaluate one derived affordance's rule at the poses of ``placed`` (all of its grid or some rows)."""
+        """
+        Evaluate one derived affordance's rule at the poses of ``placed``.
+
+        ``placed`` is all of its grid or some rows.
+        """
         a = self.affordances[name]
         if a.rule is None:
             raise KeyError(f"{name} is elementary and has no rule")
@@ -415,7 +427,10 @@ class Hierarchy:
         return maps[n]
 
     def _or_of_parts(self, operands, t: Target, results, layout, maps) -> Masses | None:
-        """An OR chain of affordances that each cover one run of the target's poses (or none), else None.
+        """
+        Return an OR chain of affordances that each cover one run of the target's poses, else None.
+
+        Each affordance of the chain covers one run of the target's poses, or none of them.
 
         An operand is certainly false (0, 1, 0) where it has no poses, and
         OR with (0, 1, 0) keeps (b, d) exactly (b + 0 - b 0 = b, d 1 = d): for
@@ -457,7 +472,11 @@ class Hierarchy:
         return m
 
     def _per_primitive(self, node, props: PropertyTable) -> bool:
-        """True for an expression of per-primitive properties only (the same at every pose of a primitive)."""
+        """
+        Return True for an expression of per-primitive properties only.
+
+        Such an expression is the same at every pose of a primitive.
+        """
         if isinstance(node, Name):
             return node.name in props.masses and node.name not in self.pair_properties
         if isinstance(node, Not):
@@ -467,7 +486,11 @@ class Hierarchy:
         return False
 
     def _eval_primitives(self, node, props: PropertyTable) -> Masses:
-        """A per-primitive expression on the property table's masses (one value per primitive)."""
+        """
+        Evaluate a per-primitive expression on the property table's masses.
+
+        The result has one value per primitive.
+        """
         if isinstance(node, Name):
             return props.masses[node.name]
         if isinstance(node, Not):

@@ -32,7 +32,11 @@ def consecutive_start(idx: np.ndarray) -> int | None:
 
 
 def as_slice(idx):
-    """A slice for a 1-D array of consecutive integers (i, i + 1, ...), else ``idx`` as it is."""
+    """
+    Return a slice for a 1-D array of consecutive integers, else ``idx`` as it is.
+
+    Consecutive integers: i, i + 1, ...
+    """
     start = consecutive_start(idx) if isinstance(idx, np.ndarray) else None
     return idx if start is None else slice(start, start + len(idx))
 

@@ -37,7 +37,11 @@ import numpy as np
 
 
 def placement_coordinates(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(elevation, roll) in radians of TCP rotations ``R`` (N, 3, 3), in the base-placement frame."""
+    """
+    Return (elevation, roll) in radians of TCP rotations ``R`` (N, 3, 3).
+
+    Both are in the base-placement frame.
+    """
     R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
     a, x = R[:, :, 2], R[:, :, 0]
     horiz = np.hypot(a[:, 0], a[:, 1])
@@ -56,7 +60,11 @@ def placement_coordinates(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def tcp_rotation(elevation: float, roll: float) -> np.ndarray:
-    """The TCP rotation (placement frame = world at yaw 0) with the given elevation and roll (inverse of above)."""
+    """
+    Return the TCP rotation with the given elevation and roll (inverse of the function above).
+
+    The rotation is in the placement frame (= world at yaw 0).
+    """
     a = np.array([np.cos(elevation), 0.0, np.sin(elevation)])
     ref1 = np.array([0.0, 1.0, 0.0])
     ref2 = np.cross(a, ref1)
@@ -152,7 +160,11 @@ class ReachMap:
 
 
 def _linear(axis: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Lower index and weight of the upper neighbour for linear interpolation, clamped to the axis."""
+    """
+    Return the lower index and the weight of the upper neighbour for linear interpolation.
+
+    ``x`` is clamped to the axis.
+    """
     x = np.clip(x, axis[0], axis[-1])
     i = np.clip(np.searchsorted(axis, x, side="right") - 1, 0, len(axis) - 2)
     w = (x - axis[i]) / (axis[i + 1] - axis[i])
@@ -166,7 +178,11 @@ def _load_cached(path: str) -> ReachMap:
 
 @lru_cache(maxsize=32)
 def load_reach_map(name: str) -> ReachMap:
-    """A map by file name in config/ (e.g. ``reach_armar3_right.npz``) or by path (read once per process)."""
+    """
+    Return a map by file name in config/ (e.g. ``reach_armar3_right.npz``) or by path.
+
+    The map is read once per process.
+    """
     p = Path(name)
     if not p.is_file():
         from ..paths import config_path

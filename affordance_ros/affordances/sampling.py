@@ -46,7 +46,11 @@ class Scene:
         return self._pair_kind
 
     def domain(self, kinds: frozenset, bimanual: bool):
-        """(indices, PoseGrid) of the poses (or pairs) whose primitive kind is in ``kinds``, cached."""
+        """
+        Return (indices, PoseGrid) of the poses (or pairs) whose primitive kind is in ``kinds``.
+
+        The result is cached.
+        """
         key = (kinds, bimanual)
         if key not in self._domains:
             of = self.pair_kind if bimanual else self.kind
@@ -77,10 +81,11 @@ class Scene:
 
 
 def pose_rows(poses: PoseGrid, rows: np.ndarray) -> PoseGrid:
-    """The unimanual poses ``rows`` (N,) or a slice of a grid, or pose pairs for index pairs (N, 2).
+    """
+    Return the unimanual poses ``rows`` (N,) or a slice of a grid, or pose pairs for index pairs.
 
-    Equal to ``poses.subset(rows)`` (pairs: the two hands' poses side by side,
-    primitive of the first), without validating again what ``poses`` already
+    Index pairs have shape (N, 2). Equal to ``poses.subset(rows)`` (pairs: the two hands' poses
+    side by side, primitive of the first), without validating again what ``poses`` already
     validated; a slice (or a run of consecutive rows) becomes views, not copies.
     """
     if poses.n_effectors != 1:
@@ -197,10 +202,13 @@ def sample_pairs(
 
 
 def plane_lattice(plane: Plane, pos: np.ndarray, spacing: float):
-    """For positions on a plane's sampling lattice (as :func:`posegrid.sample_plane` lays it out), a lookup
-    ``(anchors, shift) -> (nearest position to pos[anchors] + shift, whether it lies within spacing / 2)``
-    by integer lattice coordinates: what a k-d tree query answers, without the tree. None when the
-    positions are not on the lattice.
+    """
+    Return a nearest-lattice-position lookup by integer lattice coordinates, or None.
+
+    For positions on a plane's sampling lattice (as :func:`posegrid.sample_plane` lays it out), a
+    lookup ``(anchors, shift) -> (nearest position to pos[anchors] + shift, whether it lies within
+    spacing / 2)`` by integer lattice coordinates: what a k-d tree query answers, without the tree.
+    None when the positions are not on the lattice.
     """
     n = plane.normal / np.linalg.norm(plane.normal)
     anchor = -plane.offset * n

@@ -37,9 +37,17 @@ BATCHED = {
     "prismatic_grasp": geometry.prismatic_grasps,
     "spherical_grasp": geometry.spherical_grasps,
 }
-"""Elementary functions that take the poses of many primitives at once: ``fn(prims, counts, pos, q, ...)``."""
+"""
+Elementary functions that take the poses of many primitives at once.
+
+They are called as ``fn(prims, counts, pos, q, ...)``.
+"""
 PERIODIC = {"platform_grasp"}
-"""Elementary functions that take ``period=K`` for a primitive's whole grid of positions x K orientations."""
+"""
+Elementary functions that take ``period=K``.
+
+The K is that of a primitive's whole grid of positions x K orientations.
+"""
 PROPERTIES = {
     "horizontal": geometry.horizontal,
     "vertical": geometry.vertical,
@@ -47,7 +55,11 @@ PROPERTIES = {
     "immobile": geometry.immobile,
 }
 SCENE_PROPERTIES = {"immobile": geometry.immobile_all}
-"""Properties that depend on the other primitives, evaluated for a whole scene at once (vectorized)."""
+"""
+Properties that depend on the other primitives.
+
+They are evaluated for a whole scene at once (vectorized).
+"""
 NEEDS_SCENE = set(SCENE_PROPERTIES)
 PAIR_PROPERTIES = {"span"}
 
@@ -100,7 +112,11 @@ def load_properties(props: dict, source: str = "<dict>") -> dict:
 def load_affordances(
     affs: dict, properties: dict, pair_properties: dict, source: str = "<dict>"
 ) -> dict:
-    """The ``affordances`` section as :class:`AffordanceSpec` by name, every rule checked against the names it may use."""
+    """
+    Return the ``affordances`` section as :class:`AffordanceSpec` by name.
+
+    Every rule is checked against the names it may use.
+    """
     out = {}
     for name, a in affs.items():
         if not name.replace("_", "").isalnum() or name != name.lower():
@@ -153,7 +169,11 @@ def load_affordances(
 
 
 def check_bimanual(name, node, inside_both, affs, pair_properties, source: str = "<dict>") -> None:
-    """A bimanual rule uses unimanual affordances only inside both(...) and nothing else there."""
+    """
+    Check that a bimanual rule uses unimanual affordances only inside both(...).
+
+    Inside both(...) it must use unimanual affordances and nothing else; raise RuleError otherwise.
+    """
     if isinstance(node, Name):
         if node.name in affs and not affs[node.name].bimanual and not inside_both:
             raise RuleError(

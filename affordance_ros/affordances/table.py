@@ -1,6 +1,7 @@
-"""The affordance table of docs/hierarchy.md, generated from the hierarchy YAML (a test keeps the page in sync).
+"""
+The affordance table of docs/hierarchy.md, generated from the hierarchy YAML.
 
-Run ``python -m affordance_ros.affordances.table`` to print it.
+A test keeps the page in sync. Run ``python -m affordance_ros.affordances.table`` to print it.
 """
 
 from __future__ import annotations

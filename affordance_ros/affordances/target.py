@@ -83,9 +83,13 @@ class Target:
         return self._recall(("property", name), ids, lambda: self._property(m))
 
     def combine(self, op, head: Masses, key, per: Masses) -> Masses:
-        """``op(head, per-primitive masses per at these poses)``, written block by block (one primitive's
-        poses share its values) without expanding ``per`` to the poses; ``key`` names ``per`` for the
-        expanded fallback (poses not in blocks, or an operator without a block kernel)."""
+        """
+        Return ``op(head, per-primitive masses per at these poses)``, written block by block.
+
+        One primitive's poses share its values, so it is written without expanding ``per`` to the
+        poses; ``key`` names ``per`` for the expanded fallback (poses not in blocks, or an operator
+        without a block kernel).
+        """
         ids = self.placed.poses.primitive_ids
         if self._rows is None:
             self._rows = self._recall(("rows",), ids, lambda: self.props.rows(ids))
@@ -138,7 +142,7 @@ class Target:
         """
         Return an operand's masses at this target's poses.
 
-        certainly false where the operand has no pose.
+        Certainly false where the operand has no pose.
         """
         mine = self.scene_index
         if mine is index_map.source or (
@@ -152,8 +156,12 @@ class Target:
         )
 
     def part(self, grid: BeliefGrid, index_map: IndexMap) -> tuple | None:
-        """``(lo, hi, src)`` when the operand's only poses here are rows lo:hi (its rows src:src + hi - lo),
-        (0, 0, 0) when it has none here, None when neither is known cheaply (or it covers these poses).
+        """
+        Return which rows of these poses the operand's poses are, when that is known cheaply.
+
+        ``(lo, hi, src)`` when the operand's only poses here are rows lo:hi (its rows
+        src:src + hi - lo), (0, 0, 0) when it has none here, None when neither is known cheaply (or
+        it covers these poses).
         """
         mine = self.scene_index
         if index_map.start is None or mine is index_map.source or len(grid) != index_map.n:

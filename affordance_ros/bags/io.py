@@ -73,7 +73,7 @@ def normalize_type(msgtype: str) -> str:
 
 @lru_cache(maxsize=1)
 def typestore():
-    """The shared ROS 2 Jazzy typestore (types generated from .msg files are added to it)."""
+    """Return the shared ROS 2 Jazzy typestore; types generated from .msg files are added to it."""
     return get_typestore(Stores.ROS2_JAZZY)
 
 
@@ -111,7 +111,7 @@ def ensure_type(msgtype: str) -> str:
     """
     Make ``msgtype`` (and what it references) known to :func:`typestore`.
 
-    return its normalized name.
+    Returns its normalized name.
     """
     name = normalize_type(msgtype)
     store = typestore()
@@ -282,7 +282,11 @@ class BagInfo:
 
 
 def bag_dir(path) -> Path:
-    """The bag directory for ``path`` (the directory itself, or the parent of one of its storage files)."""
+    """
+    Return the bag directory for ``path``.
+
+    That is the directory itself, or the parent of one of its storage files.
+    """
     p = Path(path).expanduser()
     if not p.exists():
         raise BagNotFoundError(f"{p}: no such bag (expected a directory with metadata.yaml)")
@@ -333,7 +337,7 @@ class BagReader:
     """
     An open bag: :attr:`info` and :meth:`messages`.
 
-    damage surfaces as :class:`CorruptBagError`.
+    Damage surfaces as :class:`CorruptBagError`.
     """
 
     def __init__(self, path):
@@ -382,7 +386,11 @@ class BagReader:
     def messages(
         self, topics: Sequence[str] | None = None, start_ns: int | None = None
     ) -> Iterator[tuple[TopicInfo, int, bytes]]:
-        """``(topic, stamp_ns, serialized bytes)`` in stamp order, optionally only some topics / from a stamp."""
+        """
+        Yield ``(topic, stamp_ns, serialized bytes)`` in stamp order.
+
+        Optionally only some topics / from a stamp.
+        """
         infos = self.info.topics if topics is None else {n: self.info.topics[n] for n in topics}
         by_conn = {c.id: t for t in infos.values() for c in t.connections}
         conns = [c for t in infos.values() for c in t.connections]
@@ -443,10 +451,11 @@ def mcap_files(path) -> list[Path]:
 
 
 def mcap_summary(path) -> dict:
-    """Open every storage file with the ``mcap`` library (not rosbags): ``{topic: (schema name, count)}``.
+    """
+    Count the messages per topic of every storage file with the ``mcap`` library (not rosbags).
 
-    Also checks the chunk CRCs.  A second, independent reader of the same
-    files: what Foxglove and rosbag2's own MCAP plugin use.
+    Returns ``{topic: (schema name, count)}``.  Also checks the chunk CRCs.  A second, independent
+    reader of the same files: what Foxglove and rosbag2's own MCAP plugin use.
     """
     from mcap.reader import make_reader
 

@@ -92,7 +92,11 @@ def make_qos(
 
 
 def to_yaml(profiles: Sequence[Qos]) -> str:
-    """The ``offered_qos_profiles`` list as rosbag2 Jazzy writes it (policy names, metadata version 9)."""
+    """
+    Return the ``offered_qos_profiles`` list as rosbag2 Jazzy writes it.
+
+    Policies are written by name, as in metadata version 9.
+    """
     import yaml
 
     if not profiles:
@@ -118,12 +122,16 @@ def describe(profiles: Sequence[Qos]) -> str:
     return f"{len(profiles)} offer{'s' if len(profiles) != 1 else ''}: {', '.join(kinds)}"
 
 
-# --- the QoS to use -------------------------------------------------------------------------------
+# --- the QoS to use ------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class EndpointQos:
-    """The few policies a recorder subscription or a player publisher sets (the rest stay at defaults)."""
+    """
+    The few policies a recorder subscription or a player publisher sets.
+
+    The rest stay at defaults.
+    """
 
     reliability: str = "reliable"  # reliable | best_effort
     durability: str = "volatile"  # volatile | transient_local
@@ -150,13 +158,14 @@ def _adapt(offers: Sequence[Qos]) -> tuple[str, str]:
 
 
 def playback_qos(offers: Sequence[Qos]) -> EndpointQos:
-    """The publisher QoS for replaying a topic recorded with these offers (rosbag2's adaptation).
+    """
+    Return the publisher QoS for replaying a topic recorded with these offers.
 
-    Reliable unless an offer was best effort; transient local only if every
-    offer was (a mixed set is replayed volatile, as rosbag2 does).  DDS does
-    not announce history depth, so recorded depths are usually 0 (unknown):
-    then latched topics get depth 1 (late subscribers receive the last message,
-    like ROS 1 latching) and the others rosbag2's default 10.
+    This is rosbag2's adaptation. Reliable unless an offer was best effort; transient local only if
+    every offer was (a mixed set is replayed volatile, as rosbag2 does).  DDS does not announce
+    history depth, so recorded depths are usually 0 (unknown): then latched topics get depth 1
+    (late subscribers receive the last message, like ROS 1 latching) and the others rosbag2's
+    default 10.
     """
     reliability, durability = _adapt(offers)
     if offers and all(q.history == QosHistory.KEEP_ALL for q in offers):
@@ -171,7 +180,7 @@ def playback_qos(offers: Sequence[Qos]) -> EndpointQos:
 
 def recording_qos(offers: Sequence[Qos], depth: int = 100) -> EndpointQos:
     """
-    Return the subscription QoS for recording a topic: compatible with every offer, deep queue.
+    Return a deep-queued subscription QoS for recording a topic, compatible with every offer.
 
     Transient local when every publisher offers it, so messages latched before
     the recorder started are recorded too; best effort if any publisher is (a
@@ -181,11 +190,11 @@ def recording_qos(offers: Sequence[Qos], depth: int = 100) -> EndpointQos:
     return EndpointQos(reliability, durability, "keep_last", max(1, int(depth)))
 
 
-# --- rclpy (imported lazily) -----------------------------------------------------------------------
+# --- rclpy (imported lazily) ---------------------------------------------------------------------
 
 
 def from_rclpy(profile) -> Qos:
-    """A rosbags Qos from an rclpy ``QoSProfile`` (e.g. ``TopicEndpointInfo.qos_profile``)."""
+    """Return a rosbags Qos of an rclpy ``QoSProfile``, e.g. ``TopicEndpointInfo.qos_profile``."""
     return make_qos(
         int(profile.history),
         int(profile.depth),

@@ -35,12 +35,12 @@ class Schedule:
 
     @property
     def first(self) -> int:
-        """The first stamp played (messages stamped earlier are skipped)."""
+        """First stamp played (messages stamped earlier are skipped)."""
         return self.bag_start + int(round(self.start_offset * NS))
 
     @property
     def empty(self) -> bool:
-        """The offset is past the last message: nothing to play."""
+        """Whether the offset is past the last message: nothing to play."""
         return self.first > self.bag_end
 
     @property
@@ -64,13 +64,21 @@ class Schedule:
         return self.first <= stamp <= self.bag_end
 
     def due(self, stamp: int, iteration: int = 0) -> float:
-        """Wall seconds after playback start at which the message stamped ``stamp`` is published."""
+        """
+        Return when the message stamped ``stamp`` is published.
+
+        In wall seconds after playback start.
+        """
         if iteration and not self.loop:
             raise ValueError("iteration > 0 needs loop=True")
         return iteration * self.period + (stamp - self.first) / NS / self.rate
 
     def bag_time(self, elapsed: float) -> int:
-        """The bag time (ns) at ``elapsed`` wall seconds after playback start (what /clock publishes)."""
+        """
+        Return the bag time (ns) at ``elapsed`` wall seconds after playback start.
+
+        This is what /clock publishes.
+        """
         elapsed = max(0.0, float(elapsed))
         if self.loop and self.period > 0:
             elapsed = elapsed % self.period

@@ -1,12 +1,12 @@
-"""Benchmark: the kitchen graph across three hosts (network namespaces), a slow pilot link, network faults.
+"""
+Benchmark: the kitchen graph across three hosts, a slow pilot link, network faults.
 
-Issue 17. Every node is its own process inside its host's namespace
-(:mod:`affordance_ros.bench.hosts`): ``robot`` runs pybullet_bridge,
-primitive_extractor and validation_executor; ``workstation`` runs
-belief_evaluator and evidence_fusion (with a journal) and a reference
-subscriber; ``pilot`` runs :mod:`affordance_ros.bench.pilot_probe` (a subscriber
-to every belief) and render_beliefs. DDS between hosts is UDP only
-(``config/fastdds_udp.xml``), discovery by multicast over the bridge.
+The hosts are network namespaces. Issue 17. Every node is its own process inside its host's
+namespace (:mod:`affordance_ros.bench.hosts`): ``robot`` runs pybullet_bridge, primitive_extractor
+and validation_executor; ``workstation`` runs belief_evaluator and evidence_fusion (with a journal)
+and a reference subscriber; ``pilot`` runs :mod:`affordance_ros.bench.pilot_probe` (a subscriber to
+every belief) and render_beliefs. DDS between hosts is UDP only (``config/fastdds_udp.xml``),
+discovery by multicast over the bridge.
 
 Scenarios (issue 17, section 2), each a function used by this script and,
 in short form, by ``test/test_across_hosts.py``:
@@ -20,7 +20,8 @@ d. the workstation's link down during an experiment: the executor's observation
 e. evidence_fusion killed (-9) and restarted: the state comes back from the journal;
 f. 5 % random packet loss on the pilot's link (iptables statistic match).
 
-    python -m affordance_ros.bench.across_hosts                 # every scenario, 100 and 20 Mbit/s, and one host
+    # every scenario, 100 and 20 Mbit/s, and one host:
+    python -m affordance_ros.bench.across_hosts
     python -m affordance_ros.bench.across_hosts --rates 20 --repeat 3 --out /tmp/across.json
 
 Timings are printed, never asserted (the test asserts the behaviour).
@@ -128,7 +129,11 @@ class Probe:
 
 
 class Deployment:
-    """The kitchen graph placed on hosts (``placement``: node -> host), every node its own process."""
+    """
+    The kitchen graph placed on hosts (``placement``: node -> host).
+
+    Every node runs as its own process.
+    """
 
     def __init__(
         self,
@@ -225,7 +230,11 @@ class Deployment:
         )
 
     def shared_memory(self) -> dict[str, list[str]]:
-        """Fast DDS shared-memory files held by every running node and probe (empty lists: UDP only)."""
+        """
+        Return the Fast DDS shared-memory files held by every running node and probe.
+
+        Empty lists mean UDP only.
+        """
         out = {n: shared_memory_files(p.pid) for n, p in self.procs.items() if p.poll() is None}
         out.update({
             pr.name: shared_memory_files(pr.proc.pid)
@@ -296,7 +305,11 @@ def wait_same(p: Probe, q: Probe, tmp: Path, timeout: float, what: str) -> float
 
 
 def observation_poses(ws: Probe, tmp: Path, count: int) -> list:
-    """``count`` g_prismatic poses (position, quaternion) spread over the believed ones, from a probe's dump."""
+    """
+    Return ``count`` g_prismatic poses (position, quaternion) spread over the believed ones.
+
+    The poses are taken from a probe's dump.
+    """
     d = ws.dump(tmp / "poses.npz")
     order = np.argsort(-d["g_prismatic/belief"], kind="stable")
     rows = order[np.linspace(0, min(len(order) - 1, 2000), count).astype(int)]
@@ -304,7 +317,11 @@ def observation_poses(ws: Probe, tmp: Path, count: int) -> list:
 
 
 def observation_latency(pilot: Probe, poses: list, timeout: float = 60.0) -> list[float]:
-    """Observation from the pilot -> the updated g_prismatic belief at the pilot, seconds, for each pose."""
+    """
+    Measure observation from the pilot -> the updated g_prismatic belief at the pilot, per pose.
+
+    The result is in seconds, one for each pose.
+    """
     out = []
     for i, (pos, q) in enumerate(poses):
         obs = {
@@ -371,7 +388,7 @@ def _stats(xs) -> dict:
     }
 
 
-# --- the scenarios --------------------------------------------------------------------------------
+# --- the scenarios -------------------------------------------------------------------------------
 
 
 def scenario_a(dep: Deployment, pilot: Probe, ws: Probe, timeout: float = 300.0) -> dict:
@@ -431,12 +448,15 @@ def scenario_d(
     hold: float = 7.0,
     timeout: float = 300.0,
 ) -> dict:
-    """The workstation's link down from the arm's ``phase`` of an experiment until ``hold`` s after its outcome.
+    """
+    Run scenario d: the workstation's link down during an experiment.
 
-    Taken down late in the experiment (the participants' 20 s lease has not run out when the outcome
-    is sent), the executor's service request goes out while the link is down, gets no answer within
-    5 s and is sent again with the same request id; longer down, the service disappears and the
-    observation waits for it. Either way it must be fused once when the link is back.
+    The link is down from the arm's ``phase`` of an experiment until ``hold`` s after its outcome.
+    Taken down late in the experiment (the participants' 20 s lease has not run out when the
+    outcome is sent), the executor's service request goes out while the link is down, gets no
+    answer within 5 s and is sent again with the same request id; longer down, the service
+    disappears and the observation waits for it. Either way it must be fused once when the link is
+    back.
     """
     k, kw = len(pilot.snapshot()), len(ws.snapshot())
     pilot.wait(
@@ -650,7 +670,7 @@ def scenario_link(
     }
 
 
-# --- the command line -----------------------------------------------------------------------------
+# --- the command line ----------------------------------------------------------------------------
 
 
 def across(
@@ -709,7 +729,11 @@ def across(
 
 
 def one_host(tmp: Path, repeat: int, n_obs: int, log) -> dict:
-    """The same graph and pilot in one namespace with the default profile (shared memory + UDP)."""
+    """
+    Run the same graph and pilot in one namespace with the default profile.
+
+    The default profile is shared memory + UDP.
+    """
     res: dict = {}
     with Hosts(("one",), udp_only=False) as hosts:
         dep = Deployment(
@@ -736,7 +760,7 @@ def one_host(tmp: Path, repeat: int, n_obs: int, log) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="across_hosts", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="across_hosts", description=__doc__.strip().split("\n\n")[0])
     ap.add_argument(
         "--rates", default="100,20", help="pilot link rates in Mbit/s (comma-separated)"
     )

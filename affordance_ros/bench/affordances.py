@@ -27,7 +27,11 @@ import numpy as np
 
 
 def kitchen_primitives(width: int = 640, height: int = 480):
-    """What ARMAR-III's camera sees from its start pose in the kitchen, through the extractor."""
+    """
+    Return the primitives of what ARMAR-III's camera sees from its start pose in the kitchen.
+
+    The camera's points go through the extractor.
+    """
     from ..perception import PrimitiveExtractor
     from ..sim import SimWorld
 
@@ -151,7 +155,11 @@ affordances:
 
 
 def memory_with_million_poses() -> dict:
-    """Resident memory of the fusion state with 8 affordances of 10^6 poses each, after one observation."""
+    """
+    Measure the resident memory of the fusion state with 8 affordances of 10^6 poses each.
+
+    It is measured after one observation.
+    """
     import yaml
 
     from ..affordances.hierarchy import Hierarchy, PropertyTable
@@ -227,7 +235,10 @@ def plot(path, per: dict, title: str) -> None:
 def main(argv=None) -> int:
     from ..affordances.hierarchy import Hierarchy
 
-    p = argparse.ArgumentParser(prog="benchmark_affordances", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="benchmark_affordances",
+        description=__doc__.strip().split("\n\n")[0],
+    )
     p.add_argument("--repeats", type=int, default=9)
     p.add_argument("--plot", default="results/affordance_times.png")
     p.add_argument("--skip-memory", action="store_true")

@@ -56,7 +56,10 @@ def deviations(received: list[float], stamps: list[int], rate: float) -> np.ndar
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="benchmark_bags", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="benchmark_bags",
+        description=__doc__.strip().split("\n\n")[0],
+    )
     p.add_argument("--messages", type=int, default=40)
     p.add_argument(
         "--gaps", type=float, nargs="+", default=[0.05, 0.15, 0.10, 0.20, 0.05, 0.10, 0.25, 0.10]

@@ -58,7 +58,7 @@ def timed(fn, repeats: int) -> float:
 
 
 def pure_python_fuse(positions, quats, b, d, u, obs: SelectiveObservation) -> None:
-    """The same rule as fuse_selective(cutoff=0), one pose at a time, in place on lists."""
+    """Apply the same rule as fuse_selective(cutoff=0), one pose at a time, in place on lists."""
     rx, ry, rz = obs.positions[0]
     qx, qy, qz, qw = obs.quaternions[0]
     inv2s2 = 0.5 / (obs.sigma_pos * obs.sigma_pos)
@@ -215,7 +215,10 @@ def markdown(rows, cutoff) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="benchmark_core", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="benchmark_core",
+        description=__doc__.strip().split("\n\n")[0],
+    )
     p.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
     p.add_argument("--repeats", type=int, default=7)
     p.add_argument("--sigma-pos", type=float, default=0.05, help="metres (default 0.05)")

@@ -55,13 +55,17 @@ pub_id, count = int(sys.argv[1]), int(sys.argv[2])
 data = np.load(sys.argv[3])
 rclpy.init()
 node = rclpy.create_node(f"bench_burst_{pub_id}")
-pub = node.create_publisher(PointCloud2, "/affordances/g_prismatic/observation", observations_qos())
+pub = node.create_publisher(
+    PointCloud2, "/affordances/g_prismatic/observation", observations_qos()
+)
 while pub.get_subscription_count() == 0:
     rclpy.spin_once(node, timeout_sec=0.05)
 msgs = []
 for i in range(count):
-    o = SelectiveObservation.create(data["pos"][i], data["q"][i], float(data["b"][i]), 1.0 - float(data["b"][i]),
-                                    0.3, 0.03, 0.2)
+    o = SelectiveObservation.create(
+        data["pos"][i], data["q"][i], float(data["b"][i]), 1.0 - float(data["b"][i]),
+        0.3, 0.03, 0.2,
+    )
     m = observations_to_msg([o])
     m.header.stamp.sec, m.header.stamp.nanosec = 1000 + pub_id, i
     msgs.append(m)
@@ -160,7 +164,6 @@ def run(
         return (visual if kind == "visual" else belief).stamp(name)
 
     prim_arrivals = {}
-    prim_bytes = []
 
     def on_prims(m):
         if m.markers:
@@ -403,7 +406,7 @@ def run(
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().split("\n\n")[0])
     ap.add_argument("--bag", type=Path, default=REPO / "bags" / "kitchen_armar3")
     ap.add_argument("--warm", type=int, default=3, help="warm rounds (same view, new stamp)")
     ap.add_argument(

@@ -100,7 +100,11 @@ def remove_namespace(ns: str) -> list[int]:
 
 
 def cleanup(all_sessions: bool = False) -> list[str]:
-    """Remove the namespaces of sessions whose creating process is gone (all of this prefix with ``all_sessions``)."""
+    """
+    Remove the namespaces of sessions whose creating process is gone.
+
+    With ``all_sessions``, remove all namespaces of this prefix.
+    """
     gone = []
     for ns in namespaces():
         parts = ns.split("-")
@@ -218,7 +222,11 @@ class Hosts:
         return name
 
     def destroy(self) -> None:
-        """Stop our processes (SIGINT, then SIGKILL), kill anything left inside, delete the namespaces."""
+        """
+        Stop our processes, kill anything left inside, delete the namespaces.
+
+        Our processes get SIGINT, then SIGKILL.
+        """
         for p in self.procs:
             if p.poll() is None:
                 try:
@@ -399,10 +407,12 @@ DDS_SHM_NAMES = ("/dev/shm/fastrtps_", "/dev/shm/fastdds_")
 
 
 def shared_memory_files(pid: int) -> list[str]:
-    """Fast DDS shared-memory files (segments, port files under /dev/shm) a process maps or holds open.
+    """
+    Return the Fast DDS shared-memory files a process maps or holds open.
 
-    A participant with the shared-memory transport maps its segment and port files for its whole life
-    (seen with config/fastdds.xml: eight fastrtps_* entries); one with UDP only maps none.
+    These are segments and port files under /dev/shm. A participant with the shared-memory
+    transport maps its segment and port files for its whole life (seen with config/fastdds.xml:
+    eight fastrtps_* entries); one with UDP only maps none.
     """
     found = set()
     try:
@@ -423,7 +433,7 @@ def shared_memory_files(pid: int) -> list[str]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="hosts", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="hosts", description=__doc__.strip().split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("up", help="create the hosts, print their names, remove them on Ctrl-C")
     c = sub.add_parser("cleanup", help="remove namespaces left by sessions that died")

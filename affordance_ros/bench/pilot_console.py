@@ -61,7 +61,7 @@ def _grid(n: int, seed: int, layout: str = "sampled"):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--poses", type=int, default=200_000)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--timeout", type=float, default=60.0)
@@ -212,7 +212,11 @@ def main(argv=None) -> int:
 
 
 def _browser(port, node, pub, msgs, args) -> list[tuple[float, float]]:
-    """(ms to decoded, ms to drawn) per grid, from publish() to the page's Date.now() (same machine clock)."""
+    """
+    Return (ms to decoded, ms to drawn) per grid, from publish() to the page's Date.now().
+
+    Both are measured on the same machine clock.
+    """
     import rclpy
 
     script = Path(__file__).resolve().parents[2] / "web" / "test" / "pilot_page.mjs"

@@ -46,7 +46,7 @@ def emit(ev: str, **kw) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="pilot_probe", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="pilot_probe", description=__doc__.strip().split("\n\n")[0])
     ap.add_argument(
         "--names",
         default="",

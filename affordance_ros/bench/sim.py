@@ -32,7 +32,7 @@ SCENES = ("kitchen", "stepping")
 
 
 def _arm_motion(w: SimWorld, duration: float) -> None:
-    """A slow back-and-forth of the right arm's first three joints."""
+    """Execute a slow back-and-forth of the right arm's first three joints."""
     arm = w.spec.arms["right"]
     names = arm.joints[:3]
     q = w.joint_states().as_dict()

@@ -126,7 +126,11 @@ def vacuous(shape) -> Masses:
 
 
 def bel(m: Masses, hypothesis: str = "+") -> np.ndarray:
-    """bel(a+) = m(a+), bel(a-) = m(a-), bel(X) = 1 (Eq. 5)."""
+    """
+    Return the belief of ``hypothesis`` (Eq. 5).
+
+    bel(a+) = m(a+), bel(a-) = m(a-), bel(X) = 1.
+    """
     if hypothesis == "+":
         return m.belief
     if hypothesis == "-":
@@ -137,7 +141,11 @@ def bel(m: Masses, hypothesis: str = "+") -> np.ndarray:
 
 
 def pl(m: Masses, hypothesis: str = "+") -> np.ndarray:
-    """pl(a+) = m(a+) + m(X), pl(a-) = m(a-) + m(X), pl(X) = 1 (Eq. 5)."""
+    """
+    Return the plausibility of ``hypothesis`` (Eq. 5).
+
+    pl(a+) = m(a+) + m(X), pl(a-) = m(a-) + m(X), pl(X) = 1.
+    """
     if hypothesis == "+":
         return m.belief + m.uncertainty
     if hypothesis == "-":
@@ -148,7 +156,7 @@ def pl(m: Masses, hypothesis: str = "+") -> np.ndarray:
 
 
 def expected(m: Masses, hypothesis: str = "+") -> np.ndarray:
-    """Expected probability E = bel + (pl - bel) / 2 (Eq. 6)."""
+    """Return the expected probability E = bel + (pl - bel) / 2 (Eq. 6)."""
     b = bel(m, hypothesis)
     return b + 0.5 * (pl(m, hypothesis) - b)
 
@@ -340,7 +348,8 @@ class BeliefGrid:
         return (
             f"BeliefGrid(n={len(self)}, effectors={self.poses.n_effectors}, "
             "mean"
-            f" b/d/u={self.belief.mean():.3f}/{self.disbelief.mean():.3f}/{self.uncertainty.mean():.3f})"
+            f" b/d/u={self.belief.mean():.3f}/{self.disbelief.mean():.3f}"
+            f"/{self.uncertainty.mean():.3f})"
             if len(self)
             else "BeliefGrid(n=0)"
         )

@@ -19,12 +19,16 @@ L_MAX = 0.9
 SATURATION = 1.0
 
 
-def hsl_to_rgb(h, s, l) -> np.ndarray:
-    """Vectorized HSL -> RGB; h in degrees, s and l in [0, 1]; returns (..., 3) in [0, 1]."""
+def hsl_to_rgb(h, s, lightness) -> np.ndarray:
+    """
+    Convert HSL to RGB, vectorized.
+
+    ``h`` in degrees, ``s`` and ``lightness`` in [0, 1]; returns (..., 3) in [0, 1].
+    """
     h = np.asarray(h, dtype=np.float64) % 360.0
     s = np.asarray(s, dtype=np.float64)
-    l = np.asarray(l, dtype=np.float64)
-    c = (1.0 - np.abs(2.0 * l - 1.0)) * s
+    lightness = np.asarray(lightness, dtype=np.float64)
+    c = (1.0 - np.abs(2.0 * lightness - 1.0)) * s
     hp = h / 60.0
     x = c * (1.0 - np.abs(hp % 2.0 - 1.0))
     zero = np.zeros_like(c)
@@ -32,7 +36,7 @@ def hsl_to_rgb(h, s, l) -> np.ndarray:
     r = np.choose(sector, [c, x, zero, zero, x, c])
     g = np.choose(sector, [x, c, c, x, zero, zero])
     b = np.choose(sector, [zero, zero, x, c, c, x])
-    m = l - c / 2.0
+    m = lightness - c / 2.0
     return np.clip(np.stack([r + m, g + m, b + m], axis=-1), 0.0, 1.0)
 
 

@@ -56,7 +56,11 @@ DENSE_BLOCK = 32768
 
 
 def kappa_from_sigma(sigma_rot: float) -> float:
-    """vMF concentration on quaternions such that the kernel is exp(-1/2) at angle sigma_rot."""
+    """
+    Return the vMF concentration on quaternions for ``sigma_rot``.
+
+    The concentration is such that the kernel is exp(-1/2) at angle sigma_rot.
+    """
     if not (np.isfinite(sigma_rot) and 0 < sigma_rot < 2 * np.pi):
         raise BeliefError(f"sigma_rot must be in (0, 2 pi), got {sigma_rot!r}")
     return 1.0 / (2.0 * (1.0 - np.cos(0.5 * sigma_rot)))
@@ -313,7 +317,11 @@ def position_groups(poses: PoseGrid):
 
 
 def _expand_groups(group_ids: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(index into ``group_ids`` per member, position in the group-ordered row array) for every member."""
+    """
+    Return, for every member, its index into ``group_ids`` and its position in the row array.
+
+    As (index into ``group_ids`` per member, position in the group-ordered row array).
+    """
     counts = starts[group_ids + 1] - starts[group_ids]
     owner = np.repeat(np.arange(len(group_ids)), counts)
     offsets = np.arange(len(owner)) - np.repeat(np.cumsum(counts) - counts, counts)

@@ -50,7 +50,7 @@ def or_(m1, m2) -> Masses:
 
 
 def remainder_into(b, d, u):
-    """u = max(1 - b - d, 0) into u, as :func:`and_` and :func:`or_` compute it."""
+    """Write u = max(1 - b - d, 0) into u, as :func:`and_` and :func:`or_` compute it."""
     np.subtract(1.0, b, out=u)
     np.subtract(u, d, out=u)
     np.maximum(u, 0.0, out=u)
@@ -75,7 +75,11 @@ def or_into(b1, d1, b2, d2, b, d, u):
 
 
 INTO = {and_: and_into, or_: or_into}
-"""The in-place kernel of each binary operator, for callers that write results into given arrays."""
+"""
+The in-place kernel of each binary operator.
+
+For callers that write results into given arrays.
+"""
 
 
 def not_(m) -> Masses:

@@ -48,7 +48,11 @@ def _unit(v):
 
 
 def orientations_about(approach, tangent, k: int) -> np.ndarray:
-    """Quaternions (P, K, 4) of frames with z = approach and x = tangent rotated by 2 pi i / K about z."""
+    """
+    Return quaternions (P, K, 4) of frames with z = approach and x = tangent rotated about z.
+
+    Frame i has x = tangent rotated by 2 pi i / K about z.
+    """
     z = _unit(approach)
     t0 = np.asarray(tangent, dtype=np.float64)
     t0 = _unit(t0 - np.sum(t0 * z, axis=-1, keepdims=True) * z)
@@ -63,7 +67,11 @@ def orientations_about(approach, tangent, k: int) -> np.ndarray:
 
 
 def _grid(positions, q, k: int, primitive_id: int):
-    """Poses position-major from positions (P, 3) and their orientations (P, K, 4), or (1, K, 4) for all."""
+    """
+    Return poses position-major from positions (P, 3) and their orientations (P, K, 4).
+
+    The orientations may also be (1, K, 4), for all positions.
+    """
     q = np.broadcast_to(q, (len(positions), k, 4))
     pos = np.repeat(positions, k, axis=0)
     ids = np.full(len(pos), primitive_id, dtype=np.int32)
@@ -91,11 +99,19 @@ def _plane_frames(plane: Plane, spacing: float):
 
 
 MIN_AROUND = 8
-"""Positions around a cylinder's circumference at least, so thin bars are approached from all sides."""
+"""
+Positions around a cylinder's circumference at least.
+
+So that thin bars are approached from all sides.
+"""
 
 
 def _cylinder_frames(cyl: Cylinder, spacing: float):
-    """A cylinder's positions (P, 3) ring by ring along the axis, and (approach, tangent) of one ring's frames."""
+    """
+    Return a cylinder's positions (P, 3), ring by ring along the axis, and one ring's frames.
+
+    The frames are given as (approach, tangent) for the positions of one ring.
+    """
     a = _unit(cyl.axis)
     e1, e2 = plane_basis(a)
     n_ax = max(1, int(np.floor(cyl.height / spacing + 1e-9)) + 1)
@@ -124,12 +140,20 @@ def _sphere_frames(sph: Sphere, spacing: float):
 
 
 _FRAMES = {"plane": _plane_frames, "cylinder": _cylinder_frames, "sphere": _sphere_frames}
-"""kind -> (positions (P, 3), approaches (F, 3), tangents (F, 3), tiles): the P positions' K frames are
-the F frame sets repeated ``tiles`` times (F x tiles = P), or one set shared by all when tiles is 0."""
+"""
+Frame functions by kind: kind -> (positions (P, 3), approaches (F, 3), tangents (F, 3), tiles).
+
+The P positions' K frames are the F frame sets repeated ``tiles`` times (F x tiles = P), or one set
+shared by all when tiles is 0.
+"""
 
 
 def _frames_of(spec, q: np.ndarray) -> np.ndarray:
-    """The frames (P or 1, K, 4) of one primitive's positions from its F frame sets (F, K, 4)."""
+    """
+    Return the frames (P or 1, K, 4) of one primitive's positions.
+
+    They are made from its F frame sets (F, K, 4).
+    """
     return np.tile(q, (spec[3], 1, 1)) if spec[3] > 1 else q
 
 
@@ -158,8 +182,12 @@ def sample_sphere(sph: Sphere, spacing: float = DEFAULT_SPACING, k: int = DEFAUL
 
 SAMPLERS = {"plane": sample_plane, "cylinder": sample_cylinder, "sphere": sample_sphere}
 PRODUCT_KINDS = frozenset({"plane"})
-"""Kinds whose sampled grids are P positions x one set of K orientations, position-major (the same K
-quaternions at every position): evaluators may use that structure without checking it again."""
+"""
+Kinds whose sampled grids are P positions x one set of K orientations, position-major.
+
+The same K quaternions are at every position: evaluators may use that structure without checking
+it again.
+"""
 
 
 def sample_primitives(
@@ -172,8 +200,10 @@ def sample_primitives(
 def sample_blocks(
     primitives: Iterable, spacing: float = DEFAULT_SPACING, k: int = DEFAULT_ORIENTATIONS
 ) -> tuple[PoseGrid, np.ndarray]:
-    """One pose grid over all primitives and the number of poses of each (the grids of
-    :data:`SAMPLERS`, concatenated in the given order).
+    """
+    Return one pose grid over all primitives and the number of poses of each.
+
+    The grids of :data:`SAMPLERS`, concatenated in the given order.
 
     Written straight into the grid's arrays from each primitive's positions and
     frames, and validated on those (P positions and at most P x K frames per

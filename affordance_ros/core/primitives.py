@@ -159,12 +159,20 @@ def polygon_centroid(polygon, normal) -> np.ndarray:
 
 
 def _next(a: np.ndarray) -> np.ndarray:
-    """``np.roll(a, -1)`` of a 1-D array (the same values, without roll's generic-axis overhead)."""
+    """
+    Return ``np.roll(a, -1)`` of a 1-D array.
+
+    The same values, without roll's generic-axis overhead.
+    """
     return np.concatenate((a[1:], a[:1]))
 
 
 def polygon_extent(polygon, normal) -> np.ndarray:
-    """(long, short) sides of the minimum-area rectangle around a convex polygon (rotating calipers)."""
+    """
+    Return the (long, short) sides of the minimum-area rectangle around a convex polygon.
+
+    Computed with rotating calipers.
+    """
     poly = np.asarray(polygon, dtype=np.float64)
     if len(poly) < 2:
         return np.zeros(2)

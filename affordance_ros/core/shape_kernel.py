@@ -72,9 +72,9 @@ def moved_references(
     margin: float = 0.0,
 ):
     """
-    (moved positions (N, 3), moved quaternions (N, 4), inside (N,)).
+    Carry the reference to each pose.
 
-    The reference carried to each pose.
+    Return (moved positions (N, 3), moved quaternions (N, 4), inside (N,)).
 
     ``inside`` is False where the primitive's extent ends before the pose (a
     bar's ends, a plane's polygon, grown by ``margin``).
@@ -171,7 +171,11 @@ def primitive_frame_kernel(
 
 
 def primitive_rows(poses, primitive_id: int) -> np.ndarray:
-    """Rows of a unimanual pose grid sampled on ``primitive_id``, ascending (grouping cached on the grid)."""
+    """
+    Return the rows of a unimanual pose grid sampled on ``primitive_id``, ascending.
+
+    The grouping is cached on the grid.
+    """
     cached = poses.__dict__.get("_primitive_rows")
     if cached is None:
         ids = np.asarray(poses.primitive_ids).reshape(-1)
@@ -184,8 +188,12 @@ def primitive_rows(poses, primitive_id: int) -> np.ndarray:
 
 
 EXTENT_MARGIN = 1e-3
-"""Metres by which a primitive's extent is grown for the poses sampled on it: poses are sampled up to a
-bar's very ends, and positions that crossed a float32 message layout lie up to ~1e-7 m outside."""
+"""
+Metres by which a primitive's extent is grown for the poses sampled on it.
+
+Poses are sampled up to a bar's very ends, and positions that crossed a float32 message layout lie
+up to ~1e-7 m outside.
+"""
 
 
 def generalize_on_primitive(

@@ -65,7 +65,8 @@ class EvidenceError(ValueError):
 
 
 KERNELS = ("primitive_frame", "isotropic")
-"""How a selective observation is spread (the ``kernel`` of :class:`EvidenceState`).
+"""
+How a selective observation is spread (the ``kernel`` of :class:`EvidenceState`).
 
 ``isotropic``: Eq. 8 of the paper, a Gaussian on position times a vMF kernel
 on orientation around the reference pose, whatever the poses were sampled on.
@@ -74,9 +75,10 @@ on orientation around the reference pose, whatever the poses were sampled on.
 along a bar up to its ends, around its axis, across a plane inside its
 polygon) and onto no other primitive; observations that name no primitive,
 bimanual ones, and every observation while the state knows no primitives
-(:meth:`EvidenceState.set_primitives` was never called) still get Eq. 8. An observation whose primitive is not in
-the current scene reaches no pose (it stays in the journal and counts again
-if the primitive comes back)."""
+(:meth:`EvidenceState.set_primitives` was never called) still get Eq. 8. An
+observation whose primitive is not in the current scene reaches no pose (it
+stays in the journal and counts again if the primitive comes back).
+"""
 
 
 class EvidenceState:
@@ -127,12 +129,20 @@ class EvidenceState:
         self.recompute()
 
     def set_primitives(self, primitives) -> None:
-        """The current primitives (no recomputation: :meth:`set_properties` and :meth:`offer_visual` do it)."""
+        """
+        Set the current primitives.
+
+        No recomputation: :meth:`set_properties` and :meth:`offer_visual` do it.
+        """
         self.primitives = {int(p.id): p for p in primitives}
 
     @property
     def ready(self) -> bool:
-        """True once joint beliefs exist (a complete set of visual grids and the properties)."""
+        """
+        Return True once joint beliefs exist.
+
+        They exist with a complete set of visual grids and the properties.
+        """
         return bool(self.states)
 
     def offer_visual(
@@ -260,7 +270,7 @@ class EvidenceState:
         return np.unique(np.concatenate(rows_all)) if rows_all else np.zeros(0, dtype=np.intp)
 
     def _shaped(self, o: SelectiveObservation, grid: BeliefGrid) -> bool:
-        """Is ``o`` spread in its primitive's frame (else by Eq. 8)?"""
+        """Tell whether ``o`` is spread in its primitive's frame (else by Eq. 8)."""
         return (
             self.kernel == "primitive_frame"
             and o.primitive_id >= 0
@@ -305,7 +315,11 @@ class EvidenceState:
         return self._maps[name]
 
     def _touched_mask(self) -> np.ndarray:
-        """A False mask over the scene pose indices of all current grids, for :meth:`_mark_touched`."""
+        """
+        Return a False mask over the scene pose indices of all current grids.
+
+        The mask is for :meth:`_mark_touched`.
+        """
         if self._scene_size is None:  # largest scene index + 1, once per generation
             self._scene_size = max(
                 (
@@ -318,7 +332,11 @@ class EvidenceState:
         return np.zeros(self._scene_size, dtype=bool)
 
     def _mark_touched(self, touched: np.ndarray, name: str, rows: np.ndarray) -> None:
-        """Mark the scene poses of ``rows`` of ``name``'s grid (both hands of a bimanual row) as changed."""
+        """
+        Mark the scene poses of ``rows`` of ``name``'s grid as changed.
+
+        Both hands of a bimanual row are marked.
+        """
         if rows.size:
             touched[np.asarray(self.layout[name].scene_index)[rows].reshape(-1)] = True
 
@@ -398,7 +416,12 @@ class EvidenceState:
         return self.states[name].joint
 
     def statistics(self, name: str) -> list[dict]:
-        """Per primitive: observations on it, max and mean uncertainty, mean conflict m(a+) m(a-), mean K."""
+        """
+        Return statistics per primitive.
+
+        Per primitive: observations on it, max and mean uncertainty, mean conflict m(a+) m(a-),
+        mean K.
+        """
         st = self.states[name]
         g = st.joint
         ids = g.poses.primitive_ids

@@ -1,4 +1,4 @@
-"""
+r"""
 Physics as the judge of G-Prismatic.
 
 Grasps executed in the simulator on a stratified sample of grid poses.
@@ -30,10 +30,10 @@ for the whole grid from the stratified sample (each pose weighted by its
 stratum's size over its sample count), with a 95 % confidence interval from
 a stratified bootstrap. The sample is seeded and regenerable:
 
-    python -m affordance_ros.experiments.physical_truth --samples 400 --workers 2 \\
+    python -m affordance_ros.experiments.physical_truth --samples 400 --workers 2 \
         --output data/physical_truth/kitchen_seed0.csv          # about 25 min on 2 cores
-    python -m affordance_ros.experiments.physical_truth --score
-    data/physical_truth/kitchen_seed0.csv
+    python -m affordance_ros.experiments.physical_truth --score \
+        data/physical_truth/kitchen_seed0.csv
 """
 
 from __future__ import annotations
@@ -113,7 +113,11 @@ def stratified_sample(
 
 
 def hand_contacts(world, hand_joints, obj: str, part: str) -> int:
-    """How many distinct hand links touch the scene part ``obj/part`` (the simulator's contact points)."""
+    """
+    Count the distinct hand links that touch the scene part ``obj/part``.
+
+    The count is from the simulator's contact points.
+    """
     p, client = world.p, world.client
     links = {world.joints[j].index for j in hand_joints}
     links |= {
@@ -311,21 +315,31 @@ def label(
 
 
 MIN_LINKS = 3
-"""Hand links (palm and finger segments) that must touch the true bar, once the fingers have settled."""
+"""
+Hand links (palm and finger segments) that must touch the true bar.
+
+They must touch it once the fingers have settled.
+"""
 
 
 def is_held(reason: str, links: int) -> bool:
-    """The judge: at least MIN_LINKS hand links touch the true bar when the closed fingers have settled.
+    """
+    Return the judge's verdict: whether at least MIN_LINKS hand links touch the true bar.
 
-    Independent of the robot's own reading (``reason``, from finger closure
-    alone): fingers stopped by a door panel read "holding" without touching the
-    bar, and fingers wrapped tightly round a thin bar can read "closed_on_air".
+    The links are counted when the closed fingers have settled. Independent of the robot's own
+    reading (``reason``, from finger closure alone): fingers stopped by a door panel read "holding"
+    without touching the bar, and fingers wrapped tightly round a thin bar can read
+    "closed_on_air".
     """
     return links >= MIN_LINKS
 
 
 def weighted_f1(pred, truth, weight) -> float:
-    """F1 with each pose counted ``weight`` times (1 when nothing is true or predicted, as :func:`.scoring.f1`)."""
+    """
+    Return F1 with each pose counted ``weight`` times.
+
+    F1 is 1 when nothing is true or predicted, as :func:`.scoring.f1`.
+    """
     tp = float(np.sum(weight * (pred & truth)))
     fp = float(np.sum(weight * (pred & ~truth)))
     fn = float(np.sum(weight * (~pred & truth)))
@@ -333,7 +347,11 @@ def weighted_f1(pred, truth, weight) -> float:
 
 
 def f1_with_interval(pred, truth, stratum, weight, resamples: int = 2000, seed: int = 0):
-    """Weighted F1 of the sample and a 95 % stratified-bootstrap interval (resampling within each stratum)."""
+    """
+    Return the weighted F1 of the sample and a 95 % stratified-bootstrap interval.
+
+    The bootstrap resamples within each stratum.
+    """
     pred, truth = np.asarray(pred, bool), np.asarray(truth, bool)
     weight = np.asarray(weight, float)
     est = weighted_f1(pred, truth, weight)
@@ -353,7 +371,11 @@ def read_sample(path) -> list[dict]:
 
 
 def score(rows: list[dict], predicted=None) -> dict:
-    """F1 of the predictions (default: the visual ones stored) against the physical and the geometric truth."""
+    """
+    Return F1 of the predictions against the physical and the geometric truth.
+
+    The predictions default to the visual ones stored.
+    """
     pid = np.array([int(r["primitive_id"]) for r in rows])
     vis = np.array([int(r["predicted"]) for r in rows], dtype=bool)
     pred = vis if predicted is None else np.asarray(predicted, dtype=bool)
@@ -402,7 +424,11 @@ def sample_rows(
 
 
 def grid_score(grid, rows: list[dict]) -> dict:
-    """Physical-truth F1 (and its interval) of a belief grid's decisions (v > 0.5) on a stored sample."""
+    """
+    Return the physical-truth F1 (and its interval) of a belief grid's decisions.
+
+    The decisions are v > 0.5, scored on a stored sample.
+    """
     at = sample_rows(grid, rows)
     pred = np.where(at >= 0, grid.decision[np.maximum(at, 0)] > 0.5, False)
     s = score(rows, pred)
@@ -426,7 +452,11 @@ def outcome_table(rows: list[dict]) -> str:
 
 
 def reading_table(rows: list[dict]) -> str:
-    """The robot's own reading (finger closure) against the judge (contacts on the true bar), experiments only."""
+    """
+    Tabulate the robot's own reading (finger closure) against the judge, experiments only.
+
+    The judge is the contacts on the true bar.
+    """
     from collections import Counter
 
     c = Counter(
@@ -467,7 +497,10 @@ def report(rows: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="physical_truth", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="physical_truth",
+        description=__doc__.strip().split("\n\n")[0],
+    )
     p.add_argument(
         "--bag",
         default="bags/kitchen_armar3",

@@ -1,4 +1,5 @@
-"""Which surfaces of the stepping scene ARMAR-4's press planner reaches, with the CoM margin of each press.
+"""
+Which surfaces of the stepping scene ARMAR-4's press planner reaches, with each press's CoM margin.
 
 For every horizontal top of the scene as built (boards, platforms, steps;
 the true primitives, so that the table is about the legs, not perception) it
@@ -56,7 +57,7 @@ def rows(seed: int | None = None) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().split("\n\n")[0])
     ap.add_argument("--seed", type=int, default=None)
     a = ap.parse_args(argv)
     r = rows(a.seed)

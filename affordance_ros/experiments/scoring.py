@@ -44,7 +44,7 @@ def _angle(a, b) -> float:
 def match(
     perceived, truth_prims, max_distance: float = 0.05, max_angle: float = 15.0
 ) -> dict[int, int]:
-    """perceived primitive id -> true primitive id (nearest acceptable of the same kind)."""
+    """Map perceived primitive id -> true primitive id (nearest acceptable of the same kind)."""
     out = {}
     for p in perceived:
         best, best_d = None, np.inf
@@ -93,11 +93,12 @@ GEOMETRY_FAILS = (
 
 
 def reach_checker(world, robot: str = "armar3", arm: str = "right"):
-    """``reachable(position, quaternion, true cylinder) -> bool`` with the true furniture of a SimWorld's scene.
+    """
+    Return ``reachable(position, quaternion, true cylinder) -> bool`` for a SimWorld's scene.
 
-    The same test as the executor's (base placement, arm IK, the approach
-    motions from the home posture; ``GraspPlanner.feasible``), with the
-    scene's true obstacle footprints instead of perceived ones (evaluation only).
+    It uses the true furniture of the SimWorld's scene.  The same test as the executor's (base
+    placement, arm IK, the approach motions from the home posture; ``GraspPlanner.feasible``), with
+    the scene's true obstacle footprints instead of perceived ones (evaluation only).
     """
     from ..robot.spec import load_robot_spec
     from ..sim.affordance_truth import DEFAULTS

@@ -98,7 +98,10 @@ def evaluate_scene(
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="perception_accuracy", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="perception_accuracy",
+        description=__doc__.strip().split("\n\n")[0],
+    )
     p.add_argument("--scenes", nargs="+", default=["kitchen", "stepping"], choices=sorted(VIEWS))
     p.add_argument("--views", type=int, default=4, help="camera views per scene (at most 6)")
     p.add_argument("--width", type=int, default=640)

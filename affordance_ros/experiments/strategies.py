@@ -224,7 +224,7 @@ def summary(curve: list[dict], target: float) -> dict:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="strategies", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="strategies", description=__doc__.strip().split("\n\n")[0])
     p.add_argument("--bag", default="bags/kitchen_armar3")
     p.add_argument("--sample", type=Path, default=Path("data/physical_truth/kitchen_seed0.csv"))
     p.add_argument("--experiments", type=int, default=60)

@@ -305,7 +305,11 @@ def run(
 
 
 PHYSICAL_SAMPLES = {"kitchen": "data/physical_truth/kitchen_seed0.csv"}
-"""Labelled samples of executed grasps (experiments/physical_truth.py), the headline truth where one exists."""
+"""
+Labelled samples of executed grasps (experiments/physical_truth.py).
+
+The headline truth where one exists.
+"""
 
 
 def physical_sample(scene: str) -> list[dict] | None:
@@ -331,7 +335,11 @@ def physical_scores(grid, sample) -> dict:
 
 
 def save_snapshots(path: Path, snapshots: dict, truth: np.ndarray, scored: np.ndarray) -> None:
-    """The belief snapshots with the per-pose truth and the scored rows, for analysis without the graph."""
+    """
+    Save the belief snapshots with the per-pose truth and the scored rows.
+
+    For analysis without the graph.
+    """
     arrays = {"truth": truth, "scored_rows": scored}
     for step, g in snapshots.items():
         arrays.update({
@@ -352,9 +360,13 @@ EVENT = re.compile(
 
 
 def executor_event(log: Path, k: int, timeout: float = 5.0) -> str:
-    """The k-th (0-based) event of the executor's log that published an observation, e.g.
-    ``experiment 3 on primitive 15: holding`` or ``reach check of primitive 13: 2 of 6 candidate poses
-    unreachable`` (a reach check that found every pose reachable publishes nothing)."""
+    """
+    Return the k-th (0-based) event of the executor's log that published an observation.
+
+    E.g. ``experiment 3 on primitive 15: holding`` or ``reach check of primitive 13: 2 of 6
+    candidate poses unreachable`` (a reach check that found every pose reachable publishes
+    nothing).
+    """
     end = time.monotonic() + timeout
     while True:
         found = EVENT.findall(log.read_text())
@@ -431,7 +443,10 @@ def write_outputs(
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="validation_experiment", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="validation_experiment",
+        description=__doc__.strip().split("\n\n")[0],
+    )
     p.add_argument("--scene", choices=sorted(SCENES), default="kitchen")
     p.add_argument(
         "--experiments",

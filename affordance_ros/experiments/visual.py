@@ -58,7 +58,7 @@ def compare(bag, scene: str = "kitchen", eta: float = 0.5) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="visual_f1", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="visual_f1", description=__doc__.strip().split("\n\n")[0])
     p.add_argument("--bag", default="bags/kitchen_armar3")
     p.add_argument("--scene", choices=sorted(SCENES), default="kitchen")
     args = p.parse_args(argv)

@@ -21,7 +21,7 @@ from .runner import Graph, NodeSpec, normalize_namespace, run_until_interrupted
 
 def load_graph(path, namespace: str | None = None) -> list[NodeSpec]:
     """
-    NodeSpecs of a graph file (``config/graph_*.yaml``).
+    Return the NodeSpecs of a graph file (``config/graph_*.yaml``).
 
     Every node goes into ``namespace`` (else the file's top-level ``namespace``, else "/"); the
     package's topic names are relative, so the whole graph moves with it.

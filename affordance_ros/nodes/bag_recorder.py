@@ -178,7 +178,11 @@ def make_node():
                 )
 
         def match_events(self, name):
-            """Log each change in the number of matched publishers (the reader side of discovery)."""
+            """
+            Log each change in the number of matched publishers.
+
+            This is the reader side of discovery.
+            """
             from rclpy.event_handler import SubscriptionEventCallbacks
 
             def on_matched(status):

@@ -138,7 +138,11 @@ class BeliefSubscriber:
         )
 
     def grid(self, name: str):
-        """The current BeliefGrid of ``name`` (poses from the pose grid), or None when incomplete."""
+        """
+        Return the current BeliefGrid of ``name``, or None when incomplete.
+
+        Its poses come from the pose grid.
+        """
         from ..core.belief import BeliefGrid
 
         if not self.ready(name):

@@ -112,7 +112,8 @@ def make_node():
             self.pairs_pub = self.create_publisher(PointCloud2, graph.topic("pairs"), latched)
             self.scene_id = None
             self.seq = 0
-            self.last = None  # (fingerprint of primitives + frame, scene, layout, grids) of the last evaluation
+            # (fingerprint of primitives + frame, scene, layout, grids) of the last evaluation
+            self.last = None
             self.create_timer(0.25, lambda: [p.poll() for p in self.pubs.values()])
             if self.p["warm_up"]:
                 self.warm_up()
@@ -184,24 +185,26 @@ def make_node():
                 pub.offer(lambda g=g, idx=idx: grid_to_msg(g, idx, frame_id=frame, stamp=stamp))
             self.get_logger().info(
                 f"{len(prims)} primitives -> {len(scene.poses)} poses, {len(scene.pairs)} pairs;"
-                f" {'identical to the previous primitives, grids reused: ' if reused else ''}evaluated"
+                f" {'identical to the previous primitives, grids reused: ' if reused else ''}"
+                "evaluated"
                 f" in {1e3 * (t1 - t0):.0f} ms, published {len(self.pubs)} grids in"
                 f" {1e3 * (time.perf_counter() - t1):.0f} ms (scene"
                 f" {sid:016x}{', new pose grid' if new_scene else ', pose grid unchanged'})"
             )
 
         def warm_up(self):
-            """Run sampling, evaluation and message building once on a small synthetic scene (nothing published).
+            """
+            Run sampling, evaluation and message building once on a small synthetic scene.
 
-            The first evaluation in a process pays for imports, lazily built
-            tables and numpy / scipy first calls; doing that at start keeps
-            the first real view as fast as later ones (issue 14, section 6).
+            Nothing is published. The first evaluation in a process pays for imports, lazily built
+            tables and numpy / scipy first calls; doing that at start keeps the first real view as
+            fast as later ones (issue 14, section 6).
             """
             from ..core.primitives import Cylinder, Plane, Sphere
 
             t0 = time.perf_counter()
-            # a table, a wall, a bar and a knob: every kind of primitive, so every code path runs
-            # once
+            # a table, a wall, a bar and a knob: every kind of primitive, so every code path
+            # runs once
             table = np.array([[0.0, 0.0, 0.8], [0.6, 0.0, 0.8], [0.6, 0.4, 0.8], [0.0, 0.4, 0.8]])
             wall = np.array([[1.0, -0.5, 0.0], [1.0, 0.5, 0.0], [1.0, 0.5, 1.5], [1.0, -0.5, 1.5]])
             prims = [

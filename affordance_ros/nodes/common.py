@@ -204,9 +204,11 @@ def print_help_if_asked(
 
 
 def load_hierarchy(node_name: str, hierarchy_file: str, affordances: Sequence[str]):
-    """The hierarchy of a node's parameters and the affordances it handles (closure of the chosen ones).
+    """
+    Return the hierarchy of a node's parameters and the affordances it handles.
 
-    Unknown affordance names stop the node with a one-line message.
+    The affordances are the closure of the chosen ones. Unknown affordance names stop the node with
+    a one-line message.
     """
     from ..affordances.hierarchy import Hierarchy
 

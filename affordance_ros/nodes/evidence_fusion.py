@@ -317,9 +317,9 @@ def make_node():
 
         def on_scene_part(self, add, msg, topic):
             """
-            A pose grid, pairs or layout message.
+            Store a pose grid, pairs or layout message.
 
-            Store it, then offer the visual grids it completes.
+            Then offer the visual grids it completes.
             """
             try:
                 add(msg)
@@ -379,7 +379,11 @@ def make_node():
             return self.state.validate_observations(name, obs)
 
         def on_observation(self, name, msg):
-            """Topic path: validate now, journal and fuse with the next batch (:meth:`fuse_pending`)."""
+            """
+            Handle an observation on the topic path.
+
+            Validate it now, journal and fuse it with the next batch (:meth:`fuse_pending`).
+            """
             try:
                 obs = self.parse_observations(name, msg)
             except (GridMessageError, EvidenceError) as exc:
@@ -389,9 +393,9 @@ def make_node():
 
         def on_raw(self, items):
             """
-            Serialized observation messages [(affordance, bytes)].
+            Read and validate serialized observation messages [(affordance, bytes)].
 
-            Read (ros_msgs.cdr), then validated.
+            They are read with ros_msgs.cdr, then validated.
 
             Messages of one affordance with the same layout are parsed as one
             message holding all their rows (per-message parsing costs more than
@@ -479,7 +483,11 @@ def make_node():
             return len(items)
 
         def srv_observe(self, request, response):
-            """Acknowledged path: each parameter is answered after its observations are in the journal."""
+            """
+            Handle observations on the acknowledged path.
+
+            Each parameter is answered after its observations are in the journal.
+            """
             for param in request.parameters:
                 result = SetParametersResult(successful=False)
                 try:
@@ -518,12 +526,12 @@ def make_node():
             return response
 
         def fuse_pending(self):
-            """Fuse every observation received since the last batch at once and publish each changed grid once.
+            """
+            Fuse every observation received since the last batch at once.
 
-            Dempster's rule is commutative and associative, so one batch gives
-            the joint belief of fusing the observations one by one (tested).
-            Topic messages are journaled here, all with one fsync, before any
-            is applied.
+            Each changed grid is published once. Dempster's rule is commutative and associative, so
+            one batch gives the joint belief of fusing the observations one by one (tested). Topic
+            messages are journaled here, all with one fsync, before any is applied.
             """
             self.drain_observations()
             if not self.pending:
@@ -567,8 +575,11 @@ def make_node():
 
         # -- outputs ------------------------------------------------------------------------
         def publish(self, names, updates: bool = False):
-            """Publish the joint beliefs of ``names``: compact updates (the changed rows, first: they are what
-            live subscribers wait for), the latched compact full grids, and the layout-1 grids if subscribed.
+            """
+            Publish the joint beliefs of ``names``.
+
+            Published are compact updates (the changed rows, first: they are what live subscribers
+            wait for), the latched compact full grids, and the layout-1 grids if subscribed.
             """
             if not self.state.ready:
                 return
@@ -613,10 +624,11 @@ def make_node():
             )
 
         def publish_markers(self):
-            """Rebuild the markers of changed affordances (rate-limited: building them is slow in Python).
+            """
+            Rebuild the markers of changed affordances.
 
-            Only while someone subscribes (RViz, a recorder): the changed
-            affordances stay marked until then, so a subscriber that comes
+            Rate-limited: building them is slow in Python. Only while someone subscribes (RViz, a
+            recorder): the changed affordances stay marked until then, so a subscriber that comes
             later gets them at the next period, then latched.
             """
             if (
@@ -663,7 +675,8 @@ def make_node():
         def publish_status(self):
             self.warn_unknown_topics()
             if self.status_pub.get_subscription_count() == 0:
-                return  # per-primitive statistics cost a search per observation: only for a listener
+                # per-primitive statistics cost a search per observation: only for a listener
+                return
             arr = DiagnosticArray()
             arr.header.stamp = self.get_clock().now().to_msg()
             for name in self.state.order:

@@ -1,4 +1,5 @@
-"""Sending observations over the acknowledged path (``/affordances/observe``) until they are confirmed.
+"""
+Sending observations over the acknowledged path (``/affordances/observe``) until confirmed.
 
 Used by validation_executor (and usable by a pilot's node): :meth:`send`
 queues an observation message under a fresh request id; the sender calls the

@@ -1,14 +1,14 @@
-"""pcd_publisher: plays PCD files as a camera would (what pcl_ros' pcd_to_pointcloud is for ROS users).
+"""
+pcd_publisher: plays PCD files as a camera would.
 
-Publishes a .pcd file, or every .pcd file of a folder in name order, as
-sensor_msgs/PointCloud2 on /camera/points in the camera's optical frame
-(``frame_id``, z forward, x right, y down), every field of the file kept with
-its type and the cloud's organization (HEIGHT x WIDTH), and with the same stamp
-the camera's pose in the world on /camera/pose (geometry_msgs/PoseStamped in
-``world_frame``, from the ``camera_position`` / ``camera_orientation``
-parameters). ``rate`` clouds per second; ``loop`` starts again after the
-last file. The first cloud waits until /camera/points has a subscriber
-(``wait_for_subscriber``), so a graph started together loses none.
+It is what pcl_ros' pcd_to_pointcloud is for ROS users. Publishes a .pcd file, or every .pcd file
+of a folder in name order, as sensor_msgs/PointCloud2 on /camera/points in the camera's optical
+frame (``frame_id``, z forward, x right, y down), every field of the file kept with its type and
+the cloud's organization (HEIGHT x WIDTH), and with the same stamp the camera's pose in the world
+on /camera/pose (geometry_msgs/PoseStamped in ``world_frame``, from the ``camera_position`` /
+``camera_orientation`` parameters). ``rate`` clouds per second; ``loop`` starts again after the
+last file. The first cloud waits until /camera/points has a subscriber (``wait_for_subscriber``),
+so a graph started together loses none.
 
 Files are read by affordance_ros.perception.pcd (ascii, binary,
 binary_compressed). A path that does not exist, or a single file that cannot
@@ -18,7 +18,6 @@ unreadable file inside a folder is skipped with a one-line warning.
 
 from __future__ import annotations
 
-from ..ros_msgs import graph
 from ..ros_msgs.bridge import qos_profile, topic as bridge_topic
 from .common import Param, latest_qos, run
 

@@ -1,7 +1,7 @@
 """
 pilot_console: the graph, live, for a pilot in Foxglove, Lichtblick or a browser.
 
-the pilot's requests back.
+And the pilot's requests back.
 
 A thin node: :mod:`affordance_ros.pilot.console` translates (belief grids to
 Fig. 6 coloured ``foxglove.PointCloud``, primitives to ``foxglove.SceneUpdate``,
@@ -308,7 +308,8 @@ def make_node():
             self.create_timer(self.p["summary_period"], self.publish_summary)
             self.get_logger().info(
                 f"pilot console on ws://{self.p['host']}:{port}"
-                f" ({'token required' if token else 'no token: loopback'}{', page served' if page else ', no page'});"
+                f" ({'token required' if token else 'no token: loopback'}"
+                f"{', page served' if page else ', no page'});"
                 f" affordances: {', '.join(self.names)}"
             )
 

@@ -35,7 +35,7 @@ import time
 from ..ros_msgs import graph
 from ..ros_msgs import stamps
 from ..ros_msgs.bridge import qos_profile, topic as bridge_topic
-from .common import Param, declare, latched_qos, latest_qos, run
+from .common import Param, declare, latest_qos, run
 
 NODE = "primitive_extractor"
 DESCRIPTION = (

@@ -273,7 +273,8 @@ def make_node():
                 f" {p['publish_rate']:g} Hz, "
                 f"camera {p['camera_width']}x{p['camera_height']} at {p['camera_rate']:g} Hz, "
                 "real_time_factor"
-                f" {p['real_time_factor']:g}{' (as fast as possible)' if p['real_time_factor'] == 0 else ''}"
+                f" {p['real_time_factor']:g}"
+                f"{' (as fast as possible)' if p['real_time_factor'] == 0 else ''}"
             )
             self.stop_event = threading.Event()
             self.wake = threading.Event()
@@ -353,7 +354,8 @@ def make_node():
 
         def enqueue(self, kind, args) -> None:
             self.commands.put((kind, args))
-            self.wake.set()  # a pacing sleep applies it at once (same simulated time), no need to wait a tick
+            # A pacing sleep applies it at once (same simulated time), no need to wait a tick.
+            self.wake.set()
 
         # -- simulation thread ----------------------------------------------------------------
         def drain(self) -> None:

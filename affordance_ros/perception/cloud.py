@@ -69,8 +69,10 @@ def matrix_quaternion(R) -> np.ndarray:
 
 
 def level_camera_pose(floor_normal, floor_offset) -> tuple[np.ndarray, np.ndarray]:
-    """The camera pose (position, quaternion x y z w) in a world whose floor is z = 0, x ahead, z up.
+    """
+    Return the camera pose (position, quaternion x y z w) in a world whose floor is z = 0.
 
+    In that world x is ahead and z is up.
     ``floor_normal`` (unit, pointing up, towards the camera) and ``floor_offset``
     (n . p + offset = 0; the camera's height) are the floor plane in the camera's
     optical frame (z forward, x right, y down). The camera looks along +x, at
@@ -202,7 +204,11 @@ class VoxelGrid:
         return np.stack([self.keys // (d1 * d2), (self.keys // d2) % d1, self.keys % d2], axis=1)
 
     def neighbours(self, voxels: np.ndarray) -> np.ndarray:
-        """(len(voxels), 27) indices of the 3x3x3 neighbourhood of the given voxels (-1 = empty)."""
+        """
+        Return the (len(voxels), 27) indices of the 3x3x3 neighbourhood of the given voxels.
+
+        An index of -1 means empty.
+        """
         voxels = np.asarray(voxels, dtype=np.int64)
         off = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(
             -1, 3

@@ -123,7 +123,7 @@ def _normals(points: np.ndarray, radius: float, max_nn: int, origin: np.ndarray)
     """
     Open3D normals (hybrid radius / k-NN search), flipped to face ``origin``.
 
-    returns (o3d cloud, normals).
+    Returns (o3d cloud, normals).
     """
     import open3d as o3d
 
@@ -184,7 +184,11 @@ class _PlaneSupport:
         return self._lookup(self.grid, points)
 
     def interior(self, points: np.ndarray) -> np.ndarray:
-        """Points at least one cell inside the support before dilation (holes closed by the dilation)."""
+        """
+        Return a mask of the ``points`` at least one cell inside the support before dilation.
+
+        The support is taken with its holes closed by the dilation.
+        """
         if self._inner is None:
             from scipy import ndimage
 
@@ -198,10 +202,12 @@ class _PlaneSupport:
 
 
 def _min_rect(hull: np.ndarray) -> tuple[float, float, np.ndarray]:
-    """(long side, short side, unit direction of one side) of the minimum-area rectangle around a convex polygon.
+    """
+    Return the minimum-area rectangle around a convex polygon.
 
-    Same rule as core.primitives.polygon_extent (rotating calipers: the best
-    rectangle has a side along a hull edge), vectorized over the edges.
+    As (long side, short side, unit direction of one side).  Same rule as
+    core.primitives.polygon_extent (rotating calipers: the best rectangle has a side along a hull
+    edge), vectorized over the edges.
     """
     edges = np.roll(hull, -1, axis=0) - hull
     length = np.hypot(edges[:, 0], edges[:, 1])
@@ -282,7 +288,11 @@ def _prefix_hull_areas(x: list, lo: list, hi: list) -> list:
 
 
 def _row_extents(occ: np.ndarray):
-    """Occupied rows of a 2-D grid with their first and last occupied column and their cell counts."""
+    """
+    Return the occupied rows of a 2-D grid.
+
+    With their first and last occupied column and their cell counts.
+    """
     counts = occ.sum(axis=1)
     rows = np.flatnonzero(counts)
     sub = occ[rows]
@@ -413,7 +423,10 @@ def _split_boxes(
 
 
 def _coarse_scale_normals(cpts, cnrm, pool, origin, need, radius, voxel, max_scale) -> None:
-    """Replace the normals of the pool voxels whose neighbourhood must span ``need`` metres (> ``radius``).
+    """
+    Replace the normals of the pool voxels whose neighbourhood must span ``need`` metres.
+
+    ``need`` is more than ``radius``.
 
     Each such voxel gets the normal of the points (coarse centroids) in the
     3 x 3 x 3 block of cells around it on a grid of cell ``voxel * 2^l``, the
@@ -466,12 +479,13 @@ def _coarse_scale_normals(cpts, cnrm, pool, origin, need, radius, voxel, max_sca
 
 
 def _ransac_plane(points: np.ndarray, thr: np.ndarray, n_points: int, iterations: int, rng):
-    """The plane (unit normal, offset) with the most points within their own distance ``thr``, or None.
+    """
+    Find the plane (unit normal, offset) with the most points within their own distance ``thr``.
 
-    ``iterations`` hypotheses, each the plane through ``n_points`` random
-    points (least squares when more than 3), all scored at once. Per-point
-    thresholds let a far wall that the sensor quantizes into depth slabs win
-    over one slab of it (a plane through one slab explains that slab only).
+    Returns None if there is none.  ``iterations`` hypotheses, each the plane through ``n_points``
+    random points (least squares when more than 3), all scored at once. Per-point thresholds let a
+    far wall that the sensor quantizes into depth slabs win over one slab of it (a plane through
+    one slab explains that slab only).
     """
     m = len(points)
     if m < n_points:
@@ -510,7 +524,8 @@ class PrimitiveExtractor:
     def __init__(self, params: ExtractorParams | None = None, *, track: bool = True):
         self.params = params if params is not None else load_params()
         self.tracker = PrimitiveTracker.from_params(self.params) if track else None
-        self._last = None  # (input key, input bytes, primitives before tracking, stats) of the previous cloud
+        # (input key, input bytes, primitives before tracking, stats) of the previous cloud
+        self._last = None
 
     def reset(self) -> None:
         """Forget the tracks (next frame starts a new scene) and the previous cloud."""
@@ -540,12 +555,13 @@ class PrimitiveExtractor:
         return key, arr.reshape(-1).view(np.uint8)
 
     def _reuse(self, key, data, timer: _Timer):
-        """The previous cloud's result if this input is bit-identical to it (``reuse_identical``), else None.
+        """
+        Return the previous cloud's result if this input is bit-identical to it, else None.
 
-        The pipeline is deterministic (its random generator is seeded per
-        call) and keeps no state between calls but the tracker, so the
-        primitives of an identical input are those of the previous call: they
-        are copied and go through the tracker as a recomputed frame would.
+        Only with ``reuse_identical``.  The pipeline is deterministic (its random generator is
+        seeded per call) and keeps no state between calls but the tracker, so the primitives of an
+        identical input are those of the previous call: they are copied and go through the tracker
+        as a recomputed frame would.
         """
         import copy
 
@@ -657,9 +673,9 @@ class PrimitiveExtractor:
 
     def _planes(self, valid: ValidPoints, origin, rng, timer: _Timer, stats: dict):
         """
-        Plane stage.
+        Run the plane stage.
 
-        returns (planes, full-resolution residual points, noise scale s of sigma = s r^2).
+        Returns (planes, full-resolution residual points, noise scale s of sigma = s r^2).
         """
         p = self.params
         pts = valid.points
@@ -770,7 +786,10 @@ class PrimitiveExtractor:
         return planes, residual, noise_scale
 
     def _component_cell(self, ranges: np.ndarray) -> float:
-        """Grid cell of the connected-component split of a RANSAC plane whose points lie at ``ranges``.
+        """
+        Return the grid cell of the connected-component split of a RANSAC plane.
+
+        The plane's points lie at ``ranges``.
 
         ``plane_component_cell``, or ``plane_component_steps`` depth steps of
         the sensor at the 90th percentile of the ranges if that is more: a far
@@ -934,9 +953,9 @@ class PrimitiveExtractor:
         voxel_members = np.bincount(key, minlength=k * len(cpts))
         solid = voxel_members[key] >= p.plane_min_voxel_members
         split = p.plane_min_fill > 0 and p.plane_split_max_depth > 0
-        if (
-            split
-        ):  # each plane's solid voxels (plane, voxel) pairs, grouped by plane: its occupancy for splitting
+        if split:
+            # each plane's solid voxels (plane, voxel) pairs, grouped by plane: its occupancy for
+            # splitting
             pairs = np.flatnonzero(voxel_members >= p.plane_min_voxel_members)
             pair_bounds = np.searchsorted(pairs, np.arange(k + 1) * len(cpts))
             pair_voxel = pairs % len(cpts)
@@ -1246,7 +1265,10 @@ class PrimitiveExtractor:
         return cylinders, spheres
 
     def _fit_cluster(self, pts, nrm, full, origin, sigma, rng, model_sigma=0.0):
-        """Sequential cylinder / sphere fits in one cluster (fine points), refit on full-resolution points.
+        """
+        Fit cylinders / spheres sequentially in one cluster (fine points).
+
+        The fits are refit on full-resolution points.
 
         ``sigma`` is the depth noise expected at the cluster (from the plane
         stage's noise model); the fit distance thresholds are
@@ -1483,5 +1505,9 @@ class PrimitiveExtractor:
 def extract_primitives(
     points, params: ExtractorParams | None = None, sensor_origin=None
 ) -> ExtractionResult:
-    """One-shot extraction without tracking (ids 0, 1, 2, ... in the order planes, cylinders, spheres)."""
+    """
+    Extract the primitives once, without tracking.
+
+    Ids 0, 1, 2, ... in the order planes, cylinders, spheres.
+    """
     return PrimitiveExtractor(params, track=False).extract(points, sensor_origin=sensor_origin)

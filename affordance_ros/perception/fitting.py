@@ -246,7 +246,11 @@ def _arc_coverage_deg(points, center, axis) -> float:
 
 
 def silhouette_width(points, center, axis, view_point) -> float:
-    """Width (5th-95th percentile) of points across a cylinder's axis as seen from ``view_point``."""
+    """
+    Return the width of points across a cylinder's axis as seen from ``view_point``.
+
+    The width is between the 5th and the 95th percentile.
+    """
     side = _cross(
         np.asarray(axis, dtype=np.float64), center - np.asarray(view_point, dtype=np.float64)
     )
@@ -286,16 +290,16 @@ def silhouette_ok(
     min_silhouette: float,
     spacing_factor: float = 0.0,
 ) -> bool:
-    """Do ``points`` span ``min_silhouette`` of the diameter across the axis, as seen from ``view_point``?
+    """
+    Return True if ``points`` span ``min_silhouette`` of the diameter across the axis.
 
-    The width is :func:`silhouette_width` plus ``spacing_factor`` times the
-    sample spacing (:func:`sample_spacing`): each sample stands for a strip
-    of the surface about that wide, so a bar only a few samples across (far
-    away, or on a coarse grid) is not mistaken for a line of points. Example:
-    6 pixel rows across a 25 mm bar (4 mm apart at 2 m) lie within 21 mm,
-    and their 5th-95th percentiles within about 19 mm (0.75 of the
-    diameter); with one spacing, 23 mm (0.91). The spacing is only measured
-    when the width alone falls short.
+    The span is as seen from ``view_point``. The width is :func:`silhouette_width` plus
+    ``spacing_factor`` times the sample spacing (:func:`sample_spacing`): each sample stands for a
+    strip of the surface about that wide, so a bar only a few samples across (far away, or on a
+    coarse grid) is not mistaken for a line of points. Example: 6 pixel rows across a 25 mm bar (4
+    mm apart at 2 m) lie within 21 mm, and their 5th-95th percentiles within about 19 mm (0.75 of
+    the diameter); with one spacing, 23 mm (0.91). The spacing is only measured when the width
+    alone falls short.
     """
     if min_silhouette <= 0 or view_point is None:
         return True
@@ -549,7 +553,11 @@ def sphere_distances(points, normals, center, radius):
 
 
 def spread_isotropy(directions: np.ndarray) -> float:
-    """Ratio of the two largest eigenvalues of the covariance of unit vectors (1: a round cap, 0: an arc)."""
+    """
+    Return the ratio of the two largest eigenvalues of the covariance of unit vectors.
+
+    1: a round cap, 0: an arc.
+    """
     if len(directions) < 3:
         return 0.0
     w = np.linalg.eigvalsh(np.cov(directions.T))

@@ -36,7 +36,7 @@ class ExtractorParams:
     """
     Every threshold of the pipeline (lengths in metres, angles in degrees).
 
-    see docs/perception.md.
+    See docs/perception.md.
     """
 
     # ---- input
@@ -474,7 +474,11 @@ def read_param_file(path, node_name: str = NODE_NAME) -> dict:
 def load_params(
     path: str | Path | None = None, overrides: dict | None = None, sensor: str | None = None
 ) -> ExtractorParams:
-    """Defaults from config/primitive_extractor.yaml (or ``path``), then a sensor preset, then ``overrides``.
+    """
+    Load the extractor parameters.
+
+    Defaults from config/primitive_extractor.yaml (or ``path``), then a sensor preset, then
+    ``overrides``.
 
     The file must define every parameter (it is the source of the defaults);
     ``sensor`` names a ``config/sensor_<name>.yaml`` (:data:`SENSORS`).
@@ -491,7 +495,11 @@ SENSORS = ("simulator", "kinect_v1", "stereo")
 
 
 def sensor_preset(name: str) -> dict:
-    """The sensor-model parameters of ``config/sensor_<name>.yaml`` (names in :data:`SENSORS`)."""
+    """
+    Return the sensor-model parameters of ``config/sensor_<name>.yaml``.
+
+    Names in :data:`SENSORS`.
+    """
     if name not in SENSORS:
         raise ParameterError(f"unknown sensor {name!r} (known: {', '.join(SENSORS)})")
     return dict(read_param_file(config_path(f"sensor_{name}.yaml")))
@@ -508,7 +516,11 @@ class ParamSpec:
 
 
 def param_specs(params: ExtractorParams | None = None) -> list[ParamSpec]:
-    """One :class:`ParamSpec` per parameter, defaults from ``params`` (default: the config file)."""
+    """
+    Return one :class:`ParamSpec` per parameter.
+
+    Defaults from ``params`` (default: the config file).
+    """
     params = params if params is not None else load_params()
     out = []
     for f in fields(ExtractorParams):

@@ -94,7 +94,7 @@ def lzf_decompress(src: bytes, size: int) -> bytes:
     """
     Decompress LZF data (liblzf's format) to exactly ``size`` bytes.
 
-    raises PCDError if they are corrupt.
+    Raises PCDError if they are corrupt.
 
     A control byte below 32 starts a literal run of control + 1 bytes; above,
     its top 3 bits are a length (7 = one more length byte follows, added) and
@@ -177,7 +177,7 @@ def read_pcd(path, *, max_points: int = 50_000_000) -> PCDCloud:
     """
     Read a PCD file.
 
-    see the module docstring. Raises :class:`PCDError` (one line) for anything else.
+    See the module docstring. Raises :class:`PCDError` (one line) for anything else.
     """
     name = os.fspath(path)
     try:
@@ -345,9 +345,9 @@ _CODES = {"f": "F", "i": "I", "u": "U"}
 
 def lzf_store(data: bytes) -> bytes:
     """
-    Valid LZF data for ``data`` made of literal runs only (no compression.
+    Return valid LZF data for ``data`` made of literal runs only.
 
-    what :func:`write_pcd` uses).
+    No compression; what :func:`write_pcd` uses.
     """
     out = bytearray()
     for i in range(0, len(data), 32):
@@ -360,7 +360,10 @@ def lzf_store(data: bytes) -> bytes:
 def write_pcd(
     path, points: np.ndarray, data: str = "binary", viewpoint=(0, 0, 0, 1, 0, 0, 0)
 ) -> None:
-    """Write a structured array ((N,) or (H, W)) as a PCD v0.7 file (ascii, binary or binary_compressed).
+    """
+    Write a structured array ((N,) or (H, W)) as a PCD v0.7 file.
+
+    As ascii, binary or binary_compressed.
 
     binary_compressed is written with literal LZF runs only (readable by any
     PCD reader, not smaller): enough for tests and for re-saving a cloud.

@@ -82,7 +82,11 @@ def label_pixels(xyz: np.ndarray, primitives: list, params, origin=(0.0, 0.0, 0.
 
 
 def colour_image(points: np.ndarray) -> np.ndarray:
-    """(H, W, 3) uint8 colours of a PCD structured array (rgb packed as float or rgba as uint32), else grey."""
+    """
+    Return the (H, W, 3) uint8 colours of a PCD structured array, else grey.
+
+    The colours are read from rgb packed as float or rgba as uint32.
+    """
     names = points.dtype.names
     f = "rgb" if "rgb" in names else "rgba" if "rgba" in names else None
     if f is None:
@@ -191,7 +195,7 @@ def run(
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().split("\n")[0])
     ap.add_argument("clouds", nargs="*", default=list(CLOUDS), help="file names in test/data/real")
     ap.add_argument("--plot", metavar="DIR", help="write real_<name>.png pictures into DIR")
     ap.add_argument(

@@ -26,7 +26,7 @@ __all__ = ["depth_sigma"]
 
 
 def depth_sigma(params, ranges) -> np.ndarray:
-    """Expected depth error (m) at the given ranges (m) for the sensor model of ``params``."""
+    """Return the expected depth error (m) at ``ranges`` (m) for the sensor model of ``params``."""
     r2 = np.square(np.asarray(ranges, dtype=np.float64))
     noise = params.sensor_noise_base + params.sensor_noise_quadratic * r2
     step = params.sensor_quantization_quadratic * r2

@@ -97,7 +97,11 @@ class Scene:
         )
 
     def add_box(self, lo, hi, name: str, label: str = "box", faces: str = "-x+x-y+y-z+z") -> None:
-        """An axis-aligned box from corner ``lo`` to ``hi``; every face is a ground-truth plane."""
+        """
+        Add an axis-aligned box from corner ``lo`` to ``hi``.
+
+        Every face is a ground-truth plane.
+        """
         lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
         c = np.array([
             [
@@ -143,9 +147,9 @@ class Scene:
         caps: bool = True,
     ) -> None:
         """
-        A closed cylinder.
+        Add a closed cylinder.
 
-        the side is a ground-truth cylinder, each cap a ground-truth plane.
+        The side is a ground-truth cylinder, each cap a ground-truth plane.
         """
         center = np.asarray(center, dtype=np.float64)
         a = np.asarray(axis, dtype=np.float64)
@@ -199,7 +203,7 @@ class Scene:
         n_lat: int = 64,
         n_lon: int = 128,
     ) -> None:
-        """A UV sphere; one ground-truth sphere."""
+        """Add a UV sphere; one ground-truth sphere."""
         center = np.asarray(center, dtype=np.float64)
         theta = np.linspace(0, np.pi, n_lat + 1)[1:-1]
         phi = np.arange(n_lon) * 2 * np.pi / n_lon
@@ -349,7 +353,7 @@ def render(
 
 
 def _handle(scene: Scene, center, axis, radius, length, standoff_dir, standoff, name) -> None:
-    """A handle bar (ground-truth label 'handle') on two posts (label 'post')."""
+    """Add a handle bar (ground-truth label 'handle') on two posts (label 'post')."""
     center = np.asarray(center, dtype=np.float64)
     axis = np.asarray(axis, dtype=np.float64)
     sdir = np.asarray(standoff_dir, dtype=np.float64)
@@ -361,7 +365,10 @@ def _handle(scene: Scene, center, axis, radius, length, standoff_dir, standoff, 
 
 
 def kitchen_scene(seed: int = 0) -> Scene:
-    """A kitchen: floor, walls, a counter with doors and handle bars, wall cabinets, a ball, a pot, a bottle.
+    """
+    Build a kitchen scene.
+
+    Floor, walls, a counter with doors and handle bars, wall cabinets, a ball, a pot, a bottle.
 
     ``seed`` varies the handle sizes (radius 1-2 cm, length 10-40 cm), their
     orientation and placement, and the objects on the counter.
@@ -437,7 +444,10 @@ def kitchen_scene(seed: int = 0) -> Scene:
 
 
 def kitchen_camera(seed: int | None = None, width: int = 640, height: int = 480) -> Camera:
-    """A head camera 1.6 m in front of the base cabinets at 1.5 m height, looking at the counter.
+    """
+    Return a head camera 1.6 m in front of the base cabinets at 1.5 m height.
+
+    It looks at the counter.
 
     With a ``seed`` the eye and target are jittered by a few centimetres.
     """

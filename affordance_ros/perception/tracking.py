@@ -79,7 +79,7 @@ class PrimitiveTracker:
     def track_count(self) -> int:
         return len(self._tracks)
 
-    # -------------------------------------------------------------- pair costs (None = incompatible)
+    # ------------------------------------------------------------ pair costs (None = incompatible)
 
     def _plane_cost(self, old: Plane, new: Plane):
         cos = float(np.dot(old.normal, new.normal))
@@ -132,7 +132,11 @@ class PrimitiveTracker:
         return dist / self.position_tol + abs(old.radius - new.radius) / self.radius_tol
 
     def _plane_frame(self, plane: Plane):
-        """(origin, u, v, polygon in (u, v)) of a plane, once per plane (as core.primitives.to_plane_coords)."""
+        """
+        Return (origin, u, v, polygon in (u, v)) of a plane, computed once per plane.
+
+        They are computed as core.primitives.to_plane_coords does.
+        """
         key = ("frame", id(plane))
         f = self._centroids.get(key)
         if f is None or f[0] is not plane:
@@ -160,7 +164,7 @@ class PrimitiveTracker:
 
     _COSTS = {"plane": "_plane_cost", "cylinder": "_cylinder_cost", "sphere": "_sphere_cost"}
 
-    # -------------------------------------------------------------- update
+    # ------------------------------------------------------------ update
 
     def update(self, primitives: list) -> list:
         """Set ``id`` on each primitive of this frame (in place) and return them."""

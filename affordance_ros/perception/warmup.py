@@ -1,17 +1,16 @@
-"""Warm-up: one extraction on a synthetic cloud of a real cloud's size, so that the first real cloud is not the slow one.
+"""
+Warm-up: one extraction on a synthetic cloud of a real cloud's size.
 
-The first extraction in a process pays for loading and initializing Open3D's
-and scipy's native code (thread pools, KD-tree and DBSCAN paths, qhull, the
-Hungarian assignment of the tracker): about 0.7 s of coarse_grid on the first
-call measured on office1.pcd, and 0.4 s of tracking (importing
-scipy.optimize) on the kitchen bag's first view. It also pays for the memory:
-glibc serves arrays of a few MB with fresh mmap'ed pages (page faults on every
-first touch) until such an array has been freed once, which raises its mmap
-threshold; a warm-up on a small cloud leaves that threshold low. Nodes call
-:func:`warm_up` at start; it runs every stage (normals, plane RANSAC and
-refinement, clustering, cylinder and sphere fits, tracking) on a table with a
-wall behind it, a can and a ball, about 300,000 points as a 640 x 480 camera
-gives, with a separate extractor (no state of the node's extractor is touched).
+It is there so that the first real cloud is not the slow one. The first extraction in a process
+pays for loading and initializing Open3D's and scipy's native code (thread pools, KD-tree and
+DBSCAN paths, qhull, the Hungarian assignment of the tracker): about 0.7 s of coarse_grid on the
+first call measured on office1.pcd, and 0.4 s of tracking (importing scipy.optimize) on the kitchen
+bag's first view. It also pays for the memory: glibc serves arrays of a few MB with fresh mmap'ed
+pages (page faults on every first touch) until such an array has been freed once, which raises its
+mmap threshold; a warm-up on a small cloud leaves that threshold low. Nodes call :func:`warm_up` at
+start; it runs every stage (normals, plane RANSAC and refinement, clustering, cylinder and sphere
+fits, tracking) on a table with a wall behind it, a can and a ball, about 300,000 points as a
+640 x 480 camera gives, with a separate extractor (no state of the node's extractor is touched).
 """
 
 from __future__ import annotations
@@ -46,6 +45,10 @@ def warm_up_cloud() -> tuple[np.ndarray, np.ndarray]:
 
 
 def warm_up(params=None) -> None:
-    """Run the whole pipeline, tracking included, once on :func:`warm_up_cloud` (result discarded)."""
+    """
+    Run the whole pipeline, tracking included, once on :func:`warm_up_cloud`.
+
+    The result is discarded.
+    """
     points, origin = warm_up_cloud()
     PrimitiveExtractor(params, track=True).extract(points, sensor_origin=origin)

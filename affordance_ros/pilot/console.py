@@ -56,7 +56,11 @@ DIAGNOSTICS_SCHEMA = "diagnostic_msgs/msg/DiagnosticArray"
 
 @dataclass(frozen=True)
 class ValidateRequest:
-    """Ask the executor to validate this pose (-> geometry_msgs/PoseStamped on /affordances/<a>/validate)."""
+    """
+    Ask the executor to validate this pose.
+
+    It becomes a geometry_msgs/PoseStamped on /affordances/<a>/validate.
+    """
 
     affordance: str
     position: tuple  # (x, y, z) metres, world frame
@@ -69,7 +73,11 @@ class ValidateRequest:
 
 @dataclass(frozen=True)
 class Evidence:
-    """The pilot's statement a+ / a- with a certainty (-> an observation on /affordances/<a>/observation)."""
+    """
+    The pilot's statement a+ / a- with a certainty.
+
+    It becomes an observation on /affordances/<a>/observation.
+    """
 
     affordance: str
     observation: SelectiveObservation
@@ -119,7 +127,7 @@ class EvidenceLimits:
     max_eta: float = 1.0  # ... and <= max_eta
 
 
-# --- client messages ---------------------------------------------------------------------------------
+# --- client messages -----------------------------------------------------------------------------
 
 
 class _Bad(Exception):
@@ -287,14 +295,14 @@ def request_json(req: ValidateRequest) -> dict:
     }
 
 
-# --- who may connect -------------------------------------------------------------------------------
+# --- who may connect -----------------------------------------------------------------------------
 
 
 def is_loopback(host: str) -> bool:
     """
     Return True for localhost and loopback addresses.
 
-    every other host (0.0.0.0 included) needs a token.
+    Every other host (0.0.0.0 included) needs a token.
     """
     if host in ("localhost", "ip6-localhost"):
         return True
@@ -331,7 +339,11 @@ def load_token(token: str, token_file: str, host: str) -> str:
 
 
 def presented_token(path: str, headers=None) -> str | None:
-    """The token a client presents: ``?token=...`` in the URL, or ``Authorization: Bearer ...``."""
+    """
+    Return the token a client presents.
+
+    ``?token=...`` in the URL, or ``Authorization: Bearer ...``.
+    """
     query = urllib.parse.urlsplit(path).query
     values = urllib.parse.parse_qs(query).get("token")
     if values:
@@ -351,7 +363,7 @@ def token_ok(expected: str, presented: str | None) -> bool:
     return hmac.compare_digest(expected.encode("utf-8"), presented.encode("utf-8"))
 
 
-# --- graph -> Foxglove -----------------------------------------------------------------------------
+# --- graph -> Foxglove ---------------------------------------------------------------------------
 
 BELIEF_DTYPE = np.dtype([
     ("x", "<f4"),
@@ -374,7 +386,11 @@ XYZ_DTYPE = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4")])
 
 
 def belief_points(grid: BeliefGrid) -> np.ndarray:
-    """One packed point per pose (the first hand's position of a pose pair), Fig. 6 colours as uint8."""
+    """
+    Return one packed point per pose, Fig. 6 colours as uint8.
+
+    The point is the first hand's position of a pose pair.
+    """
     n = len(grid)
     out = np.empty(n, dtype=BELIEF_DTYPE)
     pos = grid.poses.positions[:, 0, :]
@@ -413,7 +429,11 @@ def _timestamp(stamp_ns: int):
 
 
 def packed_cloud(points: np.ndarray, frame_id: str, stamp_ns: int):
-    """A ``foxglove.PointCloud`` of a structured array (fields from its dtype, stride its itemsize)."""
+    """
+    Return a ``foxglove.PointCloud`` of a structured array.
+
+    Fields from its dtype, stride its itemsize.
+    """
     from foxglove.messages import Pose, PointCloud, Quaternion, Vector3
 
     return PointCloud(
@@ -582,7 +602,7 @@ def _identity_pose():
     )
 
 
-# --- status ----------------------------------------------------------------------------------------
+# --- status --------------------------------------------------------------------------------------
 
 
 def diagnostics_json(stamp_ns: int, statuses) -> dict:
@@ -613,7 +633,11 @@ def diagnostics_json(stamp_ns: int, statuses) -> dict:
 
 
 def primitive_uncertainty(grid: BeliefGrid) -> dict[int, float]:
-    """Per primitive id, the largest uncertainty m(X) of its poses (what the executor drives below a bound)."""
+    """
+    Return, per primitive id, the largest uncertainty m(X) of its poses.
+
+    This is what the executor drives below a bound.
+    """
     ids = np.asarray(grid.poses.primitive_ids, dtype=np.int64)
     if ids.size == 0:
         return {}

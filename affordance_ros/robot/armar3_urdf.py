@@ -88,7 +88,7 @@ class Armar3Geometry:
     shoulder_offset_y: float = 0.232
     head_mount_height: float = 0.118  # above the arms centre
 
-    # --- head (4 of the 7 DOF: neck pitch/roll/yaw + head tilt; eyes replaced by a depth camera) ---
+    # --- head (4 of 7 DOF: neck pitch/roll/yaw + head tilt; eyes replaced by a depth camera) ---
     neck_link_mass: float = 0.5
     head_mass: float = 3.0
     head_size: tuple = (0.18, 0.20, 0.20)
@@ -204,7 +204,12 @@ class _Urdf:
         ]
 
     def link(self, name, mass=0.0, com=(0, 0, 0), inertia=(0, 0, 0), shapes=(), material="body"):
-        """``shapes``: list of (kind, dims, xyz, rpy) with kind box (dims = size) or cylinder (dims = (r, length))."""
+        """
+        Add a link.
+
+        ``shapes``: list of (kind, dims, xyz, rpy) with kind box (dims = size) or cylinder
+        (dims = (r, length)).
+        """
         out = [f"  <link name={quoteattr(name)}>"]
         if mass > 0:
             ixx, iyy, izz = (max(v, 1e-7) for v in inertia)
@@ -269,9 +274,9 @@ class _Urdf:
 
     def frame(self, name, parent, xyz=(0, 0, 0), rpy=(0, 0, 0), mass=1e-3):
         """
-        A frame link on a fixed joint (camera, TCP).
+        Add a frame link on a fixed joint (camera, TCP).
 
-        a token mass keeps PyBullet from assuming 1 kg.
+        A token mass keeps PyBullet from assuming 1 kg.
         """
         self.link(name, mass, (0, 0, 0), (1e-7, 1e-7, 1e-7))
         self.joint(f"{name}_joint", "fixed", parent, name, xyz, rpy)
@@ -281,7 +286,11 @@ class _Urdf:
 
 
 def _rpy_from_columns(x, y, z):
-    """URDF roll-pitch-yaw (R = Rz(yaw) Ry(pitch) Rx(roll)) of the rotation with columns x, y, z."""
+    """
+    Return the URDF roll-pitch-yaw of the rotation with columns x, y, z.
+
+    R = Rz(yaw) Ry(pitch) Rx(roll).
+    """
     r = [[x[0], y[0], z[0]], [x[1], y[1], z[1]], [x[2], y[2], z[2]]]
     pitch = math.asin(max(-1.0, min(1.0, -r[2][0])))
     if abs(math.cos(pitch)) > 1e-9:
@@ -693,7 +702,7 @@ def write_urdf(path: Path | str = DEFAULT_URDF_PATH, g: Armar3Geometry | None = 
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--output", default=str(DEFAULT_URDF_PATH))
     ap.add_argument("--check", action="store_true", help="only compare with the existing file")
     args = ap.parse_args(argv)

@@ -1,4 +1,4 @@
-"""
+r"""
 Build the reach map (capability map) of an arm by inverse kinematics: see affordances/reach_map.py.
 
 Every cell (height z, approach elevation e, roll r) is one TCP pose; it is 1
@@ -7,7 +7,7 @@ obstacles) from which the arm's IK reaches it within the planner's
 tolerances, else 0. The robot model is the same one the validation executor
 plans with, so the map is a summary of the executor's own reachability test.
 
-    python -m affordance_ros.robot.capability --robot armar3 --arm right \\
+    python -m affordance_ros.robot.capability --robot armar3 --arm right \
         --output config/reach_armar3_right.npz          # about 10 min on 2 cores
 """
 
@@ -73,7 +73,7 @@ def build(
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="capability", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="capability", description=__doc__.strip().split("\n\n")[0])
     p.add_argument("--robot", default="armar3")
     p.add_argument("--arm", default="right")
     p.add_argument("--output", required=True)

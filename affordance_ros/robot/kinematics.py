@@ -59,12 +59,20 @@ def yaw_pose(x: float, y: float, yaw: float, z: float = 0.0) -> np.ndarray:
 
 
 def quat_to_matrix(q_xyzw) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (x, y, z, w) (:func:`affordance_ros.core.quaternion.to_matrix`)."""
+    """
+    Return the rotation matrix of a unit quaternion (x, y, z, w).
+
+    Computed with :func:`affordance_ros.core.quaternion.to_matrix`.
+    """
     return quat.to_matrix(np.asarray(q_xyzw, dtype=np.float64).reshape(4))
 
 
 def matrix_to_quat(R) -> np.ndarray:
-    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix (:func:`affordance_ros.core.quaternion.from_matrix`)."""
+    """
+    Return the unit quaternion (x, y, z, w), w >= 0, of a rotation matrix.
+
+    Computed with :func:`affordance_ros.core.quaternion.from_matrix`.
+    """
     q = quat.from_matrix(np.asarray(R, dtype=np.float64)[:3, :3])
     return q / np.linalg.norm(q)
 
@@ -125,6 +133,7 @@ class Kinematics:
     base_pose:
         world_T_root of the URDF root link (identity for ARMAR-III, whose
         planar base joints are part of the model).
+
     """
 
     def __init__(

@@ -32,7 +32,11 @@ from .trajectory import TrajectoryPoint
 
 @dataclass(frozen=True)
 class Foot:
-    """A sole's outline: ``length`` (along the sole's x) by ``width``, centred at ``offset`` in the sole frame."""
+    """
+    A sole's outline: ``length`` (along the sole's x) by ``width``.
+
+    It is centred at ``offset`` in the sole frame.
+    """
 
     length: float = 0.23
     width: float = 0.126
@@ -48,7 +52,11 @@ class Foot:
         )
 
     def corners(self, T_sole: np.ndarray) -> np.ndarray:
-        """(4, 2) floor projection of the outline, counter-clockwise, for a sole at world pose ``T_sole``."""
+        """
+        Return the (4, 2) floor projection of the outline, counter-clockwise.
+
+        For a sole at world pose ``T_sole``.
+        """
         hx, hy = self.length / 2, self.width / 2
         ox, oy = self.offset
         local = np.array(
@@ -89,7 +97,11 @@ def convex_margin(points_xy, polygon_xy) -> np.ndarray:
 
 
 def polygons_overlap(a_xy, b_xy, clearance: float = 0.0) -> bool:
-    """Whether two convex polygons come closer than ``clearance`` (separating-axis test on the grown gap)."""
+    """
+    Return whether two convex polygons come closer than ``clearance``.
+
+    A separating-axis test on the grown gap.
+    """
     A, B = np.asarray(a_xy, dtype=float), np.asarray(b_xy, dtype=float)
     for P in (A, B):
         e = np.roll(P, -1, axis=0) - P
@@ -105,13 +117,21 @@ def polygons_overlap(a_xy, b_xy, clearance: float = 0.0) -> bool:
 
 
 def centre_of_mass(kin: Kinematics, q) -> np.ndarray:
-    """World position of the whole-body centre of mass at configuration ``q`` (Pinocchio, URDF masses)."""
+    """
+    Return the world position of the whole-body centre of mass at configuration ``q``.
+
+    Computed by Pinocchio from the URDF masses.
+    """
     c = pin.centerOfMass(kin.model, kin.data, kin.q_vector(q))
     return (kin.base_pose @ np.r_[c, 1.0])[:3]
 
 
 def com_margin(kin: Kinematics, q, stance_sole: str, foot: Foot) -> float:
-    """Signed distance (m) of the centre of mass's floor projection to the standing foot's outline (+ inside)."""
+    """
+    Return the signed distance (m) of the centre of mass's floor projection to the foot's outline.
+
+    The foot is the standing foot; the distance is positive inside.
+    """
     c = centre_of_mass(kin, q)
     return float(convex_margin(c[None, :2], foot.corners(kin.fk(stance_sole, q)))[0])
 
@@ -136,7 +156,8 @@ def flat_press(
     lift_fraction: float = 0.5,
     **ik,
 ):
-    """Lift the sole forwards and up, over ``press_point``, flat, then ``depth`` straight down past it.
+    """
+    Lift the sole forwards and up over ``press_point``, flat, then ``depth`` straight down past it.
 
     The lift covers ``lift_fraction`` of the horizontal way while rising to
     ``clearance`` above the press point (a fixed pelvis cannot lift a flat
@@ -179,7 +200,11 @@ def reaches(
     position_tolerance: float = 0.005,
     rotation_tolerance: float = 0.05,
 ) -> bool:
-    """Quick test: a flat sole reaches every point from ``q_seed`` (the press's key poses, before the path)."""
+    """
+    Test quickly whether a flat sole reaches every point from ``q_seed``.
+
+    The points are the press's key poses (before the path).
+    """
     q = dict(q_seed)
     for p in points:
         r = kin.solve_ik(

@@ -213,7 +213,11 @@ class ReachPlanner:
         q0=None,
         max_candidates: int | None = None,
     ) -> BasePlacement | None:
-        """First candidate base pose from which the arm reaches ``target`` (or the best failure)."""
+        """
+        Return the first candidate base pose from which the arm reaches ``target``.
+
+        Or the best failure.
+        """
         best: BasePlacement | None = None
         cands = self.candidates(target, arm, check_obstacles)
         for x, y, yaw, s in cands[:max_candidates]:
@@ -229,11 +233,11 @@ class ReachPlanner:
         self, center, axis, normal, arm: str = "right", low_height: float | None = None
     ) -> ReachResult:
         """
-        Can the arm power-grasp a bar (either hand orientation) from a collision-free base pose?
+        Check whether the arm can power-grasp a bar from a collision-free base pose.
 
-        Failure reasons: ``too_deep`` when the bar would be reachable if the
-        furniture did not keep the base away, else ``too_low`` / ``too_high``
-        (below / above the hip joints, ``low_height``).
+        Either hand orientation.  Failure reasons: ``too_deep`` when the bar would be reachable if
+        the furniture did not keep the base away, else ``too_low`` / ``too_high`` (below / above
+        the hip joints, ``low_height``).
         """
         poses = bar_grasp_poses(center, axis, normal)
         attempts = 0

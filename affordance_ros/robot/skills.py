@@ -60,7 +60,11 @@ def cartesian_path(
     rotation_tolerance: float = 0.05,
     **ik,
 ) -> tuple[list[str], list[TrajectoryPoint], bool]:
-    """A straight line of ``frame`` from its pose at ``q_start`` to ``goal``, solved by IK waypoint by waypoint."""
+    """
+    Plan a straight line of ``frame`` from its pose at ``q_start`` to ``goal``.
+
+    Solved by IK waypoint by waypoint.
+    """
     q = dict(q_start)
     T0 = kin.fk(frame, q)
     pts, ok = [], True
@@ -115,7 +119,11 @@ def tcp_error(
 def concat(
     segments: Sequence[tuple[list[str], list[TrajectoryPoint], bool]],
 ) -> tuple[list[str], list[TrajectoryPoint], bool]:
-    """Join segments over the same joints into one trajectory (times shifted to follow each other)."""
+    """
+    Join segments over the same joints into one trajectory.
+
+    The times are shifted so that the segments follow each other.
+    """
     names = list(segments[0][0])
     pts: list[TrajectoryPoint] = []
     ok = True
@@ -143,15 +151,15 @@ def foot_press(
     press_duration: float = 2.0,
     direction: Sequence[float] = (0.0, 0.0, -1.0),
 ) -> tuple[list[str], list[TrajectoryPoint], bool]:
-    """Lift the sole (forwards and up), bring it flat above ``press_point`` and push it along ``direction``.
+    """
+    Lift the sole, bring it flat above ``press_point`` and push it along ``direction``.
 
-    The sole first rises to ``clearance`` above the press point while
-    covering half the horizontal way (a fixed pelvis cannot lift a flat foot
-    straight up very far), then moves over the point, then presses to
-    ``depth`` metres past it along ``direction`` (unit vector, default
-    straight down). A fixed surface stops the foot at the surface, a loose
-    board tips or slides and lets it go further: the measured sole height
-    (FK of the joint states) tells them apart.
+    The lift is forwards and up.  The sole first rises to ``clearance`` above the press point while
+    covering half the horizontal way (a fixed pelvis cannot lift a flat foot straight up very far),
+    then moves over the point, then presses to ``depth`` metres past it along ``direction`` (unit
+    vector, default straight down). A fixed surface stops the foot at the surface, a loose board
+    tips or slides and lets it go further: the measured sole height (FK of the joint states) tells
+    them apart.
     """
     q = dict(q_start)
     T0 = kin.fk(sole, q)

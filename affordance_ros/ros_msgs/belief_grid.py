@@ -161,7 +161,11 @@ def msg_to_grid(msg, *, max_points: int = DEFAULT_MAX_POINTS) -> GridMessage:
 
 
 def observations_to_msg(observations, *, frame_id: str = "world", stamp=None):
-    """A PointCloud2 of selective observations (msg_defs/observation.yaml), with sigma fields."""
+    """
+    Build a PointCloud2 of selective observations, with sigma fields.
+
+    Its layout is msg_defs/observation.yaml.
+    """
     obs = list(observations)
     if not obs:
         raise GridMessageError("no observations to send")
@@ -279,9 +283,12 @@ def _canonical_layout(bimanual: bool, with_primitive: bool = True):
 
 
 def _canonical_observations(msg, bimanual: bool, max_points: int):
-    """The rows of a message in exactly the layout observations_to_msg writes (or wrote before the
-    primitive_id field), read without the general checks (which cost more than the fusion of one
-    observation); None for any other layout."""
+    """
+    Return the rows of a message in exactly the layout observations_to_msg writes, else None.
+
+    That layout, or the one it wrote before the primitive_id field; None for any other layout. The
+    rows are read without the general checks (which cost more than the fusion of one observation).
+    """
     got = tuple((f.name, f.offset, f.datatype, f.count) for f in msg.fields)
     for with_primitive in (True, False):
         signature, dtype = _canonical_layout(bimanual, with_primitive)

@@ -1,7 +1,8 @@
-"""The driver interface of msg_defs/bridge.yaml (topics, types, QoS, cloud layout) and its message builders.
+"""
+The driver interface of msg_defs/bridge.yaml and its message builders.
 
-Read by the ``pybullet_bridge`` node and by tests; a real robot's driver
-offers the same interface.
+The interface covers topics, types, QoS and the cloud layout. Read by the ``pybullet_bridge`` node
+and by tests; a real robot's driver offers the same interface.
 """
 
 from __future__ import annotations
@@ -20,7 +21,11 @@ def interface() -> dict:
 
 
 def topic(key: str) -> str:
-    """The (relative) name of the driver's topic ``key`` (a publisher or subscription of bridge.yaml)."""
+    """
+    Return the (relative) name of the driver's topic ``key``.
+
+    ``key`` is a publisher or subscription of bridge.yaml.
+    """
     spec = interface()
     entry = spec["publishers"].get(key) or spec["subscriptions"].get(key)
     if entry is None:
@@ -48,7 +53,11 @@ def topics_help() -> list[str]:
 
 
 def qos_profile(name: str):
-    """The QoSProfile named by msg_defs/bridge.yaml (the profiles themselves are msg_defs/graph.yaml's)."""
+    """
+    Return the QoSProfile named by msg_defs/bridge.yaml.
+
+    The profiles themselves are msg_defs/graph.yaml's.
+    """
     from . import graph
 
     return graph.qos(name)

@@ -1,4 +1,7 @@
-"""A reader of serialized sensor_msgs/PointCloud2 (CDR, as DDS carries it) without building the rclpy message.
+"""
+A reader of serialized sensor_msgs/PointCloud2 (CDR, as DDS carries it).
+
+It does not build the rclpy message.
 
 Why: ``evidence_fusion`` takes thousands of one-observation messages per
 second. rclpy turns each into a Python PointCloud2 (a PointField object per
@@ -104,13 +107,17 @@ class _Reader:
         return self.buf[start:start + n]
 
 
-#: The middle of recently read messages (height .. row_step), parsed: (alignment, bytes, parsed values).
+#: The middle of recently read messages (height .. row_step), parsed: (alignment, bytes, parsed
+#: values).
 _BLOCKS: list = []
 _MAX_BLOCKS = 8
 
 
 def read_pointcloud2(raw) -> RawCloud:
-    """The fields of a serialized sensor_msgs/PointCloud2 (``bytes`` from a ``raw=True`` subscription).
+    """
+    Read the fields of a serialized sensor_msgs/PointCloud2.
+
+    ``raw`` is the ``bytes`` from a ``raw=True`` subscription.
 
     The part between the frame id and the data (height, width, the field
     list, is_bigendian, point_step, row_step) is the same in every message of

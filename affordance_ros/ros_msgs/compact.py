@@ -1,10 +1,11 @@
-"""Compact belief grids (layout version 2, ``msg_defs/compact_grid.yaml``) <-> sensor_msgs/PointCloud2.
+"""
+Compact belief grids <-> sensor_msgs/PointCloud2.
 
-The scene's pose grid travels once (latched), each affordance's grid is a
-list of runs over it, masses are two float32 per row and updates carry only
-changed rows. :class:`SceneGrids` assembles belief grids from these pieces;
-:class:`BeliefTracker` keeps one affordance's grid current from the latched
-full masses and the update stream. No rclpy import at module level.
+The layout is version 2, ``msg_defs/compact_grid.yaml``. The scene's pose grid travels once
+(latched), each affordance's grid is a list of runs over it, masses are two float32 per row and
+updates carry only changed rows. :class:`SceneGrids` assembles belief grids from these pieces;
+:class:`BeliefTracker` keeps one affordance's grid current from the latched full masses and the
+update stream. No rclpy import at module level.
 """
 
 from __future__ import annotations
@@ -190,7 +191,11 @@ def scene_id(pose_msg_data: bytes, pairs_data: bytes) -> int:
 
 
 def scene_messages(poses: PoseGrid, pairs, *, frame_id="world", stamp=None):
-    """(pose grid message, pairs message, scene id) of a scene's unimanual pose grid and pose pairs."""
+    """
+    Build the messages of a scene's unimanual pose grid and pose pairs.
+
+    Return (pose grid message, pairs message, scene id).
+    """
     if poses.n_effectors != 1:
         raise GridMessageError("the scene pose grid is unimanual (pairs index into it)")
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
@@ -217,7 +222,7 @@ def scene_messages(poses: PoseGrid, pairs, *, frame_id="world", stamp=None):
 
 
 def runs(index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(starts, counts) of the maximal runs of consecutive values in ``index``."""
+    """Return (starts, counts) of the maximal runs of consecutive values in ``index``."""
     idx = np.asarray(index, dtype=np.int64).reshape(-1)
     if idx.size == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
@@ -238,7 +243,11 @@ def expand_runs(starts, counts) -> np.ndarray:
 
 
 def pair_rows(scene_index: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-    """Rows of ``pairs`` holding each (first, second) pose pair of a bimanual grid (GridMessageError if absent)."""
+    """
+    Return the rows of ``pairs`` holding each (first, second) pose pair of a bimanual grid.
+
+    Raise GridMessageError if a pair is absent.
+    """
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     idx = np.asarray(scene_index, dtype=np.int64).reshape(-1, 2)
     if len(idx) == 0:
@@ -260,7 +269,11 @@ def pair_rows(scene_index: np.ndarray, pairs: np.ndarray) -> np.ndarray:
 def layout_msg(
     scene_index, *, bimanual: bool, pairs=None, scene: int, frame_id="world", stamp=None
 ):
-    """The runs of one affordance's grid over the pose grid (unimanual) or the pairs (bimanual)."""
+    """
+    Build the message of the runs of one affordance's grid.
+
+    The runs are over the pose grid (unimanual) or the pairs (bimanual).
+    """
     rows = (
         pair_rows(scene_index, pairs)
         if bimanual
@@ -489,7 +502,10 @@ class SceneGrids:
 
 
 class BeliefTracker:
-    """One affordance's masses kept current from full (latched) grids and updates, in any arrival order.
+    """
+    One affordance's masses kept current from full (latched) grids and updates.
+
+    Full grids and updates may arrive in any order.
 
     Full grids and updates carry a state number ``seq``; an update goes from
     state ``base`` to ``seq``. A full grid newer than the current state is
@@ -535,7 +551,8 @@ class BeliefTracker:
         while self.seq in self.pending and self.belief is not None:
             seq, rows, b, d, scene = self.pending.pop(self.seq)
             if scene != self.scene or (rows.size and rows.max() >= len(self.belief)):
-                continue  # cannot belong to this grid (a publisher bug); the next full grid repairs it
+                # Cannot belong to this grid (a publisher bug); the next full grid repairs it.
+                continue
             self.belief[rows] = b
             self.disbelief[rows] = d
             self.seq = seq

@@ -85,7 +85,8 @@ _NUMPY_TO_DATATYPE = {dt.newbyteorder("=").str[1:]: code for code, dt in DATATYP
 
 #: Default upper bound on the number of points of a cloud (about 7 full HD frames' worth of VGA).
 DEFAULT_MAX_POINTS = 2_000_000
-#: Points per block in :func:`pack_points` (16384 records of 60 bytes, about 1 MB: fits in L2 cache).
+#: Points per block in :func:`pack_points` (16384 records of 60 bytes, about 1 MB: fits in L2
+#: cache).
 PACK_CHUNK = 16384
 
 
@@ -112,7 +113,11 @@ class FieldSpec:
 
 
 def datatype_code(datatype) -> int:
-    """PointField datatype constant of ``datatype`` (a constant, a name or a numpy dtype)."""
+    """
+    Return the PointField datatype constant of ``datatype``.
+
+    ``datatype`` is a constant, a name or a numpy dtype.
+    """
     if isinstance(datatype, (bool, np.bool_)):
         raise PointCloudError(f"invalid datatype {datatype!r}")
     if isinstance(datatype, (int, np.integer)):
@@ -132,7 +137,11 @@ def datatype_code(datatype) -> int:
 
 
 def packed_fields(fields: Iterable) -> list[FieldSpec]:
-    """FieldSpecs of ``(name, datatype[, count])`` tuples packed in order (the produced layout)."""
+    """
+    Return the FieldSpecs of ``(name, datatype[, count])`` tuples packed in order.
+
+    They are the produced layout.
+    """
     specs: list[FieldSpec] = []
     offset = 0
     seen: set[str] = set()
@@ -202,7 +211,8 @@ def _fill_header(msg, header, frame_id, stamp) -> None:
 def pack_points(
     columns: Mapping[str, object], specs: Sequence[FieldSpec], n: int, *, chunk: int | None = None
 ) -> _array.array:
-    """The ``n`` packed point records of ``specs`` as an ``array.array('B')`` (``PointCloud2.data``).
+    """
+    Pack the ``n`` point records of ``specs`` into an ``array.array('B')`` (``PointCloud2.data``).
 
     ``columns`` maps every field name of ``specs`` to its values: anything
     that reshapes to ``(n, count)`` in C order ((n,) for a scalar field, a
@@ -353,12 +363,13 @@ def create_xyz_cloud(
     stamp=None,
     datatype="float32",
 ):
-    """A PointCloud2 with fields x, y, z (float32 by default) then any ``extra`` per-point fields.
+    """
+    Create a PointCloud2 with fields x, y, z, then any ``extra`` per-point fields.
 
-    ``points`` is (N, 3) or organized (H, W, 3); NaN marks an invalid point.
-    ``extra`` maps a field name to an array of shape (N,) / (H, W) (or with a
-    trailing count axis); ``extra_fields`` optionally gives their
-    (name, datatype, count) descriptions, otherwise the arrays' own types are used.
+    The fields x, y, z are float32 by default. ``points`` is (N, 3) or organized (H, W, 3); NaN
+    marks an invalid point. ``extra`` maps a field name to an array of shape (N,) / (H, W) (or with
+    a trailing count axis); ``extra_fields`` optionally gives their (name, datatype, count)
+    descriptions, otherwise the arrays' own types are used.
     """
     pts = np.asarray(points)
     if pts.ndim not in (2, 3) or pts.shape[-1] != 3:

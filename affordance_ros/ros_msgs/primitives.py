@@ -281,7 +281,11 @@ def _color(rgba):
 
 
 def primitive_to_marker(prim, header=None, layout: PrimitiveLayout | None = None):
-    """One visualization_msgs/Marker for one primitive (raises PrimitiveMessageError if not encodable)."""
+    """
+    Return one visualization_msgs/Marker for one primitive.
+
+    Raises PrimitiveMessageError if it is not encodable.
+    """
     from geometry_msgs.msg import Point
     from visualization_msgs.msg import Marker
 
@@ -391,7 +395,11 @@ def primitives_to_marker_array(primitives, header=None, layout: PrimitiveLayout 
 
 
 def marker_to_primitive(marker, layout: PrimitiveLayout | None = None):
-    """The primitive of one marker (raises PrimitiveMessageError if it does not follow the layout)."""
+    """
+    Return the primitive of one marker.
+
+    Raises PrimitiveMessageError if the marker does not follow the layout.
+    """
     layout = layout or default_layout()
     kl = layout.by_ns.get(marker.ns)
     if kl is None:
@@ -462,7 +470,11 @@ def _convert(raw, typ: str, where: str):
 
 
 def marker_array_to_primitives(msg, layout: PrimitiveLayout | None = None) -> list:
-    """All primitives of a MarkerArray, in message order (DELETE / DELETEALL markers are skipped)."""
+    """
+    Return all primitives of a MarkerArray, in message order.
+
+    DELETE / DELETEALL markers are skipped.
+    """
     from visualization_msgs.msg import Marker
 
     layout = layout or default_layout()

@@ -1,10 +1,14 @@
-"""ROS-free simulation: the kitchen and stepping scenes in PyBullet, driving the robot models of
-:mod:`affordance_ros.robot` (which never imports this package).
+"""
+ROS-free simulation: the kitchen and stepping scenes in PyBullet.
+
+The scenes drive the robot models of :mod:`affordance_ros.robot` (which never imports this
+package).
 
 Modules
 -------
 * :mod:`.scenes` -- procedural kitchen / stepping scenes and their PyBullet construction.
-* :mod:`.ground_truth`, :mod:`.truth` -- ground-truth primitives and affordances, serialization, distances.
+* :mod:`.ground_truth`, :mod:`.truth` -- ground-truth primitives and affordances, serialization,
+  distances.
 * :mod:`.camera` -- depth camera rendering to an organized world-frame point cloud.
 * :mod:`.world` -- :class:`SimWorld`, the simulation the ``pybullet_bridge`` node wraps.
 

@@ -48,7 +48,11 @@ def _params(scene) -> dict:
 
 
 def compute_affordance_truth(scene, planner=None) -> list:
-    """AffordanceTruth list for a :class:`~affordance_ros.sim.scenes.BuiltScene` (its initial state)."""
+    """
+    Return the list of AffordanceTruth of a :class:`~affordance_ros.sim.scenes.BuiltScene`.
+
+    For the scene's initial state.
+    """
     params = _params(scene)
     prims = scene.initial_primitives
     out: list[AffordanceTruth] = []

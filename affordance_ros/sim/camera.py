@@ -120,7 +120,7 @@ _GL_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0])
 
 
 def view_matrix(world_T_optical: np.ndarray) -> list[float]:
-    """PyBullet (column-major, OpenGL) view matrix of an optical-frame pose."""
+    """Return the PyBullet (column-major, OpenGL) view matrix of an optical-frame pose."""
     T = np.asarray(world_T_optical, dtype=float)
     R_gl = T[:3, :3] @ _GL_FROM_OPTICAL
     V = np.eye(4)
@@ -143,7 +143,7 @@ def projection_matrix(
     sample_offset: float = TINY_RENDERER_SAMPLE_OFFSET,
 ) -> list[float]:
     """
-    OpenGL projection (column-major) whose samples reproduce the pinhole model of ``intr``.
+    Build the column-major OpenGL projection whose samples reproduce the pinhole model of ``intr``.
 
     Image column i / row j (row 0 at the top) is sampled by the renderer at
     NDC ``x = 2 (i + s) / W - 1`` and ``y = 1 - 2 (j + 1 - s) / H`` for the
@@ -166,7 +166,7 @@ def projection_matrix(
 def depth_buffer_to_metric(
     buffer: np.ndarray, near: float, far: float, no_hit: float = 1.0 - 1e-6
 ) -> np.ndarray:
-    """OpenGL depth buffer values in [0, 1] to metric depth (float32); no hit -> NaN."""
+    """Convert OpenGL depth buffer values in [0, 1] to metric depth (float32); no hit -> NaN."""
     d = np.asarray(buffer, dtype=np.float64)
     z = far * near / (far - (far - near) * d)
     z[~(d < no_hit)] = np.nan

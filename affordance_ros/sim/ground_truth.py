@@ -146,7 +146,7 @@ class GroundTruth:
 
 
 def _plain(x):
-    """numpy -> python, recursively, for JSON / YAML."""
+    """Convert numpy -> python, recursively, for JSON / YAML."""
     if isinstance(x, dict):
         return {str(k): _plain(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
@@ -317,7 +317,11 @@ def distance_to_primitives(
 
 
 def plane_from_face(pid: int, center, normal, u_half, v_half) -> Plane:
-    """Rectangular Plane with outward ``normal`` and half-extent vectors ``u_half``, ``v_half`` (world)."""
+    """
+    Return a rectangular Plane with outward ``normal``, half-extent vectors ``u_half``, ``v_half``.
+
+    The vectors are in the world frame.
+    """
     c = np.asarray(center, float)
     n = np.asarray(normal, float)
     n = n / np.linalg.norm(n)

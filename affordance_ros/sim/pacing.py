@@ -20,7 +20,8 @@ from __future__ import annotations
 import time
 from typing import Callable
 
-#: Wall-clock seconds the simulation may run faster than real_time_factor to catch up after a stall.
+#: Wall-clock seconds the simulation may run faster than real_time_factor to catch up after a
+#: stall.
 CATCH_UP = 0.1
 
 
@@ -38,13 +39,21 @@ class ControlSchedule:
         self.next_camera = 0.0
 
     def steps(self, tick: int) -> int:
-        """Physics steps between control tick ``tick - 1`` and ``tick`` (their running sum is round(tick * ratio))."""
+        """
+        Return the physics steps between control tick ``tick - 1`` and ``tick``.
+
+        Their running sum is round(tick * ratio).
+        """
         if tick <= 0:
             return 0
         return round(tick * self.ratio) - round((tick - 1) * self.ratio)
 
     def camera_due(self, t: float) -> bool:
-        """Whether the camera renders in the tick at simulated time ``t`` (at most once per tick)."""
+        """
+        Tell whether the camera renders in the tick at simulated time ``t``.
+
+        At most once per tick.
+        """
         if self.camera_period is None or t + 1e-9 < self.next_camera:
             return False
         while self.next_camera <= t + 1e-9:

@@ -155,8 +155,10 @@ def bar_handle(
     stem_radius: float,
     color=STEEL,
 ) -> list[Shape]:
-    """A bar handle in front of a panel whose front surface is the plane x = center[0] - standoff.
+    """
+    Build a bar handle in front of a panel.
 
+    The panel's front surface is the plane x = center[0] - standoff.
     ``axis`` is "y" (horizontal bar) or "z" (vertical bar); two stems
     connect the bar to the panel.
     """
@@ -742,7 +744,7 @@ def load_scene_params(name_or_path: str, overrides: Mapping | None = None) -> di
 def generate_scene(
     name_or_path: str = "kitchen", seed: int | None = None, overrides: Mapping | None = None
 ) -> SceneSpec:
-    """SceneSpec from ``config/scene_<name>.yaml``; ``seed`` None = the config's seed."""
+    """Return the SceneSpec of ``config/scene_<name>.yaml``; ``seed`` None = the config's seed."""
     params = load_scene_params(name_or_path, overrides)
     kind = params.get("type", params.get("name"))
     if kind not in GENERATORS:
@@ -1064,7 +1066,11 @@ class BuiltScene:
         return out
 
     def primitives(self) -> list[PrimitiveTruth]:
-        """True primitives in the CURRENT state (moved drawers, opened doors, tipped boards)."""
+        """
+        Return the true primitives in the CURRENT state.
+
+        For example with drawers moved, doors opened or boards tipped.
+        """
         poses: dict[tuple[str, str], np.ndarray] = {}
         out = []
         for t in self._templates:
@@ -1102,7 +1108,11 @@ class BuiltScene:
         return next(t for t in self._templates if t.id == pid)
 
     def obstacles(self, max_height: float, initial: bool = False) -> list[Footprint]:
-        """Floor footprints (oriented rectangles) of every box part that starts below ``max_height``."""
+        """
+        Return the floor footprints of every box part that starts below ``max_height``.
+
+        The footprints are oriented rectangles.
+        """
         out = []
         for obj, part in self._parts():
             if obj.category in ("floor",):

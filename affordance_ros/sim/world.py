@@ -48,7 +48,11 @@ class JointInfo:
 
 
 class _Trajectory:
-    """Piecewise-linear interpolation through points, starting at the setpoints of the moment it begins."""
+    """
+    Piecewise-linear interpolation through points.
+
+    It starts at the setpoints of the moment it begins.
+    """
 
     def __init__(
         self, idx: np.ndarray, start: np.ndarray, times: np.ndarray, values: np.ndarray, t0: float
@@ -106,6 +110,7 @@ class SimWorld:
     physics_rate: physics steps per simulated second.
     camera: :class:`CameraConfig` or a dict of its fields.
     robot_start: (x, y, yaw) overriding the scene's start pose for this robot.
+
     """
 
     def __init__(
@@ -258,7 +263,11 @@ class SimWorld:
             self._bforce = [self.joints[j].max_force for j in self.base_joints]
 
     def _resolve_frames(self) -> dict[str, tuple[int, np.ndarray]]:
-        """Extra frames -> (PyBullet link index, link_T_frame), following frames defined on frames."""
+        """
+        Map extra frames -> (PyBullet link index, link_T_frame).
+
+        Following frames defined on frames.
+        """
         out: dict[str, tuple[int, np.ndarray]] = {}
         pending = dict(self.spec.frames)
         for _ in range(len(pending) + 1):
@@ -305,7 +314,11 @@ class SimWorld:
         self._good_state = (self.p.saveState(physicsClientId=self.client), self._py_state())
 
     def reset(self) -> None:
-        """Back to the state right after construction (robot at home and start pose, scene untouched, time 0)."""
+        """
+        Go back to the state right after construction.
+
+        Robot at home and start pose, scene untouched, time 0.
+        """
         self.p.restoreState(self._init_state, physicsClientId=self.client)
         self._restore_py(self._init_py)
         self._save_good()
@@ -361,7 +374,11 @@ class SimWorld:
         return idx, vals
 
     def _preempt(self, idx) -> None:
-        """Running trajectories stop controlling the joints ``idx`` (other joints carry on)."""
+        """
+        Make running trajectories stop controlling the joints ``idx``.
+
+        Other joints carry on.
+        """
         take = set(int(i) for i in idx)
         keep = []
         for tr in self._trajs:
@@ -696,7 +713,11 @@ class SimWorld:
         self.step(int(round(max(0.0, float(seconds)) * self.physics_rate)))
 
     def run_until_idle(self, timeout: float = 10.0, settle: float = 0.2) -> bool:
-        """Step until the trajectory is done, setpoints reached their targets and the base goal is reached."""
+        """
+        Step until the trajectory is done and the robot is idle.
+
+        Idle: the setpoints reached their targets and the base goal is reached.
+        """
         end = self.time + timeout
         while self.time < end:
             if (
@@ -828,7 +849,11 @@ class SimWorld:
         return self.close_hand(hand, 0.0)
 
     def hand_closure(self, hand: str) -> float:
-        """Mean measured joint position of the hand as a fraction of its range (0 open, 1 closed)."""
+        """
+        Return the mean measured joint position of the hand as a fraction of its range.
+
+        0 open, 1 closed.
+        """
         js = self.hand_joints(hand)
         q = self.joint_states().as_dict()
         return float(
@@ -839,7 +864,11 @@ class SimWorld:
         )
 
     def hand_deficit(self, hand: str) -> float:
-        """Mean shortfall of the hand joints behind their commanded targets, as a fraction of their range."""
+        """
+        Return the mean shortfall of the hand joints behind their commanded targets.
+
+        As a fraction of their range.
+        """
         js = self.hand_joints(hand)
         q = self.joint_states().as_dict()
         tg = self.joint_targets()
@@ -861,7 +890,11 @@ class SimWorld:
     # ------------------------------------------------------------ ground truth
 
     def ground_truth(self) -> GroundTruth:
-        """Primitives in the current state + affordance truth (computed once, for the initial scene)."""
+        """
+        Return the primitives in the current state + affordance truth.
+
+        The affordance truth is computed once, for the initial scene.
+        """
         if self._affordances is None:
             self._affordances = compute_affordance_truth(self.scene)
         return GroundTruth(

@@ -72,7 +72,11 @@ class Config:
 
 @dataclass
 class Domain:
-    """A 2D domain: a chart (coordinates in [-extent, extent]^2) and how chart points become poses."""
+    """
+    A 2D domain: a chart and how chart points become poses.
+
+    Chart coordinates are in [-extent, extent]^2.
+    """
 
     name: str
     extent: float
@@ -227,7 +231,11 @@ def plot_fig9(path: Path, results: dict, cfg: Config) -> None:
 
 
 def plot_example(path: Path, results: dict, cfg: Config) -> None:
-    """Fig. 7-style panels of the first ground truth of each domain after 1, 2, 4 and 8 observations."""
+    """
+    Plot Fig. 7-style panels of the first ground truth of each domain.
+
+    After 1, 2, 4 and 8 observations.
+    """
     from ..core.render import render_slices
 
     panels = []

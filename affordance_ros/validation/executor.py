@@ -50,7 +50,11 @@ class Log(Protocol):
 
 @dataclass
 class ExecutorConfig:
-    """The executor's parameters (their meaning: the node's PARAMS, nodes/validation_executor.py)."""
+    """
+    The executor's parameters.
+
+    Their meaning: the node's PARAMS, nodes/validation_executor.py.
+    """
 
     affordance: str = "g_prismatic"
     mode: str = "autonomous"
@@ -416,7 +420,11 @@ class Executor:
             self.start(target)
 
     def avoid_aborted_rows(self, target: strategy.Target) -> strategy.Target:
-        """The best candidate pose on the target's primitive whose experiment has not aborted (else the target)."""
+        """
+        Return the best candidate pose on the target's primitive whose experiment has not aborted.
+
+        Return the target itself when there is none.
+        """
         bad = self.backoff.rows.get(target.primitive_id)
         if not bad or target.row not in bad:
             return target
@@ -435,7 +443,11 @@ class Executor:
         return target
 
     def requested_target(self, req: Request) -> strategy.Target | None:
-        """The grid pose a pilot request snaps to, or the requested pose itself when no grid pose is near."""
+        """
+        Return the grid pose a pilot request snaps to.
+
+        Return the requested pose itself when no grid pose is near.
+        """
         g = self.grid
         row = strategy.pose_near(g, req.position, req.quaternion)
         if row is None:
@@ -694,7 +706,7 @@ class Executor:
         self.state = "waiting for the fused belief"
 
     def status(self) -> dict[str, str]:
-        """Key-value status (what /validation/status carries)."""
+        """Return the key-value status: what /validation/status carries."""
         cur = self.current
         return {
             "state": self.state,

@@ -76,7 +76,11 @@ def move_base(robot: Robot, goal: tuple, tol: Tolerances, timeout: float = 30.0)
 
 
 def run_motion(robot: Robot, m: Motion, tol: Tolerances, check_end: bool | None = None):
-    """Send a trajectory and wait until its time has passed and (if ``m.check_end``) the joints are at its end."""
+    """
+    Send a trajectory and wait until its time has passed.
+
+    If ``m.check_end``, also wait until the joints are at its end.
+    """
     check_end = m.check_end if check_end is None else check_end
     if m.kind == "base":
         yield from move_base(robot, m.base, tol)
@@ -151,15 +155,15 @@ def support_press(
     contact_gap: float = 0.01,
     min_load: float = 20.0,
 ) -> Generator:
-    """Stand beside the surface, press a foot onto it, tell from joints, efforts and camera whether it gave way.
+    """
+    Stand beside the surface, press a foot onto it, tell whether it gave way.
 
-    The planner chooses the station, the press point (near edge of the
-    perceived polygon) and the leg motion from the robot model
-    (:meth:`PressPlanner.plan`). The surface height is the perceived plane's
-    at the press point; the sole's sensed height comes from the joint
-    encoders (FK), the load on the pressing leg from its joint efforts (what a
-    driver publishes on /joint_states), and the camera compares the rest of
-    the surface (away from the foot) before and after the press.
+    Whether it gave way is told from joints, efforts and camera. The planner chooses the station,
+    the press point (near edge of the perceived polygon) and the leg motion from the robot model
+    (:meth:`PressPlanner.plan`). The surface height is the perceived plane's at the press point;
+    the sole's sensed height comes from the joint encoders (FK), the load on the pressing leg from
+    its joint efforts (what a driver publishes on /joint_states), and the camera compares the rest
+    of the surface (away from the foot) before and after the press.
     """
     tol = tol or Tolerances()
     plan = planner.plan(

@@ -66,7 +66,10 @@ def grasp_outcome(
 def region_height(
     cloud_xyz: np.ndarray, polygon, exclude_xy, exclude_radius: float = 0.12, window: float = 0.1
 ) -> float | None:
-    """Median height of camera points over a plane polygon's floor projection, away from ``exclude_xy``.
+    """
+    Return the median height of camera points over a plane polygon's floor projection.
+
+    Only points away from ``exclude_xy`` count.
 
     Used before and after a foot press on the part of the surface the foot does
     not cover: a tipping or sliding board changes it, a fixed one does not.
@@ -100,7 +103,7 @@ def support_outcome(
     min_load: float = 20.0,
 ) -> Outcome:
     """
-    Did the pressed surface give way?
+    Judge whether the pressed surface gave way.
 
     From the sensed sole height, the leg's load and the seen surface.
 

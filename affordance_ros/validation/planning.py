@@ -33,7 +33,11 @@ from ..robot.trajectory import TrajectoryPoint
 
 @dataclass
 class Motion:
-    """One command: a base goal or a joint trajectory, with how long to wait for it (simulated seconds)."""
+    """
+    One command: a base goal or a joint trajectory, with how long to wait for it.
+
+    The wait is in simulated seconds.
+    """
 
     kind: str  # "base" | "trajectory"
     names: list = field(default_factory=list)
@@ -268,7 +272,11 @@ class GraspPlanner:
 
 @dataclass
 class PressPlan:
-    """Where and how a foot press is made, or why it cannot be (every number from the robot model)."""
+    """
+    Where and how a foot press is made, or why it cannot be.
+
+    Every number is from the robot model.
+    """
 
     ok: bool
     reason: str
@@ -297,11 +305,15 @@ DEFAULT_OFFSETS = (
     (0.40, 0.196),
     (0.50, 0.196),
 )
-"""Sole positions relative to the pelvis (forward, left; heading frame) tried for the pressing left foot,
-in this order. The standing foot's toe is 0.16 m ahead of the pelvis, so a press with the heel at a near
-edge needs at least 0.34 m to keep the standing foot 2 cm off that edge; the swinging foot's toe must stay
-behind the edge until the sole is above the surface, which a fixed pelvis manages for 0.2 m surfaces only
-from about 0.45 m (flat-sole IK, ``robot.legs.reaches``; docs/stepping.md)."""
+"""
+Sole positions tried for the pressing left foot, in this order.
+
+Relative to the pelvis (forward, left; heading frame). The standing foot's toe is 0.16 m ahead of
+the pelvis, so a press with the heel at a near edge needs at least 0.34 m to keep the standing foot
+2 cm off that edge; the swinging foot's toe must stay behind the edge until the sole is above the
+surface, which a fixed pelvis manages for 0.2 m surfaces only from about 0.45 m (flat-sole IK,
+``robot.legs.reaches``; docs/stepping.md).
+"""
 
 
 NO_FIT = "the foot fits nowhere on the surface"
@@ -361,12 +373,20 @@ class PressPlanner:
         self.ground_height = float(ground_height)
 
     def set_base(self, x: float, y: float, yaw: float) -> None:
-        """The pelvis pose the kinematics use (a fixed-pelvis robot's model has no base joints)."""
+        """
+        Set the pelvis pose the kinematics use.
+
+        A fixed-pelvis robot's model has no base joints.
+        """
         self.kin.base_pose = self.spec.urdf_root_pose(x, y, yaw)
 
     @staticmethod
     def station(press_point, offset, heading: float = 0.0) -> tuple:
-        """The pelvis pose (x, y, yaw) that puts the sole ``offset`` (forward, left) from it on ``press_point``."""
+        """
+        Return the pelvis pose (x, y, yaw) that puts the sole on ``press_point``.
+
+        The sole is ``offset`` (forward, left) from that pose.
+        """
         c, s = math.cos(heading), math.sin(heading)
         dx, dy = offset
         return (
@@ -378,8 +398,11 @@ class PressPlanner:
     def foot_point(
         self, target, plane: Plane, heading: float, step: float = 0.005, reach: float = 1.0
     ):
-        """The press point on the line through ``target`` along ``heading`` nearest the robot with the whole
-        foot outline (at that heading) ``edge_margin`` inside the plane's polygon; None if the foot fits nowhere.
+        """
+        Return the press point on the line through ``target`` along ``heading``, else None.
+
+        It is the point of that line nearest the robot with the whole foot outline (at that
+        heading) ``edge_margin`` inside the plane's polygon; None if the foot fits nowhere.
         """
         from ..robot.kinematics import yaw_pose
         from ..robot.legs import convex_margin
@@ -407,7 +430,11 @@ class PressPlanner:
         return np.array([pts[k, 0], pts[k, 1], z])
 
     def _obstacles(self, primitives) -> list[np.ndarray]:
-        """Floor outlines of the perceived planes above the floor (where no standing foot may go)."""
+        """
+        Return the floor outlines of the perceived planes above the floor.
+
+        No standing foot may go there.
+        """
         out = []
         for fp in obstacles_from_primitives(primitives, floor_height=self.ground_height):
             c, s = math.cos(fp.yaw), math.sin(fp.yaw)
@@ -424,7 +451,11 @@ class PressPlanner:
     def plan(
         self, target, plane: Plane, primitives, q_home: dict, heading: float = 0.0
     ) -> PressPlan:
-        """The first heading, press point and station from which the press is feasible (see the class)."""
+        """
+        Plan a press: the first heading, press point and station from which it is feasible.
+
+        See the class.
+        """
         from ..robot.legs import com_margin, polygons_overlap, reaches
 
         target = np.asarray(target, dtype=float)
@@ -519,7 +550,11 @@ class PressPlanner:
         return float(np.clip(room / dist, 0.0, 0.5)) if dist > 1e-9 else 0.5
 
     def _swing_clear(self, m: Motion, p, heading: float) -> bool:
-        """The sole is above the pressed surface before the toe passes its near edge (FK of the planned path)."""
+        """
+        Return True if the sole is above the pressed surface before the toe passes its near edge.
+
+        Checked by FK of the planned path.
+        """
         h = np.array([math.cos(heading), math.sin(heading)])
         ox = self.foot.offset[0]
         edge = float(p[:2] @ h) - (self.foot.length / 2 - ox) - self.edge_margin

@@ -46,7 +46,10 @@ def kernel_matrix(kernel, ref_positions, ref_quaternions, positions, quaternions
 
 
 def expected_gain(belief, disbelief, uncertainty, weights, eta: float, own) -> np.ndarray:
-    """(C,) expected reduction of sum m(X) over the N poses, for each candidate's kernel row of ``weights``.
+    """
+    Return the (C,) expected reduction of sum m(X) over the N poses.
+
+    One value for each candidate's kernel row of ``weights``.
 
     ``belief``/``disbelief``/``uncertainty`` are the N poses' masses,
     ``weights`` (C, N) the kernel from each candidate and ``own`` (C,) the

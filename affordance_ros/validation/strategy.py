@@ -92,7 +92,11 @@ def ranked_candidates(
     limit: int | None = None,
     best_margin: float = 0.05,
 ) -> np.ndarray:
-    """:func:`candidate_rows` by descending C_a (ties in grid order), at most ``limit``: what a reach check plans."""
+    """
+    Return :func:`candidate_rows` by descending C_a (ties in grid order), at most ``limit``.
+
+    This is what a reach check plans.
+    """
     rows = candidate_rows(grid, primitive_id, candidates, best_margin)
     rows = rows[np.argsort(-grid.selection[rows], kind="stable")]
     return rows if limit is None else rows[:limit]
@@ -102,9 +106,9 @@ def best_pose(
     grid: BeliefGrid, primitive_id: int, candidates: str = "all", best_margin: float = 0.05
 ) -> Target | None:
     """
-    x = argmax C_a(x) over the candidate poses of one primitive (:func:`candidate_rows`).
+    Return the target x = argmax C_a(x) over the candidate poses of one primitive.
 
-    ties: first pose.
+    The candidate poses are those of :func:`candidate_rows`; ties: first pose.
     """
     rows = candidate_rows(grid, primitive_id, candidates, best_margin)
     if rows.size == 0:
