@@ -24,6 +24,7 @@ CONSOLE_SCRIPTS = [
     "pcd_publisher = affordance_ros.nodes.pcd_publisher:main",
     "pilot_console = affordance_ros.nodes.pilot_console:main",
     "run_graph = affordance_ros.graph.cli:main",
+    "lifecycle_manager = affordance_ros.nodes.lifecycle_manager:main",
     "synthetic_evaluation = affordance_ros.synthetic.evaluation:main",
     "benchmark_core = affordance_ros.bench.core:main",
     "benchmark_perception = affordance_ros.bench.perception:main",

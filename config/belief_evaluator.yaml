@@ -10,3 +10,4 @@ belief_evaluator:
     frame_id: ''                              # frame of the published grids; empty = the frame of /primitives
     warm_up: true                             # evaluate a small synthetic scene at start, so the first real one runs warm
     reuse_identical: true                     # primitives identical to the previous ones: grids reused, re-published
+    autostart: true                           # configure and activate at start; false: wait for lifecycle transitions (run_graph, launch)

@@ -19,3 +19,4 @@ evidence_fusion:
     status_period: 1.0                        # seconds between /affordances/status messages
     marker_period: 1.0                        # at most one /affordances/markers update per this many seconds
     batch_period: 0.01                        # seconds between fusing the observations received meanwhile (one batch, one publish)
+    autostart: true                           # configure and activate at start; false: wait for lifecycle transitions (run_graph, launch)

@@ -117,3 +117,4 @@ primitive_extractor:
     track_offset_tolerance: 0.03         # plane offset difference for a match
     track_radius_tolerance: 0.01         # radius difference for a match
     track_max_missed_frames: 5           # a track is kept this many frames without a match
+    autostart: true                           # configure and activate at start; false: wait for lifecycle transitions (run_graph, launch)

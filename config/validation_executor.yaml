@@ -36,3 +36,4 @@ validation_executor:
     max_base_speed: 1.0                       # the fastest the base can move, m/s (for reset detection)
     tick_rate: 20.0                           # state-machine updates per second (wall)
     status_period: 1.0                        # seconds between status messages
+    autostart: true                           # configure and activate at start; false: wait for lifecycle transitions (run_graph, launch)

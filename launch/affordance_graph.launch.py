@@ -7,19 +7,24 @@ ROS 2 launch file of the affordance_ros graph, for users with a full ROS 2 insta
     this machine
 
 It starts the nodes listed in config/<graph> (the same file the graph runner
-reads), each its own process. launch_ros is not installable where this
-package is developed; a test checks that this file parses and names only
-existing executables and config files.
+reads), each its own process, with the graph runner's own rules
+(:func:`affordance_ros.graph.cli.graph_nodes`): the lifecycle-managed nodes start
+unconfigured and a lifecycle_manager node brings them up in order. When any
+node exits (the manager exits 1 when a transition fails), the launch shuts
+down. launch_ros is not installable where this package is developed; a test
+checks that this file parses and names only existing executables and config
+files.
 """
 
 import os
 
-import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+from affordance_ros.graph.cli import graph_nodes
 
 PACKAGE = "affordance_ros"
 
@@ -28,21 +33,20 @@ def _nodes(context, *args, **kwargs):
     share = get_package_share_directory(PACKAGE)
     graph = LaunchConfiguration("graph").perform(context)
     path = graph if os.path.isabs(graph) else os.path.join(share, "config", graph)
-    with open(path) as fh:
-        spec = yaml.safe_load(fh)
-    namespace = LaunchConfiguration("namespace").perform(context) or spec.get("namespace") or ""
+    namespace = LaunchConfiguration("namespace").perform(context) or None
     host = LaunchConfiguration("host").perform(context)
     return [
         Node(
             package=PACKAGE,
-            executable=n["executable"],
-            name=n["name"],
-            namespace=namespace,
+            executable=n.executable,
+            name=n.name,
+            namespace=n.namespace,
             output="screen",
-            parameters=[n.get("parameters") or {}],
+            parameters=[*n.param_files, n.params],
+            remappings=list(n.remaps.items()),
+            on_exit=[Shutdown(reason=f"{n.name} exited")],
         )
-        for n in spec["nodes"]
-        if not host or n.get("host", "") == host
+        for n in graph_nodes(path, namespace, host)
     ]
 
 

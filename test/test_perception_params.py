@@ -12,6 +12,7 @@ import yaml
 from affordance_ros.paths import config_path
 from affordance_ros.perception.params import (
     ExtractorParams,
+    NODE_KEYS,
     ParameterError,
     load_params,
     param_specs,
@@ -21,7 +22,7 @@ from affordance_ros.perception.params import (
 
 def test_config_defines_every_parameter_once():
     raw = read_param_file(config_path("primitive_extractor.yaml"))
-    assert set(raw) == set(ExtractorParams.names())
+    assert set(raw) == set(ExtractorParams.names()) | set(NODE_KEYS)
     text = config_path("primitive_extractor.yaml").read_text()
     for name in raw:  # a duplicated key would silently win in YAML
         assert text.count(f"\n    {name}:") == 1, name

@@ -17,6 +17,7 @@ import yaml
 
 from ..paths import config_path, load_yaml
 from .runner import Graph, NodeSpec, normalize_namespace, run_until_interrupted
+from .runner import with_lifecycle_manager
 
 
 def load_graph(path, namespace: str | None = None) -> list[NodeSpec]:
@@ -55,6 +56,23 @@ def load_graph(path, namespace: str | None = None) -> list[NodeSpec]:
     return out
 
 
+def graph_nodes(path, namespace: str | None = None, host: str = "", sets=()) -> list[NodeSpec]:
+    """
+    Return the processes of a graph file as run_graph and the launch file start them.
+
+    ``sets`` are ``node.param=value`` overrides; ``host`` keeps only the nodes placed on it.
+    The managed nodes wait for a ``lifecycle_manager`` (:func:`.runner.with_lifecycle_manager`).
+    """
+    nodes = load_graph(path, namespace)
+    apply_overrides(nodes, list(sets))
+    if host:
+        hosts = sorted({n.host for n in nodes})
+        nodes = [n for n in nodes if n.host == host]
+        if not nodes:
+            raise ValueError(f"no node of the graph is placed on host {host!r} (hosts: {hosts})")
+    return with_lifecycle_manager(nodes)
+
+
 def apply_overrides(nodes: list[NodeSpec], sets: list[str]) -> None:
     by_name = {n.name: n for n in nodes}
     for s in sets:
@@ -68,7 +86,7 @@ def apply_overrides(nodes: list[NodeSpec], sets: list[str]) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="run_graph", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="run_graph", description=__doc__.strip().split("\n\n")[0])
     ap.add_argument(
         "graph",
         nargs="?",
@@ -94,15 +112,7 @@ def main(argv=None) -> int:
     )
     args = ap.parse_args(argv)
     try:
-        nodes = load_graph(args.graph, args.namespace)
-        apply_overrides(nodes, args.set)
-        if args.host:
-            hosts = sorted({n.host for n in nodes})
-            nodes = [n for n in nodes if n.host == args.host]
-            if not nodes:
-                raise ValueError(
-                    f"no node of the graph is placed on host {args.host!r} (hosts: {hosts})"
-                )
+        nodes = graph_nodes(args.graph, args.namespace, args.host, args.set)
     except (OSError, ValueError) as exc:
         print(f"run_graph: {exc}", file=sys.stderr)
         return 2

@@ -6,6 +6,10 @@ Run a graph of nodes, each its own process (the stand-in for ros2 launch here).
   otherwise they run as ``python -m affordance_ros.nodes.<exe>`` from the
   source tree (same code).
 * Every node's output goes to ``<log_dir>/<name>.log``.
+* The lifecycle-managed nodes start unconfigured, and one more process,
+  ``lifecycle_manager``, brings them up in the graph's order
+  (:func:`with_lifecycle_manager`); if a transition fails it exits 1, which
+  stops the graph like any node that dies.
 * Ctrl-C (SIGINT) or SIGTERM stops every node cleanly (SIGINT, then SIGKILL
   after a grace period) and the runner exits 0; if any node exits on its own
   while the graph runs, the others are stopped and the runner exits non-zero.
@@ -22,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..ros2run import executable_path
+from .bringup import MANAGED_EXECUTABLES, MANAGER
 
 PACKAGE = "affordance_ros"
 
@@ -93,6 +98,39 @@ def command(spec: NodeSpec, prefer_install: bool = True) -> list[str]:
     return exe + args
 
 
+def with_lifecycle_manager(nodes: list[NodeSpec]) -> list[NodeSpec]:
+    """
+    Return the nodes with their managed ones waiting for transitions, plus a lifecycle manager.
+
+    Nodes of :data:`MANAGED_EXECUTABLES` start with ``autostart: false`` (unless the graph sets
+    ``autostart: true`` for one) and a ``lifecycle_manager`` node brings them up in the graph's
+    order; without managed nodes the list comes back unchanged.
+    """
+    managed = [
+        n
+        for n in nodes
+        if n.executable in MANAGED_EXECUTABLES and n.params.get("autostart") is not True
+    ]
+    if not managed or any(n.executable == MANAGER for n in nodes):
+        return list(nodes)
+    out = []
+    for n in nodes:
+        if n in managed:
+            n = NodeSpec(**{**n.__dict__, "params": {**n.params, "autostart": False}})
+        out.append(n)
+    names = [f"{normalize_namespace(n.namespace).rstrip('/')}/{n.name}" for n in managed]
+    out.append(
+        NodeSpec(
+            MANAGER,
+            MANAGER,
+            {"node_names": names},
+            namespace=managed[0].namespace,
+            host=managed[0].host,
+        )
+    )
+    return out
+
+
 class Graph:
     def __init__(
         self,
@@ -102,8 +140,9 @@ class Graph:
         prefer_install: bool = True,
         grace: float = 10.0,
         echo=None,
+        manage: bool = True,
     ):
-        self.nodes = nodes
+        self.nodes = with_lifecycle_manager(nodes) if manage else list(nodes)
         self.log_dir = Path(log_dir)
         self.prefer_install = prefer_install
         self.grace = grace

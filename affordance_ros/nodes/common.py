@@ -237,7 +237,9 @@ def run(
     The signals only set a flag; the node is spun one callback at a time until
     the flag is set, then destroyed before the context shuts down. (rclpy's own
     SIGINT handler shuts the context down under a running ``take_message``,
-    which raised "Unable to convert call argument" and exited 1.)
+    which raised "Unable to convert call argument" and exited 1.) A lifecycle node
+    (:class:`.lifecycle.ManagedNode`) configures and activates itself first when its
+    ``autostart`` is set, and the process exits 1 if that fails.
     """
     argv = list(sys.argv if argv is None else argv)
     if print_help_if_asked(argv, executable, description, params, topics):
@@ -257,6 +259,9 @@ def run(
     node = executor = None
     try:
         node = make_node()
+        # a lifecycle node with autostart configures and activates here; a failure exits 1
+        if callable(getattr(node, "start", None)) and not node.start():
+            return 1
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while stop["signal"] is None and rclpy.ok():

@@ -12,8 +12,27 @@ commands. The experiment loop runs on a wall-clock timer.
 from __future__ import annotations
 
 import math
+
+from builtin_interfaces.msg import Duration
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rclpy.clock import Clock, ClockType
+from std_srvs.srv import SetBool, Trigger
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import MarkerArray
+
+from ..robot.spec import load_robot_spec
+from ..ros_msgs.belief_grid import observations_to_msg
+from ..ros_msgs.bridge import interface, message_class, qos_profile
+from ..ros_msgs.pointcloud import PointCloudError, read_xyz
+from ..ros_msgs.primitives import primitives_from_msg
+from ..validation.executor import Executor, ExecutorConfig
+from ..validation.experiments import Tolerances
 from ..ros_msgs import graph
-from .common import Param, declare, latched_qos, run, stamp_seconds
+from .belief_client import BeliefSubscriber
+from .common import Param, latched_qos, run, stamp_seconds
+from .lifecycle import AUTOSTART, ManagedNode
+from .observe_client import AcknowledgedSender
 
 NODE = "validation_executor"
 DESCRIPTION = (
@@ -186,6 +205,7 @@ PARAMS = [
     ),
     Param("tick_rate", 20.0, "state-machine updates per second (wall)", (1.0, 1000.0)),
     Param("status_period", 1.0, "seconds between status messages", (0.05, 60.0)),
+    AUTOSTART,
 ]
 TOPICS = [
     (
@@ -214,221 +234,211 @@ def yaw_of(q) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def make_node():
-    from builtin_interfaces.msg import Duration
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-    from geometry_msgs.msg import PoseStamped
-    from rclpy.clock import Clock, ClockType
-    from rclpy.node import Node
-    from std_srvs.srv import SetBool, Trigger
-    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-    from visualization_msgs.msg import MarkerArray
+class ValidationExecutor(ManagedNode):
+    """
+    The executor's node: configure builds the state machine, activate connects it.
 
-    from ..robot.spec import load_robot_spec
-    from ..ros_msgs.belief_grid import observations_to_msg
-    from ..ros_msgs.bridge import interface, message_class, qos_profile
-    from ..ros_msgs.pointcloud import PointCloudError, read_xyz
-    from ..ros_msgs.primitives import primitives_from_msg
-    from ..validation.executor import Executor, ExecutorConfig
-    from ..validation.experiments import Tolerances
-    from .belief_client import BeliefSubscriber
-    from .observe_client import AcknowledgedSender
+    Configure reads the parameters and builds :class:`Executor` with the robot's spec; activate
+    subscribes to the belief, primitives and driver topics, creates the publishers, services and
+    the wall-clock timers of the loop.
+    """
 
-    class ValidationExecutor(Node):
-        def __init__(self):
-            super().__init__(NODE)
-            self.p = declare(self, PARAMS)
-            a = self.p["affordance"]
-            try:
-                config = ExecutorConfig.from_params(self.p)
-            except ValueError as exc:
-                raise SystemExit(f"{NODE}: {exc}") from None
-            tol = Tolerances(
-                joint=self.p["joint_tolerance"],
-                base_position=self.p["base_tolerance"][0],
-                base_yaw=self.p["base_tolerance"][1],
-            )
-            self.ex = Executor(
-                config,
-                load_robot_spec(self.p["robot"]),
-                self.get_logger(),
-                self,
-                arm=self.p["arm"],
-                leg=self.p["leg"],
-                press_depth=self.p["press_depth"],
-                tolerances=tol,
-            )
-            latched = latched_qos()
-            # the joint belief from the compact topics (pose grid once per scene, float32 masses,
-            # changed rows after an observation): the layout-1 /belief is then not built or sent
-            # for this node
-            self.beliefs = BeliefSubscriber(
-                self, [a], on_change=lambda name, full: self.on_belief(name)
-            )
+    def __init__(self, **kwargs):
+        super().__init__(NODE, PARAMS, **kwargs)
+        self.ex = None
+
+    def configure(self):
+        config = ExecutorConfig.from_params(self.p)
+        tol = Tolerances(
+            joint=self.p["joint_tolerance"],
+            base_position=self.p["base_tolerance"][0],
+            base_yaw=self.p["base_tolerance"][1],
+        )
+        self.ex = Executor(
+            config,
+            load_robot_spec(self.p["robot"]),
+            self.get_logger(),
+            self,
+            arm=self.p["arm"],
+            leg=self.p["leg"],
+            press_depth=self.p["press_depth"],
+            tolerances=tol,
+        )
+
+    def cleanup(self):
+        self.ex = None
+
+    def activate(self):
+        a = self.p["affordance"]
+        latched = latched_qos()
+        # the joint belief from the compact topics (pose grid once per scene, float32 masses,
+        # changed rows after an observation): the layout-1 /belief is then not built or sent
+        # for this node
+        self.beliefs = BeliefSubscriber(
+            self, [a], on_change=lambda name, full: self.on_belief(name)
+        )
+        self.create_subscription(
+            MarkerArray, graph.topic("primitives"), self.on_primitives, latched
+        )
+        # The driver's side: names, types and QoS of msg_defs/bridge.yaml (what a real driver
+        # offers too).
+        drv = interface()
+        for key, callback in (
+            ("joint_states", self.on_joints),
+            ("base_pose", self.on_base),
+            ("camera_points", self.on_cloud),
+        ):
+            e = drv["publishers"][key]
             self.create_subscription(
-                MarkerArray, graph.topic("primitives"), self.on_primitives, latched
+                message_class(e["type"]), e["topic"], callback, qos_profile(e["qos"])
             )
-            # The driver's side: names, types and QoS of msg_defs/bridge.yaml (what a real driver
-            # offers too).
-            drv = interface()
-            for key, callback in (
-                ("joint_states", self.on_joints),
-                ("base_pose", self.on_base),
-                ("camera_points", self.on_cloud),
-            ):
-                e = drv["publishers"][key]
-                self.create_subscription(
-                    message_class(e["type"]), e["topic"], callback, qos_profile(e["qos"])
-                )
-            self.create_subscription(
-                PoseStamped,
-                graph.topic("validate", a),
-                self.on_request,
-                graph.topic_qos("validate"),
+        self.create_subscription(
+            PoseStamped,
+            graph.topic("validate", a),
+            self.on_request,
+            graph.topic_qos("validate"),
+        )
+        # observations go over the acknowledged path and are retried until evidence_fusion
+        # confirms them
+        self.obs_sender = AcknowledgedSender(self, a)
+        e = drv["subscriptions"]["joint_trajectory"]
+        self.traj_pub = self.create_publisher(
+            message_class(e["type"]), e["topic"], qos_profile(e["qos"])
+        )
+        e = drv["subscriptions"]["base_goal"]
+        self.base_pub = self.create_publisher(
+            message_class(e["type"]), e["topic"], qos_profile(e["qos"])
+        )
+        self.status_pub = self.create_publisher(
+            DiagnosticArray,
+            graph.topic("validation_status"),
+            graph.topic_qos("validation_status"),
+        )
+        self.create_service(Trigger, "~/trigger", self.srv_trigger)
+        self.create_service(SetBool, "~/pause", self.srv_pause)
+        self.create_service(Trigger, "~/stop", self.srv_stop)
+        # Wall-clock (steady) timers: with use_sim_time a dead driver would stop /clock, and
+        # sim-time timers with it, so a silent driver could never be detected.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0 / self.p["tick_rate"], self.tick, clock=steady)
+        self.create_timer(self.p["status_period"], self.publish_status, clock=steady)
+        self.get_logger().info(
+            f"validating {a} with {self.p['robot']} ({self.p['mode']}); "
+            f"validated below max uncertainty {self.p['max_uncertainty']:g}"
+        )
+
+    # -- the Driver interface of the executor ----------------------------------------------
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def send_base(self, x, y, yaw):
+        msg = PoseStamped()
+        msg.header.frame_id = "world"
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.pose.position.x, msg.pose.position.y = float(x), float(y)
+        msg.pose.orientation.z, msg.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        self.base_pub.publish(msg)
+
+    def send_trajectory(self, names, points):
+        msg = JointTrajectory()
+        msg.joint_names = list(names)
+        for p in points:
+            pt = JointTrajectoryPoint()
+            pt.positions = [float(v) for v in p.positions]
+            sec = int(p.time_from_start)
+            pt.time_from_start = Duration(
+                sec=sec, nanosec=int((p.time_from_start - sec) * 1e9)
             )
-            # observations go over the acknowledged path and are retried until evidence_fusion
-            # confirms them
-            self.obs_sender = AcknowledgedSender(self, a)
-            e = drv["subscriptions"]["joint_trajectory"]
-            self.traj_pub = self.create_publisher(
-                message_class(e["type"]), e["topic"], qos_profile(e["qos"])
+            msg.points.append(pt)
+        self.traj_pub.publish(msg)
+
+    def send_observations(self, observations):
+        self.obs_sender.send(
+            observations_to_msg(
+                observations, frame_id="world", stamp=self.get_clock().now().to_msg()
             )
-            e = drv["subscriptions"]["base_goal"]
-            self.base_pub = self.create_publisher(
-                message_class(e["type"]), e["topic"], qos_profile(e["qos"])
+        )
+
+    # -- inputs -----------------------------------------------------------------------
+    def on_belief(self, name):
+        grid = self.beliefs.grid(
+            name
+        )  # None while the pose grid or layout of its scene is on the way
+        if grid is not None:
+            self.ex.on_belief(grid)
+
+    def on_primitives(self, msg):
+        prims, problems = primitives_from_msg(msg)
+        for line in problems:
+            self.get_logger().warning(f"/primitives: skipped {line}")
+        self.ex.on_primitives(prims)
+
+    def on_joints(self, msg):
+        if len(msg.name) != len(msg.position) or not all(map(math.isfinite, msg.position)):
+            self.get_logger().warning(
+                "/joint_states: malformed message ignored", throttle_duration_sec=5.0
             )
-            self.status_pub = self.create_publisher(
-                DiagnosticArray,
-                graph.topic("validation_status"),
-                graph.topic_qos("validation_status"),
-            )
-            self.create_service(Trigger, "~/trigger", self.srv_trigger)
-            self.create_service(SetBool, "~/pause", self.srv_pause)
-            self.create_service(Trigger, "~/stop", self.srv_stop)
-            # Wall-clock (steady) timers: with use_sim_time a dead driver would stop /clock, and
-            # sim-time timers with it, so a silent driver could never be detected.
-            steady = Clock(clock_type=ClockType.STEADY_TIME)
-            self.create_timer(1.0 / self.p["tick_rate"], self.tick, clock=steady)
-            self.create_timer(self.p["status_period"], self.publish_status, clock=steady)
-            self.get_logger().info(
-                f"validating {a} with {self.p['robot']} ({self.p['mode']}); "
-                f"validated below max uncertainty {self.p['max_uncertainty']:g}"
-            )
+            return
+        self.ex.on_joints(
+            msg.name, msg.position, msg.effort if len(msg.effort) == len(msg.name) else None
+        )
 
-        # -- the Driver interface of the executor ----------------------------------------------
-        def now(self) -> float:
-            return self.get_clock().now().nanoseconds * 1e-9
+    def on_base(self, msg):
+        p, o = msg.pose.position, msg.pose.orientation
+        self.ex.on_base(
+            p.x, p.y, yaw_of((o.x, o.y, o.z, o.w)), stamp_seconds(msg.header.stamp)
+        )
 
-        def send_base(self, x, y, yaw):
-            msg = PoseStamped()
-            msg.header.frame_id = "world"
-            msg.header.stamp = self.get_clock().now().to_msg()
-            msg.pose.position.x, msg.pose.position.y = float(x), float(y)
-            msg.pose.orientation.z, msg.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
-            self.base_pub.publish(msg)
-
-        def send_trajectory(self, names, points):
-            msg = JointTrajectory()
-            msg.joint_names = list(names)
-            for p in points:
-                pt = JointTrajectoryPoint()
-                pt.positions = [float(v) for v in p.positions]
-                sec = int(p.time_from_start)
-                pt.time_from_start = Duration(
-                    sec=sec, nanosec=int((p.time_from_start - sec) * 1e9)
-                )
-                msg.points.append(pt)
-            self.traj_pub.publish(msg)
-
-        def send_observations(self, observations):
-            self.obs_sender.send(
-                observations_to_msg(
-                    observations, frame_id="world", stamp=self.get_clock().now().to_msg()
-                )
-            )
-
-        # -- inputs -----------------------------------------------------------------------
-        def on_belief(self, name):
-            grid = self.beliefs.grid(
-                name
-            )  # None while the pose grid or layout of its scene is on the way
-            if grid is not None:
-                self.ex.on_belief(grid)
-
-        def on_primitives(self, msg):
-            prims, problems = primitives_from_msg(msg)
-            for line in problems:
-                self.get_logger().warning(f"/primitives: skipped {line}")
-            self.ex.on_primitives(prims)
-
-        def on_joints(self, msg):
-            if len(msg.name) != len(msg.position) or not all(map(math.isfinite, msg.position)):
-                self.get_logger().warning(
-                    "/joint_states: malformed message ignored", throttle_duration_sec=5.0
-                )
-                return
-            self.ex.on_joints(
-                msg.name, msg.position, msg.effort if len(msg.effort) == len(msg.name) else None
-            )
-
-        def on_base(self, msg):
-            p, o = msg.pose.position, msg.pose.orientation
-            self.ex.on_base(
-                p.x, p.y, yaw_of((o.x, o.y, o.z, o.w)), stamp_seconds(msg.header.stamp)
+    def on_cloud(self, msg):
+        try:
+            self.ex.on_cloud(read_xyz(msg), stamp_seconds(msg.header.stamp))
+        except PointCloudError as exc:
+            self.get_logger().warning(
+                f"/camera/points dropped: {exc}", throttle_duration_sec=5.0
             )
 
-        def on_cloud(self, msg):
-            try:
-                self.ex.on_cloud(read_xyz(msg), stamp_seconds(msg.header.stamp))
-            except PointCloudError as exc:
-                self.get_logger().warning(
-                    f"/camera/points dropped: {exc}", throttle_duration_sec=5.0
-                )
+    def on_request(self, msg):
+        p, o = msg.pose.position, msg.pose.orientation
+        self.ex.on_request((p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
 
-        def on_request(self, msg):
-            p, o = msg.pose.position, msg.pose.orientation
-            self.ex.on_request((p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
+    # -- services -----------------------------------------------------------------------
+    def srv_trigger(self, req, resp):
+        resp.success, resp.message = True, self.ex.trigger()
+        return resp
 
-        # -- services -----------------------------------------------------------------------
-        def srv_trigger(self, req, resp):
-            resp.success, resp.message = True, self.ex.trigger()
-            return resp
+    def srv_pause(self, req, resp):
+        resp.success, resp.message = True, self.ex.pause(req.data)
+        self.get_logger().info(resp.message)
+        return resp
 
-        def srv_pause(self, req, resp):
-            resp.success, resp.message = True, self.ex.pause(req.data)
-            self.get_logger().info(resp.message)
-            return resp
+    def srv_stop(self, req, resp):
+        resp.success, resp.message = True, self.ex.stop()
+        return resp
 
-        def srv_stop(self, req, resp):
-            resp.success, resp.message = True, self.ex.stop()
-            return resp
+    # -- the loop -----------------------------------------------------------------------
+    def tick(self):
+        sent = self.ex.awaiting
+        self.ex.tick()
+        if (
+            self.ex.awaiting is not None and self.ex.awaiting is not sent
+        ):  # an observation went out
+            self.publish_status()
 
-        # -- the loop -----------------------------------------------------------------------
-        def tick(self):
-            sent = self.ex.awaiting
-            self.ex.tick()
-            if (
-                self.ex.awaiting is not None and self.ex.awaiting is not sent
-            ):  # an observation went out
-                self.publish_status()
-
-        def publish_status(self):
-            arr = DiagnosticArray()
-            arr.header.stamp = self.get_clock().now().to_msg()
-            s = DiagnosticStatus(
-                name=f"{NODE}/{self.p['affordance']}", hardware_id=self.p["robot"]
-            )
-            s.level = DiagnosticStatus.OK
-            s.message = self.ex.state
-            s.values = [KeyValue(key=k, value=v) for k, v in self.ex.status().items()]
-            arr.status.append(s)
-            self.status_pub.publish(arr)
-
-    return ValidationExecutor()
+    def publish_status(self):
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        s = DiagnosticStatus(
+            name=f"{NODE}/{self.p['affordance']}", hardware_id=self.p["robot"]
+        )
+        s.level = DiagnosticStatus.OK
+        s.message = self.ex.state
+        s.values = [KeyValue(key=k, value=v) for k, v in self.ex.status().items()]
+        arr.status.append(s)
+        self.status_pub.publish(arr)
 
 
 def main(argv=None) -> int:
-    return run(make_node, NODE, DESCRIPTION, PARAMS, TOPICS, argv)
+    return run(ValidationExecutor, NODE, DESCRIPTION, PARAMS, TOPICS, argv)
 
 
 if __name__ == "__main__":

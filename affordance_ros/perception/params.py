@@ -19,6 +19,8 @@ from ..paths import config_path, load_yaml
 
 NODE_NAME = "primitive_extractor"
 CONFIG_FILE = "primitive_extractor.yaml"
+# Keys of the node's parameter file that are the node's own, not extraction parameters.
+NODE_KEYS = ("autostart",)
 _INF = 1e9  # "no upper bound" (finite, so it fits a ROS FloatingPointRange)
 
 
@@ -484,7 +486,7 @@ def load_params(
     ``sensor`` names a ``config/sensor_<name>.yaml`` (:data:`SENSORS`).
     """
     path = Path(path) if path is not None else config_path(CONFIG_FILE)
-    values = dict(read_param_file(path))
+    values = {k: v for k, v in read_param_file(path).items() if k not in NODE_KEYS}
     if sensor is not None:
         values.update(sensor_preset(sensor))
     params = ExtractorParams.from_dict(values)
