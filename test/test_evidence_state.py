@@ -316,3 +316,26 @@ def test_a_batch_of_observations_equals_fusing_them_one_by_one():
             np.testing.assert_allclose(a, b, atol=1e-12, rtol=0)
         changed = np.flatnonzero(np.any(np.stack(seq.masses) != np.stack(g.masses), axis=0))
         assert np.isin(changed, rows).all()
+
+
+def test_a_reader_never_changes_a_journal_a_writer_is_appending_to(tmp_path, setup):
+    h, visual, _, _ = setup
+    o = bar_observation(h, visual)
+    path = tmp_path / "j.jsonl"
+    writer = Journal(path)
+    writer.append("g_prismatic", [o], stamp=(1, 0))
+    # a record half written: what a reader sees while the writer is in the middle of a line
+    writer._fh.write('{"seq": 1, "affordance": "g_pris')
+    writer._fh.flush()
+    before = path.read_bytes()
+    reader = Journal(path, read_only=True)
+    assert [r.seq for r in reader.records] == [0] and reader.warnings
+    assert path.read_bytes() == before, "the reader cut the file"
+    with pytest.raises(ValueError):
+        reader.append("g_prismatic", [o])
+    writer.close()
+    # the writer that opens it next (after a crash) drops the partial line
+    again = Journal(path)
+    assert [r.seq for r in again.records] == [0]
+    assert path.read_bytes().endswith(b"}\n")
+    again.close()

@@ -162,7 +162,7 @@ def test_two_graphs_side_by_side_without_crosstalk(tmp_path):
         )
         assert not c.received["/r2/affordances/g_prismatic/accepted"]
         assert len(c.received["/r2/affordances/g_prismatic/belief"]) == before["/r2"]
-        r1, r2 = (Journal(tmp_path / f"{ns}.jsonl").records for ns in ("r1", "r2"))
+        r1, r2 = (Journal(tmp_path / f"{ns}.jsonl", read_only=True).records for ns in ("r1", "r2"))
         assert len(r1) == 1 and r2 == []
         assert all(p.alive() for p in procs)
     finally:

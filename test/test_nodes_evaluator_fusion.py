@@ -175,7 +175,7 @@ def test_observation_fused_climbs_and_late_joiner_sees_it(graph):
         )
     finally:
         late.close()
-    assert len(Journal(journal).records) == 1
+    assert len(Journal(journal, read_only=True).records) == 1
     # The PNG renderer, as its own process, draws the current joint belief.
     import subprocess
     import sys
@@ -243,7 +243,7 @@ def test_bad_observations_rejected_without_changing_state(graph):
     )
     assert len(client.received["/affordances/g_prismatic/belief"]) == count + 1
     assert procs[1].alive()
-    assert len(Journal(journal).records) == 1
+    assert len(Journal(journal, read_only=True).records) == 1
     ref = reference_state(client)
     ref.add_observations("g_prismatic", [bar_obs()])
     np.testing.assert_allclose(
@@ -269,7 +269,7 @@ def test_kill_9_and_restart_restores_the_joint_belief(graph):
         )
     before = {n: last_grid(client, f"/affordances/{n}/belief").grid for n in NAMES}
     procs[1].kill9()
-    assert len(Journal(journal).records) == k
+    assert len(Journal(journal, read_only=True).records) == k
     counts = {n: len(client.received[f"/affordances/{n}/belief"]) for n in NAMES}
     procs[1] = NodeProcess("evidence_fusion", {"journal_path": str(journal)}, log_dir=tmp_path)
     client.spin_until(
@@ -303,7 +303,7 @@ def test_readme_pilot_example_is_fused(graph):
     client.spin_until(
         lambda: len(client.received["/affordances/support/belief"]) > count, 30, "support update"
     )
-    rec = Journal(journal).records
+    rec = Journal(journal, read_only=True).records
     assert [r.affordance for r in rec] == ["support"] and rec[0].observations[0].eta == 0.9
 
 
@@ -373,14 +373,14 @@ def test_a_burst_from_two_publishers_loses_nothing(graph):
     # the condition: every message is in the journal (then fused: the journal is written before
     # fusing)
     client.spin_until(
-        lambda: journal.exists() and len(Journal(journal).records) >= pubs * per,
+        lambda: journal.exists() and len(Journal(journal, read_only=True).records) >= pubs * per,
         180,
         f"{pubs * per} journal records",
     )
     assert [r.wait(60) for r in runs] == [0] * pubs
     count = len(client.received["/affordances/g_prismatic/belief"])
     client.spin_until(lambda: "fused" in procs[1].output().splitlines()[-1], 30, "the last batch")
-    records = Journal(journal).records
+    records = Journal(journal, read_only=True).records
     assert len(records) == pubs * per
     assert sorted(r.stamp for r in records) == sorted(
         (p, i) for p in range(pubs) for i in range(per)
@@ -455,7 +455,7 @@ def test_acknowledged_path_accepts_after_the_journal_write_and_rejects_with_a_re
     [res] = observe_request(client, [("g_prismatic", "req-1", good)])
     assert res.successful, res.reason
     # the answer came after the journal write: the record is in the file now
-    recs = Journal(journal).records
+    recs = Journal(journal, read_only=True).records
     assert [(r.affordance, r.id) for r in recs] == [("g_prismatic", "req-1")]
     client.spin_until(
         lambda: len(client.received["/affordances/g_prismatic/belief"]) > count, 30, "fused belief"
@@ -470,7 +470,7 @@ def test_acknowledged_path_accepts_after_the_journal_write_and_rejects_with_a_re
     # a retry of the same request id is confirmed again and not fused twice
     [res] = observe_request(client, [("g_prismatic", "req-1", good)])
     assert res.successful and "not fused again" in res.reason
-    assert len(Journal(journal).records) == 1
+    assert len(Journal(journal, read_only=True).records) == 1
     # rejections, each with its reason, nothing journaled
     fields = observation_fields()
     arr = np.zeros(1, dtype=structured_dtype(packed_fields(fields)))
@@ -497,7 +497,7 @@ def test_acknowledged_path_accepts_after_the_journal_write_and_rejects_with_a_re
     r1, r2 = future.result().results
     assert not r1.successful and "not a serialized sensor_msgs/PointCloud2" in r1.reason
     assert not r2.successful and "<affordance>/<request id>" in r2.reason
-    assert len(Journal(journal).records) == 1
+    assert len(Journal(journal, read_only=True).records) == 1
     assert procs[1].alive()
 
 
@@ -520,12 +520,12 @@ def test_the_executor_sender_retries_until_confirmed(tmp_path):
         fusion = NodeProcess("evidence_fusion", {"journal_path": str(journal)}, log_dir=tmp_path)
         client.spin_until(lambda: sender.confirmed == 1, 60, "the confirmation")
         assert sender.unconfirmed == 0 and not sender.rejected
-        assert [r.id for r in Journal(journal).records] == [rid]
+        assert [r.id for r in Journal(journal, read_only=True).records] == [rid]
         bad = observations_to_msg([bar_obs(True)])
         bad.fields = bad.fields[1:]
         sender.send(bad)
         client.spin_until(lambda: sender.rejected, 30, "the rejection")
-        assert sender.unconfirmed == 0 and len(Journal(journal).records) == 1
+        assert sender.unconfirmed == 0 and len(Journal(journal, read_only=True).records) == 1
     finally:
         client.close()
         if fusion is not None:
@@ -614,7 +614,7 @@ def test_readme_acknowledged_pilot_example(graph):
     )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("True accepted"), proc.stdout
-    rec = Journal(journal).records
+    rec = Journal(journal, read_only=True).records
     assert [(r.affordance, r.id) for r in rec] == [("support", "pilot-board-7")]
 
 

@@ -346,7 +346,7 @@ def run(
             ex.spin_once(timeout_sec=0.5)
             from ..evidence.journal import Journal
 
-            recs = [r for r in Journal(journal).records if r.stamp[0] >= 1000]
+            recs = [r for r in Journal(journal, read_only=True).records if r.stamp[0] >= 1000]
             stamps = {r.stamp for r in recs}
             log = procs[2].output()
             batch_sizes = _numbers(log, r"fused (\d+) observation\(s\) from (?:\d+) message")

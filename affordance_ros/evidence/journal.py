@@ -84,14 +84,25 @@ def _obs_from_json(d: dict) -> SelectiveObservation:
 
 
 class Journal:
-    def __init__(self, path, fsync: bool = True):
+    """
+    The append-only journal file of accepted observations, one JSON record per line.
+
+    One writer (evidence_fusion) opens it with ``Journal(path)``: a last line cut short by a
+    crash is dropped from the file then, so the next record starts on a clean line. Anyone else
+    reads it with ``read_only=True``, which never changes the file: a reader that repaired the
+    file while the writer appended would cut off the records written in between.
+    """
+
+    def __init__(self, path, fsync: bool = True, *, read_only: bool = False):
         self.path = Path(path)
         self.fsync = fsync
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.read_only = read_only
+        if not read_only:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
         self.warnings: list[str] = []
         self.records = self._read()
         self.next_seq = self.records[-1].seq + 1 if self.records else 0
-        self._fh = open(self.path, "a", encoding="utf-8")
+        self._fh = None if read_only else open(self.path, "a", encoding="utf-8")
 
     def _read(self) -> list[Record]:
         if not self.path.exists():
@@ -122,9 +133,11 @@ class Journal:
                         f"{self.path}: skipped an incomplete last record ({len(line)} bytes):"
                         f" {exc}"
                     )
-                    # Drop the partial bytes so the next record starts on a clean line.
-                    with open(self.path, "r+b") as fh:
-                        fh.truncate(len(raw) - len(line))
+                    # The writer drops the partial bytes so the next record starts on a clean
+                    # line; a reader leaves the file alone (the writer may be mid-write).
+                    if not self.read_only:
+                        with open(self.path, "r+b") as fh:
+                            fh.truncate(len(raw) - len(line))
                     break
                 raise ValueError(f"{self.path}: line {i + 1} is corrupt: {exc}") from None
         return out
@@ -143,12 +156,14 @@ class Journal:
         """
         Write one record.
 
-        with ``sync`` (the default) it is on disk (flushed, fsync'ed) when this returns.
+        With ``sync`` (the default) it is on disk (flushed, fsync'ed) when this returns.
 
         ``sync=False`` only buffers it: call :meth:`sync` before acting on the
         record (evidence_fusion writes a whole batch of topic messages, then
         syncs once, then fuses).
         """
+        if self._fh is None:
+            raise ValueError(f"{self.path}: opened read-only")
         rec = Record(
             self.next_seq,
             affordance,
@@ -172,7 +187,7 @@ class Journal:
             os.fsync(self._fh.fileno())
 
     def close(self) -> None:
-        if not self._fh.closed:
+        if self._fh is not None and not self._fh.closed:
             self._fh.close()
 
     def of_map(self, map_id: str) -> list[Record]:
@@ -186,6 +201,8 @@ class Journal:
         Only while no evidence_fusion writes to the same file (the tool's
         commands below are for a stopped graph).
         """
+        if self._fh is None:
+            raise ValueError(f"{self.path}: opened read-only")
         records = list(records)
         tmp = self.path.with_name(self.path.name + ".tmp")
         with open(tmp, "w", encoding="utf-8") as fh:
@@ -256,7 +273,7 @@ def main(argv=None) -> int:
     if not path.exists():
         print(f"{path}: no journal", file=sys.stderr)
         return 1
-    j = Journal(path, fsync=True)
+    j = Journal(path, fsync=True, read_only=a.clear is None and a.move is None)
     try:
         for w in j.warnings:
             print(w, file=sys.stderr)
