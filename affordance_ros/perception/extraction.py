@@ -509,7 +509,13 @@ def _ransac_plane(points: np.ndarray, thr: np.ndarray, n_points: int, iterations
         return None
     nrm, c = nrm[ok] / norm[ok, None], c[ok]
     off = -np.einsum("ij,ij->i", nrm, c)
-    score = np.count_nonzero(np.abs(nrm @ points.T + off[:, None]) < thr[None, :], axis=1)
+    # the same values as |nrm @ points.T + off| < thr, in place; counted as bytes (an axis count
+    # of a bool matrix converts it first)
+    dist = nrm @ points.T
+    dist += off[:, None]
+    np.abs(dist, out=dist)
+    inside = np.less(dist, thr[None, :])
+    score = np.add.reduce(inside.view(np.uint8), axis=1, dtype=np.int64)
     best = int(np.argmax(score))
     return nrm[best], float(off[best])
 
@@ -830,7 +836,9 @@ class PrimitiveExtractor:
             comp = _grid_components(
                 np.stack([pp[members] @ b for b in plane_basis(n)], axis=1), cell
             )
-            overlap = np.bincount(comp[np.isin(members, comp_idx)], minlength=comp.max() + 1)
+            old = np.zeros(len(pp), dtype=bool)  # np.isin(members, comp_idx), without sorting
+            old[comp_idx] = True
+            overlap = np.bincount(comp[old[members]], minlength=comp.max() + 1)
             if overlap.max() == 0:
                 return None
             comp_idx = members[comp == np.argmax(overlap)]
@@ -1024,9 +1032,11 @@ class PrimitiveExtractor:
             if kappa > p.plane_max_curvature and sag > p.plane_max_sag:
                 rejected[j] = True  # a patch of a curved surface: left to the object stage
                 continue
-            hsel = sel[on_border[sel]]
+            border = on_border[sel]
+            hsel = sel[border]
             q = np.stack([mx[hsel], my[hsel], mz[hsel]], axis=1) - c
-            hull = _hull_2d(np.stack([q @ u, q @ v], axis=1))
+            border_uv = np.stack([q @ u, q @ v], axis=1)
+            hull = _hull_2d(border_uv)
             if hull is None or not self._plane_size_ok(hull):
                 rejected[j] = True  # (no part of a plane can be larger or wider than the whole)
                 continue
@@ -1054,19 +1064,22 @@ class PrimitiveExtractor:
             # centroid (the cuts were chosen on the voxels: a voxel straddling a cut goes to one
             # side, as a whole); if a part fails the size tests (its points alone are too few or
             # too narrow), the plane stays whole
-            q = np.stack([mx[sel], my[sel], mz[sel]], axis=1) - c
-            uv = np.stack([q @ u, q @ v], axis=1)
-            q = cpts[pv[idx[sel]]] - c
-            part = boxes(np.stack([q @ u, q @ v], axis=1))
-            border = on_border[sel]
+            # (the part of a voxel is looked up once per voxel the plane may reach: every member's
+            # voxel is one; the hulls need the plane coordinates of the border members only)
+            vox = np.flatnonzero(may[:, j])
+            q = cpts[vox] - c
+            voxel_part = np.full(len(cpts), -1, dtype=np.int64)
+            voxel_part[vox] = boxes(np.stack([q @ u, q @ v], axis=1))
+            part = voxel_part[pv[idx[sel]]]
+            border_part = part[border]
+            part_sizes = np.bincount(part)
             parts = []
-            for i in np.unique(part):
-                mine = part == i
-                part_hull = _hull_2d(uv[mine & border])
+            for i in np.flatnonzero(part_sizes):
+                part_hull = _hull_2d(border_uv[border_part == i])
                 if part_hull is None or not self._plane_size_ok(part_hull):
                     parts = [(hull, int(inliers[j]))]
                     break
-                parts.append((part_hull, int(np.count_nonzero(mine))))
+                parts.append((part_hull, int(part_sizes[i])))
             for part_hull, count_i in parts:
                 planes.append(
                     Plane(
