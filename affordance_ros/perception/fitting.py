@@ -202,6 +202,11 @@ def refine_cylinder(
     c = np.asarray(center, dtype=np.float64)
     c = c + ((mean - c) @ a) * a
     r = float(radius)
+    # the Jacobian [-t eu, -t ev, -eu, -ev, -1] is filled in place (the same values and layout as
+    # np.stack of the columns, without new arrays per iteration)
+    J = np.empty((len(p), 5))
+    J[:, 4] = -1.0
+    neg_t = np.empty(len(p))
     for _ in range(iterations):
         u, v = _orthonormal(a)
         q = p - c
@@ -210,7 +215,11 @@ def refine_cylinder(
         rho = np.maximum(np.sqrt(np.einsum("ij,ij->i", d, d)), _EPS)
         res = rho - r
         eu, ev = (d @ u) / rho, (d @ v) / rho
-        J = np.stack([-t * eu, -t * ev, -eu, -ev, -np.ones_like(t)], axis=1)
+        np.negative(t, out=neg_t)
+        np.multiply(neg_t, eu, out=J[:, 0])
+        np.multiply(neg_t, ev, out=J[:, 1])
+        np.negative(eu, out=J[:, 2])
+        np.negative(ev, out=J[:, 3])
         step = _solve_normal_equations(J, res)
         if step is None:
             break
@@ -224,11 +233,18 @@ def refine_cylinder(
     return a, c, r
 
 
+_EYE: dict = {}  # identity matrices by size, for _solve_normal_equations
+
+
 def _solve_normal_equations(J: np.ndarray, res: np.ndarray):
     """Gauss-Newton step ``argmin |J s + res|`` via the normal equations; None if singular."""
     JtJ = J.T @ J
+    eye = _EYE.get(len(JtJ))
+    if eye is None:
+        eye = _EYE[len(JtJ)] = np.eye(len(JtJ))
+        eye.flags.writeable = False
     try:
-        step = np.linalg.solve(JtJ + 1e-12 * np.trace(JtJ) * np.eye(len(JtJ)), -(J.T @ res))
+        step = np.linalg.solve(JtJ + 1e-12 * np.trace(JtJ) * eye, -(J.T @ res))
     except np.linalg.LinAlgError:
         return None
     return step if np.all(np.isfinite(step)) else None
@@ -529,10 +545,14 @@ def refine_sphere(
     p = np.asarray(points, dtype=np.float64)
     c = np.asarray(center, dtype=np.float64).copy()
     r = float(radius)
+    J = np.empty((len(p), 4))  # [-(p - c) / |p - c|, -1], filled in place
+    J[:, 3] = -1.0
+    neg_q = np.empty((len(p), 3))
     for _ in range(iterations):
         q = p - c
         dist = np.maximum(np.linalg.norm(q, axis=1), _EPS)
-        J = np.concatenate([-q / dist[:, None], -np.ones((len(p), 1))], axis=1)
+        np.negative(q, out=neg_q)
+        np.divide(neg_q, dist[:, None], out=J[:, :3])
         step = _solve_normal_equations(J, dist - r)
         if step is None:
             break
