@@ -17,6 +17,11 @@ node's warm-up against the later ones (and without the warm-up).
 
     python -m affordance_ros.bench.perception --repeats 30
     python -m affordance_ros.bench.perception --repeats 15 --real --first-call
+    python -m affordance_ros.bench.perception --repeats 5 --real --baseline ../wt-base
+
+``--baseline TREE`` times ``PrimitiveExtractor.extract`` on each real cloud with this tree's code
+and with the code of another checkout, in alternating fresh processes of the same run (same load),
+and prints both with their ratios (wall median, wall worst, CPU median).
 
 The script checks that every repetition gives the same primitives (the
 pipeline is deterministic); it never asserts on timings.
@@ -181,6 +186,104 @@ print(t2 - t1, *times)
 """
 
 
+_TIMED = """
+import json, sys, time
+from affordance_ros.perception.extraction import PrimitiveExtractor
+from affordance_ros.perception.params import load_params
+from affordance_ros.perception.pcd import read_pcd, xyz_array
+params = load_params(sensor="kinect_v1").replace(reuse_identical=False)
+xyz = xyz_array(read_pcd(sys.argv[1]))
+ex = PrimitiveExtractor(params, track=True)
+for _ in range(int(sys.argv[3])):
+    ex.extract(xyz)
+wall, cpu = [], []
+for _ in range(int(sys.argv[2])):
+    c = time.process_time()
+    t = time.perf_counter()
+    r = ex.extract(xyz)
+    wall.append(time.perf_counter() - t)
+    cpu.append(time.process_time() - c)
+sig = [(p.kind, p.inliers, round(float(p.residual), 9)) for p in r.primitives]
+print(json.dumps({"wall": wall, "cpu": cpu, "signature": sig}))
+"""
+
+
+def _timed_child(tree, cloud, repeats: int, warmup: int) -> dict:
+    """Time ``extract`` on one organized cloud in a fresh process running the code of ``tree``."""
+    import os
+    import subprocess
+
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    proc = subprocess.run(
+        [sys.executable, "-c", _TIMED, str(cloud), str(repeats), str(warmup)],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=str(tree),
+        env=env,
+    )
+    return json.loads(proc.stdout)
+
+
+def against_baseline(names, baseline, repeats: int = 10, rounds: int = 3, warmup: int = 2):
+    """
+    Time each real cloud with this tree's code and with ``baseline``'s, alternately, in one run.
+
+    ``PrimitiveExtractor.extract`` on the organized (480, 640, 3) array with the ``kinect_v1``
+    preset (the sensor preset of the graph for these clouds). Per cloud, ``rounds`` times: a fresh
+    process of the baseline tree (a checkout of another commit, for example a ``git worktree``),
+    then one of this tree, each timing ``repeats`` extractions after ``warmup``; so both see the
+    same load. Returns per cloud the medians and maxima of wall and CPU time (ms) of both and
+    whether they gave the same primitives (kind, inliers, residual).
+    """
+    import os
+    from pathlib import Path
+
+    from ..perception.real_clouds import REAL
+
+    here = Path(__file__).resolve().parents[2]
+    out = []
+    for name in names:
+        runs = {"this": [], "base": []}
+        for _ in range(rounds):
+            for key, tree in (("base", Path(baseline)), ("this", here)):
+                runs[key].append(_timed_child(tree, REAL / name, repeats, warmup))
+        row = {"cloud": name, "load": os.getloadavg()[0]}
+        for key, rs in runs.items():
+            wall = [1000 * v for r in rs for v in r["wall"]]
+            cpu = [1000 * v for r in rs for v in r["cpu"]]
+            row[key] = {
+                "median_ms": statistics.median(wall),
+                "max_ms": max(wall),
+                "cpu_median_ms": statistics.median(cpu),
+            }
+        row["same_primitives"] = runs["this"][0]["signature"] == runs["base"][0]["signature"]
+        out.append(row)
+    return out
+
+
+def format_baseline(rows, baseline) -> str:
+    lines = [
+        "",
+        f"same run, this tree against {baseline} (alternating fresh processes):",
+        "",
+        (
+            "| cloud | median (ms) | worst (ms) | baseline median (ms) | baseline worst (ms) |"
+            " median ratio | worst ratio | CPU ratio | same primitives | load |"
+        ),
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        a, b = r["this"], r["base"]
+        lines.append(
+            f"| {r['cloud']} | {a['median_ms']:.0f} | {a['max_ms']:.0f} | {b['median_ms']:.0f} |"
+            f" {b['max_ms']:.0f} | {a['median_ms'] / b['median_ms']:.2f} |"
+            f" {a['max_ms'] / b['max_ms']:.2f} | {a['cpu_median_ms'] / b['cpu_median_ms']:.2f} |"
+            f" {'yes' if r['same_primitives'] else 'no'} | {r['load']:.1f} |"
+        )
+    return "\n".join(lines)
+
+
 def first_call(names, warm: bool = True) -> list[dict]:
     """
     Per cloud, in a fresh process.
@@ -297,6 +400,17 @@ def main(argv=None) -> int:
             "with --real: first extraction after start, with and without warm-up, fresh processes"
         ),
     )
+    ap.add_argument(
+        "--baseline",
+        metavar="TREE",
+        help=(
+            "with --real: also time the real clouds with the code of this checkout (e.g. a git"
+            " worktree of an older commit), alternating with this tree's, and print the ratios"
+        ),
+    )
+    ap.add_argument(
+        "--rounds", type=int, default=3, help="with --baseline: alternations per cloud"
+    )
     ap.add_argument("--json", help="also write the numbers to this file")
     args = ap.parse_args(argv)
     r = run(args.repeats, args.warmup, args.seed, tuple(args.noise), args.width, args.height)
@@ -311,6 +425,11 @@ def main(argv=None) -> int:
             else []
         )
         print(format_real(r, r["real"], r["first_call"]))
+        if args.baseline:
+            r["baseline"] = against_baseline(
+                CLOUDS, args.baseline, args.repeats, args.rounds, args.warmup
+            )
+            print(format_baseline(r["baseline"], args.baseline))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(r, fh, indent=2)
