@@ -86,3 +86,19 @@ def test_benchmark_script_runs(capsys):
     )
     out = capsys.readouterr().out
     assert "| plane_ransac |" in out and "**total**" in out and "76,800 points" in out
+
+
+def test_benchmark_baseline_compares_two_trees():
+    """--baseline runs both trees in fresh processes; a tree against itself finds the same."""
+    from pathlib import Path
+
+    from affordance_ros.bench import perception
+
+    here = Path(perception.__file__).resolve().parents[2]
+    name = "frame_20121214T142255.814212.pcd"
+    rows = perception.against_baseline([name], here, repeats=1, rounds=1, warmup=0)
+    assert [r["cloud"] for r in rows] == [name] and rows[0]["same_primitives"]
+    for key in ("this", "base"):
+        assert rows[0][key]["median_ms"] > 0 and rows[0][key]["cpu_median_ms"] > 0
+    table = perception.format_baseline(rows, here)
+    assert f"| {name} |" in table and "| yes |" in table
