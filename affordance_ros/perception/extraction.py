@@ -222,17 +222,50 @@ def _min_rect(hull: np.ndarray) -> tuple[float, float, np.ndarray]:
     return float(max(w[k], h[k])), float(min(w[k], h[k])), d[k]
 
 
+#: _hull_2d drops the points strictly inside the polygon of the extreme points in these 8
+#: directions (Akl-Toussaint) before qhull runs, when there are at least _HULL_FILTER_MIN points.
+_HULL_DIRECTIONS = np.stack(
+    [np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], axis=1
+)
+_HULL_FILTER_MIN = 64
+
+
+def _hull_candidates(uv: np.ndarray) -> np.ndarray:
+    """
+    Return the points of ``uv`` that can be vertices of its convex hull, in their order.
+
+    The extreme points in 8 directions span a convex polygon inside the hull; a point strictly
+    inside it (by a margin far above rounding) is no hull vertex. qhull on the rest gives the
+    same vertices in the same order as on all points (test_perception_fast_paths.py).
+    """
+    ext = np.unique(np.argmax(uv @ _HULL_DIRECTIONS.T, axis=0))
+    if len(ext) < 3:
+        return uv
+    poly = uv[ext]
+    centre = poly.mean(axis=0)
+    poly = poly[np.argsort(np.arctan2(poly[:, 1] - centre[1], poly[:, 0] - centre[0]))]
+    scale = float(np.max(np.abs(uv - centre))) + 1e-12
+    edge = np.roll(poly, -1, axis=0) - poly  # counter-clockwise edges: the inside is on the left
+    normal = np.stack([-edge[:, 1], edge[:, 0]], axis=1)
+    bound = edge[:, 0] * poly[:, 1] - edge[:, 1] * poly[:, 0] + 1e-9 * scale * scale
+    inside = np.all(uv @ normal.T > bound, axis=1)
+    return uv[~inside]
+
+
 def _hull_2d(uv: np.ndarray) -> np.ndarray | None:
     """Counter-clockwise convex-hull vertices of 2-D points, or None if degenerate."""
     from scipy.spatial import ConvexHull, QhullError
 
     if len(uv) < 3:
         return None
+    pts = _hull_candidates(uv) if len(uv) >= _HULL_FILTER_MIN else uv
+    if len(pts) < 3:
+        pts = uv
     try:
-        hull = ConvexHull(uv)
+        hull = ConvexHull(pts)
     except (QhullError, ValueError):
         return None
-    return uv[hull.vertices]
+    return pts[hull.vertices]
 
 
 # ---------------------------------------------------------------- splitting non-convex planes
@@ -509,7 +542,13 @@ def _ransac_plane(points: np.ndarray, thr: np.ndarray, n_points: int, iterations
         return None
     nrm, c = nrm[ok] / norm[ok, None], c[ok]
     off = -np.einsum("ij,ij->i", nrm, c)
-    score = np.count_nonzero(np.abs(nrm @ points.T + off[:, None]) < thr[None, :], axis=1)
+    # the same values as |nrm @ points.T + off| < thr, in place; counted as bytes (an axis count
+    # of a bool matrix converts it first)
+    dist = nrm @ points.T
+    dist += off[:, None]
+    np.abs(dist, out=dist)
+    inside = np.less(dist, thr[None, :])
+    score = np.add.reduce(inside.view(np.uint8), axis=1, dtype=np.int64)
     best = int(np.argmax(score))
     return nrm[best], float(off[best])
 
@@ -830,7 +869,9 @@ class PrimitiveExtractor:
             comp = _grid_components(
                 np.stack([pp[members] @ b for b in plane_basis(n)], axis=1), cell
             )
-            overlap = np.bincount(comp[np.isin(members, comp_idx)], minlength=comp.max() + 1)
+            old = np.zeros(len(pp), dtype=bool)  # np.isin(members, comp_idx), without sorting
+            old[comp_idx] = True
+            overlap = np.bincount(comp[old[members]], minlength=comp.max() + 1)
             if overlap.max() == 0:
                 return None
             comp_idx = members[comp == np.argmax(overlap)]
@@ -1024,9 +1065,11 @@ class PrimitiveExtractor:
             if kappa > p.plane_max_curvature and sag > p.plane_max_sag:
                 rejected[j] = True  # a patch of a curved surface: left to the object stage
                 continue
-            hsel = sel[on_border[sel]]
+            border = on_border[sel]
+            hsel = sel[border]
             q = np.stack([mx[hsel], my[hsel], mz[hsel]], axis=1) - c
-            hull = _hull_2d(np.stack([q @ u, q @ v], axis=1))
+            border_uv = np.stack([q @ u, q @ v], axis=1)
+            hull = _hull_2d(border_uv)
             if hull is None or not self._plane_size_ok(hull):
                 rejected[j] = True  # (no part of a plane can be larger or wider than the whole)
                 continue
@@ -1054,19 +1097,22 @@ class PrimitiveExtractor:
             # centroid (the cuts were chosen on the voxels: a voxel straddling a cut goes to one
             # side, as a whole); if a part fails the size tests (its points alone are too few or
             # too narrow), the plane stays whole
-            q = np.stack([mx[sel], my[sel], mz[sel]], axis=1) - c
-            uv = np.stack([q @ u, q @ v], axis=1)
-            q = cpts[pv[idx[sel]]] - c
-            part = boxes(np.stack([q @ u, q @ v], axis=1))
-            border = on_border[sel]
+            # (the part of a voxel is looked up once per voxel the plane may reach: every member's
+            # voxel is one; the hulls need the plane coordinates of the border members only)
+            vox = np.flatnonzero(may[:, j])
+            q = cpts[vox] - c
+            voxel_part = np.full(len(cpts), -1, dtype=np.int64)
+            voxel_part[vox] = boxes(np.stack([q @ u, q @ v], axis=1))
+            part = voxel_part[pv[idx[sel]]]
+            border_part = part[border]
+            part_sizes = np.bincount(part)
             parts = []
-            for i in np.unique(part):
-                mine = part == i
-                part_hull = _hull_2d(uv[mine & border])
+            for i in np.flatnonzero(part_sizes):
+                part_hull = _hull_2d(border_uv[border_part == i])
                 if part_hull is None or not self._plane_size_ok(part_hull):
                     parts = [(hull, int(inliers[j]))]
                     break
-                parts.append((part_hull, int(np.count_nonzero(mine))))
+                parts.append((part_hull, int(part_sizes[i])))
             for part_hull, count_i in parts:
                 planes.append(
                     Plane(
