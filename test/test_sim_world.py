@@ -306,3 +306,54 @@ def test_health_check_restores_an_exploding_state(world):
     assert np.all(np.isfinite(js.positions)) and np.max(np.abs(js.velocities)) < 5.0
     assert np.allclose(js.positions, good, atol=0.05)
     world.health_events = 0
+
+
+def _explode(world, joint="arm_l_elbow_joint"):
+    """Give one joint a non-physical velocity until the next health check finds it."""
+    j = world.joints[joint].index
+    events = world.health_events
+    for _ in range(world._health_interval):
+        world.p.resetJointState(
+            world.body, j, -0.3, targetVelocity=500.0, physicsClientId=world.client
+        )
+        world.step(1)
+        if world.health_events > events:
+            return
+    raise AssertionError("the health check did not find the exploding joint")
+
+
+def test_commands_carry_on_after_a_health_restore(world):
+    """
+    Roll back the physics, not the commands.
+
+    A trajectory and a base goal that were running when the physics exploded still reach their
+    ends: a driver's client waiting for them would otherwise time out (the demo's "timed out
+    waiting for retreat" right after a restore).
+    """
+    x0, y0, _ = world.start_pose
+    world.step_for(0.5)
+    world.execute_trajectory(["arm_r_elbow_joint"], [TrajectoryPoint(2.0, [-1.2])])
+    world.set_base_goal(x0 + 0.3, y0, yaw=0.0)
+    world.step_for(0.5)
+    _explode(world)
+    assert world.health_events == 1
+    world.run_until_idle(10.0)
+    q = world.joint_states().as_dict()
+    assert q["arm_r_elbow_joint"] == pytest.approx(-1.2, abs=FINAL_TOL)
+    x, y, _ = world.base_pose2d()
+    assert math.hypot(x - x0 - 0.3, y - y0) < 0.02
+    world.health_events = 0
+
+
+def test_commands_that_explode_again_are_dropped(world):
+    """A second explosion before a new good snapshot: the running commands are dropped."""
+    world.step_for(0.5)
+    world.execute_trajectory(["arm_r_elbow_joint"], [TrajectoryPoint(3.0, [-1.2])])
+    world.step_for(0.2)
+    _explode(world)
+    assert world.trajectory_active
+    _explode(world)
+    assert world.health_events == 2
+    assert not world.trajectory_active
+    world.health_events = 0
+    _sane(world)

@@ -12,7 +12,9 @@ logged to the ``affordance_ros.sim`` logger) and are ignored or corrected:
 unknown joints are dropped, non-finite values rejected, out-of-limit values
 clamped, non-unit quaternions normalized. Setpoints move at most at the
 joints' velocity limits, so no command can make the simulation explode; a
-health check restores the last good state if it ever does.
+health check restores the last good state if it ever does (the physics rolls
+back; running commands carry on, unless it explodes again before the next
+good snapshot).
 """
 
 from __future__ import annotations
@@ -182,6 +184,8 @@ class SimWorld:
         self._init_state = self.p.saveState(physicsClientId=self.client)
         self._init_py = self._py_state()
         self._good_state = None
+        self._good_serial = 0  # snapshots saved (a restore keeps commands once per snapshot)
+        self._restored_serial = -1  # the snapshot the last restore went back to
         self._save_good()
 
     # ------------------------------------------------------------ robot loading
@@ -312,6 +316,7 @@ class SimWorld:
         if self._good_state is not None:
             self.p.removeState(self._good_state[0], physicsClientId=self.client)
         self._good_state = (self.p.saveState(physicsClientId=self.client), self._py_state())
+        self._good_serial += 1
 
     def reset(self) -> None:
         """
@@ -751,10 +756,21 @@ class SimWorld:
             float(np.nanmax(np.abs(v))),
         )
         sid, py = self._good_state
+        # The physics rolls back, the commands do not: running trajectories, joint targets and the
+        # base goal carry on from the restored state (the driver's client is waiting for them to
+        # end). If the physics explodes again before a new good snapshot was saved, the commands
+        # are what makes it explode: they are dropped (the restored snapshot's targets hold).
+        keep = self._restored_serial != self._good_serial
+        commands = (self._target.copy(), list(self._trajs), self._base_goal)
         self.p.restoreState(sid, physicsClientId=self.client)
         t, steps = self.time, self._steps
         self._restore_py(py)
         self.time, self._steps = t, steps
+        self._restored_serial = self._good_serial
+        if keep:
+            self._target, self._trajs, self._base_goal = commands
+        else:
+            LOG.error("unstable again since the last restore: running commands dropped")
 
     # ------------------------------------------------------------ sensing
 
