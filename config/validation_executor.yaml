@@ -29,6 +29,10 @@ validation_executor:
     min_load: 20.0                            # a sole above the surface with the pressing leg's largest joint effort below this never touched it: no outcome ('no_contact'), N m
     base_tolerance: [0.01, 0.03]              # base goal reached within (metres, radians)
     joint_tolerance: 0.03                     # a trajectory counts as done within this of its end, radians
+    motion_slack: 8.0                         # a motion whose joints are not at its end this long after its duration (plus 0.3 s) aborts the experiment, simulated s
+    stall_time: 1.0                           # a motion whose joints stopped (none moved 0.002 rad) this long, short of its end, past its duration, is blocked: the experiment aborts at once, simulated s (0 = off)
+    base_timeout: 30.0                        # abort the experiment when the base is not at its goal this long after it was sent, simulated s
+    cloud_timeout: 10.0                       # abort a press when no camera cloud newer than the moment asked arrives this long, simulated s (the camera_rate of the driver must be above 1 / this)
     sensor_timeout: 5.0                       # abort the experiment when /joint_states is silent this long (wall s)
     belief_timeout: 20.0                      # wall seconds to wait for the fused belief after an observation
     reset_jump: 0.1                           # a base displacement this much larger than max_base_speed allows between two /base_pose stamps = a driver reset, m

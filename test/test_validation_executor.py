@@ -21,6 +21,7 @@ from affordance_ros.core.belief import BeliefGrid, PoseGrid
 from affordance_ros.core.primitives import Cylinder
 from affordance_ros.robot.trajectory import TrajectoryPoint
 from affordance_ros.validation.executor import Executor, ExecutorConfig
+from affordance_ros.validation.experiments import Tolerances
 from affordance_ros.validation.planning import GraspPlan, Motion
 
 HAND = ["finger_a", "finger_b"]
@@ -111,6 +112,7 @@ class FakeDriver:
         self.silent = False
         self.goal = None
         self.joint_goal = {}
+        self.block = {}  # joint -> the position where something stops it (a blocked arm)
         self.ex: Executor | None = None
 
     def now(self):
@@ -138,6 +140,8 @@ class FakeDriver:
         if self.silent:
             return
         q = {**self.ex.q, **self.joint_goal}
+        for j, stop in self.block.items():
+            q[j] = min(q[j], stop)
         self.ex.on_joints(list(q), list(q.values()))
         x, y, yaw = self.ex.base_xyyaw
         if self.goal is not None:
@@ -161,7 +165,7 @@ def bar(pid=3, z=1.0):
     return Cylinder(pid, np.array([1.0, 0.1, z]), np.array([0, 1.0, 0]), 0.015, 0.3)
 
 
-def make(driver, planner=None, **cfg):
+def make(driver, planner=None, tolerances=None, **cfg):
     cfg.setdefault("reach_check", False)
     ex = Executor(
         ExecutorConfig(**cfg),
@@ -169,6 +173,7 @@ def make(driver, planner=None, **cfg):
         Log(),
         driver,
         planner=planner or FakePlanner(),
+        tolerances=tolerances,
         wall=driver.wall,
     )
     driver.ex = ex
@@ -443,3 +448,63 @@ def test_an_experiment_without_evidence_sends_no_observation(reason):
     assert driver.sent == [] and ex.state == "idle" and ex.count == 1
     assert ex.log.has("info", f"ended without evidence: {reason}, load 5.000")
     assert ex.attempts[7] == (3 if reason == "stands_on_it" else 1)
+
+
+def blocked_pre_grasp(tolerances):
+    """Run a grasp whose arm stops 0.3 rad short of the pre-grasp; return (driver, executor, t0)."""
+    d = FakeDriver(bar_closure=0.5)
+    d.block = {"shoulder": 0.2}  # the pre-grasp wants 0.5
+    ex = make(d, tolerances=tolerances)
+    ex.on_primitives([bar()])
+    ex.on_belief(bar_grid())
+    assert run_until(d, ex, lambda: ex.state == "waiting: pre-grasp")
+    t0 = d.t
+    assert run_until(d, ex, lambda: ex.experiment is None, ticks=200)
+    return d, ex, t0
+
+
+def test_a_blocked_arm_aborts_at_once_and_says_where_it_stopped():
+    """
+    A motion whose joints stopped short of its end ends the experiment after stall_time.
+
+    Not after the whole slack (the demo waited 8 s more for each blocked pre-grasp, then logged
+    only "timed out"). The log line names the motion, the joint and how far it is from its end.
+    """
+    d, ex, t0 = blocked_pre_grasp(Tolerances())
+    tol = Tolerances()
+    waited = d.t - t0
+    assert waited < 1.0 + tol.settle + tol.stall + 0.5 < 1.0 + tol.settle + tol.slack
+    assert not d.sent and ex.aborted == 1
+    assert ex.log.has(
+        "warning",
+        "blocked on the way to pre-grasp: the joints stopped for 1 s, "
+        "1 joint(s) short of the end, shoulder by 0.300 rad",
+    )
+
+
+def test_a_motion_that_never_ends_times_out_after_its_slack_with_the_reason():
+    """With stall detection off the motion waits its slack, and the timeout says how far off it is."""
+    d, ex, t0 = blocked_pre_grasp(Tolerances(stall=0.0, slack=2.0))
+    assert 1.0 + 0.3 + 2.0 < d.t - t0 < 1.0 + 0.3 + 2.0 + 0.3
+    assert not d.sent and ex.aborted == 1
+    assert ex.log.has(
+        "warning",
+        "timed out waiting for pre-grasp (3.3 s of simulated time; 1 joint(s) short of the end, "
+        "shoulder by 0.300 rad)",
+    )
+
+
+def test_a_stop_on_the_way_that_then_goes_on_is_not_a_stall():
+    """Joints that stand still during the motion's own time and then move on are not blocked."""
+    d = FakeDriver(bar_closure=0.5)
+    d.block = {"shoulder": 0.2}
+    ex = make(d)
+    ex.on_primitives([bar()])
+    ex.on_belief(bar_grid())
+    assert run_until(d, ex, lambda: ex.state == "waiting: pre-grasp")
+    for _ in range(11):  # still for the motion's 1 s, then free before settle + stall are over
+        ex.tick()
+        d.step()
+    d.block = {}
+    assert run_until(d, ex, lambda: d.sent)
+    assert ex.aborted == 0 and ex.count == 1

@@ -172,6 +172,34 @@ PARAMS = [
         (1e-4, 1.0),
     ),
     Param(
+        "motion_slack",
+        8.0,
+        "a motion whose joints are not at its end this long after its duration (plus 0.3 s) "
+        "aborts the experiment, simulated s",
+        (0.0, 600.0),
+    ),
+    Param(
+        "stall_time",
+        1.0,
+        "a motion whose joints stopped (none moved 0.002 rad) this long, short of its end, "
+        "past its duration, is blocked: the experiment aborts at once, simulated s (0 = off)",
+        (0.0, 600.0),
+    ),
+    Param(
+        "base_timeout",
+        30.0,
+        "abort the experiment when the base is not at its goal this long after it was sent, "
+        "simulated s",
+        (0.1, 3600.0),
+    ),
+    Param(
+        "cloud_timeout",
+        10.0,
+        "abort a press when no camera cloud newer than the moment asked arrives this long, "
+        "simulated s (the camera_rate of the driver must be above 1 / this)",
+        (0.1, 3600.0),
+    ),
+    Param(
         "sensor_timeout",
         5.0,
         "abort the experiment when /joint_states is silent this long (wall s)",
@@ -253,6 +281,10 @@ class ValidationExecutor(ManagedNode):
             joint=self.p["joint_tolerance"],
             base_position=self.p["base_tolerance"][0],
             base_yaw=self.p["base_tolerance"][1],
+            slack=self.p["motion_slack"],
+            stall=self.p["stall_time"],
+            base_timeout=self.p["base_timeout"],
+            cloud_timeout=self.p["cloud_timeout"],
         )
         self.ex = Executor(
             config,

@@ -628,9 +628,12 @@ class Executor:
             else:
                 if self.q_wall is None or self.wall() - self.q_wall > self.cfg.sensor_timeout:
                     raise Aborted("the driver does not answer (no /joint_states)")
-                if self.now() - self.wait_t0 > self.wait.timeout:
-                    raise Aborted(f"timed out waiting for {self.wait.what}")
                 if not self.wait.done():
+                    why = self.wait.failed() if self.wait.failed is not None else None
+                    if why is None and self.now() - self.wait_t0 > self.wait.timeout:
+                        why = self.wait.timed_out()
+                    if why is not None:
+                        raise Aborted(why)
                     return
                 self.wait = self.experiment.send(None)
             self.wait_t0 = self.now()

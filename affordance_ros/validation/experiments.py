@@ -6,7 +6,10 @@ An experiment is a Python generator that sends commands through a
 what the robot senses, with a timeout in simulated seconds). Whoever drives
 it (the ROS node with its timer, or a test with a SimWorld) checks the
 condition, resumes the generator when it holds, or throws
-:class:`Aborted` into it on timeout. The generator's return value is the
+:class:`Aborted` into it on timeout, or when the wait says it cannot hold
+any more (``Wait.failed``: a motion whose joints stopped short of its end,
+blocked). Every timeout is one of :class:`Tolerances` (the executor's
+parameters). The generator's return value is the
 :class:`~affordance_ros.validation.outcome.Outcome`.
 
 Nothing here knows the ground truth: commands go out through the driver
@@ -35,6 +38,13 @@ class Wait:
     what: str
     done: Callable[[], bool]
     timeout: float  # simulated seconds
+    failed: Callable[[], str | None] | None = None  # why it can never hold now, or None
+    detail: Callable[[], str] | None = None  # how far from holding (for the timeout's log line)
+
+    def timed_out(self) -> str:
+        """Return the reason of an experiment that waited longer than ``timeout`` for this."""
+        far = f"; {self.detail()}" if self.detail is not None else ""
+        return f"timed out waiting for {self.what} ({self.timeout:.1f} s of simulated time{far})"
 
 
 class Robot(Protocol):
@@ -51,18 +61,24 @@ class Robot(Protocol):
 
 @dataclass
 class Tolerances:
+    """How close counts as arrived, and how long the robot may take (simulated seconds)."""
+
     joint: float = 0.03  # rad: a trajectory counts as done within this of its last point
     base_position: float = 0.02  # m
     base_yaw: float = 0.05  # rad
     settle: float = 0.3  # s after a trajectory's duration before its end is checked
     slack: float = 8.0  # s beyond the expected duration before a motion times out
+    stall: float = 1.0  # s: joints still this long past the motion's time, off its end: blocked
+    still: float = 0.002  # rad: no joint of the motion moved more than this: still
+    base_timeout: float = 30.0  # s for a base goal
+    cloud_timeout: float = 10.0  # s for a camera cloud newer than the moment asked
 
 
 def _angle(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def move_base(robot: Robot, goal: tuple, tol: Tolerances, timeout: float = 30.0):
+def move_base(robot: Robot, goal: tuple, tol: Tolerances, timeout: float | None = None):
     robot.send_base(*goal)
 
     def arrived():
@@ -72,7 +88,17 @@ def move_base(robot: Robot, goal: tuple, tol: Tolerances, timeout: float = 30.0)
             and abs(_angle(yaw - goal[2])) < tol.base_yaw
         )
 
-    yield Wait(f"base at ({goal[0]:.2f}, {goal[1]:.2f}, {goal[2]:.2f})", arrived, timeout)
+    def detail():
+        x, y, yaw = robot.base()
+        d, a = math.hypot(x - goal[0], y - goal[1]), abs(_angle(yaw - goal[2]))
+        return f"the base is {d:.3f} m and {a:.3f} rad from the goal"
+
+    yield Wait(
+        f"base at ({goal[0]:.2f}, {goal[1]:.2f}, {goal[2]:.2f})",
+        arrived,
+        tol.base_timeout if timeout is None else timeout,
+        detail=detail,
+    )
 
 
 def run_motion(robot: Robot, m: Motion, tol: Tolerances, check_end: bool | None = None):
@@ -88,16 +114,50 @@ def run_motion(robot: Robot, m: Motion, tol: Tolerances, check_end: bool | None 
     t0 = robot.now()
     robot.send_trajectory(m.names, m.points)
     final = m.final()
+    names = list(final)
+    end = np.array([final[j] for j in names], dtype=float)
+    label = m.label or "trajectory"
+    last = {"q": None, "t": 0.0}  # joints when they last moved more than tol.still
+
+    def short() -> np.ndarray:  # signed distance of each joint from its end (inf: not reported)
+        q = robot.joints()
+        return np.array([q.get(j, np.inf) for j in names], dtype=float) - end
 
     def finished():
         if robot.now() - t0 < m.duration + tol.settle:
             return False
-        if not check_end:
-            return True
-        q = robot.joints()
-        return all(abs(q.get(j, np.inf) - v) < tol.joint for j, v in final.items())
+        return not check_end or bool(np.all(np.abs(short()) < tol.joint))
 
-    yield Wait(m.label or "trajectory", finished, m.duration + tol.settle + tol.slack)
+    def detail() -> str:
+        off = np.abs(short())
+        bad = np.flatnonzero(~(off < tol.joint))
+        if len(bad) == 0:
+            return "every joint at its end"
+        k = int(bad[np.argmax(off[bad])])
+        return f"{len(bad)} joint(s) short of the end, {names[k]} by {off[k]:.3f} rad"
+
+    def stalled() -> str | None:
+        """Return why the motion cannot end (its joints stopped short of the end), or None."""
+        now = robot.now()
+        if tol.stall <= 0 or now - t0 < m.duration + tol.settle:
+            return None
+        q = short() + end
+        if not np.all(np.isfinite(q)):
+            return None
+        if last["q"] is None or np.max(np.abs(q - last["q"])) > tol.still:
+            last["q"], last["t"] = q, now
+            return None
+        if now - last["t"] < tol.stall or np.all(np.abs(q - end) < tol.joint):
+            return None
+        return f"blocked on the way to {label}: the joints stopped for {tol.stall:g} s, {detail()}"
+
+    yield Wait(
+        label,
+        finished,
+        m.duration + tol.settle + tol.slack,
+        failed=stalled if check_end else None,
+        detail=detail if check_end else None,
+    )
 
 
 def settle(robot: Robot, seconds: float, what: str = "settle"):
@@ -105,8 +165,11 @@ def settle(robot: Robot, seconds: float, what: str = "settle"):
     yield Wait(what, lambda: robot.now() - t0 >= seconds, seconds + 5.0)
 
 
-def fresh_cloud(robot: Robot, after: float, what: str = "a fresh camera cloud"):
-    yield Wait(what, lambda: robot.cloud()[1] > after and robot.cloud()[0] is not None, 10.0)
+def fresh_cloud(
+    robot: Robot, after: float, what: str = "a fresh camera cloud", tol: Tolerances | None = None
+):
+    timeout = (tol or Tolerances()).cloud_timeout
+    yield Wait(what, lambda: robot.cloud()[1] > after and robot.cloud()[0] is not None, timeout)
 
 
 def prismatic_grasp(
@@ -180,7 +243,7 @@ def support_press(
         robot, planner.lean(robot.joints(), home), tol
     )  # legs home too (after a press)
     t = robot.now()
-    yield from fresh_cloud(robot, t, "the surface before pressing")
+    yield from fresh_cloud(robot, t, "the surface before pressing", tol)
     before = region_height(robot.cloud()[0], plane.polygon, p[:2])
     legs_home = {j: float(home.get(j, 0.0)) for j in planner.leg.joints}
     press, ok = planner.press({**robot.joints(), **legs_home}, p, plan.depth)
@@ -197,7 +260,7 @@ def support_press(
     sole = planner.sole_height(q)
     load = leg_load(robot.efforts(), planner.leg.joints)
     t = robot.now()
-    yield from fresh_cloud(robot, t, "the surface after pressing")
+    yield from fresh_cloud(robot, t, "the surface after pressing", tol)
     after = region_height(robot.cloud()[0], plane.polygon, p[:2])
     outcome = support_outcome(
         float(p[2]),
@@ -252,8 +315,11 @@ def drive(
         while True:
             t0 = now()
             while not wait.done():
-                if now() - t0 > wait.timeout:
-                    experiment.throw(Aborted(f"timed out waiting for {wait.what}"))
+                why = wait.failed() if wait.failed is not None else None
+                if why is None and now() - t0 > wait.timeout:
+                    why = wait.timed_out()
+                if why is not None:
+                    experiment.throw(Aborted(why))
                 step()
             if on_wait is not None:
                 on_wait(wait.what)
