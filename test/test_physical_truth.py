@@ -61,6 +61,39 @@ def test_weighted_f1_is_f1_of_the_rows_repeated_by_weight(rows):
     assert np.isclose(weighted_f1(pred, truth, w), f1(pred[rep], truth[rep]))
 
 
+def bootstrap_one_resample_at_a_time(pred, truth, stratum, weight, resamples, seed):
+    """Return the bootstrap interval as a loop over resamples (the code before the arrays)."""
+    rng = np.random.default_rng(seed)
+    groups = [np.flatnonzero(stratum == s) for s in np.unique(stratum)]
+    boot = np.empty(resamples)
+    for b in range(resamples):
+        idx = np.concatenate([rng.choice(g, size=len(g), replace=True) for g in groups])
+        boot[b] = weighted_f1(pred[idx], truth[idx], weight[idx])
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.booleans(), st.booleans(), st.integers(0, 5), st.floats(0.1, 50.0)),
+        min_size=1,
+        max_size=60,
+    ),
+    st.integers(0, 2**31 - 1),
+    st.integers(1, 60),
+)
+def test_interval_is_the_seeded_loop_over_resamples(rows, seed, resamples):
+    """The array bootstrap draws what the loop over resamples drew: the same interval, exactly."""
+    pred = np.array([r[0] for r in rows])
+    truth = np.array([r[1] for r in rows])
+    stratum = np.array([r[2] for r in rows])  # strata of one row included
+    w = np.array([r[3] for r in rows])
+    est, lo, hi = f1_with_interval(pred, truth, stratum, w, resamples=resamples, seed=seed)
+    assert est == weighted_f1(pred, truth, w)
+    assert (lo, hi) == bootstrap_one_resample_at_a_time(pred, truth, stratum, w, resamples, seed)
+
+
 def test_interval_brackets_the_estimate_and_shrinks_with_samples():
     rng = np.random.default_rng(1)
 

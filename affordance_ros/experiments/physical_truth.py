@@ -350,17 +350,27 @@ def f1_with_interval(pred, truth, stratum, weight, resamples: int = 2000, seed: 
     """
     Return the weighted F1 of the sample and a 95 % stratified-bootstrap interval.
 
-    The bootstrap resamples within each stratum.
+    Resampling is within each stratum. All resamples are drawn in one call and scored as arrays:
+    the draws are those of ``rng.choice(group, len(group))`` per stratum and resample, in that
+    order (the same generator stream), so the interval is the one a loop over resamples gives.
     """
     pred, truth = np.asarray(pred, bool), np.asarray(truth, bool)
     weight = np.asarray(weight, float)
+    stratum = np.asarray(stratum)
     est = weighted_f1(pred, truth, weight)
     rng = np.random.default_rng(seed)
     groups = [np.flatnonzero(stratum == s) for s in np.unique(stratum)]
-    boot = np.empty(resamples)
-    for b in range(resamples):
-        idx = np.concatenate([rng.choice(g, size=len(g), replace=True) for g in groups])
-        boot[b] = weighted_f1(pred[idx], truth[idx], weight[idx])
+    members = np.concatenate(groups)  # the sample's rows, stratum by stratum
+    size = np.concatenate([np.full(len(g), len(g)) for g in groups])  # of each row's stratum
+    first = np.repeat(np.cumsum([0] + [len(g) for g in groups[:-1]]), [len(g) for g in groups])
+    draws = rng.integers(0, np.broadcast_to(size, (resamples, len(size))), dtype=np.int64)
+    idx = members[first + draws]  # (resamples, n): row b is resample b
+    p, t, w = pred[idx], truth[idx], weight[idx]
+    tp = np.sum(w * (p & t), axis=1)
+    fp = np.sum(w * (p & ~t), axis=1)
+    fn = np.sum(w * (~p & t), axis=1)
+    den = 2 * tp + fp + fn
+    boot = np.where(den > 0, 2 * tp / np.where(den > 0, den, 1.0), 1.0)
     lo, hi = np.percentile(boot, [2.5, 97.5])
     return est, float(lo), float(hi)
 
@@ -370,20 +380,26 @@ def read_sample(path) -> list[dict]:
         return list(csv.DictReader(line for line in f if not line.startswith("#")))
 
 
+def _design(rows: list[dict]):
+    """Return the sample's strata, weights, visual predictions and both truths (arrays)."""
+    pid = np.array([int(r["primitive_id"]) for r in rows])
+    vis = np.array([int(r["predicted"]) for r in rows], dtype=bool)
+    stratum = pid * 2 + vis  # the strata the sample was drawn from
+    counts = {s: int(np.sum(stratum == s)) for s in np.unique(stratum)}
+    weight = np.array([int(r["stratum_size"]) / counts[s] for r, s in zip(rows, stratum)])
+    phys = np.array([int(r["physical"]) for r in rows], dtype=bool)
+    geom = np.array([int(r["geometric"]) for r in rows], dtype=bool)
+    return stratum, counts, weight, vis, phys, geom
+
+
 def score(rows: list[dict], predicted=None) -> dict:
     """
     Return F1 of the predictions against the physical and the geometric truth.
 
     The predictions default to the visual ones stored.
     """
-    pid = np.array([int(r["primitive_id"]) for r in rows])
-    vis = np.array([int(r["predicted"]) for r in rows], dtype=bool)
+    stratum, counts, weight, vis, phys, geom = _design(rows)
     pred = vis if predicted is None else np.asarray(predicted, dtype=bool)
-    stratum = pid * 2 + vis  # the strata the sample was drawn from
-    counts = {s: int(np.sum(stratum == s)) for s in np.unique(stratum)}
-    weight = np.array([int(r["stratum_size"]) / counts[s] for r, s in zip(rows, stratum)])
-    phys = np.array([int(r["physical"]) for r in rows], dtype=bool)
-    geom = np.array([int(r["geometric"]) for r in rows], dtype=bool)
     return {
         "poses": len(rows),
         "strata": len(counts),
@@ -431,8 +447,8 @@ def grid_score(grid, rows: list[dict]) -> dict:
     """
     at = sample_rows(grid, rows)
     pred = np.where(at >= 0, grid.decision[np.maximum(at, 0)] > 0.5, False)
-    s = score(rows, pred)
-    f, lo, hi = s["physical"]
+    stratum, _, weight, _, phys, _ = _design(rows)
+    f, lo, hi = f1_with_interval(pred, phys, stratum, weight)  # as score()'s, without geometric
     return {
         "f1_physical": f,
         "f1_physical_lo": lo,
