@@ -451,7 +451,7 @@ def test_an_experiment_without_evidence_sends_no_observation(reason):
 
 
 def blocked_pre_grasp(tolerances):
-    """Run a grasp whose arm stops 0.3 rad short of the pre-grasp; return (driver, executor, t0)."""
+    """Run a grasp whose arm stops 0.3 rad short of the pre-grasp; return driver, executor, t0."""
     d = FakeDriver(bar_closure=0.5)
     d.block = {"shoulder": 0.2}  # the pre-grasp wants 0.5
     ex = make(d, tolerances=tolerances)
@@ -483,7 +483,7 @@ def test_a_blocked_arm_aborts_at_once_and_says_where_it_stopped():
 
 
 def test_a_motion_that_never_ends_times_out_after_its_slack_with_the_reason():
-    """With stall detection off the motion waits its slack, and the timeout says how far off it is."""
+    """Without stall detection a motion waits its slack; the timeout says how far off it is."""
     d, ex, t0 = blocked_pre_grasp(Tolerances(stall=0.0, slack=2.0))
     assert 1.0 + 0.3 + 2.0 < d.t - t0 < 1.0 + 0.3 + 2.0 + 0.3
     assert not d.sent and ex.aborted == 1
