@@ -12,7 +12,14 @@ from affordance_ros.core.generalization import SelectiveObservation
 from affordance_ros.evidence import journal as jmod
 from affordance_ros.evidence.journal import Journal
 
-from test_fusion_primitive_frame import BAR, PRIMS, make_state, observation, reference_row
+from test_fusion_primitive_frame import (  # noqa: F401  (bar_visual, scene: fixtures)
+    BAR,
+    bar_visual,
+    make_state,
+    observation,
+    reference_row,
+    scene,
+)
 
 
 def obs(pid=3, b=1.0):
@@ -71,38 +78,27 @@ def test_the_tool_clears_and_moves_one_maps_evidence(tmp_path, capsys):
 
 
 @pytest.mark.ros
-def test_a_restart_in_another_map_starts_from_visual_evidence(tmp_path, scene):
+def test_a_restart_in_another_map_starts_from_visual_evidence(
+    tmp_path, scene, bar_visual  # noqa: F811  (fixtures)
+):
     from sensor_msgs.msg import PointCloud2
-    from std_msgs.msg import Header
-    from visualization_msgs.msg import MarkerArray
 
     from affordance_ros.nodes.common import latched_qos
     from affordance_ros.ros_msgs.belief_grid import msg_to_grid
-    from affordance_ros.ros_msgs.primitives import primitives_to_marker_array
 
-    from ros_harness import Client, NodeProcess
+    from ros_harness import NodeProcess
 
+    client, vm = bar_visual
     g = scene[0]["g_prismatic"]
     o = observation(g, reference_row(g))
     path = tmp_path / "journal.jsonl"
     j = Journal(path)
     j.append("g_prismatic", [o], map="kitchen")
     j.close()
-    evaluator = NodeProcess("belief_evaluator", {"affordances": ["g_prismatic"]}, log_dir=tmp_path)
-    client = Client("evidence_maps_test")
     fusion = None
     topic = "/affordances/g_prismatic/belief"
     try:
-        client.subscribe(PointCloud2, "/affordances/g_prismatic/visual", latched_qos())
-        header = Header(frame_id="world")
-        header.stamp.sec = 5
-        client.publisher(MarkerArray, "/primitives", latched_qos()).publish(
-            primitives_to_marker_array(PRIMS, header=header)
-        )
-        client.spin_until(
-            lambda: client.received["/affordances/g_prismatic/visual"], 90, "the visual grid"
-        )
-        visual = msg_to_grid(client.received["/affordances/g_prismatic/visual"][-1]).grid
+        visual = vm.grid
         got = {}
         for map_id in ("stepping", "kitchen"):
             fusion = NodeProcess(
@@ -145,13 +141,3 @@ def test_a_restart_in_another_map_starts_from_visual_evidence(tmp_path, scene):
     finally:
         if fusion is not None:
             fusion.stop()
-        client.close()
-        evaluator.stop()
-
-
-@pytest.fixture(scope="module")
-def scene():
-    from test_fusion_primitive_frame import H
-
-    s = H.sample(PRIMS)
-    return H.evaluate(s, eta=0.5), H.layout(s)

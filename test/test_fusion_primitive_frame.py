@@ -40,6 +40,42 @@ def scene():
     return H.evaluate(s, eta=0.5), H.layout(s)
 
 
+@pytest.fixture
+def bar_visual(tmp_path):
+    """
+    Start belief_evaluator on the bar scene and wait for its visual g_prismatic grid.
+
+    A client publishes PRIMS (latched, stamped 5 s) on /primitives; yields the client (subscribed
+    to the visual grid) and the grid message as the node published it. Both are stopped after the
+    test, also when it fails. Shared with test_evidence_maps.
+    """
+    from sensor_msgs.msg import PointCloud2
+    from std_msgs.msg import Header
+    from visualization_msgs.msg import MarkerArray
+
+    from affordance_ros.nodes.common import latched_qos
+    from affordance_ros.ros_msgs.belief_grid import msg_to_grid
+    from affordance_ros.ros_msgs.primitives import primitives_to_marker_array
+
+    from ros_harness import Client, NodeProcess
+
+    evaluator = NodeProcess("belief_evaluator", {"affordances": ["g_prismatic"]}, log_dir=tmp_path)
+    client = Client("bar_visual_test")
+    visual = "/affordances/g_prismatic/visual"
+    try:
+        client.subscribe(PointCloud2, visual, latched_qos())
+        header = Header(frame_id="world")
+        header.stamp.sec = 5
+        client.publisher(MarkerArray, "/primitives", latched_qos()).publish(
+            primitives_to_marker_array(PRIMS, header=header)
+        )
+        client.spin_until(lambda: client.received[visual], 90, "the visual grid")
+        yield client, msg_to_grid(client.received[visual][-1])
+    finally:
+        client.close()
+        evaluator.stop()
+
+
 def make_state(scene, primitives=PRIMS, **kw):
     visual, layout = scene
     kw.setdefault("kernel", "primitive_frame")
@@ -326,35 +362,21 @@ def test_the_pilot_names_the_primitive():
 
 
 @pytest.mark.ros
-def test_the_node_spreads_along_the_bar_and_the_parameter_switches(tmp_path, scene):
+def test_the_node_spreads_along_the_bar_and_the_parameter_switches(tmp_path, scene, bar_visual):
     from sensor_msgs.msg import PointCloud2
-    from std_msgs.msg import Header
-    from visualization_msgs.msg import MarkerArray
 
     from affordance_ros.nodes.common import latched_qos, observations_qos
     from affordance_ros.ros_msgs.belief_grid import msg_to_grid
-    from affordance_ros.ros_msgs.primitives import primitives_to_marker_array
 
-    from ros_harness import Client, NodeProcess
+    from ros_harness import NodeProcess
 
-    evaluator = NodeProcess("belief_evaluator", {"affordances": ["g_prismatic"]}, log_dir=tmp_path)
-    client = Client("primitive_frame_test")
+    client, vm = bar_visual
     fusion = None
     topic = "/affordances/g_prismatic/belief"
     try:
-        client.subscribe(PointCloud2, "/affordances/g_prismatic/visual", latched_qos())
-        header = Header(frame_id="world")
-        header.stamp.sec = 5
-        client.publisher(MarkerArray, "/primitives", latched_qos()).publish(
-            primitives_to_marker_array(PRIMS, header=header)
-        )
         obs_pub = client.publisher(
             PointCloud2, "/affordances/g_prismatic/observation", observations_qos()
         )
-        client.spin_until(
-            lambda: client.received["/affordances/g_prismatic/visual"], 90, "the visual grid"
-        )
-        vm = msg_to_grid(client.received["/affordances/g_prismatic/visual"][-1])
         visual = vm.grid
         r = reference_row(visual)
         obs = observation(visual, r)
@@ -415,8 +437,6 @@ def test_the_node_spreads_along_the_bar_and_the_parameter_switches(tmp_path, sce
     finally:
         if fusion is not None:
             fusion.stop()
-        client.close()
-        evaluator.stop()
 
 
 def _joint_without_evidence(visual):
