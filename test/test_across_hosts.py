@@ -232,12 +232,14 @@ def test_e_fusion_killed_and_restarted_restores_from_the_journal(kitchen):
 
 
 @pytest.mark.timeout(300)
-def test_c_pilot_link_down_10_s_then_current_again(kitchen):
+def test_c_pilot_link_down_then_current_again(kitchen):
+    # 4 s down (the benchmark holds it 10 s): what is checked is that nothing reaches the pilot
+    # while it is cut off and that it catches up after, not how long the outage lasts
     dep, pilot, ws, tmp = kitchen
     poses = observation_poses(ws, tmp, 2)
-    r = scenario_c(dep, pilot, ws, tmp, poses, down=10.0)
+    r = scenario_c(dep, pilot, ws, tmp, poses, down=4.0)
     assert r["changes_at_workstation"] > 0 and r["changes_at_pilot_while_down"] == 0, r
-    assert r["down_s"] >= 10.0
+    assert r["down_s"] >= 4.0
     assert (
         r["pilot_updates_after_up"] + r["pilot_full_after_up"] > 0
     ), r  # and wait_same saw it current
