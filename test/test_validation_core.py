@@ -424,7 +424,7 @@ def test_experiment_times_out_when_the_robot_does_not_move(kitchen):
                 prims,
                 w.spec.home,
                 w.spec.grasp_threshold,
-                ex.Tolerances(slack=1.0),
+                ex.Tolerances(slack=1.0, base_timeout=3.0),  # 3 s of simulated time
             ),
         )
 

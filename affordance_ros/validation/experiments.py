@@ -56,14 +56,16 @@ class Tolerances:
     base_yaw: float = 0.05  # rad
     settle: float = 0.3  # s after a trajectory's duration before its end is checked
     slack: float = 8.0  # s beyond the expected duration before a motion times out
+    base_timeout: float = 30.0  # s for the base to arrive at its goal
 
 
 def _angle(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def move_base(robot: Robot, goal: tuple, tol: Tolerances, timeout: float = 30.0):
+def move_base(robot: Robot, goal: tuple, tol: Tolerances, timeout: float | None = None):
     robot.send_base(*goal)
+    timeout = tol.base_timeout if timeout is None else timeout
 
     def arrived():
         x, y, yaw = robot.base()
