@@ -80,6 +80,7 @@ def _angle(a: float) -> float:
 
 def move_base(robot: Robot, goal: tuple, tol: Tolerances, timeout: float | None = None):
     robot.send_base(*goal)
+    timeout = tol.base_timeout if timeout is None else timeout
 
     def arrived():
         x, y, yaw = robot.base()
@@ -96,7 +97,7 @@ def move_base(robot: Robot, goal: tuple, tol: Tolerances, timeout: float | None 
     yield Wait(
         f"base at ({goal[0]:.2f}, {goal[1]:.2f}, {goal[2]:.2f})",
         arrived,
-        tol.base_timeout if timeout is None else timeout,
+        timeout,
         detail=detail,
     )
 
