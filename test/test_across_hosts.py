@@ -1,5 +1,5 @@
 """
-Across machines (issue 17).
+Across machines: the graph on three network-namespace hosts.
 
 The graph on three hosts (network namespaces), a slow pilot link, faults.
 

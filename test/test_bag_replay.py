@@ -52,7 +52,7 @@ def replay(name: str, tmp_path, overrides: dict | None = None):
     a = s["affordance"]
     bag = REPO / "bags" / name
     outs = ["/primitives", f"/affordances/{a}/visual", f"/affordances/{a}/belief"]
-    # The evidence the fusion accepted: bags since issue 14 hold the fusion's echo /accepted (the
+    # The evidence the fusion accepted: bags now hold the fusion's echo /accepted (the
     # executor uses the acknowledged service), older ones the /observation topic. The echo is
     # replayed onto the topic.
     obs_topic = f"/affordances/{a}/observation"

@@ -197,15 +197,6 @@ class Lifecycle:
         return self.call(self.change, req).success
 
 
-def wait_for_log(proc, text, timeout=60):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if text in proc.output():
-            return
-        time.sleep(0.1)
-    raise TimeoutError(f"{text!r} not in the log:\n{proc.output()[-2000:]}")
-
-
 @pytest.mark.ros
 def test_an_unmanaged_start_waits_and_transitions_connect_and_disconnect_it(tmp_path):
     from lifecycle_msgs.msg import Transition

@@ -1,5 +1,5 @@
 """
-The perception's fast paths against the plain computations they replace (issue 13, speed).
+The perception's fast paths against the plain computations they replace.
 
 Each fast path must give bit-identical results: the hull prefilter (qhull on fewer points), the
 in-place RANSAC plane scoring, and the Gauss-Newton refinements with Jacobians filled in place.

@@ -1,5 +1,5 @@
 """
-The extractor on the real Kinect v1-class clouds of test/data/real (issue 13, section 2).
+The extractor on the real Kinect v1-class clouds of test/data/real.
 
 Checkable facts only: least-squares fits of image regions that show one
 surface (trimmed: points within 3 cm of the fit, refit, 15 times) against the

@@ -1,14 +1,14 @@
 """
 Benchmark: the kitchen graph across three hosts, a slow pilot link, network faults.
 
-The hosts are network namespaces. Issue 17. Every node is its own process inside its host's
+The hosts are network namespaces. Every node is its own process inside its host's
 namespace (:mod:`affordance_ros.bench.hosts`): ``robot`` runs pybullet_bridge, primitive_extractor
 and validation_executor; ``workstation`` runs belief_evaluator and evidence_fusion (with a journal)
 and a reference subscriber; ``pilot`` runs :mod:`affordance_ros.bench.pilot_probe` (a subscriber to
 every belief) and render_beliefs. DDS between hosts is UDP only (``config/fastdds_udp.xml``),
 discovery by multicast over the bridge.
 
-Scenarios (issue 17, section 2), each a function used by this script and,
+Scenarios, each a function used by this script and,
 in short form, by ``test/test_across_hosts.py``:
 
 a. the graph runs across the hosts: experiments are fused, the pilot has every belief;

@@ -1,5 +1,5 @@
 """
-Benchmark: the node graph in real time, every node its own process over DDS (issue 14).
+Benchmark: the node graph in real time, every node its own process over DDS.
 
 primitive_extractor, belief_evaluator and evidence_fusion are started as
 processes; this script publishes the kitchen bag's camera clouds (with their

@@ -3,7 +3,7 @@ Hosts on one machine.
 
 Network namespaces joined by a bridge, for running the graph "across machines".
 
-Issue 17. :class:`Hosts` creates one network namespace per host (default
+:class:`Hosts` creates one network namespace per host (default
 ``robot``, ``workstation``, ``pilot``) and one more, ``net``, holding a Linux
 bridge; each host has a veth link ``eth0`` (10.17.0.<i>/24) whose other end is
 a port ``v<host>`` of that bridge. Names carry the creating process id and a

@@ -3,7 +3,7 @@ The pilot's side of the across-machines runs.
 
 A subscriber to every belief that reports what it sees.
 
-Issue 17. Runs as its own process (on the ``pilot`` host, or any other) and
+Runs as its own process (on the ``pilot`` host, or any other) and
 keeps every joint belief current with :class:`nodes.belief_client.BeliefSubscriber`
 (latched full grids, then the update stream). It writes one JSON object per line
 on stdout, with ``t`` = CLOCK_MONOTONIC seconds (shared by every network
