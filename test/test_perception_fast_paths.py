@@ -1,65 +1,16 @@
 """
 The perception's fast paths against the plain computations they replace.
 
-Each fast path must give bit-identical results: the hull prefilter (qhull on fewer points), the
-in-place RANSAC plane scoring, and the Gauss-Newton refinements with Jacobians filled in place.
+Each fast path must give bit-identical results: the in-place RANSAC plane scoring and the
+Gauss-Newton refinements with Jacobians filled in place.
 """
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.spatial import ConvexHull
 
 from affordance_ros.perception import fitting
-from affordance_ros.perception.extraction import _hull_2d, _hull_candidates, _ransac_plane
-
-
-def _plain_hull(uv):
-    return uv[ConvexHull(uv).vertices]
-
-
-def _cloud_2d(seed, n, kind):
-    rng = np.random.default_rng(seed)
-    if kind == "gauss":
-        uv = rng.normal(size=(n, 2))
-    elif kind == "strip":
-        uv = rng.uniform(-1, 1, size=(n, 2)) * [3.0, 0.05]
-    elif kind == "grid":  # many collinear and duplicate points, as on a quantized sensor
-        uv = np.round(rng.uniform(-1, 1, size=(n, 2)), 1)
-    elif kind == "ring":  # a plane's border members: a band along the outline
-        a = rng.uniform(0, 2 * np.pi, n)
-        uv = np.stack([np.cos(a), np.sin(a)], axis=1) * rng.uniform(0.9, 1.0, (n, 1))
-    else:  # a rectangle's border band
-        uv = rng.uniform(-1, 1, size=(4 * n, 2)) * [2.0, 1.0]
-        uv = uv[(np.abs(uv[:, 0]) > 1.9) | (np.abs(uv[:, 1]) > 0.9)][:n]
-    t = rng.uniform(0, np.pi)
-    rot = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
-    return uv @ rot + rng.normal(size=2) * 4.0
-
-
-@settings(max_examples=60, deadline=None)
-@given(
-    seed=st.integers(0, 2**31 - 1),
-    n=st.integers(64, 4000),
-    kind=st.sampled_from(["gauss", "strip", "grid", "ring", "box"]),
-)
-def test_hull_prefilter_gives_qhulls_vertices_in_qhulls_order(seed, n, kind):
-    uv = _cloud_2d(seed, n, kind)
-    kept = _hull_candidates(uv)
-    assert len(kept) <= len(uv)
-    plain = _plain_hull(uv)
-    # every hull vertex survives the filter, and qhull on the survivors answers the same
-    assert np.array_equal(_hull_2d(uv), plain)
-    assert {tuple(p) for p in plain} <= {tuple(p) for p in kept}
-
-
-def test_hull_prefilter_drops_the_interior():
-    """Not a no-op: a filled square keeps only points near its outline."""
-    rng = np.random.default_rng(0)
-    uv = rng.uniform(-1, 1, size=(20000, 2))
-    kept = _hull_candidates(uv)
-    assert len(kept) < 0.2 * len(uv)
-    assert np.all(np.max(np.abs(kept), axis=1) > 0.5)
+from affordance_ros.perception.extraction import _ransac_plane
 
 
 def _plain_ransac_plane(points, thr, iterations, rng):

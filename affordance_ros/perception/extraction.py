@@ -222,50 +222,17 @@ def _min_rect(hull: np.ndarray) -> tuple[float, float, np.ndarray]:
     return float(max(w[k], h[k])), float(min(w[k], h[k])), d[k]
 
 
-#: _hull_2d drops the points strictly inside the polygon of the extreme points in these 8
-#: directions (Akl-Toussaint) before qhull runs, when there are at least _HULL_FILTER_MIN points.
-_HULL_DIRECTIONS = np.stack(
-    [np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], axis=1
-)
-_HULL_FILTER_MIN = 64
-
-
-def _hull_candidates(uv: np.ndarray) -> np.ndarray:
-    """
-    Return the points of ``uv`` that can be vertices of its convex hull, in their order.
-
-    The extreme points in 8 directions span a convex polygon inside the hull; a point strictly
-    inside it (by a margin far above rounding) is no hull vertex. qhull on the rest gives the
-    same vertices in the same order as on all points (test_perception_fast_paths.py).
-    """
-    ext = np.unique(np.argmax(uv @ _HULL_DIRECTIONS.T, axis=0))
-    if len(ext) < 3:
-        return uv
-    poly = uv[ext]
-    centre = poly.mean(axis=0)
-    poly = poly[np.argsort(np.arctan2(poly[:, 1] - centre[1], poly[:, 0] - centre[0]))]
-    scale = float(np.max(np.abs(uv - centre))) + 1e-12
-    edge = np.roll(poly, -1, axis=0) - poly  # counter-clockwise edges: the inside is on the left
-    normal = np.stack([-edge[:, 1], edge[:, 0]], axis=1)
-    bound = edge[:, 0] * poly[:, 1] - edge[:, 1] * poly[:, 0] + 1e-9 * scale * scale
-    inside = np.all(uv @ normal.T > bound, axis=1)
-    return uv[~inside]
-
-
 def _hull_2d(uv: np.ndarray) -> np.ndarray | None:
     """Counter-clockwise convex-hull vertices of 2-D points, or None if degenerate."""
     from scipy.spatial import ConvexHull, QhullError
 
     if len(uv) < 3:
         return None
-    pts = _hull_candidates(uv) if len(uv) >= _HULL_FILTER_MIN else uv
-    if len(pts) < 3:
-        pts = uv
     try:
-        hull = ConvexHull(pts)
+        hull = ConvexHull(uv)
     except (QhullError, ValueError):
         return None
-    return pts[hull.vertices]
+    return uv[hull.vertices]
 
 
 # ---------------------------------------------------------------- splitting non-convex planes
