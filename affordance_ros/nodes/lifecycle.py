@@ -23,7 +23,6 @@ import time
 
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
-from ..graph.bringup import MANAGED_EXECUTABLES  # noqa: F401 (the list lives beside the order)
 from .common import Param, declare
 
 AUTOSTART = Param(

@@ -62,7 +62,6 @@ class LifecycleManager(Node):
         self.t_start = time.monotonic()
         self.clients_ = {n: self.create_client(ChangeState, f"{n}/change_state") for n in names}
         self.pending: dict = {}  # name -> (transition, future, sent at)
-        self.times: dict = {}
         for n in names:
             self.create_subscription(
                 TransitionEvent,
@@ -92,7 +91,6 @@ class LifecycleManager(Node):
                 ok = exc is None and bool(future.result().success)
                 detail = f"{type(exc).__name__}: {exc}" if exc else "" if ok else "see its log"
                 self.bringup.result(name, transition, ok, detail)
-                self.times.setdefault(name, {})[transition] = now - t0
                 if ok:
                     self.get_logger().info(f"{name}: {transition} done in {now - t0:.1f} s")
             elif now - t0 > self.p["transition_timeout"]:
