@@ -44,3 +44,39 @@ def test_pilot_console_benchmark_runs(capsys):
     )
     out = capsys.readouterr().out
     assert out.count("| 2,000 | ") == 2
+
+
+def test_fingerprint_compare_names_what_differs():
+    from affordance_ros.bench.fingerprint import compare
+
+    a = {"primitives": {"Plane 1": "aa"}, "visual": {"support": "bb"}, "joint": {"lift": "cc"}}
+    assert compare(a, a) == []
+    b = {**a, "visual": {"support": "bx"}, "joint": {"lift": "cc", "push": "dd"}}
+    assert compare(a, b) == ["visual: support differs", "joint: names differ (['push'])"]
+
+
+def test_fingerprint_baseline_sees_a_changed_rule(tmp_path, capsys):
+    """
+    The comparison against a copy whose support rule certainty differs.
+
+    Identical primitives, a different support grid, exit 1.
+    """
+    import shutil
+    from pathlib import Path
+
+    from affordance_ros.bench import fingerprint
+
+    repo = Path(fingerprint.__file__).resolve().parents[2]
+    copy = tmp_path / "tree"
+    copy.mkdir()
+    for part in ("affordance_ros", "config", "msg_defs"):
+        shutil.copytree(repo / part, copy / part, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(repo / "package.xml", copy)
+    cfg = copy / "config" / "affordances.yaml"
+    text = cfg.read_text()
+    assert "certainty: 0.6" in text
+    cfg.write_text(text.replace("certainty: 0.6", "certainty: 0.65", 1))
+    assert fingerprint.main(["--baseline", str(copy), "--rounds", "1"]) == 1
+    out = capsys.readouterr().out
+    assert "DIFFERENT" in out and "visual: support differs" in out
+    assert "primitives:" not in out.split("DIFFERENT")[1]
