@@ -6,3 +6,4 @@ lifecycle_manager:
     node_names: ['']                          # managed nodes to bring up, upstream first (relative names resolve in this namespace)
     transition_timeout: 180.0                 # seconds a node may take for one transition (configure includes model warm-up)
     service_timeout: 120.0                    # seconds to wait for a node's lifecycle services to appear (process start-up)
+    state_poll: 2.0                           # seconds between get_state calls while a transition's answer is missing

@@ -189,12 +189,40 @@ class Lifecycle:
 
         return self.call(self.get, GetState.Request()).current_state.label
 
-    def transition(self, tid) -> bool:
-        from lifecycle_msgs.srv import ChangeState
+    def transition(self, tid, timeout=120) -> bool:
+        """
+        Return whether the transition succeeded.
 
+        Its response, or, should a loaded server drop it, the node's state having reached the
+        transition's goal (asked every 2 s).
+        """
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState, GetState
+
+        goal = {
+            Transition.TRANSITION_CONFIGURE: "inactive",
+            Transition.TRANSITION_ACTIVATE: "active",
+            Transition.TRANSITION_DEACTIVATE: "inactive",
+            Transition.TRANSITION_CLEANUP: "unconfigured",
+        }[tid]
         req = ChangeState.Request()
         req.transition.id = tid
-        return self.call(self.change, req).success
+        fut = self.change.call_async(req)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            try:
+                self.client.spin_until(fut.done, 2.0, "")
+                return fut.result().success
+            except TimeoutError:
+                pass
+            probe = self.get.call_async(GetState.Request())
+            try:
+                self.client.spin_until(probe.done, 2.0, "")
+            except TimeoutError:
+                continue
+            if probe.result().current_state.label == goal:
+                return True
+        raise TimeoutError(f"no answer of {self.change.srv_name} in {timeout} s")
 
 
 @pytest.mark.ros
@@ -346,3 +374,109 @@ def test_the_graph_stops_when_a_managed_node_fails_to_configure(tmp_path):
     text = (tmp_path / "logs" / f"{MANAGER}.log").read_text()
     assert "belief_evaluator failed to configure" in text
     assert any(f"node {MANAGER} exited with code 1" in line for line in lines)
+
+
+MUTE_SERVER = r"""
+import sys, threading, time
+import rclpy
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
+from lifecycle_msgs.msg import State, Transition, TransitionEvent
+from lifecycle_msgs.srv import ChangeState, GetState
+
+mode = sys.argv[1]  # "event": only transition events tell; "get_state": only get_state tells
+rclpy.init()
+node = rclpy.create_node("mute")
+group = ReentrantCallbackGroup()
+state = {"id": State.PRIMARY_STATE_UNCONFIGURED}
+STEPS = {
+    Transition.TRANSITION_CONFIGURE: (
+        State.PRIMARY_STATE_UNCONFIGURED, State.TRANSITION_STATE_CONFIGURING,
+        State.PRIMARY_STATE_INACTIVE),
+    Transition.TRANSITION_ACTIVATE: (
+        State.PRIMARY_STATE_INACTIVE, State.TRANSITION_STATE_ACTIVATING,
+        State.PRIMARY_STATE_ACTIVE),
+}
+events = node.create_publisher(TransitionEvent, "mute/transition_event", 10)
+released = threading.Event()
+
+
+def change(req, res):
+    start, middle, goal = STEPS[req.transition.id]
+    print(f"change_state {req.transition.id}: no response will be sent", flush=True)
+    for a, b in ((start, middle), (middle, goal)):
+        state["id"] = b
+        if mode == "event":
+            ev = TransitionEvent()
+            ev.start_state.id, ev.goal_state.id = a, b
+            events.publish(ev)
+    released.wait()  # the response is never sent while the test runs
+    res.success = True
+    return res
+
+
+def get(req, res):
+    res.current_state.id = state["id"]
+    return res
+
+
+node.create_service(ChangeState, "mute/change_state", change, callback_group=group)
+if mode == "get_state":
+    node.create_service(GetState, "mute/get_state", get, callback_group=group)
+ex = MultiThreadedExecutor(num_threads=6)
+ex.add_node(node)
+try:
+    ex.spin()
+except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+    pass
+finally:
+    released.set()
+"""
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize(
+    "mode, how", [("event", "from its transition event"), ("get_state", "from get_state")]
+)
+def test_a_transition_whose_response_is_lost_is_settled_by_its_event_or_state(
+    tmp_path, mode, how
+):
+    """
+    A node that makes its transitions but never answers change_state (a dropped response).
+
+    The manager settles each transition from the node's transition event, or from its
+    ``get_state`` when no event comes, and brings it up; before, it waited for
+    ``transition_timeout`` and failed.
+    """
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "mute.py"
+    script.write_text(MUTE_SERVER)
+    with open(tmp_path / "mute.log", "w") as log:
+        server = subprocess.Popen(
+            [sys.executable, str(script), mode],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+        )
+    manager = NodeProcess(
+        MANAGER,
+        {"node_names": ["mute"], "state_poll": 0.5, "transition_timeout": 120.0},
+        log_dir=tmp_path,
+    )
+    try:
+        end = time.monotonic() + 120
+        while "all 1 managed nodes active" not in manager.output():
+            assert manager.alive(), manager.output()
+            assert time.monotonic() < end, manager.output()
+            time.sleep(0.2)
+        out = manager.output()
+        for what in ("configure", "activate"):
+            assert f"mute: {what} done in" in out and f"({how}; no response)" in out, out
+        assert (tmp_path / "mute.log").read_text().count("no response will be sent") == 2
+    finally:
+        manager.stop()
+        server.terminate()
+        server.wait(30)

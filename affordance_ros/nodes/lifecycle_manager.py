@@ -3,9 +3,13 @@ lifecycle_manager: bring the managed nodes of a graph up in order and watch them
 
 It configures every node of ``node_names`` at once, then activates them one at a time in the
 given order (:mod:`affordance_ros.graph.bringup`), through each node's standard
-``<node>/change_state`` service. A failed or timed-out transition is logged with the node's name
-and the manager exits 1, which stops the graph in ``run_graph`` (and the launch file). Once every
-node is active it stays up and exits 1 if a node leaves the active state on its own.
+``<node>/change_state`` service. A transition counts as answered by the service's response, by
+the node's transition event, or by its ``get_state`` (asked every ``state_poll`` seconds while
+the answer is missing: a server can drop a response whose reader it has not yet discovered,
+"failed to send response (timeout)" in its log). A failed or timed-out transition is logged with
+the node's name and the manager exits 1, which stops the graph in ``run_graph`` (and the launch
+file). Once every node is active it stays up and exits 1 if a node leaves the active state on its
+own.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ from __future__ import annotations
 import time
 
 from lifecycle_msgs.msg import State, Transition, TransitionEvent
-from lifecycle_msgs.srv import ChangeState
+from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.node import Node
 
 from ..graph.bringup import ACTIVATE, CONFIGURE, Bringup
@@ -39,15 +43,45 @@ PARAMS = [
         "seconds to wait for a node's lifecycle services to appear (process start-up)",
         (1.0, 3600.0),
     ),
+    Param(
+        "state_poll",
+        2.0,
+        "seconds between get_state calls while a transition's answer is missing",
+        (0.1, 60.0),
+    ),
 ]
 TOPICS = [
     "client <node>/change_state (lifecycle_msgs/ChangeState) of every managed node",
+    "client <node>/get_state (lifecycle_msgs/GetState) of every managed node",
     "sub <node>/transition_event (lifecycle_msgs/TransitionEvent) of every managed node",
 ]
 TRANSITION_IDS = {
     CONFIGURE: Transition.TRANSITION_CONFIGURE,
     ACTIVATE: Transition.TRANSITION_ACTIVATE,
 }
+# The primary state a transition ends in when it succeeds, and when it fails.
+GOAL = {CONFIGURE: State.PRIMARY_STATE_INACTIVE, ACTIVATE: State.PRIMARY_STATE_ACTIVE}
+FALLBACK = {CONFIGURE: State.PRIMARY_STATE_UNCONFIGURED, ACTIVATE: State.PRIMARY_STATE_INACTIVE}
+TRANSITIONAL = {
+    CONFIGURE: {State.TRANSITION_STATE_CONFIGURING, State.TRANSITION_STATE_ERRORPROCESSING},
+    ACTIVATE: {State.TRANSITION_STATE_ACTIVATING, State.TRANSITION_STATE_ERRORPROCESSING},
+}
+
+
+def settled(transition: str, start_state: int, goal_state: int) -> bool | None:
+    """
+    Return how a transition event ends ``transition``: True (done), False (failed) or None.
+
+    Only the second half of a transition settles it: from its transitional state (configuring,
+    activating, or error processing) to a primary state.
+    """
+    if start_state not in TRANSITIONAL[transition]:
+        return None
+    if goal_state == GOAL[transition]:
+        return True
+    if goal_state in (FALLBACK[transition], State.PRIMARY_STATE_FINALIZED):
+        return False
+    return None
 
 
 class LifecycleManager(Node):
@@ -61,7 +95,9 @@ class LifecycleManager(Node):
         self.exit_code: int | None = None
         self.t_start = time.monotonic()
         self.clients_ = {n: self.create_client(ChangeState, f"{n}/change_state") for n in names}
-        self.pending: dict = {}  # name -> (transition, future, sent at)
+        self.state_clients = {n: self.create_client(GetState, f"{n}/get_state") for n in names}
+        self.pending: dict = {}  # name -> [transition, future, sent at, state future, polled at]
+        self.settled: dict = {}  # name -> (transition, ok) from a transition event
         for n in names:
             self.create_subscription(
                 TransitionEvent,
@@ -84,15 +120,14 @@ class LifecycleManager(Node):
         if self.exit_code is not None or self.bringup.over:
             return
         now = time.monotonic()
-        for name, (transition, future, t0) in list(self.pending.items()):
-            if future.done():
+        for name, entry in list(self.pending.items()):
+            transition, future, t0 = entry[:3]
+            ok, detail, how = self.answer(name, entry, now)
+            if ok is not None:
                 del self.pending[name]
-                exc = future.exception()
-                ok = exc is None and bool(future.result().success)
-                detail = f"{type(exc).__name__}: {exc}" if exc else "" if ok else "see its log"
                 self.bringup.result(name, transition, ok, detail)
                 if ok:
-                    self.get_logger().info(f"{name}: {transition} done in {now - t0:.1f} s")
+                    self.get_logger().info(f"{name}: {transition} done in {now - t0:.1f} s{how}")
             elif now - t0 > self.p["transition_timeout"]:
                 del self.pending[name]
                 self.bringup.result(
@@ -121,12 +156,45 @@ class LifecycleManager(Node):
             req = ChangeState.Request()
             req.transition.id = TRANSITION_IDS[transition]
             self.bringup.sent(name, transition)
-            self.pending[name] = (transition, client.call_async(req), now)
+            self.settled.pop(name, None)
+            self.pending[name] = [transition, client.call_async(req), now, None, now]
         if self.bringup.failure:
             self.fail(self.bringup.failure)
 
+    def answer(self, name: str, entry: list, now: float):
+        """
+        Return (ok, detail, how) for a pending transition; ok is None while it is open.
+
+        The response first; else the node's transition event; else its state from get_state,
+        asked every ``state_poll`` seconds.
+        """
+        transition, future, _, state_future, polled = entry
+        if future.done():
+            exc = future.exception()
+            ok = exc is None and bool(future.result().success)
+            detail = f"{type(exc).__name__}: {exc}" if exc else "" if ok else "see its log"
+            return ok, detail, ""
+        if name in self.settled and self.settled[name][0] == transition:
+            ok = self.settled.pop(name)[1]
+            return ok, "" if ok else "see its log", " (from its transition event; no response)"
+        if state_future is not None and state_future.done():
+            entry[3] = None
+            if state_future.exception() is None:
+                state = state_future.result().current_state.id
+                if state == GOAL[transition]:
+                    return True, "", " (from get_state; no response)"
+        elif state_future is None and now - polled > self.p["state_poll"]:
+            client = self.state_clients[name]
+            if client.service_is_ready():
+                entry[3], entry[4] = client.call_async(GetState.Request()), now
+        return None, "", ""
+
     def on_event(self, name: str, msg) -> None:
-        """Fail when a node leaves the active state after the bring-up."""
+        """Note how a pending transition ended; fail when a node leaves active after bring-up."""
+        if name in self.pending:
+            ok = settled(self.pending[name][0], msg.start_state.id, msg.goal_state.id)
+            if ok is not None:
+                self.settled[name] = (self.pending[name][0], ok)
         if not self.bringup.done or self.exit_code is not None:
             return
         if msg.goal_state.id != State.PRIMARY_STATE_ACTIVE:
