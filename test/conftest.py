@@ -37,12 +37,34 @@ def pytest_addoption(parser):
     )
 
 
+# The slowest test files, slowest first (seconds of a 2-worker run of 21 Dec, under load). With
+# pytest-xdist's ``--dist loadfile`` (scripts/test.sh) a worker takes the next file in collection
+# order when it is free, so starting with the long files keeps both workers busy to the end
+# instead of leaving one long file running alone. Only the order changes; --shuffle replaces it.
+SLOW_FILES = [
+    "test_bag_replay.py",  # 251 s
+    "test_across_hosts.py",  # 247 s
+    "test_node_validation_executor.py",  # 217 s
+    "test_physical_truth.py",  # 158 s
+    "test_validation_core.py",  # 128 s
+    "test_pilot_page.py",  # 97 s
+    "test_sim_physics.py",  # 90 s
+    "test_node_pybullet_bridge.py",  # 85 s
+    "test_node_primitive_extractor.py",  # 81 s
+    "test_lint.py",  # 68 s
+    "test_nodes_evaluator_fusion.py",  # 48 s
+]
+
+
 def pytest_collection_modifyitems(config, items):
     seed = config.getoption("--shuffle")
     if seed is not None:
         import random
 
         random.Random(seed).shuffle(items)
+        return
+    rank = {name: i for i, name in enumerate(SLOW_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
 
 
 def pytest_report_header(config):
