@@ -158,6 +158,63 @@ def test_new_view_keeps_selective_evidence(setup):
     )
 
 
+def test_a_new_stamp_of_the_same_view_keeps_the_joint_beliefs_without_a_rebuild(setup):
+    """
+    The same visual grids, properties and primitives with a newer stamp.
+
+    The joint beliefs stay the very same arrays (nothing rebuilt) and equal a state built from
+    scratch; a grid with one mass changed, or changed properties, rebuilds.
+    """
+    from affordance_ros.core.belief import BeliefGrid, Masses
+
+    h, visual, layout, props = setup
+    st = make_state(setup)
+    st.set_properties(props, ALL)
+    st.add_observations("g_prismatic", [bar_observation(h, visual)])
+    kept = {n: st.joint(n) for n in h.order}
+    same_props = PropertyTable(
+        {k: Masses(*(x.copy() for x in v)) for k, v in props.masses.items()}, list(props.ids)
+    )
+    st.set_properties(same_props, ALL)
+    adopted = [
+        st.offer_visual(n, visual[n].copy(), layout[n].scene_index.copy(), stamp=2, props=props)
+        for n in h.order
+    ]
+    assert adopted[-1] and st.generation == 2
+    assert all(st.joint(n) is kept[n] for n in h.order)
+    fresh = make_state(setup)
+    fresh.add_observations("g_prismatic", [bar_observation(h, visual)])
+    for n in h.order:
+        np.testing.assert_array_equal(st.joint(n).belief, fresh.joint(n).belief, err_msg=n)
+    # one mass of one grid changed: rebuilt, and equal to a rebuild from scratch
+    g = visual["g_prismatic"]
+    b, d = g.belief.copy(), g.disbelief.copy()
+    b[0], d[0] = 0.9, 0.0
+    changed = BeliefGrid(g.poses, b, d, 1 - b - d)
+    for n in h.order:
+        st.offer_visual(n, changed if n == "g_prismatic" else visual[n], layout[n].scene_index, 3)
+    assert st.joint("g_prismatic") is not kept["g_prismatic"]
+    assert st.joint("g_prismatic").belief[0] > fresh.joint("g_prismatic").belief[0]
+    ref = EvidenceState(h)
+    ref.set_properties(props)
+    for n in h.order:
+        ref.offer_visual(n, changed if n == "g_prismatic" else visual[n], layout[n].scene_index, 1)
+    ref.add_observations("g_prismatic", [bar_observation(h, visual)])
+    for n in h.order:
+        np.testing.assert_allclose(st.joint(n).belief, ref.joint(n).belief, atol=1e-12)
+    # other property masses: rebuilt
+    before = st.joint("support")
+    other = PropertyTable(
+        {
+            k: Masses(v.belief / 2, v.disbelief / 2, 1 - (v.belief + v.disbelief) / 2)
+            for k, v in props.masses.items()
+        },
+        list(props.ids),
+    )
+    st.set_properties(other)
+    assert st.joint("support") is not before
+
+
 def test_rejections_leave_state_unchanged(setup):
     h, visual, _, _ = setup
     st = make_state(setup)

@@ -81,6 +81,56 @@ stays in the journal and counts again if the primitive comes back).
 """
 
 
+def _by_id(primitives) -> dict:
+    return {int(p.id): p for p in primitives}
+
+
+def _same_arrays(a, b) -> bool:
+    return all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def same_grid(a: BeliefGrid, ia, b: BeliefGrid, ib) -> bool:
+    """Return True if two visual grids with their scene indices are equal value for value."""
+    return len(a) == len(b) and _same_arrays(
+        (
+            a.poses.positions,
+            a.poses.quaternions,
+            a.poses.primitive_ids,
+            a.belief,
+            a.disbelief,
+            ia,
+        ),
+        (b.poses.positions, b.poses.quaternions, b.poses.primitive_ids, b.belief, b.disbelief, ib),
+    )
+
+
+def same_properties(a: PropertyTable, b: PropertyTable) -> bool:
+    """Return True if two property tables hold the same masses for the same primitives."""
+    return (
+        list(a.ids) == list(b.ids)
+        and set(a.masses) == set(b.masses)
+        and all(np.array_equal(np.asarray(a.masses[k]), np.asarray(b.masses[k])) for k in a.masses)
+    )
+
+
+def same_primitives(a: dict, b: dict) -> bool:
+    """Return True if two {id: primitive} maps hold the same primitives, field for field."""
+    if a.keys() != b.keys():
+        return False
+    for k, p in a.items():
+        q = b[k]
+        if type(p) is not type(q) or vars(p).keys() != vars(q).keys():
+            return False
+        for f, v in vars(p).items():
+            w = vars(q)[f]
+            if isinstance(v, np.ndarray) or isinstance(w, np.ndarray):
+                if not np.array_equal(np.asarray(v), np.asarray(w)):
+                    return False
+            elif v != w:
+                return False
+    return True
+
+
 class EvidenceState:
     def __init__(
         self,
@@ -122,11 +172,17 @@ class EvidenceState:
         ``primitives`` (the primitives themselves) give the frames of the
         primitive-frame kernel; without them the previous ones are kept.
         """
+        unchanged = (
+            self._has_props
+            and same_properties(self.props, props)
+            and (primitives is None or same_primitives(self.primitives, _by_id(primitives)))
+        )
         self.props = props
         self._has_props = True
         if primitives is not None:
             self.set_primitives(primitives)
-        self.recompute()
+        if not (unchanged and self.states):
+            self.recompute()
 
     def set_primitives(self, primitives) -> None:
         """
@@ -134,7 +190,7 @@ class EvidenceState:
 
         No recomputation: :meth:`set_properties` and :meth:`offer_visual` do it.
         """
-        self.primitives = {int(p.id): p for p in primitives}
+        self.primitives = _by_id(primitives)
 
     @property
     def ready(self) -> bool:
@@ -183,7 +239,19 @@ class EvidenceState:
         if len(batch) < len(self.order):
             return False
         self.pending = {s: b for s, b in self.pending.items() if s > stamp}
+        unchanged = (
+            self.states
+            and set(batch) == set(self.visual)
+            and all(
+                same_grid(g, idx, self.visual[n], self.layout[n].scene_index)
+                for n, (g, idx) in batch.items()
+            )
+            and (props is None or same_properties(self.props, props))
+            and (primitives is None or same_primitives(self.primitives, _by_id(primitives)))
+        )
         self.generation = stamp
+        if unchanged:  # a new stamp of the same view: the joint beliefs stand as they are
+            return True
         self.layout = {n: Placed(g.poses, idx) for n, (g, idx) in batch.items()}
         self.visual = {n: g for n, (g, _) in batch.items()}
         self._maps = {}
