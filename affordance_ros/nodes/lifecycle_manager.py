@@ -183,7 +183,7 @@ class LifecycleManager(Node):
                 state = state_future.result().current_state.id
                 if state == GOAL[transition]:
                     return True, "", " (from get_state; no response)"
-        elif state_future is None and now - polled > self.p["state_poll"]:
+        elif now - polled > self.p["state_poll"]:  # first ask, or its answer was lost too
             client = self.state_clients[name]
             if client.service_is_ready():
                 entry[3], entry[4] = client.call_async(GetState.Request()), now
