@@ -59,6 +59,19 @@ control:
   max_force_scale: 1.0               # motor force = URDF effort x this
   base_position_gain: 0.5
 
+# Collision check of the planned arm motions (home -> pre-grasp, straight in) against the
+# perceived primitives (affordance_ros/robot/collision.py, docs/validation.md).
+path_check:
+  enabled: true
+  step: 0.03                         # rad: the most any joint moves between two checked samples
+  clearance: 0.0                     # m between a link sphere and an obstacle (spheres over-cover)
+  plane_thickness: 0.02              # m: a perceived plane is a box this thick
+  inflate: 0.0                       # m added to every link sphere
+  max_radius: 0.08                   # m: wider link cross sections get several rows of spheres
+  via_back: [0.15, 0.30]             # m behind the pre-grasp of the via poses tried (detours)
+  via_up: [0.15, 0.0, 0.30]          # m above it
+  ik_seeds: 3                        # other IK solutions of the pre-grasp tried (detours)
+
 # Reachability (ground truth and base placement): an IK solution counts as reaching
 # a grasp pose when the TCP is within these tolerances.
 reach:

@@ -68,7 +68,7 @@ class FakePlanner:
     def feasible(self, position, quaternion, cylinder, primitives, q_now, home, obstacles=None):
         return self.place(position, quaternion, cylinder, primitives)
 
-    def approach(self, q_now, plan):
+    def approach(self, q_now, plan, **kw):
         return [
             self.hand_motion(0.0, "open hand"),
             Motion("trajectory", ARM, [TrajectoryPoint(1.0, [0.5, 0.5])], label="pre-grasp"),

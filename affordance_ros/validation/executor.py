@@ -525,7 +525,7 @@ class Executor:
                     self.spec.home,
                     obstacles=self.obstacles,
                 )
-                if not plan.ok:
+                if not plan.ok and plan.blocked_by is None:  # a blocked path is no evidence
                     c.unreachable.append(i)
                 c.done += 1
         except Exception as exc:  # a planning failure must not kill the node

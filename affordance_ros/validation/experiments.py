@@ -184,13 +184,28 @@ def prismatic_grasp(
     tol: Tolerances | None = None,
     min_closure: float = 0.0,
 ) -> Generator:
-    """Drive to a base pose, reach the bar, close the hand, read the fingers, let go (Fig. 5)."""
+    """
+    Drive to a base pose, reach the bar, close the hand, read the fingers, let go (Fig. 5).
+
+    An arm path that would hit a perceived primitive, with no free detour, aborts the experiment
+    before the base moves ("path to pre-grasp blocked by primitive N"): no observation, the pose
+    is backed off like any aborted one (docs/validation.md).
+    """
     tol = tol or Tolerances()
     plan = planner.place(target.position[0], target.quaternion[0], cylinder, primitives)
     if not plan.ok:
         return Outcome(False, "unreachable", float("nan"))
+    exclude = () if cylinder is None else (cylinder.id,)
+    # the arm's path from where it is, checked against what the robot saw, before driving there
+    planner.approach(
+        robot.joints(), plan, primitives=primitives, exclude=exclude, at_plan_base=True
+    )
+    if plan.blocked_by is not None:
+        raise Aborted(plan.reason)
     yield from move_base(robot, plan.base, tol)
-    motions, ok = planner.approach(robot.joints(), plan)
+    motions, ok = planner.approach(robot.joints(), plan, primitives=primitives, exclude=exclude)
+    if plan.blocked_by is not None:
+        raise Aborted(plan.reason)
     if not ok:
         return Outcome(False, "unreachable", float("nan"))
     for m in motions:

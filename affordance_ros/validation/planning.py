@@ -26,6 +26,8 @@ import numpy as np
 from ..core import quaternion as quat
 from ..core.primitives import Cylinder, Plane
 from ..robot import skills
+from ..robot.collision import DEFAULTS as CHECK_DEFAULTS
+from ..robot.collision import Obstacles, PathChecker
 from ..robot.kinematics import make_pose
 from ..robot.reach import Footprint, ReachPlanner, offset_along_approach
 from ..robot.trajectory import TrajectoryPoint
@@ -140,6 +142,20 @@ class GraspPlan:
     base: tuple | None = None  # (x, y, yaw)
     target: np.ndarray | None = None  # TCP target 4x4
     q_grasp: dict | None = None
+    blocked_by: int | None = None  # the perceived primitive no planned arm path gets past
+
+
+PATH_DEFAULTS = {
+    **CHECK_DEFAULTS,
+    "via_back": (0.15, 0.30),  # m behind the pre-grasp (along the approach) of the via poses tried
+    "via_up": (0.15, 0.0, 0.30),  # m above it
+    "ik_seeds": 3,  # other IK solutions of the pre-grasp tried (random in-limit starts)
+}
+"""
+Path check and detours of :class:`GraspPlanner` (the ``path_check`` block of the robot config).
+
+See :mod:`affordance_ros.robot.collision` and docs/validation.md.
+"""
 
 
 class GraspPlanner:
@@ -152,7 +168,15 @@ class GraspPlanner:
         pregrasp: float = 0.12,
         retreat: float = 0.12,
         reach_params: dict | None = None,
+        path_check: dict | None = None,
     ):
+        """
+        Set up the planner for one arm of ``spec``.
+
+        ``path_check``: overrides of the robot config's ``path_check`` block
+        (:data:`affordance_ros.robot.collision.DEFAULTS`, plus ``via_back``, ``via_up`` and
+        ``ik_seeds``: the detours tried when the direct path is blocked).
+        """
         self.spec = spec
         self.arm = arm
         self.arm_spec = spec.arms[arm]
@@ -163,6 +187,18 @@ class GraspPlanner:
         self.reach_params = dict(reach_params or {})
         self.joints = list(self.arm_spec.torso_joints) + list(self.arm_spec.joints)
         self.limits = self.kin.joint_limits(self.hand.joints)
+        self.path_params = {**PATH_DEFAULTS, **spec.config.get("path_check", {})}
+        self.path_params.update(path_check or {})
+        self._checker = None
+
+    @property
+    def checker(self) -> PathChecker:
+        """Return the collision checker of the arm's motions (built on first use)."""
+        if self._checker is None:
+            self._checker = PathChecker(
+                self.kin, self.joints + list(self.hand.joints), self.path_params
+            )
+        return self._checker
 
     def place(
         self, position, quaternion, cylinder: Cylinder | None, primitives, obstacles=None
@@ -203,7 +239,9 @@ class GraspPlanner:
 
         The approach is planned from the arm's home posture at the placement
         (where an experiment starts its arm motion), so a pose whose pre-grasp
-        or straight-in path has no IK solution counts as unreachable too.
+        or straight-in path has no IK solution counts as unreachable too. A path
+        that hits a perceived primitive, with no detour free, makes the plan not
+        ok with ``blocked_by`` set (the robot's planner failed, not the grasp).
         """
         plan = self.place(position, quaternion, cylinder, primitives, obstacles)
         if not plan.ok:
@@ -211,7 +249,11 @@ class GraspPlanner:
         q = dict(q_now)
         q.update({j: float(home.get(j, q_now.get(j, 0.0))) for j in self.joints})
         q.update(zip(self.spec.base_joints, plan.base))
-        _, ok = self.approach(q, plan)
+        _, ok = self.approach(
+            q, plan, primitives=primitives, exclude=() if cylinder is None else (cylinder.id,)
+        )
+        if plan.blocked_by is not None:
+            return plan
         return (
             plan
             if ok
@@ -221,16 +263,59 @@ class GraspPlanner:
         )
 
     def approach(
-        self, q_now: dict, plan: GraspPlan, move_time: float = 3.0, approach_time: float = 1.5
+        self,
+        q_now: dict,
+        plan: GraspPlan,
+        move_time: float = 3.0,
+        approach_time: float = 1.5,
+        primitives=None,
+        exclude=(),
+        at_plan_base: bool = False,
     ):
         """
         Arm to the pre-grasp pose (joint space), then straight in to the grasp pose.
 
-        open hand on the way.
+        Open hand on the way. With ``primitives`` (and the ``enabled`` path check), every arm
+        motion is checked against them (``exclude``: the grasped primitive); when the direct path
+        hits one, the detours are tried (a via pose pulled back and up, then other IK solutions of
+        the pre-grasp), and when none is free the plan becomes not ok with ``blocked_by`` and the
+        reason "path to pre-grasp blocked by primitive N" (``plan`` is updated in place).
+        ``at_plan_base``: plan from ``q_now`` with the base joints at ``plan.base`` (before
+        driving there).
         """
+        q_now = dict(q_now)
+        if at_plan_base:
+            q_now.update(zip(self.spec.base_joints, plan.base))
+        check = primitives is not None and bool(self.path_params["enabled"])
+        motions, ok = self._direct(q_now, plan, move_time, approach_time)
+        if not check or not ok:
+            return motions, ok
+        obstacles = Obstacles.from_primitives(
+            primitives, exclude, float(self.path_params["plane_thickness"])
+        )
+        q0 = {**q_now, **{j: self.limits[j][0] for j in self.hand.joints}}  # hand open
+        first = self._blocked(q0, motions, obstacles)
+        if first is None:
+            return motions, ok
+        for cand in self._detours(q_now, plan, move_time, approach_time):
+            m, ok_d = cand
+            if ok_d and self._blocked(q0, m, obstacles) is None:
+                return m, True
+        what, hit = first
+        plan.ok, plan.blocked_by = False, hit.primitive_id
+        plan.reason = f"path to {what} blocked by primitive {hit.primitive_id} ({hit.link})"
+        return motions, False
+
+    def _direct(self, q_now, plan, move_time, approach_time, seed=None):
         pre = offset_along_approach(plan.target, self.pregrasp)
         names, pts, ok1 = skills.reach_pose(
-            self.kin, self.arm_spec.tcp, self.joints, q_now, pre, move_time, seed=plan.q_grasp
+            self.kin,
+            self.arm_spec.tcp,
+            self.joints,
+            q_now,
+            pre,
+            move_time,
+            seed=plan.q_grasp if seed is None else seed,
         )
         q_pre = {**q_now, **skills.final_positions(names, pts)}
         names2, pts2, ok2 = skills.cartesian_path(
@@ -241,6 +326,61 @@ class GraspPlanner:
             Motion("trajectory", names, pts, label="pre-grasp"),
             Motion("trajectory", names2, pts2, label="approach", check_end=False),
         ], ok1 and ok2
+
+    def _blocked(self, q0: dict, motions, obstacles):
+        """
+        Return (the motion's label, :class:`PathCheck`) of the first arm motion that hits.
+
+        None if all are free. The straight-in approach ignores the hand's links: closing on the
+        bar and its mount is the experiment itself.
+        """
+        q = dict(q0)
+        hand_links = [n for n in self.checker.body.links if n.startswith("hand_")]
+        for m in motions:
+            if m.kind != "trajectory" or set(m.names) <= set(self.hand.joints):
+                continue
+            wp = np.array([p.positions for p in m.points], dtype=float)
+            ignore = hand_links if m.label == "approach" else ()
+            r = self.checker.check(q, m.names, wp, obstacles, ignore=ignore)
+            if not r.free:
+                return m.label, r
+            q.update(m.final())
+        return None
+
+    def _detours(self, q_now, plan, move_time, approach_time):
+        """Yield (motions, ok) of the detours, in the order tried."""
+        pre = offset_along_approach(plan.target, self.pregrasp)
+        z = np.array([0.0, 0.0, 1.0])
+        for back in self.path_params["via_back"]:
+            for up in self.path_params["via_up"]:
+                via = offset_along_approach(pre, float(back))
+                via[:3, 3] += float(up) * z
+                names, pts, ok1 = skills.reach_pose(
+                    self.kin, self.arm_spec.tcp, self.joints, q_now, via, move_time,
+                    seed=plan.q_grasp,
+                )
+                if not ok1:
+                    continue
+                q_via = {**q_now, **skills.final_positions(names, pts)}
+                n2, p2, ok2 = skills.cartesian_path(
+                    self.kin, self.arm_spec.tcp, self.joints, q_via, pre, approach_time
+                )
+                q_pre = {**q_via, **skills.final_positions(n2, p2)}
+                n3, p3, ok3 = skills.cartesian_path(
+                    self.kin, self.arm_spec.tcp, self.joints, q_pre, plan.target, approach_time
+                )
+                yield [
+                    self.hand_motion(0.0, "open hand"),
+                    Motion("trajectory", names, pts, label="via"),
+                    Motion("trajectory", n2, p2, label="pre-grasp"),
+                    Motion("trajectory", n3, p3, label="approach", check_end=False),
+                ], ok2 and ok3
+        rng = np.random.default_rng(0)
+        lo = np.array([self.kin.joint_limits([j])[j][0] for j in self.joints])
+        hi = np.array([self.kin.joint_limits([j])[j][1] for j in self.joints])
+        for _ in range(int(self.path_params["ik_seeds"])):
+            seed = dict(zip(self.joints, rng.uniform(lo, hi) * 0.8 + 0.1 * (lo + hi)))
+            yield self._direct(q_now, plan, move_time, approach_time, seed=seed)
 
     def hand_motion(self, fraction: float, label: str, duration: float = 1.5) -> Motion:
         js = list(self.hand.joints)
