@@ -53,10 +53,11 @@ class Hand:
 class FakePlanner:
     """GraspPlanner's interface: every pose reachable unless listed, trivial motions."""
 
-    def __init__(self, unreachable=()):
+    def __init__(self, unreachable=(), blocked=()):
         self.hand = Hand(HAND)
         self.limits = {j: (0.0, 1.0) for j in HAND}
         self.unreachable = {tuple(np.round(p, 3)) for p in unreachable}
+        self.blocked = {tuple(np.round(p, 3)) for p in blocked}  # the arm's path hits primitive 9
         self.planned = []
 
     def place(self, position, quaternion, cylinder, primitives, obstacles=None):
@@ -66,7 +67,10 @@ class FakePlanner:
         return GraspPlan(True, "reachable", (float(position[0]) - 0.6, float(position[1]), 0.0))
 
     def feasible(self, position, quaternion, cylinder, primitives, q_now, home, obstacles=None):
-        return self.place(position, quaternion, cylinder, primitives)
+        plan = self.place(position, quaternion, cylinder, primitives)
+        if plan.ok and tuple(np.round(position, 3)) in self.blocked:
+            return GraspPlan(False, "path to pre-grasp blocked by primitive 9", blocked_by=9)
+        return plan
 
     def approach(self, q_now, plan, **kw):
         return [
@@ -363,6 +367,25 @@ def test_reach_check_reports_unreachable_candidates_as_one_observation():
     ex.on_belief(g)
     assert run_until(d, ex, lambda: ex.experiment is not None)
     assert ex.reach.checked == {3: {0, 1, 2, 3}}  # not planned again on the same grid
+
+
+def test_a_blocked_path_in_the_reach_check_is_no_evidence_and_that_pose_is_tried_last():
+    d = FakeDriver(bar_closure=0.5)
+    g = bar_grid(n=4, b=0.5)
+    g.belief[0] = 0.6  # pose 0 would be tried first
+    g.uncertainty[0] = 1 - 0.6
+    planner = FakePlanner(unreachable=g.poses.positions[[3], 0], blocked=g.poses.positions[[0], 0])
+    ex = make(d, planner=planner, reach_check=True)
+    ex.on_primitives([bar()])
+    ex.on_belief(g)
+    assert run_until(d, ex, lambda: d.sent)
+    assert len(d.sent[0]) == 1  # the unreachable pose only: the blocked one is no disbelief
+    np.testing.assert_allclose(d.sent[0][0].positions[0], g.poses.positions[3, 0])
+    assert ex.reach.unreachable == {3: {3}} and ex.backoff.rows == {3: {0}}
+    assert ex.log.has("info", "1 of 4 candidate poses unreachable, 1 with the arm's path blocked")
+    ex.on_belief(g)
+    assert run_until(d, ex, lambda: ex.current is not None)
+    assert ex.current.row not in (0, 3)  # the blocked pose is tried last
 
 
 def test_reach_check_with_the_real_arm_gives_up_on_a_bar_out_of_reach():

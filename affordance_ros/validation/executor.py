@@ -114,6 +114,7 @@ class ReachCheck:
     quaternions: np.ndarray  # (n, 1, 4)
     done: int = 0  # rows planned so far
     unreachable: list[int] = field(default_factory=list)  # indices into rows
+    blocked: list[int] = field(default_factory=list)  # indices into rows: the arm's path blocked
 
 
 @dataclass
@@ -525,8 +526,8 @@ class Executor:
                     self.spec.home,
                     obstacles=self.obstacles,
                 )
-                if not plan.ok and plan.blocked_by is None:  # a blocked path is no evidence
-                    c.unreachable.append(i)
+                if not plan.ok:  # a blocked path is no evidence: that pose is only tried last
+                    (c.unreachable if plan.blocked_by is None else c.blocked).append(i)
                 c.done += 1
         except Exception as exc:  # a planning failure must not kill the node
             self.log.error(
@@ -540,9 +541,17 @@ class Executor:
         self.check = None
         bad, pid = c.unreachable, c.primitive_id
         self.last_outcome = f"reach check: {len(bad)} of {n} candidate poses unreachable"
+        blocked = (
+            f", {len(c.blocked)} with the arm's path blocked (tried last, no evidence)"
+            if c.blocked
+            else ""
+        )
         self.log.info(
             f"reach check of primitive {pid}: {len(bad)} of {n} candidate poses unreachable"
+            f"{blocked}"
         )
+        if c.blocked:
+            self.backoff.rows.setdefault(pid, set()).update(c.rows[i] for i in c.blocked)
         unreachable = self.reach.unreachable.setdefault(pid, set())
         unreachable.update(c.rows[i] for i in bad)
         capped = len(self.reach.checked.get(pid, ())) >= self.cfg.reach_check_max

@@ -279,7 +279,8 @@ class GraspPlanner:
         motion is checked against them (``exclude``: the grasped primitive); when the direct path
         hits one, the detours are tried (a via pose pulled back and up, then other IK solutions of
         the pre-grasp), and when none is free the plan becomes not ok with ``blocked_by`` and the
-        reason "path to pre-grasp blocked by primitive N" (``plan`` is updated in place).
+        reason "path to pre-grasp blocked by primitive N (link)" or "straight-in approach blocked
+        by ..." (``plan`` is updated in place).
         ``at_plan_base``: plan from ``q_now`` with the base joints at ``plan.base`` (before
         driving there).
         """
@@ -303,7 +304,8 @@ class GraspPlanner:
                 return m, True
         what, hit = first
         plan.ok, plan.blocked_by = False, hit.primitive_id
-        plan.reason = f"path to {what} blocked by primitive {hit.primitive_id} ({hit.link})"
+        path = "straight-in approach" if what == "approach" else f"path to {what}"
+        plan.reason = f"{path} blocked by primitive {hit.primitive_id} ({hit.link})"
         return motions, False
 
     def _direct(self, q_now, plan, move_time, approach_time, seed=None):
