@@ -386,6 +386,17 @@ def test_a_blocked_path_in_the_reach_check_is_no_evidence_and_that_pose_is_tried
     ex.on_belief(g)
     assert run_until(d, ex, lambda: ex.current is not None)
     assert ex.current.row not in (0, 3)  # the blocked pose is tried last
+    # every candidate blocked or unreachable: nothing to try there, and still no evidence
+    d2 = FakeDriver(bar_closure=0.5)
+    planner = FakePlanner(unreachable=g.poses.positions[[3], 0], blocked=g.poses.positions[:3, 0])
+    ex = make(d2, planner=planner, reach_check=True)
+    ex.on_primitives([bar()])
+    ex.on_belief(g)
+    assert run_until(d2, ex, lambda: d2.sent)
+    assert len(d2.sent[0]) == 1 and ex.attempts == {3: ex.cfg.max_attempts}
+    assert ex.log.has("info", "reachable with a free arm path: nothing to try there")
+    ex.on_belief(g)
+    assert run_until(d2, ex, lambda: ex.finished, ticks=20) and ex.count == 0
 
 
 def test_reach_check_with_the_real_arm_gives_up_on_a_bar_out_of_reach():

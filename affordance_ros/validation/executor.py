@@ -126,10 +126,12 @@ class ReachMemory:
     unreachable: dict[int, set] = field(
         default_factory=dict
     )  # primitive -> rows found unreachable
+    blocked: dict[int, set] = field(default_factory=dict)  # primitive -> rows, arm path blocked
 
     def for_grid(self, grid: BeliefGrid) -> "ReachMemory":
         if self.grid_size != len(grid):
             self.grid_size, self.checked, self.unreachable = len(grid), {}, {}
+            self.blocked = {}
         return self
 
 
@@ -554,17 +556,18 @@ class Executor:
             self.backoff.rows.setdefault(pid, set()).update(c.rows[i] for i in c.blocked)
         unreachable = self.reach.unreachable.setdefault(pid, set())
         unreachable.update(c.rows[i] for i in bad)
+        blocked_rows = self.reach.blocked.setdefault(pid, set())
+        blocked_rows.update(c.rows[i] for i in c.blocked)
         capped = len(self.reach.checked.get(pid, ())) >= self.cfg.reach_check_max
-        if len(bad) == n and (
+        if len(bad) + len(c.blocked) == n and (
             capped
-            or unreachable.issuperset(
+            or (unreachable | blocked_rows).issuperset(
                 int(r) for r in strategy.candidate_rows(self.grid, pid, self.cfg.candidates)
             )
-        ):
+        ):  # nothing to try: no evidence for the blocked ones, only no experiment
             self.attempts[pid] = max(self.attempts.get(pid, 0), self.cfg.max_attempts)
-            self.log.info(
-                f"no candidate pose on primitive {pid} is reachable: nothing to try there"
-            )
+            why = "reachable" if not c.blocked else "reachable with a free arm path"
+            self.log.info(f"no candidate pose on primitive {pid} is {why}: nothing to try there")
         if not bad:
             self.state = "idle"
             return
