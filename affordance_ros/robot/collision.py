@@ -57,7 +57,7 @@ class BodySpheres:
     link_of: np.ndarray  # (K,) index into ``links``
 
     def world(self, kin: Kinematics, configs: np.ndarray) -> np.ndarray:
-        """Return the sphere centres (S, K, 3) for full configuration vectors ``configs`` (S, nq)."""
+        """Return the sphere centres (S, K, 3) at the full configuration vectors ``configs``."""
         import pinocchio as pin
 
         fids = [kin.model.getFrameId(n) for n in self.links]
