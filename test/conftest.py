@@ -3,10 +3,17 @@
 import os
 
 import pytest
-from hypothesis import settings
+from hypothesis import HealthCheck, settings
 
-# No per-example deadline: CI machines are shared and timings are not what these tests check.
-settings.register_profile("affordance_ros", deadline=None, print_blob=True)
+# No per-example deadline and no "input generation is slow" health check: both are wall-clock
+# thresholds, CI machines are shared and timings are not what these tests check (a loaded run
+# failed a test after 42 s for one input).
+settings.register_profile(
+    "affordance_ros",
+    deadline=None,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 settings.load_profile("affordance_ros")
 
 

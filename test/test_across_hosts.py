@@ -7,7 +7,7 @@ The harness first (namespaces, links, loss, removal, leftovers), then the kitche
 graph placed on ``robot`` / ``workstation`` / ``pilot`` with DDS over UDP only and
 the short forms of scenarios a-f of ``affordance_ros.bench.across_hosts`` (the
 benchmark runs the same functions and prints the timings; here only behaviour is
-asserted). The graph tests share one deployment and run in file order.
+asserted). The scenarios run as one test, in order, on one deployment.
 """
 
 from __future__ import annotations
@@ -152,7 +152,7 @@ def test_interrupted_and_killed_sessions_leave_nothing():
 # --- the kitchen graph on three hosts -----------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture()
 def kitchen(hosts_fixture, tmp_path_factory):  # noqa: F811
     tmp = tmp_path_factory.mktemp("across")
     # sensor_timeout 30 s: on a 2-core machine at load 30 /joint_states went silent for 5 s and
@@ -172,9 +172,7 @@ def kitchen(hosts_fixture, tmp_path_factory):  # noqa: F811
     assert all(c == 0 for c in codes.values()), codes  # Ctrl-C at the end: every node exits 0
 
 
-@pytest.mark.timeout(420)
-def test_a_kitchen_graph_across_three_hosts_udp_only(kitchen):
-    dep, pilot, ws, tmp = kitchen
+def check_a_kitchen_graph_across_three_hosts_udp_only(dep, pilot, ws, tmp):
     r = scenario_a(dep, pilot, ws)
     names = pilot.find(lambda e: e["ev"] == "start")["names"]
     assert len(names) == 15
@@ -207,9 +205,7 @@ def test_a_kitchen_graph_across_three_hosts_udp_only(kitchen):
     )
 
 
-@pytest.mark.timeout(600)
-def test_d_workstation_link_down_during_an_experiment_fused_exactly_once(kitchen):
-    dep, pilot, ws, tmp = kitchen
+def check_d_workstation_link_down_during_an_experiment_fused_exactly_once(dep, pilot, ws, tmp):
     r = scenario_d(dep, pilot, ws, tmp, timeout=480)
     assert (
         r["executor_retries"] >= 1 or r["service_lost"]
@@ -221,9 +217,7 @@ def test_d_workstation_link_down_during_an_experiment_fused_exactly_once(kitchen
     assert all(dep.alive().values()), dep.alive()
 
 
-@pytest.mark.timeout(300)
-def test_e_fusion_killed_and_restarted_restores_from_the_journal(kitchen):
-    dep, pilot, ws, tmp = kitchen
+def check_e_fusion_killed_and_restarted_restores_from_the_journal(dep, pilot, ws, tmp):
     r = scenario_e(dep, pilot, ws, tmp)
     assert r["exit_code"] == -signal.SIGKILL
     assert all(r["others_alive_after_kill"].values()) and all(r["others_alive_now"].values()), r
@@ -231,11 +225,9 @@ def test_e_fusion_killed_and_restarted_restores_from_the_journal(kitchen):
     assert r["differs_from_before"] == [], r  # the pilot's beliefs after = before the kill
 
 
-@pytest.mark.timeout(300)
-def test_c_pilot_link_down_then_current_again(kitchen):
+def check_c_pilot_link_down_then_current_again(dep, pilot, ws, tmp):
     # 4 s down (the benchmark holds it 10 s): what is checked is that nothing reaches the pilot
     # while it is cut off and that it catches up after, not how long the outage lasts
-    dep, pilot, ws, tmp = kitchen
     poses = observation_poses(ws, tmp, 2)
     r = scenario_c(dep, pilot, ws, tmp, poses, down=4.0)
     assert r["changes_at_workstation"] > 0 and r["changes_at_pilot_while_down"] == 0, r
@@ -245,9 +237,7 @@ def test_c_pilot_link_down_then_current_again(kitchen):
     ), r  # and wait_same saw it current
 
 
-@pytest.mark.timeout(300)
-def test_b_pilot_on_a_20_mbit_link(kitchen):
-    dep, pilot, ws, tmp = kitchen
+def check_b_pilot_on_a_20_mbit_link(dep, pilot, ws, tmp):
     poses = observation_poses(ws, tmp, 2)
     r = scenario_link(dep, "20", poses, mbit=20)
     assert r["bytes"] > 10_000_000 and r["rx_bytes"] >= r["bytes"], r
@@ -257,12 +247,32 @@ def test_b_pilot_on_a_20_mbit_link(kitchen):
     assert r["all_beliefs_s"] >= 0.9 * r["bytes"] * 8 / 20e6, r
 
 
-@pytest.mark.timeout(300)
-def test_f_five_percent_loss_on_the_pilot_link(kitchen):
-    dep, pilot, ws, tmp = kitchen
+def check_f_five_percent_loss_on_the_pilot_link(dep, pilot, ws, tmp):
     poses = observation_poses(ws, tmp, 2)
     r = scenario_link(dep, "loss", poses, loss=0.05)
     assert r["dropped_packets"] > 0, r  # the kernel did drop packets ...
     assert (
         r["bytes"] > 10_000_000 and r["latency"]["n"] == 2
     ), r  # ... and reliable topics still delivered
+
+
+@pytest.mark.timeout(1800)
+def test_the_kitchen_graph_across_three_hosts_through_every_scenario(kitchen):
+    """
+    Scenarios a, d, e, c, b and f of the benchmark, in this order, on one deployment.
+
+    They are one story, each step starting from what the one before left: the graph up with every
+    belief at both probes (a), the executor's single experiment fused once across a workstation
+    outage (d), that journal record restored after fusion is killed (e), then the pilot's link
+    down, limited and lossy (c, b, f). As one test it cannot be run out of order (``--shuffle``
+    reorders tests), and a deployment costs about a minute to start.
+    """
+    for check in (
+        check_a_kitchen_graph_across_three_hosts_udp_only,
+        check_d_workstation_link_down_during_an_experiment_fused_exactly_once,
+        check_e_fusion_killed_and_restarted_restores_from_the_journal,
+        check_c_pilot_link_down_then_current_again,
+        check_b_pilot_on_a_20_mbit_link,
+        check_f_five_percent_loss_on_the_pilot_link,
+    ):
+        check(*kitchen)
