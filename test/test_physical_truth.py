@@ -207,14 +207,50 @@ def test_the_judge_sees_the_hand_on_the_true_bar_and_not_beside_it():
             by_id[pid],
             prims,
             (bar.object, bar.part),
+            "pregrasp",
         )
-        _, reason, _, links, _ = _grasp(job)
+        _, reason, _, links, _, path = _grasp(job)
         if reason == "holding":
             held = job
             break
     assert held is not None, "no best-believed grasp held"
     assert links >= MIN_LINKS and is_held(reason, links)
+    assert path in ("direct", "detour") or path.startswith("refused: ")
+    # the executor's whole experiment, from the home posture, holds the same bar
+    _, reason, _, links, _, _ = _grasp(held[:-1] + ("executor",))
+    assert reason == "holding" and is_held(reason, links)
     row, pos, q, prim, part = held[0], held[4], held[5], held[6], held[8]
     air = pos - 0.15 * quat.to_matrix(q)[:, 2]
-    _, reason, _, links, _ = _grasp((row, "kitchen", "armar3", None, air, q, prim, prims, part))
+    job = (row, "kitchen", "armar3", None, air, q, prim, prims, part, "pregrasp")
+    _, reason, _, links, _, _ = _grasp(job)
     assert reason == "closed_on_air" and links == 0 and not is_held(reason, links)
+
+
+def test_an_arm_put_inside_furniture_is_in_collision_and_one_in_free_space_is_not():
+    """The judge's check of the pre-grasp: a robot teleported into a base unit penetrates it."""
+    from affordance_ros.experiments.physical_truth import penetrated
+    from affordance_ros.sim import SimWorld
+
+    w = SimWorld("armar3", "kitchen", camera={"width": 16, "height": 12})
+    try:
+        assert penetrated(w) == []  # the start pose is free
+        name = next(n for n in w.scene.bodies if n.startswith("base_unit"))
+        lo, hi = w.p.getAABB(w.scene.bodies[name], physicsClientId=w.client)
+        w.reset_base((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, 0.0)
+        assert name in penetrated(w)
+        w.reset_base(*w.start_pose)
+        assert penetrated(w) == []
+    finally:
+        w.close()
+
+
+def test_the_executor_reading_of_a_sample_row():
+    """Refused paths and missing readings are no evidence; details are cut off."""
+    from affordance_ros.experiments.strategies import READING, executor_reading
+
+    row = {"outcome": "holding", "executor_path": "refused: path to pre-grasp blocked by 3"}
+    assert executor_reading(row) == "refused" and "refused" not in READING
+    assert executor_reading({"outcome": "holding", "executor_path": "detour"}) == "holding"
+    assert executor_reading({"outcome": "unreachable (no approach path)"}) == "unreachable"
+    assert executor_reading({"outcome": "aborted: timed out waiting for x"}) == "aborted"
+    assert executor_reading({"outcome": "pre-grasp in collision (wall)"}) not in READING

@@ -109,6 +109,25 @@ def test_new_command_preempts_only_its_joints(world):
     assert q["arm_l_elbow_joint"] == pytest.approx(0.0, abs=FINAL_TOL)
 
 
+def test_reset_joints_teleports_holds_and_stops_only_those_joints(world):
+    """Reset joints are there at once and stay; a trajectory of other joints carries on."""
+    world.execute_trajectory(["arm_l_elbow_joint"], [TrajectoryPoint(2.0, [-1.0])])
+    world.execute_trajectory(["arm_r_elbow_joint"], [TrajectoryPoint(2.0, [-0.2])])
+    world.step_for(0.2)
+    w = world.reset_joints({"arm_r_elbow_joint": -1.2, "no_such_joint": 1.0, "base_x_joint": 2})
+    assert any("unknown joint 'no_such_joint'" in x for x in w)
+    assert any("base_x_joint is a base joint" in x for x in w)
+    assert world.joint_states().as_dict()["arm_r_elbow_joint"] == pytest.approx(-1.2, abs=1e-9)
+    assert world.joint_targets()["arm_r_elbow_joint"] == pytest.approx(-1.2)
+    world.run_until_idle(5.0)
+    q = world.joint_states().as_dict()
+    assert q["arm_r_elbow_joint"] == pytest.approx(-1.2, abs=FINAL_TOL)  # held, not -0.2
+    assert q["arm_l_elbow_joint"] == pytest.approx(-1.0, abs=FINAL_TOL)
+    assert world.reset_joints([("arm_r_elbow_joint", 0.0)])  # not a mapping: a warning
+    assert world.joint_states().as_dict()["arm_r_elbow_joint"] == pytest.approx(-1.2, abs=0.01)
+    _sane(world)
+
+
 def test_holonomic_base_drives_straight_to_the_goal(world):
     x0, y0, _ = world.start_pose
     gx, gy, gyaw = x0 - 0.6, y0 + 0.4, 0.5

@@ -106,7 +106,9 @@ def main(argv=None) -> int:
         overrides = {k: yaml.safe_load(v) for k, v in (kv.split("=", 1) for kv in a.set)}
         print(plan_only(rows, perceived, a.robot, overrides))
         return 0
-    now = label(grid, perceived, samples, a.scene, a.robot, None, a.workers)
+    now = label(
+        grid, perceived, samples, a.scene, a.robot, None, a.workers, protocol="executor"
+    )
     if a.output is not None:
         with open(a.output, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=COLUMNS)

@@ -10,13 +10,21 @@ the perceived kitchen (the last ``/primitives`` of a recorded session), it
 draws a stratified random sample of poses: strata are (handle primitive,
 predicted class v > 0.5), every stratum gets at least ``--min-per-stratum``
 poses and the rest is spread in proportion to stratum size. Each pose is
-grasped by the executor's own experiment (:func:`validation.experiments.prismatic_grasp`:
-base placement, arm IK, approach, close, read the fingers) in a simulator
-instance built for that grasp, with the base put at its planned placement
-(driving there tests the base controller, not the affordance). A grasp whose
-fingers stop on the bar ("holding") is a positive; closing on air, a jammed
-hand, no placement or arm path ("unreachable") and an experiment that
-aborts (the arm blocked on its way) are negatives. The judge is the
+grasped in a simulator instance built for that grasp, with the base put at
+its planned placement (driving there tests the base controller, not the
+affordance) and, by default (``--protocol pregrasp``), the arm put at its
+pre-grasp (the planner's IK, hand open): from there the executor's own
+straight-in approach, closure and finger reading run in physics
+(:func:`validation.experiments.close_on_bar`). The way from the home posture
+to the pre-grasp is the planner's business, not the affordance's: the
+executor's path check on it is recorded beside the outcome
+(``executor_path``: direct, detour, or refused with the reason) and says
+which poses a live experiment would refuse. ``--protocol executor`` runs the
+executor's whole experiment from home instead
+(:func:`validation.experiments.prismatic_grasp`). No base placement or arm IK
+("unreachable"), an arm at its pre-grasp inside the furniture ("pre-grasp in
+collision"), closing on air, a jammed hand and a straight-in approach that
+stops short are negatives. The judge is the
 simulator's contact points, not the robot's own reading: a grasp holds when
 at least three hand links (palm, finger segments) touch the true bar that the
 perceived handle matches once the closed fingers have settled. The robot
@@ -66,6 +74,7 @@ COLUMNS = [
     "decision",
     "predicted",
     "outcome",
+    "executor_path",
     "closure",
     "hand_links_on_bar",
     "health_events",
@@ -133,54 +142,132 @@ def hand_contacts(world, hand_joints, obj: str, part: str) -> int:
     return len(touching & links)
 
 
-def _grasp(job) -> tuple[int, str, float, int, int]:
+PROTOCOLS = ("pregrasp", "executor")
+"""
+How a sampled grasp is executed (``--protocol``).
+
+``pregrasp`` (the judge's default): the base at its planned placement and the arm put at its
+pre-grasp (the IK solution, hand open), then the executor's straight-in approach, closure and
+finger reading run in physics. The grasp at the pose is judged, not the way there: how the arm gets
+to its pre-grasp is the planner's business (its path check refuses a path it cannot clear, and a
+refusal says nothing about the grasp). ``executor``: the executor's whole experiment from the home
+posture, path check and detours included (:func:`validation.experiments.prismatic_grasp`; what
+:mod:`affordance_ros.bench.path_check` compares).
+"""
+
+PENETRATION = 0.005
+"""How deep (m) the arm put at its pre-grasp may be inside the scene before the pose counts as
+"pre-grasp in collision" (a negative: the hand cannot be there)."""
+
+
+def penetrated(world, depth: float = PENETRATION) -> list[str]:
+    """Return the scene bodies the robot is inside deeper than ``depth``, deepest first."""
+    p, client = world.p, world.client
+    found = []
+    for name, body in world.scene.bodies.items():
+        pts = p.getClosestPoints(world.body, body, 0.0, physicsClientId=client)
+        worst = min((c[8] for c in pts), default=0.0)
+        if worst < -depth:
+            found.append((worst, name))
+    return [name for _, name in sorted(found)]
+
+
+def executor_path(planner, plan, primitive, primitives, q_home: dict) -> str:
+    """
+    Return what the executor's path check makes of the arm's way from home at the placement.
+
+    "direct", "detour", or "refused: <reason>"; ``plan`` is not changed.
+    """
+    from dataclasses import replace
+
+    trial = replace(plan)
+    direct, _ = planner.approach(q_home, replace(plan), at_plan_base=True)
+    motions, _ = planner.approach(
+        q_home, trial, primitives=primitives, exclude=(primitive.id,), at_plan_base=True
+    )
+    if trial.blocked_by is not None:
+        return f"refused: {trial.reason}"
+    return "direct" if [m.final() for m in motions] == [m.final() for m in direct] else "detour"
+
+
+def _grasp(job) -> tuple[int, str, float, int, int, str]:
     """
     One grasp in a fresh simulator instance.
 
     (row, outcome reason, hand closure, hand links on the true handle when the fingers had settled
-    (-1: no true handle matched), physics restores).
+    (-1: no true handle matched), physics restores, the executor's path from home).
     """
-    row, scene, robot, seed, position, quaternion, primitive, primitives, true_part = job
+    row, scene, robot, seed, position, quaternion, primitive, primitives, true_part, protocol = job
+    from ..robot.spec import load_robot_spec
     from ..sim import SimWorld
     from ..validation import experiments as ex
     from ..validation.planning import GraspPlanner
     from ..validation.strategy import Target
 
+    planner = GraspPlanner(load_robot_spec(robot))
+    plan = planner.place(position, quaternion, primitive, primitives)
+    if not plan.ok:  # no simulator needed (building one takes longer than planning)
+        return row, "unreachable", float("nan"), 0, 0, ""
     world = SimWorld(robot, scene, seed, camera={"width": 16, "height": 12})
     try:
         planner = GraspPlanner(world.spec)
-        plan = planner.place(position, quaternion, primitive, primitives)
-        if not plan.ok:
-            return row, "unreachable", float("nan"), 0, 0
         world.reset_base(*plan.base)
-        target = Target(
-            primitive.id, row, np.asarray(position)[None], np.asarray(quaternion)[None], 0.0, 0.0
-        )
+        q_home = world.joint_states().as_dict()
+        path = executor_path(planner, plan, primitive, primitives, q_home)
         touch = {"links": -1 if true_part is None else 0}
 
         def on_wait(what):
             if what == "fingers settle" and true_part is not None:
                 touch["links"] = hand_contacts(world, planner.hand.joints, *true_part)
 
-        try:
-            out = ex.drive(
-                ex.prismatic_grasp(
-                    SimRobot(world),
-                    planner,
-                    target,
-                    primitive,
-                    primitives,
-                    world.spec.home,
-                    world.spec.grasp_threshold,
-                    min_closure=0.1,
-                ),
-                lambda: world.step(4),
-                lambda: world.time,
-                on_wait=on_wait,
+        if protocol == "executor":
+            target = Target(
+                primitive.id,
+                row,
+                np.asarray(position)[None],
+                np.asarray(quaternion)[None],
+                0.0,
+                0.0,
             )
+            experiment = ex.prismatic_grasp(
+                SimRobot(world),
+                planner,
+                target,
+                primitive,
+                primitives,
+                world.spec.home,
+                world.spec.grasp_threshold,
+                min_closure=0.1,
+            )
+        else:
+            motions, ok = planner.approach(q_home, plan)  # the direct motions, no path check
+            if not ok:
+                return row, "unreachable (no approach path)", float("nan"), 0, 0, path
+            open_hand = {j: planner.limits[j][0] for j in planner.hand.joints}
+            world.reset_joints({**motions[1].final(), **open_hand})
+            hit = penetrated(world)
+            if hit:
+                return row, f"pre-grasp in collision ({hit[0]})", float("nan"), 0, 0, path
+            experiment = ex.close_on_bar(
+                SimRobot(world),
+                planner,
+                motions[2:],
+                None,
+                world.spec.grasp_threshold,
+                min_closure=0.1,
+            )
+        try:
+            out = ex.drive(experiment, lambda: world.step(4), lambda: world.time, on_wait=on_wait)
         except ex.Aborted as exc:
-            return row, f"aborted: {exc}", float("nan"), touch["links"], world.health_events
-        return row, out.reason, float(out.value), touch["links"], world.health_events
+            return (
+                row,
+                f"aborted: {exc}",
+                float("nan"),
+                touch["links"],
+                world.health_events,
+                path,
+            )
+        return row, out.reason, float(out.value), touch["links"], world.health_events, path
     finally:
         world.close()
 
@@ -229,8 +316,16 @@ def label(
     seed: int | None,
     workers: int,
     progress: bool = True,
+    protocol: str = "pregrasp",
+    hierarchy=None,
 ) -> list[dict]:
-    """Execute every sampled grasp; one dict per pose (the CSV row)."""
+    """
+    Execute every sampled grasp (:data:`PROTOCOLS`); one dict per pose (the CSV row).
+
+    ``hierarchy``: the one the geometric truth is computed with (default: config/affordances.yaml).
+    """
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
     from ..core.belief import BeliefGrid
     from ..sim import SimWorld
     from .scoring import match, pose_truth, reach_checker
@@ -247,7 +342,7 @@ def label(
     world = SimWorld(robot, scene, seed, camera={"width": 16, "height": 12})
     gt = world.ground_truth()
     geometric = pose_truth(
-        "g_prismatic", sub, perceived, gt, reachable=reach_checker(world, robot)
+        "g_prismatic", sub, perceived, gt, hierarchy, reachable=reach_checker(world, robot)
     )
     world.close()
     # the true part each perceived handle is (the scoring's match), whose contacts with the hand
@@ -266,16 +361,17 @@ def label(
             by_id[int(grid.poses.primitive_ids[r])],
             perceived,
             part_of.get(int(grid.poses.primitive_ids[r])),
+            protocol,
         )
         for r in rows
     ]
     results = {}
     t0 = time.monotonic()
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        for i, (row, reason, closure, links, health) in enumerate(
+        for i, (row, reason, closure, links, health, path) in enumerate(
             pool.map(_grasp, jobs, chunksize=1)
         ):
-            results[row] = (reason, closure, links, health)
+            results[row] = (reason, closure, links, health, path)
             if progress and (i + 1) % 10 == 0:
                 print(
                     f"  {i + 1}/{len(jobs)} grasps ({time.monotonic() - t0:.0f} s)",
@@ -284,7 +380,7 @@ def label(
     out = []
     for k, (r, size) in enumerate(samples):
         p = by_id[int(grid.poses.primitive_ids[r])]
-        reason, closure, links, health = results[r]
+        reason, closure, links, health, path = results[r]
         pos, q = grid.poses.positions[r, 0], grid.poses.quaternions[r, 0]
         out.append({
             "row": r,
@@ -305,6 +401,7 @@ def label(
             "decision": f"{grid.decision[r]:.6f}",
             "predicted": int(grid.decision[r] > 0.5),
             "outcome": reason,
+            "executor_path": path,
             "closure": "" if not np.isfinite(closure) else f"{closure:.4f}",
             "hand_links_on_bar": links,
             "health_events": health,
@@ -532,7 +629,25 @@ def main(argv=None) -> int:
     p.add_argument("--sample-seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument(
+        "--protocol",
+        choices=PROTOCOLS,
+        default="pregrasp",
+        help="pregrasp: the arm put at its pre-grasp, the grasp judged (default); executor: the"
+        " executor's whole experiment from home",
+    )
+    p.add_argument(
+        "--limit", type=int, default=0, help="only the first N sampled poses (a quick look)"
+    )
+    p.add_argument(
         "--eta", type=float, default=0.5, help="visual certainty, as the evaluator's default"
+    )
+    p.add_argument(
+        "--design",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a g_prismatic parameter of the visual rule the strata (and the geometric column)"
+        " are drawn with, if not config/affordances.yaml's (repeatable)",
     )
     p.add_argument("--output", type=Path, default=Path("data/physical_truth/kitchen_seed0.csv"))
     p.add_argument("--score", type=Path, default=None, help="only score an existing sample CSV")
@@ -543,8 +658,15 @@ def main(argv=None) -> int:
     from ..affordances.hierarchy import Hierarchy
     from .visual import primitives_from_bag
 
+    import yaml
+
     perceived = primitives_from_bag(a.bag)
     h = Hierarchy.from_yaml()
+    for kv in a.design:
+        key, _, value = kv.partition("=")
+        if key not in h.affordances["g_prismatic"].params:
+            p.error(f"--design {kv}: g_prismatic has no parameter {key!r}")
+        h.affordances["g_prismatic"].params[key] = yaml.safe_load(value)
     grid = h.evaluate(h.sample(perceived), eta=a.eta, only={"g_prismatic"})["g_prismatic"]
     handles = sorted({int(i) for i in np.unique(grid.poses.primitive_ids)})
     samples = stratified_sample(
@@ -554,13 +676,27 @@ def main(argv=None) -> int:
         f"{len(grid)} g_prismatic poses on {len(handles)} primitives; {len(samples)} sampled",
         file=sys.stderr,
     )
-    rows = label(grid, perceived, samples, a.scene, a.robot, a.seed, a.workers)
+    if a.limit:
+        samples = samples[: a.limit]
+    rows = label(
+        grid,
+        perceived,
+        samples,
+        a.scene,
+        a.robot,
+        a.seed,
+        a.workers,
+        protocol=a.protocol,
+        hierarchy=h,
+    )
     a.output.parent.mkdir(parents=True, exist_ok=True)
     with open(a.output, "w", newline="") as f:
         f.write(
             f"# physical_truth --bag {a.bag} --scene {a.scene} --robot {a.robot} --samples"
             f" {a.samples} --min-per-stratum {a.min_per_stratum} --sample-seed {a.sample_seed}"
-            f" --eta {a.eta}\n"
+            f" --eta {a.eta} --protocol {a.protocol}"
+            + "".join(f" --design {kv}" for kv in a.design)
+            + "\n"
         )
         w = csv.DictWriter(f, fieldnames=COLUMNS)
         w.writeheader()

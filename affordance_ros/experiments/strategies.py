@@ -14,7 +14,8 @@ on that primitive, not tried yet, restricted as the executor restricts them
 (``candidates: plausible``: v >= 0.5, else the best guesses). An
 experiment's outcome is what the robot read in that recorded grasp
 (holding -> a+; closed on air, blocked -> a-; unreachable -> a-, with the
-reach check's narrow Eq. 8 spread; aborted -> no observation), fused as
+reach check's narrow Eq. 8 spread; aborted, refused by the path check, pre-grasp in
+collision -> no observation), fused as
 evidence_fusion fuses it (``--kernel``, the executor's eta and spreads).
 After every experiment the grid is scored as ``validation_session`` scores
 it: F1 against the judge of the stored sample (contacts on the true bar),
@@ -37,6 +38,19 @@ from pathlib import Path
 import numpy as np
 
 READING = {"holding": True, "closed_on_air": False, "blocked": False, "unreachable": False}
+
+
+def executor_reading(row: dict) -> str:
+    """
+    Return what the executor reads at a sample's pose: the grasp's reading, or why it has none.
+
+    "refused" where the executor's path check refuses the way from home (a column of samples made
+    since the judge puts the arm at its pre-grasp; no evidence, as for "aborted" and "pre-grasp in
+    collision"); otherwise the recorded reading without its detail.
+    """
+    if row.get("executor_path", "").startswith("refused"):
+        return "refused"
+    return row["outcome"].split(":")[0].split(" (")[0]
 
 
 def setup(bag, sample_path):
@@ -180,7 +194,7 @@ def run(
         )
         r = int(cand[i])
         tried.add(r)
-        reading = rows[sample_at[r][0]]["outcome"].split(":")[0]
+        reading = executor_reading(rows[sample_at[r][0]])
         unreachable = reading == "unreachable"
         used = (
             outcomes == "both" or (outcomes == "reach") == unreachable

@@ -499,6 +499,41 @@ class SimWorld:
         )
         return warnings
 
+    def reset_joints(self, positions: Mapping[str, float]) -> list[str]:
+        """
+        Teleport named joints to positions, at rest, and hold them there (scenario setup).
+
+        Targets and setpoints become the new positions and running trajectories stop controlling
+        these joints; the physics' snapshot of a good state is taken again. Unknown, base and
+        non-finite entries are ignored with a warning, positions outside the limits clamped, as
+        :meth:`set_joint_targets` does.
+        """
+        warnings: list[str] = []
+        if not isinstance(positions, Mapping):
+            self._warn(
+                warnings,
+                "reset_joints: positions must be a mapping name -> position, got"
+                f" {type(positions).__name__}: ignored",
+            )
+            return warnings
+        idx, vals = self._validate_targets(
+            list(positions.keys()), list(positions.values()), warnings
+        )
+        if idx:
+            self._preempt(idx)
+            for k, v in zip(idx, vals):
+                self.p.resetJointState(
+                    self.body,
+                    self.joints[self.controlled[k]].index,
+                    float(v),
+                    0.0,
+                    physicsClientId=self.client,
+                )
+            self._target[idx] = vals
+            self._setpoint[idx] = vals
+            self._save_good()
+        return warnings
+
     @property
     def trajectory_active(self) -> bool:
         return bool(self._trajs)

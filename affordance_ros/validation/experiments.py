@@ -208,6 +208,29 @@ def prismatic_grasp(
         raise Aborted(plan.reason)
     if not ok:
         return Outcome(False, "unreachable", float("nan"))
+    return (
+        yield from close_on_bar(
+            robot, planner, motions, home, grasp_threshold, tol, min_closure=min_closure
+        )
+    )
+
+
+def close_on_bar(
+    robot: Robot,
+    planner: GraspPlanner,
+    motions,
+    home: dict | None,
+    grasp_threshold: float,
+    tol: Tolerances | None = None,
+    min_closure: float = 0.0,
+) -> Generator:
+    """
+    Run the arm motions, close the hand, read the fingers, and go home unless ``home`` is None.
+
+    The end of :func:`prismatic_grasp`, and all of the physical-truth judge's grasp (which puts
+    the arm at its pre-grasp and runs only the straight-in approach).
+    """
+    tol = tol or Tolerances()
     for m in motions:
         yield from run_motion(robot, m, tol)
     yield from run_motion(robot, planner.hand_motion(1.0, "close hand"), tol)
@@ -215,8 +238,9 @@ def prismatic_grasp(
     outcome = grasp_outcome(
         robot.joints(), planner.hand.joints, planner.limits, grasp_threshold, min_closure
     )
-    for m in planner.leave(robot.joints(), home):
-        yield from run_motion(robot, m, tol)
+    if home is not None:
+        for m in planner.leave(robot.joints(), home):
+            yield from run_motion(robot, m, tol)
     return outcome
 
 
