@@ -63,9 +63,11 @@ affordances:
   g_prismatic:
     elementary: prismatic_grasp
     applies_to: [cylinder]
-    params: {radius_width: 0.002, align_sigma: 0.2618, end_width: 0.005, mount_cone: 1.0472, cone_width: 0.1396,
+    params: {radius_width: 0.002, align_sigma: 1.2, end_width: 0.005, mount_cone: 1.0472, cone_width: 0.1396,
              approach_depth: 0.08, reach_map: reach_armar3_right.npz}   # approach_depth: solid assumed behind a
-                                                                         # seen surface, m; reach_map: README
+                                                                         # seen surface, m; reach_map: README;
+                                                                         # align_sigma: rad, from executed grasps
+                                                                         # (docs/validation.md, visual_fit)
     description: a power grasp around a bar of graspable radius, hand across the bar, with room for the palm, a free approach, the palm facing the surface a handle is mounted on, and an arm that reaches it (ARMAR-III's right arm, capability map)
   g_spherical:
     elementary: spherical_grasp

@@ -41,6 +41,8 @@ hands:                               # all finger joints close with positive ang
              hand_l_middle1_joint, hand_l_middle2_joint, hand_l_ring1_joint, hand_l_ring2_joint,
              hand_l_pinky1_joint, hand_l_pinky2_joint]
   grasp_threshold: 0.25              # closure below this (0 = open, 1 = fully closed) -> "holding something"
+  squeeze_threshold: 0.5             # or: |effort| summed over the hand >= this x the summed effort limits
+                                     # -> "holding" (decides when /joint_states has efforts; docs/validation.md)
 
 # Posture after load and reset (joints not listed: 0). Arms slightly forward and
 # out so the hands stay out of the camera's view and off the body.

@@ -85,6 +85,7 @@ def replay(name: str, tmp_path, overrides: dict | None = None):
                     "bag": str(bag),
                     "rate": 2.0,
                     "wait_for_subscribers": 1,
+                    "wait_timeout": 300.0,  # the nodes subscribe at activate, after warm-ups
                     "topics": ["/camera/points", "/camera/pose"],
                 },
                 log_dir=tmp_path,
@@ -100,6 +101,7 @@ def replay(name: str, tmp_path, overrides: dict | None = None):
                     "bag": str(bag),
                     "rate": 2.0,
                     "wait_for_subscribers": 1,
+                    "wait_timeout": 300.0,  # the nodes subscribe at activate, after warm-ups
                     "topics": [source],
                     "remap": [f"{source}:={obs_topic}"],
                 },

@@ -278,9 +278,11 @@ def test_the_parameter_sweep_scores_each_rules_grid_and_holds_out_half_the_handl
     assert same["f1_physical"] == grid_score(g, rows)["f1_physical"]
     # four times the spread accepts the grid's poses 22.5 deg off the bar's normal too
     assert np.sum(wide["grid"].decision > 0.5) > np.sum(g.decision > 0.5)
-    best, held, (fit, test) = holdout(perceived, rows, "align_sigma", [default, default * 4], 3)
+    values = [default, default * 4]
+    best, held, baseline, (fit, test) = holdout(perceived, rows, "align_sigma", values, 3)
     handles = {int(r["primitive_id"]) for r in rows}
     assert not set(fit) & set(test) and set(fit) | set(test) == handles
     on_fit = sweep(perceived, subset(rows, fit), "align_sigma", [default, default * 4])
     assert best["f1_physical"] == max(r["f1_physical"] for r in on_fit)
     assert held == grid_score(best["grid"], subset(rows, test))
+    assert baseline == grid_score(g, subset(rows, test))  # the first value: the configured one

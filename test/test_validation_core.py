@@ -17,6 +17,7 @@ from affordance_ros.validation import strategy
 from affordance_ros.validation.outcome import (
     Outcome,
     grasp_outcome,
+    hand_squeeze,
     observation_for,
     region_height,
     support_outcome,
@@ -114,6 +115,41 @@ def test_outcomes():
         observation_for(
             Outcome(None, "aborted"), [[0, 0, 0]], [[0, 0, 0, 1]], eta=1, sigma_pos=1, sigma_rot=1
         )
+
+
+def test_the_squeeze_of_the_fingers_decides_where_the_driver_reports_efforts():
+    """
+    A hand that pushes with half its effort limits or more holds, however far it closed.
+
+    Missing or non-finite efforts leave the decision to the closure; a jammed hand stays blocked.
+    """
+    limits = {"a": (0.0, 1.0), "b": (0.0, 2.0)}
+    most = {"a": 1.5, "b": 0.5}
+    assert hand_squeeze({"a": 1.5, "b": -0.5}, ["a", "b"], most) == pytest.approx(1.0)
+    assert hand_squeeze({"a": 0.0, "b": 0.0}, ["a", "b"], most) == 0.0
+    assert hand_squeeze({"a": 0.75, "b": 0.25}, ["a", "b"], most) == pytest.approx(0.5)
+    for bad in (None, {}, {"a": 1.0}, {"a": float("nan"), "b": 0.0}, {"a": "x", "b": 0.0}):
+        assert math.isnan(hand_squeeze(bad, ["a", "b"], most))
+    assert math.isnan(hand_squeeze({"a": 1.0, "b": 0.0}, ["a", "b"], {"a": 0.0, "b": 0.0}))
+    wrapped = {"a": 0.95, "b": 1.9}  # closed almost fully round a thin bar
+    kw = {"max_efforts": most, "squeeze_threshold": 0.5}
+    held = grasp_outcome(wrapped, ["a", "b"], limits, efforts={"a": 1.5, "b": 0.2}, **kw)
+    assert (held.exists, held.reason) == (True, "holding")
+    assert held.value == pytest.approx(0.95) and held.details["squeeze"] == pytest.approx(0.85)
+    at = grasp_outcome(wrapped, ["a", "b"], limits, efforts={"a": 0.75, "b": 0.25}, **kw)
+    assert at.reason == "holding"  # exactly half: holding
+    part = {"a": 0.5, "b": 1.2}  # stopped part-way but resting: on air (e.g. a finger caught)
+    loose = grasp_outcome(part, ["a", "b"], limits, efforts={"a": 0.1, "b": 0.0}, **kw)
+    assert (loose.exists, loose.reason) == (False, "closed_on_air")
+    assert grasp_outcome(part, ["a", "b"], limits, efforts=None, **kw).reason == "holding"
+    no_effort = grasp_outcome(wrapped, ["a", "b"], limits, efforts={"a": float("nan")}, **kw)
+    assert no_effort.reason == "closed_on_air"  # closure 0.95: on air
+    jammed = {"a": 0.02, "b": 0.04}
+    pushing = {"a": 1.5, "b": 0.5}
+    assert (
+        grasp_outcome(jammed, ["a", "b"], limits, 0.25, 0.1, efforts=pushing, **kw).reason
+        == "blocked"
+    )
 
 
 def test_grasp_outcome_at_its_thresholds():

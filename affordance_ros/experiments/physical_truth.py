@@ -39,7 +39,7 @@ stratum's size over its sample count), with a 95 % confidence interval from
 a stratified bootstrap. The sample is seeded and regenerable:
 
     python -m affordance_ros.experiments.physical_truth --samples 400 --workers 2 \
-        --output data/physical_truth/kitchen_seed0.csv          # about 25 min on 2 cores
+        --design align_sigma=0.2618 --output data/physical_truth/kitchen_seed0.csv   # 12 min
     python -m affordance_ros.experiments.physical_truth --score \
         data/physical_truth/kitchen_seed0.csv
 """
@@ -583,10 +583,24 @@ def reading_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def report(rows: list[dict]) -> str:
+def report(rows: list[dict], current=None) -> str:
+    """
+    Return the sample's tables: F1 of the rule it was drawn with, readings against the judge.
+
+    ``current``: a g_prismatic grid of today's rule (config/affordances.yaml) on the same scene,
+    scored on the sample beside the stored predictions (the geometric column is the drawing
+    rule's).
+    """
     s = score(rows)
     f, lo, hi = s["physical"]
     g, glo, ghi = s["geometric"]
+    now = []
+    if current is not None:
+        c = grid_score(current, rows)
+        now = [
+            f"| config/affordances.yaml's rule today | {c['f1_physical']:.3f} |"
+            f" {c['f1_physical_lo']:.3f}-{c['f1_physical_hi']:.3f} | | |"
+        ]
     return "\n".join([
         f"{s['poses']} poses in {s['strata']} strata, {s['holding']} grasps held",
         (
@@ -595,9 +609,10 @@ def report(rows: list[dict]) -> str:
         ),
         "|---|---:|---:|---:|---:|",
         (
-            f"| stratified sample, weighted to the grid | {f:.3f} | {lo:.3f}-{hi:.3f} | {g:.3f} |"
-            f" {glo:.3f}-{ghi:.3f} |"
+            f"| the rule the sample was drawn with (stored predictions) | {f:.3f} |"
+            f" {lo:.3f}-{hi:.3f} | {g:.3f} | {glo:.3f}-{ghi:.3f} |"
         ),
+        *now,
         (
             f"geometric and physical truth agree on {100 * s['agreement']:.1f}% of the grid"
             " (weighted)"
@@ -652,11 +667,16 @@ def main(argv=None) -> int:
     p.add_argument("--output", type=Path, default=Path("data/physical_truth/kitchen_seed0.csv"))
     p.add_argument("--score", type=Path, default=None, help="only score an existing sample CSV")
     a = p.parse_args(argv)
-    if a.score is not None:
-        print(report(read_sample(a.score)))
-        return 0
     from ..affordances.hierarchy import Hierarchy
     from .visual import primitives_from_bag
+
+    if a.score is not None:
+        h = Hierarchy.from_yaml()
+        today = h.evaluate(
+            h.sample(primitives_from_bag(a.bag)), eta=a.eta, only={"g_prismatic"}
+        )["g_prismatic"]
+        print(report(read_sample(a.score), today))
+        return 0
 
     import yaml
 

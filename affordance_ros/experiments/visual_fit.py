@@ -9,11 +9,11 @@ estimate is unbiased for any rule's decisions, not only the visual rule the samp
 
 A value chosen on the same sample it is scored on is fitted, not tested. ``--holdout`` splits the
 sampled handles in two halves by a seeded draw: the best value on the first half is reported with
-its score on the second, so the figure says how the choice carries to handles it was not chosen
-on.
+its score on the second beside the first value's (a baseline), so the figure says how the choice
+carries to handles it was not chosen on.
 
     python -m affordance_ros.experiments.visual_fit --param align_sigma \
-        --values 0.2618,0.35,0.45,0.6,0.8,1.0 --holdout 0
+        --values 0.2618,0.4,0.6,0.8,1.0,1.2,1.5,3 --holdout 0 1 2 3 4
 """
 
 from __future__ import annotations
@@ -49,20 +49,23 @@ def sweep(perceived, rows: list[dict], param: str, values, eta: float = 0.5) -> 
 
 def holdout(perceived, rows: list[dict], param: str, values, seed: int, eta: float = 0.5):
     """
-    Return (chosen value, its score on the fitting half, its score on the held-out half, halves).
+    Return (chosen value's sweep row, its score on the held-out half, the first value's, halves).
 
     The handles of the sample are split in two by a seeded permutation; the value with the best
-    F1 on the first half is chosen.
+    F1 on the first half is chosen, and scored on the second beside the first value of ``values``
+    (the baseline, e.g. the configured one).
     """
     from .physical_truth import grid_score
 
     handles = sorted({int(r["primitive_id"]) for r in rows})
     order = np.random.default_rng(seed).permutation(handles)
-    fit, test = sorted(order[: len(order) // 2]), sorted(order[len(order) // 2 :])
+    half = len(order) // 2
+    fit, test = sorted(order[:half]), sorted(order[half:])
     results = sweep(perceived, subset(rows, fit), param, values, eta)
     best = max(results, key=lambda r: r["f1_physical"])
     held = grid_score(best["grid"], subset(rows, test))
-    return best, held, (fit, test)
+    baseline = grid_score(results[0]["grid"], subset(rows, test))
+    return best, held, baseline, (fit, test)
 
 
 def _values(text: str) -> list:
@@ -98,13 +101,17 @@ def main(argv=None) -> int:
         if r["sample_unmatched"]:
             print(f"  ({r['sample_unmatched']} sampled poses not in this grid)", file=sys.stderr)
     if a.holdout:
-        print("\n| split seed | chosen on half A | F1 on A | F1 on held-out half B | 95% CI (B) |")
-        print("|---:|---:|---:|---:|---:|")
+        print(
+            "\n| split seed | chosen on half A | F1 on A | F1 on held-out half B | 95% CI (B) |"
+            f" {a.param} {values[0]} (the first value) on B |"
+        )
+        print("|---:|---:|---:|---:|---:|---:|")
     for seed in a.holdout:
-        best, held, _ = holdout(perceived, rows, a.param, values, seed, a.eta)
+        best, held, configured, _ = holdout(perceived, rows, a.param, values, seed, a.eta)
         print(
             f"| {seed} | {best['value']} | {best['f1_physical']:.3f} | {held['f1_physical']:.3f}"
             f" | {held['f1_physical_lo']:.3f}-{held['f1_physical_hi']:.3f} |"
+            f" {configured['f1_physical']:.3f} |"
         )
     return 0
 

@@ -186,6 +186,14 @@ class Kinematics:
             for n in names
         }
 
+    def effort_limits(self, names: Iterable[str] | None = None) -> dict[str, float]:
+        """Return the URDF effort limit (N m or N) of each named joint."""
+        names = self.joint_names if names is None else list(names)
+        return {
+            n: float(self.model.effortLimit[self.model.joints[self.model.getJointId(n)].idx_v])
+            for n in names
+        }
+
     def q_vector(self, q: Mapping[str, float] | np.ndarray | None = None) -> np.ndarray:
         """Full configuration vector from a name -> value mapping (missing joints: neutral)."""
         if isinstance(q, np.ndarray) and q.shape == (self.model.nq,):

@@ -66,6 +66,7 @@ class RobotSpec:
     max_angular_speed: float = 0.8
     goal_tolerance: tuple = (0.01, 0.02)
     grasp_threshold: float = 0.25
+    squeeze_threshold: float | None = None  # fraction of the hand's closing effort: holding
     inertia_from_urdf: bool = True  # False: PyBullet derives inertias from the collision shapes
     config: dict = field(default_factory=dict, repr=False)
 
@@ -117,6 +118,7 @@ def load_robot_spec(name_or_path: str = "armar3", overrides: Mapping | None = No
     base = cfg.get("base", {})
     hands_cfg = dict(cfg.get("hands", {}))
     threshold = float(hands_cfg.pop("grasp_threshold", 0.25))
+    squeeze = hands_cfg.pop("squeeze_threshold", None)
     return RobotSpec(
         name=cfg["name"],
         urdf_path=resolve_urdf(cfg["urdf"]),
@@ -143,6 +145,7 @@ def load_robot_spec(name_or_path: str = "armar3", overrides: Mapping | None = No
         max_angular_speed=float(base.get("max_angular_speed", 0.8)),
         goal_tolerance=tuple(base.get("goal_tolerance", (0.01, 0.02))),
         grasp_threshold=threshold,
+        squeeze_threshold=None if squeeze is None else float(squeeze),
         inertia_from_urdf=bool(cfg.get("inertia_from_urdf", True)),
         config=cfg,
     )

@@ -236,7 +236,14 @@ def close_on_bar(
     yield from run_motion(robot, planner.hand_motion(1.0, "close hand"), tol)
     yield from settle(robot, 0.5, "fingers settle")
     outcome = grasp_outcome(
-        robot.joints(), planner.hand.joints, planner.limits, grasp_threshold, min_closure
+        robot.joints(),
+        planner.hand.joints,
+        planner.limits,
+        grasp_threshold,
+        min_closure,
+        efforts=robot.efforts(),
+        max_efforts=planner.max_efforts,
+        squeeze_threshold=planner.spec.squeeze_threshold,
     )
     if home is not None:
         for m in planner.leave(robot.joints(), home):

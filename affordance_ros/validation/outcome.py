@@ -3,8 +3,10 @@ Experiment outcomes from the robot's own sensors, and the observations they beco
 
 * Prismatic grasp (ARMAR-III): the hand is commanded fully closed; fingers that
   close on air reach their limits, fingers stopped by a bar do not. The
-  outcome is read from the hand joint angles on /joint_states only: the mean
-  closure (0 open, 1 closed over each joint's range) below
+  outcome is read from /joint_states: with the robot config's
+  ``squeeze_threshold``, the hand holds something when its joints push with
+  at least that fraction of their effort limits (ARMAR-III: 0.5); without
+  efforts, the mean closure (0 open, 1 closed over each joint's range) below
   ``1 - grasp_threshold`` means the hand holds something.
 * Support (ARMAR-4): a foot pressed onto the surface. From the joint
   encoders (forward kinematics of the measured joint angles) the sole's
@@ -42,8 +44,34 @@ def hand_closure(positions: dict, joints, limits: dict) -> float:
     return float(np.mean(fr))
 
 
+def hand_squeeze(efforts: dict | None, joints, max_efforts: dict | None) -> float:
+    """
+    Return how hard the hand pushes: the sum of its joints' |effort| over the sum of their limits.
+
+    0: the fingers rest (closed on air or open), 1: every joint at its effort limit (fingers
+    pressed on something). NaN where an effort or a limit is missing or not finite.
+    """
+    if not efforts or not max_efforts:
+        return float("nan")
+    try:
+        e = np.array([abs(float(efforts[j])) for j in joints])
+        m = np.array([float(max_efforts[j]) for j in joints])
+    except (KeyError, TypeError, ValueError):
+        return float("nan")
+    if not (np.all(np.isfinite(e)) and np.all(np.isfinite(m))) or m.sum() <= 0:
+        return float("nan")
+    return float(e.sum() / m.sum())
+
+
 def grasp_outcome(
-    positions: dict, joints, limits: dict, grasp_threshold: float = 0.25, min_closure: float = 0.0
+    positions: dict,
+    joints,
+    limits: dict,
+    grasp_threshold: float = 0.25,
+    min_closure: float = 0.0,
+    efforts: dict | None = None,
+    max_efforts: dict | None = None,
+    squeeze_threshold: float | None = None,
 ) -> Outcome:
     """
     Return what the fingers say after closing.
@@ -53,11 +81,22 @@ def grasp_outcome(
     Fingers that stopped short of ``1 - grasp_threshold`` hold something. With
     ``min_closure`` > 0, fingers that barely moved at all (closure below it)
     are jammed against a surface, not wrapped around a bar: ``blocked``, which
-    is no grasp either.
+    is no grasp either. With ``squeeze_threshold`` and the joints' efforts
+    (what the driver publishes on /joint_states) and effort limits, the hand
+    holds something when it pushes with at least that fraction of its
+    closing effort (:func:`hand_squeeze`), however far the fingers closed:
+    fingers wrapped tightly round a thin bar close almost fully and still
+    push on it, fingers on air rest. Without efforts, closure decides.
     """
     closure = hand_closure(positions, joints, limits)
     if closure < min_closure:
         return Outcome(False, "blocked", closure)
+    squeeze = hand_squeeze(efforts, joints, max_efforts)
+    if squeeze_threshold is not None and np.isfinite(squeeze):
+        held = squeeze >= squeeze_threshold
+        return Outcome(
+            held, "holding" if held else "closed_on_air", closure, details={"squeeze": squeeze}
+        )
     if closure < 1.0 - grasp_threshold:
         return Outcome(True, "holding", closure)
     return Outcome(False, "closed_on_air", closure)

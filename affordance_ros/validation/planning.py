@@ -187,6 +187,10 @@ class GraspPlanner:
         self.reach_params = dict(reach_params or {})
         self.joints = list(self.arm_spec.torso_joints) + list(self.arm_spec.joints)
         self.limits = self.kin.joint_limits(self.hand.joints)
+        scale = float(spec.control.get("max_force_scale", 1.0))  # the motors' force, as driven
+        self.max_efforts = {
+            j: e * scale for j, e in self.kin.effort_limits(self.hand.joints).items()
+        }
         self.path_params = {**PATH_DEFAULTS, **spec.config.get("path_check", {})}
         self.path_params.update(path_check or {})
         self._checker = None
