@@ -716,6 +716,7 @@ def main(argv=None) -> int:
             f" {a.samples} --min-per-stratum {a.min_per_stratum} --sample-seed {a.sample_seed}"
             f" --eta {a.eta} --protocol {a.protocol}"
             + "".join(f" --design {kv}" for kv in a.design)
+            + (f" --limit {a.limit}" if a.limit else "")
             + "\n"
         )
         w = csv.DictWriter(f, fieldnames=COLUMNS)
