@@ -95,11 +95,13 @@ def status(client):
     return {kv.key: kv.value for kv in s.values}
 
 
-def pick(client, truth_value):
+def pick(client, truth_value, budget: int = 400):
     """
-    Pick a plausible grasp pose on a perceived handle.
+    Pick a grasp pose on a perceived handle, the best-believed first.
 
-    One the planner can place the robot for (or, with ``truth_value`` False: cannot).
+    One the planner can place the robot for, among the 12 best plausible ones of a handle (or, with
+    ``truth_value`` False, one it cannot, among all of the handle's poses: which handles the view
+    shows when this runs depends on where the robot stands, so a fixed short list may hold none).
     """
     from affordance_ros.ros_msgs.primitives import primitives_from_msg
     from affordance_ros.robot.spec import load_robot_spec
@@ -108,18 +110,23 @@ def pick(client, truth_value):
     grid = msg_to_grid(client.received["/affordances/g_prismatic/belief"][-1]).grid
     prims, _ = primitives_from_msg(client.received["/primitives"][-1])
     gp = GraspPlanner(load_robot_spec("armar3"))
+    tried = 0
     for p in prims:
         if p.kind != "cylinder":
             continue
-        rows = np.flatnonzero((grid.poses.primitive_ids == p.id) & (grid.decision > 0.55))
+        on = grid.poses.primitive_ids == p.id
+        rows = np.flatnonzero(on & (grid.decision > 0.55)) if truth_value else np.flatnonzero(on)
         rows = rows[
             np.argsort(-grid.belief[rows], kind="stable")
         ]  # the best-believed grasps first
-        for r in rows[:12]:
+        for r in rows[:12] if truth_value else rows:
+            tried += 1
+            if tried > budget:
+                break
             ok = gp.place(grid.poses.positions[r, 0], grid.poses.quaternions[r, 0], p, prims).ok
             if ok == truth_value:
                 return r, grid
-    raise AssertionError(f"no pose with planner result {truth_value}")
+    raise AssertionError(f"no pose with planner result {truth_value} in {tried} tried")
 
 
 def request(client, pub, grid, row) -> int:

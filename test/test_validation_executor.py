@@ -56,6 +56,7 @@ class FakePlanner:
     def __init__(self, unreachable=(), blocked=()):
         self.hand = Hand(HAND)
         self.limits = {j: (0.0, 1.0) for j in HAND}
+        self.max_efforts, self.squeeze_threshold = {}, None  # the fake driver has no efforts
         self.unreachable = {tuple(np.round(p, 3)) for p in unreachable}
         self.blocked = {tuple(np.round(p, 3)) for p in blocked}  # the arm's path hits primitive 9
         self.planned = []

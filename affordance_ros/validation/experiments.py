@@ -243,7 +243,7 @@ def close_on_bar(
         min_closure,
         efforts=robot.efforts(),
         max_efforts=planner.max_efforts,
-        squeeze_threshold=planner.spec.squeeze_threshold,
+        squeeze_threshold=planner.squeeze_threshold,
     )
     if home is not None:
         for m in planner.leave(robot.joints(), home):

@@ -191,6 +191,7 @@ class GraspPlanner:
         self.max_efforts = {
             j: e * scale for j, e in self.kin.effort_limits(self.hand.joints).items()
         }
+        self.squeeze_threshold = spec.squeeze_threshold  # the grasp reading (validation.outcome)
         self.path_params = {**PATH_DEFAULTS, **spec.config.get("path_check", {})}
         self.path_params.update(path_check or {})
         self._checker = None
