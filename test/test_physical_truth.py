@@ -266,23 +266,23 @@ def test_the_parameter_sweep_scores_each_rules_grid_and_holds_out_half_the_handl
     from affordance_ros.affordances.hierarchy import Hierarchy
     from affordance_ros.experiments.physical_truth import grid_score, read_sample
     from affordance_ros.experiments.visual import primitives_from_bag
-    from affordance_ros.experiments.visual_fit import holdout, subset, sweep
+    from affordance_ros.experiments.visual_fit import grids, holdout, subset, sweep
 
     perceived = primitives_from_bag("bags/kitchen_armar3")
     rows = read_sample("data/physical_truth/kitchen_seed0.csv")
     h = Hierarchy.from_yaml()
     default = h.affordances["g_prismatic"].params["align_sigma"]
     g = h.evaluate(h.sample(perceived), only={"g_prismatic"})["g_prismatic"]
-    same, wide = sweep(perceived, rows, "align_sigma", [default, default * 4])
+    evaluated = grids(perceived, "align_sigma", [default, default * 4])
+    same, wide = sweep(evaluated, rows)
     assert np.array_equal(same["grid"].belief, g.belief)
     assert same["f1_physical"] == grid_score(g, rows)["f1_physical"]
     # four times the spread accepts the grid's poses 22.5 deg off the bar's normal too
     assert np.sum(wide["grid"].decision > 0.5) > np.sum(g.decision > 0.5)
-    values = [default, default * 4]
-    best, held, baseline, (fit, test) = holdout(perceived, rows, "align_sigma", values, 3)
+    best, held, baseline, (fit, test) = holdout(evaluated, rows, 3)
     handles = {int(r["primitive_id"]) for r in rows}
     assert not set(fit) & set(test) and set(fit) | set(test) == handles
-    on_fit = sweep(perceived, subset(rows, fit), "align_sigma", [default, default * 4])
+    on_fit = sweep(evaluated, subset(rows, fit))
     assert best["f1_physical"] == max(r["f1_physical"] for r in on_fit)
     assert held == grid_score(best["grid"], subset(rows, test))
     assert baseline == grid_score(g, subset(rows, test))  # the first value: the configured one

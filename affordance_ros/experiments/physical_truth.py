@@ -210,7 +210,6 @@ def _grasp(job) -> tuple[int, str, float, int, int, str]:
         return row, "unreachable", float("nan"), 0, 0, ""
     world = SimWorld(robot, scene, seed, camera={"width": 16, "height": 12})
     try:
-        planner = GraspPlanner(world.spec)
         world.reset_base(*plan.base)
         q_home = world.joint_states().as_dict()
         path = executor_path(planner, plan, primitive, primitives, q_home)

@@ -32,10 +32,9 @@ def subset(rows: list[dict], handles) -> list[dict]:
     return [r for r in rows if int(r["primitive_id"]) in keep]
 
 
-def sweep(perceived, rows: list[dict], param: str, values, eta: float = 0.5) -> list[dict]:
-    """Return, per value, the physical-truth score of the g_prismatic grid on ``rows``."""
+def grids(perceived, param: str, values, eta: float = 0.5) -> list:
+    """Return (value, g_prismatic grid) for every value of ``param``, the rest as configured."""
     from ..affordances.hierarchy import Hierarchy
-    from .physical_truth import grid_score
 
     base = Hierarchy.from_yaml()
     out = []
@@ -43,17 +42,24 @@ def sweep(perceived, rows: list[dict], param: str, values, eta: float = 0.5) -> 
         h = copy.deepcopy(base)
         h.affordances["g_prismatic"].params[param] = v
         grid = h.evaluate(h.sample(perceived), eta=eta, only={"g_prismatic"})["g_prismatic"]
-        out.append({"value": v, "grid": grid, **grid_score(grid, rows)})
+        out.append((v, grid))
     return out
 
 
-def holdout(perceived, rows: list[dict], param: str, values, seed: int, eta: float = 0.5):
+def sweep(evaluated, rows: list[dict]) -> list[dict]:
+    """Return, per (value, grid) of :func:`grids`, the grid's physical-truth score on ``rows``."""
+    from .physical_truth import grid_score
+
+    return [{"value": v, "grid": g, **grid_score(g, rows)} for v, g in evaluated]
+
+
+def holdout(evaluated, rows: list[dict], seed: int):
     """
     Return (chosen value's sweep row, its score on the held-out half, the first value's, halves).
 
-    The handles of the sample are split in two by a seeded permutation; the value with the best
-    F1 on the first half is chosen, and scored on the second beside the first value of ``values``
-    (the baseline, e.g. the configured one).
+    The handles of the sample are split in two by a seeded permutation; among the (value, grid)
+    pairs of :func:`grids` the one with the best F1 on the first half is chosen, and scored on the
+    second beside the first pair's grid (the baseline, e.g. the configured value).
     """
     from .physical_truth import grid_score
 
@@ -61,10 +67,9 @@ def holdout(perceived, rows: list[dict], param: str, values, seed: int, eta: flo
     order = np.random.default_rng(seed).permutation(handles)
     half = len(order) // 2
     fit, test = sorted(order[:half]), sorted(order[half:])
-    results = sweep(perceived, subset(rows, fit), param, values, eta)
-    best = max(results, key=lambda r: r["f1_physical"])
+    best = max(sweep(evaluated, subset(rows, fit)), key=lambda r: r["f1_physical"])
     held = grid_score(best["grid"], subset(rows, test))
-    baseline = grid_score(results[0]["grid"], subset(rows, test))
+    baseline = grid_score(evaluated[0][1], subset(rows, test))
     return best, held, baseline, (fit, test)
 
 
@@ -92,7 +97,8 @@ def main(argv=None) -> int:
     print(f"g_prismatic {a.param} on {a.sample} ({len(rows)} poses), bag {a.bag}")
     print(f"| {a.param} | F1 (physical truth) | 95% CI | poses a+ in the grid |")
     print("|---:|---:|---:|---:|")
-    for r in sweep(perceived, rows, a.param, values, a.eta):
+    evaluated = grids(perceived, a.param, values, a.eta)  # once, scored on every subset
+    for r in sweep(evaluated, rows):
         n = int(np.sum(r["grid"].decision > 0.5))
         print(
             f"| {r['value']} | {r['f1_physical']:.3f} |"
@@ -107,11 +113,11 @@ def main(argv=None) -> int:
         )
         print("|---:|---:|---:|---:|---:|---:|")
     for seed in a.holdout:
-        best, held, configured, _ = holdout(perceived, rows, a.param, values, seed, a.eta)
+        best, held, baseline, _ = holdout(evaluated, rows, seed)
         print(
             f"| {seed} | {best['value']} | {best['f1_physical']:.3f} | {held['f1_physical']:.3f}"
             f" | {held['f1_physical_lo']:.3f}-{held['f1_physical_hi']:.3f} |"
-            f" {configured['f1_physical']:.3f} |"
+            f" {baseline['f1_physical']:.3f} |"
         )
     return 0
 
