@@ -10,7 +10,8 @@ output of run N is in ``--basetemp``/runN.log.
     .venv/bin/python test/stress_runs.py --runs 20 --report /tmp/stress.md [FILE ...]
 
 Without files it runs the DDS tests that synchronize over topics, services and logs:
-the executor, extractor, evaluator + fusion, bridge, bag, graph and lifecycle tests.
+the executor, extractor, evaluator + fusion, bridge, bag, bag-replay, graph and lifecycle
+tests.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ DEFAULT_FILES = [
     "test/test_nodes_evaluator_fusion.py",
     "test/test_node_pybullet_bridge.py",
     "test/test_node_bags.py",
+    "test/test_bag_replay.py",
     "test/test_graph.py",
     "test/test_lifecycle.py",
 ]
