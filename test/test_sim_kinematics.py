@@ -117,6 +117,44 @@ def test_footprint_overlap():
     )
 
 
+footprints = st.builds(
+    Footprint,
+    st.floats(-2, 2),
+    st.floats(-2, 2),
+    st.floats(0.01, 1.0),
+    st.floats(0.01, 1.0),
+    angles,
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(footprints, max_size=12),
+    st.lists(footprints, max_size=12),
+    st.floats(-2, 2),
+    st.floats(-2, 2),
+    angles,
+)
+def test_is_free_agrees_with_the_separating_axis_test_on_every_footprint(
+    armar3, first, second, x, y, yaw
+):
+    spec, kin = armar3
+    planner = ReachPlanner(spec, kin, first)
+
+    def brute(obstacles):
+        fp = planner.footprint_at(x, y, yaw)
+        return not any(footprints_overlap(fp, o) for o in obstacles)
+
+    assert planner.is_free(x, y, yaw) == brute(first)
+    planner.obstacles = second  # a new list: the cached bounding circles must follow it
+    assert planner.is_free(x, y, yaw) == brute(second)
+    # touching at a corner counts as overlap, also through the filter
+    fp = planner.footprint_at(x, y, yaw)
+    corner = fp.corners()[0]
+    planner.obstacles = [Footprint(corner[0] - 0.1, corner[1], 0.1, 0.1, 0.0)]
+    assert planner.is_free(x, y, yaw) == brute(planner.obstacles)
+
+
 def test_bar_grasp_poses_face_the_surface():
     poses = bar_grasp_poses((1.0, 0.0, 0.8), (0, 1, 0), (-1, 0, 0))
     assert len(poses) == 2

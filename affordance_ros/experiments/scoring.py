@@ -99,6 +99,9 @@ def reach_checker(world, robot: str = "armar3", arm: str = "right"):
     It uses the true furniture of the SimWorld's scene.  The same test as the executor's (base
     placement, arm IK, the approach motions from the home posture; ``GraspPlanner.feasible``), with
     the scene's true obstacle footprints instead of perceived ones (evaluation only).
+
+    Answers are remembered per (pose, cylinder), so scoring a re-evaluated grid with the same
+    poses plans only the new ones (``reachable.cache_info()`` gives hits and misses).
     """
     from ..robot.spec import load_robot_spec
     from ..sim.affordance_truth import DEFAULTS
@@ -108,11 +111,31 @@ def reach_checker(world, robot: str = "armar3", arm: str = "right"):
     planner = GraspPlanner(spec, arm)
     obstacles = world.scene.obstacles(DEFAULTS["obstacle_height"], initial=True)
 
-    def reachable(position, quaternion, cylinder) -> bool:
-        return planner.feasible(
-            position, quaternion, cylinder, [], {}, spec.home, obstacles=obstacles
-        ).ok
+    memo: dict = {}
+    stats = {"hits": 0, "misses": 0}
 
+    def reachable(position, quaternion, cylinder) -> bool:
+        pos = np.asarray(position, dtype=float)
+        q = np.asarray(quaternion, dtype=float)
+        key = (
+            pos.tobytes(),
+            q.tobytes(),
+            cylinder.id,
+            np.asarray(cylinder.center, dtype=float).tobytes(),
+            np.asarray(cylinder.axis, dtype=float).tobytes(),
+            float(cylinder.radius),
+            float(cylinder.height),
+        )
+        if key in memo:
+            stats["hits"] += 1
+            return memo[key]
+        stats["misses"] += 1
+        memo[key] = planner.feasible(
+            pos, q, cylinder, [], {}, spec.home, obstacles=obstacles
+        ).ok
+        return memo[key]
+
+    reachable.cache_info = lambda: dict(stats, size=len(memo))
     return reachable
 
 

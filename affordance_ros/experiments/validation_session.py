@@ -6,7 +6,9 @@ pybullet_bridge -> primitive_extractor (perceives the scene once) ->
 belief_evaluator -> evidence_fusion <-> validation_executor, and watches it
 from this process: after every experiment the joint belief of the validated
 affordance is scored against the simulator's ground truth
-(:mod:`affordance_ros.experiments.scoring`; the nodes never see it). On the
+(:mod:`affordance_ros.experiments.scoring`; the nodes never see it), and against the executed
+grasps of the stored physical sample. ``--ik-truth`` decides each candidate grasp pose by the
+executor's planner (about a second per pose; thousands of poses on the kitchen). On the
 stepping scene the floor is not scored (it holds most of the poses and is
 trivially supportive): F1 is over the boards, platforms and steps.
 
@@ -147,6 +149,7 @@ def run(
     record_bag: Path | None = None,
     overrides: list[str] = (),
     pilot_port: int = 0,
+    ik_truth: bool = False,
 ) -> list[dict]:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -169,7 +172,10 @@ def run(
         journal.unlink()  # every run starts from visual evidence only
     world = SimWorld(s["robot"], scene, camera={"width": 16, "height": 12})
     gt = world.ground_truth()
-    reachable = reach_checker(world, s["robot"]) if a == "g_prismatic" else None
+    # per-pose IK truth: about a second per pose that passes the hand's geometry (thousands on
+    # the kitchen); without it a pose is true when the hand's geometry holds on a handle the
+    # scene's truth calls reachable
+    reachable = reach_checker(world, s["robot"]) if a == "g_prismatic" and ik_truth else None
     world.close()
     graph = graph_for(
         scene, experiments, out, rtf, extra_executor, record_bag, overrides, pilot_port
@@ -255,7 +261,7 @@ def run(
         rclpy.shutdown(context=ctx)
         graph.stop()
     # scoring against the ground truth
-    grid = msg_to_grid(beliefs[first]).grid
+    grid = scored_grid = msg_to_grid(beliefs[first]).grid
     truth = pose_truth(a, grid, perceived, gt, reachable=reachable)
     keep = scored_rows(grid, perceived, s.get("score_max_area"))
     physical = physical_sample(scene)
@@ -273,7 +279,11 @@ def run(
     for step, (obs_msg, belief_msg, event) in enumerate(fused, start=1):
         o = msg_to_observations(obs_msg, sigma_pos=0.05, sigma_rot=0.4)[0]
         grid = msg_to_grid(belief_msg).grid
-        if len(grid) != len(truth):
+        if not same_poses(grid, scored_grid):  # re-evaluated on new primitives
+            scored_grid = grid
+            match = [m for m in prims if m.markers and stamp(m.markers[-1]) == stamp(belief_msg)]
+            if match:
+                perceived, _ = primitives_from_msg(match[-1])
             truth = pose_truth(a, grid, perceived, gt, reachable=reachable)
             keep = scored_rows(grid, perceived, s.get("score_max_area"))
         near = int(np.argmin(np.linalg.norm(grid.poses.positions[:, 0] - o.positions[0], axis=1)))
@@ -310,6 +320,16 @@ Labelled samples of executed grasps (experiments/physical_truth.py).
 
 The headline truth where one exists.
 """
+
+
+def same_poses(a, b) -> bool:
+    """Check that two belief grids are over the same poses (so one per-pose truth fits both)."""
+    return (
+        len(a) == len(b)
+        and np.array_equal(a.poses.primitive_ids, b.poses.primitive_ids)
+        and np.array_equal(a.poses.positions, b.poses.positions)
+        and np.array_equal(a.poses.quaternions, b.poses.quaternions)
+    )
 
 
 def physical_sample(scene: str) -> list[dict] | None:
@@ -481,6 +501,14 @@ def main(argv=None) -> int:
             " none"
         ),
     )
+    p.add_argument(
+        "--ik-truth",
+        action="store_true",
+        help=(
+            "geometric truth per pose by base placement + arm IK (about 1 s per candidate pose;"
+            " default: the hand's geometry on the handles the scene's truth calls reachable)"
+        ),
+    )
     args = p.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if args.isolated:
@@ -511,6 +539,7 @@ def _main(args) -> int:
         record_bag=Path(args.record_bag) if args.record_bag else None,
         overrides=args.set,
         pilot_port=args.pilot_console,
+        ik_truth=args.ik_truth,
     )
     first, last = rows[0], rows[-1]
     if not np.isnan(first["f1_physical"]):

@@ -145,9 +145,32 @@ class ReachPlanner:
         fx, fy = self.spec.footprint
         return Footprint(x, y, fx / 2 + self.clearance, fy / 2 + self.clearance, yaw, "robot")
 
+    def _bounding_circles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (n, 2) and radii (n,) of circles around the obstacle footprints (cached)."""
+        key = (id(self.obstacles), len(self.obstacles))
+        if getattr(self, "_circles_key", None) != key:
+            obs = self.obstacles
+            self._circles = (
+                np.array([[o.x, o.y] for o in obs], dtype=float).reshape(-1, 2),
+                np.array([math.hypot(o.half_x, o.half_y) for o in obs], dtype=float),
+            )
+            self._circles_key = key
+        return self._circles
+
     def is_free(self, x: float, y: float, yaw: float) -> bool:
+        """
+        Check that the platform footprint at ``(x, y, yaw)`` overlaps no obstacle footprint.
+
+        Only obstacles whose bounding circle meets the footprint's go through the
+        separating-axis test; the others cannot overlap it.
+        """
         fp = self.footprint_at(x, y, yaw)
-        return not any(footprints_overlap(fp, o) for o in self.obstacles)
+        centres, radii = self._bounding_circles()
+        if not len(radii):
+            return True
+        d = np.hypot(centres[:, 0] - x, centres[:, 1] - y)
+        near = np.flatnonzero(d <= radii + math.hypot(fp.half_x, fp.half_y))
+        return not any(footprints_overlap(fp, self.obstacles[i]) for i in near)
 
     def candidates(
         self, target: np.ndarray, arm: str, check_obstacles: bool = True
