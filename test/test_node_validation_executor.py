@@ -99,7 +99,9 @@ def pick(client, truth_value, budget: int = 400):
     """
     Pick a grasp pose on a perceived handle, the best-believed first.
 
-    One the planner can place the robot for, among the 12 best plausible ones of a handle (or, with
+    One the executor can plan all the way (base placement, arm IK, an arm path clear of what the
+    robot saw: an experiment whose path is blocked aborts without an observation), among the 12
+    best plausible ones of a handle (or, with
     ``truth_value`` False, one it cannot, among all of the handle's poses: which handles the view
     shows when this runs depends on where the robot stands, so a fixed short list may hold none).
     """
@@ -109,7 +111,8 @@ def pick(client, truth_value, budget: int = 400):
 
     grid = msg_to_grid(client.received["/affordances/g_prismatic/belief"][-1]).grid
     prims, _ = primitives_from_msg(client.received["/primitives"][-1])
-    gp = GraspPlanner(load_robot_spec("armar3"))
+    spec = load_robot_spec("armar3")
+    gp = GraspPlanner(spec)
     tried = 0
     for p in prims:
         if p.kind != "cylinder":
@@ -123,7 +126,11 @@ def pick(client, truth_value, budget: int = 400):
             tried += 1
             if tried > budget:
                 break
-            ok = gp.place(grid.poses.positions[r, 0], grid.poses.quaternions[r, 0], p, prims).ok
+            pos, q = grid.poses.positions[r, 0], grid.poses.quaternions[r, 0]
+            if truth_value:  # the executor's own test: placement, IK and the checked arm path
+                ok = gp.feasible(pos, q, p, prims, spec.home, spec.home).ok
+            else:
+                ok = gp.place(pos, q, p, prims).ok
             if ok == truth_value:
                 return r, grid
     raise AssertionError(f"no pose with planner result {truth_value} in {tried} tried")
@@ -153,19 +160,26 @@ def request_pose(client, pub, p, q) -> int:
     return before
 
 
-def wait_observation(client, count, beliefs_before, timeout=120):
+def wait_observation(client, count, beliefs_before, executor=None, timeout=300):
     """
     Return the (count + 1)-th observation, once a belief published after it has arrived.
 
     In this graph (one perceived frame) the fusion node publishes a belief only
     after an observation, so a belief beyond ``beliefs_before`` (counted before
-    the request went out) is the one that fused it.
+    the request went out) is the one that fused it. With ``executor`` (its
+    NodeProcess), an experiment that aborts meanwhile fails the wait at once,
+    with the executor's own line.
     """
-    client.spin_until(
-        lambda: len(client.received["/affordances/g_prismatic/accepted"]) > count,
-        timeout,
-        "an observation",
-    )
+    start = len(executor.output()) if executor is not None else 0
+
+    def arrived():
+        if executor is not None:
+            new = executor.output()[start:]
+            aborted = [ln for ln in new.splitlines() if " aborted: " in ln]
+            assert not aborted, f"the experiment aborted: {aborted[0]}"
+        return len(client.received["/affordances/g_prismatic/accepted"]) > count
+
+    client.spin_until(arrived, timeout, "an observation")
     client.spin_until(
         lambda: len(client.received["/affordances/g_prismatic/belief"]) > beliefs_before,
         60,
@@ -184,7 +198,7 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     row, grid0 = pick(client, True)
     row_ok = row
     n = request(client, req, grid0, row)
-    obs = wait_observation(client, 0, n)
+    obs = wait_observation(client, 0, n, procs["executor"])
     assert obs.belief == 1.0 and obs.disbelief == 0.0, "the grasp should hold"
     grid1 = msg_to_grid(client.received["/affordances/g_prismatic/belief"][-1]).grid
     d = np.linalg.norm(grid1.poses.positions[:, 0] - obs.positions[0], axis=1)
@@ -198,7 +212,7 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     # there.
     row, _ = pick(client, False)
     n = request(client, req, grid1, row)
-    obs = wait_observation(client, 1, n)
+    obs = wait_observation(client, 1, n, procs["executor"])
     assert obs.disbelief == 1.0
     grid2 = msg_to_grid(client.received["/affordances/g_prismatic/belief"][-1]).grid
     assert grid2.disbelief[row] > grid1.disbelief[row] + 0.1
@@ -209,7 +223,7 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     q_ok = grid0.poses.quaternions[row_ok, 0]
     air = grid0.poses.positions[row_ok, 0] - 0.12 * quat.to_matrix(q_ok)[:, 2]
     n = request_pose(client, req, air, q_ok)
-    obs = wait_observation(client, 2, n)
+    obs = wait_observation(client, 2, n, procs["executor"])
     assert obs.disbelief == 1.0 and obs.belief == 0.0
     np.testing.assert_allclose(obs.positions[0], air, atol=1e-6)
     client.spin_until(
@@ -231,7 +245,7 @@ def test_pilot_requests_pause_and_the_belief_moves_locally(graph):
     assert len(client.received["/affordances/g_prismatic/accepted"]) == 3
     n = len(client.received["/affordances/g_prismatic/belief"])
     assert call(client, SetBool, "/validation_executor/pause", SetBool.Request(data=False)).success
-    wait_observation(client, 3, n)
+    wait_observation(client, 3, n)  # the executor may back off from an abort and go on
     # The triggered validation began with a reach check of the smallest primitive: the candidate
     # poses on it that no base placement reaches came back as one observation of disbelief, and the
     # planner agrees.
