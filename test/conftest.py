@@ -59,6 +59,7 @@ SLOW_FILES = [
     "test_node_pybullet_bridge.py",  # 85 s
     "test_node_primitive_extractor.py",  # 81 s
     "test_lint.py",  # 68 s
+    "test_pull.py",  # 81 s (one process, 23 Dec, load 7)
     "test_path_check.py",  # 61 s (one process, 21 Dec, load 5)
     "test_nodes_evaluator_fusion.py",  # 48 s
 ]

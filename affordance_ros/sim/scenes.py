@@ -959,6 +959,22 @@ class BuiltScene:
             for name, (b, k, _) in self.scene_joints.items()
         }
 
+    def set_joint_friction(self, name: str, force: float) -> None:
+        """
+        Set the dry friction (N or N m) of scene joint ``"object/part"``.
+
+        A large force jams it: a stuck drawer, a locked door (what a pull must tell apart).
+        """
+        body, k, _ = self.scene_joints[name]
+        self.p.setJointMotorControl2(
+            body,
+            k,
+            self.p.VELOCITY_CONTROL,
+            targetVelocity=0.0,
+            force=float(force),
+            physicsClientId=self.client,
+        )
+
     def object_pose(self, obj: str) -> np.ndarray:
         o = self.spec.object(obj)
         return self.part_pose(obj, o.base.name)

@@ -25,7 +25,16 @@ from typing import Callable, Generator, Protocol
 
 import numpy as np
 
-from .outcome import Outcome, grasp_outcome, region_height, support_outcome
+from ..core import quaternion as quat
+from ..robot.trajectory import TrajectoryPoint
+from .outcome import (
+    Outcome,
+    front_offset,
+    grasp_outcome,
+    pull_outcome,
+    region_height,
+    support_outcome,
+)
 from .planning import GraspPlanner, Motion, PressPlanner
 
 
@@ -192,9 +201,26 @@ def prismatic_grasp(
     is backed off like any aborted one (docs/validation.md).
     """
     tol = tol or Tolerances()
+    motions = yield from reach_bar(robot, planner, target, cylinder, primitives, tol)
+    if motions is None:
+        return Outcome(False, "unreachable", float("nan"))
+    return (
+        yield from close_on_bar(
+            robot, planner, motions, home, grasp_threshold, tol, min_closure=min_closure
+        )
+    )
+
+
+def reach_bar(robot: Robot, planner: GraspPlanner, target, cylinder, primitives, tol) -> Generator:
+    """
+    Plan the grasp at ``target``, check the arm's path, drive the base there.
+
+    Return the arm motions to the bar (open hand, pre-grasp, straight in), or None when the pose
+    is unreachable. A path blocked by a perceived primitive raises :class:`Aborted`.
+    """
     plan = planner.place(target.position[0], target.quaternion[0], cylinder, primitives)
     if not plan.ok:
-        return Outcome(False, "unreachable", float("nan"))
+        return None
     exclude = () if cylinder is None else (cylinder.id,)
     # the arm's path from where it is, checked against what the robot saw, before driving there
     planner.approach(
@@ -206,12 +232,101 @@ def prismatic_grasp(
     motions, ok = planner.approach(robot.joints(), plan, primitives=primitives, exclude=exclude)
     if plan.blocked_by is not None:
         raise Aborted(plan.reason)
-    if not ok:
-        return Outcome(False, "unreachable", float("nan"))
-    return (
-        yield from close_on_bar(
-            robot, planner, motions, home, grasp_threshold, tol, min_closure=min_closure
+    return motions if ok else None
+
+
+def pull_handle(
+    robot: Robot,
+    planner: GraspPlanner,
+    target,
+    cylinder,
+    primitives,
+    home: dict,
+    grasp_threshold: float,
+    tol: Tolerances | None = None,
+    min_closure: float = 0.0,
+    distance: float = 0.15,
+    duration: float = 3.0,
+    min_travel: float = 0.05,
+    camera: bool = True,
+) -> Generator:
+    """
+    Grasp the bar as :func:`prismatic_grasp` does, pull it ``distance`` m straight back, let go.
+
+    With ``camera``, a fresh cloud before the arm moves and one after it is home again tell how
+    far the surface behind the handle came (:func:`~.outcome.front_offset`); where the camera
+    does not see it, the hand's travel and its reading after the pull decide.
+
+    Return the pull's :class:`Outcome` (:func:`~.outcome.pull_outcome`: ``moved``,
+    ``did_not_move``, ``slipped``; ``unreachable`` as a grasp; ``not_grasped`` with no pull
+    evidence when the hand did not hold). ``details`` carries the grasp's reading
+    (``grasp_exists``, ``grasp_reason``, ``closure``) and the hand's ``travel`` (m): a pull that
+    moved is also a grasp that held, and a grasp that closed on air is evidence against it.
+    """
+    tol = tol or Tolerances()
+    motions = yield from reach_bar(robot, planner, target, cylinder, primitives, tol)
+    centre = np.asarray(target.position[0], dtype=float)
+    normal = -quat.to_matrix(np.asarray(target.quaternion[0], dtype=float))[:, 2]  # to the robot
+    before = None
+    look = planner.look_at(robot.joints(), centre) if motions is not None and camera else None
+    if look is not None:
+        head = {j: float(robot.joints().get(j, 0.0)) for j in look.names}
+        yield from run_motion(robot, look, tol)
+        t = robot.now()
+        yield from fresh_cloud(robot, t, "the handle before pulling", tol)
+        before = front_offset(robot.cloud()[0], centre, normal)
+    if motions is None:
+        reading = {"grasp_exists": False, "grasp_reason": "unreachable"}
+        return Outcome(False, "unreachable", float("nan"), details=reading)
+    grasp = yield from close_on_bar(
+        robot, planner, motions, None, grasp_threshold, tol, min_closure=min_closure
+    )
+    travel = float("nan")
+    if grasp.exists:
+        motion, start = planner.pull(robot.joints(), distance, duration)
+        yield from run_motion(robot, motion, tol)
+        yield from settle(robot, 0.5, "pull settles")
+        travel = planner.tcp_travel(start, robot.joints())
+        after = read_hand(robot, planner, grasp_threshold, min_closure)
+    for m in planner.leave(robot.joints(), home):
+        yield from run_motion(robot, m, tol)
+    shift = None
+    if grasp.exists and before is not None:
+        t = robot.now()
+        yield from fresh_cloud(robot, t, "the handle after pulling", tol)
+        now = front_offset(robot.cloud()[0], centre, normal)
+        shift = None if now is None else now - before
+    if look is not None:  # the head back where it was
+        yield from run_motion(
+            robot,
+            Motion("trajectory", look.names, [TrajectoryPoint(1.5, list(head.values()))], "head"),
+            tol,
         )
+    if grasp.exists:
+        out = pull_outcome(travel, bool(after.exists), min_travel, camera_shift=shift)
+    else:
+        out = Outcome(None, "not_grasped", float("nan"))
+    details = {
+        "grasp_exists": grasp.exists,
+        "grasp_reason": grasp.reason,
+        "closure": grasp.value,
+        "travel": travel,
+        "camera_shift": shift,
+    }
+    return replace(out, details=details)
+
+
+def read_hand(robot: Robot, planner: GraspPlanner, grasp_threshold: float, min_closure: float):
+    """Return the grasp reading of the hand now: its joints and efforts (:func:`grasp_outcome`)."""
+    return grasp_outcome(
+        robot.joints(),
+        planner.hand.joints,
+        planner.limits,
+        grasp_threshold,
+        min_closure,
+        efforts=robot.efforts(),
+        max_efforts=planner.max_efforts,
+        squeeze_threshold=planner.squeeze_threshold,
     )
 
 
@@ -235,16 +350,7 @@ def close_on_bar(
         yield from run_motion(robot, m, tol)
     yield from run_motion(robot, planner.hand_motion(1.0, "close hand"), tol)
     yield from settle(robot, 0.5, "fingers settle")
-    outcome = grasp_outcome(
-        robot.joints(),
-        planner.hand.joints,
-        planner.limits,
-        grasp_threshold,
-        min_closure,
-        efforts=robot.efforts(),
-        max_efforts=planner.max_efforts,
-        squeeze_threshold=planner.squeeze_threshold,
-    )
+    outcome = read_hand(robot, planner, grasp_threshold, min_closure)
     if home is not None:
         for m in planner.leave(robot.joints(), home):
             yield from run_motion(robot, m, tol)

@@ -8,6 +8,14 @@ Experiment outcomes from the robot's own sensors, and the observations they beco
   at least that fraction of their effort limits (ARMAR-III: 0.5); without
   efforts, the mean closure (0 open, 1 closed over each joint's range) below
   ``1 - grasp_threshold`` means the hand holds something.
+* Pull (ARMAR-III): after a grasp that holds, the arm pulls straight back along the approach
+  axis (towards the robot, along the handle's mounting normal). From the joint encoders (forward
+  kinematics of the measured joint angles) the hand's travel is known: a drawer or door that
+  gives way lets the hand come back most of the way, a fixed one stops it where it grasped. The
+  hand is read again after the pull: one that let go says nothing about the pull (the handle may
+  be fixed and the fingers slipped), only about the grasp. Where the camera sees the surface
+  behind the handle before and after, it decides instead: a front that came nearer by the
+  minimum travel moved, whatever the fingers did.
 * Support (ARMAR-4): a foot pressed onto the surface. From the joint
   encoders (forward kinematics of the measured joint angles) the sole's
   height is known; a fixed surface stops it at the height the camera saw, a
@@ -100,6 +108,61 @@ def grasp_outcome(
     if closure < 1.0 - grasp_threshold:
         return Outcome(True, "holding", closure)
     return Outcome(False, "closed_on_air", closure)
+
+
+def front_offset(
+    cloud_xyz, center, normal, radius: float = 0.08, depth=(-0.1, 0.5), quantile: float = 0.5
+):
+    """
+    Return where the surface of a handle's front is along its normal (m from ``center``), or None.
+
+    The ``quantile`` of ``(p - center) . normal`` over the camera points within ``radius`` of the
+    line through ``center`` along ``normal`` (the outward normal, towards the robot) and within
+    ``depth`` along it (the median by default; a higher quantile keeps to the surface nearest the
+    robot, a small front rather than the carcass around it, but in the kitchen's pulls 0.9 read
+    three of eight moved drawers as still, the median one: docs/validation.md). None with fewer
+    than 5 such points. Before and after a pull: a drawer front that came out is nearer the robot
+    by the distance it moved.
+    """
+    pts = np.asarray(cloud_xyz, dtype=np.float64).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    n = np.asarray(normal, dtype=np.float64)
+    if len(pts) == 0 or not np.all(np.isfinite(n)) or np.linalg.norm(n) == 0:
+        return None
+    n = n / np.linalg.norm(n)
+    d = pts - np.asarray(center, dtype=np.float64)
+    t = d @ n
+    lateral = np.linalg.norm(d - t[:, None] * n, axis=1)
+    keep = (lateral < radius) & (t > depth[0]) & (t < depth[1])
+    if np.count_nonzero(keep) < 5:
+        return None
+    return float(np.quantile(t[keep], quantile))
+
+
+def pull_outcome(
+    travel: float, held_after: bool, min_travel: float, camera_shift: float | None = None
+) -> Outcome:
+    """
+    Read a pull from the camera, or else from the hand's travel (m, towards the robot).
+
+    With ``camera_shift`` (how much nearer the robot the surface behind the handle is after the
+    pull than before, :func:`front_offset`): ``moved`` (pull a+) from ``min_travel`` on, else
+    ``did_not_move`` (pull a-), whatever the hand did. Without it, from the hand: ``moved`` when
+    it came back at least ``min_travel`` still holding, ``did_not_move`` when it held on and
+    stayed, ``slipped`` (no pull evidence) when it let go on the way (a weak grip on a free
+    drawer and a firm one on a fixed handle look alike there). A travel that is not finite is no
+    evidence either.
+    """
+    if camera_shift is not None and np.isfinite(camera_shift):
+        moved = bool(camera_shift >= min_travel)
+        return Outcome(moved, "moved" if moved else "did_not_move", float(camera_shift))
+    if not np.isfinite(travel):
+        return Outcome(None, "no_reading", float(travel))
+    if not held_after:
+        return Outcome(None, "slipped", float(travel))
+    if travel >= min_travel:
+        return Outcome(True, "moved", float(travel))
+    return Outcome(False, "did_not_move", float(travel))
 
 
 def region_height(

@@ -33,6 +33,9 @@ from ..robot.reach import Footprint, ReachPlanner, offset_along_approach
 from ..robot.trajectory import TrajectoryPoint
 
 
+LOOK_JOINTS = ("neck_pitch_joint", "neck_yaw_joint", "head_tilt_joint")  # aim the camera
+
+
 @dataclass
 class Motion:
     """
@@ -394,6 +397,61 @@ class GraspPlanner:
         pos = [self.limits[j][0] + fraction * (self.limits[j][1] - self.limits[j][0]) for j in js]
         return Motion(
             "trajectory", js, [TrajectoryPoint(duration, pos)], label=label, check_end=False
+        )
+
+    def pull(self, q_now: dict, distance: float, duration: float = 3.0):
+        """
+        Return (the straight pull back along the hand's approach axis, the TCP pose it starts at).
+
+        A Cartesian path of ``distance`` m towards the robot over ``duration`` s, the hand kept
+        closed; it does not wait for its end (a fixed handle stops the arm).
+        """
+        T = self.kin.fk(self.arm_spec.tcp, q_now)
+        names, pts, _ = skills.cartesian_path(
+            self.kin,
+            self.arm_spec.tcp,
+            self.joints,
+            q_now,
+            offset_along_approach(T, distance),
+            duration,
+        )
+        return Motion("trajectory", names, pts, label="pull", check_end=False), T
+
+    def tcp_travel(self, start: np.ndarray, q_now: dict) -> float:
+        """Return how far the TCP has come back along ``start``'s approach axis (m, + = pulled)."""
+        T = self.kin.fk(self.arm_spec.tcp, q_now)
+        return float((start[:3, 3] - T[:3, 3]) @ start[:3, 2])
+
+    def look_at(self, q_now: dict, point, duration: float = 1.5, steps: int = 9) -> Motion | None:
+        """
+        Return a head motion that points the camera's optical axis at ``point``, or None.
+
+        A grid search over the neck's pitch and yaw and the head's tilt (``steps`` values each,
+        within their limits; forward kinematics of the camera frame), the best angle kept. None
+        when the robot has no such joints or no camera frame.
+        """
+        frame = self.spec.config.get("camera", {}).get("frame")
+        names = [j for j in LOOK_JOINTS if j in self.kin.joint_names]
+        if not frame or not names:
+            return None
+        lim = self.kin.joint_limits(names)
+        axes = [np.linspace(lim[j][0], lim[j][1], steps) for j in names]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(names))
+        target = np.asarray(point, dtype=float)
+        best, best_cos = None, -2.0
+        q = dict(q_now)
+        for values in grid:
+            q.update(zip(names, values))
+            T = self.kin.fk(frame, q)
+            d = target - T[:3, 3]
+            c = float(T[:3, 2] @ d / max(np.linalg.norm(d), 1e-9))
+            if c > best_cos:
+                best, best_cos = values, c
+        return Motion(
+            "trajectory",
+            names,
+            [TrajectoryPoint(duration, [float(v) for v in best])],
+            label="look",
         )
 
     def leave(self, q_now: dict, home: dict, move_time: float = 3.0):
