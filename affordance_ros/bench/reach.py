@@ -26,7 +26,7 @@ import numpy as np
 
 
 def candidates(bag: str):
-    """Return (grid size, [(position, quaternion, true cylinder)]) the scoring would plan."""
+    """Return (the SimWorld, grid size, [(position, quaternion, true cylinder)] to plan)."""
     from ..affordances.hierarchy import Hierarchy
     from ..experiments.scoring import pose_truth
     from ..experiments.visual import primitives_from_bag

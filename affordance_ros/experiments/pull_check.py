@@ -25,7 +25,9 @@ JAM = 1e4  # N or N m of dry friction: a jammed drawer or a locked door
 MOVED = 0.02  # m or rad of joint motion from which the judge says it moved
 
 
-def jobs(scene: str = "kitchen", robot: str = "armar3", jam: bool = False) -> list[tuple]:
+def jobs(
+    scene: str = "kitchen", robot: str = "armar3", jam: bool = False, quantile: float = 0.5
+) -> list[tuple]:
     """Return one job per (handle, jammed): the handle's truth, its best-believed grasp pose."""
     from ..affordances.hierarchy import Hierarchy
     from ..core.primitives import Cylinder
@@ -47,13 +49,13 @@ def jobs(scene: str = "kitchen", robot: str = "armar3", jam: bool = False) -> li
         r = int(rows[np.argmax(g.belief[rows])])
         pose = (g.poses.positions[r, 0], g.poses.quaternions[r, 0])
         for jammed in (False, True) if jam else (False,):
-            out.append((scene, robot, t, prims, r, pose, jammed))
+            out.append((scene, robot, t, prims, r, pose, jammed, quantile))
     return out
 
 
 def pull_one(job) -> dict:
     """Run one pull in a fresh simulator; return the robot's reading and the judge's."""
-    scene, robot, t, prims, r, (pos, q), jammed = job
+    scene, robot, t, prims, r, (pos, q), jammed, quantile = job
     from ..robot.spec import load_robot_spec
     from ..sim import SimWorld
     from ..validation import experiments as ex
@@ -89,6 +91,7 @@ def pull_one(job) -> dict:
             w.spec.home,
             w.spec.grasp_threshold,
             min_closure=0.1,
+            front_quantile=quantile,
         )
         try:
             out = ex.drive(experiment, lambda: w.step(4), lambda: w.time)
@@ -147,8 +150,12 @@ def main(argv=None) -> int:
     p.add_argument("--jam", action="store_true", help="also pull each handle, its joint jammed")
     p.add_argument("--kind", choices=["all", "prismatic", "revolute"], default="all")
     p.add_argument("--output", default=None, help="CSV of the pulls")
+    p.add_argument(
+        "--quantile", type=float, default=0.5, help="of the front's camera points (0.5: median)"
+    )
     a = p.parse_args(argv)
-    todo = [j for j in jobs(a.scene, jam=a.jam) if a.kind in ("all", j[2].mobility)]
+    todo = jobs(a.scene, jam=a.jam, quantile=a.quantile)
+    todo = [j for j in todo if a.kind in ("all", j[2].mobility)]
     print(f"{len(todo)} pulls", file=sys.stderr, flush=True)
     with ProcessPoolExecutor(max_workers=a.workers) as pool:
         rows = list(pool.map(pull_one, todo))

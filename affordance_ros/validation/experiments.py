@@ -249,12 +249,14 @@ def pull_handle(
     duration: float = 3.0,
     min_travel: float = 0.05,
     camera: bool = True,
+    front_quantile: float = 0.5,
 ) -> Generator:
     """
     Grasp the bar as :func:`prismatic_grasp` does, pull it ``distance`` m straight back, let go.
 
     With ``camera``, a fresh cloud before the arm moves and one after it is home again tell how
-    far the surface behind the handle came (:func:`~.outcome.front_offset`); where the camera
+    far the surface behind the handle came (:func:`~.outcome.front_offset`, its
+    ``front_quantile``); where the camera
     does not see it, the hand's travel and its reading after the pull decide.
 
     Return the pull's :class:`Outcome` (:func:`~.outcome.pull_outcome`: ``moved``,
@@ -274,7 +276,7 @@ def pull_handle(
         yield from run_motion(robot, look, tol)
         t = robot.now()
         yield from fresh_cloud(robot, t, "the handle before pulling", tol)
-        before = front_offset(robot.cloud()[0], centre, normal)
+        before = front_offset(robot.cloud()[0], centre, normal, quantile=front_quantile)
     if motions is None:
         reading = {"grasp_exists": False, "grasp_reason": "unreachable"}
         return Outcome(False, "unreachable", float("nan"), details=reading)
@@ -294,7 +296,7 @@ def pull_handle(
     if grasp.exists and before is not None:
         t = robot.now()
         yield from fresh_cloud(robot, t, "the handle after pulling", tol)
-        now = front_offset(robot.cloud()[0], centre, normal)
+        now = front_offset(robot.cloud()[0], centre, normal, quantile=front_quantile)
         shift = None if now is None else now - before
     if look is not None:  # the head back where it was
         yield from run_motion(

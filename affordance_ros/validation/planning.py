@@ -406,6 +406,11 @@ class GraspPlanner:
         A Cartesian path of ``distance`` m towards the robot over ``duration`` s, the hand kept
         closed; it does not wait for its end (a fixed handle stops the arm).
         """
+        names, pts, T = self._back_off(q_now, distance, duration)
+        return Motion("trajectory", names, pts, label="pull", check_end=False), T
+
+    def _back_off(self, q_now: dict, distance: float, duration: float):
+        """Return (names, points, start TCP pose) of a straight move back along the approach."""
         T = self.kin.fk(self.arm_spec.tcp, q_now)
         names, pts, _ = skills.cartesian_path(
             self.kin,
@@ -415,7 +420,7 @@ class GraspPlanner:
             offset_along_approach(T, distance),
             duration,
         )
-        return Motion("trajectory", names, pts, label="pull", check_end=False), T
+        return names, pts, T
 
     def tcp_travel(self, start: np.ndarray, q_now: dict) -> float:
         """Return how far the TCP has come back along ``start``'s approach axis (m, + = pulled)."""
@@ -456,15 +461,7 @@ class GraspPlanner:
 
     def leave(self, q_now: dict, home: dict, move_time: float = 3.0):
         """Open the hand, back out along the approach, return the arm to its home posture."""
-        T = self.kin.fk(self.arm_spec.tcp, q_now)
-        names, pts, _ = skills.cartesian_path(
-            self.kin,
-            self.arm_spec.tcp,
-            self.joints,
-            q_now,
-            offset_along_approach(T, self.retreat),
-            1.5,
-        )
+        names, pts, _ = self._back_off(q_now, self.retreat, 1.5)
         q_back = {**q_now, **skills.final_positions(names, pts)}
         home_q = {j: float(home.get(j, 0.0)) for j in self.joints}
         n3, p3, _ = skills.joint_path(q_back, {**q_back, **home_q}, self.joints, move_time)
