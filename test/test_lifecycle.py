@@ -410,7 +410,8 @@ def change(req, res):
             ev = TransitionEvent()
             ev.start_state.id, ev.goal_state.id = a, b
             events.publish(ev)
-    released.wait()  # the response is never sent while the test runs
+    while not released.wait(0.2) and rclpy.ok():  # never answered while the test runs
+        pass
     res.success = True
     return res
 
@@ -478,5 +479,11 @@ def test_a_transition_whose_response_is_lost_is_settled_by_its_event_or_state(
         assert (tmp_path / "mute.log").read_text().count("no response will be sent") == 2
     finally:
         manager.stop()
-        server.terminate()
-        server.wait(30)
+        server.terminate()  # its callbacks return once rclpy shuts down on the signal
+        try:
+            server.wait(30)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait(30)
+            log_text = (tmp_path / "mute.log").read_text()
+            raise AssertionError(f"the mute server ignored SIGTERM:\n{log_text}")
