@@ -9,6 +9,12 @@ evidence_fusion:
     kernel_cutoff: 1.0e-09                    # kernel values below this are treated as zero (bounded support; 0 = exact)
     combination_rule: dempster                # dempster (the paper's) or yager (conflict becomes uncertainty)
     kernel: isotropic                         # isotropic (Eq. 8, the paper's; measured better, docs/validation.md) or primitive_frame (spread in the frame of the observation's primitive, onto no other)
+    gone_half_life: 300.0                     # s after which evidence on a primitive no longer seen counts half (at its last place); 0 = dropped at once
+    reidentify_distance: 0.03                 # m: a primitive still where it was last seen (another id there inherits its evidence)
+    reidentify_angle_deg: 10.0                # ... and within this turn of its axis or normal
+    anchor_max_shift: 0.5                     # m: a tracked primitive moved at most this far takes its evidence along (a pulled drawer)
+    anchor_max_turn_deg: 45.0                 # ... and turned at most this much
+    anchor_radius_tolerance: 0.01             # m: a bar or sphere of another radius is not the anchored one
     journal_path: ~/.ros/affordance_ros/evidence_journal.jsonl # append-only journal of accepted observations, replayed on start; empty = no journal
     journal_fsync: true                       # fsync the journal before its records are applied (crash-safe)
     map_id: ''                                # the map (scene) the evidence belongs to: records carry it, only its records are replayed; '' = the unnamed map

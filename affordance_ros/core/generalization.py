@@ -150,6 +150,7 @@ class SelectiveObservation:
     primitive_id: int = (
         -1
     )  # the primitive the observation was made on (-1: not known); see shape_kernel
+    anchor: object = None  # core.anchor.Anchor: that primitive's frame then (None: not known)
 
     @classmethod
     def create(

@@ -11,7 +11,10 @@ journal restores exactly the accepted evidence. A record is one line::
                        "belief": 1.0, "disbelief": 0.0, "eta": 0.6,
                        "sigma_pos": 0.05, "sigma_rot": 0.39, "primitive_id": 20}]}
 
-(``primitive_id``, the primitive the observation was made on, only when known.)
+(``primitive_id``, the primitive the observation was made on, only when known; then also
+``"anchor": {"kind": "cylinder", "origin": [x, y, z], "direction": [ax, ay, az], "radius": r,
+"stamp": t}``, that primitive's frame in the view the observation was made in, from which
+evidence_fusion moves the evidence with the primitive: :mod:`affordance_ros.core.anchor`.)
 
 Evidence belongs to a map: ``map`` names the scene or map the robot was in
 (evidence_fusion's ``map_id``; records written before the field read as the
@@ -39,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.anchor import Anchor
 from ..core.generalization import SelectiveObservation
 
 
@@ -65,6 +69,8 @@ def _obs_to_json(o: SelectiveObservation) -> dict:
     }
     if o.primitive_id >= 0:
         d["primitive_id"] = o.primitive_id
+    if o.anchor is not None:
+        d["anchor"] = o.anchor.to_json()
     return d
 
 
@@ -80,6 +86,7 @@ def _obs_from_json(d: dict) -> SelectiveObservation:
         float(d["sigma_pos"]),
         float(d["sigma_rot"]),
         int(d.get("primitive_id", -1)),
+        Anchor.from_json(d["anchor"]) if "anchor" in d else None,
     )
 
 

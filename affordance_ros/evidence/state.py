@@ -26,18 +26,45 @@ Visual policy: the newest complete set of visual grids (all affordances
 with the same stamp) replaces the previous visual evidence, because repeated
 frames of the same view are not independent evidence. When the view changes
 (new primitives, new poses) the selective evidence is re-generalized onto
-the new poses from the stored observations, which are kept in world
-coordinates; nothing is lost.
+the new poses from the stored observations; nothing is lost.
+
+Evidence moves with its primitive. An observation that names its primitive is
+*anchored* when it is accepted (the primitive's frame in the current view,
+:mod:`affordance_ros.core.anchor`) and is applied, at every new view, where its
+primitive is then:
+
+1. the primitive of that id is where the anchored primitive was last seen (within
+   ``reidentify_distance`` and ``reidentify_angle_deg``, radius within
+   ``anchor_radius_tolerance``): the evidence follows that fit; an object moved in
+   small steps between views is followed step by step;
+2. else the primitive of that id has moved, by at most ``anchor_max_shift`` and
+   ``anchor_max_turn_deg``: the evidence moves with it (a pulled drawer's handle;
+   the tracker vouches that it is the same object);
+3. else another primitive, of the same kind and radius, is where it was last seen,
+   its origin too within ``reidentify_distance`` (the tracker lost the track and
+   gave a new id): the evidence follows that one;
+4. else the primitive is gone: the evidence stays where the primitive was last
+   seen and decays, its eta halved every ``gone_half_life`` seconds (of the views'
+   stamps) since then (0: dropped at once); it is whole again if the primitive
+   comes back.
+
+Keep ``reidentify_distance`` below the gap between neighbouring handles (3 cm by
+default). Ids restart when primitive_extractor restarts: a bar that then takes
+an anchored bar's id within ``anchor_max_shift`` inherits its evidence by rule 2.
+
+Observations without a primitive, or without an anchor (journal records of
+older versions), stay at their world poses.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..affordances.hierarchy import Hierarchy
 from ..affordances.index import IndexMap, Placed, PropertyTable
+from ..core.anchor import anchor_of, carry, compatible
 from ..core.belief import BeliefGrid, Masses, vacuous
 from ..core.fusion import combination_rule
 from ..core.generalization import (
@@ -140,9 +167,38 @@ class EvidenceState:
         cutoff: float = DEFAULT_CUTOFF,
         rule: str = "dempster",
         kernel: str = "isotropic",
+        gone_half_life: float = 300.0,
+        reidentify_distance: float = 0.03,
+        reidentify_angle_deg: float = 10.0,
+        anchor_max_shift: float = 0.5,
+        anchor_max_turn_deg: float = 45.0,
+        anchor_radius_tolerance: float = 0.01,
     ):
         if kernel not in KERNELS:
             raise EvidenceError(f"unknown kernel {kernel!r} (known: {', '.join(KERNELS)})")
+        for label, value in (
+            ("gone_half_life", gone_half_life),
+            ("reidentify_distance", reidentify_distance),
+            ("reidentify_angle_deg", reidentify_angle_deg),
+            ("anchor_max_shift", anchor_max_shift),
+            ("anchor_max_turn_deg", anchor_max_turn_deg),
+            ("anchor_radius_tolerance", anchor_radius_tolerance),
+        ):
+            if not value >= 0:  # NaN fails too
+                raise EvidenceError(f"{label} must be >= 0, got {value!r}")
+        self.gone_half_life = float(gone_half_life)
+        self._static = dict(
+            radius_tol=float(anchor_radius_tolerance),
+            max_shift=float(reidentify_distance),
+            max_turn=float(np.radians(reidentify_angle_deg)),
+        )
+        self._moved = dict(
+            radius_tol=float(anchor_radius_tolerance),
+            max_shift=float(anchor_max_shift),
+            max_turn=float(np.radians(anchor_max_turn_deg)),
+        )
+        self._frames: dict = {}  # primitive id -> its Anchor in the current view (stamp 0)
+        self._seen: dict = {}  # primitive id -> (time, Anchor): where it was last seen
         self.kernel = kernel
         self.primitives: dict = (
             {}
@@ -191,6 +247,12 @@ class EvidenceState:
         No recomputation: :meth:`set_properties` and :meth:`offer_visual` do it.
         """
         self.primitives = _by_id(primitives)
+        self._frames = {}
+        for i, p in self.primitives.items():
+            try:
+                self._frames[i] = anchor_of(p)
+            except TypeError:  # a kind without a frame: its evidence stays where it was made
+                pass
 
     @property
     def ready(self) -> bool:
@@ -280,7 +342,13 @@ class EvidenceState:
                     f"{name}: primitive {o.primitive_id} is not in the current scene (primitives: "
                     f"{', '.join(str(i) for i in sorted(self.primitives))})"
                 )
-        return obs
+        now = self._now()
+        return [
+            replace(o, anchor=replace(self._frames[o.primitive_id], stamp=now))
+            if o.anchor is None and o.primitive_id in self._frames
+            else o
+            for o in obs
+        ]
 
     def add_observations(self, name: str, observations) -> list[str]:
         """
@@ -293,7 +361,7 @@ class EvidenceState:
         if not self.states:
             return []
         st = self.states[name]
-        rows = self._fuse_selective(st.selective, obs)
+        rows = self._fuse_selective(st.selective, self._placed(obs))
         self._update_joint(name, rows)
         touched = self._touched_mask()
         self._mark_touched(touched, name, rows)
@@ -311,6 +379,69 @@ class EvidenceState:
         return changed
 
     # -- computation ----------------------------------------------------------------------------
+    def _now(self) -> float:
+        """Return the current view's stamp in seconds (0 before the first)."""
+        g = self.generation
+        if g is None:
+            return 0.0
+        if isinstance(g, tuple):
+            return float(g[0]) + 1e-9 * float(g[1] if len(g) > 1 else 0)
+        return float(g)
+
+    def _where(self, o: SelectiveObservation, now: float):
+        """
+        Find where an anchored observation's primitive is now (the module docstring's 1-4).
+
+        Returns (primitive id, its frame, eta factor).
+        """
+        pid = o.primitive_id
+        seen_at, last = self._seen.get(pid, (o.anchor.stamp, o.anchor))
+        mine = self._frames.get(pid)
+        if mine is not None and (
+            compatible(last, mine, **self._static) or compatible(last, mine, **self._moved)
+        ):  # 1 and 2: the tracker kept the id; the fit is where it was, or it has moved
+            found = pid, mine
+        else:
+            # 3: another id at the last place; the whole origin counts here (the tracker does
+            # not vouch for it, and a coplanar front or a bar in line with this one is not it)
+            near = [
+                (float(np.linalg.norm(f.origin - last.origin)), j, f)
+                for j, f in self._frames.items()
+                if j != pid and compatible(last, f, **self._static)
+            ]
+            near = [t for t in near if t[0] <= self._static["max_shift"]]
+            found = min(near, key=lambda t: (t[0], t[1]))[1:] if near else None
+        if found is not None:
+            self._seen[pid] = (now, found[1])
+            return found[0], found[1], 1.0
+        if self.gone_half_life == 0:
+            return pid, last, 0.0
+        return pid, last, 0.5 ** (max(0.0, now - seen_at) / self.gone_half_life)
+
+    def _placed(self, obs) -> list:
+        """
+        Return the observations as they apply in the current view.
+
+        Anchored ones are moved with their primitives or decayed; see the module docstring.
+        """
+        now = self._now()
+        out = []
+        for o in obs:
+            if o.anchor is None or o.primitive_id < 0:
+                out.append(o)
+                continue
+            pid, frame, factor = self._where(o, now)
+            if factor < 1e-3:  # gone long ago (or at once with gone_half_life 0)
+                continue
+            pos, q = carry(o.positions, o.quaternions, o.anchor, frame)
+            if pos is o.positions and pid == o.primitive_id and factor == 1.0:
+                out.append(o)
+            else:
+                out.append(
+                    replace(o, positions=pos, quaternions=q, eta=o.eta * factor, primitive_id=pid)
+                )
+        return out
+
     def _fuse_selective(self, grid: BeliefGrid, obs) -> np.ndarray:
         """
         Fuse observations into a selective grid in place.
@@ -452,9 +583,9 @@ class EvidenceState:
 
         def hook(name, prior: BeliefGrid) -> BeliefGrid:
             sel = BeliefGrid(prior.poses, *vacuous(len(prior)), validate=False)
-            if self.observations[name]:
-                self._fuse_selective(sel, self.observations[name])
-            if self.observations[name]:
+            placed = self._placed(self.observations[name])
+            if placed:
+                self._fuse_selective(sel, placed)
                 m, k = self._combine(prior.masses, sel.masses)
                 joint = BeliefGrid(
                     prior.poses, *(np.array(x, dtype=np.float64) for x in m), validate=False

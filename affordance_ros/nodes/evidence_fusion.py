@@ -86,6 +86,47 @@ PARAMS = [
         " primitive); observations that name no primitive always get Eq. 8",
     ),
     Param(
+        "gone_half_life",
+        300.0,
+        "seconds (of the views' stamps) after which the evidence on a primitive that is no longer"
+        " seen counts half (its eta halved), at the place it was last seen; 0 = dropped at once;"
+        " whole again when it comes back (evidence/state.py)",
+        (0.0, 1e9),
+    ),
+    Param(
+        "reidentify_distance",
+        0.03,
+        "an observation's primitive is still where it was last seen within this distance (m);"
+        " another id there inherits the evidence (keep below the gap between neighbouring"
+        " handles)",
+        (0.0, 1.0),
+    ),
+    Param(
+        "reidentify_angle_deg",
+        10.0,
+        "... and within this turn of its axis or normal, degrees",
+        (0.0, 180.0),
+    ),
+    Param(
+        "anchor_max_shift",
+        0.5,
+        "a tracked primitive moved by at most this (m) takes its evidence along (a pulled"
+        " drawer's handle); farther it is not the same object",
+        (0.0, 10.0),
+    ),
+    Param(
+        "anchor_max_turn_deg",
+        45.0,
+        "... and turned by at most this, degrees",
+        (0.0, 180.0),
+    ),
+    Param(
+        "anchor_radius_tolerance",
+        0.01,
+        "a bar or sphere whose radius differs by more than this (m) is not the anchored one",
+        (0.0, 1.0),
+    ),
+    Param(
         "journal_path",
         "~/.ros/affordance_ros/evidence_journal.jsonl",
         "append-only journal of accepted observations, replayed on start; empty = no journal",
@@ -122,6 +163,14 @@ PARAMS = [
     ),
     AUTOSTART,
 ]
+ANCHOR_PARAMS = (
+    "gone_half_life",
+    "reidentify_distance",
+    "reidentify_angle_deg",
+    "anchor_max_shift",
+    "anchor_max_turn_deg",
+    "anchor_radius_tolerance",
+)
 TOPICS = [
     "sub /primitives (visualization_msgs/MarkerArray, latched)",
     (
@@ -182,6 +231,7 @@ class EvidenceFusion(ManagedNode):
             cutoff=self.p["kernel_cutoff"],
             rule=self.p["combination_rule"],
             kernel=self.p["kernel"],
+            **{k: self.p[k] for k in ANCHOR_PARAMS},
         )
         self.props_by_stamp: dict = {}
         self.prims_by_stamp: dict = {}
