@@ -61,6 +61,7 @@ SLOW_FILES = [
     "test_lint.py",  # 68 s
     "test_pull.py",  # 81 s (one process, 23 Dec, load 7)
     "test_path_check.py",  # 61 s (one process, 21 Dec, load 5)
+    "test_evidence_anchor.py",  # 110 s (one process, 24 Dec, load 6.5)
     "test_nodes_evaluator_fusion.py",  # 48 s
 ]
 

@@ -14,7 +14,7 @@ import pytest
 
 from affordance_ros.affordances.hierarchy import PropertyTable
 from affordance_ros.core import quaternion as quat
-from affordance_ros.core.anchor import Anchor, anchor_of, carry, compatible
+from affordance_ros.core.anchor import Anchor, anchor_of, carry, compatible, slide
 from affordance_ros.core.generalization import SelectiveObservation
 from affordance_ros.core.primitives import Cylinder, Plane, Sphere
 from affordance_ros.evidence.journal import Journal
@@ -196,6 +196,31 @@ def test_a_bar_in_line_with_the_lost_one_is_not_taken_for_it(scenes):
     np.testing.assert_array_equal(j.belief, v.belief)
 
 
+@pytest.mark.parametrize("new_id, follows", [(12, True), (2, False)])
+def test_a_handle_pulled_beyond_the_trackers_gate_is_found_as_a_new_track(
+    scenes, new_id, follows
+):
+    """
+    The pulled handle came back under a new id (the tracker's gate is 6 cm, the pull 15 cm).
+
+    A track born after the observation (id 12 > every id of that view) takes the evidence; the
+    neighbour 6 cm away, an old track, does not; neither does an old id at the pulled place.
+    """
+    g = scenes["closed"][0]["g_prismatic"]
+    obs = observation(g, reference_row(g))
+    st = state(scenes, gone_half_life=0.0)
+    st.add_observations("g_prismatic", [obs])
+    assert st.observations["g_prismatic"][0].anchor.last_id == NEIGHBOUR.id
+    which = f"retracked{new_id}"
+    PRIMS[which] = [dataclasses.replace(MOVED, id=new_id), NEIGHBOUR]
+    scenes[which] = evaluated(PRIMS[which])
+    show(st, scenes, which, stamp=2)
+    ref = state(scenes, which, stamp=2)
+    if follows:
+        ref.add_observations("g_prismatic", [moved_obs(obs, PULL, pid=new_id)])
+    assert_same_joint(st, ref)
+
+
 @pytest.mark.parametrize(
     "bad",
     [
@@ -220,7 +245,7 @@ def test_the_journal_keeps_the_anchor_and_a_restart_moves_the_evidence(scenes, t
     j.close()
     (rec,) = Journal(tmp_path / "j.jsonl", read_only=True).records
     a, b = rec.observations[0].anchor, accepted[0].anchor
-    assert a.same_frame(b) and a.stamp == b.stamp == 1.0
+    assert a.same_frame(b) and a.stamp == b.stamp == 1.0 and a.last_id == b.last_id == 6
     # a restarted fusion replays the record before any view, then sees the opened drawer
     fresh = EvidenceState(H)
     fresh.add_observations("g_prismatic", rec.observations)
@@ -317,7 +342,7 @@ def test_sphere_anchor_identity_and_json():
     p1, q1 = carry(p0, q0, a, dataclasses.replace(a, stamp=9.0))
     assert p1 is p0 and q1 is q0  # the same frame: the very arrays, bit for bit
     back = Anchor.from_json(a.to_json())
-    assert back.same_frame(a) and back.stamp == 7.5
+    assert back.same_frame(a) and back.stamp == 7.5 and back.last_id == -1
     for bad in (
         {"kind": "torus", "origin": [0, 0, 0], "direction": [0, 0, 1], "radius": 0.1},
         {"kind": "plane", "origin": [0, 0], "direction": [0, 0, 1], "radius": 0.0},
@@ -341,3 +366,86 @@ def test_compatible_checks_kind_radius_shift_and_turn():
     flipped = dataclasses.replace(BAR, axis=-BAR.axis)
     assert compatible(bar, anchor_of(flipped), **dict(tol, max_turn=1e-9))  # an axis has no sign
     assert not compatible(bar, anchor_of(Sphere(3, BAR.center, 0.015)), **tol)
+    # what a fit cannot show is measured apart: the slide along the axis
+    assert slide(bar, anchor_of(MOVED)) == pytest.approx(0.0, abs=1e-12)
+    along = dataclasses.replace(MOVED, center=MOVED.center + [0, 0.4, 0])
+    assert slide(bar, anchor_of(along)) == pytest.approx(0.4, abs=1e-12)
+
+
+# ---- in the simulator, with the extractor's own tracks ----------------------------------------
+
+
+def test_an_opened_drawers_handle_carries_its_grasp_evidence_in_the_simulator():
+    """
+    A grasp held on a kitchen drawer's handle, then the drawer is 15 cm open.
+
+    The camera's next view, through the extractor with its tracker, shows the handle under a new
+    id (the tracker's gate is 6 cm). The a+ is now on the opened handle, at the grasp pose moved
+    by the handle's true motion (the simulator's joint, which fusion never sees); an observation
+    without its primitive stays in front of the closed drawer and gives the opened handle nothing.
+    """
+    import pybullet as pb
+
+    from affordance_ros.perception.extraction import PrimitiveExtractor
+    from affordance_ros.perception.params import load_params
+    from affordance_ros.sim import SimWorld
+
+    w = SimWorld("armar3", "kitchen")
+    try:
+        cam = w.camera_pose()
+        ex = PrimitiveExtractor(load_params(sensor="simulator"))
+        anchored, world = EvidenceState(H), EvidenceState(H)
+
+        def view(stamp):
+            f = w.render_camera(exclude_robot=True)
+            prims = ex.extract(f.points, sensor_origin=cam[:3, 3]).primitives
+            s = H.sample(prims)
+            vis, lay = H.evaluate(s, eta=0.5), H.layout(s)
+            props = PropertyTable(H.property_masses(prims), [p.id for p in prims])
+            for st in (anchored, world):
+                for n in st.order:
+                    st.offer_visual(n, vis[n], lay[n].scene_index, stamp, props, prims)
+            return prims, vis["g_prismatic"]
+
+        name = "base_unit_0/drawer_1"
+
+        def true_handle():
+            return next(
+                t.primitive.center
+                for t in w.scene.primitives()
+                if f"{t.object}/{t.part}" == name and t.role == "handle"
+            )
+
+        before = true_handle()
+        prims, g = view(1)
+        bar = min(
+            (p for p in prims if isinstance(p, Cylinder)),
+            key=lambda p: np.linalg.norm(p.center - before),
+        )
+        assert np.linalg.norm(bar.center - before) < 0.02, "the closed drawer's handle is seen"
+        rows = np.flatnonzero(g.poses.primitive_ids == bar.id)
+        r = rows[np.argmax(g.belief[rows])]
+        made = observation(g, r, pid=bar.id)
+        anchored.add_observations("g_prismatic", [made])
+        world.add_observations("g_prismatic", [moved_obs(made, pid=-1)])
+        body, k, _ = w.scene.scene_joints[name]
+        pb.resetJointState(body, k, 0.15, physicsClientId=w.scene.client)
+        motion = true_handle() - before
+        assert np.linalg.norm(motion) == pytest.approx(0.15, abs=1e-6)
+        prims, v = view(2)
+        opened = min(
+            (p for p in prims if isinstance(p, Cylinder)),
+            key=lambda p: np.linalg.norm(p.center - (before + motion)),
+        )
+        assert np.linalg.norm(opened.center - (before + motion)) < 0.02
+        assert opened.id != bar.id  # a new track: the pull was beyond the tracker's gate
+        on = v.poses.primitive_ids == opened.id
+        gain = anchored.joint("g_prismatic").belief - v.belief
+        best = int(np.argmax(np.where(on, gain, -1.0)))
+        assert gain[best] > 0.3
+        # at the grasp pose moved as the handle moved (grid step 2.5 cm)
+        assert np.linalg.norm(v.poses.positions[best, 0] - (made.positions[0] + motion)) < 0.02
+        # Eq. 8 of world evidence 15 cm behind the handle gives it next to nothing
+        assert np.max((world.joint("g_prismatic").belief - v.belief)[on]) < 0.01
+    finally:
+        w.close()

@@ -43,7 +43,8 @@ class Anchor:
 
     ``origin`` is a point of the primitive (a bar's centre, a plane's polygon centroid, a
     sphere's centre), ``direction`` its axis or normal (zeros for a sphere), ``radius`` its
-    radius (0 for a plane), ``stamp`` the time (s) of the view it was fitted in.
+    radius (0 for a plane), ``stamp`` the time (s) of the view it was fitted in, ``last_id`` the
+    largest primitive id of that view (tracks born later have larger ids).
     """
 
     kind: str
@@ -51,6 +52,7 @@ class Anchor:
     direction: np.ndarray
     radius: float
     stamp: float = 0.0
+    last_id: int = -1  # the largest primitive id of that view (-1: not known)
 
     def to_json(self) -> dict:
         return {
@@ -59,6 +61,7 @@ class Anchor:
             "direction": [float(x) for x in self.direction],
             "radius": float(self.radius),
             "stamp": float(self.stamp),
+            "last_id": int(self.last_id),
         }
 
     @classmethod
@@ -69,6 +72,7 @@ class Anchor:
             np.asarray(d["direction"], dtype=np.float64),
             float(d["radius"]),
             float(d.get("stamp", 0.0)),
+            int(d.get("last_id", -1)),
         )
         if a.kind not in KINDS or a.origin.shape != (3,) or a.direction.shape != (3,):
             raise ValueError(f"not an anchor: {d!r}")
@@ -147,6 +151,16 @@ def displacement(anchor: Anchor, current: Anchor) -> tuple[float, float]:
     """Return how far (m) and how much (rad) ``anchor`` moves to reach ``current``."""
     q, pivot, moved = motion(anchor, current)
     return float(np.linalg.norm(moved - pivot)), float(2.0 * np.arccos(min(1.0, abs(q[3]))))
+
+
+def slide(anchor: Anchor, current: Anchor) -> float:
+    """
+    Return how far (m) the origin moved in the way :func:`motion` does not carry.
+
+    Along a bar's axis, within a plane; 0 for a sphere.
+    """
+    q, pivot, moved = motion(anchor, current)
+    return float(np.linalg.norm(current.origin - moved)) if anchor.kind != "sphere" else 0.0
 
 
 def compatible(

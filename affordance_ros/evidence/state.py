@@ -43,7 +43,12 @@ primitive is then:
 3. else another primitive, of the same kind and radius, is where it was last seen,
    its origin too within ``reidentify_distance`` (the tracker lost the track and
    gave a new id): the evidence follows that one;
-4. else the primitive is gone: the evidence stays where the primitive was last
+4. else a primitive whose track was born after the anchored one was last seen (ids
+   only grow), compatible with a motion as in 2 and not slid along the bar or within
+   the plane by more than ``reidentify_distance``: the nearest such takes the evidence
+   (the tracker's gate is smaller than a pull: a drawer's handle pulled 15 cm out
+   comes back as a new track, while its neighbours keep their old ids);
+5. else the primitive is gone: the evidence stays where the primitive was last
    seen and decays, its eta halved every ``gone_half_life`` seconds (of the views'
    stamps) since then (0: dropped at once); it is whole again if the primitive
    comes back.
@@ -64,7 +69,7 @@ import numpy as np
 
 from ..affordances.hierarchy import Hierarchy
 from ..affordances.index import IndexMap, Placed, PropertyTable
-from ..core.anchor import anchor_of, carry, compatible
+from ..core.anchor import anchor_of, carry, compatible, slide
 from ..core.belief import BeliefGrid, Masses, vacuous
 from ..core.fusion import combination_rule
 from ..core.generalization import (
@@ -342,9 +347,9 @@ class EvidenceState:
                     f"{name}: primitive {o.primitive_id} is not in the current scene (primitives: "
                     f"{', '.join(str(i) for i in sorted(self.primitives))})"
                 )
-        now = self._now()
+        now, last_id = self._now(), max(self._frames, default=-1)
         return [
-            replace(o, anchor=replace(self._frames[o.primitive_id], stamp=now))
+            replace(o, anchor=replace(self._frames[o.primitive_id], stamp=now, last_id=last_id))
             if o.anchor is None and o.primitive_id in self._frames
             else o
             for o in obs
@@ -390,12 +395,14 @@ class EvidenceState:
 
     def _where(self, o: SelectiveObservation, now: float):
         """
-        Find where an anchored observation's primitive is now (the module docstring's 1-4).
+        Find where an anchored observation's primitive is now (the module docstring's 1-5).
 
         Returns (primitive id, its frame, eta factor).
         """
         pid = o.primitive_id
-        seen_at, last = self._seen.get(pid, (o.anchor.stamp, o.anchor))
+        seen_at, last, newest = self._seen.get(
+            pid, (o.anchor.stamp, o.anchor, o.anchor.last_id if o.anchor.last_id >= 0 else np.inf)
+        )
         mine = self._frames.get(pid)
         if mine is not None and (
             compatible(last, mine, **self._static) or compatible(last, mine, **self._moved)
@@ -410,9 +417,21 @@ class EvidenceState:
                 if j != pid and compatible(last, f, **self._static)
             ]
             near = [t for t in near if t[0] <= self._static["max_shift"]]
+            if not near:
+                # 4: a track born since it was last seen (ids only grow), where it could have
+                # moved to: the tracker lost it on the way (a drawer pulled 15 cm in one view)
+                # moved as a fit can show it, not slid along the bar or within the plane (that
+                # the tracker would have vouched for; without it, a bar in line is another bar)
+                near = [
+                    (float(np.linalg.norm(f.origin - last.origin)), j, f)
+                    for j, f in self._frames.items()
+                    if j > newest
+                    and compatible(last, f, **self._moved)
+                    and slide(last, f) <= self._static["max_shift"]
+                ]
             found = min(near, key=lambda t: (t[0], t[1]))[1:] if near else None
         if found is not None:
-            self._seen[pid] = (now, found[1])
+            self._seen[pid] = (now, found[1], max(self._frames, default=pid))
             return found[0], found[1], 1.0
         if self.gone_half_life == 0:
             return pid, last, 0.0
