@@ -71,6 +71,15 @@ def state(scenes, which="closed", stamp=1, **kw):
     return st
 
 
+def observed(scenes, pid=BAR.id, **kw):
+    """Return a state on the closed drawer with an a+ on BAR's reference pose, and the a+."""
+    g = scenes["closed"][0]["g_prismatic"]
+    obs = observation(g, reference_row(g), pid=pid)
+    st = state(scenes, **kw)
+    st.add_observations("g_prismatic", [obs])
+    return st, obs
+
+
 def moved_obs(obs, shift=np.zeros(3), eta=ETA, pid=None):
     """Restate the observation by hand where the moved primitive is (the reference)."""
     return SelectiveObservation.create(
@@ -96,10 +105,7 @@ def assert_same_joint(a, b, names=("g_prismatic", "pull", "hold", "lift")):
 
 @pytest.mark.parametrize("kernel", ["isotropic", "primitive_frame"])
 def test_a_pulled_handle_takes_its_evidence_along(scenes, kernel):
-    g = scenes["closed"][0]["g_prismatic"]
-    obs = observation(g, reference_row(g))
-    st = state(scenes, kernel=kernel)
-    st.add_observations("g_prismatic", [obs])
+    st, obs = observed(scenes, kernel=kernel)
     assert st.observations["g_prismatic"][0].anchor.same_frame(anchor_of(BAR))
     show(st, scenes, "open", stamp=2)
     ref = state(scenes, "open", stamp=2, kernel=kernel)
@@ -117,10 +123,7 @@ def test_a_pulled_handle_takes_its_evidence_along(scenes, kernel):
 
 def test_world_evidence_stays_where_it_was_made(scenes):
     """An observation that names no primitive is not anchored and does not move."""
-    g = scenes["closed"][0]["g_prismatic"]
-    obs = observation(g, reference_row(g), pid=-1)
-    st = state(scenes)
-    st.add_observations("g_prismatic", [obs])
+    st, obs = observed(scenes, pid=-1)
     assert st.observations["g_prismatic"][0].anchor is None
     show(st, scenes, "open", stamp=2)
     ref = state(scenes, "open", stamp=2)
@@ -130,10 +133,7 @@ def test_world_evidence_stays_where_it_was_made(scenes):
 
 def test_a_new_id_at_the_same_place_keeps_the_evidence(scenes):
     """The tracker lost the bar and gave it id 9: the evidence follows the fit, not the id."""
-    g = scenes["closed"][0]["g_prismatic"]
-    obs = observation(g, reference_row(g))
-    st = state(scenes, kernel="primitive_frame")
-    st.add_observations("g_prismatic", [obs])
+    st, obs = observed(scenes, kernel="primitive_frame")
     show(st, scenes, "renamed", stamp=2)
     ref = state(scenes, "renamed", stamp=2, kernel="primitive_frame")
     ref.add_observations("g_prismatic", [moved_obs(obs, pid=9)])
@@ -144,10 +144,7 @@ def test_a_new_id_at_the_same_place_keeps_the_evidence(scenes):
 
 @pytest.mark.parametrize("half_life", [0.0, 300.0])
 def test_evidence_of_a_gone_primitive_decays_and_is_whole_when_it_returns(scenes, half_life):
-    g = scenes["closed"][0]["g_prismatic"]
-    obs = observation(g, reference_row(g))
-    st = state(scenes, gone_half_life=half_life)
-    st.add_observations("g_prismatic", [obs])
+    st, obs = observed(scenes, gone_half_life=half_life)
     # 600 s later the bar is not in the view: Eq. 8 still reaches the neighbour 6 cm away, with
     # eta * 2^(-600 / half_life) (nothing with half life 0)
     show(st, scenes, "gone", stamp=601)
@@ -167,10 +164,7 @@ def test_evidence_of_a_gone_primitive_decays_and_is_whole_when_it_returns(scenes
 
 def test_another_bar_that_takes_the_id_does_not_inherit(scenes):
     """After an extractor restart id 3 is a thicker bar 30 cm away: the evidence is gone there."""
-    g = scenes["closed"][0]["g_prismatic"]
-    obs = observation(g, reference_row(g))
-    st = state(scenes, gone_half_life=0.0, kernel="primitive_frame")
-    st.add_observations("g_prismatic", [obs])
+    st, obs = observed(scenes, gone_half_life=0.0, kernel="primitive_frame")
     other = Cylinder(BAR.id, BAR.center + [0.0, 0.0, -0.3], BAR.axis, 0.03, 0.3)
     PRIMS["thick"] = [other, NEIGHBOUR]
     scenes["thick"] = evaluated(PRIMS["thick"])
@@ -182,10 +176,7 @@ def test_another_bar_that_takes_the_id_does_not_inherit(scenes):
 
 def test_a_bar_in_line_with_the_lost_one_is_not_taken_for_it(scenes):
     """A bar on the same axis 40 cm further along, with a new id: not the lost bar."""
-    g = scenes["closed"][0]["g_prismatic"]
-    obs = observation(g, reference_row(g))
-    st = state(scenes, gone_half_life=0.0, kernel="primitive_frame")
-    st.add_observations("g_prismatic", [obs])
+    st, obs = observed(scenes, gone_half_life=0.0, kernel="primitive_frame")
     PRIMS["inline"] = [
         dataclasses.replace(BAR, id=11, center=BAR.center + [0.0, 0.4, 0.0]),
         NEIGHBOUR,
@@ -206,10 +197,7 @@ def test_a_handle_pulled_beyond_the_trackers_gate_is_found_as_a_new_track(
     A track born after the observation (id 12 > every id of that view) takes the evidence; the
     neighbour 6 cm away, an old track, does not; neither does an old id at the pulled place.
     """
-    g = scenes["closed"][0]["g_prismatic"]
-    obs = observation(g, reference_row(g))
-    st = state(scenes, gone_half_life=0.0)
-    st.add_observations("g_prismatic", [obs])
+    st, obs = observed(scenes, gone_half_life=0.0)
     assert st.observations["g_prismatic"][0].anchor.last_id == NEIGHBOUR.id
     which = f"retracked{new_id}"
     PRIMS[which] = [dataclasses.replace(MOVED, id=new_id), NEIGHBOUR]
