@@ -2,7 +2,7 @@
 # Descriptions: `ros2 run affordance_ros validation_executor --help`. Defaults match the code (a test checks).
 validation_executor:
   ros__parameters:
-    affordance: g_prismatic                   # affordance to validate: g_prismatic (ARMAR-III grasp) or support (ARMAR-4 foot press)
+    affordance: g_prismatic                   # affordance to validate: g_prismatic (ARMAR-III grasp), pull (grasp and pull back: pull and g_prismatic evidence) or support (ARMAR-4 foot press)
     robot: armar3                             # robot model used for planning (armar3 | armar4); must match the driver
     mode: autonomous                          # autonomous (run experiments one after the other) or on_request (~/trigger)
     max_uncertainty: 0.3                      # a primitive is validated once the max uncertainty on it is below this
@@ -27,6 +27,9 @@ validation_executor:
     stance_clearance: 0.02                    # the standing foot's outline keeps this far from every perceived surface above the floor (it stands on the floor, never on the pressed surface), metres
     edge_margin: -0.04                        # the pressing foot's outline stays this far inside the pressed surface's polygon (negative: the heel hangs over the near edge by that much; a loose board tips there), metres
     min_load: 20.0                            # a sole above the surface with the pressing leg's largest joint effort below this never touched it: no outcome ('no_contact'), N m
+    pull_distance: 0.15                       # how far a pull draws the grasped handle straight back, metres
+    pull_duration: 3.0                        # seconds the pull takes
+    pull_min_travel: 0.05                     # the front (camera) or the holding hand came this far: moved (pull a+); less: pull a-, metres
     base_tolerance: [0.01, 0.03]              # base goal reached within (metres, radians)
     joint_tolerance: 0.03                     # a trajectory counts as done within this of its end, radians
     motion_slack: 8.0                         # a motion whose joints are not at its end this long after its duration (plus 0.3 s) aborts the experiment, simulated s

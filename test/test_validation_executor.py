@@ -113,6 +113,7 @@ class FakeDriver:
         self.wall_t = 100.0
         self.bar_closure = bar_closure  # None: the hand closes on air; a number: it stops there
         self.sent = []
+        self.sent_to = []  # None: the executor's own affordance
         self.trajectories = []
         self.silent = False
         self.goal = None
@@ -136,8 +137,9 @@ class FakeDriver:
             final = [self.bar_closure] * len(names)
         self.joint_goal.update(zip(names, final))
 
-    def send_observations(self, observations):
+    def send_observations(self, observations, affordance=None):
         self.sent.append(list(observations))
+        self.sent_to.append(affordance)
 
     def step(self, dt=0.1):
         self.t += dt
@@ -483,6 +485,55 @@ def test_an_experiment_without_evidence_sends_no_observation(reason):
     assert driver.sent == [] and ex.state == "idle" and ex.count == 1
     assert ex.log.has("info", f"ended without evidence: {reason}, load 5.000")
     assert ex.attempts[7] == (3 if reason == "stands_on_it" else 1)
+
+
+@pytest.mark.parametrize(
+    "reason, exists, grasp, expected",
+    [
+        # the drawer came: pull a+, and the grasp held (g_prismatic a+, sent first)
+        ("moved", True, (True, "holding"), [("g_prismatic", 1.0, 3), (None, 1.0, 3)]),
+        # it stayed though the hand held: pull a-, the grasp a+
+        ("did_not_move", False, (True, "holding"), [("g_prismatic", 1.0, 3), (None, 0.0, 3)]),
+        # the hand let go on the way: no pull evidence; it held before the pull
+        ("slipped", None, (True, "holding"), [("g_prismatic", 1.0, 3)]),
+        # the hand closed on air: no pull, the grasp a-
+        ("not_grasped", None, (False, "closed_on_air"), [("g_prismatic", 0.0, 3)]),
+        # no placement reaches the pose: the grasp's reach check, Eq. 8 (no primitive)
+        ("unreachable", False, (False, "unreachable"), [("g_prismatic", 0.0, -1)]),
+    ],
+)
+def test_a_pull_gives_pull_evidence_and_its_grasp_reading_gives_g_prismatic(
+    reason, exists, grasp, expected
+):
+    from affordance_ros.validation.outcome import Outcome
+    from affordance_ros.validation.strategy import Target
+
+    driver = FakeDriver()
+    ex = make(driver, affordance="pull", eta=0.7, eta_unreachable=0.6)
+    pose = np.array([[1.0, 0.05, 1.0]]), np.array([[0, 0, 0, 1.0]])
+    ex.current = Target(3, 1, *pose, 1.0, 0.5)
+    details = {"grasp_exists": grasp[0], "grasp_reason": grasp[1], "travel": 0.12}
+    ex.complete(Outcome(exists, reason, 0.09, details=details))
+    got = [(to, o[0].belief, o[0].primitive_id) for to, o in zip(driver.sent_to, driver.sent)]
+    assert got == expected
+    for to, (o,) in zip(driver.sent_to, driver.sent):
+        assert o.disbelief == 1.0 - o.belief
+        np.testing.assert_array_equal(o.positions, pose[0])
+        assert o.eta == (0.6 if reason == "unreachable" else 0.7)
+    assert ex.state == "waiting for the fused belief" and ex.awaiting is not None
+    assert ex.log.has("info", f"pull {reason}")
+
+
+def test_pull_skips_a_primitive_that_is_not_a_bar():
+    from affordance_ros.core.primitives import Plane
+    from affordance_ros.validation.strategy import Target
+
+    driver = FakeDriver()
+    ex = make(driver, affordance="pull")
+    ex.primitives = [Plane(8, np.array([0, 0, 1.0]), 0.0, np.zeros((3, 3)))]
+    ex.start(Target(8, 0, np.array([[0.5, 0.0, 0.0]]), np.array([[0, 0, 0, 1.0]]), 1.0, 0.5))
+    assert ex.current is None and ex.experiment is None and driver.sent == []
+    assert ex.log.has("warning", "primitive 8 is not a known bar; skipped")
 
 
 def blocked_pre_grasp(tolerances):

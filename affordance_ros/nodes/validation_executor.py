@@ -45,7 +45,8 @@ PARAMS = [
     Param(
         "affordance",
         "g_prismatic",
-        "affordance to validate: g_prismatic (ARMAR-III grasp) or support (ARMAR-4 foot press)",
+        "affordance to validate: g_prismatic (ARMAR-III grasp), pull (grasp a handle and pull"
+        " it back: pull and g_prismatic evidence) or support (ARMAR-4 foot press)",
     ),
     Param(
         "robot", "armar3", "robot model used for planning (armar3 | armar4); must match the driver"
@@ -163,6 +164,20 @@ PARAMS = [
         "a sole above the surface with the pressing leg's largest joint effort below this "
         "never touched it: no outcome ('no_contact'), N m",
         (0.0, 10000.0),
+    ),
+    Param(
+        "pull_distance",
+        0.15,
+        "how far a pull draws the grasped handle straight back (along the hand), metres",
+        (0.01, 0.5),
+    ),
+    Param("pull_duration", 3.0, "seconds the pull takes", (0.1, 60.0)),
+    Param(
+        "pull_min_travel",
+        0.05,
+        "the front behind the handle (camera) or the hand still holding (otherwise) came at"
+        " least this far: the drawer moved (pull a+); less: it did not (pull a-), metres",
+        (0.0, 0.5),
     ),
     Param("base_tolerance", [0.01, 0.03], "base goal reached within (metres, radians)"),
     Param(
@@ -332,7 +347,9 @@ class ValidationExecutor(ManagedNode):
         )
         # observations go over the acknowledged path and are retried until evidence_fusion
         # confirms them
-        self.obs_sender = AcknowledgedSender(self, a)
+        self.obs_senders = {a: AcknowledgedSender(self, a)}
+        if a == "pull":  # the grasp's reading of a pull is evidence for g_prismatic
+            self.obs_senders["g_prismatic"] = AcknowledgedSender(self, "g_prismatic")
         e = drv["subscriptions"]["joint_trajectory"]
         self.traj_pub = self.create_publisher(
             message_class(e["type"]), e["topic"], qos_profile(e["qos"])
@@ -384,8 +401,8 @@ class ValidationExecutor(ManagedNode):
             msg.points.append(pt)
         self.traj_pub.publish(msg)
 
-    def send_observations(self, observations):
-        self.obs_sender.send(
+    def send_observations(self, observations, affordance=None):
+        self.obs_senders[affordance or self.p["affordance"]].send(
             observations_to_msg(
                 observations, frame_id="world", stamp=self.get_clock().now().to_msg()
             )

@@ -25,11 +25,11 @@ import numpy as np
 from ..core.belief import BeliefGrid
 from ..core.generalization import SelectiveObservation
 from . import strategy
-from .experiments import Aborted, Tolerances, Wait, prismatic_grasp, support_press
+from .experiments import Aborted, Tolerances, Wait, prismatic_grasp, pull_handle, support_press
 from .outcome import Outcome, observation_for
 from .planning import NO_FIT, GraspPlanner, PressPlanner, obstacles_from_primitives
 
-AFFORDANCES = ("g_prismatic", "support")
+AFFORDANCES = ("g_prismatic", "support", "pull")
 MODES = ("autonomous", "on_request")
 
 
@@ -39,7 +39,10 @@ class Driver(Protocol):
     def now(self) -> float: ...  # the driver's clock (sim time), seconds
     def send_base(self, x: float, y: float, yaw: float) -> None: ...
     def send_trajectory(self, names, points) -> None: ...
-    def send_observations(self, observations: Sequence[SelectiveObservation]) -> None: ...
+
+    def send_observations(  # to the executor's affordance, or to ``affordance``
+        self, observations: Sequence[SelectiveObservation], affordance: str | None = None
+    ) -> None: ...
 
 
 class Log(Protocol):
@@ -77,6 +80,9 @@ class ExecutorConfig:
     stance_clearance: float = 0.02
     edge_margin: float = -0.04
     min_load: float = 20.0
+    pull_distance: float = 0.15
+    pull_duration: float = 3.0
+    pull_min_travel: float = 0.05
     sensor_timeout: float = 5.0
     belief_timeout: float = 20.0
     reset_jump: float = 0.1
@@ -206,7 +212,7 @@ class Executor:
         self.wall = wall
         if planner is not None:
             self.planner = planner
-        elif config.affordance == "g_prismatic":
+        elif config.affordance in ("g_prismatic", "pull"):
             self.planner = GraspPlanner(spec, arm)
         else:
             self.planner = PressPlanner(
@@ -607,6 +613,25 @@ class Executor:
                 self.tol,
                 self.cfg.min_closure,
             )
+        elif self.cfg.affordance == "pull":
+            if prim is None or prim.kind != "cylinder":
+                self.log.warning(f"primitive {target.primitive_id} is not a known bar; skipped")
+                self.current = None
+                return
+            self.experiment = pull_handle(
+                self,
+                self.planner,
+                target,
+                prim,
+                self.primitives,
+                self.spec.home,
+                self.spec.grasp_threshold,
+                self.tol,
+                self.cfg.min_closure,
+                distance=self.cfg.pull_distance,
+                duration=self.cfg.pull_duration,
+                min_travel=self.cfg.pull_min_travel,
+            )
         else:
             if prim is None or prim.kind != "plane":
                 self.log.warning(f"primitive {target.primitive_id} is not a known plane; skipped")
@@ -669,6 +694,9 @@ class Executor:
             for k, v in (outcome.details or {}).items()
             if isinstance(v, (float, str))
         )
+        if self.cfg.affordance == "pull":
+            self.complete_pull(t, outcome, measured)
+            return
         if outcome.exists is None:  # no experiment happened (no contact, the ground it stands on)
             if outcome.reason == "stands_on_it":
                 self.attempts[t.primitive_id] = max(
@@ -713,6 +741,72 @@ class Executor:
             f" eta={eta:g}{measured}"
         )
         self.send([obs])
+
+    def complete_pull(self, t: strategy.Target, outcome: Outcome, measured: str) -> None:
+        """
+        Turn a pull's outcome into observations: on pull, and the grasp's reading on g_prismatic.
+
+        One experiment, two readings, each an observation of one affordance: the hand's closure
+        before the pull (held: g_prismatic a+; closed on air: a-) and what the pull did (the
+        camera's view of the front, else the hand's travel: pull a+ when the drawer came, a- when
+        it stayed; none when the hand slipped or never held). Fusion gives each to exactly one
+        affordance's selective evidence; the grasp's climbs to pull through pull's rule
+        (g_prismatic AND movable) as any grasp does, and nothing flows down from pull to its
+        operands: a pull that stayed does not say which operand failed. An unreachable pose is
+        the grasp's reach check (g_prismatic a-, Eq. 8 without the primitive).
+        """
+        d = outcome.details or {}
+        pid = int(t.primitive_id)
+        grasp = None
+        if outcome.reason == "unreachable":
+            grasp = observation_for(
+                Outcome(False, "unreachable", float("nan")),
+                t.position,
+                t.quaternion,
+                eta=self.cfg.eta_unreachable,
+                sigma_pos=self.cfg.sigma_pos_unreachable,
+                sigma_rot=self.cfg.sigma_rot_unreachable,
+            )
+        elif d.get("grasp_exists") is not None:
+            grasp = observation_for(
+                Outcome(bool(d["grasp_exists"]), str(d.get("grasp_reason", "")), float("nan")),
+                t.position,
+                t.quaternion,
+                eta=self.cfg.eta,
+                sigma_pos=self.cfg.sigma_pos,
+                sigma_rot=self.cfg.sigma_rot,
+                primitive_id=pid,
+            )
+        pulled = None
+        if outcome.exists is not None and outcome.reason != "unreachable":
+            pulled = observation_for(
+                outcome,
+                t.position,
+                t.quaternion,
+                eta=self.cfg.eta,
+                sigma_pos=self.cfg.sigma_pos,
+                sigma_rot=self.cfg.sigma_rot,
+                primitive_id=pid,
+            )
+        self.last_outcome = f"{outcome.reason} ({outcome.value:.3f})"
+        said = [
+            f"{name} b={o.belief:g} d={o.disbelief:g}"
+            for name, o in (("pull", pulled), ("g_prismatic", grasp))
+            if o is not None
+        ]
+        self.log.info(
+            f"experiment {self.count} on primitive {pid}: pull {outcome.reason} (value"
+            f" {outcome.value:.3f}) -> {'; '.join(said) or 'no observation'}{measured}"
+        )
+        if grasp is not None:
+            self.driver.send_observations([grasp], affordance="g_prismatic")
+        if pulled is not None:
+            self.send([pulled])
+        elif grasp is not None:  # the grasp's evidence reaches pull through its rule
+            self.awaiting = AwaitedUpdate(self.grid_count, self.wall())
+            self.state = "waiting for the fused belief"
+        else:
+            self.state = "idle"
 
     def send(self, observations: list[SelectiveObservation]) -> None:
         """Hand observations to the driver's evidence sink and wait for the fused belief."""
