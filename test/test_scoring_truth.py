@@ -70,3 +70,45 @@ def test_same_poses_tells_a_re_evaluated_grid_from_a_new_one():
     moved[3, 0] += 0.025
     assert not same_poses(a, grid(moved, [1, 1, 2, 2]))  # same length, one pose moved
     assert not same_poses(a, grid(pos[:3], [1, 1, 2]))
+
+
+def test_pull_truth_is_the_grasp_truth_on_the_handles_of_parts_that_move():
+    """Pull = g_prismatic AND movable: a drawer's and a door's handle, not a fixed rail."""
+    from affordance_ros.affordances.hierarchy import Hierarchy
+    from affordance_ros.experiments.scoring import pose_truth
+    from affordance_ros.sim.ground_truth import (
+        G_PRISMATIC,
+        AffordanceTruth,
+        GroundTruth,
+        PrimitiveTruth,
+    )
+
+    def bar(pid, y, z=1.0):
+        return Cylinder(pid, np.array([1.0, y, z]), np.array([0, 1.0, 0]), 0.015, 0.3)
+
+    parts = [  # (bar, part, mobility, graspable)
+        (bar(1, 0.0), "drawer_0", "prismatic", True),
+        (bar(2, 1.0), "rail", "static", True),
+        (bar(3, 2.0), "door", "revolute", True),
+        (bar(4, 3.0, z=2.4), "door_high", "revolute", False),  # out of reach
+    ]
+    gt = GroundTruth(
+        "synthetic",
+        0,
+        0.0,
+        [PrimitiveTruth(b, "unit", part, "handle", m) for b, part, m, _ in parts],
+        [
+            AffordanceTruth(G_PRISMATIC, b.id, ok, "reachable" if ok else "too_high")
+            for b, _, _, ok in parts
+        ],
+    )
+    prims = [b for b, *_ in parts]
+    h = Hierarchy.from_yaml()
+    g = h.evaluate(h.sample(prims), only={"g_prismatic"})["g_prismatic"]
+    grasp = pose_truth("g_prismatic", g, prims, gt)
+    pull = pose_truth("pull", g, prims, gt)
+    ids = g.poses.primitive_ids
+    np.testing.assert_array_equal(pull, grasp & np.isin(ids, [1, 3]))
+    for pid, graspable in ((1, True), (2, True), (3, True), (4, False)):
+        assert grasp[ids == pid].any() == graspable, pid
+    assert not pull[ids == 2].any() and pull[ids == 1].any() and pull[ids == 3].any()

@@ -32,7 +32,8 @@ from ..affordances.hierarchy import Hierarchy
 from ..core.belief import BeliefGrid
 from ..core.primitives import Cylinder, Plane, Sphere, points_in_polygon, to_plane_coords
 
-AFFORDANCE_TRUTH = {"g_prismatic": "G-Prismatic", "support": "Support"}
+AFFORDANCE_TRUTH = {"g_prismatic": "G-Prismatic", "support": "Support", "pull": "G-Prismatic"}
+MOVING = ("prismatic", "revolute")  # the parts a pull can move: drawers and doors
 
 
 def _angle(a, b) -> float:
@@ -143,8 +144,11 @@ def pose_truth(
     name: str, grid: BeliefGrid, perceived, gt, hierarchy: Hierarchy | None = None, reachable=None
 ) -> np.ndarray:
     """
-    Boolean truth per pose of a belief grid of ``name`` (g_prismatic or support).
+    Boolean truth per pose of a belief grid of ``name`` (g_prismatic, pull or support).
 
+    ``pull`` is g_prismatic's truth on the handles of parts that move (a drawer's or a door's
+    joint, :data:`MOVING`): pull = g_prismatic AND movable, the rule, with the scene's joints as
+    the truth of movable.
     ``reachable`` (from :func:`reach_checker`) decides each candidate grasp
     pose; without it (support, or a caller without a simulator) only geometry
     and the scene's per-handle reachability count.
@@ -154,6 +158,10 @@ def pose_truth(
     by_id = {p.id: p for p in truth_prims}
     planes = [p for p in truth_prims if isinstance(p, Plane)]
     entries = {a.primitive_id: a for a in gt.affordances if a.affordance == AFFORDANCE_TRUTH[name]}
+    if name == "pull":
+        moving = {p.id for p in gt.primitives if p.mobility in MOVING}
+        entries = {k: a for k, a in entries.items() if k in moving}
+        name = "g_prismatic"
     if name == "g_prismatic" and reachable is not None:
         values = {k: a.reason not in GEOMETRY_FAILS for k, a in entries.items()}
     else:
