@@ -203,7 +203,8 @@ class EvidenceState:
             max_turn=float(np.radians(anchor_max_turn_deg)),
         )
         self._frames: dict = {}  # primitive id -> its Anchor in the current view (stamp 0)
-        self._seen: dict = {}  # primitive id -> (time, Anchor): where it was last seen
+        # primitive id -> (time, Anchor, largest id then): when and where it was last seen
+        self._seen: dict = {}
         self.kernel = kernel
         self.primitives: dict = (
             {}
@@ -418,10 +419,10 @@ class EvidenceState:
             ]
             near = [t for t in near if t[0] <= self._static["max_shift"]]
             if not near:
-                # 4: a track born since it was last seen (ids only grow), where it could have
-                # moved to: the tracker lost it on the way (a drawer pulled 15 cm in one view)
-                # moved as a fit can show it, not slid along the bar or within the plane (that
-                # the tracker would have vouched for; without it, a bar in line is another bar)
+                # 4: a track born since it was last seen (ids only grow) where it could have
+                # moved to (the tracker lost it on the way: a drawer pulled 15 cm in one view),
+                # not slid along the bar or within the plane (without the tracker's word, a bar
+                # in line with it is another bar)
                 near = [
                     (float(np.linalg.norm(f.origin - last.origin)), j, f)
                     for j, f in self._frames.items()
