@@ -597,45 +597,42 @@ class Executor:
         self.finished = True
         self.state = "finished"
 
+    def _is_kind(self, prim, target: strategy.Target, kind: str, label: str) -> bool:
+        """Tell whether the target's primitive is known and of ``kind``; else log and skip it."""
+        if prim is not None and prim.kind == kind:
+            return True
+        self.log.warning(f"primitive {target.primitive_id} is not a known {label}; skipped")
+        self.current = None
+        return False
+
     def start(self, target: strategy.Target) -> None:
         prim = next((p for p in self.primitives if p.id == target.primitive_id), None)
         self.current = target
         self.attempts[target.primitive_id] = self.attempts.get(target.primitive_id, 0) + 1
+        grasp_args = (
+            self,
+            self.planner,
+            target,
+            prim,
+            self.primitives,
+            self.spec.home,
+            self.spec.grasp_threshold,
+            self.tol,
+            self.cfg.min_closure,
+        )
         if self.cfg.affordance == "g_prismatic":
-            self.experiment = prismatic_grasp(
-                self,
-                self.planner,
-                target,
-                prim,
-                self.primitives,
-                self.spec.home,
-                self.spec.grasp_threshold,
-                self.tol,
-                self.cfg.min_closure,
-            )
+            self.experiment = prismatic_grasp(*grasp_args)
         elif self.cfg.affordance == "pull":
-            if prim is None or prim.kind != "cylinder":
-                self.log.warning(f"primitive {target.primitive_id} is not a known bar; skipped")
-                self.current = None
+            if not self._is_kind(prim, target, "cylinder", "bar"):
                 return
             self.experiment = pull_handle(
-                self,
-                self.planner,
-                target,
-                prim,
-                self.primitives,
-                self.spec.home,
-                self.spec.grasp_threshold,
-                self.tol,
-                self.cfg.min_closure,
+                *grasp_args,
                 distance=self.cfg.pull_distance,
                 duration=self.cfg.pull_duration,
                 min_travel=self.cfg.pull_min_travel,
             )
         else:
-            if prim is None or prim.kind != "plane":
-                self.log.warning(f"primitive {target.primitive_id} is not a known plane; skipped")
-                self.current = None
+            if not self._is_kind(prim, target, "plane", "plane"):
                 return
             self.experiment = support_press(
                 self,
@@ -757,6 +754,12 @@ class Executor:
         """
         d = outcome.details or {}
         pid = int(t.primitive_id)
+        on_primitive = dict(
+            eta=self.cfg.eta,
+            sigma_pos=self.cfg.sigma_pos,
+            sigma_rot=self.cfg.sigma_rot,
+            primitive_id=pid,
+        )
         grasp = None
         if outcome.reason == "unreachable":
             grasp = observation_for(
@@ -772,22 +775,11 @@ class Executor:
                 Outcome(bool(d["grasp_exists"]), str(d.get("grasp_reason", "")), float("nan")),
                 t.position,
                 t.quaternion,
-                eta=self.cfg.eta,
-                sigma_pos=self.cfg.sigma_pos,
-                sigma_rot=self.cfg.sigma_rot,
-                primitive_id=pid,
+                **on_primitive,
             )
         pulled = None
         if outcome.exists is not None and outcome.reason != "unreachable":
-            pulled = observation_for(
-                outcome,
-                t.position,
-                t.quaternion,
-                eta=self.cfg.eta,
-                sigma_pos=self.cfg.sigma_pos,
-                sigma_rot=self.cfg.sigma_rot,
-                primitive_id=pid,
-            )
+            pulled = observation_for(outcome, t.position, t.quaternion, **on_primitive)
         self.last_outcome = f"{outcome.reason} ({outcome.value:.3f})"
         said = [
             f"{name} b={o.belief:g} d={o.disbelief:g}"
