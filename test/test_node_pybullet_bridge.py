@@ -413,8 +413,20 @@ def test_every_topic_arrives_with_its_layout(bridge, world):
         and abs(yaw_of(bp.pose.orientation)) < 0.01
     )
     # /camera/points: organized H x W, float32 x y z packed as msg_defs/bridge.yaml says, world
-    # frame
-    cloud = last(c, "/camera/points")
+    # frame. A frame is a cloud with a /camera/pose and /camera/camera_info of its stamp: on a
+    # loaded machine this client may take a cloud while the info of its stamp (latched, depth 1)
+    # has already been replaced by the next one, so the test waits for a frame with all three
+
+    def frame_stamps():
+        seen = [
+            {t_of(m.header.stamp) for m in c.received[t]}
+            for t in ("/camera/points", "/camera/pose", "/camera/camera_info")
+        ]
+        return set.intersection(*seen)
+
+    c.spin_until(lambda: frame_stamps(), 30, "a cloud with the pose and info of its stamp")
+    stamp = max(frame_stamps())
+    cloud = next(m for m in c.received["/camera/points"] if t_of(m.header.stamp) == stamp)
     assert cloud.header.frame_id == "world" and (cloud.height, cloud.width) == (H, W)
     spec_fields = PUBS["camera_points"]["fields"]
     assert (
@@ -432,13 +444,6 @@ def test_every_topic_arrives_with_its_layout(bridge, world):
     assert np.mean(d < 0.01) >= 0.95, np.mean(d < 0.01)
     # /camera/pose and /camera/camera_info: same stamp as the cloud; the cloud reprojects onto its
     # pixels
-    stamp = t_of(cloud.header.stamp)
-    c.spin_until(
-        lambda: any(t_of(m.header.stamp) == stamp for m in c.received["/camera/pose"])
-        and any(t_of(m.header.stamp) == stamp for m in c.received["/camera/camera_info"]),
-        10,
-        "pose + info",
-    )
     pose = next(m for m in c.received["/camera/pose"] if t_of(m.header.stamp) == stamp)
     info = next(m for m in c.received["/camera/camera_info"] if t_of(m.header.stamp) == stamp)
     assert pose.header.frame_id == "world" and info.header.frame_id == "camera_optical_frame"
